@@ -1,0 +1,242 @@
+//! JPEG/PNG behind a small trait, so the container code stays free of
+//! OpenCV: [`OpenCvCodec`] (feature `opencv`, on by default) is the one
+//! padtrack uses; [`NoCodec`] refuses politely.
+
+use padtrack_types::ImageBgr8;
+
+use crate::error::CodecError;
+
+/// A compressed image format padtrack reads and writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum CompressedFormat {
+    Jpeg,
+    Png,
+}
+
+impl CompressedFormat {
+    /// Reads a Foxglove `format` (`jpeg`, `png`, `image/jpeg`) or a ROS 2
+    /// `format` (`jpeg`, `bgr8; jpeg compressed bgr8`, `png`, ...).
+    pub fn parse(text: &str) -> Option<Self> {
+        let lower = text.to_ascii_lowercase();
+        // ROS 2 image_transport: "<raw encoding>; <format> compressed <...>".
+        let format = match lower.split_once(';') {
+            Some((_, rest)) => rest.split_whitespace().next().unwrap_or(""),
+            None => lower.trim(),
+        };
+        match format.trim_start_matches("image/") {
+            "jpeg" | "jpg" => Some(CompressedFormat::Jpeg),
+            "png" => Some(CompressedFormat::Png),
+            _ => None,
+        }
+    }
+
+    /// The Foxglove `CompressedImage.format` value.
+    pub fn name(self) -> &'static str {
+        match self {
+            CompressedFormat::Jpeg => "jpeg",
+            CompressedFormat::Png => "png",
+        }
+    }
+}
+
+impl std::str::FromStr for CompressedFormat {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "jpeg" | "jpg" => Ok(CompressedFormat::Jpeg),
+            "png" => Ok(CompressedFormat::Png),
+            other => Err(format!("`{other}`: expected jpeg or png")),
+        }
+    }
+}
+
+/// Decodes and encodes compressed camera frames.
+pub trait ImageCodec {
+    /// Decodes `data` into `out` as packed BGR8 (grey images are expanded).
+    fn decode(
+        &mut self,
+        format: CompressedFormat,
+        data: &[u8],
+        out: &mut ImageBgr8,
+    ) -> Result<(), CodecError>;
+
+    /// Encodes `image`, replacing the contents of `out`.
+    fn encode(
+        &mut self,
+        format: CompressedFormat,
+        image: &ImageBgr8,
+        out: &mut Vec<u8>,
+    ) -> Result<(), CodecError>;
+}
+
+/// A codec that has none: every call fails with [`CodecError::Unavailable`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoCodec;
+
+impl ImageCodec for NoCodec {
+    fn decode(&mut self, _: CompressedFormat, _: &[u8], _: &mut ImageBgr8) -> Result<(), CodecError> {
+        Err(CodecError::Unavailable)
+    }
+
+    fn encode(&mut self, _: CompressedFormat, _: &ImageBgr8, _: &mut Vec<u8>) -> Result<(), CodecError> {
+        Err(CodecError::Unavailable)
+    }
+}
+
+#[cfg(feature = "opencv")]
+pub use self::opencv_codec::OpenCvCodec;
+
+#[cfg(feature = "opencv")]
+mod opencv_codec {
+    use opencv::core::{Mat, MatTraitConst, MatTraitConstManual, Vec3b, Vector};
+    use opencv::imgcodecs;
+    use padtrack_types::ImageBgr8;
+
+    use super::{CompressedFormat, ImageCodec};
+    use crate::error::CodecError;
+
+    /// JPEG quality written by default (OpenCV's scale, 0–100).
+    pub const DEFAULT_JPEG_QUALITY: i32 = 95;
+    /// PNG zlib level written by default (0–9; 1 keeps recording fast).
+    pub const DEFAULT_PNG_COMPRESSION: i32 = 1;
+
+    /// OpenCV's imgcodecs.
+    #[derive(Debug, Clone)]
+    pub struct OpenCvCodec {
+        pub jpeg_quality: i32,
+        pub png_compression: i32,
+        buffer: Vector<u8>,
+    }
+
+    impl Default for OpenCvCodec {
+        fn default() -> Self {
+            Self {
+                jpeg_quality: DEFAULT_JPEG_QUALITY,
+                png_compression: DEFAULT_PNG_COMPRESSION,
+                buffer: Vector::new(),
+            }
+        }
+    }
+
+    impl OpenCvCodec {
+        pub fn new() -> Self {
+            Self::default()
+        }
+    }
+
+    fn decode_error(format: CompressedFormat, detail: impl std::fmt::Display) -> CodecError {
+        CodecError::Decode {
+            format: format.name(),
+            detail: format!(": {detail}"),
+        }
+    }
+
+    impl ImageCodec for OpenCvCodec {
+        fn decode(
+            &mut self,
+            format: CompressedFormat,
+            data: &[u8],
+            out: &mut ImageBgr8,
+        ) -> Result<(), CodecError> {
+            let mat = imgcodecs::imdecode(&data, imgcodecs::IMREAD_COLOR)
+                .map_err(|e| decode_error(format, e))?;
+            if mat.empty() {
+                return Err(CodecError::Decode {
+                    format: format.name(),
+                    detail: format!(" ({} bytes are not a {} image)", data.len(), format.name()),
+                });
+            }
+            let (w, h) = (mat.cols(), mat.rows());
+            let bytes = mat.data_bytes().map_err(|e| decode_error(format, e))?;
+            if !mat.is_continuous() || bytes.len() != 3 * w as usize * h as usize {
+                return Err(decode_error(format, "decoder returned an unexpected layout"));
+            }
+            out.width = w as u32;
+            out.height = h as u32;
+            out.data.clear();
+            out.data.extend_from_slice(bytes);
+            Ok(())
+        }
+
+        fn encode(
+            &mut self,
+            format: CompressedFormat,
+            image: &ImageBgr8,
+            out: &mut Vec<u8>,
+        ) -> Result<(), CodecError> {
+            let encode_error = |detail: String| CodecError::Encode {
+                format: format.name(),
+                detail,
+            };
+            let mat = Mat::new_rows_cols_with_bytes::<Vec3b>(
+                image.height as i32,
+                image.width as i32,
+                &image.data,
+            )
+            .map_err(|e| encode_error(e.to_string()))?;
+            let (ext, params) = match format {
+                CompressedFormat::Jpeg => (
+                    ".jpg",
+                    Vector::from_slice(&[imgcodecs::IMWRITE_JPEG_QUALITY, self.jpeg_quality]),
+                ),
+                CompressedFormat::Png => (
+                    ".png",
+                    Vector::from_slice(&[imgcodecs::IMWRITE_PNG_COMPRESSION, self.png_compression]),
+                ),
+            };
+            self.buffer.clear();
+            let ok = imgcodecs::imencode(ext, &mat, &mut self.buffer, &params)
+                .map_err(|e| encode_error(e.to_string()))?;
+            if !ok {
+                return Err(encode_error("OpenCV refused the image".into()));
+            }
+            out.clear();
+            out.extend_from_slice(self.buffer.as_slice());
+            Ok(())
+        }
+    }
+
+    #[cfg(test)]
+    mod tests {
+        use super::*;
+
+        #[test]
+        fn png_is_lossless_and_garbage_is_an_error() {
+            let mut img = ImageBgr8::new(20, 10);
+            for (i, b) in img.data.iter_mut().enumerate() {
+                *b = (i * 7 % 251) as u8;
+            }
+            let mut codec = OpenCvCodec::new();
+            let mut bytes = Vec::new();
+            codec.encode(CompressedFormat::Png, &img, &mut bytes).unwrap();
+            let mut back = ImageBgr8::default();
+            codec.decode(CompressedFormat::Png, &bytes, &mut back).unwrap();
+            assert_eq!(back, img);
+            let err = codec
+                .decode(CompressedFormat::Jpeg, b"not a jpeg", &mut back)
+                .unwrap_err();
+            assert!(err.to_string().contains("jpeg"), "{err}");
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn formats_parse_as_foxglove_and_ros_write_them() {
+        assert_eq!(CompressedFormat::parse("jpeg"), Some(CompressedFormat::Jpeg));
+        assert_eq!(CompressedFormat::parse("image/png"), Some(CompressedFormat::Png));
+        assert_eq!(
+            CompressedFormat::parse("bgr8; jpeg compressed bgr8"),
+            Some(CompressedFormat::Jpeg)
+        );
+        assert_eq!(
+            CompressedFormat::parse("rgb8; png compressed rgb8"),
+            Some(CompressedFormat::Png)
+        );
+        assert_eq!(CompressedFormat::parse("webp"), None);
+    }
+}

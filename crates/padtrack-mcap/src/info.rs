@@ -1,0 +1,194 @@
+//! What a recording holds: topics, schemas, counts, time span, image
+//! sizes, and whether padtrack can read its video.
+
+use std::collections::BTreeMap;
+use std::ops::ControlFlow;
+
+use mcap::records;
+
+use crate::codec::ImageCodec;
+use crate::container::{Damage, RawMessage, RecordVisitor, Scanner};
+use crate::error::Result;
+use crate::video::{ChannelBook, ImageKind, McapFile, channel_book, decode_image, start_error};
+
+/// One channel of a recording.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TopicInfo {
+    pub channel_id: u16,
+    pub topic: String,
+    pub schema_name: String,
+    pub schema_encoding: String,
+    pub message_encoding: String,
+    pub message_count: u64,
+    /// For image topics: whether padtrack reads it, and what it saw.
+    pub video: Option<VideoCheck>,
+}
+
+/// The verdict on one image topic, from its first message.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum VideoCheck {
+    Readable { width: u32, height: u32, detail: String },
+    Unreadable { reason: String },
+    /// No message on the topic could be reached.
+    Empty,
+}
+
+/// A recording's contents.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct FileInfo {
+    pub file_bytes: u64,
+    pub topics: Vec<TopicInfo>,
+    pub message_count: u64,
+    /// Log-time span of all messages, ns.
+    pub start_ns: Option<u64>,
+    pub end_ns: Option<u64>,
+    pub attachments: Vec<(String, String, u64)>,
+    pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+    pub chunk_count: Option<u64>,
+    /// Whether the counts come from the file's summary (else from a scan).
+    pub from_summary: bool,
+    pub finished: bool,
+    pub damage: Vec<Damage>,
+}
+
+struct CountVisitor {
+    book: ChannelBook,
+    counts: BTreeMap<u16, u64>,
+    first: BTreeMap<u16, Vec<u8>>,
+    image_channels: Vec<u16>,
+    metadata: BTreeMap<String, BTreeMap<String, String>>,
+    span: Option<(u64, u64)>,
+    /// Stop as soon as every image channel has a sample (summary known).
+    sample_only: bool,
+}
+
+impl RecordVisitor for CountVisitor {
+    fn schema(&mut self, id: u16, name: &str, encoding: &str, data: &[u8]) {
+        self.book.add_schema(id, name, encoding, data);
+    }
+
+    fn channel(&mut self, channel: &records::Channel) {
+        if let Some(c) = self.book.add_channel(channel)
+            && ImageKind::classify(c.schema_name(), &c.message_encoding).is_some()
+            && !self.image_channels.contains(&c.id)
+        {
+            self.image_channels.push(c.id);
+        }
+    }
+
+    fn metadata(&mut self, m: &records::Metadata) {
+        self.metadata.insert(m.name.clone(), m.metadata.clone());
+    }
+
+    fn message(&mut self, m: &RawMessage<'_>) -> ControlFlow<()> {
+        *self.counts.entry(m.channel_id).or_insert(0) += 1;
+        self.span = Some(match self.span {
+            None => (m.log_time, m.log_time),
+            Some((a, b)) => (a.min(m.log_time), b.max(m.log_time)),
+        });
+        if self.image_channels.contains(&m.channel_id) && !self.first.contains_key(&m.channel_id) {
+            self.first.insert(m.channel_id, m.data.to_vec());
+        }
+        if self.sample_only && self.image_channels.iter().all(|c| self.first.contains_key(c)) {
+            return ControlFlow::Break(());
+        }
+        ControlFlow::Continue(())
+    }
+}
+
+/// Describes `file`. With `verify`, every chunk is read and checked even
+/// when the file has a summary.
+pub fn inspect(file: &McapFile, codec: &mut dyn ImageCodec, verify: bool) -> Result<FileInfo> {
+    let (book, summary) = channel_book(file)?;
+    let mut info = FileInfo {
+        file_bytes: file.bytes().len() as u64,
+        ..Default::default()
+    };
+    let image_channels: Vec<u16> = book
+        .channels
+        .values()
+        .filter(|c| ImageKind::classify(c.schema_name(), &c.message_encoding).is_some())
+        .map(|c| c.id)
+        .collect();
+    let use_summary = summary.as_ref().is_some_and(|s| s.stats.is_some()) && !verify;
+    let mut visitor = CountVisitor {
+        book,
+        counts: BTreeMap::new(),
+        first: BTreeMap::new(),
+        image_channels,
+        metadata: BTreeMap::new(),
+        span: None,
+        sample_only: use_summary,
+    };
+    let outcome = Scanner::new()
+        .scan(file.bytes(), &mut visitor)
+        .map_err(|e| start_error(file.path(), e))?;
+    info.damage = outcome.damage;
+    // A sampling scan stops early; a readable summary means a footer.
+    info.finished = outcome.finished || (use_summary && summary.is_some());
+    if use_summary {
+        info.damage.retain(|d| !matches!(d, Damage::Unfinished { .. }));
+    }
+    if !use_summary && !outcome.stopped {
+        info.chunk_count = Some(outcome.chunks);
+    }
+    let mut counts = visitor.counts.clone();
+    if let (true, Some(summary)) = (use_summary, &summary) {
+        info.from_summary = true;
+        if let Some(stats) = &summary.stats {
+            counts = stats.channel_message_counts.clone();
+            if stats.message_count > 0 {
+                info.start_ns = Some(stats.message_start_time);
+                info.end_ns = Some(stats.message_end_time);
+            }
+            info.chunk_count = Some(u64::from(stats.chunk_count));
+        }
+        for index in &summary.metadata_indexes {
+            if let Ok(m) = mcap::read::metadata(file.bytes(), index) {
+                info.metadata.insert(m.name, m.metadata);
+            }
+        }
+    } else {
+        info.start_ns = visitor.span.map(|s| s.0);
+        info.end_ns = visitor.span.map(|s| s.1);
+        info.metadata = visitor.metadata.clone();
+    }
+    if let Some(summary) = &summary {
+        info.attachments = summary
+            .attachment_indexes
+            .iter()
+            .map(|a| (a.name.clone(), a.media_type.clone(), a.data_size))
+            .collect();
+    }
+    let mut image = padtrack_types::ImageBgr8::default();
+    for c in visitor.book.channels.values() {
+        let count = counts.get(&c.id).copied().unwrap_or(0);
+        info.message_count += count;
+        let video = ImageKind::classify(c.schema_name(), &c.message_encoding).map(|kind| match kind {
+            Err(reason) => VideoCheck::Unreadable { reason },
+            Ok(kind) => match visitor.first.get(&c.id) {
+                None => VideoCheck::Empty,
+                Some(data) => match decode_image(kind, data, codec, &mut image) {
+                    Ok(_) => VideoCheck::Readable {
+                        width: image.width,
+                        height: image.height,
+                        detail: kind.schema_name().to_owned(),
+                    },
+                    Err(e) => VideoCheck::Unreadable {
+                        reason: e.to_string(),
+                    },
+                },
+            },
+        });
+        info.topics.push(TopicInfo {
+            channel_id: c.id,
+            topic: c.topic.clone(),
+            schema_name: c.schema_name().to_owned(),
+            schema_encoding: c.schema.as_ref().map(|s| s.encoding.clone()).unwrap_or_default(),
+            message_encoding: c.message_encoding.clone(),
+            message_count: count,
+            video,
+        });
+    }
+    Ok(info)
+}

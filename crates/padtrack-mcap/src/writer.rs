@@ -1,0 +1,541 @@
+//! Foxglove-ready recordings: camera frames, poses, pad overlays, robot
+//! frames and the calibration, as foxglove::messages encoded by the
+//! foxglove crate and written by the mcap crate (zstd chunks, summary,
+//! indexes).
+//!
+//! Conventions (Foxglove and REP 103): positions in metres, orientations as
+//! quaternions, a robot's heading θ is the rotation about the bed's z axis,
+//! q = (0, 0, sin θ/2, cos θ/2). Image annotations put the origin at the
+//! top-left corner of the top-left pixel, so a pixel centre (u, v) in
+//! padtrack's OpenCV convention is drawn at (u + 0.5, v + 0.5).
+
+use std::collections::{BTreeMap, HashMap};
+use std::io::{Seek, Write};
+
+use foxglove::Encode;
+use foxglove::messages::{
+    CameraCalibration, CircleAnnotation, Color, CompressedImage, FrameTransform, FrameTransforms,
+    ImageAnnotations, Point2, PointsAnnotation, Pose, PoseInFrame, PosesInFrame, Quaternion,
+    RawImage, TextAnnotation, Timestamp, Vector3, points_annotation,
+};
+use padtrack_geometry::{BedMapping, Camera, CameraInfo};
+use padtrack_types::{ImageBgr8, PadColour, PadDetection, RobotId, RobotPose};
+
+use crate::codec::{CompressedFormat, ImageCodec};
+use crate::error::{Error, Result};
+use crate::video::ChannelRecord;
+
+/// Image topic of raw frames.
+pub const RAW_IMAGE_TOPIC: &str = "/camera/image";
+/// Image topic of compressed frames.
+pub const COMPRESSED_IMAGE_TOPIC: &str = "/camera/image/compressed";
+/// Every frame's robots.
+pub const POSES_TOPIC: &str = "/padtrack/poses";
+/// Pad overlays (circles, heading lines, labels) for the image panel.
+pub const ANNOTATIONS_TOPIC: &str = "/padtrack/annotations";
+/// bed → robot frames.
+pub const TRANSFORMS_TOPIC: &str = "/tf";
+/// Camera intrinsics.
+pub const CALIBRATION_TOPIC: &str = "/camera/calibration";
+/// Frame of poses and parent of the robot frames.
+pub const BED_FRAME: &str = "bed";
+/// Frame of the camera images.
+pub const CAMERA_FRAME: &str = "camera";
+/// Name of the calibration attachment.
+pub const CALIBRATION_ATTACHMENT: &str = "padtrack-calibration.json";
+/// Name of the metadata record with tool version and settings.
+pub const METADATA_NAME: &str = "padtrack";
+/// Target uncompressed chunk size, bytes: a few raw 768×576 frames.
+pub const DEFAULT_CHUNK_BYTES: u64 = 4 * 1024 * 1024;
+
+/// Millimetres per metre.
+const MM_PER_M: f64 = 1000.0;
+/// Outline width of the circle overlays, pixels.
+const OVERLAY_LINE_PX: f64 = 2.0;
+/// Font size of the robot labels, pixels.
+const LABEL_FONT_PX: f64 = 14.0;
+
+/// The per-robot pose topic.
+pub fn robot_pose_topic(id: RobotId) -> String {
+    format!("/padtrack/robot/{id}/pose")
+}
+
+/// The frame id of a robot.
+pub fn robot_frame(id: RobotId) -> String {
+    format!("robot_{id}")
+}
+
+/// How camera frames are stored.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ImageOutput {
+    /// foxglove.RawImage, bgr8.
+    Raw,
+    /// foxglove.CompressedImage.
+    Compressed(CompressedFormat),
+    /// No images (poses and overlays only).
+    None,
+}
+
+/// How a recording is written.
+#[derive(Debug, Clone)]
+pub struct RecordingOptions {
+    pub images: ImageOutput,
+    /// Image topic; default [`RAW_IMAGE_TOPIC`] or [`COMPRESSED_IMAGE_TOPIC`].
+    pub image_topic: Option<String>,
+    pub chunk_bytes: u64,
+    /// zstd worker threads (0: compress on the calling thread).
+    pub compression_threads: u32,
+}
+
+impl Default for RecordingOptions {
+    fn default() -> Self {
+        Self {
+            images: ImageOutput::Raw,
+            image_topic: None,
+            chunk_bytes: DEFAULT_CHUNK_BYTES,
+            compression_threads: 0,
+        }
+    }
+}
+
+impl RecordingOptions {
+    pub fn image_topic(&self) -> &str {
+        match (&self.image_topic, self.images) {
+            (Some(t), _) => t,
+            (None, ImageOutput::Compressed(_)) => COMPRESSED_IMAGE_TOPIC,
+            (None, _) => RAW_IMAGE_TOPIC,
+        }
+    }
+}
+
+/// Nanoseconds → a Foxglove timestamp.
+pub fn timestamp(ns: u64) -> Result<Timestamp> {
+    let sec = u32::try_from(ns / 1_000_000_000).map_err(|_| Error::Encode {
+        message: "timestamp",
+        reason: format!("{ns} ns is past the year 2106"),
+    })?;
+    Ok(Timestamp::new(sec, (ns % 1_000_000_000) as u32))
+}
+
+/// A pose on the bed in Foxglove's units.
+pub fn foxglove_pose(pose: &padtrack_types::BedPose) -> Pose {
+    let half = 0.5 * pose.theta_rad;
+    Pose {
+        position: Some(Vector3 {
+            x: pose.x_mm / MM_PER_M,
+            y: pose.y_mm / MM_PER_M,
+            z: 0.0,
+        }),
+        orientation: Some(Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: half.sin(),
+            w: half.cos(),
+        }),
+    }
+}
+
+/// The camera as Foxglove's CameraCalibration. An ideal lens (no lens
+/// model) has no known focal length: K is left zero, which Foxglove reads
+/// as "uncalibrated".
+pub fn calibration_message(camera: &Camera, stamp: Timestamp) -> CameraCalibration {
+    let mut message = CameraCalibration {
+        timestamp: Some(stamp),
+        frame_id: CAMERA_FRAME.into(),
+        width: camera.width,
+        height: camera.height,
+        ..Default::default()
+    };
+    match &camera.lens {
+        Some(l) => {
+            message.distortion_model = l.distortion.model_name().into();
+            message.d = l.distortion.ros_coefficients();
+            message.k = vec![l.fx, l.skew, l.cx, 0.0, l.fy, l.cy, 0.0, 0.0, 1.0];
+            message.r = vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+            message.p = vec![
+                l.fx, l.skew, l.cx, 0.0, 0.0, l.fy, l.cy, 0.0, 0.0, 0.0, 1.0, 0.0,
+            ];
+        }
+        None => {
+            message.k = vec![0.0; 9];
+            message.r = vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+            message.p = vec![0.0; 12];
+        }
+    }
+    message
+}
+
+/// The calibration as a self-contained JSON document: image size, bed
+/// mapping and (when there is a lens model) the ROS camera_info YAML.
+pub fn calibration_document(camera: &Camera) -> serde_json::Value {
+    let bed = match &camera.bed {
+        BedMapping::Scale(s) => serde_json::json!({
+            "type": "scale",
+            "origin_px": [s.origin_u, s.origin_v],
+            "mm_per_px": [s.mm_per_px_x, s.mm_per_px_y],
+        }),
+        BedMapping::Homography(h) => {
+            let m = h.matrix();
+            let rows: Vec<f64> = (0..3)
+                .flat_map(|r| (0..3).map(move |c| (r, c)))
+                .map(|(r, c)| m[(r, c)])
+                .collect();
+            serde_json::json!({ "type": "homography", "pixel_to_mm_row_major": rows })
+        }
+    };
+    let camera_info = camera.lens.map(|lens| {
+        CameraInfo {
+            image_width: camera.width,
+            image_height: camera.height,
+            camera_name: None,
+            lens,
+        }
+        .to_yaml()
+    });
+    serde_json::json!({
+        "image_width": camera.width,
+        "image_height": camera.height,
+        "bed": bed,
+        "camera_info_yaml": camera_info,
+    })
+}
+
+fn encode_into<T: Encode>(message: &T, buf: &mut Vec<u8>, name: &'static str) -> Result<()>
+where
+    T::Error: std::fmt::Display,
+{
+    buf.clear();
+    if let Some(n) = message.encoded_len() {
+        buf.reserve(n);
+    }
+    message.encode(buf).map_err(|e| Error::Encode {
+        message: name,
+        reason: e.to_string(),
+    })
+}
+
+#[derive(Debug, Clone, Copy)]
+struct ChannelSlot {
+    id: u16,
+    sequence: u32,
+}
+
+fn colour(r: f64, g: f64, b: f64, a: f64) -> Color {
+    Color { r, g, b, a }
+}
+
+fn pad_colour(c: PadColour) -> Color {
+    match c {
+        PadColour::Yellow => colour(1.0, 0.85, 0.0, 1.0),
+        PadColour::Blue => colour(0.1, 0.45, 1.0, 1.0),
+    }
+}
+
+fn overlay_point(p: padtrack_types::PixelPoint) -> Point2 {
+    Point2 {
+        x: p.u + 0.5,
+        y: p.v + 0.5,
+    }
+}
+
+/// Writes one recording.
+pub struct RecordingWriter<W: Write + Seek> {
+    mcap: mcap::Writer<W>,
+    options: RecordingOptions,
+    channels: HashMap<String, ChannelSlot>,
+    copied: HashMap<u16, u16>,
+    buf: Vec<u8>,
+    image_bytes: Vec<u8>,
+}
+
+impl<W: Write + Seek> std::fmt::Debug for RecordingWriter<W> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RecordingWriter")
+            .field("options", &self.options)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<W: Write + Seek> RecordingWriter<W> {
+    pub fn new(w: W, options: RecordingOptions) -> Result<Self> {
+        let mcap = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .chunk_size(Some(options.chunk_bytes))
+            .compression_threads(options.compression_threads)
+            .library(format!("padtrack-mcap/{} ({})", env!("CARGO_PKG_VERSION"), mcap::LIBRARY_IDENTIFIER))
+            .create(w)?;
+        Ok(Self {
+            mcap,
+            options,
+            channels: HashMap::new(),
+            copied: HashMap::new(),
+            buf: Vec::new(),
+            image_bytes: Vec::new(),
+        })
+    }
+
+    pub fn options(&self) -> &RecordingOptions {
+        &self.options
+    }
+
+    /// The channel of `topic` carrying `T`, added on first use.
+    fn slot<T: Encode>(&mut self, topic: &str) -> Result<&mut ChannelSlot> {
+        if !self.channels.contains_key(topic) {
+            let schema = T::get_schema().ok_or(Error::Encode {
+                message: "schema",
+                reason: format!("no schema for topic {topic}"),
+            })?;
+            let schema_id = self.mcap.add_schema(&schema.name, &schema.encoding, &schema.data)?;
+            let id = self.mcap.add_channel(
+                schema_id,
+                topic,
+                &T::get_message_encoding(),
+                &BTreeMap::new(),
+            )?;
+            self.channels
+                .insert(topic.to_owned(), ChannelSlot { id, sequence: 0 });
+        }
+        self.channels.get_mut(topic).ok_or(Error::Encode {
+            message: "channel",
+            reason: format!("channel {topic} vanished"),
+        })
+    }
+
+    fn log<T: Encode>(&mut self, topic: &str, message: &T, log_time_ns: u64, name: &'static str) -> Result<()>
+    where
+        T::Error: std::fmt::Display,
+    {
+        let mut buf = std::mem::take(&mut self.buf);
+        let result = encode_into(message, &mut buf, name).and_then(|()| {
+            let slot = self.slot::<T>(topic)?;
+            let header = mcap::records::MessageHeader {
+                channel_id: slot.id,
+                sequence: slot.sequence,
+                log_time: log_time_ns,
+                publish_time: log_time_ns,
+            };
+            slot.sequence = slot.sequence.wrapping_add(1);
+            self.mcap.write_to_known_channel(&header, &buf)?;
+            Ok(())
+        });
+        self.buf = buf;
+        result
+    }
+
+    /// A metadata record (tool version, settings, ...).
+    pub fn write_metadata(&mut self, name: &str, entries: BTreeMap<String, String>) -> Result<()> {
+        self.mcap.write_metadata(&mcap::records::Metadata {
+            name: name.to_owned(),
+            metadata: entries,
+        })?;
+        Ok(())
+    }
+
+    /// An attachment (a calibration file, ...).
+    pub fn attach(&mut self, name: &str, media_type: &str, data: &[u8], log_time_ns: u64) -> Result<()> {
+        self.mcap.attach(&mcap::Attachment {
+            log_time: log_time_ns,
+            create_time: log_time_ns,
+            name: name.to_owned(),
+            media_type: media_type.to_owned(),
+            data: std::borrow::Cow::Borrowed(data),
+        })?;
+        Ok(())
+    }
+
+    /// The calibration as a CameraCalibration message and as the
+    /// [`CALIBRATION_ATTACHMENT`].
+    pub fn write_calibration(&mut self, camera: &Camera, log_time_ns: u64) -> Result<()> {
+        let message = calibration_message(camera, timestamp(log_time_ns)?);
+        self.log(CALIBRATION_TOPIC, &message, log_time_ns, "CameraCalibration")?;
+        let doc = serde_json::to_vec_pretty(&calibration_document(camera)).map_err(|e| Error::Encode {
+            message: "calibration attachment",
+            reason: e.to_string(),
+        })?;
+        self.attach(CALIBRATION_ATTACHMENT, "application/json", &doc, log_time_ns)
+    }
+
+    /// A camera frame in the configured [`ImageOutput`]. `stamp_ns` is the
+    /// capture time written into the message.
+    pub fn write_image(
+        &mut self,
+        log_time_ns: u64,
+        stamp_ns: u64,
+        image: &ImageBgr8,
+        codec: &mut dyn ImageCodec,
+    ) -> Result<()> {
+        let topic = self.options.image_topic().to_owned();
+        match self.options.images {
+            ImageOutput::None => Ok(()),
+            ImageOutput::Raw => {
+                let message = RawImage {
+                    timestamp: Some(timestamp(stamp_ns)?),
+                    frame_id: CAMERA_FRAME.into(),
+                    width: image.width,
+                    height: image.height,
+                    encoding: "bgr8".into(),
+                    step: 3 * image.width,
+                    data: foxglove::bytes::Bytes::copy_from_slice(&image.data),
+                };
+                self.log(&topic, &message, log_time_ns, "RawImage")
+            }
+            ImageOutput::Compressed(format) => {
+                let mut bytes = std::mem::take(&mut self.image_bytes);
+                let encoded = codec.encode(format, image, &mut bytes);
+                let result = encoded.map_err(Error::from).and_then(|()| {
+                    let message = CompressedImage {
+                        timestamp: Some(timestamp(stamp_ns)?),
+                        frame_id: CAMERA_FRAME.into(),
+                        data: foxglove::bytes::Bytes::copy_from_slice(&bytes),
+                        format: format.name().into(),
+                    };
+                    self.log(&topic, &message, log_time_ns, "CompressedImage")
+                });
+                self.image_bytes = bytes;
+                result
+            }
+        }
+    }
+
+    /// Copies a message as it was stored in another file (same schema,
+    /// channel metadata and bytes): replay keeps the original images so.
+    pub fn copy_message(
+        &mut self,
+        channel: &ChannelRecord,
+        log_time_ns: u64,
+        publish_time_ns: u64,
+        sequence: u32,
+        data: &[u8],
+    ) -> Result<()> {
+        let id = match self.copied.get(&channel.id) {
+            Some(&id) => id,
+            None => {
+                let schema_id = match &channel.schema {
+                    Some(s) => self.mcap.add_schema(&s.name, &s.encoding, &s.data)?,
+                    None => 0,
+                };
+                let id = self.mcap.add_channel(
+                    schema_id,
+                    &channel.topic,
+                    &channel.message_encoding,
+                    &channel.metadata,
+                )?;
+                self.copied.insert(channel.id, id);
+                id
+            }
+        };
+        self.mcap.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: id,
+                sequence,
+                log_time: log_time_ns,
+                publish_time: publish_time_ns,
+            },
+            data,
+        )?;
+        Ok(())
+    }
+
+    /// One frame's tracking: all robots as PosesInFrame, each identified
+    /// robot as PoseInFrame and as a bed → robot transform, and the pads as
+    /// an image overlay stamped like the image (`stamp_ns`), so Foxglove's
+    /// image panel pairs them.
+    pub fn write_tracking(
+        &mut self,
+        log_time_ns: u64,
+        stamp_ns: u64,
+        robots: &[RobotPose],
+        pads: &[PadDetection],
+    ) -> Result<()> {
+        let stamp = timestamp(stamp_ns)?;
+        let poses = PosesInFrame {
+            timestamp: Some(stamp),
+            frame_id: BED_FRAME.into(),
+            poses: robots.iter().map(|r| foxglove_pose(&r.pose)).collect(),
+        };
+        self.log(POSES_TOPIC, &poses, log_time_ns, "PosesInFrame")?;
+        let mut transforms = FrameTransforms::default();
+        for robot in robots {
+            let Some(id) = robot.id else { continue };
+            let pose = foxglove_pose(&robot.pose);
+            transforms.transforms.push(FrameTransform {
+                timestamp: Some(stamp),
+                parent_frame_id: BED_FRAME.into(),
+                child_frame_id: robot_frame(id),
+                translation: pose.position,
+                rotation: pose.orientation,
+            });
+            let message = PoseInFrame {
+                timestamp: Some(stamp),
+                frame_id: BED_FRAME.into(),
+                pose: Some(pose),
+            };
+            self.log(&robot_pose_topic(id), &message, log_time_ns, "PoseInFrame")?;
+        }
+        if !transforms.transforms.is_empty() {
+            self.log(TRANSFORMS_TOPIC, &transforms, log_time_ns, "FrameTransforms")?;
+        }
+        let annotations = annotations(stamp, robots, pads);
+        self.log(ANNOTATIONS_TOPIC, &annotations, log_time_ns, "ImageAnnotations")
+    }
+
+    /// Ends the current chunk and flushes it to the file, so a crash
+    /// after this point loses nothing written before it.
+    pub fn flush(&mut self) -> Result<()> {
+        self.mcap.flush()?;
+        Ok(())
+    }
+
+    /// Writes the summary, indexes and footer; returns the output.
+    pub fn finish(mut self) -> Result<W> {
+        self.mcap.finish()?;
+        Ok(self.mcap.into_inner())
+    }
+}
+
+/// The pad overlay of one frame: both circles of each pad, a line from the
+/// blue to the yellow centre (the heading), and each robot's id.
+pub fn annotations(stamp: Timestamp, robots: &[RobotPose], pads: &[PadDetection]) -> ImageAnnotations {
+    let mut out = ImageAnnotations {
+        timestamp: Some(stamp),
+        ..Default::default()
+    };
+    for pad in pads {
+        for circle in [&pad.yellow, &pad.blue] {
+            out.circles.push(CircleAnnotation {
+                timestamp: Some(stamp),
+                position: Some(overlay_point(circle.centre)),
+                diameter: 2.0 * circle.radius_px,
+                thickness: OVERLAY_LINE_PX,
+                fill_color: Some(colour(0.0, 0.0, 0.0, 0.0)),
+                outline_color: Some(pad_colour(circle.colour)),
+                metadata: Vec::new(),
+            });
+        }
+        out.points.push(PointsAnnotation {
+            timestamp: Some(stamp),
+            r#type: points_annotation::Type::LineList as i32,
+            points: vec![overlay_point(pad.blue.centre), overlay_point(pad.yellow.centre)],
+            outline_color: Some(colour(1.0, 1.0, 1.0, 1.0)),
+            thickness: OVERLAY_LINE_PX,
+            ..Default::default()
+        });
+    }
+    for robot in robots {
+        let label = match (&robot.name, robot.id) {
+            (Some(name), _) => name.clone(),
+            (None, Some(id)) => id.to_string(),
+            (None, None) => continue,
+        };
+        out.texts.push(TextAnnotation {
+            timestamp: Some(stamp),
+            position: Some(overlay_point(robot.pixel)),
+            text: label,
+            font_size: LABEL_FONT_PX,
+            text_color: Some(colour(1.0, 1.0, 1.0, 1.0)),
+            background_color: Some(colour(0.0, 0.0, 0.0, 0.6)),
+            metadata: Vec::new(),
+        });
+    }
+    out
+}

@@ -1,0 +1,59 @@
+//! The errors padtrack-noise reports. Every one names what is wrong with the
+//! input so the user can fix it.
+
+/// Everything that can go wrong while reading or analysing a pose series.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The CSV text has no header line.
+    #[error("CSV input is empty: expected a header line `t,x,y,theta`")]
+    CsvEmpty,
+    /// A required column is missing from the header.
+    #[error("CSV header `{header}` has no column `{column}` (need t, x, y, theta)")]
+    CsvMissingColumn { column: &'static str, header: String },
+    /// A data line has fewer fields than the header needs.
+    #[error("CSV line {line}: expected at least {expected} fields, found {found}")]
+    CsvShortLine { line: usize, expected: usize, found: usize },
+    /// A field is not a number.
+    #[error("CSV line {line}, column `{column}`: `{text}` is not a number")]
+    CsvNumber { line: usize, column: &'static str, text: String },
+    /// The series holds no samples at all.
+    #[error("the pose series is empty: no samples to analyse")]
+    Empty,
+    /// The four columns have different lengths.
+    #[error("the pose series columns differ in length: t {t}, x {x}, y {y}, theta {theta}")]
+    LengthMismatch { t: usize, x: usize, y: usize, theta: usize },
+    /// A value is NaN or infinite.
+    #[error("sample {index} (t = {t}) has a non-finite `{column}` value ({value})")]
+    NonFinite { index: usize, column: &'static str, value: f64, t: f64 },
+    /// Time stamps go backwards or repeat.
+    #[error("time stamps must increase: sample {index} has t = {t} s after t = {previous} s")]
+    NonIncreasingTime { index: usize, t: f64, previous: f64 },
+    /// Too few samples (after sample-and-hold decimation) for the analysis.
+    #[error("only {n} samples to analyse (after {stage}); at least {min} are needed")]
+    TooShort { n: usize, min: usize, stage: &'static str },
+    /// The time stamps are too uneven to resample honestly.
+    #[error(
+        "time stamps are too uneven to resample: RMS jitter {rms_jitter_fraction:.3} of the \
+         {period_s:.6} s median period (limit {max_jitter_fraction}), largest interval \
+         {max_interval_periods:.2} periods (limit {max_gap_periods})"
+    )]
+    UnevenTimestamps {
+        period_s: f64,
+        rms_jitter_fraction: f64,
+        max_interval_periods: f64,
+        max_jitter_fraction: f64,
+        max_gap_periods: f64,
+    },
+    /// An analysis option is out of range.
+    #[error("invalid option `{name}`: {reason}")]
+    InvalidOption { name: &'static str, reason: String },
+    /// Writing the SVG plots failed (should not happen with an in-memory string).
+    #[error("could not draw the {plot} plot: {message}")]
+    Plot { plot: String, message: String },
+    /// Serialising the analysis to JSON failed.
+    #[error("could not serialise the analysis to JSON: {0}")]
+    Json(#[from] serde_json::Error),
+}
+
+/// Result alias for this crate.
+pub type Result<T, E = Error> = core::result::Result<T, E>;

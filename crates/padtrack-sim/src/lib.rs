@@ -1,0 +1,31 @@
+//! padtrack's test bed in software (see `docs/sim.md`).
+//!
+//! - [`world`]: differential-drive robots (paper eq. 1, 14–16) on stepper
+//!   wheels ([`stepper`], paper section 6) on a 2480 × 1800 mm bed, with
+//!   edge and contact stops and a command watchdog;
+//! - [`render`]: the synthetic ceiling camera (768×576 BGR8) with lens
+//!   distortion, vignetting, light, noise, jitter, motion blur and clutter;
+//! - [`sim`]: both together on a frame clock, the frame source and robot
+//!   endpoint the demo and the daemon use;
+//! - [`scene`]: random placements of robots that the camera sees whole.
+//!
+//! No OpenCV, no file system, no clock: time is passed in as simulated
+//! nanoseconds and every random draw comes from the seed, so the same seed
+//! and inputs give the same trajectories and frames bit for bit.
+
+mod error;
+pub mod render;
+pub mod scene;
+pub mod sim;
+pub mod stepper;
+pub mod world;
+
+pub use error::{Error, Result};
+pub use render::{
+    ClutterItem, ClutterKind, FrameTruth, Profile, RenderConfig, Renderer, RobotTruth,
+    frame_len_bytes,
+};
+pub use scene::random_poses;
+pub use sim::{SimConfig, Simulation};
+pub use stepper::{QuantisedSpeed, Side, Wheel, WheelTransition, command_speed_m_s, quantise_speed};
+pub use world::{ApplyOutcome, RobotState, Stopped, World, WorldConfig, WorldEvent, advance_pose};

@@ -1,0 +1,319 @@
+//! The data every padtrack stage shares.
+//!
+//! Conventions (see `docs/frames.md`):
+//! - pixel coordinates follow OpenCV: `u` to the right, `v` down, pixel
+//!   centres at integer coordinates;
+//! - bed coordinates are millimetres, right-handed, z up toward the camera;
+//! - headings are radians, counter-clockwise from bed +x, in (−π, π],
+//!   pointing from the blue circle's centre to the yellow circle's centre;
+//! - times are nanoseconds (`u64`) of whichever clock the source uses
+//!   (simulated time for `sim:` sources, the capture clock for cameras).
+
+use serde::{Deserialize, Serialize};
+
+/// Width of a camera frame in pixels (the paper's 768-pixel axis).
+pub const FRAME_WIDTH_PX: u32 = 768;
+/// Height of a camera frame in pixels (the paper's 576-pixel axis).
+pub const FRAME_HEIGHT_PX: u32 = 576;
+
+/// A time stamp in nanoseconds.
+pub type Nanos = u64;
+
+/// A point in the pixel frame (OpenCV convention).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct PixelPoint {
+    /// Column coordinate, to the right, in pixels.
+    pub u: f64,
+    /// Row coordinate, downward, in pixels.
+    pub v: f64,
+}
+
+impl PixelPoint {
+    pub const fn new(u: f64, v: f64) -> Self {
+        Self { u, v }
+    }
+
+    /// Euclidean distance to another point, in pixels.
+    pub fn distance(&self, other: &PixelPoint) -> f64 {
+        (self.u - other.u).hypot(self.v - other.v)
+    }
+
+    /// Midpoint of two points.
+    pub fn midpoint(&self, other: &PixelPoint) -> PixelPoint {
+        PixelPoint::new(0.5 * (self.u + other.u), 0.5 * (self.v + other.v))
+    }
+}
+
+/// A point on the bed in millimetres.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct BedPoint {
+    pub x_mm: f64,
+    pub y_mm: f64,
+}
+
+impl BedPoint {
+    pub const fn new(x_mm: f64, y_mm: f64) -> Self {
+        Self { x_mm, y_mm }
+    }
+
+    /// Euclidean distance to another point, in millimetres.
+    pub fn distance(&self, other: &BedPoint) -> f64 {
+        (self.x_mm - other.x_mm).hypot(self.y_mm - other.y_mm)
+    }
+}
+
+/// A robot's pose on the bed.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct BedPose {
+    pub x_mm: f64,
+    pub y_mm: f64,
+    /// Heading, counter-clockwise from bed +x, in (−π, π].
+    pub theta_rad: f64,
+}
+
+impl BedPose {
+    pub const fn new(x_mm: f64, y_mm: f64, theta_rad: f64) -> Self {
+        Self {
+            x_mm,
+            y_mm,
+            theta_rad,
+        }
+    }
+
+    pub fn position(&self) -> BedPoint {
+        BedPoint::new(self.x_mm, self.y_mm)
+    }
+}
+
+/// The two colours of a robot's pad.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PadColour {
+    Yellow,
+    Blue,
+}
+
+/// One colour circle found in a frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CircleDetection {
+    pub colour: PadColour,
+    /// Sub-pixel centre in raw (distorted) pixel coordinates.
+    pub centre: PixelPoint,
+    /// Estimated standard uncertainty of each centre coordinate, in pixels.
+    pub centre_sigma_px: f64,
+    /// Equivalent radius of the blob, in pixels.
+    pub radius_px: f64,
+    /// Weighted area of the blob, in pixels.
+    pub area_px: f64,
+}
+
+/// A yellow circle paired with a blue circle: one robot's pad.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PadDetection {
+    pub yellow: CircleDetection,
+    pub blue: CircleDetection,
+}
+
+impl PadDetection {
+    /// Midpoint of the two circle centres, in raw pixels.
+    pub fn midpoint_px(&self) -> PixelPoint {
+        self.yellow.centre.midpoint(&self.blue.centre)
+    }
+}
+
+/// A robot identity, stable over a tracked sequence.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize,
+)]
+#[serde(transparent)]
+pub struct RobotId(pub u32);
+
+impl std::fmt::Display for RobotId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.0)
+    }
+}
+
+/// A robot's measured pose in one frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobotPose {
+    /// Identity from the tracker; `None` for single-frame detection.
+    pub id: Option<RobotId>,
+    /// Optional human name from the configuration.
+    pub name: Option<String>,
+    /// Pose on the bed.
+    pub pose: BedPose,
+    /// Midpoint of the two circle centres in raw pixels.
+    pub pixel: PixelPoint,
+    /// Detection quality in [0, 1] (1 = both circles clean and round).
+    pub quality: f64,
+    /// Capture time of the frame the pose was measured in.
+    pub capture_ns: Nanos,
+}
+
+/// Metadata of one camera frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct FrameMeta {
+    /// Frame sequence number from the source, increasing by one per frame.
+    pub seq: u64,
+    /// Capture time (middle of the exposure where the source knows it).
+    pub capture_ns: Nanos,
+    pub width: u32,
+    pub height: u32,
+}
+
+/// An 8-bit, 3-channel image in BGR order (OpenCV's default), row-major
+/// and tightly packed: pixel (u, v) starts at byte `3 * (v * width + u)`.
+///
+/// The simulator renders into it, the vision pipeline reads it, recorders
+/// write it; it is the one frame buffer type every stage shares.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct ImageBgr8 {
+    pub width: u32,
+    pub height: u32,
+    pub data: Vec<u8>,
+}
+
+/// Why bytes could not be taken as an [`ImageBgr8`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ImageSizeError {
+    pub width: u32,
+    pub height: u32,
+    pub bytes: usize,
+}
+
+impl std::fmt::Display for ImageSizeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "a {}x{} BGR8 image needs {} bytes, got {}",
+            self.width,
+            self.height,
+            3 * self.width as usize * self.height as usize,
+            self.bytes
+        )
+    }
+}
+
+impl std::error::Error for ImageSizeError {}
+
+impl ImageBgr8 {
+    /// A black image.
+    pub fn new(width: u32, height: u32) -> Self {
+        Self {
+            width,
+            height,
+            data: vec![0; 3 * width as usize * height as usize],
+        }
+    }
+
+    /// Wraps packed BGR bytes, checking their length.
+    pub fn from_bytes(width: u32, height: u32, data: Vec<u8>) -> Result<Self, ImageSizeError> {
+        if data.len() != 3 * width as usize * height as usize {
+            return Err(ImageSizeError {
+                width,
+                height,
+                bytes: data.len(),
+            });
+        }
+        Ok(Self {
+            width,
+            height,
+            data,
+        })
+    }
+
+    /// Bytes per row.
+    pub fn stride(&self) -> usize {
+        3 * self.width as usize
+    }
+
+    /// The (b, g, r) of a pixel, or `None` outside the image.
+    pub fn pixel(&self, u: u32, v: u32) -> Option<[u8; 3]> {
+        if u >= self.width || v >= self.height {
+            return None;
+        }
+        let i = 3 * (v as usize * self.width as usize + u as usize);
+        Some([self.data[i], self.data[i + 1], self.data[i + 2]])
+    }
+}
+
+/// A camera frame: metadata and pixels.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct Frame {
+    pub meta: FrameMeta,
+    pub image: ImageBgr8,
+}
+
+/// Direction of a stepper wheel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum WheelDirection {
+    Forward,
+    Backward,
+}
+
+/// What one stepper motor is told to do, as the robot's micro-controller
+/// takes it: a direction and a 16-bit step interval `T` (speed
+/// 1060.288 / T m/s, paper section 6), or stop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(tag = "mode", rename_all = "lowercase")]
+pub enum StepperCommand {
+    Stop,
+    Run {
+        direction: WheelDirection,
+        interval_t: u16,
+    },
+}
+
+/// A command for both wheels of one robot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct WheelCommand {
+    pub robot: RobotId,
+    /// Sequence number per robot link; only newer commands are applied.
+    pub seq: u32,
+    pub left: StepperCommand,
+    pub right: StepperCommand,
+}
+
+impl WheelCommand {
+    /// A command that stops both wheels.
+    pub const fn stop(robot: RobotId, seq: u32) -> Self {
+        Self {
+            robot,
+            seq,
+            left: StepperCommand::Stop,
+            right: StepperCommand::Stop,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stepper_command_round_trips_through_json() {
+        let cmd = WheelCommand {
+            robot: RobotId(3),
+            seq: 7,
+            left: StepperCommand::Run {
+                direction: WheelDirection::Forward,
+                interval_t: 5000,
+            },
+            right: StepperCommand::Stop,
+        };
+        let text = serde_json::to_string(&cmd).unwrap();
+        let back: WheelCommand = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, cmd);
+        assert!(text.contains("\"robot\":3"));
+    }
+
+    #[test]
+    fn midpoint_is_halfway() {
+        let a = PixelPoint::new(10.0, 20.0);
+        let b = PixelPoint::new(14.0, 26.0);
+        assert_eq!(a.midpoint(&b), PixelPoint::new(12.0, 23.0));
+        assert!((a.distance(&b) - 52f64.sqrt()).abs() < 1e-12);
+    }
+}

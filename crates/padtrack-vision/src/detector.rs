@@ -1,0 +1,452 @@
+//! Whole-frame and region-of-interest detection of robot pads.
+//!
+//! Full frame: the image is sampled on a sparse grid whose stride is the
+//! smallest circle radius the calibration predicts anywhere in the image
+//! (so every circle contains a grid point at least 0.29 R deep); only
+//! sampled pixels are classified. Each new colour seed is grown and measured
+//! locally ([`crate::circle`]), seeds inside circles already found are
+//! skipped. Circles are then paired yellow-to-blue as one assignment for the
+//! whole frame (Kuhn–Munkres) on |distance − centre distance|, so pads side
+//! by side never cross-pair; lone circles and clutter make no robot.
+//!
+//! Regions of interest: given predicted circle centres (from the tracker),
+//! each circle is measured starting at its prediction, searching a small
+//! neighbourhood only if the predicted pixel is not of the colour.
+
+use std::sync::Arc;
+
+use padtrack_geometry::{Camera, PadGeometry, pose_from_centres};
+use padtrack_types::{
+    BedPoint, BedPose, CircleDetection, ImageBgr8, PadColour, PadDetection, PixelPoint,
+};
+use pathfinding::prelude::{Matrix, kuhn_munkres};
+
+use crate::circle::{Circle, CircleFinder, CircleLimits};
+use crate::colour::{Classifier, ColourModel};
+use crate::error::{Error, Result};
+use crate::map::BedMap;
+
+/// Default accepted |yellow–blue distance − centre distance|, as a fraction
+/// of the centre distance.
+pub const DEFAULT_PAIR_TOLERANCE_FRACTION: f64 = 0.2;
+/// Default accepted relative deviation of a circle's area.
+pub const DEFAULT_AREA_TOLERANCE: f64 = 0.25;
+/// Default accepted relative deviation of a circle's coarse (chord) radius.
+pub const DEFAULT_RADIUS_TOLERANCE: f64 = 0.35;
+/// Default largest longest/shortest chord ratio.
+pub const DEFAULT_MAX_ROUNDNESS: f64 = 1.3;
+/// Default most seeds grown per frame (bounds the work on pathological
+/// frames such as pure noise).
+pub const DEFAULT_MAX_SEEDS: usize = 400;
+/// Grid stride per smallest expected radius (≤ √2 guarantees a hit).
+pub const STRIDE_PER_MIN_RADIUS: f64 = 1.0;
+/// Seeds within a found circle's radius plus this margin (px) are skipped.
+const SKIP_MARGIN_PX: f64 = 1.5;
+/// Grid used to find the smallest expected radius over the image.
+const RADIUS_SURVEY_STEPS: usize = 16;
+/// Integer scale of assignment weights (weights are i64 for Kuhn–Munkres).
+const WEIGHT_SCALE: f64 = 1000.0;
+
+/// Settings of a [`Detector`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct DetectorConfig {
+    pub colours: ColourModel,
+    /// Accepted |yellow–blue distance − centre distance|, mm; `None`: 20 %
+    /// of the calibration's centre distance.
+    pub pair_tolerance_mm: Option<f64>,
+    pub area_tolerance: f64,
+    pub radius_tolerance: f64,
+    pub max_roundness: f64,
+    pub max_seeds: usize,
+    /// Grid stride override, px; `None`: from the smallest expected radius.
+    pub stride_px: Option<u32>,
+}
+
+impl Default for DetectorConfig {
+    fn default() -> Self {
+        Self {
+            colours: ColourModel::default(),
+            pair_tolerance_mm: None,
+            area_tolerance: DEFAULT_AREA_TOLERANCE,
+            radius_tolerance: DEFAULT_RADIUS_TOLERANCE,
+            max_roundness: DEFAULT_MAX_ROUNDNESS,
+            max_seeds: DEFAULT_MAX_SEEDS,
+            stride_px: None,
+        }
+    }
+}
+
+/// One robot found in a frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotDetection {
+    pub pad: PadDetection,
+    /// Pose on the bed (midpoint, heading by equation 22).
+    pub pose: BedPose,
+    pub yellow_mm: BedPoint,
+    pub blue_mm: BedPoint,
+    /// Standard uncertainty of each coordinate of the midpoint, mm.
+    pub position_sigma_mm: f64,
+    /// Standard uncertainty of the heading, rad.
+    pub heading_sigma_rad: f64,
+    /// In [0, 1]: 1 for circles of exactly the expected area and distance.
+    pub quality: f64,
+}
+
+impl RobotDetection {
+    /// Midpoint of the raw circle centres, px.
+    pub fn pixel(&self) -> PixelPoint {
+        self.pad.midpoint_px()
+    }
+}
+
+/// Everything found in one full frame.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct FrameDetections {
+    pub robots: Vec<RobotDetection>,
+    /// Every accepted circle, paired or not.
+    pub circles: Vec<Circle>,
+    /// Seeds grown (a measure of the work done).
+    pub seeds: usize,
+    /// Whether the seed budget ran out before the scan ended.
+    pub truncated: bool,
+}
+
+/// Where the tracker expects a pad's circles (raw pixels).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PadPrediction {
+    pub yellow: PixelPoint,
+    pub blue: PixelPoint,
+    pub yellow_radius_px: f64,
+    pub blue_radius_px: f64,
+}
+
+/// The pad detector of one camera: its undistortion map, colours and limits.
+#[derive(Debug, Clone)]
+pub struct Detector {
+    camera: Camera,
+    pad: PadGeometry,
+    map: Arc<BedMap>,
+    classifier: Classifier,
+    config: DetectorConfig,
+    limits: CircleLimits,
+    pair_tolerance_mm: f64,
+    stride: usize,
+    min_radius_px: f64,
+}
+
+fn check_fraction(key: &str, value: f64, max: f64) -> Result<()> {
+    if value.is_finite() && value > 0.0 && value <= max {
+        Ok(())
+    } else {
+        Err(Error::Config {
+            key: key.to_owned(),
+            problem: format!("{value} is not in (0, {max}]"),
+        })
+    }
+}
+
+impl Detector {
+    /// Builds the detector (and the camera's undistortion map: about one
+    /// lens inversion per pixel, done once).
+    pub fn new(camera: Camera, pad: PadGeometry, config: DetectorConfig) -> Result<Self> {
+        config.colours.validate("colours")?;
+        check_fraction("area_tolerance", config.area_tolerance, 0.9)?;
+        check_fraction("radius_tolerance", config.radius_tolerance, 0.9)?;
+        if !(config.max_roundness.is_finite() && config.max_roundness >= 1.0) {
+            return Err(Error::Config {
+                key: "max_roundness".into(),
+                problem: format!("{} is not ≥ 1", config.max_roundness),
+            });
+        }
+        let pair_tolerance_mm = config
+            .pair_tolerance_mm
+            .unwrap_or(DEFAULT_PAIR_TOLERANCE_FRACTION * pad.centre_distance_mm);
+        check_fraction("pair_tolerance_mm", pair_tolerance_mm, pad.centre_distance_mm)?;
+        let map = BedMap::new(&camera)?;
+        let radius_mm = 0.5 * pad.circle_diameter_mm;
+        // Smallest expected radius over a survey grid of the image.
+        let mut min_radius_px = f64::INFINITY;
+        for j in 0..=RADIUS_SURVEY_STEPS {
+            for i in 0..=RADIUS_SURVEY_STEPS {
+                let u = (i * (map.width() - 1)) / RADIUS_SURVEY_STEPS;
+                let v = (j * (map.height() - 1)) / RADIUS_SURVEY_STEPS;
+                let mm = map.mm_per_px(u, v);
+                if mm > 0.0 {
+                    min_radius_px = min_radius_px.min(radius_mm / mm);
+                }
+            }
+        }
+        if !min_radius_px.is_finite() {
+            return Err(Error::Config {
+                key: "camera".into(),
+                problem: "no pixel of the image maps onto the bed".into(),
+            });
+        }
+        let stride = match config.stride_px {
+            Some(s) if s >= 1 => s as usize,
+            Some(_) => {
+                return Err(Error::Config {
+                    key: "stride_px".into(),
+                    problem: "must be at least 1".into(),
+                });
+            }
+            None => ((min_radius_px * STRIDE_PER_MIN_RADIUS).floor() as usize).max(1),
+        };
+        Ok(Self {
+            classifier: Classifier::new(&config.colours),
+            limits: CircleLimits {
+                radius_mm,
+                area_tolerance: config.area_tolerance,
+                radius_tolerance: config.radius_tolerance,
+                max_roundness: config.max_roundness,
+            },
+            camera,
+            pad,
+            map: Arc::new(map),
+            config,
+            pair_tolerance_mm,
+            stride,
+            min_radius_px,
+        })
+    }
+
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    pub fn pad(&self) -> &PadGeometry {
+        &self.pad
+    }
+
+    pub fn config(&self) -> &DetectorConfig {
+        &self.config
+    }
+
+    pub fn classifier(&self) -> &Classifier {
+        &self.classifier
+    }
+
+    /// Grid stride of the full-frame scan, px.
+    pub fn stride_px(&self) -> usize {
+        self.stride
+    }
+
+    /// Smallest circle radius the calibration predicts in the image, px.
+    pub fn min_radius_px(&self) -> f64 {
+        self.min_radius_px
+    }
+
+    /// Accepted |yellow–blue distance − centre distance|, mm.
+    pub fn pair_tolerance_mm(&self) -> f64 {
+        self.pair_tolerance_mm
+    }
+
+    fn check_image(&self, image: &ImageBgr8) -> Result<()> {
+        if image.width != self.camera.width || image.height != self.camera.height {
+            return Err(Error::ImageSize {
+                width: image.width,
+                height: image.height,
+                expected_width: self.camera.width,
+                expected_height: self.camera.height,
+            });
+        }
+        let needed = 3 * image.width as usize * image.height as usize;
+        if image.data.len() != needed {
+            return Err(Error::ImageData {
+                width: image.width,
+                height: image.height,
+                bytes: image.data.len(),
+                needed,
+            });
+        }
+        Ok(())
+    }
+
+    fn finder<'a>(&'a self, image: &'a ImageBgr8) -> CircleFinder<'a> {
+        CircleFinder::new(image, &self.classifier, &self.map, &self.camera, self.limits)
+    }
+
+    /// Finds every robot in a full frame.
+    pub fn detect(&self, image: &ImageBgr8) -> Result<FrameDetections> {
+        self.check_image(image)?;
+        let finder = self.finder(image);
+        let mut out = FrameDetections::default();
+        let mut rejected: Vec<[i32; 4]> = Vec::new();
+        let offset = self.stride / 2;
+        let width = image.width as usize;
+        'scan: for v in (offset..image.height as usize).step_by(self.stride) {
+            let row = &image.data[3 * v * width..3 * (v + 1) * width];
+            for u in (offset..width).step_by(self.stride) {
+                let i = 3 * u;
+                let Some(colour) = self.classifier.classify(row[i], row[i + 1], row[i + 2]) else {
+                    continue;
+                };
+                let (uf, vf) = (u as f64, v as f64);
+                let (ui, vi) = (u as i32, v as i32);
+                let known = out.circles.iter().any(|c| {
+                    let reach = c.radius_px + SKIP_MARGIN_PX;
+                    (c.raw.u - uf).powi(2) + (c.raw.v - vf).powi(2) < reach * reach
+                });
+                if known
+                    || rejected
+                        .iter()
+                        .any(|b| ui >= b[0] && ui <= b[2] && vi >= b[1] && vi <= b[3])
+                {
+                    continue;
+                }
+                if out.seeds >= self.config.max_seeds {
+                    out.truncated = true;
+                    break 'scan;
+                }
+                out.seeds += 1;
+                let Ok(coarse) = finder.coarse(colour, ui, vi) else {
+                    continue;
+                };
+                match finder.refine(colour, coarse.u, coarse.v, coarse.radius_px) {
+                    Ok(circle) => {
+                        let duplicate = out
+                            .circles
+                            .iter()
+                            .any(|c| c.raw.distance(&circle.raw) < c.radius_px.min(circle.radius_px));
+                        if !duplicate {
+                            out.circles.push(circle);
+                        }
+                    }
+                    Err(_) => rejected.push(coarse.explored),
+                }
+            }
+        }
+        out.robots = self.pair(&out.circles);
+        Ok(out)
+    }
+
+    /// Measures each predicted pad near its prediction; `None` where a
+    /// circle was not found there or the two do not form a pad.
+    pub fn detect_near(
+        &self,
+        image: &ImageBgr8,
+        predictions: &[PadPrediction],
+    ) -> Result<Vec<Option<RobotDetection>>> {
+        self.check_image(image)?;
+        let finder = self.finder(image);
+        Ok(predictions
+            .iter()
+            .map(|p| {
+                let yellow = self.find_near(&finder, PadColour::Yellow, p.yellow, p.yellow_radius_px)?;
+                let blue = self.find_near(&finder, PadColour::Blue, p.blue, p.blue_radius_px)?;
+                let error = (yellow.bed.distance(&blue.bed) - self.pad.centre_distance_mm).abs();
+                if error > self.pair_tolerance_mm {
+                    return None;
+                }
+                self.robot(&yellow, &blue)
+            })
+            .collect())
+    }
+
+    fn find_near(
+        &self,
+        finder: &CircleFinder<'_>,
+        colour: PadColour,
+        at: PixelPoint,
+        radius_px: f64,
+    ) -> Option<Circle> {
+        let (ui, vi) = (at.u.round() as i32, at.v.round() as i32);
+        if !(at.u.is_finite() && at.v.is_finite()) || ui < 0 || vi < 0 || ui >= finder.width || vi >= finder.height {
+            return None;
+        }
+        let r = if radius_px.is_finite() && radius_px > 1.0 {
+            radius_px
+        } else {
+            finder.expected_radius_px(ui, vi)
+        };
+        if finder.is(colour, ui, vi) {
+            if let Ok(c) = finder.refine(colour, at.u, at.v, r) {
+                return Some(c);
+            }
+        }
+        // The prediction missed the colour: a small ring search around it.
+        const SEARCH_RINGS: [(f64, usize); 2] = [(0.5, 6), (1.0, 12)];
+        for (scale, n) in SEARCH_RINGS {
+            for k in 0..n {
+                let phi = std::f64::consts::TAU * k as f64 / n as f64;
+                let u = (at.u + scale * r * phi.cos()).round() as i32;
+                let v = (at.v + scale * r * phi.sin()).round() as i32;
+                if u < 0 || v < 0 || u >= finder.width || v >= finder.height || !finder.is(colour, u, v) {
+                    continue;
+                }
+                if let Ok(coarse) = finder.coarse(colour, u, v) {
+                    if let Ok(c) = finder.refine(colour, coarse.u, coarse.v, coarse.radius_px) {
+                        return Some(c);
+                    }
+                }
+            }
+        }
+        None
+    }
+
+    /// One robot from its two circles.
+    fn robot(&self, yellow: &Circle, blue: &Circle) -> Option<RobotDetection> {
+        let pose = pose_from_centres(yellow.bed, blue.bed).ok()?;
+        let distance = yellow.bed.distance(&blue.bed);
+        let pair_error = (distance - self.pad.centre_distance_mm).abs();
+        let area_dev = (yellow.area_ratio - 1.0).abs().max((blue.area_ratio - 1.0).abs());
+        let quality = (1.0 - area_dev / self.limits.area_tolerance)
+            .min(1.0 - pair_error / self.pair_tolerance_mm)
+            .clamp(0.0, 1.0);
+        let var = yellow.sigma_mm.powi(2) + blue.sigma_mm.powi(2);
+        let detection = |c: &Circle| CircleDetection {
+            colour: c.colour,
+            centre: c.raw,
+            centre_sigma_px: c.sigma_px,
+            radius_px: c.radius_px,
+            area_px: c.area_px,
+        };
+        Some(RobotDetection {
+            pad: PadDetection {
+                yellow: detection(yellow),
+                blue: detection(blue),
+            },
+            pose,
+            yellow_mm: yellow.bed,
+            blue_mm: blue.bed,
+            position_sigma_mm: 0.5 * var.sqrt(),
+            heading_sigma_rad: var.sqrt() / distance.max(1.0),
+            quality,
+        })
+    }
+
+    /// Pairs yellow and blue circles as one assignment that maximises the
+    /// number of pads first and then minimises Σ |distance − centre distance|.
+    pub fn pair(&self, circles: &[Circle]) -> Vec<RobotDetection> {
+        let yellow: Vec<&Circle> = circles.iter().filter(|c| c.colour == PadColour::Yellow).collect();
+        let blue: Vec<&Circle> = circles.iter().filter(|c| c.colour == PadColour::Blue).collect();
+        if yellow.is_empty() || blue.is_empty() {
+            return Vec::new();
+        }
+        let tol = self.pair_tolerance_mm;
+        // Each valid pair weighs more than the whole cost range, so more
+        // pairs always win.
+        let base = tol * (yellow.len().min(blue.len()) as f64 + 1.0);
+        let weight = |y: &Circle, b: &Circle| -> i64 {
+            let err = (y.bed.distance(&b.bed) - self.pad.centre_distance_mm).abs();
+            if err <= tol { ((base - err) * WEIGHT_SCALE).round() as i64 } else { 0 }
+        };
+        let transpose = yellow.len() > blue.len();
+        let (rows, cols) = if transpose { (&blue, &yellow) } else { (&yellow, &blue) };
+        let matrix = Matrix::from_fn(rows.len(), cols.len(), |(i, j)| {
+            if transpose { weight(cols[j], rows[i]) } else { weight(rows[i], cols[j]) }
+        });
+        let (_, assignment) = kuhn_munkres(&matrix);
+        let mut robots: Vec<RobotDetection> = assignment
+            .iter()
+            .enumerate()
+            .filter(|&(i, &j)| matrix[(i, j)] > 0)
+            .filter_map(|(i, &j)| {
+                let (y, b) = if transpose { (cols[j], rows[i]) } else { (rows[i], cols[j]) };
+                self.robot(y, b)
+            })
+            .collect();
+        robots.sort_by(|a, b| a.pose.x_mm.total_cmp(&b.pose.x_mm).then(a.pose.y_mm.total_cmp(&b.pose.y_mm)));
+        robots
+    }
+}

@@ -1,0 +1,35 @@
+//! padtrack's vision pipeline: from a 768×576 BGR frame to the sub-pixel
+//! centre of every pad circle, the pose of every robot and stable
+//! identities over a sequence. No OpenCV: it works on
+//! [`padtrack_types::ImageBgr8`] directly.
+//!
+//! - [`colour`]: brightness-invariant colour classes, the colours file;
+//! - [`map`]: per-camera undistortion map (bed footprint of every pixel);
+//! - [`circle`]: on-demand chord growth and the soft-mask bed centroid;
+//! - [`detector`]: sparse full-frame scan, regions of interest, pairing;
+//! - [`tracker`]: constant-velocity prediction and global assignment;
+//! - [`calibrate`]: fitting the colours file from frames with known pads.
+//!
+//! The pipeline is described with its maths in `docs/vision.md`.
+
+pub mod calibrate;
+pub mod circle;
+pub mod colour;
+pub mod detector;
+mod error;
+pub mod map;
+pub mod tracker;
+
+#[cfg(test)]
+mod testimage;
+
+pub use calibrate::{ColourFit, ColourMargin, fit_colours};
+pub use circle::{Circle, Reject};
+pub use colour::{Classifier, ColourClass, ColourModel};
+pub use detector::{Detector, DetectorConfig, FrameDetections, PadPrediction, RobotDetection};
+pub use error::{Error, Result};
+pub use map::BedMap;
+pub use tracker::{TrackStep, TrackedRobot, Tracker, TrackerConfig};
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,189 @@
+//! The per-camera undistortion map: where every raw pixel's footprint lies
+//! on the bed, and how large it is there.
+//!
+//! A raw pixel (u, v) covers the square [u ± ½] × [v ± ½] of the sensor; the
+//! lens and the floor mapping carry that square to a small quadrilateral on
+//! the bed. The map stores, per row, prefix sums of the quadrilateral's area
+//! A and of its first moments A·x and A·y (bed millimetres), so that
+//!
+//! ```text
+//! Σ_{u0 ≤ u < u1} A,  Σ A·x,  Σ A·y  =  P[u1] − P[u0]
+//! ```
+//!
+//! costs one subtraction for any span of a row, and single-pixel values are
+//! differences of neighbours. A disc's centroid computed with these weights
+//! is the centroid *on the bed*, which for a circle is its centre: this is
+//! what removes the lens bias at the margins (a centroid in raw pixels is
+//! pulled toward the image centre by barrel distortion).
+
+use padtrack_geometry::Camera;
+use padtrack_types::PixelPoint;
+
+use crate::error::Result;
+
+/// Row-wise prefix sums of each raw pixel's bed footprint.
+#[derive(Debug, Clone)]
+pub struct BedMap {
+    width: usize,
+    height: usize,
+    /// Prefix sums per row, `width + 1` entries each: area (mm²).
+    area: Vec<f64>,
+    /// Prefix sums of area × bed x (mm³).
+    moment_x: Vec<f64>,
+    /// Prefix sums of area × bed y (mm³).
+    moment_y: Vec<f64>,
+}
+
+/// Signed area and centroid of a quadrilateral (shoelace formula).
+fn quad_area_centroid(p: [[f64; 2]; 4]) -> (f64, [f64; 2]) {
+    let mut a = 0.0;
+    let mut cx = 0.0;
+    let mut cy = 0.0;
+    for i in 0..4 {
+        let [x0, y0] = p[i];
+        let [x1, y1] = p[(i + 1) % 4];
+        let cross = x0 * y1 - x1 * y0;
+        a += cross;
+        cx += (x0 + x1) * cross;
+        cy += (y0 + y1) * cross;
+    }
+    let a = 0.5 * a;
+    if a.abs() < f64::MIN_POSITIVE {
+        let mean = |k: usize| 0.25 * (p[0][k] + p[1][k] + p[2][k] + p[3][k]);
+        return (0.0, [mean(0), mean(1)]);
+    }
+    (a, [cx / (6.0 * a), cy / (6.0 * a)])
+}
+
+impl BedMap {
+    /// Builds the map of a camera (one lens inversion per pixel corner).
+    /// Corners that cannot be mapped give their pixels zero area, so they
+    /// never contribute to a centroid.
+    pub fn new(camera: &Camera) -> Result<Self> {
+        let width = camera.width as usize;
+        let height = camera.height as usize;
+        let corner_w = width + 1;
+        let mut corners: Vec<Option<[f64; 2]>> = Vec::with_capacity(corner_w * (height + 1));
+        for v in 0..=height {
+            for u in 0..=width {
+                let raw = PixelPoint::new(u as f64 - 0.5, v as f64 - 0.5);
+                corners.push(camera.raw_to_bed(raw).ok().map(|b| [b.x_mm, b.y_mm]));
+            }
+        }
+        let stride = width + 1;
+        let mut area = vec![0.0; stride * height];
+        let mut moment_x = vec![0.0; stride * height];
+        let mut moment_y = vec![0.0; stride * height];
+        for v in 0..height {
+            let (mut sa, mut sx, mut sy) = (0.0, 0.0, 0.0);
+            for u in 0..width {
+                let quad = [
+                    corners[v * corner_w + u],
+                    corners[v * corner_w + u + 1],
+                    corners[(v + 1) * corner_w + u + 1],
+                    corners[(v + 1) * corner_w + u],
+                ];
+                if let [Some(a), Some(b), Some(c), Some(d)] = quad {
+                    let (signed, [cx, cy]) = quad_area_centroid([a, b, c, d]);
+                    let a = signed.abs();
+                    if a.is_finite() && cx.is_finite() && cy.is_finite() {
+                        sa += a;
+                        sx += a * cx;
+                        sy += a * cy;
+                    }
+                }
+                let i = v * stride + u + 1;
+                area[i] = sa;
+                moment_x[i] = sx;
+                moment_y[i] = sy;
+            }
+        }
+        Ok(Self {
+            width,
+            height,
+            area,
+            moment_x,
+            moment_y,
+        })
+    }
+
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// (A, A·x, A·y) of one pixel; the caller keeps (u, v) inside the image.
+    #[inline(always)]
+    pub fn pixel(&self, u: usize, v: usize) -> (f64, f64, f64) {
+        let i = v * (self.width + 1) + u;
+        (
+            self.area[i + 1] - self.area[i],
+            self.moment_x[i + 1] - self.moment_x[i],
+            self.moment_y[i + 1] - self.moment_y[i],
+        )
+    }
+
+    /// (ΣA, ΣA·x, ΣA·y) over the pixels `u0..u1` of row `v`.
+    #[inline(always)]
+    pub fn span(&self, v: usize, u0: usize, u1: usize) -> (f64, f64, f64) {
+        let row = v * (self.width + 1);
+        let (a, b) = (row + u0, row + u1);
+        (
+            self.area[b] - self.area[a],
+            self.moment_x[b] - self.moment_x[a],
+            self.moment_y[b] - self.moment_y[a],
+        )
+    }
+
+    /// Bed footprint area of one pixel, mm² (0 where unmappable).
+    pub fn pixel_area(&self, u: usize, v: usize) -> f64 {
+        self.pixel(u, v).0
+    }
+
+    /// Bed point at the centroid of one pixel's footprint, mm.
+    pub fn pixel_bed(&self, u: usize, v: usize) -> Option<[f64; 2]> {
+        let (a, ax, ay) = self.pixel(u, v);
+        (a > 0.0).then(|| [ax / a, ay / a])
+    }
+
+    /// Mean mm per raw pixel at a pixel: √(footprint area).
+    pub fn mm_per_px(&self, u: usize, v: usize) -> f64 {
+        self.pixel_area(u, v).sqrt()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use padtrack_geometry::{Distortion, LensModel};
+
+    #[test]
+    fn paper_camera_has_uniform_pixels() {
+        let map = BedMap::new(&Camera::default()).unwrap();
+        let (a, ax, ay) = map.pixel(100, 475);
+        assert!((a - 3.229 * 3.177).abs() < 1e-9);
+        assert!((ax / a - 322.9).abs() < 1e-9 && (ay / a - 317.7).abs() < 1e-9);
+        let (sa, _, _) = map.span(10, 5, 15);
+        assert!((sa - 10.0 * a).abs() < 1e-8);
+    }
+
+    #[test]
+    fn barrel_lens_makes_margin_pixels_larger() {
+        let camera = Camera {
+            lens: Some(
+                LensModel::new(700.0, 700.0, 384.0, 288.0, Distortion::PlumbBob([-0.3, 0.1, 0.0, 0.0, 0.0]))
+                    .unwrap(),
+            ),
+            ..Camera::default()
+        };
+        let map = BedMap::new(&camera).unwrap();
+        assert!(map.mm_per_px(5, 5) > 1.1 * map.mm_per_px(384, 288));
+        // The footprint centroid lies where the camera maps the pixel centre.
+        let [x, y] = map.pixel_bed(20, 30).unwrap();
+        let b = camera.raw_to_bed(PixelPoint::new(20.0, 30.0)).unwrap();
+        assert!((x - b.x_mm).abs() < 0.01 && (y - b.y_mm).abs() < 0.01);
+    }
+}

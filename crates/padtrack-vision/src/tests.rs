@@ -1,0 +1,338 @@
+//! Unit tests of the whole detector on rendered scenes.
+
+use padtrack_geometry::{Camera, Distortion, LensModel, PadGeometry, wrap_angle};
+use padtrack_types::{BedPose, ImageBgr8, PadColour};
+use proptest::prelude::*;
+
+use crate::detector::{Detector, DetectorConfig, RobotDetection};
+use crate::testimage::{Scene, centres, render};
+use crate::tracker::{Tracker, TrackerConfig};
+
+fn paper_detector() -> Detector {
+    Detector::new(Camera::default(), PadGeometry::default(), DetectorConfig::default()).unwrap()
+}
+
+fn wide_lens_camera() -> Camera {
+    Camera {
+        lens: Some(
+            LensModel::new(760.0, 760.0, 384.0, 288.0, Distortion::PlumbBob([-0.28, 0.09, 0.0, 0.0, 0.0]))
+                .unwrap(),
+        ),
+        ..Camera::default()
+    }
+}
+
+fn nearest<'a>(found: &'a [RobotDetection], truth: &BedPose) -> &'a RobotDetection {
+    found
+        .iter()
+        .min_by(|a, b| {
+            a.pose
+                .position()
+                .distance(&truth.position())
+                .total_cmp(&b.pose.position().distance(&truth.position()))
+        })
+        .expect("at least one robot")
+}
+
+/// Asserts one detection per truth pose within the given errors.
+fn assert_matches(found: &[RobotDetection], truth: &[BedPose], pos_mm: f64, theta_rad: f64) {
+    assert_eq!(found.len(), truth.len(), "found {found:#?}");
+    let pad = PadGeometry::default();
+    for t in truth {
+        let d = nearest(found, t);
+        let err = d.pose.position().distance(&t.position());
+        let dtheta = wrap_angle(d.pose.theta_rad - t.theta_rad).abs();
+        assert!(err < pos_mm, "position error {err} mm for {t:?}: {d:?}");
+        assert!(dtheta < theta_rad, "heading error {dtheta} rad for {t:?}");
+        let (y, b) = centres(t, &pad);
+        assert!(d.yellow_mm.distance(&y) < 5.0 && d.blue_mm.distance(&b) < 5.0, "cross-paired");
+    }
+}
+
+fn four_robots() -> Vec<BedPose> {
+    vec![
+        BedPose::new(400.0, 300.0, 0.3),
+        BedPose::new(1300.0, 900.0, -2.0),
+        BedPose::new(2000.0, 1400.0, 3.1),
+        BedPose::new(700.0, 1500.0, 1.57),
+    ]
+}
+
+#[test]
+fn finds_four_robots_precisely() {
+    let det = paper_detector();
+    let pad = PadGeometry::default();
+    let scene = Scene {
+        robots: four_robots(),
+        ..Scene::default()
+    };
+    let image = render(det.camera(), &pad, &scene);
+    let frame = det.detect(&image).unwrap();
+    assert_matches(&frame.robots, &scene.robots, 0.15, 0.004);
+    for r in &frame.robots {
+        assert!(r.position_sigma_mm > 0.0 && r.position_sigma_mm < 0.2, "{r:?}");
+        assert!(r.quality > 0.5);
+        assert_eq!(r.pad.yellow.colour, PadColour::Yellow);
+    }
+}
+
+#[test]
+fn lens_margins_are_unbiased() {
+    let camera = wide_lens_camera();
+    let pad = PadGeometry::default();
+    let det = Detector::new(camera, pad, DetectorConfig::default()).unwrap();
+    // Robots near the corners, where barrel distortion is strongest.
+    let corner = |u: f64, v: f64, theta: f64| {
+        let p = camera
+            .raw_to_bed(padtrack_types::PixelPoint::new(u, v))
+            .unwrap();
+        BedPose::new(p.x_mm, p.y_mm, theta)
+    };
+    let robots = vec![corner(60.0, 60.0, 0.4), corner(700.0, 520.0, 2.5), corner(60.0, 500.0, -1.0)];
+    let scene = Scene {
+        robots: robots.clone(),
+        noise_sigma: 0.0,
+        ..Scene::default()
+    };
+    let image = render(&camera, &pad, &scene);
+    let frame = det.detect(&image).unwrap();
+    assert_matches(&frame.robots, &robots, 0.1, 0.003);
+}
+
+#[test]
+fn brightness_and_vignetting_change_nothing() {
+    let det = paper_detector();
+    let pad = PadGeometry::default();
+    for (brightness, vignetting) in [(0.7, 0.0), (1.3, 0.0), (1.0, 0.35), (0.7, 0.35)] {
+        let scene = Scene {
+            robots: four_robots(),
+            brightness,
+            vignetting,
+            ..Scene::default()
+        };
+        let image = render(det.camera(), &pad, &scene);
+        let frame = det.detect(&image).unwrap();
+        assert_matches(&frame.robots, &scene.robots, 0.2, 0.005);
+    }
+}
+
+#[test]
+fn side_by_side_robots_never_cross_pair() {
+    let det = paper_detector();
+    let pad = PadGeometry::default();
+    // Bodies 170 mm wide, 10 mm apart, pads parallel.
+    let robots = vec![BedPose::new(1000.0, 800.0, 0.0), BedPose::new(1000.0, 980.0, 0.0)];
+    let scene = Scene {
+        robots: robots.clone(),
+        ..Scene::default()
+    };
+    let image = render(det.camera(), &pad, &scene);
+    assert_matches(&det.detect(&image).unwrap().robots, &robots, 0.2, 0.005);
+}
+
+#[test]
+fn clutter_and_lone_circles_make_no_robot() {
+    let det = paper_detector();
+    let pad = PadGeometry::default();
+    let scene = Scene {
+        robots: vec![BedPose::new(1200.0, 900.0, 1.0)],
+        discs: vec![
+            // A lone yellow disc of the right size, a big blue disc, a small one.
+            (padtrack_types::BedPoint::new(300.0, 300.0), 32.5, crate::testimage::YELLOW_BGR),
+            (padtrack_types::BedPoint::new(2000.0, 400.0), 60.0, crate::testimage::BLUE_BGR),
+            (padtrack_types::BedPoint::new(1800.0, 1400.0), 15.0, crate::testimage::BLUE_BGR),
+        ],
+        ..Scene::default()
+    };
+    let image = render(det.camera(), &pad, &scene);
+    let frame = det.detect(&image).unwrap();
+    assert_matches(&frame.robots, &scene.robots, 0.2, 0.005);
+}
+
+#[test]
+fn pad_cut_by_the_border_is_not_reported() {
+    let det = paper_detector();
+    let pad = PadGeometry::default();
+    // Yellow circle half outside the left edge.
+    let robots = vec![BedPose::new(10.0, 900.0, std::f64::consts::PI), BedPose::new(1200.0, 900.0, 0.0)];
+    let scene = Scene {
+        robots,
+        ..Scene::default()
+    };
+    let image = render(det.camera(), &pad, &scene);
+    let frame = det.detect(&image).unwrap();
+    assert_eq!(frame.robots.len(), 1);
+    assert!((frame.robots[0].pose.x_mm - 1200.0).abs() < 1.0);
+}
+
+#[test]
+fn blank_and_noise_frames_have_no_robot() {
+    let det = paper_detector();
+    let black = ImageBgr8::new(768, 576);
+    let white = ImageBgr8 {
+        data: vec![255; 768 * 576 * 3],
+        ..black.clone()
+    };
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let noise = ImageBgr8 {
+        data: (0..768 * 576 * 3).map(|_| rng.random::<u8>()).collect(),
+        ..black.clone()
+    };
+    for image in [black, white, noise] {
+        assert!(det.detect(&image).unwrap().robots.is_empty());
+    }
+}
+
+#[test]
+fn wrong_image_size_is_an_error() {
+    let det = paper_detector();
+    let msg = det.detect(&ImageBgr8::new(640, 480)).unwrap_err().to_string();
+    assert!(msg.contains("640x480") && msg.contains("768x576"), "{msg}");
+    let bad = ImageBgr8 {
+        width: 768,
+        height: 576,
+        data: vec![0; 10],
+    };
+    assert!(det.detect(&bad).is_err());
+}
+
+#[test]
+fn tracker_keeps_ids_through_a_gap_and_gives_new_ids_to_new_robots() {
+    let det = paper_detector();
+    let pad = PadGeometry::default();
+    let mut tracker = Tracker::new(TrackerConfig::default(), &[]).unwrap();
+    let frame_ns = 40_000_000u64;
+    let mut ids = Vec::new();
+    for k in 0..12u64 {
+        let t = k as f64 * 0.04;
+        let mut robots = vec![
+            BedPose::new(500.0 + 200.0 * t, 500.0, 0.0),
+            BedPose::new(1500.0, 800.0 + 150.0 * t, 1.5),
+        ];
+        // Robot 2 vanishes for frames 4..8 (0.16 s); a third appears at 9.
+        if (4..8).contains(&k) {
+            robots.pop();
+        }
+        if k >= 9 {
+            robots.push(BedPose::new(2000.0, 300.0, -1.0));
+        }
+        let scene = Scene {
+            robots: robots.clone(),
+            seed: k,
+            ..Scene::default()
+        };
+        let image = render(det.camera(), &pad, &scene);
+        let step = tracker.process(&det, &image, k * frame_ns).unwrap();
+        assert_eq!(step.robots.len(), robots.len(), "frame {k}");
+        let mut frame_ids = Vec::new();
+        for truth in &robots {
+            let r = step
+                .robots
+                .iter()
+                .find(|r| r.detection.pose.position().distance(&truth.position()) < 1.0)
+                .expect("every robot tracked");
+            frame_ids.push(r.id);
+        }
+        ids.push(frame_ids);
+    }
+    let first = ids[0].clone();
+    for (k, frame_ids) in ids.iter().enumerate() {
+        assert_eq!(frame_ids[0], first[0], "frame {k}");
+        if frame_ids.len() > 1 && !(4..8).contains(&k) {
+            assert_eq!(frame_ids[1], first[1], "robot 2 keeps its id, frame {k}");
+        }
+    }
+    let newcomer = ids[11][2];
+    assert!(!first.contains(&newcomer));
+}
+
+#[test]
+fn named_robots_take_their_names_by_start_position() {
+    use padtrack_geometry::RobotSpec;
+    use padtrack_types::BedPoint;
+    let det = paper_detector();
+    let pad = PadGeometry::default();
+    let specs = [
+        RobotSpec {
+            name: "alpha".into(),
+            start: Some(BedPoint::new(1500.0, 800.0)),
+        },
+        RobotSpec {
+            name: "beta".into(),
+            start: Some(BedPoint::new(500.0, 500.0)),
+        },
+    ];
+    let mut tracker = Tracker::new(TrackerConfig::default(), &specs).unwrap();
+    let scene = Scene {
+        robots: vec![BedPose::new(510.0, 490.0, 0.0), BedPose::new(1490.0, 810.0, 1.0)],
+        ..Scene::default()
+    };
+    let image = render(det.camera(), &pad, &scene);
+    let step = tracker.process(&det, &image, 0).unwrap();
+    assert_eq!(step.robots.len(), 2);
+    let by_x = |x: f64| step.robots.iter().find(|r| (r.detection.pose.x_mm - x).abs() < 20.0).unwrap();
+    assert_eq!(by_x(510.0).name.as_deref(), Some("beta"));
+    assert_eq!(by_x(510.0).id.0, 2);
+    assert_eq!(by_x(1490.0).name.as_deref(), Some("alpha"));
+}
+
+#[test]
+fn roi_tracking_matches_full_frame() {
+    let det = paper_detector();
+    let pad = PadGeometry::default();
+    let mut tracker = Tracker::new(TrackerConfig::default(), &[]).unwrap();
+    let mut roi_frames = 0;
+    for k in 0..6u64 {
+        let t = k as f64 * 0.04;
+        let robots: Vec<BedPose> = four_robots()
+            .into_iter()
+            .map(|p| BedPose::new(p.x_mm + 250.0 * t * p.theta_rad.cos(), p.y_mm + 250.0 * t * p.theta_rad.sin(), p.theta_rad))
+            .collect();
+        let scene = Scene {
+            robots: robots.clone(),
+            seed: 100 + k,
+            ..Scene::default()
+        };
+        let image = render(det.camera(), &pad, &scene);
+        let step = tracker.process(&det, &image, k * 40_000_000).unwrap();
+        roi_frames += usize::from(!step.full_frame);
+        let full = det.detect(&image).unwrap();
+        assert_eq!(step.robots.len(), 4);
+        for r in &step.robots {
+            let f = nearest(&full.robots, &r.detection.pose);
+            assert!(f.pose.position().distance(&r.detection.pose.position()) < 0.02, "frame {k}");
+        }
+    }
+    assert!(roi_frames >= 4, "ROI mode used in {roi_frames} of 6 frames");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+    #[test]
+    fn random_images_never_panic(seed in any::<u64>(), blocky in any::<bool>()) {
+        use rand::{Rng, SeedableRng};
+        let det = paper_detector();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut image = ImageBgr8::new(768, 576);
+        if blocky {
+            // Random coloured rectangles: runs, edges and plateaus.
+            for _ in 0..40 {
+                let (u0, v0) = (rng.random_range(0..768usize), rng.random_range(0..576usize));
+                let (du, dv) = (rng.random_range(1..120usize), rng.random_range(1..120usize));
+                let c: [u8; 3] = rng.random();
+                for v in v0..(v0 + dv).min(576) {
+                    for u in u0..(u0 + du).min(768) {
+                        image.data[3 * (v * 768 + u)..3 * (v * 768 + u) + 3].copy_from_slice(&c);
+                    }
+                }
+            }
+        } else {
+            rng.fill(&mut image.data[..]);
+        }
+        let frame = det.detect(&image).unwrap();
+        prop_assert!(frame.seeds <= det.config().max_seeds);
+        let mut tracker = Tracker::new(TrackerConfig::default(), &[]).unwrap();
+        tracker.process(&det, &image, 0).unwrap();
+    }
+}

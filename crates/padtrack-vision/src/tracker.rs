@@ -1,0 +1,379 @@
+//! Robot identities over a sequence.
+//!
+//! Each track predicts its robot with constant velocity (position and
+//! heading rate, smoothed with gain [`TrackerConfig::velocity_gain`]).
+//! Detections are assigned to tracks globally (Kuhn–Munkres on distance to
+//! the prediction, gated by `gate_mm + max_speed · time since last seen`).
+//! A track that finds no detection keeps its id for `keep_lost_ns` and gets
+//! it back when a detection reappears inside its (growing) gate; a detection
+//! no track takes starts a new track with a new id. Robots named in the
+//! calibration take ids 1…n in file order: a new track near a named robot's
+//! start position (or, for names without a start, the next unclaimed name)
+//! gets that name and id.
+//!
+//! Speed: while every track was seen in the previous frame, only regions of
+//! interest around the predictions are searched; the full frame is searched
+//! when a track is missing, when an ROI fails, and every
+//! `full_frame_every` frames (to see robots that entered).
+//!
+//! Time is passed in (`capture_ns`), never read.
+
+use padtrack_geometry::{RobotSpec, wrap_angle};
+use padtrack_types::{BedPoint, Nanos, RobotId, RobotPose};
+use pathfinding::prelude::{Matrix, kuhn_munkres};
+
+use crate::detector::{Detector, PadPrediction, RobotDetection};
+use crate::error::{Error, Result};
+
+/// Default time a lost robot keeps its id, ns (2 s).
+pub const DEFAULT_KEEP_LOST_NS: Nanos = 2_000_000_000;
+/// Default full-frame search period, frames.
+pub const DEFAULT_FULL_FRAME_EVERY: u32 = 10;
+/// Default gate around a prediction, mm.
+pub const DEFAULT_GATE_MM: f64 = 60.0;
+/// Default speed bound that grows the gate of a lost track, mm/s (twice
+/// the robots' 0.3 m/s top speed).
+pub const DEFAULT_MAX_SPEED_MM_PER_S: f64 = 600.0;
+/// Default smoothing gain of the velocity estimate.
+pub const DEFAULT_VELOCITY_GAIN: f64 = 0.5;
+/// Distance within which a new track takes a named robot's start, mm.
+pub const DEFAULT_START_GATE_MM: f64 = 150.0;
+/// Two ROI detections closer than this are the same robot, mm.
+const SAME_ROBOT_MM: f64 = 20.0;
+/// Integer scale of assignment weights.
+const WEIGHT_SCALE: f64 = 1000.0;
+
+/// Settings of a [`Tracker`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackerConfig {
+    pub keep_lost_ns: Nanos,
+    pub full_frame_every: u32,
+    pub gate_mm: f64,
+    pub max_speed_mm_per_s: f64,
+    pub velocity_gain: f64,
+    pub start_gate_mm: f64,
+}
+
+impl Default for TrackerConfig {
+    fn default() -> Self {
+        Self {
+            keep_lost_ns: DEFAULT_KEEP_LOST_NS,
+            full_frame_every: DEFAULT_FULL_FRAME_EVERY,
+            gate_mm: DEFAULT_GATE_MM,
+            max_speed_mm_per_s: DEFAULT_MAX_SPEED_MM_PER_S,
+            velocity_gain: DEFAULT_VELOCITY_GAIN,
+            start_gate_mm: DEFAULT_START_GATE_MM,
+        }
+    }
+}
+
+/// A robot seen in the current frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackedRobot {
+    pub id: RobotId,
+    pub name: Option<String>,
+    pub detection: RobotDetection,
+    /// Estimated velocity, mm/s.
+    pub velocity_mm_per_s: [f64; 2],
+}
+
+impl TrackedRobot {
+    /// As the shared pose type.
+    pub fn to_robot_pose(&self, capture_ns: Nanos) -> RobotPose {
+        RobotPose {
+            id: Some(self.id),
+            name: self.name.clone(),
+            pose: self.detection.pose,
+            pixel: self.detection.pixel(),
+            quality: self.detection.quality,
+            capture_ns,
+        }
+    }
+}
+
+/// The result of one tracked frame.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct TrackStep {
+    /// Robots seen in this frame, by id.
+    pub robots: Vec<TrackedRobot>,
+    /// Whether the full frame was searched (else only regions of interest).
+    pub full_frame: bool,
+}
+
+#[derive(Debug, Clone)]
+struct Track {
+    id: RobotId,
+    name: Option<String>,
+    last: RobotDetection,
+    last_seen_ns: Nanos,
+    velocity: [f64; 2],
+    omega: f64,
+    /// Seen in the most recent frame.
+    fresh: bool,
+}
+
+impl Track {
+    fn dt_s(&self, now: Nanos) -> f64 {
+        now.saturating_sub(self.last_seen_ns) as f64 * 1e-9
+    }
+
+    fn predict(&self, now: Nanos) -> (BedPoint, f64) {
+        let dt = self.dt_s(now);
+        let p = self.last.pose;
+        (
+            BedPoint::new(p.x_mm + self.velocity[0] * dt, p.y_mm + self.velocity[1] * dt),
+            wrap_angle(p.theta_rad + self.omega * dt),
+        )
+    }
+}
+
+/// Keeps robot identities over a sequence of frames.
+#[derive(Debug, Clone)]
+pub struct Tracker {
+    config: TrackerConfig,
+    specs: Vec<RobotSpec>,
+    claimed: Vec<bool>,
+    tracks: Vec<Track>,
+    next_id: u32,
+    frames_since_full: u32,
+    last_ns: Option<Nanos>,
+}
+
+impl Tracker {
+    /// A tracker; `robots` are the calibration's named robots.
+    pub fn new(config: TrackerConfig, robots: &[RobotSpec]) -> Result<Self> {
+        let positive = |key: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(Error::Config {
+                    key: key.to_owned(),
+                    problem: format!("{v} is not a positive number"),
+                })
+            }
+        };
+        positive("gate_mm", config.gate_mm)?;
+        positive("max_speed_mm_per_s", config.max_speed_mm_per_s)?;
+        positive("start_gate_mm", config.start_gate_mm)?;
+        if !(config.velocity_gain > 0.0 && config.velocity_gain <= 1.0) {
+            return Err(Error::Config {
+                key: "velocity_gain".into(),
+                problem: format!("{} is not in (0, 1]", config.velocity_gain),
+            });
+        }
+        if config.full_frame_every == 0 {
+            return Err(Error::Config {
+                key: "full_frame_every".into(),
+                problem: "must be at least 1".into(),
+            });
+        }
+        Ok(Self {
+            config,
+            specs: robots.to_vec(),
+            claimed: vec![false; robots.len()],
+            tracks: Vec::new(),
+            next_id: robots.len() as u32 + 1,
+            frames_since_full: 0,
+            last_ns: None,
+        })
+    }
+
+    pub fn config(&self) -> &TrackerConfig {
+        &self.config
+    }
+
+    /// Ids of the tracks alive (seen within `keep_lost_ns`).
+    pub fn track_ids(&self) -> Vec<RobotId> {
+        self.tracks.iter().map(|t| t.id).collect()
+    }
+
+    /// Detects and tracks in one frame: regions of interest when every
+    /// track is fresh, the full frame otherwise (see the module docs).
+    pub fn process(&mut self, detector: &Detector, image: &padtrack_types::ImageBgr8, capture_ns: Nanos) -> Result<TrackStep> {
+        self.expire(capture_ns);
+        let periodic = self.frames_since_full + 1 >= self.config.full_frame_every;
+        let all_fresh = !self.tracks.is_empty() && self.tracks.iter().all(|t| t.fresh);
+        if all_fresh && !periodic {
+            let predictions = self.predictions(detector, capture_ns);
+            if let Some(predictions) = predictions {
+                let found = detector.detect_near(image, &predictions)?;
+                let detections: Option<Vec<RobotDetection>> = found.into_iter().collect();
+                if let Some(detections) = detections {
+                    let distinct = detections.iter().enumerate().all(|(i, a)| {
+                        detections[i + 1..]
+                            .iter()
+                            .all(|b| a.pose.position().distance(&b.pose.position()) > SAME_ROBOT_MM)
+                    });
+                    if distinct {
+                        self.frames_since_full += 1;
+                        return Ok(TrackStep {
+                            robots: self.update(detections, capture_ns),
+                            full_frame: false,
+                        });
+                    }
+                }
+            }
+        }
+        let frame = detector.detect(image)?;
+        self.frames_since_full = 0;
+        Ok(TrackStep {
+            robots: self.update(frame.robots, capture_ns),
+            full_frame: true,
+        })
+    }
+
+    fn predictions(&self, detector: &Detector, now: Nanos) -> Option<Vec<PadPrediction>> {
+        let camera = detector.camera();
+        self.tracks
+            .iter()
+            .map(|t| {
+                let (centre, theta) = t.predict(now);
+                let p = t.last.pose;
+                // Rotate the last circle offsets by the predicted turn.
+                let turn = wrap_angle(theta - p.theta_rad);
+                let (s, c) = turn.sin_cos();
+                let offset = |b: BedPoint| {
+                    let (dx, dy) = (b.x_mm - p.x_mm, b.y_mm - p.y_mm);
+                    BedPoint::new(centre.x_mm + c * dx - s * dy, centre.y_mm + s * dx + c * dy)
+                };
+                Some(PadPrediction {
+                    yellow: camera.bed_to_raw(offset(t.last.yellow_mm)).ok()?,
+                    blue: camera.bed_to_raw(offset(t.last.blue_mm)).ok()?,
+                    yellow_radius_px: t.last.pad.yellow.radius_px,
+                    blue_radius_px: t.last.pad.blue.radius_px,
+                })
+            })
+            .collect()
+    }
+
+    fn expire(&mut self, now: Nanos) {
+        let keep = self.config.keep_lost_ns;
+        self.tracks.retain(|t| now.saturating_sub(t.last_seen_ns) <= keep);
+    }
+
+    /// Assigns one frame's detections to the tracks (globally) and returns
+    /// the robots seen, by id. Detection-only callers can use this directly.
+    pub fn update(&mut self, detections: Vec<RobotDetection>, capture_ns: Nanos) -> Vec<TrackedRobot> {
+        if let Some(last) = self.last_ns {
+            if capture_ns < last {
+                // Time went backwards (a new sequence): start afresh.
+                self.tracks.clear();
+            }
+        }
+        self.last_ns = Some(capture_ns);
+        self.expire(capture_ns);
+        for t in &mut self.tracks {
+            t.fresh = false;
+        }
+        let mut taken = vec![false; detections.len()];
+        let mut seen: Vec<usize> = Vec::new();
+        if !self.tracks.is_empty() && !detections.is_empty() {
+            let gates: Vec<(BedPoint, f64)> = self
+                .tracks
+                .iter()
+                .map(|t| {
+                    let gate = self.config.gate_mm + self.config.max_speed_mm_per_s * t.dt_s(capture_ns);
+                    (t.predict(capture_ns).0, gate)
+                })
+                .collect();
+            let max_gate = gates.iter().map(|g| g.1).fold(0.0, f64::max);
+            let base = max_gate * (gates.len().min(detections.len()) as f64 + 1.0);
+            let weight = |ti: usize, di: usize| -> i64 {
+                let (p, gate) = gates[ti];
+                let d = p.distance(&detections[di].pose.position());
+                if d <= gate { ((base - d) * WEIGHT_SCALE).round() as i64 } else { 0 }
+            };
+            let transpose = self.tracks.len() > detections.len();
+            let matrix = if transpose {
+                Matrix::from_fn(detections.len(), self.tracks.len(), |(i, j)| weight(j, i))
+            } else {
+                Matrix::from_fn(self.tracks.len(), detections.len(), |(i, j)| weight(i, j))
+            };
+            let (_, assignment) = kuhn_munkres(&matrix);
+            for (i, &j) in assignment.iter().enumerate() {
+                if matrix[(i, j)] <= 0 {
+                    continue;
+                }
+                let (ti, di) = if transpose { (j, i) } else { (i, j) };
+                taken[di] = true;
+                self.refresh(ti, detections[di], capture_ns);
+                seen.push(ti);
+            }
+        }
+        for (di, detection) in detections.iter().enumerate() {
+            if !taken[di] {
+                let id_name = self.new_identity(detection.pose.position());
+                self.tracks.push(Track {
+                    id: id_name.0,
+                    name: id_name.1,
+                    last: *detection,
+                    last_seen_ns: capture_ns,
+                    velocity: [0.0; 2],
+                    omega: 0.0,
+                    fresh: true,
+                });
+                seen.push(self.tracks.len() - 1);
+            }
+        }
+        let mut robots: Vec<TrackedRobot> = seen
+            .into_iter()
+            .map(|ti| {
+                let t = &self.tracks[ti];
+                TrackedRobot {
+                    id: t.id,
+                    name: t.name.clone(),
+                    detection: t.last,
+                    velocity_mm_per_s: t.velocity,
+                }
+            })
+            .collect();
+        robots.sort_by_key(|r| r.id);
+        robots
+    }
+
+    fn refresh(&mut self, ti: usize, detection: RobotDetection, now: Nanos) {
+        let gain = self.config.velocity_gain;
+        let t = &mut self.tracks[ti];
+        let dt = t.dt_s(now);
+        if dt > 0.0 {
+            let p = t.last.pose;
+            let q = detection.pose;
+            let v = [(q.x_mm - p.x_mm) / dt, (q.y_mm - p.y_mm) / dt];
+            let w = wrap_angle(q.theta_rad - p.theta_rad) / dt;
+            for k in 0..2 {
+                t.velocity[k] += gain * (v[k] - t.velocity[k]);
+            }
+            t.omega += gain * (w - t.omega);
+        }
+        t.last = detection;
+        t.last_seen_ns = now;
+        t.fresh = true;
+    }
+
+    /// Id and name for a new track at a bed position.
+    fn new_identity(&mut self, at: BedPoint) -> (RobotId, Option<String>) {
+        // A named robot whose start is near, nearest first.
+        let mut best: Option<(usize, f64)> = None;
+        for (i, spec) in self.specs.iter().enumerate() {
+            if self.claimed[i] {
+                continue;
+            }
+            if let Some(start) = spec.start {
+                let d = start.distance(&at);
+                if d <= self.config.start_gate_mm && best.is_none_or(|(_, bd)| d < bd) {
+                    best = Some((i, d));
+                }
+            }
+        }
+        let chosen = best.map(|(i, _)| i).or_else(|| {
+            (0..self.specs.len()).find(|&i| !self.claimed[i] && self.specs[i].start.is_none())
+        });
+        if let Some(i) = chosen {
+            self.claimed[i] = true;
+            return (RobotId(i as u32 + 1), Some(self.specs[i].name.clone()));
+        }
+        let id = RobotId(self.next_id);
+        self.next_id += 1;
+        (id, None)
+    }
+}

@@ -1,0 +1,57 @@
+//! `padtrack pose --yellow U,V --blue U,V`: the pose of one pad, so the
+//! conventions of docs/frames.md can be checked by hand.
+
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use padtrack_types::PixelPoint;
+
+use super::common::CalibrationArgs;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Yellow circle centre in raw pixels, `U,V`.
+    #[arg(long, value_name = "U,V", value_parser = parse_pixel, allow_hyphen_values = true)]
+    yellow: PixelPoint,
+    /// Blue circle centre in raw pixels, `U,V`.
+    #[arg(long, value_name = "U,V", value_parser = parse_pixel, allow_hyphen_values = true)]
+    blue: PixelPoint,
+    #[command(flatten)]
+    calibration: CalibrationArgs,
+}
+
+/// Parses `U,V` into a pixel point.
+pub fn parse_pixel(text: &str) -> Result<PixelPoint, String> {
+    let (u, v) = text
+        .split_once(',')
+        .ok_or_else(|| format!("`{text}`: expected U,V (two numbers separated by a comma)"))?;
+    let parse = |s: &str, axis: &str| -> Result<f64, String> {
+        let x: f64 = s
+            .trim()
+            .parse()
+            .map_err(|_| format!("`{text}`: {axis} `{s}` is not a number"))?;
+        if x.is_finite() {
+            Ok(x)
+        } else {
+            Err(format!("`{text}`: {axis} is not finite"))
+        }
+    };
+    Ok(PixelPoint::new(parse(u, "U")?, parse(v, "V")?))
+}
+
+pub fn run(args: Args) -> Result<ExitCode> {
+    let (_, camera) = args.calibration.load()?;
+    let pose = camera
+        .pose_from_raw_centres(args.yellow, args.blue)
+        .context("cannot compute the pose")?;
+    let midpoint = args.yellow.midpoint(&args.blue);
+    let out = serde_json::json!({
+        "x_mm": pose.x_mm,
+        "y_mm": pose.y_mm,
+        "theta_rad": pose.theta_rad,
+        "u_px": midpoint.u,
+        "v_px": midpoint.v,
+    });
+    println!("{out}");
+    Ok(ExitCode::SUCCESS)
+}

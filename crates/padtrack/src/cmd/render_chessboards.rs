@@ -1,0 +1,321 @@
+//! `padtrack render-chessboards` (hidden): synthetic chessboard views seen
+//! through a known camera_info, for `calibrate`'s tests and the bundled
+//! samples in calibration/samples/.
+//!
+//! Each view is a planar board at a chosen pose. For every raw (distorted)
+//! pixel the renderer finds the ideal pinhole pixel (the lens model's exact
+//! inverse), maps it onto the board plane through H⁻¹ with H = K [r1 r2 t],
+//! and averages a 4×4 grid of sub-samples over the pixel's square (the
+//! sub-samples follow the local Jacobian of that map). A light Gaussian blur
+//! stands in for the optics. Nothing is random: the same flags give the same
+//! bytes.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use nalgebra::{Matrix3, Rotation3, Vector3};
+use opencv::core::{BORDER_REPLICATE, CV_8UC1, Mat, Scalar, Size, Vector};
+use opencv::prelude::*;
+use opencv::{imgcodecs, imgproc};
+use padtrack_geometry::{CameraInfo, LensModel};
+use padtrack_types::PixelPoint;
+
+use super::calibrate::BoardSize;
+
+/// Grey levels (8-bit) of the scene.
+const BLACK_LEVEL: f64 = 25.0;
+const WHITE_LEVEL: f64 = 225.0;
+const BACKGROUND_LEVEL: f64 = 110.0;
+/// White border around the squares, in squares (findChessboardCorners needs
+/// a quiet zone).
+const MARGIN_SQUARES: f64 = 1.0;
+/// Sub-samples per pixel along each axis.
+const SUPERSAMPLING: usize = 4;
+/// Optical blur, Gaussian σ in px.
+const BLUR_SIGMA_PX: f64 = 0.7;
+/// The board (with its margin) must stay this far inside the image, px.
+const IMAGE_BORDER_PX: f64 = 6.0;
+/// How much wider than the image's width the board appears, as a fraction
+/// of the image width, when seen square-on.
+const BOARD_WIDTH_FRACTION: f64 = 0.42;
+/// Each attempt to fit a view inside the image moves its centre this
+/// fraction of the way toward the image centre.
+const FIT_STEP_FRACTION: f64 = 0.1;
+const FIT_MAX_STEPS: usize = 20;
+/// Largest ideal → raw → ideal round-trip error, px, of a visible point.
+const ROUND_TRIP_TOLERANCE_PX: f64 = 1e-3;
+/// Points checked along each edge of the board's outline.
+const OUTLINE_SAMPLES_PER_EDGE: usize = 16;
+
+/// A view: where the board centre appears (fractions of the half-image from
+/// the centre), how much nearer than the nominal distance it is, and its
+/// tilt about the board's x and y axes and in-plane roll, degrees.
+#[derive(Debug, Clone, Copy)]
+struct ViewPose {
+    centre: (f64, f64),
+    nearness: f64,
+    tilt_x_deg: f64,
+    tilt_y_deg: f64,
+    roll_deg: f64,
+}
+
+/// Views spread over the image (corners and edges constrain the
+/// distortion, tilts the focal length).
+const VIEW_POSES: [ViewPose; 16] = [
+    ViewPose { centre: (0.0, 0.0), nearness: 1.0, tilt_x_deg: 0.0, tilt_y_deg: 0.0, roll_deg: 0.0 },
+    ViewPose { centre: (-0.62, -0.58), nearness: 1.0, tilt_x_deg: 18.0, tilt_y_deg: -22.0, roll_deg: 6.0 },
+    ViewPose { centre: (0.62, -0.58), nearness: 1.0, tilt_x_deg: 20.0, tilt_y_deg: 20.0, roll_deg: -8.0 },
+    ViewPose { centre: (-0.62, 0.58), nearness: 1.0, tilt_x_deg: -20.0, tilt_y_deg: -18.0, roll_deg: -5.0 },
+    ViewPose { centre: (0.62, 0.58), nearness: 1.0, tilt_x_deg: -18.0, tilt_y_deg: 22.0, roll_deg: 7.0 },
+    ViewPose { centre: (0.0, -0.62), nearness: 1.05, tilt_x_deg: 28.0, tilt_y_deg: 0.0, roll_deg: 3.0 },
+    ViewPose { centre: (0.0, 0.62), nearness: 1.05, tilt_x_deg: -28.0, tilt_y_deg: 4.0, roll_deg: -3.0 },
+    ViewPose { centre: (-0.65, 0.0), nearness: 1.05, tilt_x_deg: 0.0, tilt_y_deg: -30.0, roll_deg: 10.0 },
+    ViewPose { centre: (0.65, 0.0), nearness: 1.05, tilt_x_deg: 4.0, tilt_y_deg: 30.0, roll_deg: -10.0 },
+    ViewPose { centre: (0.0, 0.0), nearness: 1.35, tilt_x_deg: 12.0, tilt_y_deg: -12.0, roll_deg: 25.0 },
+    ViewPose { centre: (-0.3, 0.25), nearness: 0.8, tilt_x_deg: -35.0, tilt_y_deg: 10.0, roll_deg: -15.0 },
+    ViewPose { centre: (0.3, -0.25), nearness: 0.8, tilt_x_deg: 10.0, tilt_y_deg: 35.0, roll_deg: 15.0 },
+    ViewPose { centre: (-0.7, -0.1), nearness: 1.2, tilt_x_deg: 5.0, tilt_y_deg: -15.0, roll_deg: 90.0 },
+    ViewPose { centre: (0.7, 0.1), nearness: 1.2, tilt_x_deg: -5.0, tilt_y_deg: 15.0, roll_deg: 88.0 },
+    ViewPose { centre: (0.2, 0.65), nearness: 1.15, tilt_x_deg: -15.0, tilt_y_deg: -25.0, roll_deg: -30.0 },
+    ViewPose { centre: (-0.2, -0.65), nearness: 1.15, tilt_x_deg: 15.0, tilt_y_deg: 25.0, roll_deg: 30.0 },
+];
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Folder to write view_NN.png into (created if missing).
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// camera_info YAML of the camera that "takes" the views.
+    #[arg(long = "camera-info", value_name = "FILE")]
+    camera_info: PathBuf,
+    /// Board size in inner corners, COLSxROWS.
+    #[arg(long, value_name = "COLSxROWS", default_value = "9x6")]
+    board: BoardSize,
+    /// Side of one square, mm.
+    #[arg(long = "square-mm", value_name = "S", default_value_t = 25.0)]
+    square_mm: f64,
+    /// Number of views (the first N of the built-in poses).
+    #[arg(long, default_value_t = 12)]
+    views: usize,
+}
+
+/// The board plane's extent, mm: squares from (0, 0) to (width, height),
+/// corner (i, j) of the inner grid at ((i + 1)·s, (j + 1)·s) so it matches
+/// calibrate's object points up to a shift.
+#[derive(Debug, Clone, Copy)]
+struct Board {
+    squares_x: f64,
+    squares_y: f64,
+    square_mm: f64,
+}
+
+impl Board {
+    fn width_mm(&self) -> f64 {
+        self.squares_x * self.square_mm
+    }
+    fn height_mm(&self) -> f64 {
+        self.squares_y * self.square_mm
+    }
+
+    /// Grey level of the scene at a board-plane point, mm.
+    fn level(&self, x: f64, y: f64) -> f64 {
+        let margin = MARGIN_SQUARES * self.square_mm;
+        if x < -margin || y < -margin || x > self.width_mm() + margin || y > self.height_mm() + margin {
+            return BACKGROUND_LEVEL;
+        }
+        if x < 0.0 || y < 0.0 || x >= self.width_mm() || y >= self.height_mm() {
+            return WHITE_LEVEL;
+        }
+        let (i, j) = ((x / self.square_mm).floor() as i64, (y / self.square_mm).floor() as i64);
+        if (i + j) % 2 == 0 { BLACK_LEVEL } else { WHITE_LEVEL }
+    }
+
+    /// The four outer corners of the white margin, mm.
+    fn outline(&self) -> [(f64, f64); 4] {
+        let m = MARGIN_SQUARES * self.square_mm;
+        let (w, h) = (self.width_mm() + m, self.height_mm() + m);
+        [(-m, -m), (w, -m), (w, h), (-m, h)]
+    }
+}
+
+fn intrinsic_matrix(lens: &LensModel) -> Matrix3<f64> {
+    Matrix3::new(lens.fx, lens.skew, lens.cx, 0.0, lens.fy, lens.cy, 0.0, 0.0, 1.0)
+}
+
+/// Homography board mm → ideal pixel for a pose, with the board centre
+/// seen at ideal pixel `centre_px` at depth `depth_mm`.
+fn board_homography(
+    lens: &LensModel,
+    board: &Board,
+    pose: &ViewPose,
+    centre_px: (f64, f64),
+    depth_mm: f64,
+) -> Matrix3<f64> {
+    let k = intrinsic_matrix(lens);
+    let rotation = Rotation3::from_euler_angles(
+        pose.tilt_x_deg.to_radians(),
+        pose.tilt_y_deg.to_radians(),
+        pose.roll_deg.to_radians(),
+    );
+    let r = rotation.matrix();
+    let ray = Vector3::new(
+        (centre_px.0 - lens.cx) / lens.fx,
+        (centre_px.1 - lens.cy) / lens.fy,
+        1.0,
+    );
+    let board_centre = Vector3::new(0.5 * board.width_mm(), 0.5 * board.height_mm(), 0.0);
+    let t = ray * depth_mm - r * board_centre;
+    let extrinsic = Matrix3::from_columns(&[r.column(0).into_owned(), r.column(1).into_owned(), t]);
+    k * extrinsic
+}
+
+fn project(h: &Matrix3<f64>, x: f64, y: f64) -> Option<(f64, f64)> {
+    let p = h * Vector3::new(x, y, 1.0);
+    (p.z > 0.0).then(|| (p.x / p.z, p.y / p.z))
+}
+
+/// The view's homography, moved toward the image centre until the whole
+/// board with its margin is in front of the camera and inside the raw image.
+fn fit_view(lens: &LensModel, width: f64, height: f64, board: &Board, pose: &ViewPose) -> Option<Matrix3<f64>> {
+    let depth_mm = lens.fx * (board.width_mm() + 2.0 * MARGIN_SQUARES * board.square_mm)
+        / (BOARD_WIDTH_FRACTION * width)
+        / pose.nearness;
+    let (half_w, half_h) = (0.5 * (width - 1.0), 0.5 * (height - 1.0));
+    let mut centre = pose.centre;
+    for _ in 0..FIT_MAX_STEPS {
+        let centre_px = (half_w * (1.0 + centre.0), half_h * (1.0 + centre.1));
+        let h = board_homography(lens, board, pose, centre_px, depth_mm);
+        let outline = board.outline();
+        // Lens distortion bends the edges: check points along them too.
+        let mut samples = (0..4).flat_map(|edge| {
+            let (a, b) = (outline[edge], outline[(edge + 1) % 4]);
+            (0..OUTLINE_SAMPLES_PER_EDGE).map(move |i| {
+                let s = i as f64 / OUTLINE_SAMPLES_PER_EDGE as f64;
+                (a.0 + s * (b.0 - a.0), a.1 + s * (b.1 - a.1))
+            })
+        });
+        let inside = samples.all(|(x, y)| {
+            let Some((u, v)) = project(&h, x, y) else { return false };
+            let ideal = PixelPoint::new(u, v);
+            let raw = lens.distort(ideal);
+            // Past a strong barrel lens's fold, far-out points wrap back
+            // into the image: only points the lens inverts back count.
+            let invertible = lens
+                .undistort(raw)
+                .is_ok_and(|back| back.distance(&ideal) < ROUND_TRIP_TOLERANCE_PX);
+            invertible
+                && raw.u >= IMAGE_BORDER_PX
+                && raw.v >= IMAGE_BORDER_PX
+                && raw.u <= width - 1.0 - IMAGE_BORDER_PX
+                && raw.v <= height - 1.0 - IMAGE_BORDER_PX
+        });
+        if inside {
+            return Some(h);
+        }
+        centre = (centre.0 * (1.0 - FIT_STEP_FRACTION), centre.1 * (1.0 - FIT_STEP_FRACTION));
+    }
+    None
+}
+
+/// Board-plane coordinates (mm) of every raw pixel centre, row-major; NaN
+/// where the pixel has no ideal point or looks away from the board plane.
+fn board_coordinates(ideal: &[Option<PixelPoint>], h_inverse: &Matrix3<f64>) -> Vec<(f64, f64)> {
+    ideal
+        .iter()
+        .map(|p| match p {
+            Some(p) => project(h_inverse, p.u, p.v).unwrap_or((f64::NAN, f64::NAN)),
+            None => (f64::NAN, f64::NAN),
+        })
+        .collect()
+}
+
+fn render_view(board: &Board, coords: &[(f64, f64)], width: usize, height: usize) -> Vec<u8> {
+    let at = |u: usize, v: usize| coords[v * width + u];
+    let offsets: Vec<f64> = (0..SUPERSAMPLING)
+        .map(|i| (i as f64 + 0.5) / SUPERSAMPLING as f64 - 0.5)
+        .collect();
+    let mut pixels = vec![0u8; width * height];
+    for v in 0..height {
+        for u in 0..width {
+            let (x, y) = at(u, v);
+            if !x.is_finite() || !y.is_finite() {
+                pixels[v * width + u] = BACKGROUND_LEVEL as u8;
+                continue;
+            }
+            // Local Jacobian of (x, y) with respect to (u, v), one-sided at
+            // the image border.
+            let (ul, ur) = (u.saturating_sub(1), (u + 1).min(width - 1));
+            let (vt, vb) = (v.saturating_sub(1), (v + 1).min(height - 1));
+            let (xl, yl) = at(ul, v);
+            let (xr, yr) = at(ur, v);
+            let (xt, yt) = at(u, vt);
+            let (xb, yb) = at(u, vb);
+            let du = (ur - ul) as f64;
+            let dv = (vb - vt) as f64;
+            let (dxdu, dydu) = ((xr - xl) / du, (yr - yl) / du);
+            let (dxdv, dydv) = ((xb - xt) / dv, (yb - yt) / dv);
+            let jacobian_ok = [dxdu, dydu, dxdv, dydv].iter().all(|d| d.is_finite());
+            let mut sum = 0.0;
+            for &ou in &offsets {
+                for &ov in &offsets {
+                    let (sx, sy) = if jacobian_ok {
+                        (x + dxdu * ou + dxdv * ov, y + dydu * ou + dydv * ov)
+                    } else {
+                        (x, y)
+                    };
+                    sum += board.level(sx, sy);
+                }
+            }
+            let mean = sum / (SUPERSAMPLING * SUPERSAMPLING) as f64;
+            pixels[v * width + u] = mean.round().clamp(0.0, 255.0) as u8;
+        }
+    }
+    pixels
+}
+
+pub fn run(args: Args) -> Result<ExitCode> {
+    let path = args.camera_info.display().to_string();
+    let text = std::fs::read_to_string(&args.camera_info).with_context(|| format!("{path}: cannot be read"))?;
+    let info = CameraInfo::from_yaml(&text, &path)?;
+    if args.views == 0 || args.views > VIEW_POSES.len() {
+        bail!("--views {}: choose 1 to {}", args.views, VIEW_POSES.len());
+    }
+    if !(args.square_mm.is_finite() && args.square_mm > 0.0) {
+        bail!("--square-mm {}: must be a positive number", args.square_mm);
+    }
+    std::fs::create_dir_all(&args.out).with_context(|| format!("--out {}: cannot create", args.out.display()))?;
+    let (width, height) = (info.image_width as usize, info.image_height as usize);
+    let lens = info.lens;
+    let board = Board {
+        squares_x: f64::from(args.board.cols + 1),
+        squares_y: f64::from(args.board.rows + 1),
+        square_mm: args.square_mm,
+    };
+    // The raw → ideal map is the same for every view: compute it once.
+    let ideal: Vec<Option<PixelPoint>> = (0..height)
+        .flat_map(|v| (0..width).map(move |u| (u, v)))
+        .map(|(u, v)| lens.undistort(PixelPoint::new(u as f64, v as f64)).ok())
+        .collect();
+    for (index, pose) in VIEW_POSES.iter().take(args.views).enumerate() {
+        let h = fit_view(&lens, width as f64, height as f64, &board, pose)
+            .with_context(|| format!("view {index}: the board does not fit in the image with this lens"))?;
+        let h_inverse = h
+            .try_inverse()
+            .with_context(|| format!("view {index}: the board is seen edge-on"))?;
+        let pixels = render_view(&board, &board_coordinates(&ideal, &h_inverse), width, height);
+        let sharp = Mat::new_rows_cols_with_data(height as i32, width as i32, &pixels)?.try_clone()?;
+        let mut blurred = Mat::new_rows_cols_with_default(height as i32, width as i32, CV_8UC1, Scalar::all(0.0))?;
+        imgproc::gaussian_blur(&sharp, &mut blurred, Size::new(0, 0), BLUR_SIGMA_PX, BLUR_SIGMA_PX, BORDER_REPLICATE)?;
+        let file = args.out.join(format!("view_{index:02}.png"));
+        let file_text = file.to_str().context("output path is not valid UTF-8")?;
+        let mut params = Vector::<i32>::new();
+        params.push(imgcodecs::IMWRITE_PNG_COMPRESSION);
+        params.push(9);
+        if !imgcodecs::imwrite(file_text, &blurred, &params)? {
+            bail!("{}: cannot write", file.display());
+        }
+        println!("wrote {}", file.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
