@@ -29,6 +29,10 @@ use crate::wheels::{WheelSpeeds, WheelStage, dead_zone_radius_mm};
 const NANOS_PER_SECOND: f64 = 1e9;
 /// Default pose timeout: 200 ms.
 pub const DEFAULT_POSE_TIMEOUT_NS: Nanos = 200_000_000;
+/// Default robot command watchdog: 250 ms.
+pub const DEFAULT_ROBOT_WATCHDOG_NS: Nanos = 250_000_000;
+/// Default arrival hysteresis, mm: ten times the paper's position noise.
+pub const DEFAULT_ARRIVAL_HYSTERESIS_MM: f64 = 5.0;
 /// Default camera rate (the paper's PAL camera), frames per second.
 pub const DEFAULT_CAMERA_RATE_HZ: f64 = 25.0;
 /// Names of the built-in gain sets.
@@ -101,8 +105,17 @@ pub struct ControllerConfig {
     pub pose_timeout_ns: Nanos,
     /// Shortest interval between two command batches (the camera period), ns.
     pub command_interval_ns: Nanos,
+    /// The robots' own command watchdog, ns: after that long without
+    /// commands the controller takes every wheel to be at rest.
+    pub robot_watchdog_ns: Nanos,
     /// Bed mapping scale for formation speeds given in px/s.
     pub pixel_scale: PixelScale,
+    /// A robot inside the dead-zone radius of its goal counts as arrived and
+    /// is brought to rest; it moves again once farther than the radius plus
+    /// this hysteresis, mm. Without it the measurement noise, which makes φ
+    /// meaningless as r → 0, keeps the robot creeping and spinning on the
+    /// goal.
+    pub arrival_hysteresis_mm: f64,
 }
 
 impl Default for ControllerConfig {
@@ -112,7 +125,9 @@ impl Default for ControllerConfig {
             wheels: WheelStage::default(),
             pose_timeout_ns: DEFAULT_POSE_TIMEOUT_NS,
             command_interval_ns: (NANOS_PER_SECOND / DEFAULT_CAMERA_RATE_HZ) as Nanos,
+            robot_watchdog_ns: DEFAULT_ROBOT_WATCHDOG_NS,
             pixel_scale: PixelScale::default(),
+            arrival_hysteresis_mm: DEFAULT_ARRIVAL_HYSTERESIS_MM,
         }
     }
 }
@@ -137,7 +152,11 @@ impl ControllerConfig {
         positive("V_min", self.wheels.v_min_mm_s)?;
         positive("V_max", self.wheels.v_max_mm_s)?;
         positive("pull-in speed", self.wheels.soft_start.pull_in_mm_s)?;
-        positive("soft-start fraction", self.wheels.soft_start.start_fraction)?;
+        positive(
+            "soft-start jump fraction",
+            self.wheels.soft_start.jump_fraction,
+        )?;
+        crate::error::non_negative("arrival hysteresis", self.arrival_hysteresis_mm)?;
         positive("mm per px x", self.pixel_scale.mm_per_px_x)?;
         positive("mm per px y", self.pixel_scale.mm_per_px_y)?;
         if self.pose_timeout_ns == 0 {
@@ -185,6 +204,8 @@ pub struct RobotStatus {
     /// The quantised wheel speeds commanded, mm/s.
     pub wheels: WheelSpeeds,
     pub stopped: Option<StopReason>,
+    /// Inside the dead zone of its goal: brought to rest.
+    pub arrived: bool,
     pub command: WheelCommand,
 }
 
@@ -205,6 +226,7 @@ struct RobotState {
     /// Arc length of the virtual point and of its destination.
     virtual_s: Option<(f64, f64)>,
     previous_wheels: WheelSpeeds,
+    arrived: bool,
     seq: u32,
 }
 
@@ -237,6 +259,7 @@ impl Controller {
                         lost: false,
                         virtual_s: None,
                         previous_wheels: WheelSpeeds::ZERO,
+                        arrived: false,
                         seq: 0,
                     },
                 )
@@ -304,6 +327,15 @@ impl Controller {
             .collect()
     }
 
+    /// Where `robot`'s virtual point ends (its vertex), once the travel
+    /// phase has started.
+    pub fn destination(&self, robot: RobotId) -> Option<BedPoint> {
+        let state = self.robots.get(&robot)?;
+        let (_, target) = state.virtual_s?;
+        let segment = self.formation.segments.get(state.segment)?;
+        Some(segment.shape.point_at(target))
+    }
+
     /// Commands for all robots, or `None` when less than one command
     /// interval has passed since the last batch (or time went backwards).
     pub fn update(&mut self, now_ns: Nanos) -> Option<StepOutput> {
@@ -316,11 +348,16 @@ impl Controller {
             return None;
         }
         let dt_s = (now_ns - self.last_update_ns) as f64 / NANOS_PER_SECOND;
-        let command_dt_s = self
+        // Silent for longer than the robots' watchdog: they stand still,
+        // so the soft start begins from rest.
+        let robots_stopped = self
             .last_command_ns
-            .map_or(self.config.command_interval_ns, |last| now_ns - last)
-            as f64
-            / NANOS_PER_SECOND;
+            .is_some_and(|last| now_ns - last >= self.config.robot_watchdog_ns);
+        if robots_stopped {
+            for state in self.robots.values_mut() {
+                state.previous_wheels = WheelSpeeds::ZERO;
+            }
+        }
         self.last_update_ns = now_ns;
         self.last_command_ns = Some(now_ns);
 
@@ -333,6 +370,8 @@ impl Controller {
 
         let law = self.config.gains.law();
         let stage = self.config.wheels;
+        let arrive_mm = self.config.dead_zone_radius_mm();
+        let leave_mm = arrive_mm + self.config.arrival_hysteresis_mm;
         let timeout = self.config.pose_timeout_ns;
         let phase_of = |state: &RobotState| match state.virtual_s {
             None => Phase::Approach,
@@ -366,8 +405,19 @@ impl Controller {
             let status = match (stopped, state.pose, goal) {
                 (None, Some((pose, _)), Some(goal)) => {
                     let error = polar_error(pose, goal);
-                    let velocity = law.command(error);
-                    let out = stage.command(velocity, state.previous_wheels, command_dt_s);
+                    if state.arrived && error.r > leave_mm {
+                        state.arrived = false;
+                    } else if !state.arrived && error.r < arrive_mm {
+                        state.arrived = true;
+                    }
+                    let velocity = if state.arrived {
+                        Velocity::ZERO
+                    } else {
+                        law.command(error)
+                    };
+                    // Arrived robots too go through the stage, which brings
+                    // fast wheels to rest without a stalling jump.
+                    let out = stage.command(velocity, state.previous_wheels);
                     state.previous_wheels = out.commanded;
                     let command = WheelCommand {
                         robot: id,
@@ -383,11 +433,13 @@ impl Controller {
                         velocity,
                         wheels: out.commanded,
                         stopped: None,
+                        arrived: state.arrived,
                         command,
                     }
                 }
                 (reason, _, _) => {
                     state.previous_wheels = WheelSpeeds::ZERO;
+                    state.arrived = false;
                     RobotStatus {
                         robot: id,
                         phase,
@@ -396,6 +448,7 @@ impl Controller {
                         velocity: Velocity::ZERO,
                         wheels: WheelSpeeds::ZERO,
                         stopped: Some(reason.unwrap_or(StopReason::NeverSeen)),
+                        arrived: false,
                         command: WheelCommand::stop(id, state.seq),
                     }
                 }
@@ -412,7 +465,11 @@ impl Controller {
             Some((s, _)) => Some(segment.shape.point_at(s)),
             None => {
                 let (pose, _) = state.pose?;
-                Some(segment.shape.point_at(segment.shape.project(pose.position())))
+                Some(
+                    segment
+                        .shape
+                        .point_at(segment.shape.project(pose.position())),
+                )
             }
         }
     }
@@ -457,8 +514,10 @@ impl Controller {
             // Seen robots take the free vertices in their order along the
             // segment; unseen ones take what is left.
             let seen: Vec<(RobotId, f64)> = {
-                let mut seen: Vec<(RobotId, f64)> =
-                    unpinned.iter().filter_map(|(id, s)| s.map(|s| (*id, s))).collect();
+                let mut seen: Vec<(RobotId, f64)> = unpinned
+                    .iter()
+                    .filter_map(|(id, s)| s.map(|s| (*id, s)))
+                    .collect();
                 seen.sort_by(|a, b| a.1.total_cmp(&b.1));
                 seen
             };
@@ -599,7 +658,9 @@ mod tests {
         assert_eq!(status(&out, 1).stopped, Some(StopReason::PoseTimeout));
         assert_eq!(status(&out, 1).command.left, StepperCommand::Stop);
         // Fresh pose: runs again; tracking lost: stop at once.
-        let out = c.step(250 * MS, &[pose(1, 900.0, 300.0, 0.0, 245 * MS)]).unwrap();
+        let out = c
+            .step(250 * MS, &[pose(1, 900.0, 300.0, 0.0, 245 * MS)])
+            .unwrap();
         assert_eq!(status(&out, 1).stopped, None);
         c.tracking_lost(RobotId(1));
         let out = c.update(300 * MS).unwrap();
@@ -626,7 +687,11 @@ mod tests {
         let stranger = pose(99, 900.0, 300.0, 0.0, 0);
         let nan = pose(2, f64::NAN, 300.0, 0.0, 0);
         let out = c.step(0, &[anonymous, stranger, nan]).unwrap();
-        assert!(out.robots.iter().all(|r| r.stopped == Some(StopReason::NeverSeen)));
+        assert!(
+            out.robots
+                .iter()
+                .all(|r| r.stopped == Some(StopReason::NeverSeen))
+        );
         assert_eq!(out.commands.len(), 4);
     }
 

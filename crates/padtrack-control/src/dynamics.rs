@@ -252,7 +252,11 @@ impl DormandPrince {
                     self.h = h * factor;
                 }
             } else {
-                self.h = h * if err_ok { factor.min(1.0) } else { STEP_MIN_SHRINK };
+                self.h = h * if err_ok {
+                    factor.min(1.0)
+                } else {
+                    STEP_MIN_SHRINK
+                };
                 if self.h < MIN_RELATIVE_STEP * self.t.abs().max(1.0) {
                     return Err(Error::Integration {
                         t_s: self.t,
@@ -293,8 +297,8 @@ impl DormandPrince {
         let k7 = f(y_new);
         let mut err: f64 = 0.0;
         for i in 0..3 {
-            let e = h
-                * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+            let e =
+                h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
             let scale = self.system.absolute_tolerance
                 + self.system.relative_tolerance * y[i].abs().max(y_new[i].abs());
             err = err.max(e.abs() / scale);
@@ -312,14 +316,9 @@ mod tests {
     #[test]
     fn aligned_start_decays_exponentially_with_closed_form_energy() {
         let (k1, k2, r0, t) = (2.0, 1.0, 3.0, 4.0);
-        let run = simulate_error_dynamics(
-            ControlLaw::Mismatched { k1, k2, k3: 2.7 },
-            r0,
-            0.0,
-            t,
-            41,
-        )
-        .unwrap();
+        let run =
+            simulate_error_dynamics(ControlLaw::Mismatched { k1, k2, k3: 2.7 }, r0, 0.0, t, 41)
+                .unwrap();
         for s in &run.samples {
             let r = r0 * (-k1 * s.t).exp();
             assert!((s.r - r).abs() <= CLOSED_FORM_TOLERANCE * r0, "{s:?}");
@@ -332,8 +331,7 @@ mod tests {
     #[test]
     fn matched_gains_give_exponential_phi() {
         let (k1, k2, phi0) = (20.0, 1.0, 1.0);
-        let run =
-            simulate_error_dynamics(ControlLaw::eq11(k1, k2), 1.0, phi0, 5.0, 51).unwrap();
+        let run = simulate_error_dynamics(ControlLaw::eq11(k1, k2), 1.0, phi0, 5.0, 51).unwrap();
         for s in &run.samples {
             let phi = phi0 * (-k2 * s.t).exp();
             assert!((s.phi - phi).abs() <= CLOSED_FORM_TOLERANCE, "{s:?}");
@@ -364,14 +362,17 @@ mod tests {
         assert!(simulate_error_dynamics(law, 1.0, f64::NAN, 1.0, 10).is_err());
         assert!(simulate_error_dynamics(law, 1.0, 0.0, f64::INFINITY, 10).is_err());
         assert!(simulate_error_dynamics(law, 1.0, 0.0, 1.0, 1).is_err());
-        let bad = ControlLaw::Mismatched { k1: 1.0, k2: 1.0, k3: f64::NAN };
+        let bad = ControlLaw::Mismatched {
+            k1: 1.0,
+            k2: 1.0,
+            k3: f64::NAN,
+        };
         assert!(simulate_error_dynamics(bad, 1.0, 0.0, 1.0, 10).is_err());
     }
 
     #[test]
     fn zero_duration_returns_the_initial_state() {
-        let run =
-            simulate_error_dynamics(ControlLaw::eq11(1.0, 1.0), 2.0, 0.5, 0.0, 2).unwrap();
+        let run = simulate_error_dynamics(ControlLaw::eq11(1.0, 1.0), 2.0, 0.5, 0.0, 2).unwrap();
         assert_eq!(run.samples.len(), 2);
         assert_eq!(run.samples[1].r, 2.0);
         assert_eq!(run.samples[1].phi, 0.5);

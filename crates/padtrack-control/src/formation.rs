@@ -160,7 +160,10 @@ impl SegmentShape {
             SegmentShape::Line { from, to } => {
                 let length = self.length_mm();
                 if length > 0.0 {
-                    ((to.x_mm - from.x_mm) / length, (to.y_mm - from.y_mm) / length)
+                    (
+                        (to.x_mm - from.x_mm) / length,
+                        (to.y_mm - from.y_mm) / length,
+                    )
                 } else {
                     (1.0, 0.0)
                 }
@@ -188,7 +191,11 @@ impl SegmentShape {
                 }
                 let (dx, dy) = (to.x_mm - from.x_mm, to.y_mm - from.y_mm);
                 let t = ((p.x_mm - from.x_mm) * dx + (p.y_mm - from.y_mm) * dy) / (length * length);
-                if t.is_nan() { 0.0 } else { t.clamp(0.0, 1.0) * length }
+                if t.is_nan() {
+                    0.0
+                } else {
+                    t.clamp(0.0, 1.0) * length
+                }
             }
             SegmentShape::Arc {
                 centre,
@@ -350,7 +357,10 @@ impl Formation {
         let mut vertices = Vec::with_capacity(file.vertices.len());
         for v in &file.vertices {
             if !(v.x_mm.is_finite() && v.y_mm.is_finite()) {
-                return Err(fail(format!("vertex `{}` has a non-finite coordinate", v.name)));
+                return Err(fail(format!(
+                    "vertex `{}` has a non-finite coordinate",
+                    v.name
+                )));
             }
             if vertices.iter().any(|w: &Vertex| w.name == v.name) {
                 return Err(fail(format!("vertex `{}` is defined twice", v.name)));
@@ -380,7 +390,12 @@ impl Formation {
                 let index = vertices
                     .iter()
                     .position(|v| &v.name == vname)
-                    .ok_or_else(|| fail(format!("segment `{}` names unknown vertex `{vname}`", seg.name)))?;
+                    .ok_or_else(|| {
+                        fail(format!(
+                            "segment `{}` names unknown vertex `{vname}`",
+                            seg.name
+                        ))
+                    })?;
                 let s = shape.project(vertices[index].point);
                 let off = shape.point_at(s).distance(&vertices[index].point);
                 if off > VERTEX_ON_SEGMENT_TOLERANCE_MM {
@@ -408,7 +423,12 @@ impl Formation {
             let segment = segments
                 .iter()
                 .position(|s| s.name == a.segment)
-                .ok_or_else(|| fail(format!("robot {robot} names unknown segment `{}`", a.segment)))?;
+                .ok_or_else(|| {
+                    fail(format!(
+                        "robot {robot} names unknown segment `{}`",
+                        a.segment
+                    ))
+                })?;
             let vertex = match &a.vertex {
                 None => None,
                 Some(vname) => Some(
@@ -524,7 +544,11 @@ mod tests {
         assert_eq!(t.speed, TravelSpeed::PixelsPerSecond(20.0));
         // Equilateral.
         let p: Vec<BedPoint> = t.vertices.iter().map(|v| v.point).collect();
-        let sides = [p[0].distance(&p[1]), p[1].distance(&p[2]), p[2].distance(&p[0])];
+        let sides = [
+            p[0].distance(&p[1]),
+            p[1].distance(&p[2]),
+            p[2].distance(&p[0]),
+        ];
         for s in sides {
             assert!((s - sides[0]).abs() < 0.5, "{sides:?}");
         }
@@ -539,7 +563,10 @@ mod tests {
             .map(|(i, j)| q[i].distance(&q[j]) / side)
             .collect();
         distances.sort_by(f64::total_cmp);
-        for (d, want) in distances.iter().zip([1.0, 1.0, 1.0, 1.0, 2f64.sqrt(), 2f64.sqrt()]) {
+        for (d, want) in distances
+            .iter()
+            .zip([1.0, 1.0, 1.0, 1.0, 2f64.sqrt(), 2f64.sqrt()])
+        {
             assert!((d - want).abs() < 1e-3, "{distances:?}");
         }
         assert!(Formation::preset("hexagon").is_err());
@@ -549,12 +576,28 @@ mod tests {
     fn bad_formations_name_the_problem() {
         let good = include_str!("../../../calibration/formations/square.toml");
         let cases = [
-            (good.replace("approach_s = 3.0", "approach_s = -1.0"), "approach_s"),
-            (good.replace("vertices = [\"bl\", \"br\"]", "vertices = [\"bl\", \"zz\"]"), "zz"),
-            (good.replace("segment = \"bottom\"", "segment = \"nowhere\""), "nowhere"),
-            (good.replace("x_mm = 940.0", "x_mm = 930.0").replace("y_mm = 600.0", "y_mm = 620.0"), "off segment"),
+            (
+                good.replace("approach_s = 3.0", "approach_s = -1.0"),
+                "approach_s",
+            ),
+            (
+                good.replace("vertices = [\"bl\", \"br\"]", "vertices = [\"bl\", \"zz\"]"),
+                "zz",
+            ),
+            (
+                good.replace("segment = \"bottom\"", "segment = \"nowhere\""),
+                "nowhere",
+            ),
+            (
+                good.replace("x_mm = 940.0", "x_mm = 930.0")
+                    .replace("y_mm = 600.0", "y_mm = 620.0"),
+                "off segment",
+            ),
             (good.replace("px_per_s = 20.0", "px_per_s = 0.0"), "speed"),
-            (good.replace("name = \"square\"", "name = \"square\"\ncolour = 3"), "colour"),
+            (
+                good.replace("name = \"square\"", "name = \"square\"\ncolour = 3"),
+                "colour",
+            ),
         ];
         for (text, needle) in cases {
             let err = Formation::from_toml(&text).unwrap_err().to_string();

@@ -182,7 +182,15 @@ mod tests {
 
     #[test]
     fn validation_rejects_non_finite_gains() {
-        assert!(ControlLaw::Mismatched { k1: 1.0, k2: f64::NAN, k3: 1.0 }.validated().is_err());
+        assert!(
+            ControlLaw::Mismatched {
+                k1: 1.0,
+                k2: f64::NAN,
+                k3: 1.0
+            }
+            .validated()
+            .is_err()
+        );
         assert!(ControlLaw::eq11(f64::INFINITY, 1.0).validated().is_err());
         assert!(ControlLaw::Eq12 { k1: 1.0, k2: 1.0 }.validated().is_ok());
     }

@@ -67,10 +67,7 @@ mod tests {
         assert!((e.r - 100.0).abs() < 1e-12);
         assert!(e.phi.abs() < ANGLE_TOLERANCE_RAD);
         // Robot north of the goal, heading south.
-        let e = polar_error(
-            BedPose::new(0.0, 50.0, -PI / 2.0),
-            BedPoint::new(0.0, 0.0),
-        );
+        let e = polar_error(BedPose::new(0.0, 50.0, -PI / 2.0), BedPoint::new(0.0, 0.0));
         assert!((e.r - 50.0).abs() < 1e-12);
         assert!(e.phi.abs() < ANGLE_TOLERANCE_RAD);
     }

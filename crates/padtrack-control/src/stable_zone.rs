@@ -337,8 +337,16 @@ mod tests {
         let c = stable_zone_constants();
         let c1 = bisect_predicate(1.0, 4.0);
         let c2 = bisect_predicate(0.0, -2.0);
-        assert!((c1 - c.c1).abs() < CROSS_CHECK_TOLERANCE, "{c1} vs {}", c.c1);
-        assert!((c2 - c.c2).abs() < CROSS_CHECK_TOLERANCE, "{c2} vs {}", c.c2);
+        assert!(
+            (c1 - c.c1).abs() < CROSS_CHECK_TOLERANCE,
+            "{c1} vs {}",
+            c.c1
+        );
+        assert!(
+            (c2 - c.c2).abs() < CROSS_CHECK_TOLERANCE,
+            "{c2} vs {}",
+            c.c2
+        );
         // And the brute-force scan agrees away from the thresholds.
         for kappa in [c.c1 - 1e-3, c.c2 + 1e-3, 0.0, 1.0, -0.3] {
             assert!(!scan_has_root(kappa), "κ = {kappa}");

@@ -2,23 +2,27 @@
 //! (paper equations 14–16 and section 6).
 //!
 //! 1. Wheel speeds by (16): v_L = v − C_d ω, v_R = v + C_d ω.
-//! 2. Limits: each wheel has a cap (V_max, or the soft-start cap below);
-//!    when a wheel would pass its cap both wheels are scaled by the same
-//!    factor, which scales v and ω together and so keeps the curvature ω/v.
+//! 2. Soft start and limits: a stepper can only follow an instantaneous
+//!    change of its step rate up to its pull-in speed; a wheel at rest told
+//!    to run faster than that (the paper's missed-step problem with high
+//!    gains or far goals), or a larger jump while running (a reversal at
+//!    speed), loses synchronism and stalls. So each wheel's next command is
+//!    kept within [`SoftStart::max_jump_mm_s`] (a margin under the pull-in
+//!    speed that covers quantisation) of its previous command, and within
+//!    ±V_max. Both wheels are scaled by the largest common factor s ∈ [0, 1]
+//!    that meets every bound, which scales v and ω together and so keeps
+//!    the curvature ω/v; only when no such factor exists (a wanted reversal
+//!    out of reach) is each wheel clamped on its own. Whatever the gains
+//!    ask, a wheel at rest is never told more than the jump, so robots do
+//!    not stall at start, and they reach V_max in a few command periods.
 //! 3. Dead zone: a wheel can run no slower than V_min. [`DeadZonePolicy`]
 //!    says what a command under V_min becomes: `Stop` (0, the default) or
-//!    `Nearest` (0 under V_min/2, else V_min). Near the goal, with φ ≈ 0,
+//!    `Nearest` (0 under V_min/2, else V_min); if that would break the jump
+//!    bound, the other of 0 and V_min is taken. Near the goal, with φ ≈ 0,
 //!    both wheels run at v = K1 r, so the robot stops at
 //!    r = V_min / K1 (`Stop`) or V_min / (2 K1) (`Nearest`):
 //!    [`dead_zone_radius_mm`].
-//! 4. Soft start: a stepper at rest, or slower than its pull-in speed, that
-//!    is told to run faster than the pull-in speed misses steps and stalls
-//!    (the paper's missed-step problem with high gains or far goals). A
-//!    wheel that is at rest, slower than [`SoftStart::start_cap_mm_s`], or
-//!    reversing is capped at that start speed, which is below the pull-in
-//!    speed by a margin that covers quantisation and motor gain error;
-//!    above it the wheel is ramped at a bounded acceleration, whatever the
-//!    gains ask. So no wheel is ever told to jump past pull-in.
+//! 4. T quantisation ([`crate::stepper`]).
 
 use serde::{Deserialize, Serialize};
 
@@ -33,11 +37,9 @@ pub const V_MIN_MM_S: f64 = stepper::V_MIN_MPS * 1000.0;
 pub const V_MAX_MM_S: f64 = stepper::V_MAX_MPS * 1000.0;
 /// Default pull-in speed in mm/s.
 pub const DEFAULT_PULL_IN_MM_S: f64 = stepper::DEFAULT_PULL_IN_MPS * 1000.0;
-/// Default start cap as a fraction of the pull-in speed: 10 % margin for
-/// the ±3 % motor gain error and the T quantisation.
-pub const DEFAULT_START_FRACTION: f64 = 0.9;
-/// Default ramp above the start cap, mm/s per second.
-pub const DEFAULT_RAMP_MM_S2: f64 = 300.0;
+/// Default largest change of a wheel command per command, as a fraction of
+/// the pull-in speed: 10 % margin for the T quantisation.
+pub const DEFAULT_JUMP_FRACTION: f64 = 0.9;
 
 /// Left and right wheel speeds, mm/s, forward positive.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -86,7 +88,8 @@ pub fn scale_to_caps(wheels: WheelSpeeds, left_cap_mm_s: f64, right_cap_mm_s: f6
             1.0
         }
     };
-    let factor = ratio(wheels.left_mm_s, left_cap_mm_s).min(ratio(wheels.right_mm_s, right_cap_mm_s));
+    let factor =
+        ratio(wheels.left_mm_s, left_cap_mm_s).min(ratio(wheels.right_mm_s, right_cap_mm_s));
     WheelSpeeds::new(wheels.left_mm_s * factor, wheels.right_mm_s * factor)
 }
 
@@ -141,44 +144,49 @@ pub fn dead_zone_radius_mm(k1: f64, v_min_mm_s: f64, policy: DeadZonePolicy) -> 
 pub struct SoftStart {
     /// Pull-in speed of the motors, mm/s.
     pub pull_in_mm_s: f64,
-    /// Start cap as a fraction of the pull-in speed (< 1).
-    pub start_fraction: f64,
-    /// Acceleration allowed above the start cap, mm/s².
-    pub ramp_mm_s2: f64,
+    /// Largest change of a wheel command as a fraction of the pull-in
+    /// speed (< 1).
+    pub jump_fraction: f64,
 }
 
 impl Default for SoftStart {
     fn default() -> Self {
         Self {
             pull_in_mm_s: DEFAULT_PULL_IN_MM_S,
-            start_fraction: DEFAULT_START_FRACTION,
-            ramp_mm_s2: DEFAULT_RAMP_MM_S2,
+            jump_fraction: DEFAULT_JUMP_FRACTION,
         }
     }
 }
 
 impl SoftStart {
-    /// The highest speed a wheel at rest may be told, mm/s.
-    pub fn start_cap_mm_s(&self) -> f64 {
-        self.pull_in_mm_s * self.start_fraction
-    }
-
-    /// The cap (mm/s) on a wheel's next command, given its previous command
-    /// and the wanted one, `dt_s` seconds later.
-    pub fn cap_mm_s(&self, previous_mm_s: f64, wanted_mm_s: f64, dt_s: f64) -> f64 {
-        let start = self.start_cap_mm_s();
-        let reversing = previous_mm_s * wanted_mm_s < 0.0;
-        if reversing || previous_mm_s.abs() < start * (1.0 - RUNNING_TOLERANCE) {
-            start
-        } else {
-            previous_mm_s.abs() + self.ramp_mm_s2 * dt_s.max(0.0)
-        }
+    /// The largest change of a wheel's command from one command to the
+    /// next, mm/s; from rest this is the highest speed a wheel is told.
+    pub fn max_jump_mm_s(&self) -> f64 {
+        self.pull_in_mm_s * self.jump_fraction
     }
 }
 
-/// Relative tolerance on "the wheel runs at the start cap" (quantisation
-/// of the previous command).
-const RUNNING_TOLERANCE: f64 = 0.01;
+/// Both wheels scaled by the largest s ∈ [0, 1] such that each lies in its
+/// interval `[lo, hi]`; `None` when no common factor exists.
+fn common_scale(wanted: [f64; 2], bounds: [(f64, f64); 2]) -> Option<f64> {
+    let (mut s_lo, mut s_hi) = (0.0f64, 1.0f64);
+    for (w, (lo, hi)) in wanted.into_iter().zip(bounds) {
+        if w == 0.0 {
+            if lo > 0.0 || hi < 0.0 {
+                return None;
+            }
+        } else {
+            let (a, b) = if w > 0.0 {
+                (lo / w, hi / w)
+            } else {
+                (hi / w, lo / w)
+            };
+            s_lo = s_lo.max(a);
+            s_hi = s_hi.min(b);
+        }
+    }
+    (s_lo <= s_hi).then_some(s_hi)
+}
 
 /// The whole wheel stage: (16), caps, soft start, dead zone and T
 /// quantisation.
@@ -218,23 +226,36 @@ pub struct WheelOutput {
 }
 
 impl WheelStage {
-    /// Wheel commands for `velocity`, given the previous commanded speeds
-    /// and the time since they were sent.
-    pub fn command(&self, velocity: Velocity, previous: WheelSpeeds, dt_s: f64) -> WheelOutput {
+    /// Wheel commands for `velocity`, given the previous commanded speeds.
+    pub fn command(&self, velocity: Velocity, previous: WheelSpeeds) -> WheelOutput {
         let wanted = wheel_speeds(velocity, self.wheel_offset_mm);
-        let cap = |prev: f64, want: f64| {
-            self.soft_start
-                .cap_mm_s(prev, want, dt_s)
-                .min(self.v_max_mm_s)
+        let jump = self.soft_start.max_jump_mm_s();
+        let bounds = |prev: f64| {
+            let lo = (prev - jump).max(-self.v_max_mm_s);
+            let hi = (prev + jump).min(self.v_max_mm_s);
+            if lo <= hi { (lo, hi) } else { (hi, hi) }
         };
-        let limited = scale_to_caps(
-            wanted,
-            cap(previous.left_mm_s, wanted.left_mm_s),
-            cap(previous.right_mm_s, wanted.right_mm_s),
-        );
-        let dead = |speed: f64| self.dead_zone.apply(speed, self.v_min_mm_s);
-        let left = stepper::speed_to_command(dead(limited.left_mm_s) / 1000.0);
-        let right = stepper::speed_to_command(dead(limited.right_mm_s) / 1000.0);
+        let prev = [previous.left_mm_s, previous.right_mm_s];
+        let want = [wanted.left_mm_s, wanted.right_mm_s];
+        let b = [bounds(prev[0]), bounds(prev[1])];
+        let limited = match common_scale(want, b) {
+            Some(s) => [s * want[0], s * want[1]],
+            None => [want[0].clamp(b[0].0, b[0].1), want[1].clamp(b[1].0, b[1].1)],
+        };
+        // The dead-zone policy, unless its choice breaks the jump bound:
+        // then the other of 0 and ±V_min (one of them always meets it).
+        let dead = |speed: f64, prev: f64| {
+            let first = self.dead_zone.apply(speed, self.v_min_mm_s);
+            if (first - prev).abs() <= jump || speed.abs() >= self.v_min_mm_s {
+                return first;
+            }
+            [0.0, self.v_min_mm_s.copysign(speed)]
+                .into_iter()
+                .find(|c| (c - prev).abs() <= jump)
+                .unwrap_or(first)
+        };
+        let left = stepper::speed_to_command(dead(limited[0], prev[0]) / 1000.0);
+        let right = stepper::speed_to_command(dead(limited[1], prev[1]) / 1000.0);
         WheelOutput {
             wanted,
             commanded: WheelSpeeds::new(
@@ -274,34 +295,35 @@ mod tests {
     #[test]
     fn soft_start_caps_a_wheel_at_rest_below_pull_in() {
         let stage = WheelStage::default();
-        let out = stage.command(Velocity::new(1000.0, 0.0), WheelSpeeds::ZERO, 0.04);
-        assert!(out.commanded.left_mm_s < DEFAULT_PULL_IN_MM_S * 0.97);
+        let out = stage.command(Velocity::new(1000.0, 0.0), WheelSpeeds::ZERO);
+        assert!(out.commanded.left_mm_s < DEFAULT_PULL_IN_MM_S * 0.95);
         assert!(out.commanded.left_mm_s > 0.8 * DEFAULT_PULL_IN_MM_S);
-        // Reversal counts as a start.
-        let out = stage.command(
-            Velocity::new(-1000.0, 0.0),
-            WheelSpeeds::new(250.0, 250.0),
-            0.04,
-        );
-        assert!(out.commanded.right_mm_s.abs() < DEFAULT_PULL_IN_MM_S * 0.97);
-        assert!(out.commanded.right_mm_s < 0.0);
+        // A reversal at speed goes through small steps, never a big jump.
+        let out = stage.command(Velocity::new(-1000.0, 0.0), WheelSpeeds::new(250.0, 250.0));
+        assert!((out.commanded.right_mm_s - 250.0).abs() <= stage.soft_start.max_jump_mm_s() + 0.1);
+        assert!(out.commanded.right_mm_s < 250.0);
     }
 
     #[test]
-    fn running_wheels_ramp_up_to_v_max() {
+    fn wheels_reach_v_max_and_reverse_without_a_stalling_jump() {
         let stage = WheelStage::default();
+        let jump = stage.soft_start.max_jump_mm_s();
         let mut previous = WheelSpeeds::ZERO;
         let mut peak: f64 = 0.0;
-        for _ in 0..200 {
-            let out = stage.command(Velocity::new(1000.0, 0.0), previous, 0.02);
-            let step = out.commanded.left_mm_s - previous.left_mm_s;
-            if previous.left_mm_s > 0.0 {
-                assert!(step <= DEFAULT_RAMP_MM_S2 * 0.02 + 0.1, "step {step}");
+        for k in 0..40 {
+            let v = if k < 20 { 1000.0 } else { -1000.0 };
+            let out = stage.command(Velocity::new(v, 0.3), previous);
+            for (now, before) in [
+                (out.commanded.left_mm_s, previous.left_mm_s),
+                (out.commanded.right_mm_s, previous.right_mm_s),
+            ] {
+                assert!((now - before).abs() <= jump + 0.1, "{before} → {now}");
             }
             previous = out.commanded;
-            peak = peak.max(previous.left_mm_s);
+            peak = peak.max(previous.left_mm_s.abs());
         }
         assert!(peak <= V_MAX_MM_S && peak > 0.99 * V_MAX_MM_S);
+        assert!(previous.left_mm_s < -0.9 * V_MAX_MM_S);
     }
 
     proptest! {
@@ -313,20 +335,20 @@ mod tests {
         ) {
             let stage = WheelStage { dead_zone: DeadZonePolicy::Stop, ..WheelStage::default() };
             let previous = WheelSpeeds::new(prev_l, prev_r);
-            let out = stage.command(Velocity::new(v, omega), previous, 0.02);
+            let out = stage.command(Velocity::new(v, omega), previous);
             let wanted = out.wanted;
             let c = out.commanded;
             for (speed, prev) in [(c.left_mm_s, prev_l), (c.right_mm_s, prev_r)] {
                 prop_assert!(speed.abs() <= V_MAX_MM_S + 1e-9);
                 prop_assert!(speed == 0.0 || speed.abs() >= V_MIN_MM_S);
-                let start = stage.soft_start.start_cap_mm_s();
-                if prev.abs() < start * 0.99 || prev * speed < 0.0 {
-                    prop_assert!(speed.abs() <= start * 1.001);
-                }
+                // Never a jump the stepper cannot follow.
+                prop_assert!((speed - prev).abs() <= stage.soft_start.max_jump_mm_s() * 1.001);
             }
-            // Both wheels running: the ratio of the wheels (so ω/v) is kept
-            // up to the T quantisation.
-            if c.left_mm_s != 0.0 && c.right_mm_s != 0.0 {
+            // Both wheels running and a common scale possible: the ratio of
+            // the wheels (so ω/v) is kept up to the T quantisation.
+            let jump = stage.soft_start.max_jump_mm_s();
+            let scalable = prev_l.abs() <= jump && prev_r.abs() <= jump;
+            if scalable && c.left_mm_s != 0.0 && c.right_mm_s != 0.0 {
                 let cross = c.left_mm_s * wanted.right_mm_s - c.right_mm_s * wanted.left_mm_s;
                 let scale = c.left_mm_s.abs().max(c.right_mm_s.abs())
                     * wanted.left_mm_s.abs().max(wanted.right_mm_s.abs());

@@ -136,7 +136,10 @@ fn key_at_offset(text: &str, offset: usize) -> Option<String> {
     let mut line_start = 0;
     for line in text.split_inclusive('\n') {
         let trimmed = line.trim();
-        if let Some(header) = trimmed.strip_prefix("[[").and_then(|h| h.split("]]").next()) {
+        if let Some(header) = trimmed
+            .strip_prefix("[[")
+            .and_then(|h| h.split("]]").next())
+        {
             let name = header.trim().to_owned();
             let index = match array_counts.iter_mut().find(|(n, _)| *n == name) {
                 Some((_, count)) => {
@@ -215,13 +218,20 @@ impl Calibration {
         let mut cal = Calibration::default();
         if let Some(image) = raw.image {
             if image.width == 0 || image.height == 0 {
-                return Err(key_error(source_name, "image", "width and height must be positive"));
+                return Err(key_error(
+                    source_name,
+                    "image",
+                    "width and height must be positive",
+                ));
             }
             cal.image_width = image.width;
             cal.image_height = image.height;
         }
         if let Some(bed) = raw.bed {
-            match (&bed.survey, bed.mm_per_px.is_some() || bed.origin_px.is_some()) {
+            match (
+                &bed.survey,
+                bed.mm_per_px.is_some() || bed.origin_px.is_some(),
+            ) {
                 (Some(_), true) => {
                     return Err(key_error(
                         source_name,
@@ -241,7 +251,11 @@ impl Calibration {
                         ));
                     }
                     for (i, p) in points.iter().enumerate() {
-                        require_finite(source_name, &format!("bed.survey[{i}]"), &[p.px[0], p.px[1], p.mm[0], p.mm[1]])?;
+                        require_finite(
+                            source_name,
+                            &format!("bed.survey[{i}]"),
+                            &[p.px[0], p.px[1], p.mm[0], p.mm[1]],
+                        )?;
                     }
                     let from: Vec<[f64; 2]> = points.iter().map(|p| p.px).collect();
                     let to: Vec<[f64; 2]> = points.iter().map(|p| p.mm).collect();
@@ -250,7 +264,9 @@ impl Calibration {
                     cal.bed = BedMapping::Homography(h);
                 }
                 (None, _) => {
-                    let [sx, sy] = bed.mm_per_px.unwrap_or([PAPER_MM_PER_PX_X, PAPER_MM_PER_PX_Y]);
+                    let [sx, sy] = bed
+                        .mm_per_px
+                        .unwrap_or([PAPER_MM_PER_PX_X, PAPER_MM_PER_PX_Y]);
                     require_positive(source_name, "bed.mm_per_px", &[sx, sy])?;
                     let [u0, v0] = bed
                         .origin_px
@@ -292,7 +308,11 @@ impl Calibration {
         }
         for (i, robot) in raw.robots.iter().enumerate() {
             if robot.name.trim().is_empty() {
-                return Err(key_error(source_name, &format!("robots[{i}].name"), "is empty"));
+                return Err(key_error(
+                    source_name,
+                    &format!("robots[{i}].name"),
+                    "is empty",
+                ));
             }
             if let Some(s) = robot.start_mm {
                 require_finite(source_name, &format!("robots[{i}].start_mm"), &s)?;
@@ -317,7 +337,10 @@ impl Calibration {
                         "image_width/image_height",
                         format!(
                             "camera_info is for {}x{} images but the frames are {}x{}",
-                            info.image_width, info.image_height, self.image_width, self.image_height
+                            info.image_width,
+                            info.image_height,
+                            self.image_width,
+                            self.image_height
                         ),
                     ));
                 }
@@ -418,9 +441,18 @@ mod tests {
             ("[image]\nwidth = 640\n", "key `image`"),
             ("[image]\nwidth = 0\nheight = 480\n", "key `image`"),
             ("[lens]\ncamera_info = 3\n", "key `lens.camera_info`"),
-            ("[[robots]]\nname = \"a\"\n[[robots]]\nname = \"b\"\nstart_mm = [1.0, inf]\n", "robots[1].start_mm"),
-            ("[[robots]]\nname = \"a\"\n[[robots]]\nname = \"b\"\nstart = [1.0, 2.0]\n", "key `robots[1].start`"),
-            ("[pad]\ncentre_distance_mm = 10.0\n", "pad.centre_distance_mm"),
+            (
+                "[[robots]]\nname = \"a\"\n[[robots]]\nname = \"b\"\nstart_mm = [1.0, inf]\n",
+                "robots[1].start_mm",
+            ),
+            (
+                "[[robots]]\nname = \"a\"\n[[robots]]\nname = \"b\"\nstart = [1.0, 2.0]\n",
+                "key `robots[1].start`",
+            ),
+            (
+                "[pad]\ncentre_distance_mm = 10.0\n",
+                "pad.centre_distance_mm",
+            ),
             (
                 "[[bed.survey]]\npx=[0.0,0.0]\nmm=[0.0,0.0]\n[[bed.survey]]\npx=[1.0,1.0]\nmm=[1.0,1.0]\n[[bed.survey]]\npx=[2.0,2.0]\nmm=[2.0,2.0]\n[[bed.survey]]\npx=[3.0,3.0]\nmm=[3.0,3.0]\n",
                 "bed.survey",
@@ -428,8 +460,13 @@ mod tests {
             ("this is = = not toml", "TOML"),
         ];
         for (text, key) in cases {
-            let msg = Calibration::from_toml(text, "bad.toml").unwrap_err().to_string();
-            assert!(msg.contains("bad.toml") && msg.contains(key), "{text:?}: {msg}");
+            let msg = Calibration::from_toml(text, "bad.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                msg.contains("bad.toml") && msg.contains(key),
+                "{text:?}: {msg}"
+            );
         }
     }
 

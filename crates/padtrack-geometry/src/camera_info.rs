@@ -36,7 +36,11 @@ impl CameraInfo {
             message: e.to_string(),
         })?;
         if !doc.is_mapping() {
-            return Err(key_error(source_name, "(top level)", "expected a mapping of keys"));
+            return Err(key_error(
+                source_name,
+                "(top level)",
+                "expected a mapping of keys",
+            ));
         }
         let image_width = read_dimension(&doc, source_name, "image_width")?;
         let image_height = read_dimension(&doc, source_name, "image_height")?;
@@ -57,7 +61,10 @@ impl CameraInfo {
             return Err(key_error(
                 source_name,
                 "camera_matrix",
-                format!("focal lengths must be positive (fx = {}, fy = {})", k[0], k[4]),
+                format!(
+                    "focal lengths must be positive (fx = {}, fy = {})",
+                    k[0], k[4]
+                ),
             ));
         }
 
@@ -118,7 +125,12 @@ impl CameraInfo {
     /// [K | 0], as for a monocular camera).
     pub fn to_yaml(&self) -> String {
         let l = &self.lens;
-        let fmt_list = |v: &[f64]| v.iter().map(|&x| yaml_float(x)).collect::<Vec<_>>().join(", ");
+        let fmt_list = |v: &[f64]| {
+            v.iter()
+                .map(|&x| yaml_float(x))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
         let k = [l.fx, l.skew, l.cx, 0.0, l.fy, l.cy, 0.0, 0.0, 1.0];
         let p = [
             l.fx, l.skew, l.cx, 0.0, 0.0, l.fy, l.cy, 0.0, 0.0, 0.0, 1.0, 0.0,
@@ -211,13 +223,17 @@ fn read_numbers(value: &Value, source_name: &str, key: &str) -> Result<Vec<f64>>
     data.iter()
         .enumerate()
         .map(|(i, x)| {
-            let number = x.as_f64().ok_or_else(|| {
-                key_error(source_name, key, format!("data[{i}] is not a number"))
-            })?;
+            let number = x
+                .as_f64()
+                .ok_or_else(|| key_error(source_name, key, format!("data[{i}] is not a number")))?;
             if number.is_finite() {
                 Ok(number)
             } else {
-                Err(key_error(source_name, key, format!("data[{i}] is not finite")))
+                Err(key_error(
+                    source_name,
+                    key,
+                    format!("data[{i}] is not finite"),
+                ))
             }
         })
         .collect()
@@ -251,7 +267,11 @@ fn read_matrix(
         return Err(key_error(
             source_name,
             key,
-            format!("expected {} numbers ({rows}x{cols}), found {}", rows * cols, data.len()),
+            format!(
+                "expected {} numbers ({rows}x{cols}), found {}",
+                rows * cols,
+                data.len()
+            ),
         ));
     }
     Ok(data)
@@ -271,7 +291,10 @@ fn read_vector(doc: &Value, source_name: &str, key: &str) -> Result<Vec<f64>> {
         return Err(key_error(
             source_name,
             key,
-            format!("rows x cols = {declared} but `data` has {} numbers", data.len()),
+            format!(
+                "rows x cols = {declared} but `data` has {} numbers",
+                data.len()
+            ),
         ));
     }
     Ok(data)
@@ -324,16 +347,36 @@ distortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [-0.3, 0.1, 0.0, 0.0, 0.
 
     #[test]
     fn errors_name_file_and_key() {
-        let bad = SAMPLE.replace("cols: 5\n  data: [-0.3, 0.1, 0.0, 0.0, 0.0]", "cols: 4\n  data: [-0.3, 0.1, 0.0, 0.0]");
-        let msg = CameraInfo::from_yaml(&bad, "cam.yaml").unwrap_err().to_string();
-        assert!(msg.contains("cam.yaml") && msg.contains("distortion_coefficients"), "{msg}");
+        let bad = SAMPLE.replace(
+            "cols: 5\n  data: [-0.3, 0.1, 0.0, 0.0, 0.0]",
+            "cols: 4\n  data: [-0.3, 0.1, 0.0, 0.0]",
+        );
+        let msg = CameraInfo::from_yaml(&bad, "cam.yaml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("cam.yaml") && msg.contains("distortion_coefficients"),
+            "{msg}"
+        );
         let bad = SAMPLE.replace("plumb_bob", "fisheye");
-        let msg = CameraInfo::from_yaml(&bad, "cam.yaml").unwrap_err().to_string();
-        assert!(msg.contains("distortion_model") && msg.contains("fisheye"), "{msg}");
+        let msg = CameraInfo::from_yaml(&bad, "cam.yaml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("distortion_model") && msg.contains("fisheye"),
+            "{msg}"
+        );
         let bad = SAMPLE.replace("702.0", ".nan");
-        let msg = CameraInfo::from_yaml(&bad, "cam.yaml").unwrap_err().to_string();
-        assert!(msg.contains("camera_matrix") && msg.contains("finite"), "{msg}");
-        let msg = CameraInfo::from_yaml("a: [", "x.yaml").unwrap_err().to_string();
+        let msg = CameraInfo::from_yaml(&bad, "cam.yaml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("camera_matrix") && msg.contains("finite"),
+            "{msg}"
+        );
+        let msg = CameraInfo::from_yaml("a: [", "x.yaml")
+            .unwrap_err()
+            .to_string();
         assert!(msg.contains("x.yaml") && msg.contains("YAML"), "{msg}");
     }
 }

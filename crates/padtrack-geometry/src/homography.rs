@@ -67,7 +67,9 @@ impl Homography {
             )));
         }
         if from.iter().chain(to).flatten().any(|x| !x.is_finite()) {
-            return Err(Error::Homography("a point has non-finite coordinates".into()));
+            return Err(Error::Homography(
+                "a point has non-finite coordinates".into(),
+            ));
         }
         let t_from = normalising_transform(from)?;
         let t_to = normalising_transform(to)?;
@@ -153,7 +155,17 @@ fn normalising_transform(points: &[[f64; 2]]) -> Result<Matrix3<f64>> {
         ));
     }
     let s = std::f64::consts::SQRT_2 / mean_distance;
-    Ok(Matrix3::new(s, 0.0, -s * cx, 0.0, s, -s * cy, 0.0, 0.0, 1.0))
+    Ok(Matrix3::new(
+        s,
+        0.0,
+        -s * cx,
+        0.0,
+        s,
+        -s * cy,
+        0.0,
+        0.0,
+        1.0,
+    ))
 }
 
 #[cfg(test)]
@@ -166,8 +178,14 @@ mod tests {
             3.1, 0.05, -20.0, -0.02, -3.2, 1850.0, 1e-5, -2e-5, 1.0,
         ))
         .unwrap();
-        let from: Vec<[f64; 2]> = [[10.0, 20.0], [700.0, 15.0], [750.0, 560.0], [20.0, 550.0], [400.0, 300.0]]
-            .to_vec();
+        let from: Vec<[f64; 2]> = [
+            [10.0, 20.0],
+            [700.0, 15.0],
+            [750.0, 560.0],
+            [20.0, 550.0],
+            [400.0, 300.0],
+        ]
+        .to_vec();
         let to: Vec<[f64; 2]> = from.iter().map(|&p| truth.apply(p).unwrap()).collect();
         let fitted = Homography::fit(&from, &to).unwrap();
         for u in (0..768).step_by(50) {

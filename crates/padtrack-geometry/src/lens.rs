@@ -186,15 +186,18 @@ impl LensModel {
         for _ in 0..FIXED_POINT_ITERATIONS {
             let (x, y) = (n.x, n.y);
             let r2 = x * x + y * y;
-            let inv_radial = (1.0 + r2 * (k4 + r2 * (k5 + r2 * k6)))
-                / (1.0 + r2 * (k1 + r2 * (k2 + r2 * k3)));
+            let inv_radial =
+                (1.0 + r2 * (k4 + r2 * (k5 + r2 * k6))) / (1.0 + r2 * (k1 + r2 * (k2 + r2 * k3)));
             if !(inv_radial.is_finite() && inv_radial > 0.0) {
                 n = target;
                 break;
             }
             let delta_x = 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x);
             let delta_y = p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y;
-            n = Vector2::new((target.x - delta_x) * inv_radial, (target.y - delta_y) * inv_radial);
+            n = Vector2::new(
+                (target.x - delta_x) * inv_radial,
+                (target.y - delta_y) * inv_radial,
+            );
         }
         // Newton refinement on distort(n) = target.
         for _ in 0..NEWTON_MAX_ITERATIONS {
@@ -242,7 +245,10 @@ mod tests {
                 let raw = PixelPoint::new(u as f64, v as f64);
                 let ideal = lens.undistort(raw).unwrap();
                 let back = lens.distort(ideal);
-                assert!(raw.distance(&back) < 1e-8, "{raw:?} -> {ideal:?} -> {back:?}");
+                assert!(
+                    raw.distance(&back) < 1e-8,
+                    "{raw:?} -> {ideal:?} -> {back:?}"
+                );
             }
         }
     }
@@ -268,10 +274,15 @@ mod tests {
                 let dx = Vector2::new(STEP, 0.0);
                 let dy = Vector2::new(0.0, STEP);
                 let numeric = Matrix2::from_columns(&[
-                    (lens.distort_normalised(n + dx) - lens.distort_normalised(n - dx)) / (2.0 * STEP),
-                    (lens.distort_normalised(n + dy) - lens.distort_normalised(n - dy)) / (2.0 * STEP),
+                    (lens.distort_normalised(n + dx) - lens.distort_normalised(n - dx))
+                        / (2.0 * STEP),
+                    (lens.distort_normalised(n + dy) - lens.distort_normalised(n - dy))
+                        / (2.0 * STEP),
                 ]);
-                assert!((analytic - numeric).abs().max() < 1e-8, "{analytic} vs {numeric}");
+                assert!(
+                    (analytic - numeric).abs().max() < 1e-8,
+                    "{analytic} vs {numeric}"
+                );
             }
         }
     }
@@ -281,8 +292,14 @@ mod tests {
         assert!(LensModel::new(0.0, 500.0, 1.0, 1.0, Distortion::None).is_err());
         assert!(LensModel::new(500.0, f64::NAN, 1.0, 1.0, Distortion::None).is_err());
         assert!(
-            LensModel::new(500.0, 500.0, 1.0, 1.0, Distortion::PlumbBob([f64::INFINITY, 0.0, 0.0, 0.0, 0.0]))
-                .is_err()
+            LensModel::new(
+                500.0,
+                500.0,
+                1.0,
+                1.0,
+                Distortion::PlumbBob([f64::INFINITY, 0.0, 0.0, 0.0, 0.0])
+            )
+            .is_err()
         );
     }
 

@@ -27,7 +27,13 @@ pub fn heading_eq22(dx_mm: f64, dy_mm: f64) -> Result<f64> {
         return Err(Error::CoincidentCentres { distance_mm: rho });
     }
     let theta = (dx_mm / rho).clamp(-1.0, 1.0).acos();
-    Ok(if dy_mm < 0.0 { -theta } else { theta })
+    // Within ~1e-8 rad of π, Δx/ρ rounds to −1 and acos gives exactly π
+    // whatever the sign of Δy: keep +π, the interval is (−π, π].
+    Ok(if dy_mm < 0.0 && theta < std::f64::consts::PI {
+        -theta
+    } else {
+        theta
+    })
 }
 
 /// The robot's pose from its yellow and blue circle centres on the bed.
@@ -45,7 +51,11 @@ pub fn wrap_angle(angle: f64) -> f64 {
     use std::f64::consts::{PI, TAU};
     let wrapped = angle - TAU * ((angle + PI) / TAU).floor();
     // The floor maps π to −π; the convention keeps +π.
-    if wrapped <= -PI { wrapped + TAU } else { wrapped }
+    if wrapped <= -PI {
+        wrapped + TAU
+    } else {
+        wrapped
+    }
 }
 
 #[cfg(test)]
@@ -114,6 +124,13 @@ mod tests {
     }
 
     #[test]
+    fn just_below_minus_pi_side_stays_plus_pi() {
+        // Δy a hair negative, Δx/ρ rounding to −1: acos returns exactly π.
+        let h = heading_eq22(-1e-7, -4.6e-16).unwrap();
+        assert_eq!(h, PI);
+    }
+
+    #[test]
     fn tiny_rho_still_gives_a_heading() {
         let h = heading_eq22(-1e-7, -1e-7).unwrap();
         assert!(angle_diff(h, -3.0 * PI / 4.0) < 1e-12);
@@ -121,9 +138,11 @@ mod tests {
 
     #[test]
     fn pose_is_midpoint_and_points_blue_to_yellow() {
-        let pose = pose_from_centres(BedPoint::new(110.0, 50.0), BedPoint::new(100.0, 50.0)).unwrap();
+        let pose =
+            pose_from_centres(BedPoint::new(110.0, 50.0), BedPoint::new(100.0, 50.0)).unwrap();
         assert_eq!((pose.x_mm, pose.y_mm, pose.theta_rad), (105.0, 50.0, 0.0));
-        let pose = pose_from_centres(BedPoint::new(100.0, 40.0), BedPoint::new(100.0, 50.0)).unwrap();
+        let pose =
+            pose_from_centres(BedPoint::new(100.0, 40.0), BedPoint::new(100.0, 50.0)).unwrap();
         assert!((pose.theta_rad + PI / 2.0).abs() < 1e-15);
     }
 }

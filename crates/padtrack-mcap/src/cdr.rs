@@ -68,13 +68,16 @@ impl<'a> CdrReader<'a> {
 
     fn take(&mut self, field: &'static str, align: usize, n: usize) -> Result<&'a [u8], CdrError> {
         let start = self.pos.div_ceil(align) * align;
-        let end = start.checked_add(n).filter(|&e| e <= self.body.len()).ok_or_else(|| CdrError {
-            field,
-            reason: format!(
-                "needs {n} bytes at offset {start}, the payload has {}",
-                self.body.len()
-            ),
-        })?;
+        let end = start
+            .checked_add(n)
+            .filter(|&e| e <= self.body.len())
+            .ok_or_else(|| CdrError {
+                field,
+                reason: format!(
+                    "needs {n} bytes at offset {start}, the payload has {}",
+                    self.body.len()
+                ),
+            })?;
         self.pos = end;
         Ok(&self.body[start..end])
     }
@@ -248,7 +251,9 @@ pub fn read_compressed_image(payload: &[u8]) -> Result<RosCompressedImage<'_>, C
 }
 
 fn write_header(w: &mut CdrWriter, header: &RosHeader<'_>) {
-    w.i32(header.sec).u32(header.nanosec).string(header.frame_id);
+    w.i32(header.sec)
+        .u32(header.nanosec)
+        .string(header.frame_id);
 }
 
 /// Serialises a `sensor_msgs/msg/Image`.

@@ -75,11 +75,21 @@ pub trait ImageCodec {
 pub struct NoCodec;
 
 impl ImageCodec for NoCodec {
-    fn decode(&mut self, _: CompressedFormat, _: &[u8], _: &mut ImageBgr8) -> Result<(), CodecError> {
+    fn decode(
+        &mut self,
+        _: CompressedFormat,
+        _: &[u8],
+        _: &mut ImageBgr8,
+    ) -> Result<(), CodecError> {
         Err(CodecError::Unavailable)
     }
 
-    fn encode(&mut self, _: CompressedFormat, _: &ImageBgr8, _: &mut Vec<u8>) -> Result<(), CodecError> {
+    fn encode(
+        &mut self,
+        _: CompressedFormat,
+        _: &ImageBgr8,
+        _: &mut Vec<u8>,
+    ) -> Result<(), CodecError> {
         Err(CodecError::Unavailable)
     }
 }
@@ -150,7 +160,10 @@ mod opencv_codec {
             let (w, h) = (mat.cols(), mat.rows());
             let bytes = mat.data_bytes().map_err(|e| decode_error(format, e))?;
             if !mat.is_continuous() || bytes.len() != 3 * w as usize * h as usize {
-                return Err(decode_error(format, "decoder returned an unexpected layout"));
+                return Err(decode_error(
+                    format,
+                    "decoder returned an unexpected layout",
+                ));
             }
             out.width = w as u32;
             out.height = h as u32;
@@ -209,9 +222,13 @@ mod opencv_codec {
             }
             let mut codec = OpenCvCodec::new();
             let mut bytes = Vec::new();
-            codec.encode(CompressedFormat::Png, &img, &mut bytes).unwrap();
+            codec
+                .encode(CompressedFormat::Png, &img, &mut bytes)
+                .unwrap();
             let mut back = ImageBgr8::default();
-            codec.decode(CompressedFormat::Png, &bytes, &mut back).unwrap();
+            codec
+                .decode(CompressedFormat::Png, &bytes, &mut back)
+                .unwrap();
             assert_eq!(back, img);
             let err = codec
                 .decode(CompressedFormat::Jpeg, b"not a jpeg", &mut back)
@@ -227,8 +244,14 @@ mod tests {
 
     #[test]
     fn formats_parse_as_foxglove_and_ros_write_them() {
-        assert_eq!(CompressedFormat::parse("jpeg"), Some(CompressedFormat::Jpeg));
-        assert_eq!(CompressedFormat::parse("image/png"), Some(CompressedFormat::Png));
+        assert_eq!(
+            CompressedFormat::parse("jpeg"),
+            Some(CompressedFormat::Jpeg)
+        );
+        assert_eq!(
+            CompressedFormat::parse("image/png"),
+            Some(CompressedFormat::Png)
+        );
         assert_eq!(
             CompressedFormat::parse("bgr8; jpeg compressed bgr8"),
             Some(CompressedFormat::Jpeg)

@@ -102,7 +102,10 @@ impl fmt::Display for Damage {
                 offset,
                 opcode,
                 reason,
-            } => write!(f, "bad record (opcode {opcode:#04x}) at byte {offset}: {reason}"),
+            } => write!(
+                f,
+                "bad record (opcode {opcode:#04x}) at byte {offset}: {reason}"
+            ),
             Damage::BadEndMagic { offset } => {
                 write!(f, "no MCAP end magic after the footer at byte {offset}")
             }
@@ -342,7 +345,10 @@ impl Scanner {
                 _ if in_summary => {}
                 op::CHUNK => {
                     outcome.chunks += 1;
-                    if self.scan_chunk(body, offset, visitor, &mut outcome).is_break() {
+                    if self
+                        .scan_chunk(body, offset, visitor, &mut outcome)
+                        .is_break()
+                    {
                         outcome.stopped = true;
                         return Ok(outcome);
                     }

@@ -16,10 +16,11 @@ pub enum Error {
     #[error("{path}: the file is empty")]
     EmptyFile { path: PathBuf },
     #[error("no image topic in the recording (topics: {topics}); padtrack reads {supported}")]
-    NoImageTopic { topics: String, supported: &'static str },
-    #[error(
-        "several image topics ({topics}); choose one with --topic"
-    )]
+    NoImageTopic {
+        topics: String,
+        supported: &'static str,
+    },
+    #[error("several image topics ({topics}); choose one with --topic")]
     AmbiguousImageTopic { topics: String },
     #[error("topic `{topic}` not found (topics: {topics})")]
     TopicNotFound { topic: String, topics: String },
@@ -30,7 +31,12 @@ pub enum Error {
     #[error("MCAP write failed: {0}")]
     Write(#[from] mcap::McapError),
     #[error("cannot encode a {message} message: {reason}")]
-    Encode { message: &'static str, reason: String },
+    Encode {
+        message: &'static str,
+        reason: String,
+    },
+    #[error("calibration in the recording: {0}")]
+    Calibration(String),
     #[error("image codec: {0}")]
     Codec(#[from] CodecError),
 }
@@ -39,8 +45,13 @@ pub enum Error {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum ImageError {
     #[error("cannot decode {schema}: {reason}")]
-    Malformed { schema: &'static str, reason: String },
-    #[error("unknown pixel encoding `{0}` (padtrack reads bgr8, rgb8, mono8, bayer_rggb8/bggr8/gbrg8/grbg8)")]
+    Malformed {
+        schema: &'static str,
+        reason: String,
+    },
+    #[error(
+        "unknown pixel encoding `{0}` (padtrack reads bgr8, rgb8, mono8, bayer_rggb8/bggr8/gbrg8/grbg8)"
+    )]
     UnknownEncoding(String),
     #[error("unknown compressed format `{0}` (padtrack reads jpeg and png)")]
     UnknownFormat(String),
@@ -56,7 +67,13 @@ pub enum ImageError {
         actual: usize,
     },
     #[error("{width}x{height} {encoding} image: step {step} is shorter than a row ({row} bytes)")]
-    StepTooShort { width: u32, height: u32, encoding: String, step: u32, row: u64 },
+    StepTooShort {
+        width: u32,
+        height: u32,
+        encoding: String,
+        step: u32,
+        row: u64,
+    },
     #[error("image size {width}x{height} is not usable (zero or larger than {max} pixels a side)")]
     BadSize { width: u32, height: u32, max: u32 },
     #[error("bayer images need an even width and height, got {width}x{height}")]
@@ -71,9 +88,15 @@ pub enum CodecError {
     #[error("no JPEG/PNG codec available (padtrack-mcap was built without its `opencv` feature)")]
     Unavailable,
     #[error("{format} data could not be decoded{detail}")]
-    Decode { format: &'static str, detail: String },
+    Decode {
+        format: &'static str,
+        detail: String,
+    },
     #[error("{format} encoding failed: {detail}")]
-    Encode { format: &'static str, detail: String },
+    Encode {
+        format: &'static str,
+        detail: String,
+    },
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -27,8 +27,14 @@ pub struct TopicInfo {
 /// The verdict on one image topic, from its first message.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum VideoCheck {
-    Readable { width: u32, height: u32, detail: String },
-    Unreadable { reason: String },
+    Readable {
+        width: u32,
+        height: u32,
+        detail: String,
+    },
+    Unreadable {
+        reason: String,
+    },
     /// No message on the topic could be reached.
     Empty,
 }
@@ -89,7 +95,12 @@ impl RecordVisitor for CountVisitor {
         if self.image_channels.contains(&m.channel_id) && !self.first.contains_key(&m.channel_id) {
             self.first.insert(m.channel_id, m.data.to_vec());
         }
-        if self.sample_only && self.image_channels.iter().all(|c| self.first.contains_key(c)) {
+        if self.sample_only
+            && self
+                .image_channels
+                .iter()
+                .all(|c| self.first.contains_key(c))
+        {
             return ControlFlow::Break(());
         }
         ControlFlow::Continue(())
@@ -127,7 +138,8 @@ pub fn inspect(file: &McapFile, codec: &mut dyn ImageCodec, verify: bool) -> Res
     // A sampling scan stops early; a readable summary means a footer.
     info.finished = outcome.finished || (use_summary && summary.is_some());
     if use_summary {
-        info.damage.retain(|d| !matches!(d, Damage::Unfinished { .. }));
+        info.damage
+            .retain(|d| !matches!(d, Damage::Unfinished { .. }));
     }
     if !use_summary && !outcome.stopped {
         info.chunk_count = Some(outcome.chunks);
@@ -164,27 +176,32 @@ pub fn inspect(file: &McapFile, codec: &mut dyn ImageCodec, verify: bool) -> Res
     for c in visitor.book.channels.values() {
         let count = counts.get(&c.id).copied().unwrap_or(0);
         info.message_count += count;
-        let video = ImageKind::classify(c.schema_name(), &c.message_encoding).map(|kind| match kind {
-            Err(reason) => VideoCheck::Unreadable { reason },
-            Ok(kind) => match visitor.first.get(&c.id) {
-                None => VideoCheck::Empty,
-                Some(data) => match decode_image(kind, data, codec, &mut image) {
-                    Ok(_) => VideoCheck::Readable {
-                        width: image.width,
-                        height: image.height,
-                        detail: kind.schema_name().to_owned(),
-                    },
-                    Err(e) => VideoCheck::Unreadable {
-                        reason: e.to_string(),
+        let video =
+            ImageKind::classify(c.schema_name(), &c.message_encoding).map(|kind| match kind {
+                Err(reason) => VideoCheck::Unreadable { reason },
+                Ok(kind) => match visitor.first.get(&c.id) {
+                    None => VideoCheck::Empty,
+                    Some(data) => match decode_image(kind, data, codec, &mut image) {
+                        Ok(_) => VideoCheck::Readable {
+                            width: image.width,
+                            height: image.height,
+                            detail: kind.schema_name().to_owned(),
+                        },
+                        Err(e) => VideoCheck::Unreadable {
+                            reason: e.to_string(),
+                        },
                     },
                 },
-            },
-        });
+            });
         info.topics.push(TopicInfo {
             channel_id: c.id,
             topic: c.topic.clone(),
             schema_name: c.schema_name().to_owned(),
-            schema_encoding: c.schema.as_ref().map(|s| s.encoding.clone()).unwrap_or_default(),
+            schema_encoding: c
+                .schema
+                .as_ref()
+                .map(|s| s.encoding.clone())
+                .unwrap_or_default(),
             message_encoding: c.message_encoding.clone(),
             message_count: count,
             video,

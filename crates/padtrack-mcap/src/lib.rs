@@ -25,9 +25,9 @@ pub mod pixels;
 pub mod video;
 pub mod writer;
 
-pub use codec::{CompressedFormat, ImageCodec, NoCodec};
 #[cfg(feature = "opencv")]
 pub use codec::OpenCvCodec;
+pub use codec::{CompressedFormat, ImageCodec, NoCodec};
 pub use container::Damage;
 pub use error::{CodecError, Error, ImageError, Result};
 pub use info::{FileInfo, TopicInfo, VideoCheck, inspect};

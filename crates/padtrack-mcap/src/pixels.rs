@@ -78,7 +78,11 @@ pub fn raw_to_bgr(view: &RawView<'_>, out: &mut ImageBgr8) -> Result<(), ImageEr
     check_size(w, h)?;
     let row = u64::from(w) * u64::from(encoding.bytes_per_pixel());
     // ROS and Foxglove writers sometimes leave step 0 for packed rows.
-    let step = if view.step == 0 { row as u32 } else { view.step };
+    let step = if view.step == 0 {
+        row as u32
+    } else {
+        view.step
+    };
     if u64::from(step) < row {
         return Err(ImageError::StepTooShort {
             width: w,
@@ -123,11 +127,7 @@ pub fn raw_to_bgr(view: &RawView<'_>, out: &mut ImageBgr8) -> Result<(), ImageEr
         }
         PixelEncoding::Rgb8 => {
             out.data.resize(out_len, 0);
-            for (src, dst) in view
-                .data
-                .chunks(step)
-                .zip(out.data.chunks_exact_mut(row))
-            {
+            for (src, dst) in view.data.chunks(step).zip(out.data.chunks_exact_mut(row)) {
                 for (s, d) in src[..row].chunks_exact(3).zip(dst.chunks_exact_mut(3)) {
                     d[0] = s[2];
                     d[1] = s[1];
@@ -149,7 +149,14 @@ pub fn raw_to_bgr(view: &RawView<'_>, out: &mut ImageBgr8) -> Result<(), ImageEr
         }
         PixelEncoding::Bayer(pattern) => {
             out.data.resize(out_len, 0);
-            demosaic_bilinear(view.data, w as usize, h as usize, step, pattern, &mut out.data);
+            demosaic_bilinear(
+                view.data,
+                w as usize,
+                h as usize,
+                step,
+                pattern,
+                &mut out.data,
+            );
         }
     }
     Ok(())
@@ -178,9 +185,24 @@ fn demosaic_bilinear(
 ) {
     let at = |x: isize, y: isize| -> (usize, u32) {
         // Mirror by two pixels so the filter colour is preserved.
-        let xm = if x < 0 { x + 2 } else if x >= w as isize { x - 2 } else { x } as usize;
-        let ym = if y < 0 { y + 2 } else if y >= h as isize { y - 2 } else { y } as usize;
-        (filter_channel(pattern, xm, ym), u32::from(src[ym * step + xm]))
+        let xm = if x < 0 {
+            x + 2
+        } else if x >= w as isize {
+            x - 2
+        } else {
+            x
+        } as usize;
+        let ym = if y < 0 {
+            y + 2
+        } else if y >= h as isize {
+            y - 2
+        } else {
+            y
+        } as usize;
+        (
+            filter_channel(pattern, xm, ym),
+            u32::from(src[ym * step + xm]),
+        )
     };
     for y in 0..h {
         for x in 0..w {
@@ -278,7 +300,10 @@ mod tests {
             data: &data,
         };
         let msg = raw_to_bgr(&view, &mut out).unwrap_err().to_string();
-        assert!(msg.contains("needs 48 bytes") && msg.contains("has 10"), "{msg}");
+        assert!(
+            msg.contains("needs 48 bytes") && msg.contains("has 10"),
+            "{msg}"
+        );
         let view = RawView {
             encoding: "yuv422",
             ..view

@@ -147,8 +147,8 @@ fn decode_compressed(
     data: &[u8],
     out: &mut ImageBgr8,
 ) -> std::result::Result<(), ImageError> {
-    let parsed =
-        CompressedFormat::parse(format).ok_or_else(|| ImageError::UnknownFormat(format.to_owned()))?;
+    let parsed = CompressedFormat::parse(format)
+        .ok_or_else(|| ImageError::UnknownFormat(format.to_owned()))?;
     codec.decode(parsed, data, out)?;
     Ok(())
 }
@@ -356,7 +356,13 @@ pub fn select_video_topic(file: &McapFile, wanted: Option<&str>) -> Result<Video
             book.channels
                 .values()
                 .filter(|c| c.topic == topic)
-                .map(|c| stats.channel_message_counts.get(&c.id).copied().unwrap_or(0))
+                .map(|c| {
+                    stats
+                        .channel_message_counts
+                        .get(&c.id)
+                        .copied()
+                        .unwrap_or(0)
+                })
                 .sum(),
         )
     };

@@ -18,8 +18,10 @@ use foxglove::messages::{
     ImageAnnotations, Point2, PointsAnnotation, Pose, PoseInFrame, PosesInFrame, Quaternion,
     RawImage, TextAnnotation, Timestamp, Vector3, points_annotation,
 };
-use padtrack_geometry::{BedMapping, Camera, CameraInfo};
-use padtrack_types::{ImageBgr8, PadColour, PadDetection, RobotId, RobotPose};
+use padtrack_geometry::{
+    BedMapping, Calibration, Camera, CameraInfo, Homography, PadGeometry, RobotSpec, ScaleMapping,
+};
+use padtrack_types::{BedPoint, ImageBgr8, PadColour, PadDetection, RobotId, RobotPose};
 
 use crate::codec::{CompressedFormat, ImageCodec};
 use crate::error::{Error, Result};
@@ -166,8 +168,9 @@ pub fn calibration_message(camera: &Camera, stamp: Timestamp) -> CameraCalibrati
 }
 
 /// The calibration as a self-contained JSON document: image size, bed
-/// mapping and (when there is a lens model) the ROS camera_info YAML.
-pub fn calibration_document(camera: &Camera) -> serde_json::Value {
+/// mapping, pad geometry, named robots and (when there is a lens model)
+/// the ROS camera_info YAML. [`calibration_from_document`] reads it back.
+pub fn calibration_document(camera: &Camera, calibration: &Calibration) -> serde_json::Value {
     let bed = match &camera.bed {
         BedMapping::Scale(s) => serde_json::json!({
             "type": "scale",
@@ -192,12 +195,122 @@ pub fn calibration_document(camera: &Camera) -> serde_json::Value {
         }
         .to_yaml()
     });
+    let robots: Vec<serde_json::Value> = calibration
+        .robots
+        .iter()
+        .map(|r| serde_json::json!({ "name": r.name, "start_mm": r.start.map(|p| [p.x_mm, p.y_mm]) }))
+        .collect();
     serde_json::json!({
         "image_width": camera.width,
         "image_height": camera.height,
         "bed": bed,
+        "pad": {
+            "circle_diameter_mm": calibration.pad.circle_diameter_mm,
+            "centre_distance_mm": calibration.pad.centre_distance_mm,
+        },
+        "robots": robots,
         "camera_info_yaml": camera_info,
     })
+}
+
+fn doc_error(reason: impl Into<String>) -> Error {
+    Error::Calibration(format!("{CALIBRATION_ATTACHMENT}: {}", reason.into()))
+}
+
+fn doc_number(v: &serde_json::Value, what: &str) -> Result<f64> {
+    v.as_f64()
+        .filter(|x| x.is_finite())
+        .ok_or_else(|| doc_error(format!("`{what}` is not a finite number")))
+}
+
+/// Reads a document written by [`calibration_document`].
+pub fn calibration_from_document(doc: &serde_json::Value) -> Result<(Calibration, Camera)> {
+    let size = |key: &str| {
+        doc[key]
+            .as_u64()
+            .and_then(|n| u32::try_from(n).ok())
+            .filter(|&n| n > 0)
+            .ok_or_else(|| doc_error(format!("`{key}` is not a positive integer")))
+    };
+    let (width, height) = (size("image_width")?, size("image_height")?);
+    let bed = match doc["bed"]["type"].as_str() {
+        Some("scale") => BedMapping::Scale(ScaleMapping {
+            origin_u: doc_number(&doc["bed"]["origin_px"][0], "bed.origin_px")?,
+            origin_v: doc_number(&doc["bed"]["origin_px"][1], "bed.origin_px")?,
+            mm_per_px_x: doc_number(&doc["bed"]["mm_per_px"][0], "bed.mm_per_px")?,
+            mm_per_px_y: doc_number(&doc["bed"]["mm_per_px"][1], "bed.mm_per_px")?,
+        }),
+        Some("homography") => {
+            let mut m = [0.0; 9];
+            for (i, x) in m.iter_mut().enumerate() {
+                *x = doc_number(&doc["bed"]["pixel_to_mm_row_major"][i], "bed.pixel_to_mm_row_major")?;
+            }
+            BedMapping::Homography(
+                Homography::new(nalgebra::Matrix3::from_row_slice(&m))
+                    .map_err(|e| doc_error(e.to_string()))?,
+            )
+        }
+        other => return Err(doc_error(format!("unknown bed mapping {other:?}"))),
+    };
+    let lens = match doc["camera_info_yaml"].as_str() {
+        Some(yaml) => Some(
+            CameraInfo::from_yaml(yaml, CALIBRATION_ATTACHMENT)
+                .map_err(|e| doc_error(e.to_string()))?
+                .lens,
+        ),
+        None => None,
+    };
+    let mut calibration = Calibration {
+        image_width: width,
+        image_height: height,
+        bed,
+        ..Calibration::default()
+    };
+    if doc["pad"].is_object() {
+        calibration.pad = PadGeometry {
+            circle_diameter_mm: doc_number(&doc["pad"]["circle_diameter_mm"], "pad.circle_diameter_mm")?,
+            centre_distance_mm: doc_number(&doc["pad"]["centre_distance_mm"], "pad.centre_distance_mm")?,
+        };
+    }
+    if let Some(robots) = doc["robots"].as_array() {
+        for r in robots {
+            let name = r["name"].as_str().ok_or_else(|| doc_error("a robot has no name"))?;
+            let start = match r["start_mm"].as_array() {
+                Some(p) => Some(BedPoint::new(
+                    doc_number(&p[0], "robots.start_mm")?,
+                    doc_number(&p[1], "robots.start_mm")?,
+                )),
+                None => None,
+            };
+            calibration.robots.push(RobotSpec {
+                name: name.to_owned(),
+                start,
+            });
+        }
+    }
+    let camera = Camera {
+        width,
+        height,
+        lens,
+        bed,
+    };
+    Ok((calibration, camera))
+}
+
+/// The calibration a padtrack recording carries, when it has the
+/// attachment and a readable summary.
+pub fn read_calibration(file: &crate::video::McapFile) -> Option<Result<(Calibration, Camera)>> {
+    let summary = mcap::Summary::read(file.bytes()).ok()??;
+    let index = summary
+        .attachment_indexes
+        .iter()
+        .find(|a| a.name == CALIBRATION_ATTACHMENT)?;
+    Some(
+        mcap::read::attachment(file.bytes(), index)
+            .map_err(|e| doc_error(e.to_string()))
+            .and_then(|a| serde_json::from_slice(&a.data).map_err(|e| doc_error(e.to_string())))
+            .and_then(|doc| calibration_from_document(&doc)),
+    )
 }
 
 fn encode_into<T: Encode>(message: &T, buf: &mut Vec<u8>, name: &'static str) -> Result<()>
@@ -262,7 +375,11 @@ impl<W: Write + Seek> RecordingWriter<W> {
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(options.chunk_bytes))
             .compression_threads(options.compression_threads)
-            .library(format!("padtrack-mcap/{} ({})", env!("CARGO_PKG_VERSION"), mcap::LIBRARY_IDENTIFIER))
+            .library(format!(
+                "padtrack-mcap/{} ({})",
+                env!("CARGO_PKG_VERSION"),
+                mcap::LIBRARY_IDENTIFIER
+            ))
             .create(w)?;
         Ok(Self {
             mcap,
@@ -285,7 +402,9 @@ impl<W: Write + Seek> RecordingWriter<W> {
                 message: "schema",
                 reason: format!("no schema for topic {topic}"),
             })?;
-            let schema_id = self.mcap.add_schema(&schema.name, &schema.encoding, &schema.data)?;
+            let schema_id = self
+                .mcap
+                .add_schema(&schema.name, &schema.encoding, &schema.data)?;
             let id = self.mcap.add_channel(
                 schema_id,
                 topic,
@@ -301,7 +420,13 @@ impl<W: Write + Seek> RecordingWriter<W> {
         })
     }
 
-    fn log<T: Encode>(&mut self, topic: &str, message: &T, log_time_ns: u64, name: &'static str) -> Result<()>
+    fn log<T: Encode>(
+        &mut self,
+        topic: &str,
+        message: &T,
+        log_time_ns: u64,
+        name: &'static str,
+    ) -> Result<()>
     where
         T::Error: std::fmt::Display,
     {
@@ -332,7 +457,13 @@ impl<W: Write + Seek> RecordingWriter<W> {
     }
 
     /// An attachment (a calibration file, ...).
-    pub fn attach(&mut self, name: &str, media_type: &str, data: &[u8], log_time_ns: u64) -> Result<()> {
+    pub fn attach(
+        &mut self,
+        name: &str,
+        media_type: &str,
+        data: &[u8],
+        log_time_ns: u64,
+    ) -> Result<()> {
         self.mcap.attach(&mcap::Attachment {
             log_time: log_time_ns,
             create_time: log_time_ns,
@@ -345,14 +476,31 @@ impl<W: Write + Seek> RecordingWriter<W> {
 
     /// The calibration as a CameraCalibration message and as the
     /// [`CALIBRATION_ATTACHMENT`].
-    pub fn write_calibration(&mut self, camera: &Camera, log_time_ns: u64) -> Result<()> {
+    pub fn write_calibration(
+        &mut self,
+        camera: &Camera,
+        calibration: &Calibration,
+        log_time_ns: u64,
+    ) -> Result<()> {
         let message = calibration_message(camera, timestamp(log_time_ns)?);
-        self.log(CALIBRATION_TOPIC, &message, log_time_ns, "CameraCalibration")?;
-        let doc = serde_json::to_vec_pretty(&calibration_document(camera)).map_err(|e| Error::Encode {
-            message: "calibration attachment",
-            reason: e.to_string(),
+        self.log(
+            CALIBRATION_TOPIC,
+            &message,
+            log_time_ns,
+            "CameraCalibration",
+        )?;
+        let doc = serde_json::to_vec_pretty(&calibration_document(camera, calibration)).map_err(|e| {
+            Error::Encode {
+                message: "calibration attachment",
+                reason: e.to_string(),
+            }
         })?;
-        self.attach(CALIBRATION_ATTACHMENT, "application/json", &doc, log_time_ns)
+        self.attach(
+            CALIBRATION_ATTACHMENT,
+            "application/json",
+            &doc,
+            log_time_ns,
+        )
     }
 
     /// A camera frame in the configured [`ImageOutput`]. `stamp_ns` is the
@@ -473,10 +621,20 @@ impl<W: Write + Seek> RecordingWriter<W> {
             self.log(&robot_pose_topic(id), &message, log_time_ns, "PoseInFrame")?;
         }
         if !transforms.transforms.is_empty() {
-            self.log(TRANSFORMS_TOPIC, &transforms, log_time_ns, "FrameTransforms")?;
+            self.log(
+                TRANSFORMS_TOPIC,
+                &transforms,
+                log_time_ns,
+                "FrameTransforms",
+            )?;
         }
         let annotations = annotations(stamp, robots, pads);
-        self.log(ANNOTATIONS_TOPIC, &annotations, log_time_ns, "ImageAnnotations")
+        self.log(
+            ANNOTATIONS_TOPIC,
+            &annotations,
+            log_time_ns,
+            "ImageAnnotations",
+        )
     }
 
     /// Ends the current chunk and flushes it to the file, so a crash
@@ -495,7 +653,11 @@ impl<W: Write + Seek> RecordingWriter<W> {
 
 /// The pad overlay of one frame: both circles of each pad, a line from the
 /// blue to the yellow centre (the heading), and each robot's id.
-pub fn annotations(stamp: Timestamp, robots: &[RobotPose], pads: &[PadDetection]) -> ImageAnnotations {
+pub fn annotations(
+    stamp: Timestamp,
+    robots: &[RobotPose],
+    pads: &[PadDetection],
+) -> ImageAnnotations {
     let mut out = ImageAnnotations {
         timestamp: Some(stamp),
         ..Default::default()
@@ -515,7 +677,10 @@ pub fn annotations(stamp: Timestamp, robots: &[RobotPose], pads: &[PadDetection]
         out.points.push(PointsAnnotation {
             timestamp: Some(stamp),
             r#type: points_annotation::Type::LineList as i32,
-            points: vec![overlay_point(pad.blue.centre), overlay_point(pad.yellow.centre)],
+            points: vec![
+                overlay_point(pad.blue.centre),
+                overlay_point(pad.yellow.centre),
+            ],
             outline_color: Some(colour(1.0, 1.0, 1.0, 1.0)),
             thickness: OVERLAY_LINE_PX,
             ..Default::default()

@@ -1,5 +1,6 @@
 //! Speed of the full characterisation: a 60 000-sample (2 min at 500 Hz)
 //! three-axis series, analysed and rendered to the HTML report.
+#![allow(clippy::expect_used)] // test code: a failed expectation is a failed test
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use padtrack_noise::{NoiseOptions, PoseSeries, analyse, render_html};
@@ -27,6 +28,7 @@ fn bench_analysis(c: &mut Criterion) {
     let options = NoiseOptions::default();
     let mut group = c.benchmark_group("noise_60000x3");
     group.sample_size(20);
+    group.measurement_time(std::time::Duration::from_secs(8));
     group.bench_function("analyse", |b| {
         b.iter(|| analyse(std::hint::black_box(&series), &options).expect("analysis"))
     });

@@ -100,16 +100,28 @@ impl NoiseOptions {
     fn check(&self) -> Result<()> {
         let bad = |name, reason: String| Err(Error::InvalidOption { name, reason });
         if self.nperseg < MIN_NPERSEG {
-            return bad("nperseg", format!("must be at least {MIN_NPERSEG}, got {}", self.nperseg));
+            return bad(
+                "nperseg",
+                format!("must be at least {MIN_NPERSEG}, got {}", self.nperseg),
+            );
         }
         if !(self.max_jitter_fraction.is_finite() && self.max_jitter_fraction >= 0.0) {
-            return bad("max_jitter", format!("must be ≥ 0, got {}", self.max_jitter_fraction));
+            return bad(
+                "max_jitter",
+                format!("must be ≥ 0, got {}", self.max_jitter_fraction),
+            );
         }
         if !(self.max_gap_periods.is_finite() && self.max_gap_periods >= 1.0) {
-            return bad("max_gap", format!("must be ≥ 1 period, got {}", self.max_gap_periods));
+            return bad(
+                "max_gap",
+                format!("must be ≥ 1 period, got {}", self.max_gap_periods),
+            );
         }
         if !(self.significance > 0.0 && self.significance < 0.5) {
-            return bad("significance", format!("must be in (0, 0.5), got {}", self.significance));
+            return bad(
+                "significance",
+                format!("must be in (0, 0.5), got {}", self.significance),
+            );
         }
         if self.ljung_box_lags == 0 {
             return bad("ljung_box_lags", "must be at least 1".to_string());
@@ -119,7 +131,10 @@ impl NoiseOptions {
             ("mm_per_px_y", self.pixel_scale.y_mm_per_px),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return bad(name, format!("must be a positive number of mm per pixel, got {v}"));
+                return bad(
+                    name,
+                    format!("must be a positive number of mm per pixel, got {v}"),
+                );
             }
         }
         Ok(())
@@ -395,6 +410,9 @@ pub fn analyse(input: &PoseSeries, options: &NoiseOptions) -> Result<NoiseAnalys
         decimated: false,
     };
 
+    if runs.starts.len() < 2 {
+        return Err(Error::NoVariation { n: series.len() });
+    }
     let (t, values, rate_hz) = if held {
         let first = runs.starts[0];
         let last = runs.starts[runs.starts.len() - 1];
@@ -420,7 +438,11 @@ pub fn analyse(input: &PoseSeries, options: &NoiseOptions) -> Result<NoiseAnalys
             let t: Vec<f64> = (0..runs.starts.len())
                 .map(|k| k as f64 / frame_rate)
                 .collect();
-            (t, [pick(&series.x), pick(&series.y), pick(&series.theta)], frame_rate)
+            (
+                t,
+                [pick(&series.x), pick(&series.y), pick(&series.theta)],
+                frame_rate,
+            )
         } else {
             notes.push(format!(
                 "Sample-and-hold detected (runs of {held_run_length} samples, \
@@ -457,8 +479,24 @@ pub fn analyse(input: &PoseSeries, options: &NoiseOptions) -> Result<NoiseAnalys
     let mut welch = Welch::new(nperseg)?;
     let [x, y, theta] = &values;
     let scale = options.pixel_scale;
-    let ax = analyse_axis(Axis::X, &t, x, rate_hz, &mut welch, options, Some(scale.x_mm_per_px))?;
-    let ay = analyse_axis(Axis::Y, &t, y, rate_hz, &mut welch, options, Some(scale.y_mm_per_px))?;
+    let ax = analyse_axis(
+        Axis::X,
+        &t,
+        x,
+        rate_hz,
+        &mut welch,
+        options,
+        Some(scale.x_mm_per_px),
+    )?;
+    let ay = analyse_axis(
+        Axis::Y,
+        &t,
+        y,
+        rate_hz,
+        &mut welch,
+        options,
+        Some(scale.y_mm_per_px),
+    )?;
     let at = analyse_axis(Axis::Theta, &t, theta, rate_hz, &mut welch, options, None)?;
     let welch_settings = WelchSettings {
         nperseg,
@@ -528,20 +566,47 @@ fn even_or_resampled(
             max_gap_periods: options.max_gap_periods,
         });
     }
-    let period = timing.period_s;
-    // Bounded: n_out ≤ span/period + 1 with period the median interval.
-    let n_out = (span / period).floor() as usize + 1;
+    // The median interval alone is too noisy (a 0.05 % error drifts the grid
+    // by whole periods over 10 000 samples). Each sample gets its integer
+    // grid index (an interval of ≈ k periods advances it by k), and a
+    // least-squares line t ≈ a + b·index gives the period b and phase a.
+    let mut index = 0.0f64;
+    let (mut sm, mut st, mut smm, mut smt) = (0.0, 0.0, 0.0, 0.0);
+    for i in 0..n {
+        if i > 0 {
+            index += ((series.t[i] - series.t[i - 1]) / timing.period_s)
+                .round()
+                .max(1.0);
+        }
+        let ti = series.t[i] - t0;
+        sm += index;
+        st += ti;
+        smm += index * index;
+        smt += index * ti;
+    }
+    let nf = n as f64;
+    let denom = nf * smm - sm * sm;
+    let (period, phase) = if denom > 0.0 {
+        let b = (nf * smt - sm * st) / denom;
+        (b, (st - b * sm) / nf)
+    } else {
+        (timing.period_s, 0.0)
+    };
+    // First grid point at or after the first sample.
+    let grid_start = t0 + phase + (-phase / period).ceil().max(0.0) * period;
+    let n_out = ((series.t[n - 1] - grid_start) / period).floor() as usize + 1;
     summary.resampled = true;
     notes.push(format!(
-        "Uneven time stamps (RMS jitter {:.1} % of the {:.3} ms median period, largest interval \
-         {:.2} periods): resampled by linear interpolation onto an even {:.2} Hz grid \
-         ({n_out} samples). Interpolation smooths a little: σ may read slightly low.",
+        "Uneven time stamps (RMS jitter {:.1} % of the period, largest interval {:.2} \
+         periods): resampled by linear interpolation onto an even grid of {:.4} ms \
+         ({:.2} Hz, {n_out} samples, period and phase fitted to the time stamps). \
+         Interpolation smooths a little: σ may read slightly low.",
         100.0 * timing.rms_jitter_fraction,
-        1e3 * period,
         timing.max_interval_periods,
+        1e3 * period,
         1.0 / period
     ));
-    let resample = |v: &[f64]| resample_linear(&series.t, v, t0, period, n_out);
+    let resample = |v: &[f64]| resample_linear(&series.t, v, grid_start, period, n_out);
     let t = (0..n_out).map(|k| k as f64 * period).collect();
     Ok((
         t,
@@ -615,9 +680,9 @@ fn analyse_axis(
     };
     let constant = m.std <= 0.0;
     let alpha = options.significance;
-    let quantised =
-        (distinct_values as f64) <= QUANTISED_DISTINCT_FRACTION_MAX * v.len() as f64;
-    let (gaussian, gaussian_reasons) = gaussian_verdict(&m, &tests, alpha, constant, quantised, distinct_values);
+    let quantised = (distinct_values as f64) <= QUANTISED_DISTINCT_FRACTION_MAX * v.len() as f64;
+    let (gaussian, gaussian_reasons) =
+        gaussian_verdict(&m, &tests, alpha, constant, quantised, distinct_values);
     let max_abs_acf = acf.iter().fold(0.0f64, |a, r| a.max(r.abs()));
     let (white, white_reasons) = white_verdict(&WhiteEvidence {
         unit: axis.unit(),
@@ -632,7 +697,7 @@ fn analyse_axis(
     });
     let mm = mm_per_px.map(|s| MillimetreStats {
         mm_per_px: s,
-        mean: m.mean * s,
+        mean: raw.mean * s,
         std: m.std * s,
         min: min * s,
         max: max * s,
@@ -692,7 +757,10 @@ fn gaussian_verdict(
     distinct: usize,
 ) -> (bool, Vec<String>) {
     if constant {
-        return (false, vec!["the axis is constant: no noise to test".to_string()]);
+        return (
+            false,
+            vec!["the axis is constant: no noise to test".to_string()],
+        );
     }
     let mut reasons = Vec::new();
     let named = [
@@ -717,7 +785,9 @@ fn gaussian_verdict(
         m.skewness, m.excess_kurtosis
     );
     let gaussian = if rejecting.is_empty() {
-        reasons.push(format!("no test rejects normality at α = {alpha} ({p_list})"));
+        reasons.push(format!(
+            "no test rejects normality at α = {alpha} ({p_list})"
+        ));
         reasons.push(format!("{moments}: both near 0"));
         true
     } else if moments_small {
@@ -778,7 +848,10 @@ struct WhiteEvidence<'a> {
 
 fn white_verdict(e: &WhiteEvidence<'_>) -> (bool, Vec<String>) {
     if e.constant {
-        return (false, vec!["the axis is constant: no noise to test".to_string()]);
+        return (
+            false,
+            vec!["the axis is constant: no noise to test".to_string()],
+        );
     }
     let mut reasons = Vec::new();
     let mut white = true;
@@ -806,7 +879,10 @@ fn white_verdict(e: &WhiteEvidence<'_>) -> (bool, Vec<String>) {
             })
             .collect::<Vec<_>>()
             .join(", ");
-        reasons.push(format!("spectral peak{}: {list}", if e.peaks.len() > 1 { "s" } else { "" }));
+        reasons.push(format!(
+            "spectral peak{}: {list}",
+            if e.peaks.len() > 1 { "s" } else { "" }
+        ));
     }
     let flatness_min = WHITE_FLATNESS_FRACTION_MIN * e.flatness_if_white;
     if e.flatness < flatness_min {

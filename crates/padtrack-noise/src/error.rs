@@ -9,28 +9,56 @@ pub enum Error {
     CsvEmpty,
     /// A required column is missing from the header.
     #[error("CSV header `{header}` has no column `{column}` (need t, x, y, theta)")]
-    CsvMissingColumn { column: &'static str, header: String },
+    CsvMissingColumn {
+        column: &'static str,
+        header: String,
+    },
     /// A data line has fewer fields than the header needs.
     #[error("CSV line {line}: expected at least {expected} fields, found {found}")]
-    CsvShortLine { line: usize, expected: usize, found: usize },
+    CsvShortLine {
+        line: usize,
+        expected: usize,
+        found: usize,
+    },
     /// A field is not a number.
     #[error("CSV line {line}, column `{column}`: `{text}` is not a number")]
-    CsvNumber { line: usize, column: &'static str, text: String },
+    CsvNumber {
+        line: usize,
+        column: &'static str,
+        text: String,
+    },
     /// The series holds no samples at all.
     #[error("the pose series is empty: no samples to analyse")]
     Empty,
     /// The four columns have different lengths.
     #[error("the pose series columns differ in length: t {t}, x {x}, y {y}, theta {theta}")]
-    LengthMismatch { t: usize, x: usize, y: usize, theta: usize },
+    LengthMismatch {
+        t: usize,
+        x: usize,
+        y: usize,
+        theta: usize,
+    },
     /// A value is NaN or infinite.
     #[error("sample {index} (t = {t}) has a non-finite `{column}` value ({value})")]
-    NonFinite { index: usize, column: &'static str, value: f64, t: f64 },
+    NonFinite {
+        index: usize,
+        column: &'static str,
+        value: f64,
+        t: f64,
+    },
     /// Time stamps go backwards or repeat.
     #[error("time stamps must increase: sample {index} has t = {t} s after t = {previous} s")]
     NonIncreasingTime { index: usize, t: f64, previous: f64 },
     /// Too few samples (after sample-and-hold decimation) for the analysis.
     #[error("only {n} samples to analyse (after {stage}); at least {min} are needed")]
-    TooShort { n: usize, min: usize, stage: &'static str },
+    TooShort {
+        n: usize,
+        min: usize,
+        stage: &'static str,
+    },
+    /// Every sample is identical: there is no noise to analyse.
+    #[error("all {n} samples have the same x, y and theta: no noise to analyse")]
+    NoVariation { n: usize },
     /// The time stamps are too uneven to resample honestly.
     #[error(
         "time stamps are too uneven to resample: RMS jitter {rms_jitter_fraction:.3} of the \

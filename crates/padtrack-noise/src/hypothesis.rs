@@ -60,7 +60,8 @@ pub fn kurtosis_z(excess_kurtosis: f64, n: usize) -> f64 {
     let x = (b2 - expected) / var_b2.sqrt();
     let sqrt_beta1 = 6.0 * (n * n - 5.0 * n + 2.0) / ((n + 7.0) * (n + 9.0))
         * (6.0 * (n + 3.0) * (n + 5.0) / (n * (n - 2.0) * (n - 3.0))).sqrt();
-    let a = 6.0 + 8.0 / sqrt_beta1 * (2.0 / sqrt_beta1 + (1.0 + 4.0 / (sqrt_beta1 * sqrt_beta1)).sqrt());
+    let a = 6.0
+        + 8.0 / sqrt_beta1 * (2.0 / sqrt_beta1 + (1.0 + 4.0 / (sqrt_beta1 * sqrt_beta1)).sqrt());
     let term1 = 1.0 - 2.0 / (9.0 * a);
     let denom = 1.0 + x * (2.0 / (a - 4.0)).sqrt();
     if denom == 0.0 {
@@ -210,7 +211,11 @@ pub fn qq_data(sorted: &[f64], m: &Moments) -> QqData {
         sample: Vec::with_capacity(count),
     };
     for k in 0..count {
-        let i = if count == 1 { 0 } else { k * (n - 1) / (count - 1) };
+        let i = if count == 1 {
+            0
+        } else {
+            k * (n - 1) / (count - 1)
+        };
         let p = (i as f64 + 1.0 - 0.375) / (n as f64 + 0.25);
         out.theoretical.push(normal.inverse_cdf(p));
         out.sample.push((sorted[i] - m.mean) / m.std);

@@ -190,7 +190,11 @@ fn axis_section(html: &mut String, a: &NoiseAnalysis, axis: Axis) -> Result<()> 
         wc = if x.white { "yes" } else { "no" },
         wt = if x.white { "white" } else { "not white" },
         gc = if x.gaussian { "yes" } else { "no" },
-        gt = if x.gaussian { "Gaussian" } else { "not Gaussian" },
+        gt = if x.gaussian {
+            "Gaussian"
+        } else {
+            "not Gaussian"
+        },
     );
     for r in x.white_reasons.iter().chain(&x.gaussian_reasons) {
         let _ = write!(html, "<li>{}</li>", escape_html(r));
@@ -210,26 +214,59 @@ fn numbers_table(html: &mut String, x: &AxisAnalysis, axis: Axis) {
     let u = axis.unit();
     let mut rows: Vec<(String, String)> = vec![
         ("mean".into(), format!("{} {u}", fmt_sig(x.mean, 7))),
-        ("σ (drift removed)".into(), format!("{} {u}", fmt_sig(x.std, 4))),
-        ("σ (as measured)".into(), format!("{} {u}", fmt_sig(x.std_with_drift, 4))),
-        ("linear drift".into(), format!("{} {u}/s", fmt_sig(x.drift_per_s, 3))),
-        ("min … max".into(), format!("{} … {} {u}", fmt_sig(x.min, 6), fmt_sig(x.max, 6))),
+        (
+            "σ (drift removed)".into(),
+            format!("{} {u}", fmt_sig(x.std, 4)),
+        ),
+        (
+            "σ (as measured)".into(),
+            format!("{} {u}", fmt_sig(x.std_with_drift, 4)),
+        ),
+        (
+            "linear drift".into(),
+            format!("{} {u}/s", fmt_sig(x.drift_per_s, 3)),
+        ),
+        (
+            "min … max".into(),
+            format!("{} … {} {u}", fmt_sig(x.min, 6), fmt_sig(x.max, 6)),
+        ),
         ("skewness".into(), fmt_sig(x.skewness, 3)),
         ("excess kurtosis".into(), fmt_sig(x.excess_kurtosis, 3)),
-        ("lag-1 autocorrelation".into(), fmt_sig(x.lag1_autocorrelation, 3)),
-        ("noise density".into(), format!("{} {u}/√Hz", fmt_sig(x.noise_density, 4))),
+        (
+            "lag-1 autocorrelation".into(),
+            fmt_sig(x.lag1_autocorrelation, 3),
+        ),
+        (
+            "noise density".into(),
+            format!("{} {u}/√Hz", fmt_sig(x.noise_density, 4)),
+        ),
         (
             "spectral flatness".into(),
-            format!("{} (white: {})", fmt_sig(x.flatness, 3), fmt_sig(x.flatness_if_white, 3)),
+            format!(
+                "{} (white: {})",
+                fmt_sig(x.flatness, 3),
+                fmt_sig(x.flatness_if_white, 3)
+            ),
         ),
-        ("Allan slope".into(), format!("{} (white: −0.5)", fmt_sig(x.allan.slope, 3))),
+        (
+            "Allan slope".into(),
+            format!("{} (white: −0.5)", fmt_sig(x.allan.slope, 3)),
+        ),
         (
             "D'Agostino–Pearson K²".into(),
-            format!("{} (p {})", fmt_sig(x.tests.dagostino_k2.statistic, 4), format_p(x.tests.dagostino_k2.p_value)),
+            format!(
+                "{} (p {})",
+                fmt_sig(x.tests.dagostino_k2.statistic, 4),
+                format_p(x.tests.dagostino_k2.p_value)
+            ),
         ),
         (
             "Jarque–Bera".into(),
-            format!("{} (p {})", fmt_sig(x.tests.jarque_bera.statistic, 4), format_p(x.tests.jarque_bera.p_value)),
+            format!(
+                "{} (p {})",
+                fmt_sig(x.tests.jarque_bera.statistic, 4),
+                format_p(x.tests.jarque_bera.p_value)
+            ),
         ),
         (
             "Anderson–Darling A²".into(),
@@ -241,22 +278,44 @@ fn numbers_table(html: &mut String, x: &AxisAnalysis, axis: Axis) {
         ),
         (
             format!("Ljung–Box Q ({} lags)", x.tests.ljung_box.lags),
-            format!("{} (p {})", fmt_sig(x.tests.ljung_box.statistic, 4), format_p(x.tests.ljung_box.p_value)),
+            format!(
+                "{} (p {})",
+                fmt_sig(x.tests.ljung_box.statistic, 4),
+                format_p(x.tests.ljung_box.p_value)
+            ),
         ),
     ];
     if let Some(mm) = x.mm {
-        rows.insert(2, ("σ in mm".into(), format!("{} mm ({} mm/px)", fmt_sig(mm.std, 4), mm.mm_per_px)));
-        rows.push(("noise density in mm".into(), format!("{} mm/√Hz", fmt_sig(mm.noise_density, 4))));
+        rows.insert(
+            2,
+            (
+                "σ in mm".into(),
+                format!("{} mm ({} mm/px)", fmt_sig(mm.std, 4), mm.mm_per_px),
+            ),
+        );
+        rows.push((
+            "noise density in mm".into(),
+            format!("{} mm/√Hz", fmt_sig(mm.noise_density, 4)),
+        ));
     }
     for p in x.peaks.iter().take(4) {
         rows.push((
             format!("peak {} Hz", fmt_sig(p.freq_hz, 4)),
-            format!("amplitude {} {u}, {:.1} dB", fmt_sig(p.amplitude, 3), p.prominence_db),
+            format!(
+                "amplitude {} {u}, {:.1} dB",
+                fmt_sig(p.amplitude, 3),
+                p.prominence_db
+            ),
         ));
     }
     html.push_str("<table class=\"numbers\">");
     for (k, v) in rows {
-        let _ = write!(html, "<tr><td>{}</td><td>{}</td></tr>", escape_html(&k), escape_html(&v));
+        let _ = write!(
+            html,
+            "<tr><td>{}</td><td>{}</td></tr>",
+            escape_html(&k),
+            escape_html(&v)
+        );
     }
     html.push_str("</table>\n");
 }
@@ -268,17 +327,24 @@ fn svg_plot(
 ) -> Result<String> {
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, (PLOT_WIDTH_PX, PLOT_HEIGHT_PX)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| plot_error(name)(e.to_string()))?;
+        let root =
+            SVGBackend::with_string(&mut svg, (PLOT_WIDTH_PX, PLOT_HEIGHT_PX)).into_drawing_area();
+        root.fill(&WHITE)
+            .map_err(|e| plot_error(name)(e.to_string()))?;
         draw(&root).map_err(plot_error(name))?;
-        root.present().map_err(|e| plot_error(name)(e.to_string()))?;
+        root.present()
+            .map_err(|e| plot_error(name)(e.to_string()))?;
     }
     Ok(svg)
 }
 
 fn padded(lo: f64, hi: f64) -> (f64, f64) {
     let span = hi - lo;
-    let pad = if span > 0.0 { 0.05 * span } else { lo.abs().max(1e-9) * 0.01 };
+    let pad = if span > 0.0 {
+        0.05 * span
+    } else {
+        lo.abs().max(1e-9) * 0.01
+    };
     (lo - pad, hi + pad)
 }
 
@@ -302,7 +368,11 @@ fn time_plot(a: &NoiseAnalysis, axis: Axis) -> Result<String> {
                 imax = i;
             }
         }
-        let (first, second) = if imin <= imax { (imin, imax) } else { (imax, imin) };
+        let (first, second) = if imin <= imax {
+            (imin, imax)
+        } else {
+            (imax, imin)
+        };
         pts.push((t[first], v[first]));
         if second != first {
             pts.push((t[second], v[second]));
@@ -316,7 +386,10 @@ fn time_plot(a: &NoiseAnalysis, axis: Axis) -> Result<String> {
     let c = colour(axis);
     svg_plot("time series", |root| {
         let mut chart = ChartBuilder::on(root)
-            .caption(format!("{} over time", axis.symbol()), (FONT, 17))
+            .caption(
+                format!("{} over time (red: linear drift)", axis.symbol()),
+                (FONT, 17),
+            )
             .margin(8)
             .x_label_area_size(36)
             .y_label_area_size(72)
@@ -338,16 +411,8 @@ fn time_plot(a: &NoiseAnalysis, axis: Axis) -> Result<String> {
                 [(0.0, drift_at(0.0)), (t_end, drift_at(t_end))],
                 GUIDE_COLOUR.stroke_width(2),
             ))
-            .map_err(|e| e.to_string())?
-            .label("linear drift")
-            .legend(|(x0, y0)| PathElement::new([(x0, y0), (x0 + 16, y0)], GUIDE_COLOUR.stroke_width(2)));
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(GREY)
-            .label_font((FONT, 12))
-            .draw()
-            .map_err(|e| e.to_string())
+            .map_err(|e| e.to_string())?;
+        Ok(())
     })
 }
 
@@ -357,7 +422,11 @@ fn histogram_plot(x: &AxisAnalysis, axis: Axis) -> Result<String> {
     let (Some(&lo), Some(&hi)) = (h.edges.first(), h.edges.last()) else {
         return Ok(String::new());
     };
-    let width = if h.counts.is_empty() { 1.0 } else { (hi - lo) / h.counts.len() as f64 };
+    let width = if h.counts.is_empty() {
+        1.0
+    } else {
+        (hi - lo) / h.counts.len() as f64
+    };
     let dens: Vec<f64> = h
         .counts
         .iter()
@@ -377,7 +446,13 @@ fn histogram_plot(x: &AxisAnalysis, axis: Axis) -> Result<String> {
     let c = colour(axis);
     svg_plot("histogram", |root| {
         let mut chart = ChartBuilder::on(root)
-            .caption(format!("histogram of {} − drift line, with fitted Gaussian", axis.symbol()), (FONT, 17))
+            .caption(
+                format!(
+                    "histogram of {} − drift line, with fitted Gaussian",
+                    axis.symbol()
+                ),
+                (FONT, 17),
+            )
             .margin(8)
             .x_label_area_size(36)
             .y_label_area_size(64)
@@ -407,9 +482,12 @@ fn histogram_plot(x: &AxisAnalysis, axis: Axis) -> Result<String> {
             .draw_series(LineSeries::new(curve, GUIDE_COLOUR.stroke_width(2)))
             .map_err(|e| e.to_string())?
             .label(format!("N(0, σ = {} {u})", fmt_sig(sigma, 3)))
-            .legend(|(x0, y0)| PathElement::new([(x0, y0), (x0 + 16, y0)], GUIDE_COLOUR.stroke_width(2)));
+            .legend(|(x0, y0)| {
+                PathElement::new([(x0, y0), (x0 + 16, y0)], GUIDE_COLOUR.stroke_width(2))
+            });
         chart
             .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
             .background_style(WHITE.mix(0.8))
             .border_style(GREY)
             .label_font((FONT, 12))
@@ -420,12 +498,9 @@ fn histogram_plot(x: &AxisAnalysis, axis: Axis) -> Result<String> {
 
 fn qq_plot(x: &AxisAnalysis, axis: Axis) -> Result<String> {
     let q = &x.qq;
-    let ext = q
-        .theoretical
-        .iter()
-        .chain(&q.sample)
-        .fold(3.0f64, |m, v| if v.is_finite() { m.max(v.abs()) } else { m })
-        * 1.05;
+    let ext = q.theoretical.iter().chain(&q.sample).fold(3.0f64, |m, v| {
+        if v.is_finite() { m.max(v.abs()) } else { m }
+    }) * 1.05;
     let c = colour(axis);
     svg_plot("QQ", |root| {
         let mut chart = ChartBuilder::on(root)
@@ -444,7 +519,10 @@ fn qq_plot(x: &AxisAnalysis, axis: Axis) -> Result<String> {
             .draw()
             .map_err(|e| e.to_string())?;
         chart
-            .draw_series(LineSeries::new([(-ext, -ext), (ext, ext)], GUIDE_COLOUR.stroke_width(1)))
+            .draw_series(LineSeries::new(
+                [(-ext, -ext), (ext, ext)],
+                GUIDE_COLOUR.stroke_width(1),
+            ))
             .map_err(|e| e.to_string())?;
         chart
             .draw_series(
@@ -458,14 +536,40 @@ fn qq_plot(x: &AxisAnalysis, axis: Axis) -> Result<String> {
     })
 }
 
+/// Tick label for a log axis: only mantissas 1, 2 and 5 are labelled, so
+/// the nine ticks of a decade do not pile up.
+fn log_tick(v: f64, plain: bool) -> String {
+    if !(v.is_finite() && v > 0.0) {
+        return String::new();
+    }
+    let exponent = v.log10().floor();
+    let mantissa = (v / 10f64.powf(exponent)).round();
+    if ![1.0, 2.0, 5.0].contains(&mantissa)
+        || (v / (mantissa * 10f64.powf(exponent)) - 1.0).abs() > 1e-6
+    {
+        return String::new();
+    }
+    if plain {
+        fmt_sig(v, 1)
+    } else {
+        format!("{mantissa}e{exponent}")
+    }
+}
+
 fn log_bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values
         .filter(|v| v.is_finite() && *v > 0.0)
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
     if lo.is_finite() && hi.is_finite() {
         let lo = lo / 1.5;
         let hi = hi * 1.5;
-        if hi > lo { (lo, hi) } else { (lo / 10.0, hi * 10.0) }
+        if hi > lo {
+            (lo, hi)
+        } else {
+            (lo / 10.0, hi * 10.0)
+        }
     } else {
         (1e-12, 1.0)
     }
@@ -495,9 +599,16 @@ fn psd_plot(a: &NoiseAnalysis, axis: Axis) -> Result<String> {
         }
         let bucket = start..k;
         let (imin, imax) = bucket.clone().fold((start, start), |(lo, hi), i| {
-            (if p[i] < p[lo] { i } else { lo }, if p[i] > p[hi] { i } else { hi })
+            (
+                if p[i] < p[lo] { i } else { lo },
+                if p[i] > p[hi] { i } else { hi },
+            )
         });
-        let (first, second) = if imin <= imax { (imin, imax) } else { (imax, imin) };
+        let (first, second) = if imin <= imax {
+            (imin, imax)
+        } else {
+            (imax, imin)
+        };
         pts.push((f[first], p[first].max(f64::MIN_POSITIVE)));
         if second != first {
             pts.push((f[second], p[second].max(f64::MIN_POSITIVE)));
@@ -512,7 +623,10 @@ fn psd_plot(a: &NoiseAnalysis, axis: Axis) -> Result<String> {
     let c = colour(axis);
     svg_plot("PSD", |root| {
         let mut chart = ChartBuilder::on(root)
-            .caption(format!("Welch PSD of {} (one-sided)", axis.symbol()), (FONT, 17))
+            .caption(
+                format!("Welch PSD of {} (one-sided)", axis.symbol()),
+                (FONT, 17),
+            )
             .margin(8)
             .x_label_area_size(36)
             .y_label_area_size(72)
@@ -523,8 +637,8 @@ fn psd_plot(a: &NoiseAnalysis, axis: Axis) -> Result<String> {
             .x_desc("frequency (Hz)")
             .y_desc(format!("PSD ({u}²/Hz)"))
             .label_style((FONT, 12))
-            .x_label_formatter(&|v| fmt_sig(*v, 2))
-            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .x_label_formatter(&|v| log_tick(*v, true))
+            .y_label_formatter(&|v| log_tick(*v, false))
             .light_line_style(WHITE.mix(0.0))
             .draw()
             .map_err(|e| e.to_string())?;
@@ -539,13 +653,22 @@ fn psd_plot(a: &NoiseAnalysis, axis: Axis) -> Result<String> {
                 GUIDE_COLOUR.stroke_width(2),
             ))
             .map_err(|e| e.to_string())?
-            .label(format!("mean level: {} {u}/√Hz", fmt_sig(x.noise_density, 3)))
-            .legend(|(x0, y0)| PathElement::new([(x0, y0), (x0 + 16, y0)], GUIDE_COLOUR.stroke_width(2)));
+            .label(format!(
+                "mean level: {} {u}/√Hz",
+                fmt_sig(x.noise_density, 3)
+            ))
+            .legend(|(x0, y0)| {
+                PathElement::new([(x0, y0), (x0 + 16, y0)], GUIDE_COLOUR.stroke_width(2))
+            });
         chart
             .draw_series(x.peaks.iter().map(|pk| {
                 EmptyElement::at((pk.freq_hz.max(f_lo), pk.density.max(f64::MIN_POSITIVE)))
                     + Circle::new((0, 0), 5, BLACK.stroke_width(2))
-                    + Text::new(format!("{} Hz", fmt_sig(pk.freq_hz, 4)), (7, -14), (FONT, 12))
+                    + Text::new(
+                        format!("{} Hz", fmt_sig(pk.freq_hz, 4)),
+                        (7, -14),
+                        (FONT, 12),
+                    )
             }))
             .map_err(|e| e.to_string())?;
         chart
@@ -580,7 +703,10 @@ fn adev_plot(x: &AxisAnalysis, axis: Axis) -> Result<String> {
         .collect();
     svg_plot("Allan deviation", |root| {
         let mut chart = ChartBuilder::on(root)
-            .caption(format!("overlapping Allan deviation of {}", axis.symbol()), (FONT, 17))
+            .caption(
+                format!("overlapping Allan deviation of {}", axis.symbol()),
+                (FONT, 17),
+            )
             .margin(8)
             .x_label_area_size(36)
             .y_label_area_size(72)
@@ -591,8 +717,8 @@ fn adev_plot(x: &AxisAnalysis, axis: Axis) -> Result<String> {
             .x_desc("τ (s)")
             .y_desc(format!("σ_A ({u})"))
             .label_style((FONT, 12))
-            .x_label_formatter(&|v| fmt_sig(*v, 2))
-            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .x_label_formatter(&|v| log_tick(*v, true))
+            .y_label_formatter(&|v| log_tick(*v, false))
             .light_line_style(WHITE.mix(0.0))
             .draw()
             .map_err(|e| e.to_string())?;
@@ -605,7 +731,9 @@ fn adev_plot(x: &AxisAnalysis, axis: Axis) -> Result<String> {
             ))
             .map_err(|e| e.to_string())?
             .label("white noise, slope −½")
-            .legend(|(x0, y0)| PathElement::new([(x0, y0), (x0 + 16, y0)], GUIDE_COLOUR.stroke_width(2)));
+            .legend(|(x0, y0)| {
+                PathElement::new([(x0, y0), (x0 + 16, y0)], GUIDE_COLOUR.stroke_width(2))
+            });
         chart
             .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
             .map_err(|e| e.to_string())?

@@ -245,17 +245,20 @@ pub(crate) fn median_in_place(values: &mut [f64]) -> f64 {
     if n % 2 == 1 {
         upper
     } else {
-        let lower = values[..mid]
-            .iter()
-            .copied()
-            .fold(f64::MIN, f64::max);
+        let lower = values[..mid].iter().copied().fold(f64::MIN, f64::max);
         0.5 * (lower + upper)
     }
 }
 
 /// Linear interpolation of (t, v) at the even grid t0 + k·period, k < n_out.
 /// `t` must be increasing and the grid inside [t[0], t[last]].
-pub(crate) fn resample_linear(t: &[f64], v: &[f64], t0: f64, period: f64, n_out: usize) -> Vec<f64> {
+pub(crate) fn resample_linear(
+    t: &[f64],
+    v: &[f64],
+    t0: f64,
+    period: f64,
+    n_out: usize,
+) -> Vec<f64> {
     let mut out = Vec::with_capacity(n_out);
     let mut j = 0usize;
     let last = t.len().saturating_sub(1);

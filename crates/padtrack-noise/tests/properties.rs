@@ -1,4 +1,5 @@
 //! Property tests of the building blocks.
+#![allow(clippy::expect_used)] // test code: a failed expectation is a failed test
 
 use padtrack_noise::allan::overlapping_adev;
 use padtrack_noise::stats::Moments;

@@ -1,6 +1,7 @@
 //! padtrack-noise against scipy.signal.welch, scipy.stats and statsmodels on
 //! the fixed series in tests/data/welch_reference.json (made by
 //! tests/data/make_reference.py; no python needed here).
+#![allow(clippy::expect_used)] // test code: a failed expectation is a failed test
 
 use padtrack_noise::hypothesis::{anderson_darling, dagostino_pearson, jarque_bera, ljung_box};
 use padtrack_noise::stats::Moments;
@@ -39,9 +40,15 @@ fn check_welch_case(index: usize) {
     let expected = floats(&case["psd"]);
     let psd = welch(&signal[..n], fs, nperseg).expect("welch");
     assert_eq!(psd.density.len(), expected.len(), "bin count");
-    assert_eq!(psd.density.len(), case["bins"].as_u64().expect("bins") as usize);
+    assert_eq!(
+        psd.density.len(),
+        case["bins"].as_u64().expect("bins") as usize
+    );
     let last = psd.freq_hz[psd.freq_hz.len() - 1];
-    assert!(close(last, f(case, "last_freq_hz"), 1e-12), "last bin {last}");
+    assert!(
+        close(last, f(case, "last_freq_hz"), 1e-12),
+        "last bin {last}"
+    );
     // The fixture stores 12 significant digits.
     for (k, (ours, theirs)) in psd.density.iter().zip(&expected).enumerate() {
         assert!(
@@ -76,10 +83,22 @@ fn check_tests(series_key: &str, tests_key: &str) {
     }
     let e = &r[tests_key];
     let m = Moments::of(&x);
-    assert!(close(m.skewness, f(e, "skewness"), 1e-9), "skewness {}", m.skewness);
-    assert!(close(m.excess_kurtosis, f(e, "excess_kurtosis"), 1e-9), "kurtosis");
+    assert!(
+        close(m.skewness, f(e, "skewness"), 1e-9),
+        "skewness {}",
+        m.skewness
+    );
+    assert!(
+        close(m.excess_kurtosis, f(e, "excess_kurtosis"), 1e-9),
+        "kurtosis"
+    );
     let k2 = dagostino_pearson(&m);
-    assert!(close(k2.statistic, f(e, "k2"), 1e-9), "K² {} vs {}", k2.statistic, f(e, "k2"));
+    assert!(
+        close(k2.statistic, f(e, "k2"), 1e-9),
+        "K² {} vs {}",
+        k2.statistic,
+        f(e, "k2")
+    );
     assert!(close(k2.p_value, f(e, "k2_p"), 1e-7), "K² p {}", k2.p_value);
     let jb = jarque_bera(&m);
     assert!(close(jb.statistic, f(e, "jb"), 1e-9), "JB {}", jb.statistic);
@@ -87,12 +106,30 @@ fn check_tests(series_key: &str, tests_key: &str) {
     let mut sorted = x.clone();
     sorted.sort_by(f64::total_cmp);
     let ad = anderson_darling(&sorted, &m);
-    assert!(close(ad.statistic, f(e, "ad"), 1e-9), "A² {} vs {}", ad.statistic, f(e, "ad"));
-    assert!(close(ad.p_value, f(e, "ad_p"), 1e-6), "AD p {} vs {}", ad.p_value, f(e, "ad_p"));
+    assert!(
+        close(ad.statistic, f(e, "ad"), 1e-9),
+        "A² {} vs {}",
+        ad.statistic,
+        f(e, "ad")
+    );
+    assert!(
+        close(ad.p_value, f(e, "ad_p"), 1e-6),
+        "AD p {} vs {}",
+        ad.p_value,
+        f(e, "ad_p")
+    );
     let lb = ljung_box(&x, 20);
     assert_eq!(lb.lags, 20);
-    assert!(close(lb.statistic, f(e, "ljung_box_20"), 1e-9), "Q {}", lb.statistic);
-    assert!(close(lb.p_value, f(e, "ljung_box_20_p"), 1e-6), "LB p {}", lb.p_value);
+    assert!(
+        close(lb.statistic, f(e, "ljung_box_20"), 1e-9),
+        "Q {}",
+        lb.statistic
+    );
+    assert!(
+        close(lb.p_value, f(e, "ljung_box_20_p"), 1e-6),
+        "LB p {}",
+        lb.p_value
+    );
 }
 
 #[test]

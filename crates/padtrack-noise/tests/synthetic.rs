@@ -1,5 +1,6 @@
 //! The analysis on synthetic series with known properties (issue 6,
 //! "Correctness").
+#![allow(clippy::expect_used)] // test code: a failed expectation is a failed test
 
 mod common;
 
@@ -21,8 +22,16 @@ fn white_gaussian_sigma_within_one_percent_and_verdict_white_and_gaussian() {
     assert!(!a.input.held && !a.input.resampled);
     assert_eq!(a.welch.nperseg, 4096);
     assert_eq!(a.welch.segments, (n - 2048) / 2048);
-    for (axis, sigma) in [(&a.axes.x, 0.142), (&a.axes.y, 0.154), (&a.axes.theta, 0.0122)] {
-        assert!((axis.std / sigma - 1.0).abs() < 0.01, "σ {} vs {sigma}", axis.std);
+    for (axis, sigma) in [
+        (&a.axes.x, 0.142),
+        (&a.axes.y, 0.154),
+        (&a.axes.theta, 0.0122),
+    ] {
+        assert!(
+            (axis.std / sigma - 1.0).abs() < 0.01,
+            "σ {} vs {sigma}",
+            axis.std
+        );
         assert!(axis.white, "white: {:?}", axis.white_reasons);
         assert!(axis.gaussian, "gaussian: {:?}", axis.gaussian_reasons);
         assert!(axis.peaks.is_empty(), "peaks {:?}", axis.peaks);
@@ -30,11 +39,23 @@ fn white_gaussian_sigma_within_one_percent_and_verdict_white_and_gaussian() {
         assert!(axis.lag1_autocorrelation.abs() < 0.02);
         // One-sided density of white noise: σ·√(2/f_s).
         let density = sigma * (2.0 / RATE_HZ).sqrt();
-        assert!((axis.noise_density / density - 1.0).abs() < 0.02, "density {}", axis.noise_density);
-        assert!(axis.flatness > 0.97 && axis.flatness <= 1.0, "flatness {}", axis.flatness);
+        assert!(
+            (axis.noise_density / density - 1.0).abs() < 0.02,
+            "density {}",
+            axis.noise_density
+        );
+        assert!(
+            axis.flatness > 0.97 && axis.flatness <= 1.0,
+            "flatness {}",
+            axis.flatness
+        );
         // ADEV(τ₀) = σ and slope −½ for white "frequency" data.
         assert!((axis.allan.adev[0] / sigma - 1.0).abs() < 0.02);
-        assert!((axis.allan.slope + 0.5).abs() < 0.08, "ADEV slope {}", axis.allan.slope);
+        assert!(
+            (axis.allan.slope + 0.5).abs() < 0.08,
+            "ADEV slope {}",
+            axis.allan.slope
+        );
         assert!(axis.drift_per_s.abs() < 1e-3 * sigma * RATE_HZ);
     }
     // mm beside px through the default scale.
@@ -59,10 +80,18 @@ fn sinusoid_at_50_hz_is_found_within_one_bin() {
         "peak at {} Hz",
         peak.freq_hz
     );
-    assert!((peak.amplitude / amplitude - 1.0).abs() < 0.25, "amplitude {}", peak.amplitude);
+    assert!(
+        (peak.amplitude / amplitude - 1.0).abs() < 0.25,
+        "amplitude {}",
+        peak.amplitude
+    );
     assert!(peak.prominence > a.welch.peak_threshold_ratio);
     assert!(!x.white, "{:?}", x.white_reasons);
-    assert!(x.white_reasons.iter().any(|r| r.contains("50.0")), "{:?}", x.white_reasons);
+    assert!(
+        x.white_reasons.iter().any(|r| r.contains("50.0")),
+        "{:?}",
+        x.white_reasons
+    );
     // The untouched axes stay clean.
     assert!(a.axes.y.peaks.is_empty() && a.axes.y.white);
 }
@@ -71,7 +100,10 @@ fn sinusoid_at_50_hz_is_found_within_one_bin() {
 fn student_t_noise_is_not_gaussian() {
     let n = 20_000;
     let mut s = paper_white(n, 31);
-    s.x = student_t(n, 4.0, 0.1, 32).into_iter().map(|v| 384.0 + v).collect();
+    s.x = student_t(n, 4.0, 0.1, 32)
+        .into_iter()
+        .map(|v| 384.0 + v)
+        .collect();
     let a = analyse(&s, &options()).expect("analysis");
     let x = &a.axes.x;
     assert!(!x.gaussian, "{:?}", x.gaussian_reasons);
@@ -79,7 +111,11 @@ fn student_t_noise_is_not_gaussian() {
     assert!(x.tests.dagostino_k2.p_value < 1e-6);
     assert!(x.tests.jarque_bera.p_value < 1e-6);
     assert!(x.tests.anderson_darling.p_value < 0.01);
-    assert!(x.gaussian_reasons.iter().any(|r| r.contains("heavier tails")));
+    assert!(
+        x.gaussian_reasons
+            .iter()
+            .any(|r| r.contains("heavier tails"))
+    );
     // Still white: heavy tails say nothing about correlation.
     assert!(x.white, "{:?}", x.white_reasons);
     assert!(a.axes.y.gaussian);
@@ -103,7 +139,11 @@ fn random_walk_is_not_white_and_its_adev_rises() {
     assert!(y.flatness < 0.5 * y.flatness_if_white);
     assert!(y.tests.ljung_box.p_value < 1e-10);
     // Random-walk "frequency" data: ADEV slope +½ (white gives −½).
-    assert!(y.allan.slope > 0.3 && y.allan.slope < 0.7, "slope {}", y.allan.slope);
+    assert!(
+        y.allan.slope > 0.3 && y.allan.slope < 0.7,
+        "slope {}",
+        y.allan.slope
+    );
     assert!(a.axes.x.white);
 }
 
@@ -172,7 +212,11 @@ fn mildly_uneven_timestamps_are_resampled_onto_an_even_grid() {
     assert!((a.sample_rate_hz - RATE_HZ).abs() / RATE_HZ < 0.01);
     assert!(a.notes.iter().any(|n| n.contains("resampled")));
     // Interpolation between jittered samples smooths only a little.
-    assert!((a.axes.x.std / 0.142 - 1.0).abs() < 0.1, "σ {}", a.axes.x.std);
+    assert!(
+        (a.axes.x.std / 0.142 - 1.0).abs() < 0.1,
+        "σ {}",
+        a.axes.x.std
+    );
     let even = analyse(&paper_white(10_000, 61), &options()).expect("analysis");
     assert!(!even.input.resampled);
 }
@@ -208,7 +252,9 @@ fn a_long_gap_is_refused() {
         *t += 0.1; // 50 missing samples
     }
     let err = analyse(&s, &options()).expect_err("refused");
-    assert!(matches!(err, Error::UnevenTimestamps { max_interval_periods, .. } if max_interval_periods > 50.0));
+    assert!(
+        matches!(err, Error::UnevenTimestamps { max_interval_periods, .. } if max_interval_periods > 50.0)
+    );
 }
 
 #[test]
@@ -219,30 +265,72 @@ fn nan_is_a_clear_error() {
     let err = PoseSeries::new(even_times(n, RATE_HZ), x, vec![0.0; n], vec![0.0; n])
         .expect_err("NaN refused");
     let text = err.to_string();
-    assert!(matches!(err, Error::NonFinite { index: 37, column: "x", .. }), "{text}");
+    assert!(
+        matches!(
+            err,
+            Error::NonFinite {
+                index: 37,
+                column: "x",
+                ..
+            }
+        ),
+        "{text}"
+    );
     assert!(text.contains("sample 37") && text.contains("`x`"), "{text}");
 
     let csv = "t,x,y,theta\n0,1,2,0.1\n0.002,NaN,2,0.1\n";
     let err = PoseSeries::from_csv(csv).expect_err("NaN refused");
-    assert!(matches!(err, Error::NonFinite { index: 1, column: "x", .. }), "{err}");
+    assert!(
+        matches!(
+            err,
+            Error::NonFinite {
+                index: 1,
+                column: "x",
+                ..
+            }
+        ),
+        "{err}"
+    );
 
     // A series built around validation is still checked by analyse.
     let mut s = paper_white(100, 1);
     s.theta[5] = f64::INFINITY;
-    assert!(matches!(analyse(&s, &options()), Err(Error::NonFinite { index: 5, column: "theta", .. })));
+    assert!(matches!(
+        analyse(&s, &options()),
+        Err(Error::NonFinite {
+            index: 5,
+            column: "theta",
+            ..
+        })
+    ));
 }
 
 #[test]
 fn empty_input_is_a_clear_error() {
     assert!(matches!(PoseSeries::from_csv(""), Err(Error::CsvEmpty)));
-    assert!(matches!(PoseSeries::from_csv("t,x,y,theta\n"), Err(Error::Empty)));
-    assert!(matches!(analyse(&PoseSeries::default(), &options()), Err(Error::Empty)));
+    assert!(matches!(
+        PoseSeries::from_csv("t,x,y,theta\n"),
+        Err(Error::Empty)
+    ));
+    assert!(matches!(
+        analyse(&PoseSeries::default(), &options()),
+        Err(Error::Empty)
+    ));
     let short = paper_white(10, 1);
-    assert!(matches!(analyse(&short, &options()), Err(Error::TooShort { n: 10, .. })));
-    let constant = PoseSeries::new(even_times(500, RATE_HZ), vec![1.0; 500], vec![2.0; 500], vec![0.0; 500])
-        .expect("valid");
-    // Every sample repeats: one frame, nothing to analyse.
-    assert!(matches!(analyse(&constant, &options()), Err(Error::TooShort { n: 1, .. })));
+    assert!(matches!(
+        analyse(&short, &options()),
+        Err(Error::TooShort { n: 10, .. })
+    ));
+    let constant = PoseSeries::new(
+        even_times(500, RATE_HZ),
+        vec![1.0; 500],
+        vec![2.0; 500],
+        vec![0.0; 500],
+    )
+    .expect("valid");
+    // Every sample repeats: nothing to analyse.
+    let err = analyse(&constant, &options()).expect_err("constant refused");
+    assert!(matches!(err, Error::NoVariation { n: 500 }), "{err}");
 }
 
 #[test]
@@ -256,14 +344,37 @@ fn csv_columns_in_any_order_with_extras_and_clear_errors() {
     assert_eq!(round_trip, s);
 
     let err = PoseSeries::from_csv("t,x,y\n0,1,2\n").expect_err("missing theta");
-    assert!(matches!(err, Error::CsvMissingColumn { column: "theta", .. }), "{err}");
-    let err = PoseSeries::from_csv("t,x,y,theta\n0,1,2,0\n0.002,1,abc,0\n").expect_err("bad number");
-    assert!(matches!(err, Error::CsvNumber { line: 3, column: "y", .. }), "{err}");
+    assert!(
+        matches!(
+            err,
+            Error::CsvMissingColumn {
+                column: "theta",
+                ..
+            }
+        ),
+        "{err}"
+    );
+    let err =
+        PoseSeries::from_csv("t,x,y,theta\n0,1,2,0\n0.002,1,abc,0\n").expect_err("bad number");
+    assert!(
+        matches!(
+            err,
+            Error::CsvNumber {
+                line: 3,
+                column: "y",
+                ..
+            }
+        ),
+        "{err}"
+    );
     assert!(err.to_string().contains("abc"));
     let err = PoseSeries::from_csv("t,x,y,theta\n0,1,2\n").expect_err("short line");
     assert!(matches!(err, Error::CsvShortLine { line: 2, .. }), "{err}");
     let err = PoseSeries::from_csv("t,x,y,theta\n0,1,2,0\n0,1,2,0\n").expect_err("time repeats");
-    assert!(matches!(err, Error::NonIncreasingTime { index: 1, .. }), "{err}");
+    assert!(
+        matches!(err, Error::NonIncreasingTime { index: 1, .. }),
+        "{err}"
+    );
 }
 
 #[test]
@@ -276,11 +387,19 @@ fn theta_is_unwrapped_before_the_statistics() {
         .iter()
         .map(|v| {
             let a = core::f64::consts::PI + v;
-            if a > core::f64::consts::PI { a - core::f64::consts::TAU } else { a }
+            if a > core::f64::consts::PI {
+                a - core::f64::consts::TAU
+            } else {
+                a
+            }
         })
         .collect();
     let a = analyse(&s, &options()).expect("analysis");
-    assert!((a.axes.theta.std / 0.0122 - 1.0).abs() < 0.05, "σθ {}", a.axes.theta.std);
+    assert!(
+        (a.axes.theta.std / 0.0122 - 1.0).abs() < 0.05,
+        "σθ {}",
+        a.axes.theta.std
+    );
 }
 
 #[test]
@@ -293,10 +412,31 @@ fn linear_drift_is_removed_and_reported() {
     }
     let a = analyse(&s, &options()).expect("analysis");
     let x = &a.axes.x;
-    assert!((x.drift_per_s - drift).abs() < 0.001, "drift {}", x.drift_per_s);
+    assert!(
+        (x.drift_per_s - drift).abs() < 0.001,
+        "drift {}",
+        x.drift_per_s
+    );
     assert!((x.std / 0.142 - 1.0).abs() < 0.02);
     assert!(x.std_with_drift > x.std * 1.1);
     assert!(x.white && x.gaussian);
     let mm = x.mm.expect("mm");
     assert!((mm.drift_per_s - x.drift_per_s * 3.229).abs() < 1e-12);
+}
+
+#[test]
+fn a_constant_axis_is_reported_as_such_and_the_others_are_analysed() {
+    // A tracker that reports a fixed heading: θ never changes, x and y do.
+    let mut s = paper_white(5_000, 97);
+    s.theta = vec![0.25; s.len()];
+    let a = analyse(&s, &options()).expect("analysis");
+    let theta = &a.axes.theta;
+    assert_eq!(theta.std, 0.0);
+    assert!(!theta.white && !theta.gaussian);
+    assert!(theta.gaussian_reasons[0].contains("constant"));
+    assert!(a.axes.x.white && a.axes.x.gaussian);
+    // The JSON is still written (undefined statistics become null).
+    let json = a.to_json().expect("json");
+    assert!(json.contains("\"theta\""));
+    padtrack_noise::render_html(&a, "constant θ").expect("report");
 }

@@ -50,7 +50,9 @@ pub enum Error {
     #[error("unknown profile `{0}` (expected ideal, realistic or paper)")]
     UnknownProfile(String),
 
-    #[error("cannot place {wanted} robots apart with their pads inside the image (placed {placed})")]
+    #[error(
+        "cannot place {wanted} robots apart with their pads inside the image (placed {placed})"
+    )]
     SceneTooCrowded { wanted: usize, placed: usize },
 
     #[error(transparent)]

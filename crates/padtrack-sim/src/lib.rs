@@ -27,5 +27,7 @@ pub use render::{
 };
 pub use scene::random_poses;
 pub use sim::{SimConfig, Simulation};
-pub use stepper::{QuantisedSpeed, Side, Wheel, WheelTransition, command_speed_m_s, quantise_speed};
+pub use stepper::{
+    QuantisedSpeed, Side, Wheel, WheelTransition, command_speed_m_s, quantise_speed,
+};
 pub use world::{ApplyOutcome, RobotState, Stopped, World, WorldConfig, WorldEvent, advance_pose};

@@ -55,7 +55,12 @@ impl Simulation {
     /// A world and camera. An exposure longer than the frame period is
     /// shortened to the period (a camera cannot expose longer).
     pub fn new(config: SimConfig) -> Result<Self> {
-        check_range("frame_rate_hz", config.frame_rate_hz, 1e-3, MAX_FRAME_RATE_HZ)?;
+        check_range(
+            "frame_rate_hz",
+            config.frame_rate_hz,
+            1e-3,
+            MAX_FRAME_RATE_HZ,
+        )?;
         let mut render = config.render;
         let period_ns = (1e9 / config.frame_rate_hz).floor() as Nanos;
         render.exposure_ns = render.exposure_ns.min(period_ns);

@@ -318,7 +318,10 @@ mod tests {
         assert_eq!(w.command(at_or_below, pull_in), WheelTransition::Follows);
         // Running, the controller's ramp above the pull-in speed follows.
         for wanted in [0.15, 0.2, 0.26, 0.3, 0.2] {
-            assert_eq!(w.command(quantise_speed(wanted).command, pull_in), WheelTransition::Follows);
+            assert_eq!(
+                w.command(quantise_speed(wanted).command, pull_in),
+                WheelTransition::Follows
+            );
             assert!((w.speed_m_s() - wanted).abs() < 1e-3);
         }
         // Reversing at speed is a jump: stall.

@@ -136,7 +136,12 @@ impl WorldConfig {
                 problem: "must be positive".into(),
             });
         }
-        check_range("gain_error_bound", self.gain_error_bound, 0.0, MAX_GAIN_ERROR)?;
+        check_range(
+            "gain_error_bound",
+            self.gain_error_bound,
+            0.0,
+            MAX_GAIN_ERROR,
+        )?;
         if self.history_steps < 2 || self.history_steps > 1 << 20 {
             return Err(Error::Parameter {
                 name: "history_steps",
@@ -352,9 +357,11 @@ impl World {
                 ),
             });
         }
-        if let Some(other) = self.robots.iter().find(|r| {
-            r.pose.position().distance(&pose.position()) < self.config.body_diameter_mm
-        }) {
+        if let Some(other) = self
+            .robots
+            .iter()
+            .find(|r| r.pose.position().distance(&pose.position()) < self.config.body_diameter_mm)
+        {
             return Err(Error::Placement {
                 robot: id,
                 reason: format!("body overlaps robot {}", other.id),
@@ -501,7 +508,10 @@ impl World {
                 let robot = &mut self.robots[i];
                 robot.stop_wheels();
                 robot.stopped = Some(Stopped::Watchdog);
-                self.push_event(WorldEvent::WatchdogStop { time_ns: now, robot: id });
+                self.push_event(WorldEvent::WatchdogStop {
+                    time_ns: now,
+                    robot: id,
+                });
             }
         }
 
@@ -524,7 +534,10 @@ impl World {
                 let robot = &mut self.robots[i];
                 robot.stop_wheels();
                 robot.stopped = Some(Stopped::Edge);
-                self.push_event(WorldEvent::EdgeStop { time_ns: now, robot: id });
+                self.push_event(WorldEvent::EdgeStop {
+                    time_ns: now,
+                    robot: id,
+                });
             }
         }
 
@@ -536,13 +549,16 @@ impl World {
             let mut changed = false;
             for i in 0..n {
                 for j in (i + 1)..n {
-                    let new_distance =
-                        self.proposed[i].position().distance(&self.proposed[j].position());
+                    let new_distance = self.proposed[i]
+                        .position()
+                        .distance(&self.proposed[j].position());
                     if new_distance >= touch {
                         continue;
                     }
-                    let old_distance =
-                        self.robots[i].pose.position().distance(&self.robots[j].pose.position());
+                    let old_distance = self.robots[i]
+                        .pose
+                        .position()
+                        .distance(&self.robots[j].pose.position());
                     if new_distance >= old_distance {
                         continue;
                     }
@@ -668,7 +684,10 @@ pub fn advance_pose(pose: BedPose, v_mm_s: f64, omega_rad_s: f64, dt_s: f64) -> 
 /// Mixes a seed with a stream number (SplitMix64 finaliser), so distinct
 /// streams of one seed are unrelated.
 pub(crate) fn mix_seed(seed: u64, stream: u64) -> u64 {
-    let mut z = seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(0xD1B5_4A32_D192_ED03);
+    let mut z = seed
+        ^ stream
+            .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            .wrapping_add(0xD1B5_4A32_D192_ED03);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)

@@ -122,9 +122,7 @@ impl PadDetection {
 }
 
 /// A robot identity, stable over a tracked sequence.
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(transparent)]
 pub struct RobotId(pub u32);
 

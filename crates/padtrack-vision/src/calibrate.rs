@@ -91,13 +91,22 @@ fn candidates(centre_deg: f64) -> Vec<ColourClass> {
 }
 
 /// (Σ over frames |found − K|, mean |area ratio − 1|) of one colour.
-fn score(detector: &Detector, images: &[ImageBgr8], colour: PadColour, k: usize) -> Result<(usize, f64)> {
+fn score(
+    detector: &Detector,
+    images: &[ImageBgr8],
+    colour: PadColour,
+    k: usize,
+) -> Result<(usize, f64)> {
     let mut miss = 0;
     let mut dev = 0.0;
     let mut n = 0usize;
     for image in images {
         let frame = detector.detect(image)?;
-        let circles: Vec<_> = frame.circles.iter().filter(|c| c.colour == colour).collect();
+        let circles: Vec<_> = frame
+            .circles
+            .iter()
+            .filter(|c| c.colour == colour)
+            .collect();
         miss += circles.len().abs_diff(k);
         for c in circles {
             dev += (c.area_ratio - 1.0).abs();
@@ -148,7 +157,9 @@ fn search(
             "no colour setting finds exactly {k} {colour:?} circles in every frame (best misses {miss} in total); \
              check --robots and that every pad is fully in view"
         ))),
-        None => Err(Error::ColourFit("no candidate colour setting is valid".into())),
+        None => Err(Error::ColourFit(
+            "no candidate colour setting is valid".into(),
+        )),
     }
 }
 
@@ -190,8 +201,14 @@ pub fn fit_colours(base: &Detector, images: &[ImageBgr8], robots: usize) -> Resu
             let slot = usize::from(c.colour == PadColour::Blue);
             counts[slot] += 1;
             let r = INTERIOR_RADIUS_FRACTION * c.radius_px;
-            let (u0, u1) = ((c.raw.u - r).ceil().max(0.0) as usize, (c.raw.u + r).floor() as usize);
-            let (v0, v1) = ((c.raw.v - r).ceil().max(0.0) as usize, (c.raw.v + r).floor() as usize);
+            let (u0, u1) = (
+                (c.raw.u - r).ceil().max(0.0) as usize,
+                (c.raw.u + r).floor() as usize,
+            );
+            let (v0, v1) = (
+                (c.raw.v - r).ceil().max(0.0) as usize,
+                (c.raw.v + r).floor() as usize,
+            );
             for v in v0..=v1.min(h - 1) {
                 for u in u0..=u1.min(w - 1) {
                     if (u as f64 - c.raw.u).hypot(v as f64 - c.raw.v) > r {
@@ -209,7 +226,8 @@ pub fn fit_colours(base: &Detector, images: &[ImageBgr8], robots: usize) -> Resu
         for v in (0..h).step_by(BACKGROUND_STRIDE) {
             for u in (0..w).step_by(BACKGROUND_STRIDE) {
                 let near = frame.circles.iter().any(|c| {
-                    (u as f64 - c.raw.u).hypot(v as f64 - c.raw.v) < BACKGROUND_RADIUS_FACTOR * c.radius_px
+                    (u as f64 - c.raw.u).hypot(v as f64 - c.raw.v)
+                        < BACKGROUND_RADIUS_FACTOR * c.radius_px
                 });
                 if near {
                     continue;
@@ -225,20 +243,26 @@ pub fn fit_colours(base: &Detector, images: &[ImageBgr8], robots: usize) -> Resu
             }
         }
     }
-    let min_brightness = (0.5 * quantile(&mut brightness_low, PAD_QUANTILE)).clamp(5.0, config.colours.min_brightness.max(5.0));
+    let min_brightness = (0.5 * quantile(&mut brightness_low, PAD_QUANTILE))
+        .clamp(5.0, config.colours.min_brightness.max(5.0));
     let mut fitted = model;
     fitted.min_brightness = min_brightness;
     let mut margins = Vec::new();
     for (slot, colour) in [PadColour::Yellow, PadColour::Blue].into_iter().enumerate() {
         let pixels = &pad_pixels[slot];
         if pixels.is_empty() {
-            return Err(Error::ColourFit(format!("no {colour:?} circle pixels found")));
+            return Err(Error::ColourFit(format!(
+                "no {colour:?} circle pixels found"
+            )));
         }
-        let (sx, sy) = pixels
-            .iter()
-            .fold((0.0, 0.0), |(x, y), (hue, _)| (x + hue.to_radians().cos(), y + hue.to_radians().sin()));
+        let (sx, sy) = pixels.iter().fold((0.0, 0.0), |(x, y), (hue, _)| {
+            (x + hue.to_radians().cos(), y + hue.to_radians().sin())
+        });
         let hue = sy.atan2(sx).to_degrees();
-        let mut dev: Vec<f64> = pixels.iter().map(|(h, _)| hue_distance_deg(*h, hue)).collect();
+        let mut dev: Vec<f64> = pixels
+            .iter()
+            .map(|(h, _)| hue_distance_deg(*h, hue))
+            .collect();
         let hue_dev = quantile(&mut dev, 1.0 - PAD_QUANTILE);
         let mut chroma: Vec<f64> = pixels.iter().map(|(_, c)| *c).collect();
         let pad_low = quantile(&mut chroma, PAD_QUANTILE);
@@ -248,7 +272,11 @@ pub fn fit_colours(base: &Detector, images: &[ImageBgr8], robots: usize) -> Resu
             .filter(|(h, _)| hue_distance_deg(*h, hue) <= tolerance)
             .map(|(_, c)| *c)
             .collect();
-        let bg_high = if bg_in.is_empty() { 0.0 } else { quantile(&mut bg_in, BACKGROUND_QUANTILE) };
+        let bg_high = if bg_in.is_empty() {
+            0.0
+        } else {
+            quantile(&mut bg_in, BACKGROUND_QUANTILE)
+        };
         if pad_low <= bg_high {
             return Err(Error::ColourFit(format!(
                 "{colour:?}: the pads' weakest chroma {pad_low:.3} does not exceed the background's {bg_high:.3} \
@@ -297,7 +325,10 @@ pub fn fit_colours(base: &Detector, images: &[ImageBgr8], robots: usize) -> Resu
         let class = fitted.class(colour);
         let n = pixels
             .iter()
-            .filter(|(h, c)| hue_distance_deg(*h, class.hue_deg) <= class.hue_tolerance_deg && *c >= class.min_chroma)
+            .filter(|(h, c)| {
+                hue_distance_deg(*h, class.hue_deg) <= class.hue_tolerance_deg
+                    && *c >= class.min_chroma
+            })
             .count();
         n as f64 / pixels.len().max(1) as f64
     };

@@ -47,17 +47,23 @@ pub const BAND_OUTER_PX: f64 = 2.5;
 /// Radius offset of the ring that samples the outside level, raw pixels.
 pub const RING_OFFSET_PX: f64 = 3.0;
 /// Samples on the outside ring.
-const RING_SAMPLES: usize = 24;
-/// Samples of the inside level (one at the centre, two rings of 8).
-const INTERIOR_SAMPLES: usize = 17;
+const RING_SAMPLES: usize = 16;
+/// Samples of the inside level (one at the centre, a ring of 8).
+const INTERIOR_SAMPLES: usize = 9;
 /// A centre that moves less than this between passes has converged, raw px.
 pub const CONVERGED_PX: f64 = 0.02;
 /// Sub-pixel passes at most per circle.
 pub const MAX_PASSES: usize = 4;
 /// Non-colour pixels tolerated in a row while walking a chord.
 const CHORD_GAP_PX: i32 = 1;
-/// Smallest inside-minus-outside score accepted (score units, 0–765 scale).
+/// Smallest inside-minus-outside hue score accepted (opponent units, see
+/// [`crate::colour`]).
 pub const MIN_CONTRAST_SCORE: f32 = 12.0;
+/// Smallest inside-minus-outside colour difference accepted, grey levels.
+pub const MIN_CONTRAST_GREY: f32 = 15.0;
+/// A band pixel whose hue score is below −this × the circle's hue contrast
+/// is of the opposite colour and gets weight 0.
+pub const OPPOSITE_HUE_FRACTION: f32 = 0.08;
 /// Smallest contrast-to-noise ratio accepted.
 pub const MIN_CONTRAST_TO_NOISE: f32 = 4.0;
 /// Fraction of interior samples that must be of the colour.
@@ -65,6 +71,8 @@ pub const MIN_INTERIOR_FRACTION: f64 = 0.75;
 /// Noise floor of the score in the uncertainty estimate (score units): the
 /// 8-bit quantisation, about 1/√12 of a level per channel.
 const SCORE_QUANTISATION_SIGMA: f32 = 0.6;
+/// Fewest core pixels for an illumination-gradient fit.
+const MIN_CORE_PIXELS: f64 = 12.0;
 /// MAD → σ for Gaussian noise.
 const MAD_TO_SIGMA: f32 = 1.4826;
 
@@ -156,6 +164,17 @@ impl Sums {
     }
 }
 
+/// The core's illumination plane.
+#[derive(Debug, Clone, Copy)]
+struct CoreFit {
+    /// Score at the centre.
+    level: f32,
+    /// Gradient of the score relative to `level`, per raw pixel (u, v).
+    relative_gradient: [f32; 2],
+    /// Residual noise of the score, grey levels.
+    sigma: f32,
+}
+
 /// One sub-pixel pass.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Pass {
@@ -239,13 +258,25 @@ impl<'a> CircleFinder<'a> {
         let u = u.clamp(0, self.width - 1) as usize;
         let v = v.clamp(0, self.height - 1) as usize;
         let mm = self.map.mm_per_px(u, v);
-        if mm > 0.0 { self.limits.radius_mm / mm } else { 0.0 }
+        if mm > 0.0 {
+            self.limits.radius_mm / mm
+        } else {
+            0.0
+        }
     }
 
     /// Steps from (u0, v0) along (du, dv) while the colour lasts (bridging
     /// gaps of [`CHORD_GAP_PX`]); returns the last step of the colour, or
     /// `Err` if the walk reached the border or went past `max` steps.
-    fn run(&self, colour: PadColour, u0: i32, v0: i32, du: i32, dv: i32, max: i32) -> Result<i32, Reject> {
+    fn run(
+        &self,
+        colour: PadColour,
+        u0: i32,
+        v0: i32,
+        du: i32,
+        dv: i32,
+        max: i32,
+    ) -> Result<i32, Reject> {
         let mut last = 0;
         let mut k = 1;
         while k - last <= CHORD_GAP_PX + 1 {
@@ -331,7 +362,13 @@ impl<'a> CircleFinder<'a> {
     }
 
     /// Sub-pixel measurement starting from a centre and radius in raw px.
-    pub fn refine(&self, colour: PadColour, u: f64, v: f64, radius_px: f64) -> Result<Circle, Reject> {
+    pub fn refine(
+        &self,
+        colour: PadColour,
+        u: f64,
+        v: f64,
+        radius_px: f64,
+    ) -> Result<Circle, Reject> {
         let (mut u, mut v, mut r) = (u, v, radius_px);
         let mut last = None;
         for _ in 0..MAX_PASSES {
@@ -340,11 +377,16 @@ impl<'a> CircleFinder<'a> {
                 .camera
                 .bed_to_raw(BedPoint::new(pass.bed[0], pass.bed[1]))
                 .map_err(|_| Reject::Unmappable)?;
-            if !raw.u.is_finite() || !raw.v.is_finite() || !self.inside(raw.u.round() as i32, raw.v.round() as i32) {
+            if !raw.u.is_finite()
+                || !raw.v.is_finite()
+                || !self.inside(raw.u.round() as i32, raw.v.round() as i32)
+            {
                 return Err(Reject::Unmappable);
             }
             let shift = (raw.u - u).hypot(raw.v - v);
-            let mm = self.map.mm_per_px(raw.u.round() as usize, raw.v.round() as usize);
+            let mm = self
+                .map
+                .mm_per_px(raw.u.round() as usize, raw.v.round() as usize);
             if !(mm > 0.0) {
                 return Err(Reject::Unmappable);
             }
@@ -384,21 +426,100 @@ impl<'a> CircleFinder<'a> {
         })
     }
 
-    /// Samples the score at (u + ρ cos φ, v + ρ sin φ) for n angles.
-    fn ring(&self, colour: PadColour, u: f64, v: f64, rho: f64, n: usize, phase: f64, out: &mut [f32]) -> usize {
-        let test = self.classifier.test(colour);
+    /// Samples BGR at (u + ρ cos φ, v + ρ sin φ) for `out.len()` angles;
+    /// returns how many samples are of the colour.
+    fn ring(
+        &self,
+        colour: PadColour,
+        u: f64,
+        v: f64,
+        rho: f64,
+        phase: f64,
+        out: &mut [[f32; 3]],
+    ) -> usize {
+        let n = out.len();
         let mut inside = 0;
-        for (k, slot) in out.iter_mut().enumerate().take(n) {
+        for (k, slot) in out.iter_mut().enumerate() {
             let phi = phase + std::f64::consts::TAU * k as f64 / n as f64;
             let pu = (u + rho * phi.cos()).round() as i32;
             let pv = (v + rho * phi.sin()).round() as i32;
             let (b, g, r) = self.bgr(pu, pv);
-            *slot = test.score(b, g, r);
+            *slot = [f32::from(b), f32::from(g), f32::from(r)];
             if self.classifier.is(colour, b, g, r) {
                 inside += 1;
             }
         }
         inside
+    }
+
+    /// Least-squares plane s ≈ s₀ + g·(p − c) over the core pixels
+    /// (|p − c| < r_in), in the measuring direction `dir`.
+    fn core_fit(&self, dir: &[f32; 3], uc: f64, vc: f64, r_in: f64) -> Option<CoreFit> {
+        let r_in2 = r_in * r_in;
+        let width = self.width as usize;
+        let (mut n, mut ss, mut su, mut sv, mut suu, mut svv, mut ssu, mut ssv, mut sss) =
+            (0f64, 0f64, 0f64, 0f64, 0f64, 0f64, 0f64, 0f64, 0f64);
+        let v0 = (vc - r_in).ceil() as i32;
+        let v1 = (vc + r_in).floor() as i32;
+        for v in v0..=v1 {
+            let dv = f64::from(v) - vc;
+            let dv2 = dv * dv;
+            if dv2 >= r_in2 {
+                continue;
+            }
+            let half = (r_in2 - dv2).sqrt();
+            let u0 = (uc - half).floor() as i32 + 1;
+            let u1 = (uc + half).ceil() as i32;
+            let row = &self.data[3 * v as usize * width..3 * (v as usize + 1) * width];
+            let (mut rs, mut rsu, mut rsuu, mut rss) = (0f32, 0f32, 0f32, 0f32);
+            let mut ru = 0f32;
+            for u in u0..u1 {
+                let i = 3 * u as usize;
+                let s = dir[0] * f32::from(row[i])
+                    + dir[1] * f32::from(row[i + 1])
+                    + dir[2] * f32::from(row[i + 2]);
+                let du = (f64::from(u) - uc) as f32;
+                rs += s;
+                rsu += s * du;
+                rsuu += du * du;
+                rss += s * s;
+                ru += du;
+            }
+            let m = f64::from(u1 - u0);
+            n += m;
+            ss += f64::from(rs);
+            ssu += f64::from(rsu);
+            ssv += f64::from(rs) * dv;
+            su += f64::from(ru);
+            sv += m * dv;
+            suu += f64::from(rsuu);
+            svv += m * dv2;
+            sss += f64::from(rss);
+        }
+        if n < MIN_CORE_PIXELS {
+            return None;
+        }
+        // Centred regression (the cross term Σ du·dv vanishes on a disc).
+        let (mu, mv, ms) = (su / n, sv / n, ss / n);
+        let cuu = suu - n * mu * mu;
+        let cvv = svv - n * mv * mv;
+        let csu = ssu - n * ms * mu;
+        let csv = ssv - n * ms * mv;
+        let css = sss - n * ms * ms;
+        if !(cuu > 0.0 && cvv > 0.0) {
+            return None;
+        }
+        let (gu, gv) = (csu / cuu, csv / cvv);
+        let level = ms - gu * mu - gv * mv;
+        let residual = (css - gu * csu - gv * csv).max(0.0) / (n - 3.0);
+        if !(level > 0.0) {
+            return None;
+        }
+        Some(CoreFit {
+            level: level as f32,
+            relative_gradient: [(gu / level) as f32, (gv / level) as f32],
+            sigma: residual.sqrt() as f32,
+        })
     }
 
     fn pass(&self, colour: PadColour, uc: f64, vc: f64, r_c: f64) -> Result<Pass, Reject> {
@@ -412,31 +533,80 @@ impl<'a> CircleFinder<'a> {
         {
             return Err(Reject::Border);
         }
-        // Local levels and noise.
-        let mut ring = [0f32; RING_SAMPLES];
-        self.ring(colour, uc, vc, r_c + RING_OFFSET_PX, RING_SAMPLES, 0.0, &mut ring);
-        let mut interior = [0f32; INTERIOR_SAMPLES];
-        let mut inside = self.ring(colour, uc, vc, 0.0, 1, 0.0, &mut interior[..1]);
-        inside += self.ring(colour, uc, vc, 0.35 * r_in, 8, 0.0, &mut interior[1..9]);
-        inside += self.ring(colour, uc, vc, 0.8 * r_in, 8, std::f64::consts::PI / 8.0, &mut interior[9..]);
-        let s_out = median(&mut ring);
-        let s_in = median(&mut interior);
-        let contrast = s_in - s_out;
-        let mut dev = [0f32; INTERIOR_SAMPLES];
-        for (d, s) in dev.iter_mut().zip(interior.iter()) {
-            *d = (s - s_in).abs();
+        // Local colours inside and outside (per-channel medians: robust to
+        // the neighbouring circle or clutter touching the ring).
+        let mut ring = [[0f32; 3]; RING_SAMPLES];
+        self.ring(colour, uc, vc, r_c + RING_OFFSET_PX, 0.0, &mut ring);
+        let mut interior = [[0f32; 3]; INTERIOR_SAMPLES];
+        let mut inside = self.ring(colour, uc, vc, 0.0, 0.0, &mut interior[..1]);
+        inside += self.ring(
+            colour,
+            uc,
+            vc,
+            0.5 * r_in,
+            std::f64::consts::PI / 8.0,
+            &mut interior[1..],
+        );
+        let channel_median = |samples: &[[f32; 3]], c: usize| {
+            let mut values = [0f32; RING_SAMPLES];
+            for (v, s) in values.iter_mut().zip(samples) {
+                *v = s[c];
+            }
+            median(&mut values[..samples.len()])
+        };
+        let c_out: [f32; 3] = std::array::from_fn(|c| channel_median(&ring, c));
+        let c_in: [f32; 3] = std::array::from_fn(|c| channel_median(&interior, c));
+        // The measuring direction: inside minus outside colour, unit length,
+        // so the score is in grey levels and its contrast is |Δ|.
+        let delta: [f32; 3] = std::array::from_fn(|c| c_in[c] - c_out[c]);
+        let delta_norm = delta.iter().map(|d| d * d).sum::<f32>().sqrt();
+        let test = self.classifier.test(colour);
+        let hue_contrast = test.score(c_in[0] as u8, c_in[1] as u8, c_in[2] as u8)
+            - test.score(c_out[0] as u8, c_out[1] as u8, c_out[2] as u8);
+        if !(delta_norm >= MIN_CONTRAST_GREY && hue_contrast >= MIN_CONTRAST_SCORE) {
+            return Err(Reject::Contrast);
         }
-        let noise = (MAD_TO_SIGMA * median(&mut dev)).max(SCORE_QUANTISATION_SIGMA);
-        if !(contrast >= MIN_CONTRAST_SCORE && contrast >= MIN_CONTRAST_TO_NOISE * noise) {
+        let dir: [f32; 3] = std::array::from_fn(|c| delta[c] / delta_norm);
+        let project = |p: &[f32; 3]| dir[0] * p[0] + dir[1] * p[1] + dir[2] * p[2];
+        // The illumination gradient across the circle (vignetting, lamps)
+        // from the fully covered core, so that edge pixels are compared with
+        // the levels *at their place*: without it the centre is pulled
+        // toward the brighter side by ≈ 2·γ·R (0.03 px at 30 % vignetting).
+        let core = self.core_fit(&dir, uc, vc, r_in);
+        let (s_in, gradient, noise) = match core {
+            Some(fit) => (fit.level, fit.relative_gradient, fit.sigma),
+            None => {
+                let s_in = project(&c_in);
+                let mut dev = [0f32; INTERIOR_SAMPLES];
+                for (d, p) in dev.iter_mut().zip(interior.iter()) {
+                    *d = (project(p) - s_in).abs();
+                }
+                (s_in, [0.0; 2], MAD_TO_SIGMA * median(&mut dev))
+            }
+        };
+        let noise = noise.max(SCORE_QUANTISATION_SIGMA);
+        // Outside level: ring samples brought to the centre's illumination.
+        let mut outside = [0f32; RING_SAMPLES];
+        let rho = r_c + RING_OFFSET_PX;
+        for (k, (o, p)) in outside.iter_mut().zip(ring.iter()).enumerate() {
+            let phi = std::f64::consts::TAU * k as f64 / RING_SAMPLES as f64;
+            let du = ((uc + rho * phi.cos()).round() - uc) as f32;
+            let dv = ((vc + rho * phi.sin()).round() - vc) as f32;
+            *o = project(p) * (1.0 - gradient[0] * du - gradient[1] * dv);
+        }
+        let s_out = median(&mut outside);
+        let contrast = s_in - s_out;
+        if !(contrast >= MIN_CONTRAST_GREY) || contrast < MIN_CONTRAST_TO_NOISE * noise {
             return Err(Reject::Contrast);
         }
         let inv = 1.0 / contrast;
-        let test = self.classifier.test(colour);
+        let opposite_limit = -OPPOSITE_HUE_FRACTION * hue_contrast;
         // Reference bed point near the centre keeps the sums well conditioned.
         let (ru, rv) = (uc.round() as usize, vc.round() as usize);
         let [xc, yc] = self.map.pixel_bed(ru, rv).ok_or(Reject::Unmappable)?;
 
         let mut acc = Sums::default();
+        let ucf = uc as f32;
         let v0 = (vc - r_out).ceil() as i32;
         let v1 = (vc + r_out).floor() as i32;
         let r_out2 = r_out * r_out;
@@ -453,10 +623,19 @@ impl<'a> CircleFinder<'a> {
             let u1 = (uc + half_out).floor() as i32;
             let vu = v as usize;
             let row = &self.data[3 * vu * width..3 * (vu + 1) * width];
-            let mut band = |acc: &mut Sums, u: i32| {
+            let gradient_v = gradient[1] * dv as f32;
+            let band = |acc: &mut Sums, u: i32| {
                 let i = 3 * u as usize;
-                let s = test.score(row[i], row[i + 1], row[i + 2]);
-                let w = f64::from(((s - s_out) * inv).clamp(0.0, 1.0));
+                let (b, g, r) = (row[i], row[i + 1], row[i + 2]);
+                let s = (dir[0] * f32::from(b) + dir[1] * f32::from(g) + dir[2] * f32::from(r))
+                    * (1.0 - gradient[0] * (u as f32 - ucf) - gradient_v);
+                // Pixels of the opposite hue (the pad's other circle) never
+                // count, whatever their brightness.
+                let w = if test.score(b, g, r) < opposite_limit {
+                    0.0
+                } else {
+                    f64::from(((s - s_out) * inv).clamp(0.0, 1.0))
+                };
                 let (a, ax, ay) = self.map.pixel(u as usize, vu);
                 acc.add_soft(w, a, ax - xc * a, ay - yc * a);
             };
@@ -479,7 +658,13 @@ impl<'a> CircleFinder<'a> {
                 }
             }
         }
-        let Sums { w_sum, mx, my, qx, qy } = acc;
+        let Sums {
+            w_sum,
+            mx,
+            my,
+            qx,
+            qy,
+        } = acc;
         if !(w_sum > 0.0) {
             return Err(Reject::Contrast);
         }

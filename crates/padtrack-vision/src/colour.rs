@@ -60,16 +60,16 @@ impl Default for ColourModel {
     /// realistic profile and leave room for a real room's white balance.
     fn default() -> Self {
         Self {
-            min_brightness: 25.0,
+            min_brightness: 20.0,
             yellow: ColourClass {
-                hue_deg: 5.0,
-                hue_tolerance_deg: 25.0,
-                min_chroma: 0.35,
+                hue_deg: 8.0,
+                hue_tolerance_deg: 12.0,
+                min_chroma: 0.45,
             },
             blue: ColourClass {
-                hue_deg: -165.0,
-                hue_tolerance_deg: 35.0,
-                min_chroma: 0.35,
+                hue_deg: -160.0,
+                hue_tolerance_deg: 25.0,
+                min_chroma: 0.45,
             },
         }
     }
@@ -107,13 +107,22 @@ impl ColourModel {
     /// Checks ranges and that the two sectors do not overlap.
     pub fn validate(&self, source_name: &str) -> Result<()> {
         if !(self.min_brightness.is_finite() && (0.0..255.0).contains(&self.min_brightness)) {
-            return Err(key_error(source_name, "min_brightness", "must be in [0, 255)"));
+            return Err(key_error(
+                source_name,
+                "min_brightness",
+                "must be in [0, 255)",
+            ));
         }
         for (name, class) in [("yellow", &self.yellow), ("blue", &self.blue)] {
             if !class.hue_deg.is_finite() {
-                return Err(key_error(source_name, &format!("{name}.hue_deg"), "is not finite"));
+                return Err(key_error(
+                    source_name,
+                    &format!("{name}.hue_deg"),
+                    "is not finite",
+                ));
             }
-            if !(class.hue_tolerance_deg > 0.0 && class.hue_tolerance_deg <= MAX_HUE_TOLERANCE_DEG) {
+            if !(class.hue_tolerance_deg > 0.0 && class.hue_tolerance_deg <= MAX_HUE_TOLERANCE_DEG)
+            {
                 return Err(key_error(
                     source_name,
                     &format!("{name}.hue_tolerance_deg"),
@@ -312,9 +321,17 @@ mod tests {
                 (s(b), s(g), s(r))
             };
             let (b, g, r) = px(40.0, 170.0, 190.0);
-            assert_eq!(cls.classify(b, g, r), Some(PadColour::Yellow), "scale {scale}");
+            assert_eq!(
+                cls.classify(b, g, r),
+                Some(PadColour::Yellow),
+                "scale {scale}"
+            );
             let (b, g, r) = px(170.0, 80.0, 40.0);
-            assert_eq!(cls.classify(b, g, r), Some(PadColour::Blue), "scale {scale}");
+            assert_eq!(
+                cls.classify(b, g, r),
+                Some(PadColour::Blue),
+                "scale {scale}"
+            );
             let (b, g, r) = px(150.0, 150.0, 150.0);
             assert_eq!(cls.classify(b, g, r), None, "scale {scale}");
         }
@@ -337,23 +354,47 @@ mod tests {
     }
 
     #[test]
+    fn shipped_colours_file_is_the_default() {
+        let text = include_str!("../../../calibration/colours.toml");
+        let model = ColourModel::from_toml(text, "calibration/colours.toml").unwrap();
+        assert_eq!(model, ColourModel::default());
+    }
+
+    #[test]
     fn file_round_trips_and_errors_name_the_key() {
         let model = ColourModel::default();
         let back = ColourModel::from_toml(&model.to_toml(), "c.toml").unwrap();
         assert!((back.yellow.min_chroma - model.yellow.min_chroma).abs() < 1e-3);
         assert!((back.blue.hue_deg - model.blue.hue_deg).abs() < 1e-1);
         let cases = [
-            ("min_brightness = 300.0\n[yellow]\nhue_deg=0.0\nhue_tolerance_deg=20.0\nmin_chroma=0.3\n[blue]\nhue_deg=180.0\nhue_tolerance_deg=20.0\nmin_chroma=0.3\n", "min_brightness"),
-            ("min_brightness = 20.0\n[yellow]\nhue_deg=0.0\nhue_tolerance_deg=100.0\nmin_chroma=0.3\n[blue]\nhue_deg=180.0\nhue_tolerance_deg=20.0\nmin_chroma=0.3\n", "yellow.hue_tolerance_deg"),
-            ("min_brightness = 20.0\n[yellow]\nhue_deg=0.0\nhue_tolerance_deg=20.0\nmin_chroma=0.3\n[blue]\nhue_deg=30.0\nhue_tolerance_deg=20.0\nmin_chroma=0.3\n", "overlap"),
-            ("min_brightness = 20.0\n[yellow]\nhue_deg=0.0\nhue_tolerance_deg=20.0\nmin_chroma=-1.0\n[blue]\nhue_deg=180.0\nhue_tolerance_deg=20.0\nmin_chroma=0.3\n", "yellow.min_chroma"),
+            (
+                "min_brightness = 300.0\n[yellow]\nhue_deg=0.0\nhue_tolerance_deg=20.0\nmin_chroma=0.3\n[blue]\nhue_deg=180.0\nhue_tolerance_deg=20.0\nmin_chroma=0.3\n",
+                "min_brightness",
+            ),
+            (
+                "min_brightness = 20.0\n[yellow]\nhue_deg=0.0\nhue_tolerance_deg=100.0\nmin_chroma=0.3\n[blue]\nhue_deg=180.0\nhue_tolerance_deg=20.0\nmin_chroma=0.3\n",
+                "yellow.hue_tolerance_deg",
+            ),
+            (
+                "min_brightness = 20.0\n[yellow]\nhue_deg=0.0\nhue_tolerance_deg=20.0\nmin_chroma=0.3\n[blue]\nhue_deg=30.0\nhue_tolerance_deg=20.0\nmin_chroma=0.3\n",
+                "overlap",
+            ),
+            (
+                "min_brightness = 20.0\n[yellow]\nhue_deg=0.0\nhue_tolerance_deg=20.0\nmin_chroma=-1.0\n[blue]\nhue_deg=180.0\nhue_tolerance_deg=20.0\nmin_chroma=0.3\n",
+                "yellow.min_chroma",
+            ),
             ("min_brightness = 20.0\n", "yellow"),
             ("min_brightness = 20.0\ncolour = 1\n", "colour"),
             ("= =", "TOML"),
         ];
         for (text, key) in cases {
-            let msg = ColourModel::from_toml(text, "bad.toml").unwrap_err().to_string();
-            assert!(msg.contains("bad.toml") && msg.contains(key), "{text:?}: {msg}");
+            let msg = ColourModel::from_toml(text, "bad.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                msg.contains("bad.toml") && msg.contains(key),
+                "{text:?}: {msg}"
+            );
         }
     }
 }

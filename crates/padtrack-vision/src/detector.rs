@@ -161,7 +161,11 @@ impl Detector {
         let pair_tolerance_mm = config
             .pair_tolerance_mm
             .unwrap_or(DEFAULT_PAIR_TOLERANCE_FRACTION * pad.centre_distance_mm);
-        check_fraction("pair_tolerance_mm", pair_tolerance_mm, pad.centre_distance_mm)?;
+        check_fraction(
+            "pair_tolerance_mm",
+            pair_tolerance_mm,
+            pad.centre_distance_mm,
+        )?;
         let map = BedMap::new(&camera)?;
         let radius_mm = 0.5 * pad.circle_diameter_mm;
         // Smallest expected radius over a survey grid of the image.
@@ -263,7 +267,13 @@ impl Detector {
     }
 
     fn finder<'a>(&'a self, image: &'a ImageBgr8) -> CircleFinder<'a> {
-        CircleFinder::new(image, &self.classifier, &self.map, &self.camera, self.limits)
+        CircleFinder::new(
+            image,
+            &self.classifier,
+            &self.map,
+            &self.camera,
+            self.limits,
+        )
     }
 
     /// Finds every robot in a full frame.
@@ -304,10 +314,9 @@ impl Detector {
                 };
                 match finder.refine(colour, coarse.u, coarse.v, coarse.radius_px) {
                     Ok(circle) => {
-                        let duplicate = out
-                            .circles
-                            .iter()
-                            .any(|c| c.raw.distance(&circle.raw) < c.radius_px.min(circle.radius_px));
+                        let duplicate = out.circles.iter().any(|c| {
+                            c.raw.distance(&circle.raw) < c.radius_px.min(circle.radius_px)
+                        });
                         if !duplicate {
                             out.circles.push(circle);
                         }
@@ -332,7 +341,8 @@ impl Detector {
         Ok(predictions
             .iter()
             .map(|p| {
-                let yellow = self.find_near(&finder, PadColour::Yellow, p.yellow, p.yellow_radius_px)?;
+                let yellow =
+                    self.find_near(&finder, PadColour::Yellow, p.yellow, p.yellow_radius_px)?;
                 let blue = self.find_near(&finder, PadColour::Blue, p.blue, p.blue_radius_px)?;
                 let error = (yellow.bed.distance(&blue.bed) - self.pad.centre_distance_mm).abs();
                 if error > self.pair_tolerance_mm {
@@ -351,7 +361,12 @@ impl Detector {
         radius_px: f64,
     ) -> Option<Circle> {
         let (ui, vi) = (at.u.round() as i32, at.v.round() as i32);
-        if !(at.u.is_finite() && at.v.is_finite()) || ui < 0 || vi < 0 || ui >= finder.width || vi >= finder.height {
+        if !(at.u.is_finite() && at.v.is_finite())
+            || ui < 0
+            || vi < 0
+            || ui >= finder.width
+            || vi >= finder.height
+        {
             return None;
         }
         let r = if radius_px.is_finite() && radius_px > 1.0 {
@@ -371,7 +386,12 @@ impl Detector {
                 let phi = std::f64::consts::TAU * k as f64 / n as f64;
                 let u = (at.u + scale * r * phi.cos()).round() as i32;
                 let v = (at.v + scale * r * phi.sin()).round() as i32;
-                if u < 0 || v < 0 || u >= finder.width || v >= finder.height || !finder.is(colour, u, v) {
+                if u < 0
+                    || v < 0
+                    || u >= finder.width
+                    || v >= finder.height
+                    || !finder.is(colour, u, v)
+                {
                     continue;
                 }
                 if let Ok(coarse) = finder.coarse(colour, u, v) {
@@ -389,7 +409,9 @@ impl Detector {
         let pose = pose_from_centres(yellow.bed, blue.bed).ok()?;
         let distance = yellow.bed.distance(&blue.bed);
         let pair_error = (distance - self.pad.centre_distance_mm).abs();
-        let area_dev = (yellow.area_ratio - 1.0).abs().max((blue.area_ratio - 1.0).abs());
+        let area_dev = (yellow.area_ratio - 1.0)
+            .abs()
+            .max((blue.area_ratio - 1.0).abs());
         let quality = (1.0 - area_dev / self.limits.area_tolerance)
             .min(1.0 - pair_error / self.pair_tolerance_mm)
             .clamp(0.0, 1.0);
@@ -418,8 +440,14 @@ impl Detector {
     /// Pairs yellow and blue circles as one assignment that maximises the
     /// number of pads first and then minimises Σ |distance − centre distance|.
     pub fn pair(&self, circles: &[Circle]) -> Vec<RobotDetection> {
-        let yellow: Vec<&Circle> = circles.iter().filter(|c| c.colour == PadColour::Yellow).collect();
-        let blue: Vec<&Circle> = circles.iter().filter(|c| c.colour == PadColour::Blue).collect();
+        let yellow: Vec<&Circle> = circles
+            .iter()
+            .filter(|c| c.colour == PadColour::Yellow)
+            .collect();
+        let blue: Vec<&Circle> = circles
+            .iter()
+            .filter(|c| c.colour == PadColour::Blue)
+            .collect();
         if yellow.is_empty() || blue.is_empty() {
             return Vec::new();
         }
@@ -429,12 +457,24 @@ impl Detector {
         let base = tol * (yellow.len().min(blue.len()) as f64 + 1.0);
         let weight = |y: &Circle, b: &Circle| -> i64 {
             let err = (y.bed.distance(&b.bed) - self.pad.centre_distance_mm).abs();
-            if err <= tol { ((base - err) * WEIGHT_SCALE).round() as i64 } else { 0 }
+            if err <= tol {
+                ((base - err) * WEIGHT_SCALE).round() as i64
+            } else {
+                0
+            }
         };
         let transpose = yellow.len() > blue.len();
-        let (rows, cols) = if transpose { (&blue, &yellow) } else { (&yellow, &blue) };
+        let (rows, cols) = if transpose {
+            (&blue, &yellow)
+        } else {
+            (&yellow, &blue)
+        };
         let matrix = Matrix::from_fn(rows.len(), cols.len(), |(i, j)| {
-            if transpose { weight(cols[j], rows[i]) } else { weight(rows[i], cols[j]) }
+            if transpose {
+                weight(cols[j], rows[i])
+            } else {
+                weight(rows[i], cols[j])
+            }
         });
         let (_, assignment) = kuhn_munkres(&matrix);
         let mut robots: Vec<RobotDetection> = assignment
@@ -442,11 +482,20 @@ impl Detector {
             .enumerate()
             .filter(|&(i, &j)| matrix[(i, j)] > 0)
             .filter_map(|(i, &j)| {
-                let (y, b) = if transpose { (cols[j], rows[i]) } else { (rows[i], cols[j]) };
+                let (y, b) = if transpose {
+                    (cols[j], rows[i])
+                } else {
+                    (rows[i], cols[j])
+                };
                 self.robot(y, b)
             })
             .collect();
-        robots.sort_by(|a, b| a.pose.x_mm.total_cmp(&b.pose.x_mm).then(a.pose.y_mm.total_cmp(&b.pose.y_mm)));
+        robots.sort_by(|a, b| {
+            a.pose
+                .x_mm
+                .total_cmp(&b.pose.x_mm)
+                .then(a.pose.y_mm.total_cmp(&b.pose.y_mm))
+        });
         robots
     }
 }

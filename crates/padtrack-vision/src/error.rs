@@ -4,7 +4,9 @@
 /// offending key, so a user can fix the file directly.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("image is {width}x{height} but the camera calibration is for {expected_width}x{expected_height}")]
+    #[error(
+        "image is {width}x{height} but the camera calibration is for {expected_width}x{expected_height}"
+    )]
     ImageSize {
         width: u32,
         height: u32,
@@ -21,7 +23,10 @@ pub enum Error {
     },
 
     #[error("{source_name}: not valid TOML: {message}")]
-    Syntax { source_name: String, message: String },
+    Syntax {
+        source_name: String,
+        message: String,
+    },
 
     #[error("{source_name}: key `{key}`: {problem}")]
     Key {

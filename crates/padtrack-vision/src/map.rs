@@ -174,8 +174,14 @@ mod tests {
     fn barrel_lens_makes_margin_pixels_larger() {
         let camera = Camera {
             lens: Some(
-                LensModel::new(700.0, 700.0, 384.0, 288.0, Distortion::PlumbBob([-0.3, 0.1, 0.0, 0.0, 0.0]))
-                    .unwrap(),
+                LensModel::new(
+                    700.0,
+                    700.0,
+                    384.0,
+                    288.0,
+                    Distortion::PlumbBob([-0.3, 0.1, 0.0, 0.0, 0.0]),
+                )
+                .unwrap(),
             ),
             ..Camera::default()
         };

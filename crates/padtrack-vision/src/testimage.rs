@@ -95,9 +95,13 @@ pub fn render(camera: &Camera, pad: &PadGeometry, scene: &Scene) -> ImageBgr8 {
     for v in 0..h {
         for u in 0..w {
             let raw = PixelPoint::new(u as f64, v as f64);
-            let Ok(p) = camera.raw_to_bed(raw) else { continue };
+            let Ok(p) = camera.raw_to_bed(raw) else {
+                continue;
+            };
             let mm = 4.0;
-            let near_edge = edges.iter().any(|(c, r)| (c.distance(&p) - r).abs() < 2.0 * mm);
+            let near_edge = edges
+                .iter()
+                .any(|(c, r)| (c.distance(&p) - r).abs() < 2.0 * mm);
             let mut bgr = [0.0; 3];
             if near_edge {
                 let n = SUPERSAMPLE;

@@ -9,14 +9,25 @@ use crate::testimage::{Scene, centres, render};
 use crate::tracker::{Tracker, TrackerConfig};
 
 fn paper_detector() -> Detector {
-    Detector::new(Camera::default(), PadGeometry::default(), DetectorConfig::default()).unwrap()
+    Detector::new(
+        Camera::default(),
+        PadGeometry::default(),
+        DetectorConfig::default(),
+    )
+    .unwrap()
 }
 
 fn wide_lens_camera() -> Camera {
     Camera {
         lens: Some(
-            LensModel::new(760.0, 760.0, 384.0, 288.0, Distortion::PlumbBob([-0.28, 0.09, 0.0, 0.0, 0.0]))
-                .unwrap(),
+            LensModel::new(
+                760.0,
+                760.0,
+                384.0,
+                288.0,
+                Distortion::PlumbBob([-0.28, 0.09, 0.0, 0.0, 0.0]),
+            )
+            .unwrap(),
         ),
         ..Camera::default()
     }
@@ -45,7 +56,10 @@ fn assert_matches(found: &[RobotDetection], truth: &[BedPose], pos_mm: f64, thet
         assert!(err < pos_mm, "position error {err} mm for {t:?}: {d:?}");
         assert!(dtheta < theta_rad, "heading error {dtheta} rad for {t:?}");
         let (y, b) = centres(t, &pad);
-        assert!(d.yellow_mm.distance(&y) < 5.0 && d.blue_mm.distance(&b) < 5.0, "cross-paired");
+        assert!(
+            d.yellow_mm.distance(&y) < 5.0 && d.blue_mm.distance(&b) < 5.0,
+            "cross-paired"
+        );
     }
 }
 
@@ -70,7 +84,10 @@ fn finds_four_robots_precisely() {
     let frame = det.detect(&image).unwrap();
     assert_matches(&frame.robots, &scene.robots, 0.15, 0.004);
     for r in &frame.robots {
-        assert!(r.position_sigma_mm > 0.0 && r.position_sigma_mm < 0.2, "{r:?}");
+        assert!(
+            r.position_sigma_mm > 0.0 && r.position_sigma_mm < 0.2,
+            "{r:?}"
+        );
         assert!(r.quality > 0.5);
         assert_eq!(r.pad.yellow.colour, PadColour::Yellow);
     }
@@ -88,7 +105,11 @@ fn lens_margins_are_unbiased() {
             .unwrap();
         BedPose::new(p.x_mm, p.y_mm, theta)
     };
-    let robots = vec![corner(60.0, 60.0, 0.4), corner(700.0, 520.0, 2.5), corner(60.0, 500.0, -1.0)];
+    let robots = vec![
+        corner(60.0, 60.0, 0.4),
+        corner(700.0, 520.0, 2.5),
+        corner(60.0, 500.0, -1.0),
+    ];
     let scene = Scene {
         robots: robots.clone(),
         noise_sigma: 0.0,
@@ -121,7 +142,10 @@ fn side_by_side_robots_never_cross_pair() {
     let det = paper_detector();
     let pad = PadGeometry::default();
     // Bodies 170 mm wide, 10 mm apart, pads parallel.
-    let robots = vec![BedPose::new(1000.0, 800.0, 0.0), BedPose::new(1000.0, 980.0, 0.0)];
+    let robots = vec![
+        BedPose::new(1000.0, 800.0, 0.0),
+        BedPose::new(1000.0, 980.0, 0.0),
+    ];
     let scene = Scene {
         robots: robots.clone(),
         ..Scene::default()
@@ -138,9 +162,21 @@ fn clutter_and_lone_circles_make_no_robot() {
         robots: vec![BedPose::new(1200.0, 900.0, 1.0)],
         discs: vec![
             // A lone yellow disc of the right size, a big blue disc, a small one.
-            (padtrack_types::BedPoint::new(300.0, 300.0), 32.5, crate::testimage::YELLOW_BGR),
-            (padtrack_types::BedPoint::new(2000.0, 400.0), 60.0, crate::testimage::BLUE_BGR),
-            (padtrack_types::BedPoint::new(1800.0, 1400.0), 15.0, crate::testimage::BLUE_BGR),
+            (
+                padtrack_types::BedPoint::new(300.0, 300.0),
+                32.5,
+                crate::testimage::YELLOW_BGR,
+            ),
+            (
+                padtrack_types::BedPoint::new(2000.0, 400.0),
+                60.0,
+                crate::testimage::BLUE_BGR,
+            ),
+            (
+                padtrack_types::BedPoint::new(1800.0, 1400.0),
+                15.0,
+                crate::testimage::BLUE_BGR,
+            ),
         ],
         ..Scene::default()
     };
@@ -154,7 +190,10 @@ fn pad_cut_by_the_border_is_not_reported() {
     let det = paper_detector();
     let pad = PadGeometry::default();
     // Yellow circle half outside the left edge.
-    let robots = vec![BedPose::new(10.0, 900.0, std::f64::consts::PI), BedPose::new(1200.0, 900.0, 0.0)];
+    let robots = vec![
+        BedPose::new(10.0, 900.0, std::f64::consts::PI),
+        BedPose::new(1200.0, 900.0, 0.0),
+    ];
     let scene = Scene {
         robots,
         ..Scene::default()
@@ -173,7 +212,7 @@ fn blank_and_noise_frames_have_no_robot() {
         data: vec![255; 768 * 576 * 3],
         ..black.clone()
     };
-    use rand::{Rng, SeedableRng};
+    use rand::{RngExt, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let noise = ImageBgr8 {
         data: (0..768 * 576 * 3).map(|_| rng.random::<u8>()).collect(),
@@ -187,7 +226,10 @@ fn blank_and_noise_frames_have_no_robot() {
 #[test]
 fn wrong_image_size_is_an_error() {
     let det = paper_detector();
-    let msg = det.detect(&ImageBgr8::new(640, 480)).unwrap_err().to_string();
+    let msg = det
+        .detect(&ImageBgr8::new(640, 480))
+        .unwrap_err()
+        .to_string();
     assert!(msg.contains("640x480") && msg.contains("768x576"), "{msg}");
     let bad = ImageBgr8 {
         width: 768,
@@ -201,16 +243,21 @@ fn wrong_image_size_is_an_error() {
 fn tracker_keeps_ids_through_a_gap_and_gives_new_ids_to_new_robots() {
     let det = paper_detector();
     let pad = PadGeometry::default();
-    let mut tracker = Tracker::new(TrackerConfig::default(), &[]).unwrap();
+    let config = TrackerConfig {
+        full_frame_every: 3,
+        ..TrackerConfig::default()
+    };
+    let mut tracker = Tracker::new(config, &[]).unwrap();
     let frame_ns = 40_000_000u64;
-    let mut ids = Vec::new();
-    for k in 0..12u64 {
+    let mut first_ids = Vec::new();
+    let mut newcomer = None;
+    for k in 0..14u64 {
         let t = k as f64 * 0.04;
         let mut robots = vec![
             BedPose::new(500.0 + 200.0 * t, 500.0, 0.0),
             BedPose::new(1500.0, 800.0 + 150.0 * t, 1.5),
         ];
-        // Robot 2 vanishes for frames 4..8 (0.16 s); a third appears at 9.
+        // Robot 2 vanishes for frames 4..8 (0.16 s); a third enters at 9.
         if (4..8).contains(&k) {
             robots.pop();
         }
@@ -224,27 +271,77 @@ fn tracker_keeps_ids_through_a_gap_and_gives_new_ids_to_new_robots() {
         };
         let image = render(det.camera(), &pad, &scene);
         let step = tracker.process(&det, &image, k * frame_ns).unwrap();
-        assert_eq!(step.robots.len(), robots.len(), "frame {k}");
-        let mut frame_ids = Vec::new();
-        for truth in &robots {
-            let r = step
-                .robots
+        let id_of = |truth: &BedPose| {
+            step.robots
                 .iter()
                 .find(|r| r.detection.pose.position().distance(&truth.position()) < 1.0)
-                .expect("every robot tracked");
-            frame_ids.push(r.id);
+                .map(|r| r.id)
+        };
+        let ids: Vec<_> = robots.iter().map(id_of).collect();
+        assert!(ids[0].is_some(), "robot 1 tracked in frame {k}");
+        if k == 0 {
+            first_ids = vec![ids[0].unwrap(), ids[1].unwrap()];
         }
-        ids.push(frame_ids);
-    }
-    let first = ids[0].clone();
-    for (k, frame_ids) in ids.iter().enumerate() {
-        assert_eq!(frame_ids[0], first[0], "frame {k}");
-        if frame_ids.len() > 1 && !(4..8).contains(&k) {
-            assert_eq!(frame_ids[1], first[1], "robot 2 keeps its id, frame {k}");
+        assert_eq!(ids[0], Some(first_ids[0]), "frame {k}");
+        if !(4..8).contains(&k) {
+            assert_eq!(
+                ids[1],
+                Some(first_ids[1]),
+                "robot 2 keeps its id, frame {k}"
+            );
         }
+        if k >= 9 {
+            // A newcomer is seen at the latest at the next periodic full frame.
+            if let Some(id) = ids[2] {
+                assert!(!first_ids.contains(&id));
+                assert!(newcomer.is_none_or(|n| n == id), "newcomer keeps its id");
+                newcomer = Some(id);
+            } else {
+                assert!(
+                    k < 9 + u64::from(config.full_frame_every),
+                    "newcomer unseen in frame {k}"
+                );
+            }
+        }
+        assert!(step.robots.len() <= robots.len());
     }
-    let newcomer = ids[11][2];
-    assert!(!first.contains(&newcomer));
+    assert!(newcomer.is_some());
+}
+
+#[test]
+fn tracker_drops_ids_after_keep_time() {
+    let det = paper_detector();
+    let pad = PadGeometry::default();
+    let config = TrackerConfig {
+        keep_lost_ns: 100_000_000,
+        ..TrackerConfig::default()
+    };
+    let mut tracker = Tracker::new(config, &[]).unwrap();
+    let scene = Scene {
+        robots: vec![BedPose::new(800.0, 800.0, 0.0)],
+        ..Scene::default()
+    };
+    let image = render(det.camera(), &pad, &scene);
+    let empty = render(det.camera(), &pad, &Scene::default());
+    let a = tracker.process(&det, &image, 0).unwrap().robots[0].id;
+    assert!(
+        tracker
+            .process(&det, &empty, 50_000_000)
+            .unwrap()
+            .robots
+            .is_empty()
+    );
+    let b = tracker.process(&det, &image, 90_000_000).unwrap().robots[0].id;
+    assert_eq!(a, b, "back within the keep time");
+    assert!(
+        tracker
+            .process(&det, &empty, 100_000_000)
+            .unwrap()
+            .robots
+            .is_empty()
+    );
+    let c = tracker.process(&det, &image, 300_000_000).unwrap().robots[0].id;
+    assert_ne!(a, c, "gone longer than the keep time: a new id");
 }
 
 #[test]
@@ -265,13 +362,21 @@ fn named_robots_take_their_names_by_start_position() {
     ];
     let mut tracker = Tracker::new(TrackerConfig::default(), &specs).unwrap();
     let scene = Scene {
-        robots: vec![BedPose::new(510.0, 490.0, 0.0), BedPose::new(1490.0, 810.0, 1.0)],
+        robots: vec![
+            BedPose::new(510.0, 490.0, 0.0),
+            BedPose::new(1490.0, 810.0, 1.0),
+        ],
         ..Scene::default()
     };
     let image = render(det.camera(), &pad, &scene);
     let step = tracker.process(&det, &image, 0).unwrap();
     assert_eq!(step.robots.len(), 2);
-    let by_x = |x: f64| step.robots.iter().find(|r| (r.detection.pose.x_mm - x).abs() < 20.0).unwrap();
+    let by_x = |x: f64| {
+        step.robots
+            .iter()
+            .find(|r| (r.detection.pose.x_mm - x).abs() < 20.0)
+            .unwrap()
+    };
     assert_eq!(by_x(510.0).name.as_deref(), Some("beta"));
     assert_eq!(by_x(510.0).id.0, 2);
     assert_eq!(by_x(1490.0).name.as_deref(), Some("alpha"));
@@ -287,7 +392,13 @@ fn roi_tracking_matches_full_frame() {
         let t = k as f64 * 0.04;
         let robots: Vec<BedPose> = four_robots()
             .into_iter()
-            .map(|p| BedPose::new(p.x_mm + 250.0 * t * p.theta_rad.cos(), p.y_mm + 250.0 * t * p.theta_rad.sin(), p.theta_rad))
+            .map(|p| {
+                BedPose::new(
+                    p.x_mm + 250.0 * t * p.theta_rad.cos(),
+                    p.y_mm + 250.0 * t * p.theta_rad.sin(),
+                    p.theta_rad,
+                )
+            })
             .collect();
         let scene = Scene {
             robots: robots.clone(),
@@ -301,7 +412,10 @@ fn roi_tracking_matches_full_frame() {
         assert_eq!(step.robots.len(), 4);
         for r in &step.robots {
             let f = nearest(&full.robots, &r.detection.pose);
-            assert!(f.pose.position().distance(&r.detection.pose.position()) < 0.02, "frame {k}");
+            assert!(
+                f.pose.position().distance(&r.detection.pose.position()) < 0.02,
+                "frame {k}"
+            );
         }
     }
     assert!(roi_frames >= 4, "ROI mode used in {roi_frames} of 6 frames");
@@ -311,7 +425,7 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(24))]
     #[test]
     fn random_images_never_panic(seed in any::<u64>(), blocky in any::<bool>()) {
-        use rand::{Rng, SeedableRng};
+        use rand::{RngExt, SeedableRng};
         let det = paper_detector();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mut image = ImageBgr8::new(768, 576);

@@ -121,7 +121,10 @@ impl Track {
         let dt = self.dt_s(now);
         let p = self.last.pose;
         (
-            BedPoint::new(p.x_mm + self.velocity[0] * dt, p.y_mm + self.velocity[1] * dt),
+            BedPoint::new(
+                p.x_mm + self.velocity[0] * dt,
+                p.y_mm + self.velocity[1] * dt,
+            ),
             wrap_angle(p.theta_rad + self.omega * dt),
         )
     }
@@ -189,7 +192,12 @@ impl Tracker {
 
     /// Detects and tracks in one frame: regions of interest when every
     /// track is fresh, the full frame otherwise (see the module docs).
-    pub fn process(&mut self, detector: &Detector, image: &padtrack_types::ImageBgr8, capture_ns: Nanos) -> Result<TrackStep> {
+    pub fn process(
+        &mut self,
+        detector: &Detector,
+        image: &padtrack_types::ImageBgr8,
+        capture_ns: Nanos,
+    ) -> Result<TrackStep> {
         self.expire(capture_ns);
         let periodic = self.frames_since_full + 1 >= self.config.full_frame_every;
         let all_fresh = !self.tracks.is_empty() && self.tracks.iter().all(|t| t.fresh);
@@ -248,12 +256,17 @@ impl Tracker {
 
     fn expire(&mut self, now: Nanos) {
         let keep = self.config.keep_lost_ns;
-        self.tracks.retain(|t| now.saturating_sub(t.last_seen_ns) <= keep);
+        self.tracks
+            .retain(|t| now.saturating_sub(t.last_seen_ns) <= keep);
     }
 
     /// Assigns one frame's detections to the tracks (globally) and returns
     /// the robots seen, by id. Detection-only callers can use this directly.
-    pub fn update(&mut self, detections: Vec<RobotDetection>, capture_ns: Nanos) -> Vec<TrackedRobot> {
+    pub fn update(
+        &mut self,
+        detections: Vec<RobotDetection>,
+        capture_ns: Nanos,
+    ) -> Vec<TrackedRobot> {
         if let Some(last) = self.last_ns {
             if capture_ns < last {
                 // Time went backwards (a new sequence): start afresh.
@@ -272,7 +285,8 @@ impl Tracker {
                 .tracks
                 .iter()
                 .map(|t| {
-                    let gate = self.config.gate_mm + self.config.max_speed_mm_per_s * t.dt_s(capture_ns);
+                    let gate =
+                        self.config.gate_mm + self.config.max_speed_mm_per_s * t.dt_s(capture_ns);
                     (t.predict(capture_ns).0, gate)
                 })
                 .collect();
@@ -281,7 +295,11 @@ impl Tracker {
             let weight = |ti: usize, di: usize| -> i64 {
                 let (p, gate) = gates[ti];
                 let d = p.distance(&detections[di].pose.position());
-                if d <= gate { ((base - d) * WEIGHT_SCALE).round() as i64 } else { 0 }
+                if d <= gate {
+                    ((base - d) * WEIGHT_SCALE).round() as i64
+                } else {
+                    0
+                }
             };
             let transpose = self.tracks.len() > detections.len();
             let matrix = if transpose {

@@ -5,7 +5,11 @@ use clap::{Parser, Subcommand};
 mod cmd;
 
 #[derive(Debug, Parser)]
-#[command(name = "padtrack", version, about = "Overhead-camera tracking server for multi-robot test beds")]
+#[command(
+    name = "padtrack",
+    version,
+    about = "Overhead-camera tracking server for multi-robot test beds"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -20,6 +24,18 @@ enum Command {
     /// Synthetic chessboard views through a known camera_info (tests, samples).
     #[command(hide = true)]
     RenderChessboards(cmd::render_chessboards::Args),
+    /// Stable K3 range (21) of the robust law and the design guidelines.
+    Gains(cmd::gains::Args),
+    /// Closed-loop error dynamics of the control laws; the paper's figures.
+    Control(cmd::control::Args),
+    /// Robots in images: one JSON line per image (poses, pixels, ids with --sequence).
+    Detect(cmd::detect::Args),
+    /// Fit the colours file from frames in which K pads are visible.
+    CalibrateColours(cmd::calibrate_colours::Args),
+    /// Noise of a static robot's poses: statistics, PSD, Allan deviation, tests, HTML report.
+    Noise(cmd::noise::Args),
+    /// The software test bed: synthetic camera frames with ground truth.
+    Sim(cmd::sim::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -28,6 +44,12 @@ fn main() -> std::process::ExitCode {
         Command::Pose(args) => cmd::pose::run(args),
         Command::Calibrate(args) => cmd::calibrate::run(args),
         Command::RenderChessboards(args) => cmd::render_chessboards::run(args),
+        Command::Gains(args) => cmd::gains::run(args),
+        Command::Control(args) => cmd::control::run(args),
+        Command::Detect(args) => cmd::detect::run(args),
+        Command::CalibrateColours(args) => cmd::calibrate_colours::run(args),
+        Command::Noise(args) => cmd::noise::run(args),
+        Command::Sim(args) => cmd::sim::run(args),
     };
     match result {
         Ok(code) => code,

@@ -1,5 +1,5 @@
 //! Synthetic pose series with known properties, shared by the tests.
-#![allow(dead_code)]
+#![allow(dead_code, clippy::expect_used)]
 
 use padtrack_noise::PoseSeries;
 use rand::SeedableRng;
@@ -31,8 +31,17 @@ pub fn even_times(n: usize, rate_hz: f64) -> Vec<f64> {
 /// A static robot at (384, 288) px, θ = 0.7 rad, with white Gaussian noise
 /// of the paper's size on each axis.
 pub fn paper_white(n: usize, seed: u64) -> PoseSeries {
-    let x = gaussian(n, 0.142, seed).into_iter().map(|v| 384.0 + v).collect();
-    let y = gaussian(n, 0.154, seed + 1).into_iter().map(|v| 288.0 + v).collect();
-    let theta = gaussian(n, 0.0122, seed + 2).into_iter().map(|v| 0.7 + v).collect();
+    let x = gaussian(n, 0.142, seed)
+        .into_iter()
+        .map(|v| 384.0 + v)
+        .collect();
+    let y = gaussian(n, 0.154, seed + 1)
+        .into_iter()
+        .map(|v| 288.0 + v)
+        .collect();
+    let theta = gaussian(n, 0.0122, seed + 2)
+        .into_iter()
+        .map(|v| 0.7 + v)
+        .collect();
     PoseSeries::new(even_times(n, RATE_HZ), x, y, theta).expect("valid series")
 }

@@ -30,7 +30,10 @@ pub enum ClutterKind {
         angle_rad: f64,
     },
     /// A cable: a polyline of constant width.
-    Cable { points: Vec<BedPoint>, width_mm: f64 },
+    Cable {
+        points: Vec<BedPoint>,
+        width_mm: f64,
+    },
 }
 
 /// One clutter item: shape and BGR colour (grey levels at full light).
@@ -118,7 +121,6 @@ impl ClutterItem {
         avoid: &[BedPoint],
         clearance_mm: f64,
     ) -> Vec<ClutterItem> {
-        let [width_mm, height_mm] = bed_mm;
         let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(seed, 0xC1u64 << 32));
         let mut items = Vec::with_capacity(count);
         for index in 0..count {
@@ -167,7 +169,11 @@ fn random_item(
             } else {
                 rng.random_range(0.6..1.4) * pad_circle_diameter_mm
             };
-            let colour_bgr = if (index / 4 + index) % 2 == 0 { yellow_bgr } else { blue_bgr };
+            let colour_bgr = if (index / 4 + index) % 2 == 0 {
+                yellow_bgr
+            } else {
+                blue_bgr
+            };
             ClutterItem {
                 kind: ClutterKind::Disc {
                     centre,
@@ -273,7 +279,10 @@ mod tests {
         let b = ClutterItem::random_set(8, 3, [2480.0, 1800.0], 65.0, &palette, &avoid, 150.0);
         assert_eq!(a, b);
         assert_eq!(a.len(), 8);
-        assert!(a.iter().any(|i| matches!(i.kind, ClutterKind::Cable { .. })));
+        assert!(
+            a.iter()
+                .any(|i| matches!(i.kind, ClutterKind::Cable { .. }))
+        );
         for item in &a {
             assert!(item.signed_distance_mm(1000.0, 900.0) >= 150.0);
         }

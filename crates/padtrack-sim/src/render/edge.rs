@@ -72,8 +72,8 @@ impl EdgeProfile {
     }
 }
 
-/// erfc by Abramowitz & Stegun 7.1.26 (|error| ≤ 1.5e-7), made exactly
-/// odd-symmetric: erfc(−x) = 2 − erfc(x).
+/// erfc by Abramowitz & Stegun 7.1.26 (|error| ≤ 1.5e-7), normalised so
+/// erfc(0) = 1 and made odd-symmetric: erfc(−x) = 2 − erfc(x).
 #[inline]
 fn erfc(x: f64) -> f64 {
     const P: f64 = 0.327_591_1;
@@ -87,7 +87,10 @@ fn erfc(x: f64) -> f64 {
     let z = x.abs();
     let t = 1.0 / (1.0 + P * z);
     let poly = t * (A[0] + t * (A[1] + t * (A[2] + t * (A[3] + t * A[4]))));
-    let tail = poly * (-z * z).exp();
+    // The coefficients sum to 1 − 1e-9; dividing by the sum makes the
+    // profile exactly ½ at the edge.
+    let a_sum = A[0] + A[1] + A[2] + A[3] + A[4];
+    let tail = poly / a_sum * (-z * z).exp();
     if x >= 0.0 { tail } else { 2.0 - tail }
 }
 
@@ -113,7 +116,12 @@ mod tests {
     #[test]
     fn erfc_is_accurate() {
         // Reference values of erfc.
-        for (x, want) in [(0.0, 1.0), (0.5, 0.479_500_122), (1.0, 0.157_299_207), (2.0, 0.004_677_735)] {
+        for (x, want) in [
+            (0.0, 1.0),
+            (0.5, 0.479_500_122),
+            (1.0, 0.157_299_207),
+            (2.0, 0.004_677_735),
+        ] {
             assert!((erfc(x) - want).abs() < 2e-7, "erfc({x})");
             assert!((erfc(-x) - (2.0 - want)).abs() < 2e-7);
         }

@@ -72,7 +72,11 @@ impl Floor {
         let phase = (across + warp) / GRAIN_SPACING_MM;
         // Rings: mostly light with narrower dark lines.
         let ring = (0.5 + 0.5 * (std::f64::consts::TAU * phase).cos()).powi(3);
-        let blotch = value_noise(x_mm / BLOTCH_SCALE_MM, y_mm / BLOTCH_SCALE_MM, self.seed ^ 0xB10C);
+        let blotch = value_noise(
+            x_mm / BLOTCH_SCALE_MM,
+            y_mm / BLOTCH_SCALE_MM,
+            self.seed ^ 0xB10C,
+        );
         let seam_distance = across.min(BOARD_WIDTH_MM - across);
         let seam = if seam_distance < SEAM_WIDTH_MM {
             0.6 * (1.0 - seam_distance / SEAM_WIDTH_MM)
@@ -124,7 +128,10 @@ mod tests {
             assert_eq!(c, again.colour(x, y));
             differs |= c != other.colour(x, y);
             for (k, v) in c.iter().enumerate() {
-                let (d, l) = (FloorStyle::default().dark_bgr[k], FloorStyle::default().light_bgr[k]);
+                let (d, l) = (
+                    FloorStyle::default().dark_bgr[k],
+                    FloorStyle::default().light_bgr[k],
+                );
                 assert!(*v >= d - 1e-9 && *v <= l + 1e-9);
             }
             min = min.min(c[1]);

@@ -311,8 +311,18 @@ impl RenderConfig {
         for s in self.circle_jitter_sigma_px {
             check_range("circle_jitter_sigma_px", s, 0.0, MAX_JITTER_SIGMA_PX)?;
         }
-        check_range("pad.circle_diameter_mm", self.pad.circle_diameter_mm, 1.0, 1e3)?;
-        check_range("pad.centre_distance_mm", self.pad.centre_distance_mm, 0.0, 1e3)?;
+        check_range(
+            "pad.circle_diameter_mm",
+            self.pad.circle_diameter_mm,
+            1.0,
+            1e3,
+        )?;
+        check_range(
+            "pad.centre_distance_mm",
+            self.pad.centre_distance_mm,
+            0.0,
+            1e3,
+        )?;
         check_range("body_diameter_mm", self.body_diameter_mm, 1.0, 1e3)?;
         if self.pad.centre_distance_mm + self.pad.circle_diameter_mm > self.body_diameter_mm {
             return Err(Error::Parameter {
@@ -320,7 +330,12 @@ impl RenderConfig {
                 problem: "the pad does not fit on the robot body".into(),
             });
         }
-        check_range("motion_sample_spacing_px", self.motion_sample_spacing_px, 0.01, 100.0)?;
+        check_range(
+            "motion_sample_spacing_px",
+            self.motion_sample_spacing_px,
+            0.01,
+            100.0,
+        )?;
         check_range("floor.contrast", self.floor.contrast, 0.0, 1.0)?;
         for colour in [
             self.palette.yellow_bgr,
@@ -470,10 +485,11 @@ impl Renderer {
 
         let noise = if config.noise_sigma > 0.0 {
             let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(seed, STREAM_NOISE_TABLE));
-            let normal = Normal::new(0.0, config.noise_sigma * Q4).map_err(|e| Error::Parameter {
-                name: "noise_sigma",
-                problem: e.to_string(),
-            })?;
+            let normal =
+                Normal::new(0.0, config.noise_sigma * Q4).map_err(|e| Error::Parameter {
+                    name: "noise_sigma",
+                    problem: e.to_string(),
+                })?;
             (0..3 * n + NOISE_OFFSET_RANGE)
                 .map(|_| {
                     let x: f64 = normal.sample(&mut rng);
@@ -533,7 +549,11 @@ impl Renderer {
     fn bake_base(&mut self) {
         let n = self.width * self.height;
         let mut radiance = self.floor_radiance.clone();
-        let (bx, by, ppm) = (self.map.bed_x_mm(), self.map.bed_y_mm(), self.map.px_per_mm());
+        let (bx, by, ppm) = (
+            self.map.bed_x_mm(),
+            self.map.bed_y_mm(),
+            self.map.px_per_mm(),
+        );
         for item in &self.clutter {
             let (lo, hi) = item.bounds_mm();
             let margin = self.edge.extent_px() + BOX_MARGIN_PX;
@@ -709,18 +729,30 @@ impl Renderer {
         let mut robots = Vec::with_capacity(truths.len());
         let camera = self.config.camera;
         for (draw, &(id, pose, count)) in draws.iter_mut().zip(truths) {
-            let circle_jitter = [[gaussian(scu), gaussian(scv)], [gaussian(scu), gaussian(scv)]];
+            let circle_jitter = [
+                [gaussian(scu), gaussian(scv)],
+                [gaussian(scu), gaussian(scv)],
+            ];
             // Pixel-space offsets become bed offsets through the local
             // Jacobian (the offsets are far below a pixel's curvature scale).
             let raw_centre = camera.bed_to_raw(pose.position()).ok();
             let jacobian = raw_centre.and_then(|p| self.map.bed_jacobian(p));
             let to_bed = |d: [f64; 2]| match jacobian {
-                Some(j) => [j[0][0] * d[0] + j[0][1] * d[1], j[1][0] * d[0] + j[1][1] * d[1]],
+                Some(j) => [
+                    j[0][0] * d[0] + j[0][1] * d[1],
+                    j[1][0] * d[0] + j[1][1] * d[1],
+                ],
                 None => [0.0, 0.0],
             };
             let frame_shift = to_bed(jitter);
-            let yellow_shift = to_bed([jitter[0] + circle_jitter[0][0], jitter[1] + circle_jitter[0][1]]);
-            let blue_shift = to_bed([jitter[0] + circle_jitter[1][0], jitter[1] + circle_jitter[1][1]]);
+            let yellow_shift = to_bed([
+                jitter[0] + circle_jitter[0][0],
+                jitter[1] + circle_jitter[0][1],
+            ]);
+            let blue_shift = to_bed([
+                jitter[0] + circle_jitter[1][0],
+                jitter[1] + circle_jitter[1][1],
+            ]);
             for s in &mut draw.samples[..draw.count] {
                 for k in 0..2 {
                     s.body[k] += frame_shift[k];
@@ -732,7 +764,9 @@ impl Renderer {
             let raw = |p: BedPoint, extra: [f64; 2]| {
                 camera
                     .bed_to_raw(p)
-                    .map(|r| PixelPoint::new(r.u + jitter[0] + extra[0], r.v + jitter[1] + extra[1]))
+                    .map(|r| {
+                        PixelPoint::new(r.u + jitter[0] + extra[0], r.v + jitter[1] + extra[1])
+                    })
                     .unwrap_or(PixelPoint::new(f64::NAN, f64::NAN))
             };
             robots.push(RobotTruth {
@@ -905,8 +939,7 @@ fn draw_robot(
             let vig = f64::from(vignette[i]);
             for c in 0..3 {
                 let under = f64::from(clean[3 * i + c]);
-                let robot =
-                    body[c] * cb + yellow_minus_body[c] * cy + blue_minus_body[c] * cbl;
+                let robot = body[c] * cb + yellow_minus_body[c] * cy + blue_minus_body[c] * cbl;
                 let value = under * (1.0 - cb) + Q4 * channel_gain[c] * vig * robot;
                 clean[3 * i + c] = value.round().clamp(0.0, Q4_MAX) as u16;
             }

@@ -20,7 +20,9 @@ pub const MIN_USABLE_VIEWS: usize = 5;
 /// Fewest inner corners along either board axis (OpenCV needs > 2).
 const MIN_BOARD_CORNERS: u32 = 3;
 /// File name endings read as images (lower case).
-const IMAGE_EXTENSIONS: [&str; 9] = ["png", "jpg", "jpeg", "bmp", "tif", "tiff", "pgm", "ppm", "pnm"];
+const IMAGE_EXTENSIONS: [&str; 9] = [
+    "png", "jpg", "jpeg", "bmp", "tif", "tiff", "pgm", "ppm", "pnm",
+];
 /// cornerSubPix half-window, px, as a fraction of the smallest corner
 /// spacing: large enough to see both edges, small enough to stay inside
 /// the neighbouring squares.
@@ -74,7 +76,10 @@ impl fmt::Display for BoardSize {
 
 impl BoardSize {
     fn cv_size(&self) -> Result<Size> {
-        Ok(Size::new(i32::try_from(self.cols)?, i32::try_from(self.rows)?))
+        Ok(Size::new(
+            i32::try_from(self.cols)?,
+            i32::try_from(self.rows)?,
+        ))
     }
 
     /// Corner positions on the board plane (z = 0), mm, in OpenCV's order:
@@ -130,7 +135,9 @@ pub struct Args {
 fn parse_square_mm(text: &str) -> Result<f64, String> {
     match text.trim().parse::<f64>() {
         Ok(s) if s.is_finite() && s > 0.0 => Ok(s),
-        _ => Err(format!("`{text}`: expected a positive number of millimetres")),
+        _ => Err(format!(
+            "`{text}`: expected a positive number of millimetres"
+        )),
     }
 }
 
@@ -150,8 +157,8 @@ enum Outcome {
 }
 
 fn list_images(dir: &Path) -> Result<Vec<PathBuf>> {
-    let entries =
-        std::fs::read_dir(dir).with_context(|| format!("--images {}: cannot list the folder", dir.display()))?;
+    let entries = std::fs::read_dir(dir)
+        .with_context(|| format!("--images {}: cannot list the folder", dir.display()))?;
     let mut images = Vec::new();
     for entry in entries {
         let path = entry
@@ -177,9 +184,12 @@ fn min_corner_spacing(corners: &Vector<Point2f>, board: BoardSize) -> f64 {
     for r in 0..rows {
         for c in 0..cols {
             let Some(p) = at(r, c) else { continue };
-            for q in [at(r, c + 1).filter(|_| c + 1 < cols), at(r + 1, c).filter(|_| r + 1 < rows)]
-                .into_iter()
-                .flatten()
+            for q in [
+                at(r, c + 1).filter(|_| c + 1 < cols),
+                at(r + 1, c).filter(|_| r + 1 < rows),
+            ]
+            .into_iter()
+            .flatten()
             {
                 spacing = spacing.min(f64::from(p.x - q.x).hypot(f64::from(p.y - q.y)));
             }
@@ -188,10 +198,15 @@ fn min_corner_spacing(corners: &Vector<Point2f>, board: BoardSize) -> f64 {
     spacing
 }
 
-fn detect(path: &Path, board: BoardSize, image_size: &mut Option<(Size, String)>) -> Result<Outcome> {
-    let name = path
-        .file_name()
-        .map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
+fn detect(
+    path: &Path,
+    board: BoardSize,
+    image_size: &mut Option<(Size, String)>,
+) -> Result<Outcome> {
+    let name = path.file_name().map_or_else(
+        || path.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
     let Some(path_text) = path.to_str() else {
         return Ok(Outcome::Unreadable(name, "path is not valid UTF-8".into()));
     };
@@ -214,7 +229,9 @@ fn detect(path: &Path, board: BoardSize, image_size: &mut Option<(Size, String)>
         Some(_) => {}
     }
     let mut corners = Vector::<Point2f>::new();
-    let flags = calib3d::CALIB_CB_ADAPTIVE_THRESH | calib3d::CALIB_CB_NORMALIZE_IMAGE | calib3d::CALIB_CB_FAST_CHECK;
+    let flags = calib3d::CALIB_CB_ADAPTIVE_THRESH
+        | calib3d::CALIB_CB_NORMALIZE_IMAGE
+        | calib3d::CALIB_CB_FAST_CHECK;
     let found = calib3d::find_chessboard_corners(&image, board.cv_size()?, &mut corners, flags)
         .with_context(|| format!("{}: chessboard search failed", path.display()))?;
     if !found || corners.len() != (board.cols * board.rows) as usize {
@@ -249,7 +266,14 @@ fn view_rms(
     dist_coeffs: &Mat,
 ) -> Result<f64> {
     let mut projected = Vector::<Point2f>::new();
-    calib3d::project_points_def(object, rvec, tvec, camera_matrix, dist_coeffs, &mut projected)?;
+    calib3d::project_points_def(
+        object,
+        rvec,
+        tvec,
+        camera_matrix,
+        dist_coeffs,
+        &mut projected,
+    )?;
     let sum_sq: f64 = detected
         .iter()
         .zip(projected.iter())
@@ -281,7 +305,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
         }
     }
     let Some((size, _)) = image_size else {
-        bail!("--images {}: none of the {} image files could be decoded", args.images.display(), images.len());
+        bail!(
+            "--images {}: none of the {} image files could be decoded",
+            args.images.display(),
+            images.len()
+        );
     };
     if views.is_empty() {
         bail!(
@@ -300,7 +328,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
             args.board,
             views.len(),
             images.len(),
-            views.iter().map(|v| v.name.as_str()).collect::<Vec<_>>().join(", "),
+            views
+                .iter()
+                .map(|v| v.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
             no_board.join(", ")
         );
     }
@@ -363,13 +395,23 @@ pub fn run(args: Args) -> Result<ExitCode> {
         size.height
     );
     for (i, view) in views.iter().enumerate() {
-        let error = view_rms(&object, &view.corners, &rvecs.get(i)?, &tvecs.get(i)?, &camera_matrix, &dist_coeffs)?;
+        let error = view_rms(
+            &object,
+            &view.corners,
+            &rvecs.get(i)?,
+            &tvecs.get(i)?,
+            &camera_matrix,
+            &dist_coeffs,
+        )?;
         println!("  {:<32} {error:.4} px", view.name);
     }
     for name in &no_board {
         println!("  {name:<32} no board");
     }
-    println!("RMS reprojection error: {rms:.4} px over {} views", views.len());
+    println!(
+        "RMS reprojection error: {rms:.4} px over {} views",
+        views.len()
+    );
     println!(
         "fx {:.3}  fy {:.3}  cx {:.3}  cy {:.3}  {} {:?}",
         lens.fx,
@@ -379,7 +421,8 @@ pub fn run(args: Args) -> Result<ExitCode> {
         distortion.model_name(),
         distortion.ros_coefficients()
     );
-    std::fs::write(&args.out, info.to_yaml()).with_context(|| format!("--out {}: cannot write", args.out.display()))?;
+    std::fs::write(&args.out, info.to_yaml())
+        .with_context(|| format!("--out {}: cannot write", args.out.display()))?;
     println!("wrote {}", args.out.display());
     Ok(ExitCode::SUCCESS)
 }
@@ -390,8 +433,14 @@ mod tests {
 
     #[test]
     fn parses_board_sizes() {
-        assert_eq!("9x6".parse::<BoardSize>(), Ok(BoardSize { cols: 9, rows: 6 }));
-        assert_eq!("7X5".parse::<BoardSize>(), Ok(BoardSize { cols: 7, rows: 5 }));
+        assert_eq!(
+            "9x6".parse::<BoardSize>(),
+            Ok(BoardSize { cols: 9, rows: 6 })
+        );
+        assert_eq!(
+            "7X5".parse::<BoardSize>(),
+            Ok(BoardSize { cols: 7, rows: 5 })
+        );
         for bad in ["9", "9x", "x6", "2x6", "9x6x3", "-1x6", "a x b"] {
             assert!(bad.parse::<BoardSize>().is_err(), "{bad}");
         }

@@ -1,6 +1,12 @@
 //! One module per subcommand; shared flag groups in [`common`].
 
 pub mod calibrate;
+pub mod calibrate_colours;
 pub mod common;
+pub mod control;
+pub mod detect;
+pub mod gains;
+pub mod noise;
 pub mod pose;
 pub mod render_chessboards;
+pub mod sim;

@@ -29,7 +29,7 @@ const WHITE_LEVEL: f64 = 225.0;
 const BACKGROUND_LEVEL: f64 = 110.0;
 /// White border around the squares, in squares (findChessboardCorners needs
 /// a quiet zone).
-const MARGIN_SQUARES: f64 = 1.0;
+const MARGIN_SQUARES: f64 = 0.5;
 /// Sub-samples per pixel along each axis.
 const SUPERSAMPLING: usize = 4;
 /// Optical blur, Gaussian σ in px.
@@ -38,7 +38,7 @@ const BLUR_SIGMA_PX: f64 = 0.7;
 const IMAGE_BORDER_PX: f64 = 6.0;
 /// How much wider than the image's width the board appears, as a fraction
 /// of the image width, when seen square-on.
-const BOARD_WIDTH_FRACTION: f64 = 0.42;
+const BOARD_WIDTH_FRACTION: f64 = 0.5;
 /// Each attempt to fit a view inside the image moves its centre this
 /// fraction of the way toward the image centre.
 const FIT_STEP_FRACTION: f64 = 0.1;
@@ -63,22 +63,119 @@ struct ViewPose {
 /// Views spread over the image (corners and edges constrain the
 /// distortion, tilts the focal length).
 const VIEW_POSES: [ViewPose; 16] = [
-    ViewPose { centre: (0.0, 0.0), nearness: 1.0, tilt_x_deg: 0.0, tilt_y_deg: 0.0, roll_deg: 0.0 },
-    ViewPose { centre: (-0.62, -0.58), nearness: 1.0, tilt_x_deg: 18.0, tilt_y_deg: -22.0, roll_deg: 6.0 },
-    ViewPose { centre: (0.62, -0.58), nearness: 1.0, tilt_x_deg: 20.0, tilt_y_deg: 20.0, roll_deg: -8.0 },
-    ViewPose { centre: (-0.62, 0.58), nearness: 1.0, tilt_x_deg: -20.0, tilt_y_deg: -18.0, roll_deg: -5.0 },
-    ViewPose { centre: (0.62, 0.58), nearness: 1.0, tilt_x_deg: -18.0, tilt_y_deg: 22.0, roll_deg: 7.0 },
-    ViewPose { centre: (0.0, -0.62), nearness: 1.05, tilt_x_deg: 28.0, tilt_y_deg: 0.0, roll_deg: 3.0 },
-    ViewPose { centre: (0.0, 0.62), nearness: 1.05, tilt_x_deg: -28.0, tilt_y_deg: 4.0, roll_deg: -3.0 },
-    ViewPose { centre: (-0.65, 0.0), nearness: 1.05, tilt_x_deg: 0.0, tilt_y_deg: -30.0, roll_deg: 10.0 },
-    ViewPose { centre: (0.65, 0.0), nearness: 1.05, tilt_x_deg: 4.0, tilt_y_deg: 30.0, roll_deg: -10.0 },
-    ViewPose { centre: (0.0, 0.0), nearness: 1.35, tilt_x_deg: 12.0, tilt_y_deg: -12.0, roll_deg: 25.0 },
-    ViewPose { centre: (-0.3, 0.25), nearness: 0.8, tilt_x_deg: -35.0, tilt_y_deg: 10.0, roll_deg: -15.0 },
-    ViewPose { centre: (0.3, -0.25), nearness: 0.8, tilt_x_deg: 10.0, tilt_y_deg: 35.0, roll_deg: 15.0 },
-    ViewPose { centre: (-0.7, -0.1), nearness: 1.2, tilt_x_deg: 5.0, tilt_y_deg: -15.0, roll_deg: 90.0 },
-    ViewPose { centre: (0.7, 0.1), nearness: 1.2, tilt_x_deg: -5.0, tilt_y_deg: 15.0, roll_deg: 88.0 },
-    ViewPose { centre: (0.2, 0.65), nearness: 1.15, tilt_x_deg: -15.0, tilt_y_deg: -25.0, roll_deg: -30.0 },
-    ViewPose { centre: (-0.2, -0.65), nearness: 1.15, tilt_x_deg: 15.0, tilt_y_deg: 25.0, roll_deg: 30.0 },
+    ViewPose {
+        centre: (0.0, 0.0),
+        nearness: 1.0,
+        tilt_x_deg: 0.0,
+        tilt_y_deg: 0.0,
+        roll_deg: 0.0,
+    },
+    // Pushed into the corners and edges as far as the board fits.
+    ViewPose {
+        centre: (-1.0, -1.0),
+        nearness: 1.25,
+        tilt_x_deg: 18.0,
+        tilt_y_deg: -22.0,
+        roll_deg: 6.0,
+    },
+    ViewPose {
+        centre: (1.0, -1.0),
+        nearness: 1.25,
+        tilt_x_deg: 20.0,
+        tilt_y_deg: 20.0,
+        roll_deg: -8.0,
+    },
+    ViewPose {
+        centre: (-1.0, 1.0),
+        nearness: 1.25,
+        tilt_x_deg: -20.0,
+        tilt_y_deg: -18.0,
+        roll_deg: -5.0,
+    },
+    ViewPose {
+        centre: (1.0, 1.0),
+        nearness: 1.25,
+        tilt_x_deg: -18.0,
+        tilt_y_deg: 22.0,
+        roll_deg: 7.0,
+    },
+    ViewPose {
+        centre: (0.0, -1.0),
+        nearness: 1.1,
+        tilt_x_deg: 28.0,
+        tilt_y_deg: 0.0,
+        roll_deg: 3.0,
+    },
+    ViewPose {
+        centre: (0.0, 1.0),
+        nearness: 1.1,
+        tilt_x_deg: -28.0,
+        tilt_y_deg: 4.0,
+        roll_deg: -3.0,
+    },
+    ViewPose {
+        centre: (-1.0, 0.0),
+        nearness: 1.1,
+        tilt_x_deg: 0.0,
+        tilt_y_deg: -30.0,
+        roll_deg: 80.0,
+    },
+    ViewPose {
+        centre: (1.0, 0.0),
+        nearness: 1.1,
+        tilt_x_deg: 4.0,
+        tilt_y_deg: 30.0,
+        roll_deg: -80.0,
+    },
+    ViewPose {
+        centre: (0.0, 0.0),
+        nearness: 1.5,
+        tilt_x_deg: 12.0,
+        tilt_y_deg: -12.0,
+        roll_deg: 25.0,
+    },
+    ViewPose {
+        centre: (-0.3, 0.25),
+        nearness: 0.85,
+        tilt_x_deg: -35.0,
+        tilt_y_deg: 10.0,
+        roll_deg: -15.0,
+    },
+    ViewPose {
+        centre: (0.3, -0.25),
+        nearness: 0.85,
+        tilt_x_deg: 10.0,
+        tilt_y_deg: 35.0,
+        roll_deg: 15.0,
+    },
+    ViewPose {
+        centre: (-1.0, -1.0),
+        nearness: 0.9,
+        tilt_x_deg: 5.0,
+        tilt_y_deg: -15.0,
+        roll_deg: 90.0,
+    },
+    ViewPose {
+        centre: (1.0, 1.0),
+        nearness: 0.9,
+        tilt_x_deg: -5.0,
+        tilt_y_deg: 15.0,
+        roll_deg: 88.0,
+    },
+    ViewPose {
+        centre: (1.0, -1.0),
+        nearness: 0.9,
+        tilt_x_deg: -15.0,
+        tilt_y_deg: -25.0,
+        roll_deg: -30.0,
+    },
+    ViewPose {
+        centre: (-1.0, 1.0),
+        nearness: 0.9,
+        tilt_x_deg: 15.0,
+        tilt_y_deg: 25.0,
+        roll_deg: 30.0,
+    },
 ];
 
 #[derive(Debug, clap::Args)]
@@ -121,14 +218,25 @@ impl Board {
     /// Grey level of the scene at a board-plane point, mm.
     fn level(&self, x: f64, y: f64) -> f64 {
         let margin = MARGIN_SQUARES * self.square_mm;
-        if x < -margin || y < -margin || x > self.width_mm() + margin || y > self.height_mm() + margin {
+        if x < -margin
+            || y < -margin
+            || x > self.width_mm() + margin
+            || y > self.height_mm() + margin
+        {
             return BACKGROUND_LEVEL;
         }
         if x < 0.0 || y < 0.0 || x >= self.width_mm() || y >= self.height_mm() {
             return WHITE_LEVEL;
         }
-        let (i, j) = ((x / self.square_mm).floor() as i64, (y / self.square_mm).floor() as i64);
-        if (i + j) % 2 == 0 { BLACK_LEVEL } else { WHITE_LEVEL }
+        let (i, j) = (
+            (x / self.square_mm).floor() as i64,
+            (y / self.square_mm).floor() as i64,
+        );
+        if (i + j) % 2 == 0 {
+            BLACK_LEVEL
+        } else {
+            WHITE_LEVEL
+        }
     }
 
     /// The four outer corners of the white margin, mm.
@@ -140,7 +248,9 @@ impl Board {
 }
 
 fn intrinsic_matrix(lens: &LensModel) -> Matrix3<f64> {
-    Matrix3::new(lens.fx, lens.skew, lens.cx, 0.0, lens.fy, lens.cy, 0.0, 0.0, 1.0)
+    Matrix3::new(
+        lens.fx, lens.skew, lens.cx, 0.0, lens.fy, lens.cy, 0.0, 0.0, 1.0,
+    )
 }
 
 /// Homography board mm → ideal pixel for a pose, with the board centre
@@ -177,7 +287,13 @@ fn project(h: &Matrix3<f64>, x: f64, y: f64) -> Option<(f64, f64)> {
 
 /// The view's homography, moved toward the image centre until the whole
 /// board with its margin is in front of the camera and inside the raw image.
-fn fit_view(lens: &LensModel, width: f64, height: f64, board: &Board, pose: &ViewPose) -> Option<Matrix3<f64>> {
+fn fit_view(
+    lens: &LensModel,
+    width: f64,
+    height: f64,
+    board: &Board,
+    pose: &ViewPose,
+) -> Option<Matrix3<f64>> {
     let depth_mm = lens.fx * (board.width_mm() + 2.0 * MARGIN_SQUARES * board.square_mm)
         / (BOARD_WIDTH_FRACTION * width)
         / pose.nearness;
@@ -196,7 +312,9 @@ fn fit_view(lens: &LensModel, width: f64, height: f64, board: &Board, pose: &Vie
             })
         });
         let inside = samples.all(|(x, y)| {
-            let Some((u, v)) = project(&h, x, y) else { return false };
+            let Some((u, v)) = project(&h, x, y) else {
+                return false;
+            };
             let ideal = PixelPoint::new(u, v);
             let raw = lens.distort(ideal);
             // Past a strong barrel lens's fold, far-out points wrap back
@@ -213,7 +331,10 @@ fn fit_view(lens: &LensModel, width: f64, height: f64, board: &Board, pose: &Vie
         if inside {
             return Some(h);
         }
-        centre = (centre.0 * (1.0 - FIT_STEP_FRACTION), centre.1 * (1.0 - FIT_STEP_FRACTION));
+        centre = (
+            centre.0 * (1.0 - FIT_STEP_FRACTION),
+            centre.1 * (1.0 - FIT_STEP_FRACTION),
+        );
     }
     None
 }
@@ -276,7 +397,8 @@ fn render_view(board: &Board, coords: &[(f64, f64)], width: usize, height: usize
 
 pub fn run(args: Args) -> Result<ExitCode> {
     let path = args.camera_info.display().to_string();
-    let text = std::fs::read_to_string(&args.camera_info).with_context(|| format!("{path}: cannot be read"))?;
+    let text = std::fs::read_to_string(&args.camera_info)
+        .with_context(|| format!("{path}: cannot be read"))?;
     let info = CameraInfo::from_yaml(&text, &path)?;
     if args.views == 0 || args.views > VIEW_POSES.len() {
         bail!("--views {}: choose 1 to {}", args.views, VIEW_POSES.len());
@@ -284,7 +406,8 @@ pub fn run(args: Args) -> Result<ExitCode> {
     if !(args.square_mm.is_finite() && args.square_mm > 0.0) {
         bail!("--square-mm {}: must be a positive number", args.square_mm);
     }
-    std::fs::create_dir_all(&args.out).with_context(|| format!("--out {}: cannot create", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("--out {}: cannot create", args.out.display()))?;
     let (width, height) = (info.image_width as usize, info.image_height as usize);
     let lens = info.lens;
     let board = Board {
@@ -298,15 +421,34 @@ pub fn run(args: Args) -> Result<ExitCode> {
         .map(|(u, v)| lens.undistort(PixelPoint::new(u as f64, v as f64)).ok())
         .collect();
     for (index, pose) in VIEW_POSES.iter().take(args.views).enumerate() {
-        let h = fit_view(&lens, width as f64, height as f64, &board, pose)
-            .with_context(|| format!("view {index}: the board does not fit in the image with this lens"))?;
+        let h = fit_view(&lens, width as f64, height as f64, &board, pose).with_context(|| {
+            format!("view {index}: the board does not fit in the image with this lens")
+        })?;
         let h_inverse = h
             .try_inverse()
             .with_context(|| format!("view {index}: the board is seen edge-on"))?;
-        let pixels = render_view(&board, &board_coordinates(&ideal, &h_inverse), width, height);
-        let sharp = Mat::new_rows_cols_with_data(height as i32, width as i32, &pixels)?.try_clone()?;
-        let mut blurred = Mat::new_rows_cols_with_default(height as i32, width as i32, CV_8UC1, Scalar::all(0.0))?;
-        imgproc::gaussian_blur(&sharp, &mut blurred, Size::new(0, 0), BLUR_SIGMA_PX, BLUR_SIGMA_PX, BORDER_REPLICATE)?;
+        let pixels = render_view(
+            &board,
+            &board_coordinates(&ideal, &h_inverse),
+            width,
+            height,
+        );
+        let sharp =
+            Mat::new_rows_cols_with_data(height as i32, width as i32, &pixels)?.try_clone()?;
+        let mut blurred = Mat::new_rows_cols_with_default(
+            height as i32,
+            width as i32,
+            CV_8UC1,
+            Scalar::all(0.0),
+        )?;
+        imgproc::gaussian_blur(
+            &sharp,
+            &mut blurred,
+            Size::new(0, 0),
+            BLUR_SIGMA_PX,
+            BLUR_SIGMA_PX,
+            BORDER_REPLICATE,
+        )?;
         let file = args.out.join(format!("view_{index:02}.png"));
         let file_text = file.to_str().context("output path is not valid UTF-8")?;
         let mut params = Vector::<i32>::new();

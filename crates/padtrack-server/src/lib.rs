@@ -1,0 +1,20 @@
+//! padtrack's live side.
+//!
+//! - [`protocol`]: the pose datagram (docs/protocol.md) and sequence
+//!   bookkeeping;
+//! - [`client`]: receiving pose datagrams, blocking and async;
+//! - [`link`]: wheel commands to robots over UDP or a serial line;
+//! - [`source`]: frame sources chosen by URI;
+//! - [`sim_source`]: the simulator as a frame source and robot endpoint.
+
+pub mod client;
+mod error;
+pub mod health;
+pub mod link;
+pub mod pipeline;
+pub mod protocol;
+pub mod queue;
+pub mod sim_source;
+pub mod source;
+
+pub use error::{Error, Result};

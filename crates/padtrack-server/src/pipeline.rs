@@ -1,0 +1,542 @@
+//! The live pipeline: capture → tracking → broadcast, on dedicated threads.
+//!
+//! ```text
+//! capture thread ──(DropOldestQueue, 2 frames)──▶ tracking thread ──UDP──▶ controllers
+//!                                                       │
+//!                                                       └─(DropOldestQueue per sink)──▶ sink threads
+//!                                                                                       (Foxglove, MCAP)
+//! ```
+//!
+//! - Capture never waits for tracking: when tracking falls behind, the
+//!   oldest unprocessed frame is dropped and counted (`frames_dropped`).
+//! - Pose datagrams are sent from the tracking thread itself, right after
+//!   the frame is tracked: nothing slower sits on that path.
+//! - Each sink has its own queue; a slow sink (a Foxglove client on a bad
+//!   link, a slow disk) loses its oldest items (counted per sink in
+//!   `sink_dropped`), never stalling tracking.
+//! - A source that fails is retried with exponential backoff; meanwhile no
+//!   poses are published (controllers stop their robots on silence), and
+//!   the tracker keeps identities for its keep-lost time.
+
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use padtrack_types::{Frame, PadDetection, RobotPose};
+use padtrack_vision::{Detector, Tracker};
+
+use crate::error::{Error, Result};
+use crate::health::{HealthSnapshot, LatencyWindow};
+use crate::link::local_bind_for;
+use crate::protocol::{RobotEntry, encode_frame};
+use crate::queue::{DropOldestQueue, Pop};
+use crate::source::FrameSource;
+
+/// Frames held between capture and tracking.
+pub const DEFAULT_FRAME_QUEUE: usize = 2;
+/// Items held per sink.
+pub const DEFAULT_SINK_QUEUE: usize = 16;
+/// First retry delay after a source failure.
+pub const DEFAULT_RETRY_INITIAL: Duration = Duration::from_millis(100);
+/// Longest retry delay.
+pub const DEFAULT_RETRY_MAX: Duration = Duration::from_secs(5);
+/// Consecutive frame errors after which a non-recoverable source is given up.
+pub const MAX_CONSECUTIVE_FRAME_ERRORS: u32 = 100;
+/// How long blocked stages wait before re-checking the stop flag.
+const POLL: Duration = Duration::from_millis(20);
+
+/// Settings of a [`Pipeline`].
+#[derive(Debug, Clone)]
+pub struct PipelineConfig {
+    /// Where pose datagrams go (unicast or multicast).
+    pub destinations: Vec<SocketAddr>,
+    pub frame_queue: usize,
+    pub sink_queue: usize,
+    pub retry_initial: Duration,
+    pub retry_max: Duration,
+    /// Whether the source is retried on failure (cameras) or errors skip
+    /// one frame (image sequences, recordings).
+    pub retry_source: bool,
+    /// How often a health snapshot is handed to the sinks and the log.
+    pub health_every: Duration,
+}
+
+impl Default for PipelineConfig {
+    fn default() -> Self {
+        Self {
+            destinations: Vec::new(),
+            frame_queue: DEFAULT_FRAME_QUEUE,
+            sink_queue: DEFAULT_SINK_QUEUE,
+            retry_initial: DEFAULT_RETRY_INITIAL,
+            retry_max: DEFAULT_RETRY_MAX,
+            retry_source: true,
+            health_every: Duration::from_secs(1),
+        }
+    }
+}
+
+/// What a sink receives for every processed frame.
+#[derive(Debug, Clone)]
+pub struct SinkItem {
+    pub frame: Arc<Frame>,
+    pub robots: Vec<RobotPose>,
+    pub pads: Vec<PadDetection>,
+    /// Publish time of the frame's datagram, ns since the UNIX epoch.
+    pub publish_ns: u64,
+    /// A health snapshot, every `health_every`.
+    pub health: Option<HealthSnapshot>,
+}
+
+/// A consumer of tracked frames on its own thread (Foxglove, recording).
+pub trait FrameSink: Send {
+    fn name(&self) -> String;
+    fn consume(&mut self, item: &SinkItem) -> Result<()>;
+    /// Called once when the pipeline stops: flush, finish files.
+    fn finish(self: Box<Self>) -> Result<()>;
+}
+
+/// The vision stage: a detector and a tracker for one camera.
+#[derive(Debug)]
+pub struct Tracking {
+    pub detector: Detector,
+    pub tracker: Tracker,
+}
+
+#[derive(Debug)]
+struct Handed {
+    frame: Frame,
+    at: Instant,
+}
+
+#[derive(Debug, Default)]
+struct Shared {
+    health: HealthSnapshot,
+    queue_latency: LatencyWindow,
+    track_latency: LatencyWindow,
+    total_latency: LatencyWindow,
+    capture_done: bool,
+    last_error: Option<String>,
+}
+
+impl Shared {
+    fn snapshot(&self) -> HealthSnapshot {
+        let mut h = self.health.clone();
+        h.queue_latency = self.queue_latency.summary();
+        h.track_latency = self.track_latency.summary();
+        h.total_latency = self.total_latency.summary();
+        h
+    }
+}
+
+/// What a finished pipeline reports.
+#[derive(Debug, Clone)]
+pub struct PipelineReport {
+    pub health: HealthSnapshot,
+    /// Every end-to-end latency sample of the last window, ms.
+    pub latency_samples_ms: Vec<f64>,
+    pub sink_errors: Vec<String>,
+}
+
+/// A running pipeline.
+pub struct Pipeline {
+    stop: Arc<AtomicBool>,
+    shared: Arc<Mutex<Shared>>,
+    frames: Arc<DropOldestQueue<Handed>>,
+    sink_queues: Vec<(String, Arc<DropOldestQueue<Arc<SinkItem>>>)>,
+    capture: Option<JoinHandle<()>>,
+    tracking: Option<JoinHandle<()>>,
+    sinks: Vec<JoinHandle<Result<()>>>,
+}
+
+impl std::fmt::Debug for Pipeline {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Pipeline").finish_non_exhaustive()
+    }
+}
+
+fn lock(shared: &Mutex<Shared>) -> std::sync::MutexGuard<'_, Shared> {
+    shared.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Nanoseconds since the UNIX epoch on the host clock.
+pub fn unix_now_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+        .unwrap_or(0)
+}
+
+impl Pipeline {
+    /// Starts the capture, tracking and sink threads.
+    pub fn start(
+        mut source: Box<dyn FrameSource>,
+        tracking: Tracking,
+        sinks: Vec<Box<dyn FrameSink>>,
+        config: PipelineConfig,
+    ) -> Result<Self> {
+        let stop = Arc::new(AtomicBool::new(false));
+        let shared = Arc::new(Mutex::new(Shared::default()));
+        lock(&shared).health.source = source.describe();
+        let frames = Arc::new(DropOldestQueue::new(config.frame_queue));
+
+        let socket = match config.destinations.first() {
+            Some(&first) => {
+                let bind = local_bind_for(first);
+                let s = UdpSocket::bind(bind)
+                    .map_err(|e| Error::io(format!("binding the publish socket {bind}"), e))?;
+                // Multicast stays on this host unless the config routes it.
+                let _ = s.set_multicast_loop_v4(true);
+                Some(s)
+            }
+            None => None,
+        };
+
+        let mut sink_queues = Vec::new();
+        let mut sink_threads = Vec::new();
+        for mut sink in sinks {
+            let name = sink.name();
+            let queue = Arc::new(DropOldestQueue::<Arc<SinkItem>>::new(config.sink_queue));
+            sink_queues.push((name.clone(), Arc::clone(&queue)));
+            let thread = std::thread::Builder::new()
+                .name(format!("sink-{name}"))
+                .spawn(move || {
+                    let mut first_error = None;
+                    loop {
+                        match queue.pop_timeout(POLL) {
+                            Pop::Item(item) => {
+                                if let Err(e) = sink.consume(&item) {
+                                    if first_error.is_none() {
+                                        tracing::warn!("sink {}: {e}", sink.name());
+                                        first_error = Some(e);
+                                    }
+                                }
+                            }
+                            Pop::Empty => {}
+                            Pop::Closed => break,
+                        }
+                    }
+                    let finished = sink.finish();
+                    match first_error {
+                        Some(e) => Err(e),
+                        None => finished,
+                    }
+                })
+                .map_err(|e| Error::io("spawning a sink thread", e))?;
+            sink_threads.push(thread);
+        }
+
+        let capture = {
+            let stop = Arc::clone(&stop);
+            let shared = Arc::clone(&shared);
+            let frames = Arc::clone(&frames);
+            let config = config.clone();
+            std::thread::Builder::new()
+                .name("capture".into())
+                .spawn(move || capture_loop(source.as_mut(), &frames, &shared, &stop, &config))
+                .map_err(|e| Error::io("spawning the capture thread", e))?
+        };
+
+        let tracking_thread = {
+            let stop = Arc::clone(&stop);
+            let shared = Arc::clone(&shared);
+            let frames = Arc::clone(&frames);
+            let queues = sink_queues.clone();
+            let config = config.clone();
+            std::thread::Builder::new()
+                .name("tracking".into())
+                .spawn(move || {
+                    tracking_loop(tracking, socket, &frames, &queues, &shared, &stop, &config)
+                })
+                .map_err(|e| Error::io("spawning the tracking thread", e))?
+        };
+
+        Ok(Self {
+            stop,
+            shared,
+            frames,
+            sink_queues,
+            capture: Some(capture),
+            tracking: Some(tracking_thread),
+            sinks: sink_threads,
+        })
+    }
+
+    /// The current health.
+    pub fn health(&self) -> HealthSnapshot {
+        let mut h = lock(&self.shared).snapshot();
+        h.sink_dropped = self
+            .sink_queues
+            .iter()
+            .map(|(n, q)| (n.clone(), q.dropped()))
+            .collect();
+        h
+    }
+
+    /// Whether a finite source has ended and every frame was processed.
+    pub fn is_finished(&self) -> bool {
+        self.tracking.as_ref().is_none_or(|t| t.is_finished())
+    }
+
+    /// Asks every thread to stop after the frame in hand.
+    pub fn request_stop(&self) {
+        self.stop.store(true, Ordering::SeqCst);
+    }
+
+    /// A handle that can request a stop from elsewhere (a signal handler).
+    pub fn stop_flag(&self) -> Arc<AtomicBool> {
+        Arc::clone(&self.stop)
+    }
+
+    /// Stops (if not already), waits for every thread and reports.
+    pub fn join(mut self) -> PipelineReport {
+        self.request_stop();
+        self.frames.close();
+        if let Some(t) = self.capture.take() {
+            let _ = t.join();
+        }
+        if let Some(t) = self.tracking.take() {
+            let _ = t.join();
+        }
+        for (_, q) in &self.sink_queues {
+            q.close();
+        }
+        let mut sink_errors = Vec::new();
+        for t in self.sinks.drain(..) {
+            match t.join() {
+                Ok(Ok(())) => {}
+                Ok(Err(e)) => sink_errors.push(e.to_string()),
+                Err(_) => sink_errors.push("a sink thread panicked".into()),
+            }
+        }
+        let health = self.health();
+        let latency_samples_ms = lock(&self.shared).total_latency.samples_ms();
+        PipelineReport {
+            health,
+            latency_samples_ms,
+            sink_errors,
+        }
+    }
+
+    /// Runs until the source ends or `stop` is set; then joins.
+    pub fn run_to_end(self) -> PipelineReport {
+        while !self.is_finished() && !self.stop.load(Ordering::SeqCst) {
+            std::thread::sleep(POLL);
+        }
+        self.join()
+    }
+}
+
+fn capture_loop(
+    source: &mut dyn FrameSource,
+    frames: &DropOldestQueue<Handed>,
+    shared: &Mutex<Shared>,
+    stop: &AtomicBool,
+    config: &PipelineConfig,
+) {
+    let mut backoff = config.retry_initial;
+    let mut consecutive_errors = 0u32;
+    while !stop.load(Ordering::SeqCst) {
+        match source.next_frame() {
+            Ok(Some(frame)) => {
+                backoff = config.retry_initial;
+                consecutive_errors = 0;
+                let dropped = frames.push(Handed {
+                    frame,
+                    at: Instant::now(),
+                });
+                let mut s = lock(shared);
+                s.health.frames_in += 1;
+                s.health.source_ok = true;
+                if dropped {
+                    s.health.frames_dropped += 1;
+                }
+            }
+            Ok(None) => break,
+            Err(e) => {
+                consecutive_errors += 1;
+                {
+                    let mut s = lock(shared);
+                    s.health.source_errors += 1;
+                    s.last_error = Some(e.to_string());
+                    if config.retry_source {
+                        s.health.source_ok = false;
+                    }
+                }
+                if !config.retry_source {
+                    tracing::warn!("{}: frame skipped: {e}", source.describe());
+                    if consecutive_errors >= MAX_CONSECUTIVE_FRAME_ERRORS {
+                        tracing::error!("{}: {consecutive_errors} failures in a row, giving up", source.describe());
+                        break;
+                    }
+                    continue;
+                }
+                tracing::warn!(
+                    "{} failed ({e}); retrying in {} ms",
+                    source.describe(),
+                    backoff.as_millis()
+                );
+                sleep_unless_stopped(backoff, stop);
+                backoff = (backoff * 2).min(config.retry_max);
+                match source.reopen() {
+                    Ok(()) => {
+                        lock(shared).health.reconnects += 1;
+                        tracing::info!("{} reopened", source.describe());
+                    }
+                    Err(e) => tracing::debug!("{}: reopen failed: {e}", source.describe()),
+                }
+            }
+        }
+    }
+    lock(shared).capture_done = true;
+    frames.close();
+}
+
+fn sleep_unless_stopped(duration: Duration, stop: &AtomicBool) {
+    let deadline = Instant::now() + duration;
+    while !stop.load(Ordering::SeqCst) {
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            return;
+        }
+        std::thread::sleep(left.min(POLL));
+    }
+}
+
+fn entries(robots: &[RobotPose]) -> Vec<RobotEntry> {
+    robots
+        .iter()
+        .map(|r| RobotEntry {
+            id: r.id.map_or(0, |id| id.0),
+            name: r.name.clone(),
+            x_mm: r.pose.x_mm,
+            y_mm: r.pose.y_mm,
+            theta_rad: r.pose.theta_rad,
+            u_px: r.pixel.u,
+            v_px: r.pixel.v,
+            quality: r.quality,
+        })
+        .collect()
+}
+
+fn tracking_loop(
+    mut tracking: Tracking,
+    socket: Option<UdpSocket>,
+    frames: &DropOldestQueue<Handed>,
+    sinks: &[(String, Arc<DropOldestQueue<Arc<SinkItem>>>)],
+    shared: &Mutex<Shared>,
+    stop: &AtomicBool,
+    config: &PipelineConfig,
+) {
+    let mut seq = 0u64;
+    let mut last_health = Instant::now();
+    let expected = (
+        tracking.detector.camera().width,
+        tracking.detector.camera().height,
+    );
+    loop {
+        let handed = match frames.pop_timeout(POLL) {
+            Pop::Item(h) => h,
+            Pop::Empty => {
+                if stop.load(Ordering::SeqCst) {
+                    break;
+                }
+                continue;
+            }
+            Pop::Closed => break,
+        };
+        let started = Instant::now();
+        let frame = handed.frame;
+        let capture_ns = frame.meta.capture_ns;
+        if (frame.image.width, frame.image.height) != expected {
+            let mut s = lock(shared);
+            s.health.frames_failed += 1;
+            s.last_error = Some(format!(
+                "frame {} is {}x{}, the calibration is for {}x{}",
+                frame.meta.seq, frame.image.width, frame.image.height, expected.0, expected.1
+            ));
+            continue;
+        }
+        let step = match tracking
+            .tracker
+            .process(&tracking.detector, &frame.image, capture_ns)
+        {
+            Ok(step) => step,
+            Err(e) => {
+                let mut s = lock(shared);
+                s.health.frames_failed += 1;
+                s.last_error = Some(e.to_string());
+                continue;
+            }
+        };
+        let tracked_at = Instant::now();
+        let robots: Vec<RobotPose> = step
+            .robots
+            .iter()
+            .map(|r| r.to_robot_pose(capture_ns))
+            .collect();
+        let publish_ns = unix_now_ns();
+        let mut sent = 0u64;
+        let mut send_errors = 0u64;
+        if let Some(socket) = &socket {
+            match encode_frame(&mut seq, capture_ns, publish_ns, &entries(&robots)) {
+                Ok(datagrams) => {
+                    for datagram in &datagrams {
+                        for destination in &config.destinations {
+                            match socket.send_to(datagram, destination) {
+                                Ok(_) => sent += 1,
+                                Err(_) => send_errors += 1,
+                            }
+                        }
+                    }
+                }
+                Err(e) => {
+                    send_errors += 1;
+                    lock(shared).last_error = Some(e.to_string());
+                }
+            }
+        }
+        let done = Instant::now();
+        let health = {
+            let mut s = lock(shared);
+            s.health.frames_processed += 1;
+            s.health.robots_tracked = robots.len();
+            s.health.datagrams_sent += sent;
+            s.health.send_errors += send_errors;
+            s.queue_latency.record(started - handed.at);
+            s.track_latency.record(tracked_at - started);
+            s.total_latency.record(done - handed.at);
+            if last_health.elapsed() >= config.health_every {
+                last_health = Instant::now();
+                let mut h = s.snapshot();
+                h.sink_dropped = sinks.iter().map(|(n, q)| (n.clone(), q.dropped())).collect();
+                tracing::info!(
+                    frames_in = h.frames_in,
+                    processed = h.frames_processed,
+                    dropped = h.frames_dropped,
+                    robots = h.robots_tracked,
+                    p50_ms = h.total_latency.p50_ms,
+                    p99_ms = h.total_latency.p99_ms,
+                    "health"
+                );
+                Some(h)
+            } else {
+                None
+            }
+        };
+        if !sinks.is_empty() {
+            let pads = step.robots.iter().map(|r| r.detection.pad).collect();
+            let item = Arc::new(SinkItem {
+                frame: Arc::new(frame),
+                robots,
+                pads,
+                publish_ns,
+                health,
+            });
+            for (_, queue) in sinks {
+                queue.push(Arc::clone(&item));
+            }
+        }
+    }
+}

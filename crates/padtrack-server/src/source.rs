@@ -1,0 +1,453 @@
+//! Frame sources, one trait chosen by a URI:
+//!
+//! | URI                      | source                                          |
+//! |--------------------------|-------------------------------------------------|
+//! | `v4l2:/dev/video0`, `v4l2:0`, `0` | a V4L2 camera (OpenCV VideoCapture)    |
+//! | `file:PATH`              | a video file (OpenCV, FFmpeg back end)          |
+//! | `gst:PIPELINE`           | a GStreamer pipeline ending in `appsink`         |
+//! | `dir:PATH`               | an image sequence, in name order                |
+//! | `mcap:FILE`              | a recording (see [`crate::mcap_source`])         |
+//! | `sim:PROFILE`            | padtrack-sim's world and camera (see [`crate::sim_source`]) |
+//!
+//! Sources stamp each frame with its capture time: the source's own clock
+//! where it has one (simulated time, a recording's stamps, a video file's
+//! position), the host's monotonic clock at capture otherwise.
+
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+use std::time::{Duration, Instant};
+
+use opencv::core::{Mat, MatTraitConst, MatTraitConstManual};
+use opencv::prelude::{VideoCaptureTrait, VideoCaptureTraitConst};
+use opencv::videoio;
+use padtrack_types::{Frame, FrameMeta, ImageBgr8};
+
+use crate::error::{Error, Result};
+
+/// Default frame rate assumed for image sequences, Hz.
+pub const DEFAULT_SEQUENCE_FPS: f64 = 50.0;
+
+/// A parsed `--source` URI.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SourceUri {
+    /// A V4L2 device path or index.
+    V4l2(String),
+    File(PathBuf),
+    Gst(String),
+    Dir(PathBuf),
+    Mcap(PathBuf),
+    /// A simulator profile name (`ideal`, `realistic`, `paper`).
+    Sim(String),
+}
+
+impl FromStr for SourceUri {
+    type Err = Error;
+
+    fn from_str(text: &str) -> Result<Self> {
+        let bad = |why: &str| Error::Source(format!("`{text}`: {why}"));
+        if let Ok(index) = text.parse::<u32>() {
+            return Ok(SourceUri::V4l2(index.to_string()));
+        }
+        let (scheme, rest) = text.split_once(':').ok_or_else(|| {
+            bad("expected SCHEME:VALUE with scheme v4l2, file, gst, dir, mcap or sim")
+        })?;
+        if rest.is_empty() {
+            return Err(bad("nothing after the scheme"));
+        }
+        Ok(match scheme {
+            "v4l2" => SourceUri::V4l2(rest.to_owned()),
+            "file" => SourceUri::File(PathBuf::from(rest)),
+            "gst" => SourceUri::Gst(rest.to_owned()),
+            "dir" => SourceUri::Dir(PathBuf::from(rest)),
+            "mcap" => SourceUri::Mcap(PathBuf::from(rest)),
+            "sim" => SourceUri::Sim(rest.to_owned()),
+            other => {
+                return Err(bad(&format!(
+                    "unknown scheme `{other}` (expected v4l2, file, gst, dir, mcap or sim)"
+                )));
+            }
+        })
+    }
+}
+
+/// Camera settings that matter for tracking, applied when the device
+/// allows (each is skipped, with a note, when it refuses).
+#[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSettings {
+    pub width: Option<u32>,
+    pub height: Option<u32>,
+    pub fps: Option<f64>,
+    /// Exposure in the driver's units (V4L2: 100 µs steps); disables auto.
+    pub exposure: Option<f64>,
+    /// White balance temperature in kelvin; disables auto.
+    pub white_balance_k: Option<f64>,
+}
+
+/// Something that produces camera frames.
+pub trait FrameSource: Send {
+    /// The next frame; `Ok(None)` at the end of a finite source, `Err` when
+    /// the source failed (a camera that vanished, a file that broke).
+    fn next_frame(&mut self) -> Result<Option<Frame>>;
+
+    /// A short description for logs.
+    fn describe(&self) -> String;
+
+    /// Tries to reopen after a failure; sources that cannot recover say so.
+    fn reopen(&mut self) -> Result<()> {
+        Err(Error::Source(format!(
+            "{} cannot be reopened",
+            self.describe()
+        )))
+    }
+
+    /// Nominal frame rate, Hz, when known.
+    fn frame_rate_hz(&self) -> Option<f64> {
+        None
+    }
+}
+
+/// Copies an OpenCV BGR8 (or grey, or BGRA) Mat into an [`ImageBgr8`].
+pub fn mat_to_image(mat: &Mat, out: &mut ImageBgr8) -> Result<()> {
+    let cv = |e: opencv::Error| Error::Source(format!("OpenCV: {e}"));
+    let converted;
+    let bgr = match mat.channels() {
+        3 => mat,
+        1 | 4 => {
+            let code = if mat.channels() == 1 {
+                opencv::imgproc::COLOR_GRAY2BGR
+            } else {
+                opencv::imgproc::COLOR_BGRA2BGR
+            };
+            let mut m = Mat::default();
+            opencv::imgproc::cvt_color_def(mat, &mut m, code).map_err(cv)?;
+            converted = m;
+            &converted
+        }
+        n => {
+            return Err(Error::Source(format!(
+                "frames with {n} channels are not supported"
+            )));
+        }
+    };
+    if bgr.depth() != opencv::core::CV_8U {
+        return Err(Error::Source("frames must have 8-bit channels".into()));
+    }
+    let width = u32::try_from(bgr.cols()).map_err(|_| Error::Source("negative width".into()))?;
+    let height = u32::try_from(bgr.rows()).map_err(|_| Error::Source("negative height".into()))?;
+    let owned;
+    let continuous = if bgr.is_continuous() {
+        bgr
+    } else {
+        owned = bgr.try_clone().map_err(cv)?;
+        &owned
+    };
+    let bytes = continuous.data_bytes().map_err(cv)?;
+    out.width = width;
+    out.height = height;
+    out.data.clear();
+    out.data.extend_from_slice(bytes);
+    Ok(())
+}
+
+/// Nanoseconds on the host's monotonic clock since the source started.
+fn elapsed_ns(start: Instant) -> u64 {
+    u64::try_from(start.elapsed().as_nanos()).unwrap_or(u64::MAX)
+}
+
+/// A camera, video file or GStreamer pipeline through OpenCV VideoCapture.
+pub struct CaptureSource {
+    uri: SourceUri,
+    settings: CameraSettings,
+    capture: videoio::VideoCapture,
+    mat: Mat,
+    seq: u64,
+    start: Instant,
+    /// File sources stamp frames from the file position, not the clock.
+    stamps_from_position: bool,
+}
+
+impl std::fmt::Debug for CaptureSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CaptureSource")
+            .field("uri", &self.uri)
+            .finish()
+    }
+}
+
+fn open_capture(uri: &SourceUri, settings: &CameraSettings) -> Result<videoio::VideoCapture> {
+    let cv = |e: opencv::Error| Error::Source(format!("{uri:?}: OpenCV: {e}"));
+    let capture = match uri {
+        SourceUri::V4l2(device) => match device.parse::<i32>() {
+            Ok(index) => videoio::VideoCapture::new(index, videoio::CAP_V4L2).map_err(cv)?,
+            Err(_) => videoio::VideoCapture::from_file(device, videoio::CAP_V4L2).map_err(cv)?,
+        },
+        SourceUri::File(path) => {
+            if !path.exists() {
+                return Err(Error::Source(format!("{}: no such file", path.display())));
+            }
+            videoio::VideoCapture::from_file(path, videoio::CAP_ANY).map_err(cv)?
+        }
+        SourceUri::Gst(pipeline) => {
+            videoio::VideoCapture::from_file(pipeline, videoio::CAP_GSTREAMER).map_err(cv)?
+        }
+        other => return Err(Error::Source(format!("{other:?} is not an OpenCV source"))),
+    };
+    if !capture.is_opened().map_err(cv)? {
+        return Err(Error::Source(format!("{uri:?}: OpenCV could not open it")));
+    }
+    let mut capture = capture;
+    let props = [
+        (videoio::CAP_PROP_FRAME_WIDTH, settings.width.map(f64::from)),
+        (
+            videoio::CAP_PROP_FRAME_HEIGHT,
+            settings.height.map(f64::from),
+        ),
+        (videoio::CAP_PROP_FPS, settings.fps),
+        (videoio::CAP_PROP_EXPOSURE, settings.exposure),
+        (videoio::CAP_PROP_WB_TEMPERATURE, settings.white_balance_k),
+    ];
+    if settings.exposure.is_some() {
+        // V4L2: 1 = manual exposure.
+        let _ = capture.set(videoio::CAP_PROP_AUTO_EXPOSURE, 1.0);
+    }
+    if settings.white_balance_k.is_some() {
+        let _ = capture.set(videoio::CAP_PROP_AUTO_WB, 0.0);
+    }
+    for (prop, value) in props {
+        if let Some(value) = value {
+            // Devices refuse what they do not support; tracking goes on.
+            let _ = capture.set(prop, value);
+        }
+    }
+    Ok(capture)
+}
+
+impl CaptureSource {
+    /// Opens a `v4l2:`, `file:` or `gst:` source.
+    pub fn open(uri: SourceUri, settings: CameraSettings) -> Result<Self> {
+        let capture = open_capture(&uri, &settings)?;
+        Ok(Self {
+            stamps_from_position: matches!(uri, SourceUri::File(_)),
+            uri,
+            settings,
+            capture,
+            mat: Mat::default(),
+            seq: 0,
+            start: Instant::now(),
+        })
+    }
+}
+
+impl FrameSource for CaptureSource {
+    fn next_frame(&mut self) -> Result<Option<Frame>> {
+        let cv = |e: opencv::Error| Error::Source(format!("OpenCV: {e}"));
+        let got = self.capture.read(&mut self.mat).map_err(cv)?;
+        if !got || self.mat.empty() {
+            return match self.uri {
+                SourceUri::File(_) => Ok(None),
+                _ => Err(Error::Source(format!(
+                    "{} stopped delivering frames",
+                    self.describe()
+                ))),
+            };
+        }
+        let capture_ns = if self.stamps_from_position {
+            let ms = self.capture.get(videoio::CAP_PROP_POS_MSEC).map_err(cv)?;
+            if ms.is_finite() && ms >= 0.0 {
+                (ms * 1e6) as u64
+            } else {
+                elapsed_ns(self.start)
+            }
+        } else {
+            elapsed_ns(self.start)
+        };
+        let mut image = ImageBgr8::default();
+        mat_to_image(&self.mat, &mut image)?;
+        let meta = FrameMeta {
+            seq: self.seq,
+            capture_ns,
+            width: image.width,
+            height: image.height,
+        };
+        self.seq += 1;
+        Ok(Some(Frame { meta, image }))
+    }
+
+    fn describe(&self) -> String {
+        match &self.uri {
+            SourceUri::V4l2(d) => format!("v4l2:{d}"),
+            SourceUri::File(p) => format!("file:{}", p.display()),
+            SourceUri::Gst(p) => format!("gst:{p}"),
+            other => format!("{other:?}"),
+        }
+    }
+
+    fn reopen(&mut self) -> Result<()> {
+        self.capture = open_capture(&self.uri, &self.settings)?;
+        Ok(())
+    }
+
+    fn frame_rate_hz(&self) -> Option<f64> {
+        self.capture
+            .get(videoio::CAP_PROP_FPS)
+            .ok()
+            .filter(|f| f.is_finite() && *f > 0.0)
+    }
+}
+
+/// Image file extensions an image sequence picks up.
+const IMAGE_EXTENSIONS: [&str; 7] = ["png", "jpg", "jpeg", "bmp", "tif", "tiff", "ppm"];
+
+/// An image sequence in a folder, in file-name order, stamped at a fixed
+/// rate. An image that cannot be decoded is an error for that frame only.
+#[derive(Debug)]
+pub struct DirSource {
+    dir: PathBuf,
+    files: Vec<PathBuf>,
+    next: usize,
+    period_ns: u64,
+}
+
+impl DirSource {
+    pub fn open(dir: &Path, fps: f64) -> Result<Self> {
+        let entries = std::fs::read_dir(dir)
+            .map_err(|e| Error::io(format!("reading image folder {}", dir.display()), e))?;
+        let mut files: Vec<PathBuf> = entries
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| {
+                p.extension()
+                    .and_then(|x| x.to_str())
+                    .is_some_and(|x| IMAGE_EXTENSIONS.contains(&x.to_ascii_lowercase().as_str()))
+            })
+            .collect();
+        files.sort();
+        if files.is_empty() {
+            return Err(Error::Source(format!("{}: no images in it", dir.display())));
+        }
+        if !(fps.is_finite() && fps > 0.0) {
+            return Err(Error::Source(format!("frame rate {fps} is not positive")));
+        }
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            files,
+            next: 0,
+            period_ns: (1e9 / fps).round() as u64,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.files.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.files.is_empty()
+    }
+}
+
+impl FrameSource for DirSource {
+    fn next_frame(&mut self) -> Result<Option<Frame>> {
+        let Some(path) = self.files.get(self.next).cloned() else {
+            return Ok(None);
+        };
+        let seq = self.next as u64;
+        self.next += 1;
+        let mat = opencv::imgcodecs::imread(&path, opencv::imgcodecs::IMREAD_COLOR)
+            .map_err(|e| Error::Source(format!("{}: {e}", path.display())))?;
+        if mat.empty() {
+            return Err(Error::Source(format!(
+                "{}: not a readable image",
+                path.display()
+            )));
+        }
+        let mut image = ImageBgr8::default();
+        mat_to_image(&mat, &mut image)?;
+        Ok(Some(Frame {
+            meta: FrameMeta {
+                seq,
+                capture_ns: seq * self.period_ns,
+                width: image.width,
+                height: image.height,
+            },
+            image,
+        }))
+    }
+
+    fn describe(&self) -> String {
+        format!("dir:{}", self.dir.display())
+    }
+
+    fn frame_rate_hz(&self) -> Option<f64> {
+        Some(1e9 / self.period_ns as f64)
+    }
+}
+
+/// Paces a flat-out source to wall-clock time: frame k is released no
+/// earlier than `start + (capture_k − capture_0)`.
+#[derive(Debug, Default)]
+pub struct Pacer {
+    origin: Option<(Instant, u64)>,
+}
+
+impl Pacer {
+    /// Sleeps until the frame stamped `capture_ns` is due.
+    pub fn wait_for(&mut self, capture_ns: u64) {
+        let (start, first) = *self.origin.get_or_insert((Instant::now(), capture_ns));
+        let due = start + Duration::from_nanos(capture_ns.saturating_sub(first));
+        let now = Instant::now();
+        if due > now {
+            std::thread::sleep(due - now);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn uris_parse() {
+        assert_eq!(
+            "0".parse::<SourceUri>().unwrap(),
+            SourceUri::V4l2("0".into())
+        );
+        assert_eq!(
+            "v4l2:/dev/video2".parse::<SourceUri>().unwrap(),
+            SourceUri::V4l2("/dev/video2".into())
+        );
+        assert_eq!(
+            "gst:videotestsrc ! appsink".parse::<SourceUri>().unwrap(),
+            SourceUri::Gst("videotestsrc ! appsink".into())
+        );
+        assert_eq!(
+            "sim:realistic".parse::<SourceUri>().unwrap(),
+            SourceUri::Sim("realistic".into())
+        );
+        for bad in ["", "nope", "ftp:x", "dir:"] {
+            let msg = bad.parse::<SourceUri>().unwrap_err().to_string();
+            assert!(msg.contains(bad), "{msg}");
+        }
+    }
+
+    #[test]
+    fn empty_or_missing_folders_are_errors() {
+        let dir = tempfile::tempdir().unwrap();
+        assert!(DirSource::open(dir.path(), 50.0).is_err());
+        assert!(DirSource::open(&dir.path().join("missing"), 50.0).is_err());
+    }
+
+    #[test]
+    fn gstreamer_test_source_delivers_frames() {
+        let uri: SourceUri =
+            "gst:videotestsrc num-buffers=3 ! video/x-raw,width=768,height=576 ! videoconvert ! appsink"
+                .parse()
+                .unwrap();
+        let mut source = match CaptureSource::open(uri, CameraSettings::default()) {
+            Ok(s) => s,
+            Err(e) => panic!("GStreamer videotestsrc must open (scripts/setup installs it): {e}"),
+        };
+        let frame = source.next_frame().unwrap().expect("a frame");
+        assert_eq!((frame.image.width, frame.image.height), (768, 576));
+        assert_eq!(frame.image.data.len(), 768 * 576 * 3);
+    }
+}

@@ -1,0 +1,212 @@
+//! `padtrack detect [--calibration FILE] [--camera-info FILE] [--colours FILE]
+//! [--sequence] IMAGE...`: robots in images, one JSON line per image in
+//! argument order:
+//!
+//! ```text
+//! {"image": "<path as given>", "robots": [{"x_mm", "y_mm", "theta_rad", "u_px", "v_px", …}, …]}
+//! ```
+//!
+//! With `--sequence` the images are one video in order and each robot also
+//! has its tracker `"id"` (and `"name"` when the calibration names it). An
+//! image that cannot be read, decoded or has the wrong size prints
+//! `{"image": …, "error": "…"}`; the run goes on and exits non-zero at the end.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use opencv::core::{Mat, Vector};
+use opencv::imgcodecs;
+use opencv::prelude::*;
+use padtrack_types::ImageBgr8;
+use padtrack_vision::{
+    ColourModel, Detector, DetectorConfig, RobotDetection, Tracker, TrackerConfig,
+};
+use serde_json::{Value, json};
+
+use super::common::CalibrationArgs;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Images to analyse (PNG, JPEG, BMP, … anything OpenCV decodes).
+    #[arg(value_name = "IMAGE", required = true)]
+    images: Vec<PathBuf>,
+    #[command(flatten)]
+    calibration: CalibrationArgs,
+    #[command(flatten)]
+    colours: ColoursArg,
+    /// Treat the images as one video in order: track identities.
+    #[arg(long)]
+    sequence: bool,
+    /// Time between consecutive images of a sequence, ms.
+    #[arg(long, value_name = "MS", default_value_t = 20.0)]
+    frame_interval_ms: f64,
+    /// How long a lost robot keeps its id, s.
+    #[arg(long, value_name = "S", default_value_t = 2.0)]
+    keep_lost_s: f64,
+    /// Search the whole frame at least every N frames (else only near the
+    /// predictions while every robot is tracked).
+    #[arg(long, value_name = "N", default_value_t = padtrack_vision::tracker::DEFAULT_FULL_FRAME_EVERY)]
+    full_frame_every: u32,
+}
+
+/// `--colours FILE`, shared with other vision subcommands.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct ColoursArg {
+    /// Colours file (TOML, see calibration/colours.toml); default: built in.
+    #[arg(long, value_name = "FILE")]
+    pub colours: Option<PathBuf>,
+}
+
+impl ColoursArg {
+    pub fn load(&self) -> Result<ColourModel> {
+        match &self.colours {
+            None => Ok(ColourModel::default()),
+            Some(path) => {
+                let name = path.display().to_string();
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("{name}: cannot be read"))?;
+                Ok(ColourModel::from_toml(&text, &name)?)
+            }
+        }
+    }
+}
+
+/// Reads and decodes an image file into a packed BGR8 buffer.
+pub fn load_image(path: &Path) -> Result<ImageBgr8, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read the file: {e}"))?;
+    let buffer = Vector::<u8>::from_iter(bytes);
+    let mat = imgcodecs::imdecode(&buffer, imgcodecs::IMREAD_COLOR)
+        .map_err(|e| format!("cannot decode: {e}"))?;
+    if mat.empty() {
+        return Err("not an image OpenCV can decode (PNG, JPEG, BMP, TIFF, …)".into());
+    }
+    mat_to_image(&mat)
+}
+
+fn mat_to_image(mat: &Mat) -> Result<ImageBgr8, String> {
+    let (w, h) = (mat.cols(), mat.rows());
+    if mat.typ() != opencv::core::CV_8UC3 || w <= 0 || h <= 0 {
+        return Err(format!(
+            "decoded to an unexpected pixel format (type {})",
+            mat.typ()
+        ));
+    }
+    let owned;
+    let continuous = if mat.is_continuous() {
+        mat
+    } else {
+        owned = mat.try_clone().map_err(|e| e.to_string())?;
+        &owned
+    };
+    let data = continuous.data_bytes().map_err(|e| e.to_string())?.to_vec();
+    ImageBgr8::from_bytes(w as u32, h as u32, data).map_err(|e| e.to_string())
+}
+
+/// The JSON of one robot (the contract's five fields first, extras after).
+pub fn robot_json(r: &RobotDetection) -> serde_json::Map<String, Value> {
+    let mid = r.pixel();
+    let mut m = serde_json::Map::new();
+    m.insert("x_mm".into(), json!(r.pose.x_mm));
+    m.insert("y_mm".into(), json!(r.pose.y_mm));
+    m.insert("theta_rad".into(), json!(r.pose.theta_rad));
+    m.insert("u_px".into(), json!(mid.u));
+    m.insert("v_px".into(), json!(mid.v));
+    m.insert("position_sigma_mm".into(), json!(r.position_sigma_mm));
+    m.insert("heading_sigma_rad".into(), json!(r.heading_sigma_rad));
+    m.insert("quality".into(), json!(r.quality));
+    m.insert(
+        "yellow_px".into(),
+        json!([r.pad.yellow.centre.u, r.pad.yellow.centre.v]),
+    );
+    m.insert(
+        "blue_px".into(),
+        json!([r.pad.blue.centre.u, r.pad.blue.centre.v]),
+    );
+    m
+}
+
+pub fn run(args: Args) -> Result<ExitCode> {
+    let (calibration, camera) = args.calibration.load()?;
+    let colours = args.colours.load()?;
+    if !(args.frame_interval_ms.is_finite() && args.frame_interval_ms > 0.0) {
+        bail!("--frame-interval-ms must be a positive number of milliseconds");
+    }
+    if !(args.keep_lost_s.is_finite() && args.keep_lost_s >= 0.0) {
+        bail!("--keep-lost-s must be a non-negative number of seconds");
+    }
+    let detector = Detector::new(
+        camera,
+        calibration.pad,
+        DetectorConfig {
+            colours,
+            ..DetectorConfig::default()
+        },
+    )?;
+    let mut tracker = if args.sequence {
+        let config = TrackerConfig {
+            keep_lost_ns: (args.keep_lost_s * 1e9).round() as u64,
+            full_frame_every: args.full_frame_every,
+            ..TrackerConfig::default()
+        };
+        Some(Tracker::new(config, &calibration.robots)?)
+    } else {
+        None
+    };
+    let frame_ns = (args.frame_interval_ms * 1e6).round() as u64;
+    let mut failures = 0usize;
+    let mut frame_index = 0u64;
+    for path in &args.images {
+        let name = path.display().to_string();
+        let result = load_image(path).and_then(|image| {
+            let robots = match tracker.as_mut() {
+                Some(tracker) => {
+                    let step = tracker
+                        .process(&detector, &image, frame_index * frame_ns)
+                        .map_err(|e| e.to_string())?;
+                    frame_index += 1;
+                    step.robots
+                        .iter()
+                        .map(|t| {
+                            let mut m = robot_json(&t.detection);
+                            m.insert("id".into(), json!(t.id.0));
+                            if let Some(n) = &t.name {
+                                m.insert("name".into(), json!(n));
+                            }
+                            Value::Object(m)
+                        })
+                        .collect::<Vec<_>>()
+                }
+                None => detector
+                    .detect(&image)
+                    .map_err(|e| e.to_string())?
+                    .robots
+                    .iter()
+                    .map(|r| Value::Object(robot_json(r)))
+                    .collect(),
+            };
+            Ok(robots)
+        });
+        let line = match result {
+            Ok(robots) => json!({"image": name, "robots": robots}),
+            Err(error) => {
+                failures += 1;
+                // A sequence goes on: the missing frame still takes its time.
+                if tracker.is_some() {
+                    frame_index += 1;
+                }
+                json!({"image": name, "error": error})
+            }
+        };
+        println!("{line}");
+    }
+    if failures > 0 {
+        eprintln!(
+            "padtrack: {failures} of {} images failed",
+            args.images.len()
+        );
+        Ok(ExitCode::FAILURE)
+    } else {
+        Ok(ExitCode::SUCCESS)
+    }
+}
