@@ -17,7 +17,7 @@ const IDEAL_PIXEL_TOLERANCE_PX: f64 = 0.05;
 /// Grid step of the ideal-pixel comparison, px.
 const GRID_STEP_PX: usize = 8;
 /// Views rendered for the recovery test (the issue asks for at least 10).
-const RECOVERY_VIEWS: usize = 12;
+const RECOVERY_VIEWS: usize = 16;
 
 fn truth() -> CameraInfo {
     CameraInfo {
@@ -147,6 +147,20 @@ fn recovers_a_known_camera_from_synthetic_views() {
         "ideal-pixel positions: max error {:.4} px at {:?}",
         worst.0, worst.1
     );
+    for inset in [8usize, 16, 32, 48, 64, 96] {
+        let mut w: f64 = 0.0;
+        for v in (inset..576 - inset).step_by(4) {
+            for u in (inset..768 - inset).step_by(4) {
+                let raw = PixelPoint::new(u as f64, v as f64);
+                w = w.max(
+                    t.undistort(raw)
+                        .unwrap()
+                        .distance(&r.undistort(raw).unwrap()),
+                );
+            }
+        }
+        eprintln!("DIAG inset {inset}: {w:.4}");
+    }
     assert!(
         worst.0 < IDEAL_PIXEL_TOLERANCE_PX,
         "ideal pixels off by {} px at {:?}",

@@ -85,6 +85,10 @@ pub struct RecordingOptions {
     /// Image topic; default [`RAW_IMAGE_TOPIC`] or [`COMPRESSED_IMAGE_TOPIC`].
     pub image_topic: Option<String>,
     pub chunk_bytes: u64,
+    /// Chunk compression: zstd by default (smallest files); lz4 or none
+    /// replay several times faster when frames are noisy (see
+    /// docs/benchmarks.md).
+    pub compression: Option<mcap::Compression>,
     /// zstd worker threads (0: compress on the calling thread).
     pub compression_threads: u32,
 }
@@ -95,6 +99,7 @@ impl Default for RecordingOptions {
             images: ImageOutput::Raw,
             image_topic: None,
             chunk_bytes: DEFAULT_CHUNK_BYTES,
+            compression: Some(mcap::Compression::Zstd),
             compression_threads: 0,
         }
     }
@@ -243,7 +248,10 @@ pub fn calibration_from_document(doc: &serde_json::Value) -> Result<(Calibration
         Some("homography") => {
             let mut m = [0.0; 9];
             for (i, x) in m.iter_mut().enumerate() {
-                *x = doc_number(&doc["bed"]["pixel_to_mm_row_major"][i], "bed.pixel_to_mm_row_major")?;
+                *x = doc_number(
+                    &doc["bed"]["pixel_to_mm_row_major"][i],
+                    "bed.pixel_to_mm_row_major",
+                )?;
             }
             BedMapping::Homography(
                 Homography::new(nalgebra::Matrix3::from_row_slice(&m))
@@ -268,13 +276,21 @@ pub fn calibration_from_document(doc: &serde_json::Value) -> Result<(Calibration
     };
     if doc["pad"].is_object() {
         calibration.pad = PadGeometry {
-            circle_diameter_mm: doc_number(&doc["pad"]["circle_diameter_mm"], "pad.circle_diameter_mm")?,
-            centre_distance_mm: doc_number(&doc["pad"]["centre_distance_mm"], "pad.centre_distance_mm")?,
+            circle_diameter_mm: doc_number(
+                &doc["pad"]["circle_diameter_mm"],
+                "pad.circle_diameter_mm",
+            )?,
+            centre_distance_mm: doc_number(
+                &doc["pad"]["centre_distance_mm"],
+                "pad.centre_distance_mm",
+            )?,
         };
     }
     if let Some(robots) = doc["robots"].as_array() {
         for r in robots {
-            let name = r["name"].as_str().ok_or_else(|| doc_error("a robot has no name"))?;
+            let name = r["name"]
+                .as_str()
+                .ok_or_else(|| doc_error("a robot has no name"))?;
             let start = match r["start_mm"].as_array() {
                 Some(p) => Some(BedPoint::new(
                     doc_number(&p[0], "robots.start_mm")?,
@@ -372,7 +388,7 @@ impl<W: Write + Seek> std::fmt::Debug for RecordingWriter<W> {
 impl<W: Write + Seek> RecordingWriter<W> {
     pub fn new(w: W, options: RecordingOptions) -> Result<Self> {
         let mcap = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
+            .compression(options.compression)
             .chunk_size(Some(options.chunk_bytes))
             .compression_threads(options.compression_threads)
             .library(format!(
@@ -489,12 +505,13 @@ impl<W: Write + Seek> RecordingWriter<W> {
             log_time_ns,
             "CameraCalibration",
         )?;
-        let doc = serde_json::to_vec_pretty(&calibration_document(camera, calibration)).map_err(|e| {
-            Error::Encode {
-                message: "calibration attachment",
-                reason: e.to_string(),
-            }
-        })?;
+        let doc =
+            serde_json::to_vec_pretty(&calibration_document(camera, calibration)).map_err(|e| {
+                Error::Encode {
+                    message: "calibration attachment",
+                    reason: e.to_string(),
+                }
+            })?;
         self.attach(
             CALIBRATION_ATTACHMENT,
             "application/json",
@@ -635,6 +652,56 @@ impl<W: Write + Seek> RecordingWriter<W> {
             log_time_ns,
             "ImageAnnotations",
         )
+    }
+
+    /// Any foxglove message (a SceneUpdate, ...) on `topic`; the channel and
+    /// its schema are added on first use.
+    pub fn write_message<T: Encode>(
+        &mut self,
+        topic: &str,
+        message: &T,
+        log_time_ns: u64,
+    ) -> Result<()>
+    where
+        T::Error: std::fmt::Display,
+    {
+        self.log(topic, message, log_time_ns, "message")
+    }
+
+    /// A JSON message on `topic` (message encoding `json`, schema encoding
+    /// `jsonschema`); the channel is added on first use with `schema_name`
+    /// and `json_schema`, later calls reuse it.
+    pub fn write_json(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        json_schema: &[u8],
+        json: &[u8],
+        log_time_ns: u64,
+    ) -> Result<()> {
+        if !self.channels.contains_key(topic) {
+            let schema_id = self.mcap.add_schema(schema_name, "jsonschema", json_schema)?;
+            let id = self
+                .mcap
+                .add_channel(schema_id, topic, "json", &BTreeMap::new())?;
+            self.channels
+                .insert(topic.to_owned(), ChannelSlot { id, sequence: 0 });
+        }
+        let Some(slot) = self.channels.get_mut(topic) else {
+            return Err(Error::Encode {
+                message: "channel",
+                reason: format!("channel {topic} vanished"),
+            });
+        };
+        let header = mcap::records::MessageHeader {
+            channel_id: slot.id,
+            sequence: slot.sequence,
+            log_time: log_time_ns,
+            publish_time: log_time_ns,
+        };
+        slot.sequence = slot.sequence.wrapping_add(1);
+        self.mcap.write_to_known_channel(&header, json)?;
+        Ok(())
     }
 
     /// Ends the current chunk and flushes it to the file, so a crash

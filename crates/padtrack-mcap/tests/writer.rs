@@ -69,6 +69,7 @@ fn record(images: ImageOutput, frames: u32) -> Vec<u8> {
             height: H,
             ..Camera::default()
         },
+        &Calibration::default(),
         0,
     )
     .unwrap();
@@ -167,7 +168,14 @@ fn recording_has_summary_zstd_chunks_and_foxglove_messages() {
     assert_eq!(doc["bed"]["type"], "scale");
     assert_eq!(doc["bed"]["mm_per_px"][0], 3.229);
     let (cal, camera) = writer::calibration_from_document(&doc).unwrap();
-    assert_eq!(camera, Camera { width: W, height: H, ..Camera::default() });
+    assert_eq!(
+        camera,
+        Camera {
+            width: W,
+            height: H,
+            ..Camera::default()
+        }
+    );
     assert_eq!(cal.pad, Calibration::default().pad);
 }
 
@@ -186,7 +194,9 @@ fn calibration_with_a_lens_and_robots_round_trips_through_the_attachment() {
     let (back_cal, back_camera) = writer::calibration_from_document(&doc).unwrap();
     assert_eq!(back_camera, camera);
     assert_eq!(back_cal.robots, cal.robots);
-    let msg = writer::calibration_from_document(&serde_json::json!({"image_width": 0})).unwrap_err().to_string();
+    let msg = writer::calibration_from_document(&serde_json::json!({"image_width": 0}))
+        .unwrap_err()
+        .to_string();
     assert!(msg.contains("image_width"), "{msg}");
 }
 

@@ -20,6 +20,15 @@ pub enum Error {
     #[error("frame source {0}")]
     Source(String),
 
+    #[error("live view: {0}")]
+    Live(String),
+
+    #[error("recording: {0}")]
+    Recording(String),
+
+    #[error("config {0}")]
+    Config(String),
+
     #[error("invalid address `{0}`: expected udp://HOST:PORT")]
     Address(String),
 }

@@ -100,6 +100,9 @@ mod tests {
         assert!((s.p50_ms - 0.050).abs() < 1e-9);
         assert!((s.p99_ms - 0.099).abs() < 1e-9);
         assert!((s.max_ms - 0.100).abs() < 1e-9);
-        assert_eq!(LatencyWindow::default().summary(), LatencySummary::default());
+        assert_eq!(
+            LatencyWindow::default().summary(),
+            LatencySummary::default()
+        );
     }
 }

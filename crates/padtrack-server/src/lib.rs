@@ -8,12 +8,16 @@
 //! - [`sim_source`]: the simulator as a frame source and robot endpoint.
 
 pub mod client;
+pub mod config;
 mod error;
+pub mod foxglove_sink;
 pub mod health;
 pub mod link;
+pub mod mcap_source;
 pub mod pipeline;
 pub mod protocol;
 pub mod queue;
+pub mod record_sink;
 pub mod sim_source;
 pub mod source;
 

@@ -367,7 +367,10 @@ fn capture_loop(
                 if !config.retry_source {
                     tracing::warn!("{}: frame skipped: {e}", source.describe());
                     if consecutive_errors >= MAX_CONSECUTIVE_FRAME_ERRORS {
-                        tracing::error!("{}: {consecutive_errors} failures in a row, giving up", source.describe());
+                        tracing::error!(
+                            "{}: {consecutive_errors} failures in a row, giving up",
+                            source.describe()
+                        );
                         break;
                     }
                     continue;
@@ -510,7 +513,10 @@ fn tracking_loop(
             if last_health.elapsed() >= config.health_every {
                 last_health = Instant::now();
                 let mut h = s.snapshot();
-                h.sink_dropped = sinks.iter().map(|(n, q)| (n.clone(), q.dropped())).collect();
+                h.sink_dropped = sinks
+                    .iter()
+                    .map(|(n, q)| (n.clone(), q.dropped()))
+                    .collect();
                 tracing::info!(
                     frames_in = h.frames_in,
                     processed = h.frames_processed,

@@ -1,5 +1,7 @@
 //! The synthetic camera: sub-pixel accuracy, effects, truth and determinism.
 
+#![allow(clippy::unwrap_used)] // test helpers: a failure is the test failing
+
 use std::sync::Arc;
 
 use padtrack_geometry::CameraInfo;
@@ -25,10 +27,22 @@ fn px(frame: &[u8], u: usize, v: usize, c: usize) -> f64 {
 
 /// Intensity-weighted centre of channel `c` above `floor_level`, over the
 /// pixels within `radius` of `around`.
-fn weighted_centre(frame: &[u8], c: usize, floor_level: f64, around: PixelPoint, radius: f64) -> PixelPoint {
+fn weighted_centre(
+    frame: &[u8],
+    c: usize,
+    floor_level: f64,
+    around: PixelPoint,
+    radius: f64,
+) -> PixelPoint {
     let (mut sw, mut su, mut sv) = (0.0, 0.0, 0.0);
-    let (u0, u1) = ((around.u - radius).floor() as usize, (around.u + radius).ceil() as usize);
-    let (v0, v1) = ((around.v - radius).floor() as usize, (around.v + radius).ceil() as usize);
+    let (u0, u1) = (
+        (around.u - radius).floor() as usize,
+        (around.u + radius).ceil() as usize,
+    );
+    let (v0, v1) = (
+        (around.v - radius).floor() as usize,
+        (around.v + radius).ceil() as usize,
+    );
     for v in v0..=v1 {
         for u in u0..=u1 {
             if (u as f64 - around.u).hypot(v as f64 - around.v) > radius {
@@ -62,23 +76,44 @@ fn circle_centres_are_sub_pixel_exact() {
         // window (12 px) holds the circle (≈ 10.2 px) and body only.
         let yellow = weighted_centre(&frame, 2, body[2], r.yellow_px, 12.0);
         let blue = weighted_centre(&frame, 0, body[0], r.blue_px, 12.0);
-        worst = worst.max(yellow.distance(&r.yellow_px)).max(blue.distance(&r.blue_px));
+        worst = worst
+            .max(yellow.distance(&r.yellow_px))
+            .max(blue.distance(&r.blue_px));
     }
     assert!(worst < 0.01, "worst centre error {worst} px");
 }
 
 #[test]
 fn blurred_circle_centres_stay_exact() {
+    // The blurred yellow circle overlaps the blurred edges of the body and
+    // the blue circle; give them the body's red so that the red channel
+    // shows the yellow circle alone.
     let mut config = ideal_flat();
     config.blur_sigma_px = 0.8;
     let body = config.palette.body_bgr;
+    config.floor.light_bgr = body;
+    config.palette.blue_bgr[2] = body[2];
     let mut renderer = Renderer::new(config, 1).unwrap();
     let mut frame = vec![0u8; renderer.frame_len()];
-    let pose = BedPose::new(1234.56, 876.54, 0.777);
-    let truth = renderer.render_poses(&[(RobotId(0), pose)], 0, 0, &mut frame).unwrap();
-    let r = truth.robots[0];
-    let yellow = weighted_centre(&frame, 2, body[2], r.yellow_px, 14.0);
-    assert!(yellow.distance(&r.yellow_px) < 0.01, "{yellow:?} vs {:?}", r.yellow_px);
+    for (k, pose) in [
+        BedPose::new(1234.56, 876.54, 0.777),
+        BedPose::new(431.17, 1311.9, -2.1),
+        BedPose::new(2011.3, 402.71, 1.9),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let truth = renderer
+            .render_poses(&[(RobotId(0), pose)], 0, k as u64, &mut frame)
+            .unwrap();
+        let r = truth.robots[0];
+        let yellow = weighted_centre(&frame, 2, body[2], r.yellow_px, 16.0);
+        assert!(
+            yellow.distance(&r.yellow_px) < 0.01,
+            "{yellow:?} vs {:?}",
+            r.yellow_px
+        );
+    }
 }
 
 #[test]
@@ -86,13 +121,17 @@ fn truth_follows_the_paper_conventions() {
     let mut renderer = Renderer::new(ideal_flat(), 1).unwrap();
     let mut frame = vec![0u8; renderer.frame_len()];
     let pose = BedPose::new(1000.0, 800.0, std::f64::consts::FRAC_PI_2);
-    let truth = renderer.render_poses(&[(RobotId(3), pose)], 5, 9, &mut frame).unwrap();
+    let truth = renderer
+        .render_poses(&[(RobotId(3), pose)], 5, 9, &mut frame)
+        .unwrap();
     let r = truth.robots[0];
     assert_eq!((truth.meta.seq, truth.meta.capture_ns), (9, 5));
     // Heading +y on the bed is up the image: yellow above blue.
     assert!(r.yellow_px.v < r.blue_px.v);
     let mid = r.yellow_px.midpoint(&r.blue_px);
-    assert!((mid.u - 1000.0 / 3.229).abs() < 1e-9 && (mid.v - (575.0 - 800.0 / 3.177)).abs() < 1e-9);
+    assert!(
+        (mid.u - 1000.0 / 3.229).abs() < 1e-9 && (mid.v - (575.0 - 800.0 / 3.177)).abs() < 1e-9
+    );
     // Yellow at the yellow centre, blue at the blue centre, dark body.
     let at = |p: PixelPoint, c: usize| px(&frame, p.u.round() as usize, p.v.round() as usize, c);
     assert!(at(r.yellow_px, 2) > 220.0 && at(r.yellow_px, 0) < 60.0);
@@ -137,7 +176,10 @@ fn vignetting_brightness_and_white_balance() {
     let centre = px(&frame, 384, 288, 1);
     assert!((centre - 0.9 * level[1]).abs() <= 1.0);
     let corner = px(&frame, 0, 0, 1);
-    assert!((corner - 0.7 * 0.9 * level[1]).abs() <= 1.0, "corner {corner}");
+    assert!(
+        (corner - 0.7 * 0.9 * level[1]).abs() <= 1.0,
+        "corner {corner}"
+    );
     assert!((px(&frame, 384, 288, 2) - 0.45 * level[2]).abs() <= 1.0);
 }
 
@@ -149,27 +191,44 @@ fn distortion_moves_the_pads_as_the_camera_info_says() {
     let info = config.camera_info().expect("realistic distorts");
     let parsed = CameraInfo::from_yaml(&info.to_yaml(), "camera_info.yaml").unwrap();
     assert_eq!(parsed.lens, config.camera.lens.unwrap());
-    assert!(RenderConfig::profile(Profile::Ideal).camera_info().is_none());
+    assert!(
+        RenderConfig::profile(Profile::Ideal)
+            .camera_info()
+            .is_none()
+    );
     let camera = config.camera;
     let body = config.palette.body_bgr;
     let mut renderer = Renderer::new(config, 2).unwrap();
     let mut frame = vec![0u8; renderer.frame_len()];
     // Near the image centre the blob centroid is the distorted centre.
     let pose = BedPose::new(1240.3, 910.2, 0.4);
-    let truth = renderer.render_poses(&[(RobotId(0), pose)], 0, 0, &mut frame).unwrap();
+    let truth = renderer
+        .render_poses(&[(RobotId(0), pose)], 0, 0, &mut frame)
+        .unwrap();
     let r = truth.robots[0];
     let (yellow, _) = pad_centres(pose, &renderer.config().pad);
     let expected = camera.bed_to_raw(yellow).unwrap();
     assert!(expected.distance(&r.yellow_px) < 1e-9);
     let centroid = weighted_centre(&frame, 2, body[2] * 0.97, r.yellow_px, 14.0);
-    assert!(centroid.distance(&r.yellow_px) < 0.03, "{centroid:?} vs {:?}", r.yellow_px);
+    assert!(
+        centroid.distance(&r.yellow_px) < 0.03,
+        "{centroid:?} vs {:?}",
+        r.yellow_px
+    );
     // Near a corner barrel distortion pulls the pad inward, well away
     // from where an ideal lens would put it.
     let corner = BedPose::new(150.0, 150.0, 0.0);
-    let t = renderer.render_poses(&[(RobotId(0), corner)], 0, 1, &mut frame).unwrap();
-    let ideal = padtrack_geometry::Camera::default().bed_to_raw(corner.position()).unwrap();
+    let t = renderer
+        .render_poses(&[(RobotId(0), corner)], 0, 1, &mut frame)
+        .unwrap();
+    let ideal = padtrack_geometry::Camera::default()
+        .bed_to_raw(corner.position())
+        .unwrap();
     let seen = t.robots[0].yellow_px.midpoint(&t.robots[0].blue_px);
-    assert!(seen.u > ideal.u + 3.0 && seen.v < ideal.v - 3.0, "{seen:?} vs {ideal:?}");
+    assert!(
+        seen.u > ideal.u + 3.0 && seen.v < ideal.v - 3.0,
+        "{seen:?} vs {ideal:?}"
+    );
 }
 
 #[test]
@@ -177,8 +236,12 @@ fn moving_robots_are_blurred_and_truth_is_mid_exposure() {
     let mut config = RenderConfig::profile(Profile::Realistic);
     config.exposure_ns = 20_000_000;
     let mut world = World::new(WorldConfig::default(), 3).unwrap();
-    world.add_robot(RobotId(1), BedPose::new(1000.0, 900.0, 0.0)).unwrap();
-    world.add_robot(RobotId(2), BedPose::new(1500.0, 900.0, 0.0)).unwrap();
+    world
+        .add_robot(RobotId(1), BedPose::new(1000.0, 900.0, 0.0))
+        .unwrap();
+    world
+        .add_robot(RobotId(2), BedPose::new(1500.0, 900.0, 0.0))
+        .unwrap();
     let fast = quantise_speed(0.1).command;
     world
         .apply(&WheelCommand {
@@ -198,7 +261,9 @@ fn moving_robots_are_blurred_and_truth_is_mid_exposure() {
     assert_eq!(moving.pose, world.pose_at(RobotId(1), capture).unwrap());
     assert!(moving.motion_samples > 1 && still.motion_samples == 1);
     // The world must reach the end of the exposure.
-    let err = renderer.render(&world, 115_000_000, 6, &mut frame).unwrap_err();
+    let err = renderer
+        .render(&world, 115_000_000, 6, &mut frame)
+        .unwrap_err();
     assert!(matches!(err, Error::TimeOutOfHistory { .. }), "{err}");
 }
 
@@ -208,8 +273,20 @@ fn frames_are_deterministic_per_seed_and_seq() {
         let mut config = RenderConfig::profile(Profile::Paper);
         config.frame_jitter_sigma_px = [0.1, 0.1];
         let mut renderer = Renderer::new(config, seed).unwrap();
-        let poses = random_poses(3, seed, &WorldConfig::default(), renderer.config(), 30.0, 3.0).unwrap();
-        let robots: Vec<_> = poses.iter().enumerate().map(|(i, p)| (RobotId(i as u32), *p)).collect();
+        let poses = random_poses(
+            3,
+            seed,
+            &WorldConfig::default(),
+            renderer.config(),
+            30.0,
+            3.0,
+        )
+        .unwrap();
+        let robots: Vec<_> = poses
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (RobotId(i as u32), *p))
+            .collect();
         let mut frame = vec![0u8; renderer.frame_len()];
         let truth = renderer.render_poses(&robots, 0, seq, &mut frame).unwrap();
         (frame, truth)
@@ -232,7 +309,8 @@ fn simulation_runs_at_500_fps_and_is_reproducible() {
             ..SimConfig::default()
         })
         .unwrap();
-        sim.add_robot(RobotId(0), BedPose::new(1000.0, 900.0, 0.2)).unwrap();
+        sim.add_robot(RobotId(0), BedPose::new(1000.0, 900.0, 0.2))
+            .unwrap();
         let mut frame = vec![0u8; sim.frame_len()];
         let mut truths: Vec<FrameTruth> = Vec::new();
         for k in 0..10u32 {
@@ -281,10 +359,23 @@ fn clutter_is_drawn_and_shared_maps_match() {
     other.noise_sigma = 0.0;
     assert!(Renderer::with_map(other, map, 1).is_err());
     // Bad buffers and parameters are named.
-    let err = renderer.render_poses(&[], 0, 0, &mut frame[..100]).unwrap_err();
+    let err = renderer
+        .render_poses(&[], 0, 0, &mut frame[..100])
+        .unwrap_err();
     assert!(err.to_string().contains("100 bytes"), "{err}");
     let mut bad = ideal_flat();
     bad.noise_sigma = -1.0;
-    assert!(Renderer::new(bad, 0).unwrap_err().to_string().contains("noise_sigma"));
-    assert!("fisheye".parse::<Profile>().unwrap_err().to_string().contains("fisheye"));
+    assert!(
+        Renderer::new(bad, 0)
+            .unwrap_err()
+            .to_string()
+            .contains("noise_sigma")
+    );
+    assert!(
+        "fisheye"
+            .parse::<Profile>()
+            .unwrap_err()
+            .to_string()
+            .contains("fisheye")
+    );
 }

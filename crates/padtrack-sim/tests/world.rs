@@ -1,5 +1,7 @@
 //! Robot and stepper behaviour of the simulated bed.
 
+#![allow(clippy::unwrap_used)] // test helpers: a failure is the test failing
+
 use padtrack_sim::stepper::{MIN_INTERVAL_T, SPEED_TIMES_INTERVAL_M_S};
 use padtrack_sim::{
     ApplyOutcome, Error, Side, Stopped, World, WorldConfig, WorldEvent, advance_pose,
@@ -242,11 +244,9 @@ fn stall_from_rest_and_recovery() {
         }
     )));
     // Falling under the pull-in speed recovers, then ramping up is fine.
-    let mut seq = 1;
-    for wanted in [0.1, 0.18, 0.25] {
+    for (seq, wanted) in (1..).zip([0.1, 0.18, 0.25]) {
         let q = quantise_speed(wanted).command;
         world.apply(&command(1, seq, q, q)).unwrap();
-        seq += 1;
         world.advance_to(world.time_ns() + 100 * MS);
     }
     let robot = world.robot(RobotId(1)).unwrap();

@@ -8,6 +8,9 @@
 //! the same frames and the ratio of each round's times is summarised, so
 //! load from other processes hits both sides alike.
 
+// A measuring harness: a failed setup step should stop it loudly.
+#![allow(clippy::expect_used)]
+
 #[path = "../tests/common/mod.rs"]
 mod common;
 

@@ -3,6 +3,9 @@
 //! PROBE_FRAMES, PROBE_CLUTTER, PROBE_BRIGHTNESS), to see which effect
 //! costs what. `cargo run -p padtrack-vision --example probe`.
 
+// A measuring harness: a failed setup step should stop it loudly.
+#![allow(clippy::expect_used)]
+
 #[path = "../tests/common/mod.rs"]
 mod common;
 

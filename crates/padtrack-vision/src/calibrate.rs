@@ -134,14 +134,10 @@ fn search(
         if model.validate("candidate").is_err() {
             continue;
         }
-        let detector = Detector::new(
-            *base.camera(),
-            *base.pad(),
-            DetectorConfig {
-                colours: model,
-                ..config.clone()
-            },
-        )?;
+        let detector = base.with_config(DetectorConfig {
+            colours: model,
+            ..config.clone()
+        })?;
         let s = score(&detector, images, colour, k)?;
         let better = match &best {
             None => true,
@@ -179,14 +175,10 @@ pub fn fit_colours(base: &Detector, images: &[ImageBgr8], robots: usize) -> Resu
         ..config.clone()
     };
     model = search(base, &with_yellow, images, PadColour::Blue, robots)?;
-    let detector = Detector::new(
-        *base.camera(),
-        *base.pad(),
-        DetectorConfig {
-            colours: model,
-            ..config.clone()
-        },
-    )?;
+    let detector = base.with_config(DetectorConfig {
+        colours: model,
+        ..config.clone()
+    })?;
 
     // Gather interior and background pixels.
     let mut pad_pixels: [Vec<(f64, f64)>; 2] = [Vec::new(), Vec::new()];
@@ -303,14 +295,10 @@ pub fn fit_colours(base: &Detector, images: &[ImageBgr8], robots: usize) -> Resu
         fitted.blue.hue_tolerance_deg *= scale;
     }
     fitted.validate("fitted colours")?;
-    let check = Detector::new(
-        *base.camera(),
-        *base.pad(),
-        DetectorConfig {
-            colours: fitted,
-            ..config
-        },
-    )?;
+    let check = base.with_config(DetectorConfig {
+        colours: fitted,
+        ..config
+    })?;
     for (i, image) in images.iter().enumerate() {
         let found = check.detect(image)?.robots.len();
         if found != robots {
@@ -320,7 +308,6 @@ pub fn fit_colours(base: &Detector, images: &[ImageBgr8], robots: usize) -> Resu
             )));
         }
     }
-    let classifier = check.classifier();
     let accepted = |pixels: &[(f64, f64)], colour: PadColour| -> f64 {
         let class = fitted.class(colour);
         let n = pixels
@@ -332,7 +319,6 @@ pub fn fit_colours(base: &Detector, images: &[ImageBgr8], robots: usize) -> Resu
             .count();
         n as f64 / pixels.len().max(1) as f64
     };
-    let _ = classifier;
     let margin = |slot: usize| {
         let (colour, circles, pad_low, hue_dev, bg_high) = margins[slot];
         ColourMargin {

@@ -387,7 +387,7 @@ impl<'a> CircleFinder<'a> {
             let mm = self
                 .map
                 .mm_per_px(raw.u.round() as usize, raw.v.round() as usize);
-            if !(mm > 0.0) {
+            if mm.is_nan() || mm <= 0.0 {
                 return Err(Reject::Unmappable);
             }
             let r_new = (pass.area_mm2.max(0.0) / std::f64::consts::PI).sqrt() / mm;
@@ -512,7 +512,7 @@ impl<'a> CircleFinder<'a> {
         let (gu, gv) = (csu / cuu, csv / cvv);
         let level = ms - gu * mu - gv * mv;
         let residual = (css - gu * csu - gv * csv).max(0.0) / (n - 3.0);
-        if !(level > 0.0) {
+        if level.is_nan() || level <= 0.0 {
             return None;
         }
         Some(CoreFit {
@@ -563,7 +563,11 @@ impl<'a> CircleFinder<'a> {
         let test = self.classifier.test(colour);
         let hue_contrast = test.score(c_in[0] as u8, c_in[1] as u8, c_in[2] as u8)
             - test.score(c_out[0] as u8, c_out[1] as u8, c_out[2] as u8);
-        if !(delta_norm >= MIN_CONTRAST_GREY && hue_contrast >= MIN_CONTRAST_SCORE) {
+        if delta_norm.is_nan()
+            || delta_norm < MIN_CONTRAST_GREY
+            || hue_contrast.is_nan()
+            || hue_contrast < MIN_CONTRAST_SCORE
+        {
             return Err(Reject::Contrast);
         }
         let dir: [f32; 3] = std::array::from_fn(|c| delta[c] / delta_norm);
@@ -596,7 +600,10 @@ impl<'a> CircleFinder<'a> {
         }
         let s_out = median(&mut outside);
         let contrast = s_in - s_out;
-        if !(contrast >= MIN_CONTRAST_GREY) || contrast < MIN_CONTRAST_TO_NOISE * noise {
+        if contrast.is_nan()
+            || contrast < MIN_CONTRAST_GREY
+            || contrast < MIN_CONTRAST_TO_NOISE * noise
+        {
             return Err(Reject::Contrast);
         }
         let inv = 1.0 / contrast;
@@ -665,7 +672,7 @@ impl<'a> CircleFinder<'a> {
             qx,
             qy,
         } = acc;
-        if !(w_sum > 0.0) {
+        if w_sum.is_nan() || w_sum <= 0.0 {
             return Err(Reject::Contrast);
         }
         let sigma_w = f64::from(noise * inv);

@@ -214,6 +214,47 @@ impl Detector {
         })
     }
 
+    /// The same camera and map with other settings (no map rebuild: cheap).
+    pub fn with_config(&self, config: DetectorConfig) -> Result<Self> {
+        config.colours.validate("colours")?;
+        check_fraction("area_tolerance", config.area_tolerance, 0.9)?;
+        check_fraction("radius_tolerance", config.radius_tolerance, 0.9)?;
+        let pair_tolerance_mm = config
+            .pair_tolerance_mm
+            .unwrap_or(DEFAULT_PAIR_TOLERANCE_FRACTION * self.pad.centre_distance_mm);
+        check_fraction(
+            "pair_tolerance_mm",
+            pair_tolerance_mm,
+            self.pad.centre_distance_mm,
+        )?;
+        let stride = match config.stride_px {
+            Some(0) => {
+                return Err(Error::Config {
+                    key: "stride_px".into(),
+                    problem: "must be at least 1".into(),
+                });
+            }
+            Some(s) => s as usize,
+            None => ((self.min_radius_px * STRIDE_PER_MIN_RADIUS).floor() as usize).max(1),
+        };
+        Ok(Self {
+            classifier: Classifier::new(&config.colours),
+            limits: CircleLimits {
+                area_tolerance: config.area_tolerance,
+                radius_tolerance: config.radius_tolerance,
+                max_roundness: config.max_roundness.max(1.0),
+                ..self.limits
+            },
+            camera: self.camera,
+            pad: self.pad,
+            map: Arc::clone(&self.map),
+            config,
+            pair_tolerance_mm,
+            stride,
+            min_radius_px: self.min_radius_px,
+        })
+    }
+
     pub fn camera(&self) -> &Camera {
         &self.camera
     }

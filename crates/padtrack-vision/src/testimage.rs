@@ -124,8 +124,8 @@ pub fn render(camera: &Camera, pad: &PadGeometry, scene: &Scene) -> ImageBgr8 {
             let d2 = (u as f64 - cu).powi(2) + (v as f64 - cv).powi(2);
             let gain = scene.brightness * (1.0 - scene.vignetting * d2 / corner2);
             let i = 3 * (v * w + u);
-            for k in 0..3 {
-                let x = bgr[k] * gain + noise.sample(&mut rng);
+            for (k, value) in bgr.iter().enumerate() {
+                let x = value * gain + noise.sample(&mut rng);
                 image.data[i + k] = x.round().clamp(0.0, 255.0) as u8;
             }
         }

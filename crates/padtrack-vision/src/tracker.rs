@@ -358,8 +358,8 @@ impl Tracker {
             let q = detection.pose;
             let v = [(q.x_mm - p.x_mm) / dt, (q.y_mm - p.y_mm) / dt];
             let w = wrap_angle(q.theta_rad - p.theta_rad) / dt;
-            for k in 0..2 {
-                t.velocity[k] += gain * (v[k] - t.velocity[k]);
+            for (velocity, measured) in t.velocity.iter_mut().zip(v) {
+                *velocity += gain * (measured - *velocity);
             }
             t.omega += gain * (w - t.omega);
         }

@@ -4,6 +4,9 @@
 //! reference pipeline runs on the same frames and its figures are printed
 //! (`cargo test -p padtrack-vision --test accuracy -- --nocapture`).
 
+// The helper `run` is test code too.
+#![allow(clippy::unwrap_used)]
+
 mod common;
 
 use common::{Accuracy, OpenCvBaseline, found, realistic_camera, sim_frames};

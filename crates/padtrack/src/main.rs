@@ -36,6 +36,16 @@ enum Command {
     Noise(cmd::noise::Args),
     /// The software test bed: synthetic camera frames with ground truth.
     Sim(cmd::sim::Args),
+    /// Record video and live-tracked poses from a frame source into MCAP.
+    Record(cmd::record::Args),
+    /// Re-run the tracker over a recorded MCAP video: poses, overlays, JSON lines.
+    Replay(cmd::replay::Args),
+    /// Topics, schemas, counts, time span and image sizes of an MCAP file.
+    Info(cmd::info::Args),
+    /// The formation loop closed end to end: sim, tracking, controller, report.
+    Demo(cmd::demo::Args),
+    /// The live tracking daemon: camera in, poses out over UDP and to Foxglove.
+    Track(cmd::track::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -50,6 +60,11 @@ fn main() -> std::process::ExitCode {
         Command::CalibrateColours(args) => cmd::calibrate_colours::run(args),
         Command::Noise(args) => cmd::noise::run(args),
         Command::Sim(args) => cmd::sim::run(args),
+        Command::Record(args) => cmd::record::run(args),
+        Command::Replay(args) => cmd::replay::run(args),
+        Command::Info(args) => cmd::info::run(args),
+        Command::Demo(args) => cmd::demo::run(args),
+        Command::Track(args) => cmd::track::run(args),
     };
     match result {
         Ok(code) => code,

@@ -23,12 +23,13 @@
 //! - n_c(p): Gaussian noise, σ grey levels, from a precomputed table read at
 //!   a random offset per frame (see [`NOISE_OFFSET_RANGE`]).
 //!
-//! Values are kept in fixed point Q4 (1/16 grey level) until the final
-//! rounding. Every random draw of frame `seq` comes from (seed, seq), so a
-//! frame is reproducible bit for bit on its own.
+//! The floor (with clutter) is precomputed as 8-bit values; robots are
+//! drawn in fixed point Q4 (1/16 grey level) and rounded once, after the
+//! noise is added. Every random draw of frame `seq` comes from (seed, seq),
+//! so a frame is reproducible bit for bit on its own.
 //!
-//! Speed: the floor is precomputed; per frame the work is one pass over the
-//! image (noise) plus the robots' bounding boxes.
+//! Speed: per frame the work is one pass over the image (floor + noise, a
+//! byte each: memory bound) plus the robots' bounding boxes.
 
 pub mod clutter;
 pub mod edge;
@@ -75,8 +76,15 @@ pub const NOISE_OFFSET_RANGE: usize = 1 << 21;
 const Q4: f64 = 16.0;
 /// Largest Q4 value written (255 grey levels).
 const Q4_MAX: f64 = 255.0 * Q4;
-/// Noise table values are clipped to ±this many Q4 units (±127 levels).
-const NOISE_CLIP_Q4: f64 = 2032.0;
+/// Noise table values are clipped to ±this many of their units.
+const NOISE_CLIP: f64 = 127.0;
+/// The noise table's unit is 2^−shift grey levels, the finest for which
+/// ±127 units still span this many σ. Values are odd multiples of the
+/// unit (the centres of bins two units wide), so adding one to a whole grey
+/// level never ties when rounding: the noise stays exactly zero-mean.
+const NOISE_SPAN_SIGMAS: f64 = 5.0;
+/// Finest noise unit: 2^−4 grey level (Q4).
+const MAX_NOISE_SHIFT: u32 = 4;
 /// Largest Gaussian noise σ accepted, grey levels.
 pub const MAX_NOISE_SIGMA: f64 = 30.0;
 /// Largest jitter σ accepted, px.
@@ -422,14 +430,15 @@ pub struct Renderer {
     /// Floor radiance without clutter, BGR per pixel.
     floor_radiance: Vec<f32>,
     clutter: Vec<ClutterItem>,
-    /// Sensor image of the empty floor (with clutter), Q4 BGR.
-    base: Vec<u16>,
+    /// Sensor image of the empty floor (with clutter), BGR8.
+    base: Vec<u8>,
     /// Jittered copy of `base` (only used when the frame jitters).
-    shifted: Vec<u16>,
+    shifted: Vec<u8>,
     /// Scratch: the frame without noise inside the robots' boxes, Q4 BGR.
     clean: Vec<u16>,
-    /// Gaussian noise, Q4.
-    noise: Vec<i16>,
+    /// Gaussian noise in units of 2^−noise_shift grey levels.
+    noise: Vec<i8>,
+    noise_shift: u32,
     draws: Vec<RobotDraw>,
 }
 
@@ -483,17 +492,25 @@ impl Renderer {
             }
         }
 
+        let noise_shift = if config.noise_sigma > 0.0 {
+            let units = NOISE_CLIP / (NOISE_SPAN_SIGMAS * config.noise_sigma);
+            ((units.log2().floor() + 1.0).max(0.0) as u32).min(MAX_NOISE_SHIFT)
+        } else {
+            0
+        };
         let noise = if config.noise_sigma > 0.0 {
             let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(seed, STREAM_NOISE_TABLE));
-            let normal =
-                Normal::new(0.0, config.noise_sigma * Q4).map_err(|e| Error::Parameter {
+            let scale = f64::from(1u32 << noise_shift);
+            let normal = Normal::new(0.0, config.noise_sigma * scale).map_err(|e| {
+                Error::Parameter {
                     name: "noise_sigma",
                     problem: e.to_string(),
-                })?;
+                }
+            })?;
             (0..3 * n + NOISE_OFFSET_RANGE)
                 .map(|_| {
                     let x: f64 = normal.sample(&mut rng);
-                    x.round().clamp(-NOISE_CLIP_Q4, NOISE_CLIP_Q4) as i16
+                    (2.0 * (0.5 * x).floor() + 1.0).clamp(-NOISE_CLIP, NOISE_CLIP) as i8
                 })
                 .collect()
         } else {
@@ -515,6 +532,7 @@ impl Renderer {
             shifted: Vec::new(),
             clean: vec![0; 3 * n],
             noise,
+            noise_shift,
             draws: Vec::new(),
         };
         renderer.bake_base();
@@ -545,7 +563,7 @@ impl Renderer {
         self.bake_base();
     }
 
-    /// Paints the floor, then the clutter, into the Q4 base image.
+    /// Paints the floor, then the clutter, into the 8-bit base image.
     fn bake_base(&mut self) {
         let n = self.width * self.height;
         let mut radiance = self.floor_radiance.clone();
@@ -584,7 +602,7 @@ impl Renderer {
             let vig = f64::from(self.vignette[i]);
             for c in 0..3 {
                 let value = f64::from(radiance[3 * i + c]) * self.channel_gain[c] * vig;
-                self.base[3 * i + c] = (value * Q4).round().clamp(0.0, Q4_MAX) as u16;
+                self.base[3 * i + c] = value.round().clamp(0.0, 255.0) as u8;
             }
         }
     }
@@ -783,13 +801,15 @@ impl Renderer {
         if jittered {
             self.shift_base(jitter);
         }
-        let under: &[u16] = if jittered { &self.shifted } else { &self.base };
+        let under: &[u8] = if jittered { &self.shifted } else { &self.base };
         let w = self.width;
         // Robots are composited over the (jittered) floor in `clean`.
         for rect in draws.iter().filter_map(|d| d.rect) {
             for v in rect.v0..rect.v1 {
                 let row = 3 * (v * w + rect.u0)..3 * (v * w + rect.u1);
-                self.clean[row.clone()].copy_from_slice(&under[row]);
+                for (q4, &b) in self.clean[row.clone()].iter_mut().zip(&under[row]) {
+                    *q4 = u16::from(b) << 4;
+                }
             }
         }
         for draw in &draws {
@@ -809,14 +829,15 @@ impl Renderer {
         } else {
             Some(&self.noise[noise_offset..noise_offset + self.frame_len()])
         };
-        finalise(out, under, noise);
+        add_noise(out, under, noise, self.noise_shift);
         for rect in draws.iter().filter_map(|d| d.rect) {
             for v in rect.v0..rect.v1 {
                 let row = 3 * (v * w + rect.u0)..3 * (v * w + rect.u1);
-                finalise(
+                finalise_q4(
                     &mut out[row.clone()],
                     &self.clean[row.clone()],
                     noise.map(|n| &n[row]),
+                    self.noise_shift,
                 );
             }
         }
@@ -879,7 +900,7 @@ impl Renderer {
                     let top = p00 * (256 - wu) + p01 * wu;
                     let bottom = p10 * (256 - wu) + p11 * wu;
                     let value = (top * (256 - wv) + bottom * wv + (1 << 15)) >> 16;
-                    self.shifted[3 * (v * w + u) + c] = value as u16;
+                    self.shifted[3 * (v * w + u) + c] = value.min(255) as u8;
                 }
             }
         }
@@ -953,12 +974,29 @@ fn distance(x: f64, y: f64, c: [f64; 2]) -> f64 {
     (dx * dx + dy * dy).sqrt()
 }
 
-/// Q4 image (+ Q4 noise) → rounded, saturated 8-bit values.
-fn finalise(out: &mut [u8], clean: &[u16], noise: Option<&[i16]>) {
+/// 8-bit floor + noise → 8-bit frame. With noise in units of 2^−shift:
+/// round(b + n·2^−shift) = (b·2^shift + n + ½·2^shift) >> shift.
+fn add_noise(out: &mut [u8], base: &[u8], noise: Option<&[i8]>, shift: u32) {
     match noise {
         Some(noise) => {
+            let half = (1i16 << shift) >> 1;
+            for ((o, &b), &n) in out.iter_mut().zip(base).zip(noise) {
+                let value = ((i16::from(b) << shift) + i16::from(n) + half) >> shift;
+                *o = value.clamp(0, 255) as u8;
+            }
+        }
+        None => out.copy_from_slice(base),
+    }
+}
+
+/// Q4 image + noise → 8-bit frame, rounding exactly as [`add_noise`] does
+/// for Q4 values that are whole grey levels.
+fn finalise_q4(out: &mut [u8], clean: &[u16], noise: Option<&[i8]>, shift: u32) {
+    match noise {
+        Some(noise) => {
+            let up = MAX_NOISE_SHIFT - shift;
             for ((o, &c), &n) in out.iter_mut().zip(clean).zip(noise) {
-                let value = (i32::from(c) + i32::from(n) + 8) >> 4;
+                let value = (i32::from(c) + (i32::from(n) << up) + 8) >> 4;
                 *o = value.clamp(0, 255) as u8;
             }
         }

@@ -1,7 +1,7 @@
 //! Shared by the accuracy tests and the bench: padtrack-sim scenes, the
 //! OpenCV reference pipeline, and error statistics against ground truth.
 
-#![allow(dead_code)]
+#![allow(dead_code, clippy::expect_used, clippy::unwrap_used)]
 
 use opencv::core::{self as cv, Mat, Scalar};
 use opencv::imgproc;

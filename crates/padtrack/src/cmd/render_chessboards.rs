@@ -5,7 +5,7 @@
 //! Each view is a planar board at a chosen pose. For every raw (distorted)
 //! pixel the renderer finds the ideal pinhole pixel (the lens model's exact
 //! inverse), maps it onto the board plane through H⁻¹ with H = K [r1 r2 t],
-//! and averages a 4×4 grid of sub-samples over the pixel's square (the
+//! and averages 64 sub-samples over the pixel's square (the
 //! sub-samples follow the local Jacobian of that map). A light Gaussian blur
 //! stands in for the optics. Nothing is random: the same flags give the same
 //! bytes.
@@ -30,17 +30,20 @@ const BACKGROUND_LEVEL: f64 = 110.0;
 /// White border around the squares, in squares (findChessboardCorners needs
 /// a quiet zone).
 const MARGIN_SQUARES: f64 = 0.5;
-/// Sub-samples per pixel along each axis.
-const SUPERSAMPLING: usize = 4;
+/// Sub-samples per pixel, in a Hammersley pattern: its projections on
+/// both axes are all distinct, so even an edge aligned with the pixel grid
+/// is resolved to 1/64 px (a regular n×n grid would quantise it to 1/n).
+const SAMPLES_PER_PIXEL: usize = 64;
 /// Optical blur, Gaussian σ in px.
-const BLUR_SIGMA_PX: f64 = 0.7;
+const BLUR_SIGMA_PX: f64 = 1.2;
 /// The board (with its margin) must stay this far inside the image, px.
 const IMAGE_BORDER_PX: f64 = 6.0;
 /// How much wider than the image's width the board appears, as a fraction
 /// of the image width, when seen square-on.
 const BOARD_WIDTH_FRACTION: f64 = 0.5;
 /// Each attempt to fit a view inside the image moves its centre this
-/// fraction of the way toward the image centre.
+/// fraction of the way toward the image centre; each round of attempts
+/// moves the board this fraction farther away.
 const FIT_STEP_FRACTION: f64 = 0.1;
 const FIT_MAX_STEPS: usize = 20;
 /// Largest ideal → raw → ideal round-trip error, px, of a visible point.
@@ -60,122 +63,43 @@ struct ViewPose {
     roll_deg: f64,
 }
 
-/// Views spread over the image (corners and edges constrain the
-/// distortion, tilts the focal length).
+const fn pose(
+    centre: (f64, f64),
+    nearness: f64,
+    tilt_x_deg: f64,
+    tilt_y_deg: f64,
+    roll_deg: f64,
+) -> ViewPose {
+    ViewPose {
+        centre,
+        nearness,
+        tilt_x_deg,
+        tilt_y_deg,
+        roll_deg,
+    }
+}
+
+/// Views spread over the image: corners and edges constrain the
+/// distortion, tilts the focal length. Centres of ±1 are pushed into the
+/// corners and edges as far as the board fits.
+#[rustfmt::skip]
 const VIEW_POSES: [ViewPose; 16] = [
-    ViewPose {
-        centre: (0.0, 0.0),
-        nearness: 1.0,
-        tilt_x_deg: 0.0,
-        tilt_y_deg: 0.0,
-        roll_deg: 0.0,
-    },
-    // Pushed into the corners and edges as far as the board fits.
-    ViewPose {
-        centre: (-1.0, -1.0),
-        nearness: 1.25,
-        tilt_x_deg: 18.0,
-        tilt_y_deg: -22.0,
-        roll_deg: 6.0,
-    },
-    ViewPose {
-        centre: (1.0, -1.0),
-        nearness: 1.25,
-        tilt_x_deg: 20.0,
-        tilt_y_deg: 20.0,
-        roll_deg: -8.0,
-    },
-    ViewPose {
-        centre: (-1.0, 1.0),
-        nearness: 1.25,
-        tilt_x_deg: -20.0,
-        tilt_y_deg: -18.0,
-        roll_deg: -5.0,
-    },
-    ViewPose {
-        centre: (1.0, 1.0),
-        nearness: 1.25,
-        tilt_x_deg: -18.0,
-        tilt_y_deg: 22.0,
-        roll_deg: 7.0,
-    },
-    ViewPose {
-        centre: (0.0, -1.0),
-        nearness: 1.1,
-        tilt_x_deg: 28.0,
-        tilt_y_deg: 0.0,
-        roll_deg: 3.0,
-    },
-    ViewPose {
-        centre: (0.0, 1.0),
-        nearness: 1.1,
-        tilt_x_deg: -28.0,
-        tilt_y_deg: 4.0,
-        roll_deg: -3.0,
-    },
-    ViewPose {
-        centre: (-1.0, 0.0),
-        nearness: 1.1,
-        tilt_x_deg: 0.0,
-        tilt_y_deg: -30.0,
-        roll_deg: 80.0,
-    },
-    ViewPose {
-        centre: (1.0, 0.0),
-        nearness: 1.1,
-        tilt_x_deg: 4.0,
-        tilt_y_deg: 30.0,
-        roll_deg: -80.0,
-    },
-    ViewPose {
-        centre: (0.0, 0.0),
-        nearness: 1.5,
-        tilt_x_deg: 12.0,
-        tilt_y_deg: -12.0,
-        roll_deg: 25.0,
-    },
-    ViewPose {
-        centre: (-0.3, 0.25),
-        nearness: 0.85,
-        tilt_x_deg: -35.0,
-        tilt_y_deg: 10.0,
-        roll_deg: -15.0,
-    },
-    ViewPose {
-        centre: (0.3, -0.25),
-        nearness: 0.85,
-        tilt_x_deg: 10.0,
-        tilt_y_deg: 35.0,
-        roll_deg: 15.0,
-    },
-    ViewPose {
-        centre: (-1.0, -1.0),
-        nearness: 0.9,
-        tilt_x_deg: 5.0,
-        tilt_y_deg: -15.0,
-        roll_deg: 90.0,
-    },
-    ViewPose {
-        centre: (1.0, 1.0),
-        nearness: 0.9,
-        tilt_x_deg: -5.0,
-        tilt_y_deg: 15.0,
-        roll_deg: 88.0,
-    },
-    ViewPose {
-        centre: (1.0, -1.0),
-        nearness: 0.9,
-        tilt_x_deg: -15.0,
-        tilt_y_deg: -25.0,
-        roll_deg: -30.0,
-    },
-    ViewPose {
-        centre: (-1.0, 1.0),
-        nearness: 0.9,
-        tilt_x_deg: 15.0,
-        tilt_y_deg: 25.0,
-        roll_deg: 30.0,
-    },
+    pose((0.0, 0.0), 1.0, 0.0, 0.0, 0.0),
+    pose((-1.0, -1.0), 1.5, 10.0, -10.0, 0.0),
+    pose((1.0, -1.0), 1.5, 10.0, 10.0, 0.0),
+    pose((-1.0, 1.0), 1.5, -10.0, -10.0, 0.0),
+    pose((1.0, 1.0), 1.5, -10.0, 10.0, 0.0),
+    pose((0.0, -1.0), 1.1, 28.0, 0.0, 3.0),
+    pose((0.0, 1.0), 1.1, -28.0, 4.0, -3.0),
+    pose((-1.0, 0.0), 1.1, 0.0, -30.0, 80.0),
+    pose((1.0, 0.0), 1.1, 4.0, 30.0, -80.0),
+    pose((0.0, 0.0), 1.5, 12.0, -12.0, 25.0),
+    pose((-0.3, 0.25), 0.85, -35.0, 10.0, -15.0),
+    pose((0.3, -0.25), 0.85, 10.0, 35.0, 15.0),
+    pose((-1.0, -1.0), 0.9, 5.0, -15.0, 90.0),
+    pose((1.0, 1.0), 0.9, -5.0, 15.0, 88.0),
+    pose((1.0, -1.0), 0.9, -15.0, -25.0, -30.0),
+    pose((-1.0, 1.0), 0.9, 15.0, 25.0, 30.0),
 ];
 
 #[derive(Debug, clap::Args)]
@@ -195,6 +119,10 @@ pub struct Args {
     /// Number of views (the first N of the built-in poses).
     #[arg(long, default_value_t = 12)]
     views: usize,
+    /// Also write the true raw-pixel position of every inner corner, per
+    /// view in OpenCV's order, as JSON: {"view_00.png": [[u, v], ...], ...}.
+    #[arg(long = "truth-corners", value_name = "FILE.json")]
+    truth_corners: Option<PathBuf>,
 }
 
 /// The board plane's extent, mm: squares from (0, 0) to (width, height),
@@ -285,8 +213,9 @@ fn project(h: &Matrix3<f64>, x: f64, y: f64) -> Option<(f64, f64)> {
     (p.z > 0.0).then(|| (p.x / p.z, p.y / p.z))
 }
 
-/// The view's homography, moved toward the image centre until the whole
-/// board with its margin is in front of the camera and inside the raw image.
+/// The view's homography, moved toward the image centre (and, if that is not
+/// enough, backed away from the camera) until the whole board with its
+/// margin is in front of the camera and inside the raw image.
 fn fit_view(
     lens: &LensModel,
     width: f64,
@@ -294,47 +223,50 @@ fn fit_view(
     board: &Board,
     pose: &ViewPose,
 ) -> Option<Matrix3<f64>> {
-    let depth_mm = lens.fx * (board.width_mm() + 2.0 * MARGIN_SQUARES * board.square_mm)
+    let nominal_depth_mm = lens.fx * (board.width_mm() + 2.0 * MARGIN_SQUARES * board.square_mm)
         / (BOARD_WIDTH_FRACTION * width)
         / pose.nearness;
     let (half_w, half_h) = (0.5 * (width - 1.0), 0.5 * (height - 1.0));
-    let mut centre = pose.centre;
-    for _ in 0..FIT_MAX_STEPS {
-        let centre_px = (half_w * (1.0 + centre.0), half_h * (1.0 + centre.1));
-        let h = board_homography(lens, board, pose, centre_px, depth_mm);
-        let outline = board.outline();
-        // Lens distortion bends the edges: check points along them too.
-        let mut samples = (0..4).flat_map(|edge| {
-            let (a, b) = (outline[edge], outline[(edge + 1) % 4]);
-            (0..OUTLINE_SAMPLES_PER_EDGE).map(move |i| {
-                let s = i as f64 / OUTLINE_SAMPLES_PER_EDGE as f64;
-                (a.0 + s * (b.0 - a.0), a.1 + s * (b.1 - a.1))
-            })
-        });
-        let inside = samples.all(|(x, y)| {
-            let Some((u, v)) = project(&h, x, y) else {
-                return false;
-            };
-            let ideal = PixelPoint::new(u, v);
-            let raw = lens.distort(ideal);
-            // Past a strong barrel lens's fold, far-out points wrap back
-            // into the image: only points the lens inverts back count.
-            let invertible = lens
-                .undistort(raw)
-                .is_ok_and(|back| back.distance(&ideal) < ROUND_TRIP_TOLERANCE_PX);
-            invertible
-                && raw.u >= IMAGE_BORDER_PX
-                && raw.v >= IMAGE_BORDER_PX
-                && raw.u <= width - 1.0 - IMAGE_BORDER_PX
-                && raw.v <= height - 1.0 - IMAGE_BORDER_PX
-        });
-        if inside {
-            return Some(h);
+    let outline = board.outline();
+    for depth_step in 0..FIT_MAX_STEPS {
+        let depth_mm = nominal_depth_mm * (1.0 + FIT_STEP_FRACTION).powi(depth_step as i32);
+        let mut centre = pose.centre;
+        for _ in 0..FIT_MAX_STEPS {
+            let centre_px = (half_w * (1.0 + centre.0), half_h * (1.0 + centre.1));
+            let h = board_homography(lens, board, pose, centre_px, depth_mm);
+            // Lens distortion bends the edges: check points along them too.
+            let mut samples = (0..4).flat_map(|edge| {
+                let (a, b) = (outline[edge], outline[(edge + 1) % 4]);
+                (0..OUTLINE_SAMPLES_PER_EDGE).map(move |i| {
+                    let s = i as f64 / OUTLINE_SAMPLES_PER_EDGE as f64;
+                    (a.0 + s * (b.0 - a.0), a.1 + s * (b.1 - a.1))
+                })
+            });
+            let inside = samples.all(|(x, y)| {
+                let Some((u, v)) = project(&h, x, y) else {
+                    return false;
+                };
+                let ideal = PixelPoint::new(u, v);
+                let raw = lens.distort(ideal);
+                // Past a strong barrel lens's fold, far-out points wrap back
+                // into the image: only points the lens inverts back count.
+                let invertible = lens
+                    .undistort(raw)
+                    .is_ok_and(|back| back.distance(&ideal) < ROUND_TRIP_TOLERANCE_PX);
+                invertible
+                    && raw.u >= IMAGE_BORDER_PX
+                    && raw.v >= IMAGE_BORDER_PX
+                    && raw.u <= width - 1.0 - IMAGE_BORDER_PX
+                    && raw.v <= height - 1.0 - IMAGE_BORDER_PX
+            });
+            if inside {
+                return Some(h);
+            }
+            centre = (
+                centre.0 * (1.0 - FIT_STEP_FRACTION),
+                centre.1 * (1.0 - FIT_STEP_FRACTION),
+            );
         }
-        centre = (
-            centre.0 * (1.0 - FIT_STEP_FRACTION),
-            centre.1 * (1.0 - FIT_STEP_FRACTION),
-        );
     }
     None
 }
@@ -351,11 +283,25 @@ fn board_coordinates(ideal: &[Option<PixelPoint>], h_inverse: &Matrix3<f64>) -> 
         .collect()
 }
 
+/// Sub-sample offsets within a pixel (−0.5..0.5 on each axis): the
+/// Hammersley points (k + ½)/n and the base-2 radical inverse of k.
+fn hammersley_offsets() -> Vec<(f64, f64)> {
+    let n = SAMPLES_PER_PIXEL;
+    (0..n)
+        .map(|k| {
+            let bits = (k as u32).reverse_bits();
+            let radical_inverse = f64::from(bits) / 2f64.powi(32);
+            (
+                (k as f64 + 0.5) / n as f64 - 0.5,
+                radical_inverse + 0.5 / n as f64 - 0.5,
+            )
+        })
+        .collect()
+}
+
 fn render_view(board: &Board, coords: &[(f64, f64)], width: usize, height: usize) -> Vec<u8> {
     let at = |u: usize, v: usize| coords[v * width + u];
-    let offsets: Vec<f64> = (0..SUPERSAMPLING)
-        .map(|i| (i as f64 + 0.5) / SUPERSAMPLING as f64 - 0.5)
-        .collect();
+    let offsets = hammersley_offsets();
     let mut pixels = vec![0u8; width * height];
     for v in 0..height {
         for u in 0..width {
@@ -378,17 +324,15 @@ fn render_view(board: &Board, coords: &[(f64, f64)], width: usize, height: usize
             let (dxdv, dydv) = ((xb - xt) / dv, (yb - yt) / dv);
             let jacobian_ok = [dxdu, dydu, dxdv, dydv].iter().all(|d| d.is_finite());
             let mut sum = 0.0;
-            for &ou in &offsets {
-                for &ov in &offsets {
-                    let (sx, sy) = if jacobian_ok {
-                        (x + dxdu * ou + dxdv * ov, y + dydu * ou + dydv * ov)
-                    } else {
-                        (x, y)
-                    };
-                    sum += board.level(sx, sy);
-                }
+            for &(ou, ov) in &offsets {
+                let (sx, sy) = if jacobian_ok {
+                    (x + dxdu * ou + dxdv * ov, y + dydu * ou + dydv * ov)
+                } else {
+                    (x, y)
+                };
+                sum += board.level(sx, sy);
             }
-            let mean = sum / (SUPERSAMPLING * SUPERSAMPLING) as f64;
+            let mean = sum / offsets.len() as f64;
             pixels[v * width + u] = mean.round().clamp(0.0, 255.0) as u8;
         }
     }
@@ -420,6 +364,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         .flat_map(|v| (0..width).map(move |u| (u, v)))
         .map(|(u, v)| lens.undistort(PixelPoint::new(u as f64, v as f64)).ok())
         .collect();
+    let mut truth = serde_json::Map::new();
     for (index, pose) in VIEW_POSES.iter().take(args.views).enumerate() {
         let h = fit_view(&lens, width as f64, height as f64, &board, pose).with_context(|| {
             format!("view {index}: the board does not fit in the image with this lens")
@@ -449,7 +394,21 @@ pub fn run(args: Args) -> Result<ExitCode> {
             BLUR_SIGMA_PX,
             BORDER_REPLICATE,
         )?;
-        let file = args.out.join(format!("view_{index:02}.png"));
+        let name = format!("view_{index:02}.png");
+        let mut corners = Vec::new();
+        for row in 0..args.board.rows {
+            for col in 0..args.board.cols {
+                let (x, y) = (
+                    f64::from(col + 1) * board.square_mm,
+                    f64::from(row + 1) * board.square_mm,
+                );
+                let (u, v) = project(&h, x, y).context("a corner is behind the camera")?;
+                let raw = lens.distort(PixelPoint::new(u, v));
+                corners.push([raw.u, raw.v]);
+            }
+        }
+        truth.insert(name.clone(), serde_json::json!(corners));
+        let file = args.out.join(&name);
         let file_text = file.to_str().context("output path is not valid UTF-8")?;
         let mut params = Vector::<i32>::new();
         params.push(imgcodecs::IMWRITE_PNG_COMPRESSION);
@@ -458,6 +417,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
             bail!("{}: cannot write", file.display());
         }
         println!("wrote {}", file.display());
+    }
+    if let Some(path) = &args.truth_corners {
+        let json = serde_json::to_string(&truth)?;
+        std::fs::write(path, json)
+            .with_context(|| format!("--truth-corners {}: cannot write", path.display()))?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -200,7 +200,8 @@ fn render(args: RenderArgs) -> Result<ExitCode> {
     }
     let path = args.out.join("truth.json");
     let text = serde_json::to_string_pretty(&truths)?;
-    std::fs::write(&path, text + "\n").with_context(|| format!("cannot write {}", path.display()))?;
+    std::fs::write(&path, text + "\n")
+        .with_context(|| format!("cannot write {}", path.display()))?;
     println!(
         "{}",
         json!({

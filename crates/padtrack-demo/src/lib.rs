@@ -1,0 +1,365 @@
+//! `padtrack demo`: the formation loop closed end to end (paper section 8).
+//!
+//! ```text
+//!  sim:realistic ──frames──▶ Pipeline (capture + tracking threads) ──UDP pose datagrams──▶ controller thread
+//!   (SimSource)                 │  └─▶ FoxgloveSink (WebSocket)                             (PoseClient,
+//!       ▲                       └────▶ DemoRecordSink (MCAP) ◀── commands, formation scene ──  Controller)
+//!       └──────────────── UDP robot-link command frames (UdpRobotLink) ─────────────────────────┘
+//! ```
+//!
+//! Every arrow between the simulated robots, the tracking daemon and the
+//! controller is a loopback UDP socket carrying the same bytes as between
+//! separate machines. Faster than real time the simulator runs in lockstep
+//! (after each frame it waits until every robot has a command), which makes
+//! a run repeatable bit for bit; `realtime` paces it at the camera's rate.
+//!
+//! - [`world_log`]: the simulator as the frame source, with its truth logged;
+//! - [`control_node`]: the formation controller on its own thread;
+//! - [`recorder`]: the MCAP recording with commands and the formation scene;
+//! - [`scene`]: the formation as a Foxglove scene;
+//! - [`summary`]: the final numbers (`summary.json`);
+//! - [`report`]: `report.html` with SVG plots.
+
+pub mod control_node;
+mod error;
+pub mod recorder;
+pub mod report;
+pub mod scene;
+pub mod summary;
+pub mod world_log;
+
+use std::collections::BTreeMap;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::mpsc::sync_channel;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use padtrack_control::{ControllerConfig, Formation, GainSet};
+use padtrack_geometry::{Calibration, RobotSpec};
+use padtrack_mcap::CompressedFormat;
+use padtrack_mcap::writer::ImageOutput;
+use padtrack_server::foxglove_sink::{DEFAULT_IMAGE_RATE_HZ, FoxgloveSink};
+use padtrack_server::pipeline::{FrameSink, Pipeline, PipelineConfig, PipelineReport, Tracking};
+use padtrack_server::record_sink::{RecordSink, Rotation};
+use padtrack_server::sim_source::{SimPacing, SimSource, SimStatus};
+use padtrack_sim::{Profile, RenderConfig, SimConfig, WorldConfig, random_poses};
+use padtrack_types::{BedPose, Nanos, RobotId};
+use padtrack_vision::{Detector, DetectorConfig, Tracker, TrackerConfig};
+
+pub use error::{Error, Result};
+
+use crate::control_node::{ControlNode, ControlNodeConfig, ControllerLog, RECORD_QUEUE};
+use crate::recorder::DemoRecordSink;
+use crate::world_log::{LoggedSimSource, WorldLog};
+
+/// The camera rate of the demo by default, Hz: the paper's PAL camera.
+pub const DEFAULT_FRAME_RATE_HZ: f64 = 25.0;
+/// Edge-to-edge clearance between the robots' random start poses, mm.
+pub const START_CLEARANCE_MM: f64 = 150.0;
+/// Start poses keep both pad circles this far inside the image, px.
+pub const START_MARGIN_PX: f64 = 30.0;
+/// How long the lockstep simulator waits for commands after a frame (wall
+/// clock) before it runs on without them (a dead controller).
+pub const LOCKSTEP_TIMEOUT: Duration = Duration::from_secs(2);
+/// Margin beyond the dead zone V_min/K1 within which a robot counts as
+/// formed (issue 9), mm.
+pub const FORMED_MARGIN_MM: f64 = 15.0;
+/// Longest simulated run accepted, s.
+pub const MAX_DURATION_S: f64 = 3600.0;
+/// The run is abandoned when it takes this many times its simulated
+/// duration on the wall clock (plus [`WALL_SLACK`]): a bound on the wait.
+const WALL_FACTOR: f64 = 20.0;
+const WALL_SLACK: Duration = Duration::from_secs(30);
+/// How often the main thread looks at the pipeline.
+const POLL: Duration = Duration::from_millis(10);
+const NS_PER_S: f64 = 1e9;
+
+/// What to run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DemoConfig {
+    /// Formation preset: `triangle` or `square`.
+    pub formation: String,
+    /// Gain set preset: `default` or `paper`.
+    pub gains: String,
+    /// Simulated seconds; `None`: [`default_duration_s`].
+    pub duration_s: Option<f64>,
+    /// Seeds the start poses, the motors' gain errors and the camera noise.
+    pub seed: u64,
+    /// Pace the camera at its frame rate on the wall clock.
+    pub realtime: bool,
+    pub frame_rate_hz: f64,
+    /// Foxglove WebSocket address (port 0: any); `None`: no live view.
+    pub ws: Option<SocketAddr>,
+    /// MCAP recording path; `None`: no recording.
+    pub record: Option<PathBuf>,
+    /// Kill the controller at this simulated time, s (the watchdog test).
+    pub kill_controller_at_s: Option<f64>,
+}
+
+impl DemoConfig {
+    /// The triangle with the default gains, seed 0, faster than real time.
+    pub fn new(formation: &str, gains: &str, seed: u64) -> Self {
+        Self {
+            formation: formation.to_owned(),
+            gains: gains.to_owned(),
+            duration_s: None,
+            seed,
+            realtime: false,
+            frame_rate_hz: DEFAULT_FRAME_RATE_HZ,
+            ws: None,
+            record: None,
+            kill_controller_at_s: None,
+        }
+    }
+
+    /// The simulated duration this run uses, s.
+    pub fn duration_s(&self) -> f64 {
+        self.duration_s
+            .unwrap_or_else(|| default_duration_s(&self.formation, &self.gains))
+    }
+}
+
+/// Simulated seconds a formation needs to form and settle: the approach,
+/// the virtual points' travel (at most 600 mm at 20 px/s ≈ 64 mm/s) and
+/// settling; the paper's gains (K1 = 0.1/s) converge ten times slower.
+pub fn default_duration_s(formation: &str, gains: &str) -> f64 {
+    let base = match formation {
+        "square" => 25.0,
+        _ => 30.0,
+    };
+    if gains == "paper" { 2.0 * base } else { base }
+}
+
+/// Everything a run produced, for the summary and the report.
+#[derive(Debug, Clone)]
+pub struct DemoOutcome {
+    pub config: DemoConfig,
+    pub duration_s: f64,
+    pub formation: Formation,
+    pub gains: GainSet,
+    pub controller_config: ControllerConfig,
+    pub world_config: WorldConfig,
+    pub starts: Vec<(RobotId, BedPose)>,
+    pub world: WorldLog,
+    pub controller: ControllerLog,
+    pub pipeline: PipelineReport,
+    /// The simulator's state at the end.
+    pub final_status: SimStatus,
+    pub ws_port: Option<u16>,
+    pub wall_time_s: f64,
+    /// The run hit its wall-clock bound and was stopped early.
+    pub timed_out: bool,
+}
+
+fn check(name: &'static str, ok: bool, problem: impl FnOnce() -> String) -> Result<()> {
+    if ok {
+        Ok(())
+    } else {
+        Err(Error::Setting {
+            name,
+            problem: problem(),
+        })
+    }
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Runs the demo to its end and returns what happened.
+pub fn run(config: &DemoConfig) -> Result<DemoOutcome> {
+    let started = Instant::now();
+    let duration_s = config.duration_s();
+    check(
+        "duration",
+        duration_s.is_finite() && duration_s > 0.0 && duration_s <= MAX_DURATION_S,
+        || format!("{duration_s} s is not in (0, {MAX_DURATION_S}] s"),
+    )?;
+    check(
+        "fps",
+        config.frame_rate_hz.is_finite() && config.frame_rate_hz >= 1.0,
+        || format!("{} Hz is not a frame rate ≥ 1 Hz", config.frame_rate_hz),
+    )?;
+    if let Some(k) = config.kill_controller_at_s {
+        check("kill-controller-at", k.is_finite() && k >= 0.0, || {
+            format!("{k} s is not a time ≥ 0")
+        })?;
+    }
+    let formation = Formation::preset(&config.formation)?;
+    let gains = GainSet::preset(&config.gains)?;
+    let period_ns = (NS_PER_S / config.frame_rate_hz).round() as Nanos;
+    let controller_config = ControllerConfig {
+        gains,
+        // Every frame gets a command batch: the capture times are one period
+        // apart, so any interval below it will do.
+        command_interval_ns: period_ns / 2,
+        ..ControllerConfig::default()
+    };
+
+    // The bed, its robots and the camera.
+    let render = RenderConfig::profile(Profile::Realistic);
+    let world_config = WorldConfig::default();
+    let camera = render.camera;
+    let ids = formation.robots();
+    let poses = random_poses(
+        ids.len(),
+        config.seed,
+        &world_config,
+        &render,
+        START_CLEARANCE_MM,
+        START_MARGIN_PX,
+    )?;
+    let starts: Vec<(RobotId, BedPose)> = ids.iter().copied().zip(poses).collect();
+    let pacing = if config.realtime {
+        SimPacing::RealTime
+    } else {
+        SimPacing::Lockstep {
+            timeout: LOCKSTEP_TIMEOUT,
+        }
+    };
+    let sim = SimSource::from_config(
+        SimConfig {
+            world: world_config,
+            render: render.clone(),
+            frame_rate_hz: config.frame_rate_hz,
+            seed: config.seed,
+        },
+        &starts,
+        Profile::Realistic.name(),
+        SocketAddr::from(([127, 0, 0, 1], 0)),
+        pacing,
+    )?;
+    let command_addr = sim.command_addr()?;
+    let end_ns = (duration_s * NS_PER_S).round() as Nanos;
+    let source = LoggedSimSource::new(sim, end_ns);
+    let world_log = source.log();
+    let status = source.status();
+
+    // The tracking daemon: robots named after their ids, at their starts, so
+    // the tracker gives each the id the world and the formation use.
+    let detector = Detector::new(camera, render.pad, DetectorConfig::default())?;
+    let specs: Vec<RobotSpec> = starts
+        .iter()
+        .map(|(id, pose)| RobotSpec {
+            name: format!("robot {id}"),
+            start: Some(pose.position()),
+        })
+        .collect();
+    let tracker = Tracker::new(TrackerConfig::default(), &specs)?;
+
+    let mut sinks: Vec<Box<dyn FrameSink>> = Vec::new();
+    let mut live = None;
+    let mut ws_port = None;
+    if let Some(addr) = config.ws {
+        let sink = FoxgloveSink::start(addr, camera, DEFAULT_IMAGE_RATE_HZ)?;
+        live = Some(sink.context());
+        ws_port = sink.port();
+        sinks.push(Box::new(sink));
+    }
+    let mut record = None;
+    if let Some(path) = &config.record {
+        let (sender, receiver) = sync_channel(RECORD_QUEUE);
+        let settings = BTreeMap::from([
+            ("command".to_owned(), "padtrack demo".to_owned()),
+            ("formation".to_owned(), config.formation.clone()),
+            ("gains".to_owned(), config.gains.clone()),
+            ("seed".to_owned(), config.seed.to_string()),
+            ("duration_s".to_owned(), duration_s.to_string()),
+            ("source".to_owned(), "sim:realistic".to_owned()),
+        ]);
+        let calibration = Calibration {
+            pad: render.pad,
+            robots: specs.clone(),
+            ..Calibration::default()
+        };
+        let sink = RecordSink::create(
+            path,
+            ImageOutput::Compressed(CompressedFormat::Jpeg),
+            camera,
+            calibration,
+            settings,
+            Rotation::default(),
+        )?;
+        sinks.push(Box::new(DemoRecordSink::new(sink, receiver)));
+        record = Some(sender);
+    }
+
+    let node = ControlNode::start(
+        ControlNodeConfig {
+            formation: formation.clone(),
+            controller: controller_config,
+            start_ns: 0,
+            kill_at_ns: config
+                .kill_controller_at_s
+                .map(|k| (k * NS_PER_S).round() as Nanos),
+        },
+        command_addr,
+        record,
+        live,
+    )?;
+    let pipeline = Pipeline::start(
+        Box::new(source),
+        Tracking { detector, tracker },
+        sinks,
+        PipelineConfig {
+            destinations: vec![node.pose_addr()],
+            // A simulated camera does not come back after an error.
+            retry_source: false,
+            ..PipelineConfig::default()
+        },
+    )?;
+    let wall_bound = Duration::from_secs_f64(duration_s * WALL_FACTOR) + WALL_SLACK;
+    let mut timed_out = false;
+    while !pipeline.is_finished() {
+        if started.elapsed() > wall_bound {
+            timed_out = true;
+            tracing::error!("the demo took longer than {wall_bound:?}; stopping it");
+            break;
+        }
+        std::thread::sleep(POLL);
+    }
+    // Tracking is done: let the controller answer the last datagram, then
+    // finish the sinks (the recorder writes the controller's last messages).
+    let controller = node.finish()?;
+    let report = pipeline.join();
+    let world = lock(&world_log).clone();
+    let final_status = lock(&status).clone();
+    Ok(DemoOutcome {
+        config: config.clone(),
+        duration_s,
+        formation,
+        gains,
+        controller_config,
+        world_config,
+        starts,
+        world,
+        controller,
+        pipeline: report,
+        final_status,
+        ws_port,
+        wall_time_s: started.elapsed().as_secs_f64(),
+        timed_out,
+    })
+}
+
+/// Name of the recording under the output directory.
+pub const MCAP_NAME: &str = "demo.mcap";
+/// Name of the summary under the output directory.
+pub const SUMMARY_NAME: &str = "summary.json";
+/// Name of the report under the output directory.
+pub const REPORT_NAME: &str = "report.html";
+
+/// Writes `summary.json` and `report.html` into `dir`; returns the summary.
+pub fn write_outputs(outcome: &DemoOutcome, dir: &std::path::Path) -> Result<summary::Summary> {
+    let summary = summary::Summary::from_outcome(outcome);
+    let json = serde_json::to_string_pretty(&summary)
+        .map_err(|e| Error::Report(format!("encoding the summary: {e}")))?;
+    let path = dir.join(SUMMARY_NAME);
+    std::fs::write(&path, json + "\n")
+        .map_err(|e| Error::io(format!("writing {}", path.display()), e))?;
+    let html = report::render_html(outcome, &summary)?;
+    let path = dir.join(REPORT_NAME);
+    std::fs::write(&path, html).map_err(|e| Error::io(format!("writing {}", path.display()), e))?;
+    Ok(summary)
+}

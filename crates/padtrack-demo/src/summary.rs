@@ -1,0 +1,389 @@
+//! The final numbers of a run (`summary.json`).
+//!
+//! Contract fields (issue 9): `formation`, `gains`, `robots` [{`id`,
+//! `final_error_mm`, `stalls`, `max_wheel_speed_mps`}],
+//! `formation_rms_error_mm`, `settle_time_s`, `frames`, `dropped_frames`,
+//! `latency_p99_ms`; the rest are extras.
+//!
+//! Everything except `latency_p99_ms` and the `timing` object comes from
+//! simulated time and the simulator's truth, so a lockstep run with the
+//! same seed gives the same summary bit for bit; `latency_p99_ms` and
+//! `timing` are wall-clock measurements of this machine.
+//!
+//! Definitions:
+//! - a robot's error is the distance from its true position to its vertex
+//!   (where its virtual point ends); the formation error at a time is the
+//!   RMS over the robots;
+//! - `settle_time_s`: the first capture time from which every robot stays
+//!   within `formed_bound_mm` = V_min/K1 + [`FORMED_MARGIN_MM`] of its
+//!   vertex to the end (null when the run ends unsettled);
+//! - `id_mismatches`: datagram poses that lie nearer another robot's true
+//!   position than their own, or farther than [`ID_MATCH_MM`] from it.
+
+use std::collections::HashMap;
+
+use padtrack_sim::{Stopped, WorldEvent};
+use padtrack_types::{BedPoint, Nanos, RobotId, StepperCommand};
+use serde::Serialize;
+
+use crate::{DemoOutcome, FORMED_MARGIN_MM};
+
+/// A tracked pose farther than this from its robot's truth counts as a
+/// wrong identity, mm (far above the tracker's sub-millimetre error).
+pub const ID_MATCH_MM: f64 = 50.0;
+const NS_PER_S: f64 = 1e9;
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RobotSummary {
+    pub id: u32,
+    pub final_error_mm: Option<f64>,
+    pub stalls: u64,
+    pub max_wheel_speed_mps: f64,
+    pub vertex_mm: Option<[f64; 2]>,
+    pub final_pose: [f64; 3],
+    pub start_pose: [f64; 3],
+    pub watchdog_stops: u64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GainsSummary {
+    pub name: String,
+    pub k1: f64,
+    pub k2: f64,
+    pub k3: f64,
+}
+
+/// What happened when the controller was killed.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct KillSummary {
+    pub killed_at_s: f64,
+    /// World time of the last command any robot received, s.
+    pub last_command_s: Option<f64>,
+    pub watchdog_s: f64,
+    /// Robots stopped by their watchdog after the kill.
+    pub robots_stopped_by_watchdog: Vec<u32>,
+    /// Longest time from a robot's last command to its watchdog stop, s.
+    pub slowest_stop_after_last_command_s: Option<f64>,
+    /// Every robot at rest at the end, and every stop within the watchdog
+    /// time of the last command (plus one world step).
+    pub all_stopped_within_watchdog: bool,
+}
+
+/// Wall-clock figures of this machine (not repeatable).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TimingSummary {
+    pub wall_time_s: f64,
+    pub speed_vs_real_time: f64,
+    pub latency_p50_ms: f64,
+    pub latency_max_ms: f64,
+    pub latency_samples: usize,
+    pub sink_dropped: Vec<(String, u64)>,
+    pub recorder_messages_dropped: u64,
+    pub lockstep_timeouts: u64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    pub formation: String,
+    pub gains: String,
+    pub robots: Vec<RobotSummary>,
+    pub formation_rms_error_mm: Option<f64>,
+    pub settle_time_s: Option<f64>,
+    pub frames: u64,
+    pub dropped_frames: u64,
+    pub latency_p99_ms: f64,
+    // Extras.
+    pub seed: u64,
+    pub duration_s: f64,
+    pub frame_rate_hz: f64,
+    pub realtime: bool,
+    pub gain_set: GainsSummary,
+    /// V_min/K1, mm.
+    pub dead_zone_mm: f64,
+    pub formed_bound_mm: f64,
+    pub formed: bool,
+    pub frames_processed: u64,
+    pub frames_failed: u64,
+    pub datagrams_received: u64,
+    pub datagrams_lost: u64,
+    pub command_batches: u64,
+    pub commands_accepted: u64,
+    pub commands_malformed: u64,
+    pub id_mismatches: u64,
+    pub frames_with_all_robots: u64,
+    pub stalls: u64,
+    pub contacts: u64,
+    pub edge_stops: u64,
+    pub watchdog_stops: u64,
+    pub controller_kill: Option<KillSummary>,
+    /// FNV-1a (64 bit) of every true pose of every frame (the bits of the
+    /// f64s): equal digests mean equal trajectories to the last digit.
+    pub trajectory_digest: String,
+    pub timed_out: bool,
+    pub timing: TimingSummary,
+}
+
+/// FNV-1a over 64-bit words.
+fn fnv1a(words: impl Iterator<Item = u64>) -> u64 {
+    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+    const PRIME: u64 = 0x0000_0100_0000_01b3;
+    let mut h = OFFSET;
+    for w in words {
+        for b in w.to_le_bytes() {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(PRIME);
+        }
+    }
+    h
+}
+
+fn secs(ns: Nanos) -> f64 {
+    ns as f64 / NS_PER_S
+}
+
+/// Each robot's distance to its vertex over time: (capture time s, per
+/// robot in `ids` order).
+pub fn error_series(outcome: &DemoOutcome) -> Vec<(f64, Vec<Option<f64>>)> {
+    let ids = outcome.formation.robots();
+    let vertex: HashMap<RobotId, BedPoint> =
+        outcome.controller.destinations.iter().copied().collect();
+    outcome
+        .world
+        .samples
+        .iter()
+        .map(|s| {
+            let errors = ids
+                .iter()
+                .map(|id| {
+                    let v = vertex.get(id)?;
+                    let r = s.robots.iter().find(|r| r.id == *id)?;
+                    Some(r.pose.position().distance(v))
+                })
+                .collect();
+            (secs(s.capture_ns), errors)
+        })
+        .collect()
+}
+
+/// RMS of the known errors.
+pub fn rms(errors: &[Option<f64>]) -> Option<f64> {
+    let known: Vec<f64> = errors.iter().flatten().copied().collect();
+    if known.is_empty() || known.len() < errors.len() {
+        return None;
+    }
+    Some((known.iter().map(|e| e * e).sum::<f64>() / known.len() as f64).sqrt())
+}
+
+impl Summary {
+    pub fn from_outcome(outcome: &DemoOutcome) -> Self {
+        let gains = outcome.gains;
+        let wheels = outcome.controller_config.wheels;
+        let dead_zone_mm = wheels.v_min_mm_s / gains.k1;
+        let formed_bound_mm = dead_zone_mm + FORMED_MARGIN_MM;
+        let ids = outcome.formation.robots();
+        let events = &outcome.world.events;
+        let count = |f: &dyn Fn(&WorldEvent) -> bool| events.iter().filter(|e| f(e)).count() as u64;
+
+        let series = error_series(outcome);
+        let last_errors = series.last().map(|(_, e)| e.clone()).unwrap_or_default();
+        let settle_time_s = {
+            let mut settle = None;
+            for (t, errors) in series.iter().rev() {
+                let inside = errors.iter().all(|e| e.is_some_and(|e| e <= formed_bound_mm));
+                if inside {
+                    settle = Some(*t);
+                } else {
+                    break;
+                }
+            }
+            settle
+        };
+
+        let last = outcome.world.samples.last();
+        let first_truth = outcome.world.samples.first();
+        let robots: Vec<RobotSummary> = ids
+            .iter()
+            .enumerate()
+            .map(|(i, &id)| {
+                let max_wheel_speed_mps = outcome
+                    .world
+                    .samples
+                    .iter()
+                    .flat_map(|s| s.robots.iter().filter(|r| r.id == id))
+                    .map(|r| r.left_m_s.abs().max(r.right_m_s.abs()))
+                    .fold(0.0, f64::max);
+                let pose_of = |s: Option<&crate::world_log::WorldSample>| {
+                    s.and_then(|s| s.robots.iter().find(|r| r.id == id))
+                        .map_or([f64::NAN; 3], |r| [r.pose.x_mm, r.pose.y_mm, r.pose.theta_rad])
+                };
+                let start = outcome
+                    .starts
+                    .iter()
+                    .find(|(r, _)| *r == id)
+                    .map(|(_, p)| [p.x_mm, p.y_mm, p.theta_rad]);
+                RobotSummary {
+                    id: id.0,
+                    final_error_mm: last_errors.get(i).copied().flatten(),
+                    stalls: count(&|e| matches!(e, WorldEvent::Stall { robot, .. } if *robot == id)),
+                    max_wheel_speed_mps,
+                    vertex_mm: outcome
+                        .controller
+                        .destinations
+                        .iter()
+                        .find(|(r, _)| *r == id)
+                        .map(|(_, p)| [p.x_mm, p.y_mm]),
+                    final_pose: pose_of(last),
+                    start_pose: start.unwrap_or_else(|| pose_of(first_truth)),
+                    watchdog_stops: count(
+                        &|e| matches!(e, WorldEvent::WatchdogStop { robot, .. } if *robot == id),
+                    ),
+                }
+            })
+            .collect();
+
+        // Identities: every received pose against the truth of its frame.
+        let truth: HashMap<Nanos, &crate::world_log::WorldSample> = outcome
+            .world
+            .samples
+            .iter()
+            .map(|s| (s.capture_ns, s))
+            .collect();
+        let mut id_mismatches = 0;
+        let mut frames_with_all_robots = 0;
+        for step in &outcome.controller.steps {
+            if ids.iter().all(|id| step.received.iter().any(|p| p.id == *id)) {
+                frames_with_all_robots += 1;
+            }
+            let Some(sample) = truth.get(&step.time_ns) else {
+                continue;
+            };
+            for received in &step.received {
+                let nearest = sample.robots.iter().min_by(|a, b| {
+                    let da = a.pose.position().distance(&received.pose.position());
+                    let db = b.pose.position().distance(&received.pose.position());
+                    da.total_cmp(&db)
+                });
+                let ok = nearest.is_some_and(|n| {
+                    n.id == received.id
+                        && n.pose.position().distance(&received.pose.position()) <= ID_MATCH_MM
+                });
+                if !ok {
+                    id_mismatches += 1;
+                }
+            }
+        }
+
+        let controller_kill = outcome.controller.killed_at_ns.map(|killed| {
+            let watchdog_ns = outcome.world_config.watchdog_ns;
+            let step_ns = outcome.world_config.step_ns;
+            let last_command = outcome
+                .final_status
+                .robots
+                .iter()
+                .filter_map(|r| r.last_command_ns)
+                .max();
+            let mut stopped = Vec::new();
+            let mut slowest: Option<Nanos> = None;
+            let mut within = true;
+            for r in &outcome.final_status.robots {
+                let stop = events.iter().find_map(|e| match e {
+                    WorldEvent::WatchdogStop { time_ns, robot }
+                        if *robot == r.id && *time_ns >= killed.saturating_sub(watchdog_ns) =>
+                    {
+                        Some(*time_ns)
+                    }
+                    _ => None,
+                });
+                let at_rest =
+                    r.left.command == StepperCommand::Stop && r.right.command == StepperCommand::Stop;
+                within &= at_rest;
+                if let Some(t) = stop {
+                    stopped.push(r.id.0);
+                    let after = t.saturating_sub(r.last_command_ns.unwrap_or(0));
+                    slowest = Some(slowest.map_or(after, |s| s.max(after)));
+                    within &= after <= watchdog_ns + step_ns;
+                    within &= r.stopped == Some(Stopped::Watchdog) || r.stopped.is_none();
+                }
+            }
+            KillSummary {
+                killed_at_s: secs(killed),
+                last_command_s: last_command.map(secs),
+                watchdog_s: secs(watchdog_ns),
+                robots_stopped_by_watchdog: stopped,
+                slowest_stop_after_last_command_s: slowest.map(secs),
+                all_stopped_within_watchdog: within,
+            }
+        });
+
+        let digest = fnv1a(outcome.world.samples.iter().flat_map(|s| {
+            s.robots.iter().flat_map(|r| {
+                [
+                    r.pose.x_mm.to_bits(),
+                    r.pose.y_mm.to_bits(),
+                    r.pose.theta_rad.to_bits(),
+                ]
+            })
+        }));
+
+        let health = &outcome.pipeline.health;
+        let formation_rms_error_mm = rms(&last_errors);
+        let formed = robots
+            .iter()
+            .all(|r| r.final_error_mm.is_some_and(|e| e <= formed_bound_mm));
+        let stalls = count(&|e| matches!(e, WorldEvent::Stall { .. }));
+        let frames = outcome.world.samples.len() as u64;
+        Summary {
+            formation: outcome.formation.name.clone(),
+            gains: outcome.config.gains.clone(),
+            robots,
+            formation_rms_error_mm,
+            settle_time_s,
+            frames,
+            dropped_frames: health.frames_dropped,
+            latency_p99_ms: health.total_latency.p99_ms,
+            seed: outcome.config.seed,
+            duration_s: outcome.duration_s,
+            frame_rate_hz: outcome.config.frame_rate_hz,
+            realtime: outcome.config.realtime,
+            gain_set: GainsSummary {
+                name: outcome.config.gains.clone(),
+                k1: gains.k1,
+                k2: gains.k2,
+                k3: gains.k3,
+            },
+            dead_zone_mm,
+            formed_bound_mm,
+            formed,
+            frames_processed: health.frames_processed,
+            frames_failed: health.frames_failed,
+            datagrams_received: outcome.controller.datagrams,
+            datagrams_lost: outcome.controller.datagrams_lost,
+            command_batches: outcome.controller.steps.len() as u64,
+            commands_accepted: outcome.world.commands_accepted,
+            commands_malformed: outcome.world.commands_malformed,
+            id_mismatches,
+            frames_with_all_robots,
+            stalls,
+            contacts: count(&|e| matches!(e, WorldEvent::Contact { .. })),
+            edge_stops: count(&|e| matches!(e, WorldEvent::EdgeStop { .. })),
+            watchdog_stops: count(&|e| matches!(e, WorldEvent::WatchdogStop { .. })),
+            controller_kill,
+            trajectory_digest: format!("{digest:016x}"),
+            timed_out: outcome.timed_out,
+            timing: TimingSummary {
+                wall_time_s: outcome.wall_time_s,
+                speed_vs_real_time: if outcome.wall_time_s > 0.0 {
+                    outcome.duration_s / outcome.wall_time_s
+                } else {
+                    0.0
+                },
+                latency_p50_ms: health.total_latency.p50_ms,
+                latency_max_ms: health.total_latency.max_ms,
+                latency_samples: outcome.pipeline.latency_samples_ms.len(),
+                sink_dropped: health.sink_dropped.clone(),
+                recorder_messages_dropped: outcome.controller.record_dropped,
+                lockstep_timeouts: outcome.world.lockstep_timeouts,
+            },
+        }
+    }
+}

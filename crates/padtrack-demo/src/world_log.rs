@@ -1,0 +1,147 @@
+//! The simulated bed as the demo's frame source: padtrack-server's
+//! [`SimSource`] (robots listening for wheel commands on UDP), ended at a
+//! fixed simulated time, with the ground truth of every frame logged for
+//! the report (true poses, actual wheel speeds, the world's events).
+//!
+//! Ending the source at a simulated time, not on a wall-clock signal, makes
+//! the number of frames, and so the whole run, repeatable.
+
+use std::sync::{Arc, Mutex};
+
+use padtrack_server::Result as ServerResult;
+use padtrack_server::sim_source::{SimSource, SimStatus};
+use padtrack_server::source::FrameSource;
+use padtrack_sim::{Stopped, WorldEvent};
+use padtrack_types::{BedPose, Frame, Nanos, RobotId};
+use serde::Serialize;
+
+/// One robot in one frame, as the world knows it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RobotTruthSample {
+    pub id: RobotId,
+    /// True pose at the frame's capture time (mid-exposure).
+    pub pose: BedPose,
+    /// Actual wheel speeds at the end of the exposure, m/s (signed).
+    pub left_m_s: f64,
+    pub right_m_s: f64,
+    pub stalled: bool,
+    pub stopped: Option<Stopped>,
+}
+
+/// One frame's truth.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct WorldSample {
+    pub seq: u64,
+    pub capture_ns: Nanos,
+    pub robots: Vec<RobotTruthSample>,
+}
+
+/// What the world logged over the run.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct WorldLog {
+    pub samples: Vec<WorldSample>,
+    pub events: Vec<WorldEvent>,
+    pub lockstep_timeouts: u64,
+    pub commands_accepted: u64,
+    pub commands_malformed: u64,
+    pub commands_stale: u64,
+}
+
+/// A [`SimSource`] that ends after `end_ns` of simulated time and logs
+/// the truth of every frame into a shared [`WorldLog`].
+pub struct LoggedSimSource {
+    inner: SimSource,
+    status: Arc<Mutex<SimStatus>>,
+    log: Arc<Mutex<WorldLog>>,
+    end_ns: Nanos,
+}
+
+impl std::fmt::Debug for LoggedSimSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LoggedSimSource")
+            .field("end_ns", &self.end_ns)
+            .finish_non_exhaustive()
+    }
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+impl LoggedSimSource {
+    pub fn new(inner: SimSource, end_ns: Nanos) -> Self {
+        let status = inner.status();
+        Self {
+            inner,
+            status,
+            log: Arc::new(Mutex::new(WorldLog::default())),
+            end_ns,
+        }
+    }
+
+    /// The log, filled as frames are rendered.
+    pub fn log(&self) -> Arc<Mutex<WorldLog>> {
+        Arc::clone(&self.log)
+    }
+
+    /// The simulator's live status (robots, events, command counters).
+    pub fn status(&self) -> Arc<Mutex<SimStatus>> {
+        Arc::clone(&self.status)
+    }
+}
+
+impl FrameSource for LoggedSimSource {
+    fn next_frame(&mut self) -> ServerResult<Option<Frame>> {
+        let sim = self.inner.simulation();
+        if sim.capture_ns(sim.next_seq()) > self.end_ns {
+            return Ok(None);
+        }
+        let Some(frame) = self.inner.next_frame()? else {
+            return Ok(None);
+        };
+        let status = lock(&self.status);
+        let truth_poses: Vec<(RobotId, BedPose)> = status
+            .truth
+            .as_ref()
+            .map(|t| t.robots.iter().map(|r| (r.id, r.pose)).collect())
+            .unwrap_or_default();
+        let robots = status
+            .robots
+            .iter()
+            .map(|r| RobotTruthSample {
+                id: r.id,
+                pose: truth_poses
+                    .iter()
+                    .find(|(id, _)| *id == r.id)
+                    .map_or(r.pose, |(_, p)| *p),
+                left_m_s: r.left.speed_m_s(),
+                right_m_s: r.right.speed_m_s(),
+                stalled: r.left.stalled || r.right.stalled,
+                stopped: r.stopped,
+            })
+            .collect();
+        let mut log = lock(&self.log);
+        log.samples.push(WorldSample {
+            seq: frame.meta.seq,
+            capture_ns: frame.meta.capture_ns,
+            robots,
+        });
+        let seen = log.events.len();
+        if status.events.len() > seen {
+            log.events.extend_from_slice(&status.events[seen..]);
+        }
+        log.lockstep_timeouts = status.lockstep_timeouts;
+        log.commands_accepted = status.commands_accepted;
+        log.commands_malformed = status.commands_malformed;
+        log.commands_stale = status.commands_stale;
+        Ok(Some(frame))
+    }
+
+    fn describe(&self) -> String {
+        self.inner.describe()
+    }
+
+    fn frame_rate_hz(&self) -> Option<f64> {
+        self.inner.frame_rate_hz()
+    }
+}

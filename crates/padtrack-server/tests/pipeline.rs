@@ -1,0 +1,194 @@
+//! The live pipeline on a simulated camera: poses reach a UDP client, a
+//! failing source is retried, a slow sink never stalls tracking.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::Duration;
+
+use padtrack_geometry::PadGeometry;
+use padtrack_server::client::PoseClient;
+use padtrack_server::pipeline::{FrameSink, Pipeline, PipelineConfig, SinkItem, Tracking};
+use padtrack_server::sim_source::{SimPacing, SimSource};
+use padtrack_server::source::FrameSource;
+use padtrack_server::{Error, Result};
+use padtrack_sim::{Profile, RenderConfig, SimConfig};
+use padtrack_types::{BedPose, Frame, RobotId};
+use padtrack_vision::{Detector, DetectorConfig, Tracker, TrackerConfig};
+
+const ROBOT_POSES: [(f64, f64, f64); 2] = [(700.0, 600.0, 0.3), (1700.0, 1100.0, -2.0)];
+
+fn sim_source(frames_per_s: f64) -> (SimSource, padtrack_geometry::Camera) {
+    let render = RenderConfig::profile(Profile::Realistic);
+    let camera = render.camera;
+    let config = SimConfig {
+        render,
+        frame_rate_hz: frames_per_s,
+        seed: 7,
+        ..SimConfig::default()
+    };
+    let robots: Vec<(RobotId, BedPose)> = ROBOT_POSES
+        .iter()
+        .enumerate()
+        .map(|(i, &(x, y, t))| (RobotId(i as u32 + 1), BedPose::new(x, y, t)))
+        .collect();
+    let source = SimSource::from_config(
+        config,
+        &robots,
+        "realistic",
+        "127.0.0.1:0".parse().unwrap(),
+        SimPacing::FlatOut,
+    )
+    .unwrap();
+    (source, camera)
+}
+
+fn tracking(camera: padtrack_geometry::Camera) -> Tracking {
+    Tracking {
+        detector: Detector::new(camera, PadGeometry::default(), DetectorConfig::default()).unwrap(),
+        tracker: Tracker::new(TrackerConfig::default(), &[]).unwrap(),
+    }
+}
+
+/// A source of `frames` frames that fails `failures` times in the middle.
+struct FlakySource {
+    inner: SimSource,
+    produced: u32,
+    frames: u32,
+    fail_after: u32,
+    failures_left: u32,
+    reopened: Arc<AtomicU32>,
+}
+
+impl FrameSource for FlakySource {
+    fn next_frame(&mut self) -> Result<Option<Frame>> {
+        if self.produced >= self.frames {
+            return Ok(None);
+        }
+        if self.produced == self.fail_after && self.failures_left > 0 {
+            self.failures_left -= 1;
+            return Err(Error::Source("camera unplugged".into()));
+        }
+        self.produced += 1;
+        self.inner.next_frame()
+    }
+
+    fn describe(&self) -> String {
+        "flaky".into()
+    }
+
+    fn reopen(&mut self) -> Result<()> {
+        self.reopened.fetch_add(1, Ordering::SeqCst);
+        Ok(())
+    }
+}
+
+/// A sink that takes far longer per frame than tracking does.
+struct SlowSink {
+    seen: Arc<AtomicU32>,
+}
+
+impl FrameSink for SlowSink {
+    fn name(&self) -> String {
+        "slow".into()
+    }
+
+    fn consume(&mut self, _item: &SinkItem) -> Result<()> {
+        std::thread::sleep(Duration::from_millis(20));
+        self.seen.fetch_add(1, Ordering::SeqCst);
+        Ok(())
+    }
+
+    fn finish(self: Box<Self>) -> Result<()> {
+        Ok(())
+    }
+}
+
+#[test]
+fn poses_reach_a_udp_client_with_ids_and_sequence() {
+    let (source, camera) = sim_source(50.0);
+    let mut client = PoseClient::bind("127.0.0.1:0".parse().unwrap()).unwrap();
+    let config = PipelineConfig {
+        destinations: vec![client.local_addr().unwrap()],
+        // Every frame processed: the test asserts on each one.
+        frame_queue: 64,
+        ..PipelineConfig::default()
+    };
+    let source = FlakySource {
+        inner: source,
+        produced: 0,
+        frames: 30,
+        fail_after: 10,
+        failures_left: 2,
+        reopened: Arc::new(AtomicU32::new(0)),
+    };
+    let reopened = Arc::clone(&source.reopened);
+    let config = PipelineConfig {
+        retry_initial: Duration::from_millis(5),
+        ..config
+    };
+    let pipeline = Pipeline::start(Box::new(source), tracking(camera), Vec::new(), config).unwrap();
+    let mut datagrams = Vec::new();
+    for _ in 0..200 {
+        match client.recv_timeout(Duration::from_secs(5)).unwrap() {
+            Some(d) => {
+                datagrams.push(d);
+                if datagrams.len() == 30 {
+                    break;
+                }
+            }
+            None => break,
+        }
+    }
+    let report = pipeline.run_to_end();
+    assert_eq!(datagrams.len(), 30, "{:?}", report.health);
+    for (i, d) in datagrams.iter().enumerate() {
+        assert_eq!(d.seq, i as u64);
+        assert_eq!(d.robots.len(), 2, "frame {i}: {:?}", d.robots);
+    }
+    let first_ids: Vec<u32> = datagrams[0].robots.iter().map(|r| r.id).collect();
+    for d in &datagrams {
+        let mut ids: Vec<u32> = d.robots.iter().map(|r| r.id).collect();
+        ids.sort_unstable();
+        let mut expected = first_ids.clone();
+        expected.sort_unstable();
+        assert_eq!(ids, expected, "identities stay stable");
+    }
+    assert_eq!(report.health.source_errors, 2);
+    assert_eq!(reopened.load(Ordering::SeqCst), 2);
+    assert_eq!(report.health.frames_processed, 30);
+    assert_eq!(client.stats.sequence.lost, 0);
+}
+
+#[test]
+fn a_slow_sink_drops_its_oldest_items_and_never_stalls_tracking() {
+    let (source, camera) = sim_source(500.0);
+    let source = FlakySource {
+        inner: source,
+        produced: 0,
+        frames: 60,
+        fail_after: u32::MAX,
+        failures_left: 0,
+        reopened: Arc::new(AtomicU32::new(0)),
+    };
+    let seen = Arc::new(AtomicU32::new(0));
+    let sink = SlowSink {
+        seen: Arc::clone(&seen),
+    };
+    let config = PipelineConfig {
+        frame_queue: 64,
+        sink_queue: 2,
+        ..PipelineConfig::default()
+    };
+    let pipeline = Pipeline::start(
+        Box::new(source),
+        tracking(camera),
+        vec![Box::new(sink)],
+        config,
+    )
+    .unwrap();
+    let report = pipeline.run_to_end();
+    assert_eq!(report.health.frames_processed, 60);
+    let dropped: u64 = report.health.sink_dropped.iter().map(|(_, n)| n).sum();
+    assert!(dropped > 0, "the slow sink must have dropped frames");
+    assert_eq!(u64::from(seen.load(Ordering::SeqCst)) + dropped, 60);
+}

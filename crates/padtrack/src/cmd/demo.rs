@@ -1,0 +1,174 @@
+//! `padtrack demo [--formation triangle|square] [--gains default|paper]
+//! [--duration S] [--seed N] [--out DIR] [--realtime] [--ws ADDR]`: the
+//! formation loop closed end to end (padtrack-demo): simulated bed and
+//! camera, tracking daemon, formation controller and robot link over
+//! loopback UDP, a Foxglove live view, and under --out the MCAP recording,
+//! report.html and summary.json.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use padtrack_demo::{DEFAULT_FRAME_RATE_HZ, DemoConfig, MCAP_NAME, REPORT_NAME, SUMMARY_NAME};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Formation: triangle (3 robots) or square (4 robots).
+    #[arg(long, value_name = "NAME", default_value = "triangle")]
+    formation: String,
+    /// Gain set: default (K1 = 1/s, 16 mm dead zone) or paper (K1 = 0.1/s).
+    #[arg(long, value_name = "SET", default_value = "default")]
+    gains: String,
+    /// Simulated seconds (default: 30 for the triangle, 25 for the square,
+    /// twice that with the paper's gains).
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    /// Seed of the start poses, motor gain errors and camera noise.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    seed: u64,
+    /// Output directory (default: recordings/demo-<formation>-<seed>/).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Pace the camera at wall-clock speed (for watching in Foxglove);
+    /// default: lockstep, faster than real time and repeatable.
+    #[arg(long)]
+    realtime: bool,
+    /// Foxglove WebSocket address (port 0: any free port).
+    #[arg(long, value_name = "ADDR", default_value = "127.0.0.1:8765")]
+    ws: SocketAddr,
+    /// No Foxglove WebSocket server.
+    #[arg(long)]
+    no_ws: bool,
+    /// No MCAP recording (report and summary only).
+    #[arg(long)]
+    no_record: bool,
+    /// Camera frame rate, Hz.
+    #[arg(long, value_name = "HZ", default_value_t = DEFAULT_FRAME_RATE_HZ)]
+    fps: f64,
+    /// Kill the controller at this simulated time, s: the robots' watchdog
+    /// must stop them (the run reports how fast).
+    #[arg(long, value_name = "S")]
+    kill_controller_at: Option<f64>,
+}
+
+pub fn run(args: Args) -> Result<ExitCode> {
+    if !["triangle", "square"].contains(&args.formation.as_str()) {
+        bail!(
+            "--formation {}: unknown formation (expected triangle or square)",
+            args.formation
+        );
+    }
+    if !["default", "paper"].contains(&args.gains.as_str()) {
+        bail!(
+            "--gains {}: unknown gain set (expected default or paper)",
+            args.gains
+        );
+    }
+    if let Some(d) = args.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        bail!("--duration {d}: expected a positive number of seconds");
+    }
+    if !(args.fps.is_finite() && args.fps >= 1.0) {
+        bail!("--fps {}: expected a frame rate of at least 1 Hz", args.fps);
+    }
+    if let Some(k) = args.kill_controller_at
+        && !(k.is_finite() && k >= 0.0)
+    {
+        bail!("--kill-controller-at {k}: expected a time ≥ 0 s");
+    }
+    let out = args.out.clone().unwrap_or_else(|| {
+        PathBuf::from(format!("recordings/demo-{}-{}", args.formation, args.seed))
+    });
+    std::fs::create_dir_all(&out)
+        .with_context(|| format!("--out {}: cannot create the directory", out.display()))?;
+    let mcap = out.join(MCAP_NAME);
+    let config = DemoConfig {
+        duration_s: args.duration,
+        realtime: args.realtime,
+        frame_rate_hz: args.fps,
+        ws: (!args.no_ws).then_some(args.ws),
+        record: (!args.no_record).then(|| mcap.clone()),
+        kill_controller_at_s: args.kill_controller_at,
+        ..DemoConfig::new(&args.formation, &args.gains, args.seed)
+    };
+    println!(
+        "padtrack demo: {} formation, {} gains, seed {}, {} s simulated {}",
+        config.formation,
+        config.gains,
+        config.seed,
+        config.duration_s(),
+        if config.realtime {
+            "in real time"
+        } else {
+            "faster than real time (lockstep)"
+        }
+    );
+    let outcome = padtrack_demo::run(&config).context("the demo failed")?;
+    if let Some(port) = outcome.ws_port {
+        println!(
+            "  live view was on ws://{}:{port} (Foxglove: Open connection → Foxglove WebSocket)",
+            args.ws.ip()
+        );
+    }
+    let summary = padtrack_demo::write_outputs(&outcome, &out)?;
+    let errors: Vec<String> = summary
+        .robots
+        .iter()
+        .map(|r| {
+            r.final_error_mm
+                .map_or_else(|| format!("{}: —", r.id), |e| format!("{}: {e:.1} mm", r.id))
+        })
+        .collect();
+    println!(
+        "  formation {}: RMS error {} mm (robots {}), bound {:.1} mm; settled {}",
+        if summary.formed { "formed" } else { "NOT formed" },
+        summary
+            .formation_rms_error_mm
+            .map_or_else(|| "—".to_owned(), |e| format!("{e:.1}")),
+        errors.join(", "),
+        summary.formed_bound_mm,
+        summary
+            .settle_time_s
+            .map_or_else(|| "never".to_owned(), |t| format!("at {t:.1} s")),
+    );
+    println!(
+        "  {} frames, {} dropped, tracker latency p99 {:.2} ms, {} stalls, {} contacts, {} edge stops, wall time {:.1} s",
+        summary.frames,
+        summary.dropped_frames,
+        summary.latency_p99_ms,
+        summary.stalls,
+        summary.contacts,
+        summary.edge_stops,
+        summary.timing.wall_time_s
+    );
+    if let Some(kill) = &summary.controller_kill {
+        println!(
+            "  controller killed at {:.2} s: robots {:?} stopped by their watchdog, slowest {} s after its last command (watchdog {} s): {}",
+            kill.killed_at_s,
+            kill.robots_stopped_by_watchdog,
+            kill.slowest_stop_after_last_command_s
+                .map_or_else(|| "—".to_owned(), |s| format!("{s:.3}")),
+            kill.watchdog_s,
+            if kill.all_stopped_within_watchdog {
+                "all stopped in time"
+            } else {
+                "NOT all stopped in time"
+            }
+        );
+    }
+    println!("  files in {}:", out.display());
+    if config.record.is_some() {
+        println!(
+            "    {}  (open in Foxglove: File → Open local file)",
+            mcap.display()
+        );
+    }
+    println!(
+        "    {}  (open in a browser)",
+        out.join(REPORT_NAME).display()
+    );
+    println!("    {}", out.join(SUMMARY_NAME).display());
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,278 @@
+//! `padtrack record --source SOURCE --out FILE.mcap [--duration S]
+//! [--frames N] [--compress jpeg|png] [--jsonl FILE]`: video and
+//! live-tracked poses into one Foxglove-ready MCAP file.
+//!
+//! Sources: `sim:PROFILE` (padtrack-sim's bed and camera, PROFILE one of
+//! ideal, realistic, paper; `--robots`, `--seed` and `--realtime` shape
+//! it; the robots drive gentle arcs). Cameras come with the daemon.
+//!
+//! Without `--duration` or `--frames` the recording runs until SIGINT or
+//! SIGTERM; either signal ends it cleanly (summary and indexes written).
+//! Chunks are flushed to the file as they fill (and at least every
+//! [`FLUSH_EVERY_NS`]), so a hard kill loses only the chunk being written.
+//! `--jsonl` writes the live poses in `replay --jsonl`'s format.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use padtrack_geometry::{Calibration, Camera};
+use padtrack_mcap::writer::{self, ImageOutput, RecordingOptions, RecordingWriter};
+use padtrack_mcap::{CompressedFormat, OpenCvCodec};
+use padtrack_sim::world::WorldConfig;
+use padtrack_sim::{Profile, RenderConfig, SimConfig, Simulation, quantise_speed, random_poses};
+use padtrack_types::{ImageBgr8, RobotId, WheelCommand};
+
+use super::common::CalibrationArgs;
+use super::replay::{Pipeline, TrackingArgs, jsonl_line, open_jsonl};
+
+/// Finish the current chunk at least this often (simulated or capture
+/// time), ns: bounds what a hard kill can lose.
+pub const FLUSH_EVERY_NS: u64 = 1_000_000_000;
+/// Most frames one recording takes.
+const MAX_FRAMES: u64 = 100_000_000;
+/// Edge-to-edge clearance of the simulated robots' start poses, mm.
+const SIM_CLEARANCE_MM: f64 = 60.0;
+/// Start poses keep the pads this far inside the image, px.
+const SIM_MARGIN_PX: f64 = 40.0;
+/// Wheel speeds of the simulated robots' arcs, m/s (left, right; the
+/// second robot turns the other way, and so on).
+const SIM_ARC_SPEEDS_M_S: (f64, f64) = (0.045, 0.06);
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Frame source: `sim:PROFILE` (ideal, realistic, paper).
+    #[arg(long, value_name = "SOURCE")]
+    source: String,
+    /// Output recording.
+    #[arg(long, value_name = "FILE.mcap")]
+    out: PathBuf,
+    /// Stop after this many seconds of capture time.
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    /// Stop after this many frames.
+    #[arg(long, value_name = "N")]
+    frames: Option<u64>,
+    /// Store frames compressed (foxglove.CompressedImage) instead of raw bgr8.
+    #[arg(long, value_name = "FORMAT")]
+    compress: Option<CompressedFormat>,
+    /// Live poses as JSON lines (`-` for standard output).
+    #[arg(long, value_name = "FILE")]
+    jsonl: Option<PathBuf>,
+    /// `sim:` robots.
+    #[arg(long, value_name = "K", default_value_t = 3)]
+    robots: usize,
+    /// `sim:` seed (same seed, same frames).
+    #[arg(long, value_name = "S", default_value_t = 0)]
+    seed: u64,
+    /// `sim:` frame rate, Hz.
+    #[arg(long, value_name = "HZ", default_value_t = 25.0)]
+    fps: f64,
+    /// `sim:` pace frames at the frame rate like a camera (default: flat out).
+    #[arg(long)]
+    realtime: bool,
+    #[command(flatten)]
+    calibration: CalibrationArgs,
+    #[command(flatten)]
+    tracking: TrackingArgs,
+}
+
+/// A simulated bed with robots driving arcs.
+struct SimSource {
+    sim: Simulation,
+    robots: usize,
+    seq: u32,
+    buffer: Vec<u8>,
+}
+
+impl SimSource {
+    fn new(profile: Profile, robots: usize, seed: u64, fps: f64) -> Result<(Self, Camera)> {
+        let render = RenderConfig::profile(profile);
+        let world = WorldConfig::default();
+        let camera = render.camera;
+        let poses = random_poses(
+            robots,
+            seed,
+            &world,
+            &render,
+            SIM_CLEARANCE_MM,
+            SIM_MARGIN_PX,
+        )?;
+        let mut sim = Simulation::new(SimConfig {
+            world,
+            render,
+            frame_rate_hz: fps,
+            seed,
+        })?;
+        for (i, pose) in poses.iter().enumerate() {
+            sim.add_robot(RobotId(i as u32), *pose)?;
+        }
+        let buffer = vec![0; sim.frame_len()];
+        Ok((
+            Self {
+                sim,
+                robots,
+                seq: 0,
+                buffer,
+            },
+            camera,
+        ))
+    }
+
+    /// The next frame and its capture time.
+    fn next(&mut self, image: &mut ImageBgr8) -> Result<u64> {
+        let (slow, fast) = SIM_ARC_SPEEDS_M_S;
+        for i in 0..self.robots {
+            let (left, right) = if i % 2 == 0 {
+                (slow, fast)
+            } else {
+                (fast, slow)
+            };
+            self.sim.apply(&WheelCommand {
+                robot: RobotId(i as u32),
+                seq: self.seq,
+                left: quantise_speed(left).command,
+                right: quantise_speed(right).command,
+            })?;
+        }
+        self.seq = self.seq.wrapping_add(1);
+        let seq = self.sim.next_seq();
+        self.sim.next_frame(&mut self.buffer)?;
+        let width = self.sim.renderer().config().camera.width;
+        let height = self.sim.renderer().config().camera.height;
+        image.width = width;
+        image.height = height;
+        image.data.clear();
+        image.data.extend_from_slice(&self.buffer);
+        Ok(self.sim.capture_ns(seq))
+    }
+}
+
+pub fn run(args: Args) -> Result<ExitCode> {
+    let profile: Profile = match args.source.split_once(':') {
+        Some(("sim", name)) => name
+            .parse()
+            .with_context(|| format!("--source {}", args.source))?,
+        _ => bail!(
+            "--source {}: unknown source (padtrack record reads `sim:PROFILE`, PROFILE one of ideal, realistic, paper)",
+            args.source
+        ),
+    };
+    if let Some(d) = args.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        bail!("--duration {d}: expected a positive number of seconds");
+    }
+    if args.frames == Some(0) {
+        bail!("--frames 0: expected at least one frame");
+    }
+    let max_frames = args.frames.unwrap_or(MAX_FRAMES).min(MAX_FRAMES);
+    let (mut source, sim_camera) = SimSource::new(profile, args.robots, args.seed, args.fps)?;
+    // The simulator's camera is the truth; flags override it.
+    let (calibration, camera) =
+        if args.calibration.calibration.is_some() || args.calibration.camera_info.is_some() {
+            args.calibration.load()?
+        } else {
+            (Calibration::default(), sim_camera)
+        };
+    let mut pipeline = Pipeline::new(&calibration, camera, &args.tracking)?;
+    let mut jsonl = args.jsonl.as_deref().map(open_jsonl).transpose()?;
+
+    let stop = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(signal, Arc::clone(&stop))
+            .context("cannot install the signal handlers")?;
+    }
+
+    let images = match args.compress {
+        Some(format) => ImageOutput::Compressed(format),
+        None => ImageOutput::Raw,
+    };
+    let file = File::create(&args.out)
+        .with_context(|| format!("{}: cannot be created", args.out.display()))?;
+    let mut out = RecordingWriter::new(
+        BufWriter::new(file),
+        RecordingOptions {
+            images,
+            ..RecordingOptions::default()
+        },
+    )?;
+    let mut settings: BTreeMap<String, String> = args.tracking.settings();
+    settings.insert("tool".into(), "padtrack record".into());
+    settings.insert("version".into(), env!("CARGO_PKG_VERSION").into());
+    settings.insert("source".into(), args.source.clone());
+    settings.insert("robots".into(), args.robots.to_string());
+    settings.insert("seed".into(), args.seed.to_string());
+    settings.insert("fps".into(), args.fps.to_string());
+    settings.insert(
+        "images".into(),
+        args.compress
+            .map_or("raw bgr8".into(), |f| f.name().to_owned()),
+    );
+    out.write_metadata(writer::METADATA_NAME, settings)?;
+    out.write_calibration(&camera, &calibration, 0)?;
+    out.flush()?;
+
+    let mut codec = OpenCvCodec::new();
+    let mut image = ImageBgr8::default();
+    let started = Instant::now();
+    let period = Duration::from_secs_f64(1.0 / args.fps);
+    let mut first_ns = None;
+    let mut last_flush_ns = 0;
+    let mut frames = 0u64;
+    let mut interrupted = false;
+    while frames < max_frames {
+        if stop.load(Ordering::Relaxed) {
+            interrupted = true;
+            break;
+        }
+        let capture_ns = source.next(&mut image)?;
+        let start = *first_ns.get_or_insert(capture_ns);
+        if let Some(d) = args.duration
+            && (capture_ns - start) as f64 * 1e-9 >= d
+        {
+            break;
+        }
+        let (robots, pads) = pipeline.process(&image, capture_ns)?;
+        out.write_image(capture_ns, capture_ns, &image, &mut codec)?;
+        out.write_tracking(capture_ns, capture_ns, &robots, &pads)?;
+        if let Some(w) = jsonl.as_mut() {
+            writeln!(w, "{}", jsonl_line(capture_ns, &robots)).context("--jsonl write failed")?;
+        }
+        frames += 1;
+        if capture_ns.saturating_sub(last_flush_ns) >= FLUSH_EVERY_NS {
+            out.flush()?;
+            last_flush_ns = capture_ns;
+        }
+        if args.realtime {
+            let due = period * u32::try_from(frames).unwrap_or(u32::MAX);
+            if let Some(wait) = due.checked_sub(started.elapsed()) {
+                std::thread::sleep(wait);
+            }
+        }
+    }
+    if let Some(mut w) = jsonl {
+        w.flush().context("--jsonl write failed")?;
+    }
+    out.finish()?
+        .into_inner()
+        .map_err(|e| e.into_error())
+        .and_then(|f| f.sync_all())
+        .with_context(|| format!("{}: cannot be written", args.out.display()))?;
+    eprintln!(
+        "padtrack record: {frames} frames{} written to {}",
+        if interrupted {
+            " (stopped by signal)"
+        } else {
+            ""
+        },
+        args.out.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}

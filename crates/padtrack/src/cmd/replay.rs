@@ -1,0 +1,300 @@
+//! `padtrack replay IN.mcap --out OUT.mcap [--topic T] [--jsonl FILE]
+//! [--calibration FILE] [--camera-info FILE] [--colours FILE] [--no-images]`:
+//! the tracker over a recorded video, in file order.
+//!
+//! OUT.mcap holds the poses, pad overlays, robot transforms, calibration
+//! and (unless `--no-images`) the original image messages, byte for byte.
+//! `--jsonl` writes one line per frame read:
+//!
+//! ```text
+//! {"log_time_ns": …, "robots": [{"id", "x_mm", "y_mm", "theta_rad", "u_px", "v_px"}, …]}
+//! ```
+//!
+//! The calibration is, in order: the flags, the one a padtrack recording
+//! carries, the paper's default. Frames that cannot be decoded or have
+//! another size than the calibration are skipped; damage to the file
+//! (truncation, corrupt chunks) is reported and everything readable is
+//! still processed. Exit status: 0 when every frame was processed, 2 when
+//! frames were skipped or the input was damaged (OUT.mcap is complete
+//! either way), 1 on errors that stop the run.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, IsTerminal, Write};
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use padtrack_geometry::{Calibration, Camera};
+use padtrack_mcap::writer::{self, ImageOutput, RecordingOptions, RecordingWriter};
+use padtrack_mcap::{McapFile, OpenCvCodec, VideoOptions, read_video, select_video_topic};
+use padtrack_types::{ImageBgr8, Nanos, PadDetection, RobotPose};
+use padtrack_vision::{ColourModel, Detector, DetectorConfig, Tracker, TrackerConfig};
+use serde_json::json;
+
+use super::common::CalibrationArgs;
+use super::detect::ColoursArg;
+
+/// Exit status when the run finished but input was skipped or damaged.
+pub const EXIT_PARTIAL: u8 = 2;
+
+/// Tracker settings shared by `record` and `replay`, so a replay re-runs
+/// exactly what the live run did.
+#[derive(Debug, Clone, clap::Args)]
+pub struct TrackingArgs {
+    #[command(flatten)]
+    pub colours: ColoursArg,
+    /// How long a lost robot keeps its id, s.
+    #[arg(long, value_name = "S", default_value_t = 2.0)]
+    pub keep_lost_s: f64,
+    /// Search the whole frame at least every N frames.
+    #[arg(long, value_name = "N", default_value_t = padtrack_vision::tracker::DEFAULT_FULL_FRAME_EVERY)]
+    pub full_frame_every: u32,
+}
+
+impl TrackingArgs {
+    pub fn settings(&self) -> BTreeMap<String, String> {
+        BTreeMap::from([
+            (
+                "colours".into(),
+                self.colours
+                    .colours
+                    .as_ref()
+                    .map_or("built-in".into(), |p| p.display().to_string()),
+            ),
+            ("keep_lost_s".into(), self.keep_lost_s.to_string()),
+            ("full_frame_every".into(), self.full_frame_every.to_string()),
+        ])
+    }
+}
+
+/// Detector and tracker of one video.
+#[derive(Debug)]
+pub struct Pipeline {
+    detector: Detector,
+    tracker: Tracker,
+}
+
+impl Pipeline {
+    pub fn new(calibration: &Calibration, camera: Camera, args: &TrackingArgs) -> Result<Self> {
+        if !(args.keep_lost_s.is_finite() && args.keep_lost_s >= 0.0) {
+            anyhow::bail!(
+                "--keep-lost-s {}: expected a non-negative number",
+                args.keep_lost_s
+            );
+        }
+        let colours: ColourModel = args.colours.load()?;
+        let detector = Detector::new(
+            camera,
+            calibration.pad,
+            DetectorConfig {
+                colours,
+                ..DetectorConfig::default()
+            },
+        )?;
+        let tracker = Tracker::new(
+            TrackerConfig {
+                keep_lost_ns: (args.keep_lost_s * 1e9) as Nanos,
+                full_frame_every: args.full_frame_every.max(1),
+                ..TrackerConfig::default()
+            },
+            &calibration.robots,
+        )?;
+        Ok(Self { detector, tracker })
+    }
+
+    /// Robots (by id) and their pads in one frame.
+    pub fn process(
+        &mut self,
+        image: &ImageBgr8,
+        capture_ns: Nanos,
+    ) -> Result<(Vec<RobotPose>, Vec<PadDetection>)> {
+        let step = self.tracker.process(&self.detector, image, capture_ns)?;
+        let poses = step
+            .robots
+            .iter()
+            .map(|r| r.to_robot_pose(capture_ns))
+            .collect();
+        let pads = step.robots.iter().map(|r| r.detection.pad).collect();
+        Ok((poses, pads))
+    }
+}
+
+/// One `--jsonl` line.
+pub fn jsonl_line(log_time_ns: u64, robots: &[RobotPose]) -> String {
+    let robots: Vec<_> = robots
+        .iter()
+        .map(|r| {
+            json!({
+                "id": r.id.map(|id| id.0),
+                "x_mm": r.pose.x_mm,
+                "y_mm": r.pose.y_mm,
+                "theta_rad": r.pose.theta_rad,
+                "u_px": r.pixel.u,
+                "v_px": r.pixel.v,
+            })
+        })
+        .collect();
+    json!({ "log_time_ns": log_time_ns, "robots": robots }).to_string()
+}
+
+/// A `--jsonl` file (or `-` for standard output).
+pub fn open_jsonl(path: &Path) -> Result<Box<dyn Write>> {
+    if path.as_os_str() == "-" {
+        return Ok(Box::new(BufWriter::new(std::io::stdout())));
+    }
+    let file =
+        File::create(path).with_context(|| format!("{}: cannot be created", path.display()))?;
+    Ok(Box::new(BufWriter::new(file)))
+}
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Recording to analyse.
+    #[arg(value_name = "IN.mcap")]
+    input: PathBuf,
+    /// Output recording.
+    #[arg(long, value_name = "OUT.mcap")]
+    out: PathBuf,
+    /// Image topic (default: the recording's only image topic).
+    #[arg(long, value_name = "T")]
+    topic: Option<String>,
+    /// One JSON line per frame (`-` for standard output).
+    #[arg(long, value_name = "FILE")]
+    jsonl: Option<PathBuf>,
+    /// Leave the original images out of OUT.mcap.
+    #[arg(long)]
+    no_images: bool,
+    #[command(flatten)]
+    calibration: CalibrationArgs,
+    #[command(flatten)]
+    tracking: TrackingArgs,
+}
+
+fn resolve_calibration(
+    args: &CalibrationArgs,
+    file: &McapFile,
+) -> Result<(Calibration, Camera, &'static str)> {
+    if args.calibration.is_some() || args.camera_info.is_some() {
+        let (cal, camera) = args.load()?;
+        return Ok((cal, camera, "flags"));
+    }
+    match writer::read_calibration(file) {
+        Some(found) => {
+            let (cal, camera) = found.with_context(|| format!("{}", file.path().display()))?;
+            Ok((cal, camera, "recording"))
+        }
+        None => Ok((Calibration::default(), Camera::default(), "default")),
+    }
+}
+
+pub fn run(args: Args) -> Result<ExitCode> {
+    let file = McapFile::open(&args.input)?;
+    let topic = select_video_topic(&file, args.topic.as_deref())
+        .with_context(|| format!("{}", args.input.display()))?;
+    let (calibration, camera, calibration_source) = resolve_calibration(&args.calibration, &file)?;
+    let mut pipeline = Pipeline::new(&calibration, camera, &args.tracking)?;
+    let mut jsonl = args.jsonl.as_deref().map(open_jsonl).transpose()?;
+
+    let out_file = File::create(&args.out)
+        .with_context(|| format!("{}: cannot be created", args.out.display()))?;
+    let mut out = RecordingWriter::new(
+        BufWriter::new(out_file),
+        RecordingOptions {
+            images: ImageOutput::None,
+            ..RecordingOptions::default()
+        },
+    )?;
+    let mut settings = args.tracking.settings();
+    settings.insert("tool".into(), "padtrack replay".into());
+    settings.insert("version".into(), env!("CARGO_PKG_VERSION").into());
+    settings.insert("input".into(), args.input.display().to_string());
+    settings.insert("topic".into(), topic.topic.clone());
+    settings.insert("calibration_source".into(), calibration_source.into());
+    out.write_metadata(writer::METADATA_NAME, settings)?;
+    out.write_calibration(&camera, &calibration, 0)?;
+
+    let progress = if std::io::stderr().is_terminal() {
+        let bar = match topic.message_count {
+            Some(n) => indicatif::ProgressBar::new(n),
+            None => indicatif::ProgressBar::new_spinner(),
+        };
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames {per_sec} {eta}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        Some(bar)
+    } else {
+        None
+    };
+
+    let options = VideoOptions {
+        expected_size: Some((camera.width, camera.height)),
+        ..VideoOptions::default()
+    };
+    let mut failure: Option<anyhow::Error> = None;
+    let keep_images = !args.no_images;
+    let report = read_video(&file, &topic, &options, &mut OpenCvCodec::new(), |frame| {
+        let step = (|| -> Result<()> {
+            let capture = frame.capture_ns();
+            let (robots, pads) = pipeline.process(frame.image, capture)?;
+            if keep_images {
+                out.copy_message(
+                    &topic.channel,
+                    frame.log_time_ns,
+                    frame.publish_time_ns,
+                    frame.sequence,
+                    frame.message_data,
+                )?;
+            }
+            out.write_tracking(frame.log_time_ns, capture, &robots, &pads)?;
+            if let Some(w) = jsonl.as_mut() {
+                writeln!(w, "{}", jsonl_line(frame.log_time_ns, &robots))
+                    .context("--jsonl write failed")?;
+            }
+            Ok(())
+        })();
+        if let Some(bar) = &progress {
+            bar.inc(1);
+        }
+        match step {
+            Ok(()) => ControlFlow::Continue(()),
+            Err(e) => {
+                failure = Some(e);
+                ControlFlow::Break(())
+            }
+        }
+    })?;
+    if let Some(bar) = &progress {
+        bar.finish_and_clear();
+    }
+    if let Some(mut w) = jsonl {
+        w.flush().context("--jsonl write failed")?;
+    }
+    out.finish()?
+        .into_inner()
+        .map_err(|e| e.into_error())
+        .and_then(|f| f.sync_all())
+        .with_context(|| format!("{}: cannot be written", args.out.display()))?;
+    if let Some(e) = failure {
+        return Err(e.context(format!("replay stopped after {} frames", report.frames)));
+    }
+    eprintln!(
+        "padtrack replay: {} frames tracked from {} ({}), {} skipped; wrote {}",
+        report.frames,
+        topic.topic,
+        topic.kind.schema_name(),
+        report.skipped_frames(),
+        args.out.display()
+    );
+    let problems = report.problems();
+    for line in &problems {
+        eprintln!("padtrack replay: {line}");
+    }
+    if report.is_clean() {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        Ok(ExitCode::from(EXIT_PARTIAL))
+    }
+}

@@ -1,0 +1,400 @@
+//! `padtrack track --source URI [--config FILE] [--publish udp://HOST:PORT]…
+//! [--ws ADDR] [--record FILE]`: the live tracking daemon (docs/daemon.md).
+
+use std::collections::BTreeMap;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use padtrack_geometry::{Calibration, Camera, resolve_camera};
+use padtrack_mcap::codec::CompressedFormat;
+use padtrack_mcap::writer::ImageOutput;
+use padtrack_server::client::parse_udp_address;
+use padtrack_server::config::{DEFAULT_SIM_COMMAND_ADDR, TrackConfig};
+use padtrack_server::foxglove_sink::{DEFAULT_IMAGE_RATE_HZ, DEFAULT_WS_ADDR, FoxgloveSink};
+use padtrack_server::mcap_source::McapSource;
+use padtrack_server::pipeline::{FrameSink, Pipeline, PipelineConfig, Tracking};
+use padtrack_server::record_sink::{RecordSink, Rotation};
+use padtrack_server::sim_source::{SimPacing, SimSource};
+use padtrack_server::source::{
+    CaptureSource, DEFAULT_SEQUENCE_FPS, DirSource, FrameSource, SourceUri,
+};
+use padtrack_sim::{Profile, RenderConfig, SimConfig, WorldConfig, random_poses};
+use padtrack_types::RobotId;
+use padtrack_vision::{ColourModel, Detector, DetectorConfig, Tracker, TrackerConfig};
+
+/// Robots a `sim:` source places when neither flag nor config says.
+const DEFAULT_SIM_ROBOTS: usize = 3;
+/// Clearance kept between simulated robots at start, mm.
+const SIM_START_CLEARANCE_MM: f64 = 120.0;
+/// Margin kept between a simulated pad and the image border at start, px.
+const SIM_START_MARGIN_PX: f64 = 40.0;
+/// Grace period for the pipeline to drain after a stop request.
+const STOP_POLL: Duration = Duration::from_millis(10);
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Frame source: v4l2:/dev/video0 (or an index), file:PATH, gst:PIPELINE,
+    /// dir:PATH, mcap:FILE, sim:PROFILE.
+    #[arg(long, value_name = "URI")]
+    source: Option<String>,
+    /// Daemon config (TOML, see calibration/track.toml); flags override it.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Where pose datagrams go (repeatable): udp://HOST:PORT, unicast or multicast.
+    #[arg(long, value_name = "udp://HOST:PORT")]
+    publish: Vec<String>,
+    /// Foxglove WebSocket server address (default 127.0.0.1:8765).
+    #[arg(long, value_name = "HOST:PORT")]
+    ws: Option<String>,
+    /// Do not start the Foxglove WebSocket server.
+    #[arg(long)]
+    no_ws: bool,
+    /// Record the live channels to this MCAP file.
+    #[arg(long, value_name = "FILE")]
+    record: Option<PathBuf>,
+    /// Start a new recording file after this many MB of images.
+    #[arg(long, value_name = "MB")]
+    rotate_mb: Option<f64>,
+    /// Start a new recording file after this many seconds.
+    #[arg(long, value_name = "S")]
+    rotate_s: Option<f64>,
+    #[command(flatten)]
+    calibration: super::common::CalibrationArgs,
+    #[command(flatten)]
+    colours: super::detect::ColoursArg,
+    /// dir:/mcap:/sim: sources: run as fast as possible instead of at the
+    /// recorded or simulated rate.
+    #[arg(long)]
+    flat_out: bool,
+    /// Frame rate of dir: sequences and of the sim camera, Hz.
+    #[arg(long, value_name = "HZ")]
+    fps: Option<f64>,
+    /// Stop after this many seconds of wall-clock time.
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    /// sim: robots placed at random poses.
+    #[arg(long, value_name = "K")]
+    robots: Option<usize>,
+    /// sim: random seed.
+    #[arg(long, value_name = "N")]
+    seed: Option<u64>,
+    /// sim: UDP address on which the simulated robots take wheel commands.
+    #[arg(long, value_name = "HOST:PORT")]
+    sim_command_addr: Option<String>,
+    /// MCAP sources: the image topic (default: found automatically).
+    #[arg(long, value_name = "TOPIC")]
+    topic: Option<String>,
+}
+
+fn parse_addr(text: &str, what: &str) -> Result<SocketAddr> {
+    text.parse()
+        .with_context(|| format!("{what} `{text}`: expected HOST:PORT, e.g. 127.0.0.1:8765"))
+}
+
+/// Everything the daemon needs, flags over config.
+struct Plan {
+    source: SourceUri,
+    config: TrackConfig,
+    destinations: Vec<SocketAddr>,
+    ws: Option<SocketAddr>,
+    record: Option<PathBuf>,
+    flat_out: bool,
+}
+
+fn plan(args: &Args) -> Result<Plan> {
+    let config = match &args.config {
+        Some(path) => {
+            let name = path.display().to_string();
+            let text =
+                std::fs::read_to_string(path).with_context(|| format!("{name}: cannot be read"))?;
+            TrackConfig::from_toml(&text, &name)?
+        }
+        None => TrackConfig::default(),
+    };
+    let uri = args
+        .source
+        .clone()
+        .or_else(|| config.source.uri.clone())
+        .context("no frame source: give --source URI or [source] uri in the config")?;
+    let source: SourceUri = uri.parse()?;
+    let mut destinations = Vec::new();
+    let publish = if args.publish.is_empty() {
+        config.publish.udp.clone()
+    } else {
+        args.publish.clone()
+    };
+    for p in &publish {
+        destinations.push(parse_udp_address(p)?);
+    }
+    let ws_enabled = !args.no_ws && config.ws.enabled.unwrap_or(true);
+    let ws = if ws_enabled {
+        let text = args
+            .ws
+            .clone()
+            .or_else(|| config.ws.addr.clone())
+            .unwrap_or_else(|| DEFAULT_WS_ADDR.to_owned());
+        Some(parse_addr(&text, "--ws")?)
+    } else {
+        None
+    };
+    let record = args.record.clone().or_else(|| config.record.file.clone());
+    let flat_out = args.flat_out || config.source.realtime == Some(false);
+    Ok(Plan {
+        source,
+        config,
+        destinations,
+        ws,
+        record,
+        flat_out,
+    })
+}
+
+fn load_calibration(args: &Args, config: &TrackConfig) -> Result<(Calibration, Camera)> {
+    let calibration = args
+        .calibration
+        .calibration
+        .clone()
+        .or_else(|| config.calibration.file.clone());
+    let camera_info = args
+        .calibration
+        .camera_info
+        .clone()
+        .or_else(|| config.calibration.camera_info.clone());
+    Ok(resolve_camera(
+        calibration.as_deref(),
+        camera_info.as_deref(),
+        |p| std::fs::read_to_string(p),
+    )?)
+}
+
+fn load_colours(args: &Args, config: &TrackConfig) -> Result<ColourModel> {
+    let arg = super::detect::ColoursArg {
+        colours: args
+            .colours
+            .colours
+            .clone()
+            .or_else(|| config.calibration.colours.clone()),
+    };
+    arg.load()
+}
+
+/// Builds the `sim:` source; returns it with the camera it films through.
+fn sim_source(profile: &str, args: &Args, plan: &Plan) -> Result<(SimSource, Camera)> {
+    let profile: Profile = profile.parse()?;
+    let render = RenderConfig::profile(profile);
+    let camera = render.camera;
+    let world = WorldConfig::default();
+    let seed = args.seed.or(plan.config.sim.seed).unwrap_or(0);
+    let robots = args
+        .robots
+        .or(plan.config.sim.robots)
+        .unwrap_or(DEFAULT_SIM_ROBOTS);
+    let poses = random_poses(
+        robots,
+        seed,
+        &world,
+        &render,
+        SIM_START_CLEARANCE_MM,
+        SIM_START_MARGIN_PX,
+    )?;
+    let fps = args.fps.or(plan.config.source.fps);
+    let config = SimConfig {
+        world,
+        render,
+        frame_rate_hz: fps.unwrap_or(padtrack_sim::sim::DEFAULT_FRAME_RATE_HZ),
+        seed,
+    };
+    let placed: Vec<(RobotId, padtrack_types::BedPose)> = poses
+        .into_iter()
+        .enumerate()
+        .map(|(i, p)| (RobotId(i as u32 + 1), p))
+        .collect();
+    let command_addr = parse_addr(
+        &args
+            .sim_command_addr
+            .clone()
+            .or_else(|| plan.config.sim.command_addr.clone())
+            .unwrap_or_else(|| DEFAULT_SIM_COMMAND_ADDR.to_owned()),
+        "--sim-command-addr",
+    )?;
+    let pacing = if plan.flat_out {
+        SimPacing::FlatOut
+    } else {
+        SimPacing::RealTime
+    };
+    let source = SimSource::from_config(config, &placed, profile.name(), command_addr, pacing)?;
+    eprintln!(
+        "padtrack: sim robots take wheel commands on udp://{}",
+        source.command_addr()?
+    );
+    Ok((source, camera))
+}
+
+pub fn run(args: Args) -> Result<ExitCode> {
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .try_init();
+    let plan = plan(&args)?;
+    let (calibration, mut camera) = load_calibration(&args, &plan.config)?;
+    let colours = load_colours(&args, &plan.config)?;
+
+    let (source, retry_source): (Box<dyn FrameSource>, bool) = match &plan.source {
+        SourceUri::Sim(profile) => {
+            let (source, sim_camera) = sim_source(profile, &args, &plan)?;
+            // The simulated camera is its own calibration unless one is given.
+            if args.calibration.calibration.is_none()
+                && args.calibration.camera_info.is_none()
+                && plan.config.calibration.file.is_none()
+                && plan.config.calibration.camera_info.is_none()
+            {
+                camera = sim_camera;
+            }
+            (Box::new(source), false)
+        }
+        SourceUri::Dir(path) => {
+            let fps = args
+                .fps
+                .or(plan.config.source.fps)
+                .unwrap_or(DEFAULT_SEQUENCE_FPS);
+            (Box::new(DirSource::open(path, fps)?), false)
+        }
+        SourceUri::Mcap(path) => (
+            Box::new(McapSource::open(
+                path,
+                args.topic.as_deref(),
+                !plan.flat_out,
+            )?),
+            false,
+        ),
+        uri @ (SourceUri::V4l2(_) | SourceUri::File(_) | SourceUri::Gst(_)) => {
+            let live = !matches!(uri, SourceUri::File(_));
+            (
+                Box::new(CaptureSource::open(
+                    uri.clone(),
+                    plan.config.source.camera.clone(),
+                )?),
+                live,
+            )
+        }
+    };
+
+    let mut keep_lost = TrackerConfig::default();
+    if let Some(s) = plan.config.tracking.keep_lost_s {
+        keep_lost.keep_lost_ns = (s * 1e9) as u64;
+    }
+    let tracking = Tracking {
+        detector: Detector::new(
+            camera,
+            calibration.pad,
+            DetectorConfig {
+                colours,
+                ..DetectorConfig::default()
+            },
+        )?,
+        tracker: Tracker::new(keep_lost, &calibration.robots)?,
+    };
+
+    let mut sinks: Vec<Box<dyn FrameSink>> = Vec::new();
+    if let Some(addr) = plan.ws {
+        let rate = plan
+            .config
+            .ws
+            .image_rate_hz
+            .unwrap_or(DEFAULT_IMAGE_RATE_HZ);
+        let sink = FoxgloveSink::start(addr, camera, rate)?;
+        eprintln!(
+            "padtrack: Foxglove WebSocket on ws://{}:{} (Foxglove: Open connection…)",
+            addr.ip(),
+            sink.port().unwrap_or(addr.port())
+        );
+        sinks.push(Box::new(sink));
+    }
+    if let Some(path) = &plan.record {
+        let images = match plan.config.record.compress.as_deref() {
+            Some(format) => ImageOutput::Compressed(
+                format
+                    .parse::<CompressedFormat>()
+                    .map_err(anyhow::Error::msg)?,
+            ),
+            None => ImageOutput::Raw,
+        };
+        let rotation = Rotation {
+            max_bytes: (args
+                .rotate_mb
+                .or(plan.config.record.rotate_mb)
+                .unwrap_or(0.0)
+                * 1e6) as u64,
+            max_seconds: args.rotate_s.or(plan.config.record.rotate_s).unwrap_or(0.0),
+        };
+        let mut settings = BTreeMap::new();
+        settings.insert("source".into(), args.source.clone().unwrap_or_default());
+        let sink = RecordSink::create(
+            path,
+            images,
+            camera,
+            calibration.clone(),
+            settings,
+            rotation,
+        )?;
+        eprintln!("padtrack: recording to {}", path.display());
+        sinks.push(Box::new(sink));
+    }
+    for d in &plan.destinations {
+        eprintln!("padtrack: publishing poses to udp://{d}");
+    }
+
+    let config = PipelineConfig {
+        destinations: plan.destinations.clone(),
+        frame_queue: plan
+            .config
+            .tracking
+            .frame_queue
+            .unwrap_or(padtrack_server::pipeline::DEFAULT_FRAME_QUEUE),
+        retry_source,
+        health_every: Duration::from_secs_f64(plan.config.health.every_s.unwrap_or(1.0)),
+        ..PipelineConfig::default()
+    };
+    let pipeline = Pipeline::start(source, tracking, sinks, config)?;
+
+    let stop = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(signal, Arc::clone(&stop))
+            .context("installing the SIGINT/SIGTERM handler")?;
+    }
+    let deadline = args
+        .duration
+        .map(|s| Instant::now() + Duration::from_secs_f64(s.max(0.0)));
+    loop {
+        if stop.load(Ordering::SeqCst) || pipeline.is_finished() {
+            break;
+        }
+        if deadline.is_some_and(|d| Instant::now() >= d) {
+            break;
+        }
+        std::thread::sleep(STOP_POLL);
+    }
+    let report = pipeline.join();
+    let h = &report.health;
+    eprintln!(
+        "padtrack: {} frames in, {} processed, {} dropped, {} failed; latency p50 {:.3} ms, p99 {:.3} ms",
+        h.frames_in,
+        h.frames_processed,
+        h.frames_dropped,
+        h.frames_failed,
+        h.total_latency.p50_ms,
+        h.total_latency.p99_ms
+    );
+    if !report.sink_errors.is_empty() {
+        bail!("{}", report.sink_errors.join("; "));
+    }
+    Ok(ExitCode::SUCCESS)
+}
