@@ -52,3 +52,24 @@ pub fn require_binary() {
         bin.display()
     );
 }
+
+/// Asserts a run failed the way bad input must: exit code 1 (an error, not a
+/// crash or a usage error), no panic, and a message on stderr containing
+/// every one of `expected` (the file, the key, the problem).
+pub fn assert_clean_failure(output: &Output, expected: &[&str]) {
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(
+        output.status.code(),
+        Some(1),
+        "expected exit code 1; stderr: {stderr}"
+    );
+    assert!(!stderr.contains("panicked"), "panicked: {stderr}");
+    assert!(
+        output.stdout.is_empty(),
+        "printed a result despite the error: {}",
+        String::from_utf8_lossy(&output.stdout)
+    );
+    for needle in expected {
+        assert!(stderr.contains(needle), "stderr lacks `{needle}`: {stderr}");
+    }
+}

@@ -51,6 +51,8 @@ fn render(dir: &Path, info: &CameraInfo, views: usize) -> std::path::PathBuf {
         "25".as_ref(),
         "--views".as_ref(),
         views.to_string().as_ref(),
+        "--truth-corners".as_ref(),
+        dir.join("truth-corners.json").as_os_str(),
     ]);
     assert!(
         out.status.success(),
@@ -108,6 +110,26 @@ fn recovers_a_known_camera_from_synthetic_views() {
         assert!(line.trim_end().ends_with(" px"), "{line}");
     }
 
+    // The renderer's record of where each corner truly is: every view, every
+    // corner, all inside the image.
+    let truth_corners: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("truth-corners.json")).unwrap(),
+    )
+    .unwrap();
+    let views = truth_corners.as_object().unwrap();
+    assert_eq!(views.len(), RECOVERY_VIEWS);
+    for (name, corners) in views {
+        let corners = corners.as_array().unwrap();
+        assert_eq!(corners.len(), 9 * 6, "{name}");
+        for c in corners {
+            let (u, v) = (c[0].as_f64().unwrap(), c[1].as_f64().unwrap());
+            assert!(
+                (0.0..767.0).contains(&u) && (0.0..575.0).contains(&v),
+                "{name}: {c}"
+            );
+        }
+    }
+
     let text = std::fs::read_to_string(&out_yaml).unwrap();
     let recovered = CameraInfo::from_yaml(&text, "recovered.yaml").unwrap();
     assert_eq!((recovered.image_width, recovered.image_height), (768, 576));
@@ -147,20 +169,6 @@ fn recovers_a_known_camera_from_synthetic_views() {
         "ideal-pixel positions: max error {:.4} px at {:?}",
         worst.0, worst.1
     );
-    for inset in [8usize, 16, 32, 48, 64, 96] {
-        let mut w: f64 = 0.0;
-        for v in (inset..576 - inset).step_by(4) {
-            for u in (inset..768 - inset).step_by(4) {
-                let raw = PixelPoint::new(u as f64, v as f64);
-                w = w.max(
-                    t.undistort(raw)
-                        .unwrap()
-                        .distance(&r.undistort(raw).unwrap()),
-                );
-            }
-        }
-        eprintln!("DIAG inset {inset}: {w:.4}");
-    }
     assert!(
         worst.0 < IDEAL_PIXEL_TOLERANCE_PX,
         "ideal pixels off by {} px at {:?}",

@@ -344,12 +344,7 @@ impl Node {
             frame_seq: frame.frame_seq,
             received: poses
                 .iter()
-                .filter_map(|p| {
-                    p.id.map(|id| ReceivedPose {
-                        id,
-                        pose: p.pose,
-                    })
-                })
+                .filter_map(|p| p.id.map(|id| ReceivedPose { id, pose: p.pose }))
                 .collect(),
             robots: out.robots,
         };
@@ -361,6 +356,8 @@ impl Node {
         if self.record.is_none() && self.live.is_none() {
             return;
         }
+        // The recording runs on capture time; the live view on the host clock.
+        let record_ns = step.time_ns;
         let log_ns = unix_now_ns();
         let json = batch_json(step);
         let scene = formation_scene(self.controller.formation(), &self.controller.goals());
@@ -377,10 +374,13 @@ impl Node {
             for extra in [
                 RecordExtra::Json {
                     topic: COMMANDS_TOPIC,
-                    log_ns,
+                    log_ns: record_ns,
                     json,
                 },
-                RecordExtra::Scene { log_ns, scene },
+                RecordExtra::Scene {
+                    log_ns: record_ns,
+                    scene,
+                },
             ] {
                 if record.try_send(extra).is_err() {
                     self.log.record_dropped += 1;

@@ -31,8 +31,8 @@ pub mod world_log;
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
 use std::path::PathBuf;
-use std::sync::mpsc::sync_channel;
 use std::sync::Mutex;
+use std::sync::mpsc::sync_channel;
 use std::time::{Duration, Instant};
 
 use padtrack_control::{ControllerConfig, Formation, GainSet};
@@ -44,7 +44,7 @@ use padtrack_server::pipeline::{FrameSink, Pipeline, PipelineConfig, PipelineRep
 use padtrack_server::record_sink::{RecordSink, Rotation};
 use padtrack_server::sim_source::{SimPacing, SimSource, SimStatus};
 use padtrack_sim::{Profile, RenderConfig, SimConfig, WorldConfig, random_poses};
-use padtrack_types::{BedPose, Nanos, RobotId};
+use padtrack_types::{BedPoint, BedPose, Nanos, RobotId};
 use padtrack_vision::{Detector, DetectorConfig, Tracker, TrackerConfig};
 
 pub use error::{Error, Result};
@@ -55,8 +55,22 @@ use crate::world_log::{LoggedSimSource, WorldLog};
 
 /// The camera rate of the demo by default, Hz: the paper's PAL camera.
 pub const DEFAULT_FRAME_RATE_HZ: f64 = 25.0;
+/// Camera images recorded per second by default (poses, overlays and
+/// commands are recorded for every frame): ~0.6 MB per simulated second.
+pub const DEFAULT_RECORD_IMAGE_RATE_HZ: f64 = 5.0;
 /// Edge-to-edge clearance between the robots' random start poses, mm.
 pub const START_CLEARANCE_MM: f64 = 150.0;
+/// Start poses keep every body at least this far inside the bed's edges,
+/// mm, so the first manoeuvres (turning on the spot, backing up) stay on it.
+pub const START_EDGE_MARGIN_MM: f64 = 150.0;
+/// Approach points (nearest segment points) of two robots closer than
+/// this make a start infeasible, mm (two body diameters).
+pub const APPROACH_SEPARATION_MM: f64 = 340.0;
+/// Straight approach paths of two robots closer than this make a start
+/// infeasible, mm (a body diameter and a margin).
+pub const PATH_SEPARATION_MM: f64 = 220.0;
+/// Scenes drawn before giving up on a feasible start.
+pub const START_ATTEMPTS: u64 = 1000;
 /// Start poses keep both pad circles this far inside the image, px.
 pub const START_MARGIN_PX: f64 = 30.0;
 /// How long the lockstep simulator waits for commands after a frame (wall
@@ -95,6 +109,8 @@ pub struct DemoConfig {
     pub record: Option<PathBuf>,
     /// Kill the controller at this simulated time, s (the watchdog test).
     pub kill_controller_at_s: Option<f64>,
+    /// Camera images recorded per second of capture time (0: every frame).
+    pub record_image_rate_hz: f64,
 }
 
 impl DemoConfig {
@@ -110,6 +126,7 @@ impl DemoConfig {
             ws: None,
             record: None,
             kill_controller_at_s: None,
+            record_image_rate_hz: DEFAULT_RECORD_IMAGE_RATE_HZ,
         }
     }
 
@@ -177,6 +194,11 @@ pub fn run(config: &DemoConfig) -> Result<DemoOutcome> {
         || format!("{duration_s} s is not in (0, {MAX_DURATION_S}] s"),
     )?;
     check(
+        "image-rate",
+        config.record_image_rate_hz.is_finite() && config.record_image_rate_hz >= 0.0,
+        || format!("{} Hz is not a rate ≥ 0", config.record_image_rate_hz),
+    )?;
+    check(
         "fps",
         config.frame_rate_hz.is_finite() && config.frame_rate_hz >= 1.0,
         || format!("{} Hz is not a frame rate ≥ 1 Hz", config.frame_rate_hz),
@@ -201,16 +223,7 @@ pub fn run(config: &DemoConfig) -> Result<DemoOutcome> {
     let render = RenderConfig::profile(Profile::Realistic);
     let world_config = WorldConfig::default();
     let camera = render.camera;
-    let ids = formation.robots();
-    let poses = random_poses(
-        ids.len(),
-        config.seed,
-        &world_config,
-        &render,
-        START_CLEARANCE_MM,
-        START_MARGIN_PX,
-    )?;
-    let starts: Vec<(RobotId, BedPose)> = ids.iter().copied().zip(poses).collect();
+    let (starts, formation) = scattered_starts(formation, config.seed, &world_config, &render)?;
     let pacing = if config.realtime {
         SimPacing::RealTime
     } else {
@@ -232,7 +245,7 @@ pub fn run(config: &DemoConfig) -> Result<DemoOutcome> {
     )?;
     let command_addr = sim.command_addr()?;
     let end_ns = (duration_s * NS_PER_S).round() as Nanos;
-    let source = LoggedSimSource::new(sim, end_ns);
+    let mut source = LoggedSimSource::new(sim, end_ns);
     let world_log = source.log();
     let status = source.status();
 
@@ -281,7 +294,18 @@ pub fn run(config: &DemoConfig) -> Result<DemoOutcome> {
             settings,
             Rotation::default(),
         )?;
-        sinks.push(Box::new(DemoRecordSink::new(sink, receiver)));
+        let image_period_ns = if config.record_image_rate_hz > 0.0 {
+            (NS_PER_S / config.record_image_rate_hz).round() as Nanos
+        } else {
+            0
+        };
+        let sink = DemoRecordSink::new(sink, receiver, image_period_ns);
+        // Faster than real time the simulator waits for the recorder, so
+        // the recording has every frame.
+        if !config.realtime {
+            source = source.paced_by(sink.consumed());
+        }
+        sinks.push(Box::new(sink));
         record = Some(sender);
     }
 
@@ -362,4 +386,168 @@ pub fn write_outputs(outcome: &DemoOutcome, dir: &std::path::Path) -> Result<sum
     let path = dir.join(REPORT_NAME);
     std::fs::write(&path, html).map_err(|e| Error::io(format!("writing {}", path.display()), e))?;
     Ok(summary)
+}
+
+/// Most robots whose assignments are permuted exhaustively (4! = 24).
+const MAX_PERMUTED_ROBOTS: usize = 6;
+
+/// The formation with its robot → segment table permuted so the robots'
+/// total distance from their starts to their segments is least: robots
+/// scattered at random then head for the segment on their side and their
+/// approach paths do not cross (a least-total-length matching has no
+/// crossing straight paths). Formations with pinned vertices, or with more
+/// than [`MAX_PERMUTED_ROBOTS`] robots, are kept as they are.
+pub fn assign_segments(mut formation: Formation, starts: &[(RobotId, BedPose)]) -> Formation {
+    let n = formation.assignments.len();
+    if n > MAX_PERMUTED_ROBOTS
+        || n != starts.len()
+        || formation.assignments.iter().any(|a| a.vertex.is_some())
+    {
+        return formation;
+    }
+    let segments: Vec<usize> = formation.assignments.iter().map(|a| a.segment).collect();
+    let distance = |robot: usize, segment: usize| {
+        let Some(s) = formation.segments.get(segment) else {
+            return f64::INFINITY;
+        };
+        let p = starts[robot].1.position();
+        s.shape.point_at(s.shape.project(p)).distance(&p)
+    };
+    let mut best: Option<(f64, Vec<usize>)> = None;
+    let mut order: Vec<usize> = (0..n).collect();
+    permutations(&mut order, 0, &mut |perm| {
+        let cost: f64 = perm
+            .iter()
+            .enumerate()
+            .map(|(robot, &slot)| distance(robot, segments[slot]))
+            .sum();
+        // Strictly better only: ties keep the earlier (file) order.
+        if best.as_ref().is_none_or(|(c, _)| cost < *c - 1e-9) {
+            best = Some((cost, perm.to_vec()));
+        }
+    });
+    if let Some((_, perm)) = best {
+        for (robot, slot) in perm.into_iter().enumerate() {
+            formation.assignments[robot].robot = starts[robot].0;
+            formation.assignments[robot].segment = segments[slot];
+        }
+    }
+    formation
+}
+
+/// Calls `visit` with every permutation of `items[k..]` (Heap-free
+/// recursive swapping; `items.len()` ≤ [`MAX_PERMUTED_ROBOTS`]).
+fn permutations(items: &mut [usize], k: usize, visit: &mut dyn FnMut(&[usize])) {
+    if k + 1 >= items.len() {
+        visit(items);
+        return;
+    }
+    for i in k..items.len() {
+        items.swap(k, i);
+        permutations(items, k + 1, visit);
+        items.swap(k, i);
+    }
+}
+
+/// Distance between the segments a–b and c–d, mm (0 when they cross).
+fn path_distance(a: BedPoint, b: BedPoint, c: BedPoint, d: BedPoint) -> f64 {
+    let cross = |o: BedPoint, p: BedPoint, q: BedPoint| {
+        (p.x_mm - o.x_mm) * (q.y_mm - o.y_mm) - (p.y_mm - o.y_mm) * (q.x_mm - o.x_mm)
+    };
+    let (d1, d2) = (cross(c, d, a), cross(c, d, b));
+    let (d3, d4) = (cross(a, b, c), cross(a, b, d));
+    if d1 * d2 < 0.0 && d3 * d4 < 0.0 {
+        return 0.0;
+    }
+    let point_to_segment = |p: BedPoint, s: BedPoint, e: BedPoint| {
+        let (dx, dy) = (e.x_mm - s.x_mm, e.y_mm - s.y_mm);
+        let len2 = dx * dx + dy * dy;
+        let t = if len2 > 0.0 {
+            (((p.x_mm - s.x_mm) * dx + (p.y_mm - s.y_mm) * dy) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        p.distance(&BedPoint::new(s.x_mm + t * dx, s.y_mm + t * dy))
+    };
+    point_to_segment(a, c, d)
+        .min(point_to_segment(b, c, d))
+        .min(point_to_segment(c, a, b))
+        .min(point_to_segment(d, a, b))
+}
+
+/// Random scattered start poses from which the formation can form without
+/// collisions, and the formation with its segments assigned to them
+/// ([`assign_segments`]).
+///
+/// The formation law has no collision avoidance (nor has the paper's), so
+/// two robots whose nearest segment points coincide, or whose straight
+/// approach paths cross, would meet. Scenes are drawn from `seed` (then
+/// from seeds derived from it) until one keeps every body
+/// [`START_EDGE_MARGIN_MM`] inside the bed, the approach points
+/// [`APPROACH_SEPARATION_MM`] apart and the approach paths
+/// [`PATH_SEPARATION_MM`] apart; the same seed always gives the same scene.
+pub fn scattered_starts(
+    formation: Formation,
+    seed: u64,
+    world: &WorldConfig,
+    render: &RenderConfig,
+) -> Result<(Vec<(RobotId, BedPose)>, Formation)> {
+    let ids = formation.robots();
+    // A body larger by the edge margin keeps the real one that far inside;
+    // the clearance shrinks by as much, so robots stay as far apart.
+    let placement = WorldConfig {
+        body_diameter_mm: world.body_diameter_mm + 2.0 * START_EDGE_MARGIN_MM,
+        ..*world
+    };
+    let clearance = (START_CLEARANCE_MM - 2.0 * START_EDGE_MARGIN_MM).max(0.0);
+    let mut last_error = None;
+    for attempt in 0..START_ATTEMPTS {
+        let scene_seed = seed.wrapping_add(attempt.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let poses = match random_poses(
+            ids.len(),
+            scene_seed,
+            &placement,
+            render,
+            clearance,
+            START_MARGIN_PX,
+        ) {
+            Ok(p) => p,
+            Err(e) => {
+                last_error = Some(e);
+                continue;
+            }
+        };
+        let starts: Vec<(RobotId, BedPose)> = ids.iter().copied().zip(poses).collect();
+        let assigned = assign_segments(formation.clone(), &starts);
+        let approach: Vec<(BedPoint, BedPoint)> = assigned
+            .assignments
+            .iter()
+            .zip(&starts)
+            .filter_map(|(a, (_, pose))| {
+                let s = assigned.segments.get(a.segment)?;
+                let p = pose.position();
+                Some((p, s.shape.point_at(s.shape.project(p))))
+            })
+            .collect();
+        let feasible = approach.len() == starts.len()
+            && approach.iter().enumerate().all(|(i, &(a, b))| {
+                approach[i + 1..].iter().all(|&(c, d)| {
+                    b.distance(&d) >= APPROACH_SEPARATION_MM
+                        && path_distance(a, b, c, d) >= PATH_SEPARATION_MM
+                })
+            });
+        if feasible {
+            return Ok((starts, assigned));
+        }
+    }
+    Err(match last_error {
+        Some(e) => Error::Sim(e),
+        None => Error::Setting {
+            name: "seed",
+            problem: format!(
+                "no collision-free scattered start for the {} in {START_ATTEMPTS} scenes",
+                formation.name
+            ),
+        },
+    })
 }

@@ -1,10 +1,24 @@
-//! The demo's recording: padtrack-server's [`RecordSink`] (video, poses,
-//! pad overlays, transforms, calibration) plus the controller's messages
-//! (commands as JSON and the formation scene), written on the sink's own
-//! thread after each frame, so one writer owns the file.
+//! The demo's recording. padtrack-server's [`RecordSink`] owns the file
+//! (metadata, calibration, summary); this sink writes into it, on the
+//! pipeline's sink thread, so one writer owns the file:
+//!
+//! - every frame's tracking (poses, pad overlays, transforms);
+//! - the camera image, JPEG, at most every `image_period_ns` of capture time
+//!   (the bulk of the file: the noisy 768×576 frames take ~120 kB each);
+//! - the controller's command batches (JSON, `/padtrack/commands`) and the
+//!   formation scene (`/padtrack/formation`).
+//!
+//! Log times are the frames' capture times (simulated time from 0, the
+//! calibration's log time too), so the recording plays back in Foxglove at
+//! the simulated speed however fast the run went, and a lockstep run
+//! records the same messages every time.
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::Receiver;
 
+use padtrack_mcap::OpenCvCodec;
+use padtrack_server::Error as ServerError;
 use padtrack_server::Result as ServerResult;
 use padtrack_server::pipeline::{FrameSink, SinkItem};
 use padtrack_server::record_sink::RecordSink;
@@ -12,10 +26,14 @@ use padtrack_server::record_sink::RecordSink;
 use crate::control_node::{COMMANDS_SCHEMA, RecordExtra};
 use crate::scene::FORMATION_TOPIC;
 
-/// A [`RecordSink`] that also writes the controller's messages.
+/// A sink writing the demo's recording into a [`RecordSink`]'s file.
 pub struct DemoRecordSink {
     inner: RecordSink,
     extras: Receiver<RecordExtra>,
+    consumed: Arc<AtomicU64>,
+    codec: OpenCvCodec,
+    image_period_ns: u64,
+    next_image_ns: u64,
 }
 
 impl std::fmt::Debug for DemoRecordSink {
@@ -24,16 +42,49 @@ impl std::fmt::Debug for DemoRecordSink {
     }
 }
 
+fn rec(e: padtrack_mcap::Error) -> ServerError {
+    ServerError::Recording(e.to_string())
+}
+
 impl DemoRecordSink {
-    pub fn new(inner: RecordSink, extras: Receiver<RecordExtra>) -> Self {
-        Self { inner, extras }
+    /// `image_period_ns`: shortest capture-time interval between two
+    /// recorded images (0: every frame).
+    pub fn new(inner: RecordSink, extras: Receiver<RecordExtra>, image_period_ns: u64) -> Self {
+        Self {
+            inner,
+            extras,
+            consumed: Arc::new(AtomicU64::new(0)),
+            codec: OpenCvCodec::new(),
+            image_period_ns,
+            next_image_ns: 0,
+        }
+    }
+
+    /// Frames taken so far (written or failed), to pace the simulator by.
+    pub fn consumed(&self) -> Arc<AtomicU64> {
+        Arc::clone(&self.consumed)
+    }
+
+    fn write_frame(&mut self, item: &SinkItem) -> ServerResult<()> {
+        let stamp_ns = item.frame.meta.capture_ns;
+        let Some(writer) = self.inner.writer_mut() else {
+            return Err(ServerError::Recording("no open recording".into()));
+        };
+        if stamp_ns >= self.next_image_ns {
+            self.next_image_ns = stamp_ns.saturating_add(self.image_period_ns);
+            writer
+                .write_image(stamp_ns, stamp_ns, &item.frame.image, &mut self.codec)
+                .map_err(rec)?;
+        }
+        writer
+            .write_tracking(stamp_ns, stamp_ns, &item.robots, &item.pads)
+            .map_err(rec)
     }
 
     fn write_extras(&mut self) -> ServerResult<()> {
         let Some(writer) = self.inner.writer_mut() else {
             return Ok(());
         };
-        let rec = |e: padtrack_mcap::Error| padtrack_server::Error::Recording(e.to_string());
         while let Ok(extra) = self.extras.try_recv() {
             match extra {
                 RecordExtra::Json {
@@ -64,7 +115,9 @@ impl FrameSink for DemoRecordSink {
     }
 
     fn consume(&mut self, item: &SinkItem) -> ServerResult<()> {
-        self.inner.consume(item)?;
+        let written = self.write_frame(item);
+        self.consumed.fetch_add(1, Ordering::Release);
+        written?;
         self.write_extras()
     }
 

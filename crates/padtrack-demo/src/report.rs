@@ -191,9 +191,12 @@ fn bed_plot(outcome: &DemoOutcome) -> Result<String> {
                 .map_err(|e| e.to_string())?;
         }
         chart
-            .draw_series(formation.vertices.iter().map(|v| {
-                Cross::new((v.point.x_mm, v.point.y_mm), 8, BLACK.stroke_width(2))
-            }))
+            .draw_series(
+                formation
+                    .vertices
+                    .iter()
+                    .map(|v| Cross::new((v.point.x_mm, v.point.y_mm), 8, BLACK.stroke_width(2))),
+            )
             .map_err(|e| e.to_string())?;
         chart
             .draw_series(formation.vertices.iter().map(|v| {
@@ -229,7 +232,10 @@ fn bed_plot(outcome: &DemoOutcome) -> Result<String> {
                 .map(|r| (r.pose.x_mm, r.pose.y_mm))
                 .collect();
             chart
-                .draw_series(LineSeries::new(path.iter().copied(), colour.stroke_width(3)))
+                .draw_series(LineSeries::new(
+                    path.iter().copied(),
+                    colour.stroke_width(3),
+                ))
                 .map_err(|e| e.to_string())?
                 .label(format!("robot {id}"))
                 .legend(move |(x, y)| {
@@ -264,7 +270,11 @@ fn bed_plot(outcome: &DemoOutcome) -> Result<String> {
 }
 
 fn latency_plot(samples_ms: &[f64]) -> Result<String> {
-    let mut sorted: Vec<f64> = samples_ms.iter().copied().filter(|v| v.is_finite()).collect();
+    let mut sorted: Vec<f64> = samples_ms
+        .iter()
+        .copied()
+        .filter(|v| v.is_finite())
+        .collect();
     sorted.sort_by(f64::total_cmp);
     // The top percent is drawn in the last bin so the bulk stays readable.
     let top = sorted
@@ -364,7 +374,11 @@ pub fn render_html(outcome: &DemoOutcome, summary: &Summary) -> Result<String> {
         ids.len(),
         summary.frame_rate_hz,
         summary.duration_s,
-        if summary.realtime { "paced in real time" } else { "in lockstep, faster than real time" },
+        if summary.realtime {
+            "paced in real time"
+        } else {
+            "in lockstep, faster than real time"
+        },
         summary.gain_set.k1,
         summary.gain_set.k2,
         summary.gain_set.k3,
@@ -402,7 +416,10 @@ pub fn render_html(outcome: &DemoOutcome, summary: &Summary) -> Result<String> {
     );
     row(
         "frames with every robot tracked",
-        format!("{} of {}", summary.frames_with_all_robots, summary.command_batches),
+        format!(
+            "{} of {}",
+            summary.frames_with_all_robots, summary.command_batches
+        ),
     );
     row("identity mismatches", summary.id_mismatches.to_string());
     row(
@@ -455,8 +472,10 @@ pub fn render_html(outcome: &DemoOutcome, summary: &Summary) -> Result<String> {
             "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{} mm</td><td>{:.3} m/s</td><td>{}</td></tr>",
             r.id,
             pose(r.start_pose),
-            r.vertex_mm
-                .map_or_else(|| "—".to_owned(), |v| format!("{:.0}, {:.0} mm", v[0], v[1])),
+            r.vertex_mm.map_or_else(
+                || "—".to_owned(),
+                |v| format!("{:.0}, {:.0} mm", v[0], v[1])
+            ),
             pose(r.final_pose),
             fmt_opt(r.final_error_mm, 1),
             r.max_wheel_speed_mps,

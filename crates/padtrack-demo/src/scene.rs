@@ -84,7 +84,13 @@ pub fn formation_scene(formation: &Formation, goals: &[(RobotId, BedPoint)]) -> 
     for segment in &formation.segments {
         let length = segment.shape.length_mm();
         let points = (0..=SEGMENT_POINTS)
-            .map(|k| metres(segment.shape.point_at(length * k as f64 / SEGMENT_POINTS as f64)))
+            .map(|k| {
+                metres(
+                    segment
+                        .shape
+                        .point_at(length * k as f64 / SEGMENT_POINTS as f64),
+                )
+            })
             .collect();
         statics.lines.push(LinePrimitive {
             r#type: line_primitive::Type::LineStrip as i32,

@@ -189,7 +189,9 @@ impl Summary {
         let settle_time_s = {
             let mut settle = None;
             for (t, errors) in series.iter().rev() {
-                let inside = errors.iter().all(|e| e.is_some_and(|e| e <= formed_bound_mm));
+                let inside = errors
+                    .iter()
+                    .all(|e| e.is_some_and(|e| e <= formed_bound_mm));
                 if inside {
                     settle = Some(*t);
                 } else {
@@ -214,7 +216,9 @@ impl Summary {
                     .fold(0.0, f64::max);
                 let pose_of = |s: Option<&crate::world_log::WorldSample>| {
                     s.and_then(|s| s.robots.iter().find(|r| r.id == id))
-                        .map_or([f64::NAN; 3], |r| [r.pose.x_mm, r.pose.y_mm, r.pose.theta_rad])
+                        .map_or([f64::NAN; 3], |r| {
+                            [r.pose.x_mm, r.pose.y_mm, r.pose.theta_rad]
+                        })
                 };
                 let start = outcome
                     .starts
@@ -224,7 +228,9 @@ impl Summary {
                 RobotSummary {
                     id: id.0,
                     final_error_mm: last_errors.get(i).copied().flatten(),
-                    stalls: count(&|e| matches!(e, WorldEvent::Stall { robot, .. } if *robot == id)),
+                    stalls: count(
+                        &|e| matches!(e, WorldEvent::Stall { robot, .. } if *robot == id),
+                    ),
                     max_wheel_speed_mps,
                     vertex_mm: outcome
                         .controller
@@ -251,7 +257,10 @@ impl Summary {
         let mut id_mismatches = 0;
         let mut frames_with_all_robots = 0;
         for step in &outcome.controller.steps {
-            if ids.iter().all(|id| step.received.iter().any(|p| p.id == *id)) {
+            if ids
+                .iter()
+                .all(|id| step.received.iter().any(|p| p.id == *id))
+            {
                 frames_with_all_robots += 1;
             }
             let Some(sample) = truth.get(&step.time_ns) else {
@@ -294,8 +303,8 @@ impl Summary {
                     }
                     _ => None,
                 });
-                let at_rest =
-                    r.left.command == StepperCommand::Stop && r.right.command == StepperCommand::Stop;
+                let at_rest = r.left.command == StepperCommand::Stop
+                    && r.right.command == StepperCommand::Stop;
                 within &= at_rest;
                 if let Some(t) = stop {
                     stopped.push(r.id.0);

@@ -6,7 +6,9 @@
 //! Ending the source at a simulated time, not on a wall-clock signal, makes
 //! the number of frames, and so the whole run, repeatable.
 
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 
 use padtrack_server::Result as ServerResult;
 use padtrack_server::sim_source::{SimSource, SimStatus};
@@ -47,13 +49,28 @@ pub struct WorldLog {
     pub commands_stale: u64,
 }
 
+/// Frames the recorder may lag behind the simulator when paced by it.
+pub const RECORDER_BACKLOG_FRAMES: u64 = 4;
+/// Longest wait for the recorder before a frame, wall clock.
+pub const RECORDER_WAIT: Duration = Duration::from_secs(1);
+/// Poll interval of that wait.
+const RECORDER_POLL: Duration = Duration::from_micros(500);
+
 /// A [`SimSource`] that ends after `end_ns` of simulated time and logs
 /// the truth of every frame into a shared [`WorldLog`].
+///
+/// Faster than real time it can also be paced by a consumer (the
+/// recorder): before each frame it waits until the consumer is at most
+/// [`RECORDER_BACKLOG_FRAMES`] behind (at most [`RECORDER_WAIT`]), so the
+/// recording keeps every frame instead of dropping the oldest. Simulated
+/// time does not notice the wait.
 pub struct LoggedSimSource {
     inner: SimSource,
     status: Arc<Mutex<SimStatus>>,
     log: Arc<Mutex<WorldLog>>,
     end_ns: Nanos,
+    rendered: u64,
+    paced_by: Option<Arc<AtomicU64>>,
 }
 
 impl std::fmt::Debug for LoggedSimSource {
@@ -76,6 +93,26 @@ impl LoggedSimSource {
             status,
             log: Arc::new(Mutex::new(WorldLog::default())),
             end_ns,
+            rendered: 0,
+            paced_by: None,
+        }
+    }
+
+    /// Waits for `consumed` (frames a consumer has taken) before each frame.
+    pub fn paced_by(mut self, consumed: Arc<AtomicU64>) -> Self {
+        self.paced_by = Some(consumed);
+        self
+    }
+
+    fn wait_for_consumer(&self) {
+        let Some(consumed) = &self.paced_by else {
+            return;
+        };
+        let deadline = Instant::now() + RECORDER_WAIT;
+        while consumed.load(Ordering::Acquire) + RECORDER_BACKLOG_FRAMES < self.rendered
+            && Instant::now() < deadline
+        {
+            std::thread::sleep(RECORDER_POLL);
         }
     }
 
@@ -96,9 +133,11 @@ impl FrameSource for LoggedSimSource {
         if sim.capture_ns(sim.next_seq()) > self.end_ns {
             return Ok(None);
         }
+        self.wait_for_consumer();
         let Some(frame) = self.inner.next_frame()? else {
             return Ok(None);
         };
+        self.rendered += 1;
         let status = lock(&self.status);
         let truth_poses: Vec<(RobotId, BedPose)> = status
             .truth

@@ -72,6 +72,27 @@ impl Default for Calibration {
     }
 }
 
+/// Exactly two numbers, `[a, b]`: a longer or shorter list is an error
+/// (serde's `[f64; 2]` would ignore extra elements in some formats).
+#[derive(Debug, Clone, Copy)]
+struct Pair([f64; 2]);
+
+impl<'de> Deserialize<'de> for Pair {
+    fn deserialize<D: serde::Deserializer<'de>>(
+        deserializer: D,
+    ) -> std::result::Result<Self, D::Error> {
+        let values = Vec::<f64>::deserialize(deserializer)?;
+        <[f64; 2]>::try_from(values.as_slice())
+            .map(Pair)
+            .map_err(|_| {
+                serde::de::Error::custom(format!(
+                    "expected 2 numbers [a, b], found {}",
+                    values.len()
+                ))
+            })
+    }
+}
+
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawFile {
@@ -93,16 +114,16 @@ struct RawImage {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawBed {
-    mm_per_px: Option<[f64; 2]>,
-    origin_px: Option<[f64; 2]>,
+    mm_per_px: Option<Pair>,
+    origin_px: Option<Pair>,
     survey: Option<Vec<RawSurveyPoint>>,
 }
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawSurveyPoint {
-    px: [f64; 2],
-    mm: [f64; 2],
+    px: Pair,
+    mm: Pair,
 }
 
 #[derive(Debug, Deserialize)]
@@ -122,7 +143,7 @@ struct RawPad {
 #[serde(deny_unknown_fields)]
 struct RawRobot {
     name: String,
-    start_mm: Option<[f64; 2]>,
+    start_mm: Option<Pair>,
 }
 
 /// The dotted key (`bed.mm_per_px`, `bed.survey[2].px`, `image`) of the
@@ -254,11 +275,11 @@ impl Calibration {
                         require_finite(
                             source_name,
                             &format!("bed.survey[{i}]"),
-                            &[p.px[0], p.px[1], p.mm[0], p.mm[1]],
+                            &[p.px.0[0], p.px.0[1], p.mm.0[0], p.mm.0[1]],
                         )?;
                     }
-                    let from: Vec<[f64; 2]> = points.iter().map(|p| p.px).collect();
-                    let to: Vec<[f64; 2]> = points.iter().map(|p| p.mm).collect();
+                    let from: Vec<[f64; 2]> = points.iter().map(|p| p.px.0).collect();
+                    let to: Vec<[f64; 2]> = points.iter().map(|p| p.mm.0).collect();
                     let h = Homography::fit(&from, &to)
                         .map_err(|e| key_error(source_name, "bed.survey", e.to_string()))?;
                     cal.bed = BedMapping::Homography(h);
@@ -266,11 +287,11 @@ impl Calibration {
                 (None, _) => {
                     let [sx, sy] = bed
                         .mm_per_px
-                        .unwrap_or([PAPER_MM_PER_PX_X, PAPER_MM_PER_PX_Y]);
+                        .map_or([PAPER_MM_PER_PX_X, PAPER_MM_PER_PX_Y], |p| p.0);
                     require_positive(source_name, "bed.mm_per_px", &[sx, sy])?;
                     let [u0, v0] = bed
                         .origin_px
-                        .unwrap_or([0.0, f64::from(cal.image_height) - 1.0]);
+                        .map_or([0.0, f64::from(cal.image_height) - 1.0], |p| p.0);
                     require_finite(source_name, "bed.origin_px", &[u0, v0])?;
                     cal.bed = BedMapping::Scale(ScaleMapping {
                         origin_u: u0,
@@ -315,11 +336,11 @@ impl Calibration {
                 ));
             }
             if let Some(s) = robot.start_mm {
-                require_finite(source_name, &format!("robots[{i}].start_mm"), &s)?;
+                require_finite(source_name, &format!("robots[{i}].start_mm"), &s.0)?;
             }
             cal.robots.push(RobotSpec {
                 name: robot.name.clone(),
-                start: robot.start_mm.map(|[x, y]| BedPoint::new(x, y)),
+                start: robot.start_mm.map(|Pair([x, y])| BedPoint::new(x, y)),
             });
         }
         Ok(cal)
@@ -436,6 +457,14 @@ mod tests {
             ("[bed]\nmm_per_px = [3.0, nan]\n", "bed.mm_per_px"),
             ("[bed]\nmm_per_px = [3.0, -1.0]\n", "bed.mm_per_px"),
             ("[bed]\nmm_per_px = [3.0]\n", "key `bed.mm_per_px`"),
+            (
+                "[bed]\nmm_per_px = [3.0, 3.0, 3.0]\n",
+                "key `bed.mm_per_px`: expected 2 numbers",
+            ),
+            (
+                "[bed]\norigin_px = [1.0, 2.0, 3.0]\n",
+                "key `bed.origin_px`: expected 2 numbers",
+            ),
             ("[bed]\nmm_per_px = [3.0, \"x\"]\n", "key `bed.mm_per_px`"),
             ("[bed]\nscale = 3\n", "key `bed.scale`"),
             ("[image]\nwidth = 640\n", "key `image`"),

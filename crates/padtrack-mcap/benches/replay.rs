@@ -29,7 +29,11 @@ const FRAMES: u64 = 120;
 const ROBOTS: usize = 4;
 const FPS: f64 = 25.0;
 
-fn make_recording(path: &std::path::Path, profile: Profile, compression: Option<mcap::Compression>) -> Camera {
+fn make_recording(
+    path: &std::path::Path,
+    profile: Profile,
+    compression: Option<mcap::Compression>,
+) -> Camera {
     let render = RenderConfig::profile(profile);
     let camera = render.camera;
     let world = WorldConfig::default();
@@ -87,8 +91,16 @@ fn main() {
         .warm_up_time(std::time::Duration::from_secs(1))
         .measurement_time(std::time::Duration::from_secs(4));
     let layouts = [
-        ("realistic_zstd", Profile::Realistic, Some(mcap::Compression::Zstd)),
-        ("realistic_lz4", Profile::Realistic, Some(mcap::Compression::Lz4)),
+        (
+            "realistic_zstd",
+            Profile::Realistic,
+            Some(mcap::Compression::Zstd),
+        ),
+        (
+            "realistic_lz4",
+            Profile::Realistic,
+            Some(mcap::Compression::Lz4),
+        ),
         ("realistic_uncompressed", Profile::Realistic, None),
         ("ideal_zstd", Profile::Ideal, Some(mcap::Compression::Zstd)),
     ];
@@ -98,14 +110,21 @@ fn main() {
     c.final_summary();
 }
 
-fn bench_layout(c: &mut Criterion, name: &str, profile: Profile, compression: Option<mcap::Compression>, stages: bool) {
+fn bench_layout(
+    c: &mut Criterion,
+    name: &str,
+    profile: Profile,
+    compression: Option<mcap::Compression>,
+    stages: bool,
+) {
     let dir = tempfile::tempdir().expect("tempdir");
     let path = dir.path().join("bench.mcap");
     let camera = make_recording(&path, profile, compression);
     let file = McapFile::open(&path).expect("open");
     let topic = select_video_topic(&file, None).expect("topic");
     let calibration = Calibration::default();
-    let detector = Detector::new(camera, calibration.pad, DetectorConfig::default()).expect("detector");
+    let detector =
+        Detector::new(camera, calibration.pad, DetectorConfig::default()).expect("detector");
     eprintln!(
         "{name}: {FRAMES} frames, {:.1} MB on disk ({:.2} MB of pixels per frame)",
         file.bytes().len() as f64 / 1e6,
@@ -118,14 +137,22 @@ fn bench_layout(c: &mut Criterion, name: &str, profile: Profile, compression: Op
             let mut tracker = Tracker::new(TrackerConfig::default(), &[]).unwrap();
             let mut out = RecordingWriter::new(
                 Cursor::new(Vec::with_capacity(1 << 20)),
-                RecordingOptions { images: ImageOutput::None, ..Default::default() },
+                RecordingOptions {
+                    images: ImageOutput::None,
+                    ..Default::default()
+                },
             )
             .unwrap();
             let report = read_video(&file, &topic, &VideoOptions::default(), &mut NoCodec, |f| {
                 let step = tracker.process(&detector, f.image, f.capture_ns()).unwrap();
-                let poses: Vec<_> = step.robots.iter().map(|r| r.to_robot_pose(f.capture_ns())).collect();
+                let poses: Vec<_> = step
+                    .robots
+                    .iter()
+                    .map(|r| r.to_robot_pose(f.capture_ns()))
+                    .collect();
                 let pads: Vec<_> = step.robots.iter().map(|r| r.detection.pad).collect();
-                out.write_tracking(f.log_time_ns, f.capture_ns(), &poses, &pads).unwrap();
+                out.write_tracking(f.log_time_ns, f.capture_ns(), &poses, &pads)
+                    .unwrap();
                 ControlFlow::Continue(())
             })
             .unwrap();

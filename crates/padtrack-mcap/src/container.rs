@@ -113,11 +113,53 @@ impl fmt::Display for Damage {
     }
 }
 
+/// An attachment record, lent from the file.
+#[derive(Debug, Clone, Copy)]
+pub struct AttachmentRef<'a> {
+    pub log_time: u64,
+    pub create_time: u64,
+    pub name: &'a str,
+    pub media_type: &'a str,
+    pub data: &'a [u8],
+}
+
+/// Parses an Attachment record body (log time, create time, name, media
+/// type, `u64` data length, data, CRC), checking every length.
+fn parse_attachment(body: &[u8]) -> Option<AttachmentRef<'_>> {
+    let mut pos = 0usize;
+    let mut take = |n: usize| -> Option<&[u8]> {
+        let end = pos.checked_add(n)?;
+        let slice = body.get(pos..end)?;
+        pos = end;
+        Some(slice)
+    };
+    let u64_at = |b: &[u8]| -> Option<u64> { Some(u64::from_le_bytes(b.try_into().ok()?)) };
+    let log_time = u64_at(take(8)?)?;
+    let create_time = u64_at(take(8)?)?;
+    let name_len = u32::from_le_bytes(take(4)?.try_into().ok()?) as usize;
+    let name = std::str::from_utf8(take(name_len)?).ok()?;
+    let media_len = u32::from_le_bytes(take(4)?.try_into().ok()?) as usize;
+    let media_type = std::str::from_utf8(take(media_len)?).ok()?;
+    let data_len = usize::try_from(u64_at(take(8)?)?).ok()?;
+    let data = take(data_len)?;
+    Some(AttachmentRef {
+        log_time,
+        create_time,
+        name,
+        media_type,
+        data,
+    })
+}
+
 /// Records handed out by [`Scanner::scan`].
 pub trait RecordVisitor {
     fn schema(&mut self, _id: u16, _name: &str, _encoding: &str, _data: &[u8]) {}
     fn channel(&mut self, _channel: &records::Channel) {}
     fn metadata(&mut self, _metadata: &records::Metadata) {}
+    /// A top-level attachment; return `Break` to end the scan early.
+    fn attachment(&mut self, _attachment: &AttachmentRef<'_>) -> ControlFlow<()> {
+        ControlFlow::Continue(())
+    }
     /// Return `Break` to end the scan early.
     fn message(&mut self, message: &RawMessage<'_>) -> ControlFlow<()>;
 }
@@ -147,6 +189,8 @@ pub struct Scanner {
     zstd: Option<zstd::bulk::Decompressor<'static>>,
     /// Check each chunk's CRC of its uncompressed records (on by default).
     pub verify_chunk_crcs: bool,
+    /// Walk over chunks without opening them (top-level records only).
+    pub skip_chunks: bool,
 }
 
 impl fmt::Debug for Scanner {
@@ -163,6 +207,7 @@ impl Default for Scanner {
             decompressed: Vec::new(),
             zstd: None,
             verify_chunk_crcs: true,
+            skip_chunks: false,
         }
     }
 }
@@ -343,6 +388,20 @@ impl Scanner {
                 op::DATA_END => in_summary = true,
                 // The summary repeats schemas and channels already seen.
                 _ if in_summary => {}
+                op::CHUNK if self.skip_chunks => outcome.chunks += 1,
+                op::ATTACHMENT => match parse_attachment(body) {
+                    Some(a) => {
+                        if visitor.attachment(&a).is_break() {
+                            outcome.stopped = true;
+                            return Ok(outcome);
+                        }
+                    }
+                    None => outcome.damage.push(Damage::BadRecord {
+                        offset,
+                        opcode,
+                        reason: "attachment lengths run past the record".into(),
+                    }),
+                },
                 op::CHUNK => {
                     outcome.chunks += 1;
                     if self

@@ -224,10 +224,9 @@ fn demosaic_bilinear(
             for c in 0..3 {
                 out[o + c] = if c == own {
                     src[y * step + x]
-                } else if count[c] > 0 {
-                    ((sum[c] + count[c] / 2) / count[c]) as u8
                 } else {
-                    0
+                    // Rounded mean; every channel has a neighbour in a 2×2 tile.
+                    (sum[c] + count[c] / 2).checked_div(count[c]).unwrap_or(0) as u8
                 };
             }
         }

@@ -313,18 +313,46 @@ pub fn calibration_from_document(doc: &serde_json::Value) -> Result<(Calibration
     Ok((calibration, camera))
 }
 
-/// The calibration a padtrack recording carries, when it has the
-/// attachment and a readable summary.
+/// The calibration a padtrack recording carries in its
+/// [`CALIBRATION_ATTACHMENT`], found through the summary or, in an
+/// unfinished file, by a walk over the top-level records.
 pub fn read_calibration(file: &crate::video::McapFile) -> Option<Result<(Calibration, Camera)>> {
-    let summary = mcap::Summary::read(file.bytes()).ok()??;
-    let index = summary
-        .attachment_indexes
-        .iter()
-        .find(|a| a.name == CALIBRATION_ATTACHMENT)?;
+    use crate::container::{AttachmentRef, RawMessage, RecordVisitor, Scanner};
+    struct Find(Option<Vec<u8>>);
+    impl RecordVisitor for Find {
+        fn message(&mut self, _: &RawMessage<'_>) -> std::ops::ControlFlow<()> {
+            std::ops::ControlFlow::Continue(())
+        }
+        fn attachment(&mut self, a: &AttachmentRef<'_>) -> std::ops::ControlFlow<()> {
+            if a.name == CALIBRATION_ATTACHMENT {
+                self.0 = Some(a.data.to_vec());
+                return std::ops::ControlFlow::Break(());
+            }
+            std::ops::ControlFlow::Continue(())
+        }
+    }
+    let data = match mcap::Summary::read(file.bytes()) {
+        Ok(Some(summary)) => {
+            let index = summary
+                .attachment_indexes
+                .iter()
+                .find(|a| a.name == CALIBRATION_ATTACHMENT)?;
+            match mcap::read::attachment(file.bytes(), index) {
+                Ok(a) => a.data.into_owned(),
+                Err(e) => return Some(Err(doc_error(e.to_string()))),
+            }
+        }
+        _ => {
+            let mut find = Find(None);
+            let mut scanner = Scanner::new();
+            scanner.skip_chunks = true;
+            scanner.scan(file.bytes(), &mut find).ok()?;
+            find.0?
+        }
+    };
     Some(
-        mcap::read::attachment(file.bytes(), index)
+        serde_json::from_slice(&data)
             .map_err(|e| doc_error(e.to_string()))
-            .and_then(|a| serde_json::from_slice(&a.data).map_err(|e| doc_error(e.to_string())))
             .and_then(|doc| calibration_from_document(&doc)),
     )
 }
@@ -680,7 +708,9 @@ impl<W: Write + Seek> RecordingWriter<W> {
         log_time_ns: u64,
     ) -> Result<()> {
         if !self.channels.contains_key(topic) {
-            let schema_id = self.mcap.add_schema(schema_name, "jsonschema", json_schema)?;
+            let schema_id = self
+                .mcap
+                .add_schema(schema_name, "jsonschema", json_schema)?;
             let id = self
                 .mcap
                 .add_channel(schema_id, topic, "json", &BTreeMap::new())?;

@@ -1,6 +1,9 @@
 //! Damaged and unusual input: every readable frame is read, the rest is
 //! named.
 
+// Test helpers: a failed setup step should stop the test loudly.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 mod common;
 
 use std::collections::BTreeMap;

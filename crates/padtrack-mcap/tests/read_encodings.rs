@@ -1,6 +1,9 @@
 //! Every encoding padtrack reads, written by the mcap crate here and read
 //! back pixel for pixel, with both time stamps.
 
+// Test helpers: a failed setup step should stop the test loudly.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 mod common;
 
 use std::collections::BTreeMap;

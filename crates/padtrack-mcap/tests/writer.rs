@@ -1,5 +1,8 @@
 //! Recordings padtrack writes: what Foxglove and the MCAP tools find in them.
 
+// Test helpers: a failed setup step should stop the test loudly.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 mod common;
 
 use std::collections::BTreeMap;

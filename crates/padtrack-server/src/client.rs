@@ -194,7 +194,7 @@ mod tests {
             v_px: 4.0,
             quality: 1.0,
         };
-        encode_frame(seq, 10, 20, &[robot]).unwrap().remove(0)
+        encode_frame(seq, *seq, 10, 20, &[robot]).unwrap().remove(0)
     }
 
     #[test]

@@ -44,6 +44,9 @@ pub const DEFAULT_RETRY_INITIAL: Duration = Duration::from_millis(100);
 pub const DEFAULT_RETRY_MAX: Duration = Duration::from_secs(5);
 /// Consecutive frame errors after which a non-recoverable source is given up.
 pub const MAX_CONSECUTIVE_FRAME_ERRORS: u32 = 100;
+/// Niceness added to sink threads: recording and the live view yield the
+/// CPU to capture, tracking and broadcast (they drop frames instead).
+pub const SINK_THREAD_NICENESS: i32 = 10;
 /// How long blocked stages wait before re-checking the stop flag.
 const POLL: Duration = Duration::from_millis(20);
 
@@ -202,6 +205,7 @@ impl Pipeline {
             let thread = std::thread::Builder::new()
                 .name(format!("sink-{name}"))
                 .spawn(move || {
+                    lower_this_thread_priority();
                     let mut first_error = None;
                     loop {
                         match queue.pop_timeout(POLL) {
@@ -325,6 +329,21 @@ impl Pipeline {
             std::thread::sleep(POLL);
         }
         self.join()
+    }
+}
+
+/// Makes the calling thread nicer by [`SINK_THREAD_NICENESS`] (Linux: the
+/// niceness of a thread id applies to that thread alone).
+fn lower_this_thread_priority() {
+    #[cfg(target_os = "linux")]
+    {
+        let tid = rustix::thread::gettid();
+        let current = rustix::process::getpriority_process(Some(tid)).unwrap_or(0);
+        if let Err(e) =
+            rustix::process::setpriority_process(Some(tid), current + SINK_THREAD_NICENESS)
+        {
+            tracing::debug!("cannot lower a sink thread's priority: {e}");
+        }
     }
 }
 
@@ -483,7 +502,13 @@ fn tracking_loop(
         let mut sent = 0u64;
         let mut send_errors = 0u64;
         if let Some(socket) = &socket {
-            match encode_frame(&mut seq, capture_ns, publish_ns, &entries(&robots)) {
+            match encode_frame(
+                &mut seq,
+                frame.meta.seq,
+                capture_ns,
+                publish_ns,
+                &entries(&robots),
+            ) {
                 Ok(datagrams) => {
                     for datagram in &datagrams {
                         for destination in &config.destinations {

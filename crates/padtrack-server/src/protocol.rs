@@ -48,9 +48,14 @@ pub struct PoseDatagram {
     pub capture_ns: u64,
     /// Time the datagram was published (daemon clock), ns.
     pub publish_ns: u64,
-    /// Frame sequence number (equal to `seq` unless frames were split).
+    /// `seq` of the first datagram of this frame (equal to `seq` unless the
+    /// frame was split).
     #[serde(default)]
     pub frame_seq: u64,
+    /// The source's frame number: gaps here are frames dropped before
+    /// publishing (tracking fell behind), gaps in `seq` are network loss.
+    #[serde(default)]
+    pub frame: u64,
     /// Part index and count of a split frame (0 of 1 when not split).
     #[serde(default)]
     pub part: u32,
@@ -94,6 +99,7 @@ impl PoseDatagram {
 /// `next_seq` is the sequence counter, advanced by one per datagram.
 pub fn encode_frame(
     next_seq: &mut u64,
+    frame: u64,
     capture_ns: u64,
     publish_ns: u64,
     robots: &[RobotEntry],
@@ -123,6 +129,7 @@ pub fn encode_frame(
                 capture_ns,
                 publish_ns,
                 frame_seq,
+                frame,
                 part: i as u32,
                 parts: count,
                 robots: chunk.to_vec(),
@@ -223,7 +230,7 @@ mod tests {
     fn small_frame_is_one_datagram_and_round_trips() {
         let mut seq = 10;
         let robots: Vec<_> = (0..4).map(robot).collect();
-        let out = encode_frame(&mut seq, 5, 6, &robots).unwrap();
+        let out = encode_frame(&mut seq, 0, 5, 6, &robots).unwrap();
         assert_eq!(out.len(), 1);
         assert_eq!(seq, 11);
         let d = PoseDatagram::decode(&out[0]).unwrap();
@@ -235,7 +242,7 @@ mod tests {
     fn many_robots_are_split_under_the_limit() {
         let mut seq = 0;
         let robots: Vec<_> = (0..40).map(robot).collect();
-        let out = encode_frame(&mut seq, 5, 6, &robots).unwrap();
+        let out = encode_frame(&mut seq, 0, 5, 6, &robots).unwrap();
         assert!(out.len() > 1);
         assert_eq!(seq, out.len() as u64);
         let mut all = Vec::new();
@@ -247,13 +254,13 @@ mod tests {
         }
         assert_eq!(all, robots);
         let too_many: Vec<_> = (0..MAX_ROBOTS_PER_FRAME as u32 + 1).map(robot).collect();
-        assert!(encode_frame(&mut seq, 0, 0, &too_many).is_err());
+        assert!(encode_frame(&mut seq, 0, 0, 0, &too_many).is_err());
     }
 
     #[test]
     fn empty_frame_still_sends_a_datagram() {
         let mut seq = 3;
-        let out = encode_frame(&mut seq, 1, 2, &[]).unwrap();
+        let out = encode_frame(&mut seq, 0, 1, 2, &[]).unwrap();
         assert_eq!(out.len(), 1);
         assert!(PoseDatagram::decode(&out[0]).unwrap().robots.is_empty());
     }

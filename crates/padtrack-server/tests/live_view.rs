@@ -50,7 +50,9 @@ fn a_websocket_client_subscribes_and_receives_poses() {
         .unwrap();
     let outcome = runtime.block_on(async {
         tokio::time::timeout(TEST_BUDGET, async {
-            let mut request = format!("ws://127.0.0.1:{port}").into_client_request().unwrap();
+            let mut request = format!("ws://127.0.0.1:{port}")
+                .into_client_request()
+                .unwrap();
             request
                 .headers_mut()
                 .insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
@@ -63,7 +65,9 @@ fn a_websocket_client_subscribes_and_receives_poses() {
             let mut subscribed = false;
             let mut pose_messages = 0;
             while pose_messages < 3 {
-                let Some(message) = ws.next().await else { break };
+                let Some(message) = ws.next().await else {
+                    break;
+                };
                 match message.unwrap() {
                     Message::Text(text) => {
                         let v: serde_json::Value = serde_json::from_str(&text).unwrap();

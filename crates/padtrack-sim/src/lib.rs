@@ -22,8 +22,8 @@ pub mod world;
 
 pub use error::{Error, Result};
 pub use render::{
-    ClutterItem, ClutterKind, FrameTruth, Profile, RenderConfig, Renderer, RobotTruth,
-    frame_len_bytes,
+    ClutterItem, ClutterKind, FrameTruth, Palette, PixelMap, Profile, RenderConfig, Renderer,
+    RobotTruth, frame_len_bytes, pad_centres,
 };
 pub use scene::random_poses;
 pub use sim::{SimConfig, Simulation};

@@ -28,6 +28,8 @@ pub fn random_poses(
     clearance_mm: f64,
     margin_px: f64,
 ) -> Result<Vec<BedPose>> {
+    world.validate()?;
+    render.validate()?;
     let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(seed, STREAM_SCENE));
     let r = world.body_radius_mm();
     let camera = &render.camera;

@@ -61,6 +61,8 @@ pub const DEFAULT_GAIN_ERROR_BOUND: f64 = 0.03;
 pub const MAX_GAIN_ERROR: f64 = 0.5;
 /// Default number of past steps kept for [`World::pose_at`] (256 ms at 1 ms).
 pub const DEFAULT_HISTORY_STEPS: usize = 256;
+/// Most past steps that may be kept (65 s at 1 ms).
+pub const MAX_HISTORY_STEPS: usize = 1 << 16;
 /// Most events kept until [`World::drain_events`]; older ones are dropped
 /// (and counted) so a caller that never drains cannot exhaust memory.
 pub const MAX_PENDING_EVENTS: usize = 4096;
@@ -142,10 +144,10 @@ impl WorldConfig {
             0.0,
             MAX_GAIN_ERROR,
         )?;
-        if self.history_steps < 2 || self.history_steps > 1 << 20 {
+        if self.history_steps < 2 || self.history_steps > MAX_HISTORY_STEPS {
             return Err(Error::Parameter {
                 name: "history_steps",
-                problem: format!("{} is outside 2..=1048576", self.history_steps),
+                problem: format!("{} is outside 2..={MAX_HISTORY_STEPS}", self.history_steps),
             });
         }
         Ok(())
@@ -691,4 +693,42 @@ pub(crate) fn mix_seed(seed: u64, stream: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The arc step is exact: two half steps equal one whole step, and
+        /// a fine Euler integration of eq. (1) converges to it.
+        #[test]
+        fn arc_step_solves_eq1(
+            theta in -3.1f64..3.1,
+            v in -300.0f64..300.0,
+            omega in -13.0f64..13.0,
+            dt in 1e-4f64..0.05,
+        ) {
+            let start = BedPose::new(100.0, 200.0, theta);
+            let whole = advance_pose(start, v, omega, dt);
+            let halves = advance_pose(advance_pose(start, v, omega, 0.5 * dt), v, omega, 0.5 * dt);
+            prop_assert!((whole.x_mm - halves.x_mm).abs() < 1e-9);
+            prop_assert!((whole.y_mm - halves.y_mm).abs() < 1e-9);
+            prop_assert!(wrap_angle(whole.theta_rad - halves.theta_rad).abs() < 1e-12);
+            const EULER_STEPS: usize = 2000;
+            let h = dt / EULER_STEPS as f64;
+            let (mut x, mut y, mut th) = (start.x_mm, start.y_mm, theta);
+            for _ in 0..EULER_STEPS {
+                // Midpoint rule: second order, error ≈ (v ω² h²) dt.
+                let mid = th + 0.5 * omega * h;
+                x += v * mid.cos() * h;
+                y += v * mid.sin() * h;
+                th += omega * h;
+            }
+            prop_assert!((whole.x_mm - x).abs() < 1e-6, "{} vs {}", whole.x_mm, x);
+            prop_assert!((whole.y_mm - y).abs() < 1e-6);
+            prop_assert!(wrap_angle(whole.theta_rad - th).abs() < 1e-9);
+        }
+    }
 }

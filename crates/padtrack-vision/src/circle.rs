@@ -33,6 +33,8 @@
 //!    weights: σ_x = σ_w·√(Σ A²(x − x̂)²)/Σ w·A. The pass is repeated around
 //!    the new centre until it moves less than [`CONVERGED_PX`].
 
+use std::sync::LazyLock;
+
 use padtrack_geometry::Camera;
 use padtrack_types::{BedPoint, ImageBgr8, PadColour, PixelPoint};
 
@@ -145,15 +147,14 @@ struct Sums {
 impl Sums {
     #[inline(always)]
     fn add_soft(&mut self, w: f64, a: f64, ex: f64, ey: f64) {
-        if w > 0.0 {
-            self.w_sum += w * a;
-            self.mx += w * ex;
-            self.my += w * ey;
-            if w < 1.0 {
-                self.qx += ex * ex;
-                self.qy += ey * ey;
-            }
-        }
+        // Branch-free: edge weights are unpredictable, mispredictions
+        // would cost more than the arithmetic.
+        self.w_sum += w * a;
+        self.mx += w * ex;
+        self.my += w * ey;
+        let soft = f64::from(u8::from(w > 0.0 && w < 1.0));
+        self.qx += soft * ex * ex;
+        self.qy += soft * ey * ey;
     }
 
     #[inline(always)]
@@ -209,6 +210,40 @@ pub struct CircleFinder<'a> {
     pub camera: &'a Camera,
     pub limits: CircleLimits,
 }
+
+/// ⌊x⌋ without a libm call (baseline x86-64 has no rounding instruction).
+#[inline(always)]
+fn floor_i32(x: f64) -> i32 {
+    let t = x as i32;
+    if f64::from(t) > x { t - 1 } else { t }
+}
+
+/// ⌈x⌉ without a libm call.
+#[inline(always)]
+fn ceil_i32(x: f64) -> i32 {
+    let t = x as i32;
+    if f64::from(t) < x { t + 1 } else { t }
+}
+
+/// Nearest integer (halves up) without a libm call.
+#[inline(always)]
+fn round_i32(x: f64) -> i32 {
+    floor_i32(x + 0.5)
+}
+
+/// Unit directions of the ring samples: `n` angles from `phase`.
+fn directions<const N: usize>(phase: f64) -> [(f64, f64); N] {
+    std::array::from_fn(|k| {
+        let phi = phase + std::f64::consts::TAU * k as f64 / N as f64;
+        (phi.cos(), phi.sin())
+    })
+}
+
+/// Directions of the outside ring and of the interior ring.
+static RING_DIRECTIONS: LazyLock<(
+    [(f64, f64); RING_SAMPLES],
+    [(f64, f64); INTERIOR_SAMPLES - 1],
+)> = LazyLock::new(|| (directions(0.0), directions(std::f64::consts::PI / 8.0)));
 
 fn median(values: &mut [f32]) -> f32 {
     let mid = values.len() / 2;
@@ -298,7 +333,7 @@ impl<'a> CircleFinder<'a> {
     /// The coarse stage from a seed pixel of the colour.
     pub fn coarse(&self, colour: PadColour, u0: i32, v0: i32) -> Result<Coarse, Reject> {
         let r_exp = self.expected_radius_px(u0, v0);
-        let max = (2.0 * r_exp * (1.0 + self.limits.radius_tolerance)).ceil() as i32 + 2;
+        let max = ceil_i32(2.0 * r_exp * (1.0 + self.limits.radius_tolerance)) + 2;
         let mut explored = [u0, v0, u0, v0];
         let mut grow = |u: i32, v: i32| {
             explored[0] = explored[0].min(u);
@@ -318,7 +353,7 @@ impl<'a> CircleFinder<'a> {
             grow(uc + r, vc);
             cu = f64::from(uc) + 0.5 * f64::from(r - l);
             chord_h = f64::from(l + r + 1);
-            uc = cu.round() as i32;
+            uc = round_i32(cu);
             if !self.is(colour, uc, vc) {
                 return Err(Reject::Shape);
             }
@@ -328,12 +363,12 @@ impl<'a> CircleFinder<'a> {
             grow(uc, vc + b);
             cv = f64::from(vc) + 0.5 * f64::from(b - t);
             chord_v = f64::from(t + b + 1);
-            vc = cv.round() as i32;
+            vc = round_i32(cv);
             if !self.is(colour, uc, vc) {
                 return Err(Reject::Shape);
             }
         }
-        let diag_max = (f64::from(max) / std::f64::consts::SQRT_2).ceil() as i32 + 1;
+        let diag_max = ceil_i32(f64::from(max) / std::f64::consts::SQRT_2) + 1;
         let a = self.run(colour, uc, vc, 1, 1, diag_max)?;
         let b = self.run(colour, uc, vc, -1, -1, diag_max)?;
         let c = self.run(colour, uc, vc, 1, -1, diag_max)?;
@@ -379,14 +414,14 @@ impl<'a> CircleFinder<'a> {
                 .map_err(|_| Reject::Unmappable)?;
             if !raw.u.is_finite()
                 || !raw.v.is_finite()
-                || !self.inside(raw.u.round() as i32, raw.v.round() as i32)
+                || !self.inside(round_i32(raw.u), round_i32(raw.v))
             {
                 return Err(Reject::Unmappable);
             }
             let shift = (raw.u - u).hypot(raw.v - v);
             let mm = self
                 .map
-                .mm_per_px(raw.u.round() as usize, raw.v.round() as usize);
+                .mm_per_px(round_i32(raw.u) as usize, round_i32(raw.v) as usize);
             if mm.is_nan() || mm <= 0.0 {
                 return Err(Reject::Unmappable);
             }
@@ -426,25 +461,30 @@ impl<'a> CircleFinder<'a> {
         })
     }
 
-    /// Samples BGR at (u + ρ cos φ, v + ρ sin φ) for `out.len()` angles;
-    /// returns how many samples are of the colour.
+    /// Samples BGR at (u + ρ·d.0, v + ρ·d.1) for each direction d into
+    /// `out`, their offsets from (u, v) into `offsets`; returns how many
+    /// samples are of the colour.
     fn ring(
         &self,
         colour: PadColour,
         u: f64,
         v: f64,
         rho: f64,
-        phase: f64,
+        directions: &[(f64, f64)],
         out: &mut [[f32; 3]],
+        offsets: &mut [[f32; 2]],
     ) -> usize {
-        let n = out.len();
         let mut inside = 0;
-        for (k, slot) in out.iter_mut().enumerate() {
-            let phi = phase + std::f64::consts::TAU * k as f64 / n as f64;
-            let pu = (u + rho * phi.cos()).round() as i32;
-            let pv = (v + rho * phi.sin()).round() as i32;
+        for ((d, slot), off) in directions
+            .iter()
+            .zip(out.iter_mut())
+            .zip(offsets.iter_mut())
+        {
+            let pu = round_i32(u + rho * d.0);
+            let pv = round_i32(v + rho * d.1);
             let (b, g, r) = self.bgr(pu, pv);
             *slot = [f32::from(b), f32::from(g), f32::from(r)];
+            *off = [(f64::from(pu) - u) as f32, (f64::from(pv) - v) as f32];
             if self.classifier.is(colour, b, g, r) {
                 inside += 1;
             }
@@ -459,8 +499,8 @@ impl<'a> CircleFinder<'a> {
         let width = self.width as usize;
         let (mut n, mut ss, mut su, mut sv, mut suu, mut svv, mut ssu, mut ssv, mut sss) =
             (0f64, 0f64, 0f64, 0f64, 0f64, 0f64, 0f64, 0f64, 0f64);
-        let v0 = (vc - r_in).ceil() as i32;
-        let v1 = (vc + r_in).floor() as i32;
+        let v0 = ceil_i32(vc - r_in);
+        let v1 = floor_i32(vc + r_in);
         for v in v0..=v1 {
             let dv = f64::from(v) - vc;
             let dv2 = dv * dv;
@@ -468,8 +508,8 @@ impl<'a> CircleFinder<'a> {
                 continue;
             }
             let half = (r_in2 - dv2).sqrt();
-            let u0 = (uc - half).floor() as i32 + 1;
-            let u1 = (uc + half).ceil() as i32;
+            let u0 = floor_i32(uc - half) + 1;
+            let u1 = ceil_i32(uc + half);
             let row = &self.data[3 * v as usize * width..3 * (v as usize + 1) * width];
             let (mut rs, mut rsu, mut rsuu, mut rss) = (0f32, 0f32, 0f32, 0f32);
             let mut ru = 0f32;
@@ -535,17 +575,37 @@ impl<'a> CircleFinder<'a> {
         }
         // Local colours inside and outside (per-channel medians: robust to
         // the neighbouring circle or clutter touching the ring).
+        let (ring_dirs, interior_dirs) = &*RING_DIRECTIONS;
         let mut ring = [[0f32; 3]; RING_SAMPLES];
-        self.ring(colour, uc, vc, r_c + RING_OFFSET_PX, 0.0, &mut ring);
+        let mut ring_offsets = [[0f32; 2]; RING_SAMPLES];
+        self.ring(
+            colour,
+            uc,
+            vc,
+            r_c + RING_OFFSET_PX,
+            ring_dirs,
+            &mut ring,
+            &mut ring_offsets,
+        );
         let mut interior = [[0f32; 3]; INTERIOR_SAMPLES];
-        let mut inside = self.ring(colour, uc, vc, 0.0, 0.0, &mut interior[..1]);
+        let mut scratch = [[0f32; 2]; INTERIOR_SAMPLES];
+        let mut inside = self.ring(
+            colour,
+            uc,
+            vc,
+            0.0,
+            &[(0.0, 0.0)],
+            &mut interior[..1],
+            &mut scratch[..1],
+        );
         inside += self.ring(
             colour,
             uc,
             vc,
             0.5 * r_in,
-            std::f64::consts::PI / 8.0,
+            interior_dirs,
             &mut interior[1..],
+            &mut scratch[1..],
         );
         let channel_median = |samples: &[[f32; 3]], c: usize| {
             let mut values = [0f32; RING_SAMPLES];
@@ -591,12 +651,8 @@ impl<'a> CircleFinder<'a> {
         let noise = noise.max(SCORE_QUANTISATION_SIGMA);
         // Outside level: ring samples brought to the centre's illumination.
         let mut outside = [0f32; RING_SAMPLES];
-        let rho = r_c + RING_OFFSET_PX;
-        for (k, (o, p)) in outside.iter_mut().zip(ring.iter()).enumerate() {
-            let phi = std::f64::consts::TAU * k as f64 / RING_SAMPLES as f64;
-            let du = ((uc + rho * phi.cos()).round() - uc) as f32;
-            let dv = ((vc + rho * phi.sin()).round() - vc) as f32;
-            *o = project(p) * (1.0 - gradient[0] * du - gradient[1] * dv);
+        for ((o, p), d) in outside.iter_mut().zip(ring.iter()).zip(ring_offsets.iter()) {
+            *o = project(p) * (1.0 - gradient[0] * d[0] - gradient[1] * d[1]);
         }
         let s_out = median(&mut outside);
         let contrast = s_in - s_out;
@@ -609,13 +665,13 @@ impl<'a> CircleFinder<'a> {
         let inv = 1.0 / contrast;
         let opposite_limit = -OPPOSITE_HUE_FRACTION * hue_contrast;
         // Reference bed point near the centre keeps the sums well conditioned.
-        let (ru, rv) = (uc.round() as usize, vc.round() as usize);
+        let (ru, rv) = (round_i32(uc) as usize, round_i32(vc) as usize);
         let [xc, yc] = self.map.pixel_bed(ru, rv).ok_or(Reject::Unmappable)?;
 
         let mut acc = Sums::default();
         let ucf = uc as f32;
-        let v0 = (vc - r_out).ceil() as i32;
-        let v1 = (vc + r_out).floor() as i32;
+        let v0 = ceil_i32(vc - r_out);
+        let v1 = floor_i32(vc + r_out);
         let r_out2 = r_out * r_out;
         let r_in2 = r_in * r_in;
         let width = self.width as usize;
@@ -626,11 +682,12 @@ impl<'a> CircleFinder<'a> {
                 continue;
             }
             let half_out = (r_out2 - dv2).sqrt();
-            let u0 = (uc - half_out).ceil() as i32;
-            let u1 = (uc + half_out).floor() as i32;
+            let u0 = ceil_i32(uc - half_out);
+            let u1 = floor_i32(uc + half_out);
             let vu = v as usize;
             let row = &self.data[3 * vu * width..3 * (vu + 1) * width];
             let gradient_v = gradient[1] * dv as f32;
+            let map_row = self.map.row(vu);
             let band = |acc: &mut Sums, u: i32| {
                 let i = 3 * u as usize;
                 let (b, g, r) = (row[i], row[i + 1], row[i + 2]);
@@ -638,19 +695,16 @@ impl<'a> CircleFinder<'a> {
                     * (1.0 - gradient[0] * (u as f32 - ucf) - gradient_v);
                 // Pixels of the opposite hue (the pad's other circle) never
                 // count, whatever their brightness.
-                let w = if test.score(b, g, r) < opposite_limit {
-                    0.0
-                } else {
-                    f64::from(((s - s_out) * inv).clamp(0.0, 1.0))
-                };
-                let (a, ax, ay) = self.map.pixel(u as usize, vu);
+                let keep = f32::from(u8::from(test.score(b, g, r) >= opposite_limit));
+                let w = f64::from(keep * ((s - s_out) * inv).clamp(0.0, 1.0));
+                let (a, ax, ay) = map_row.pixel(u as usize);
                 acc.add_soft(w, a, ax - xc * a, ay - yc * a);
             };
             if dv2 < r_in2 {
                 let half_in = (r_in2 - dv2).sqrt();
                 // Pixels with |u − uc| < half_in are core: [core0, core1).
-                let core0 = ((uc - half_in).floor() as i32 + 1).max(u0);
-                let core1 = ((uc + half_in).ceil() as i32).min(u1 + 1).max(core0);
+                let core0 = (floor_i32(uc - half_in) + 1).max(u0);
+                let core1 = (ceil_i32(uc + half_in)).min(u1 + 1).max(core0);
                 for u in u0..core0 {
                     band(&mut acc, u);
                 }

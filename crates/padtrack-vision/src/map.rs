@@ -34,6 +34,26 @@ pub struct BedMap {
     moment_y: Vec<f64>,
 }
 
+/// One row of a [`BedMap`].
+#[derive(Debug, Clone, Copy)]
+pub struct MapRow<'a> {
+    area: &'a [f64],
+    moment_x: &'a [f64],
+    moment_y: &'a [f64],
+}
+
+impl MapRow<'_> {
+    /// (A, A·x, A·y) of pixel `u` of the row.
+    #[inline(always)]
+    pub fn pixel(&self, u: usize) -> (f64, f64, f64) {
+        (
+            self.area[u + 1] - self.area[u],
+            self.moment_x[u + 1] - self.moment_x[u],
+            self.moment_y[u + 1] - self.moment_y[u],
+        )
+    }
+}
+
 /// Signed area and centroid of a quadrilateral (shoelace formula).
 fn quad_area_centroid(p: [[f64; 2]; 4]) -> (f64, [f64; 2]) {
     let mut a = 0.0;
@@ -124,6 +144,18 @@ impl BedMap {
             self.moment_x[i + 1] - self.moment_x[i],
             self.moment_y[i + 1] - self.moment_y[i],
         )
+    }
+
+    /// The prefix sums of one row, for tight loops along it.
+    #[inline(always)]
+    pub fn row(&self, v: usize) -> MapRow<'_> {
+        let stride = self.width + 1;
+        let r = v * stride..(v + 1) * stride;
+        MapRow {
+            area: &self.area[r.clone()],
+            moment_x: &self.moment_x[r.clone()],
+            moment_y: &self.moment_y[r],
+        }
     }
 
     /// (ΣA, ΣA·x, ΣA·y) over the pixels `u0..u1` of row `v`.

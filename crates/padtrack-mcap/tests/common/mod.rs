@@ -1,6 +1,12 @@
 //! Builders of test recordings, written with the mcap crate directly.
 
-#![allow(dead_code)]
+// Test helpers: a failed setup step should stop the test loudly.
+#![allow(
+    dead_code,
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::too_many_arguments
+)]
 
 use std::collections::BTreeMap;
 use std::io::Cursor;

@@ -121,6 +121,11 @@ impl ClutterItem {
         avoid: &[BedPoint],
         clearance_mm: f64,
     ) -> Vec<ClutterItem> {
+        let [width_mm, height_mm] = bed_mm;
+        let valid = |x: f64| x.is_finite() && x > 0.0;
+        if !(valid(width_mm) && valid(height_mm) && valid(pad_circle_diameter_mm)) {
+            return Vec::new();
+        }
         let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(seed, 0xC1u64 << 32));
         let mut items = Vec::with_capacity(count);
         for index in 0..count {

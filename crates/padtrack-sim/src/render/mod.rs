@@ -87,6 +87,8 @@ const NOISE_SPAN_SIGMAS: f64 = 5.0;
 const MAX_NOISE_SHIFT: u32 = 4;
 /// Largest Gaussian noise σ accepted, grey levels.
 pub const MAX_NOISE_SIGMA: f64 = 30.0;
+/// Longest exposure accepted, ns (1 s).
+pub const MAX_EXPOSURE_NS: Nanos = 1_000_000_000;
 /// Largest jitter σ accepted, px.
 pub const MAX_JITTER_SIGMA_PX: f64 = 5.0;
 /// Extra pixels around a robot's box (rounding of the mapped outline).
@@ -313,6 +315,12 @@ impl RenderConfig {
             check_range("white_balance_bgr", gain, 0.0, 10.0)?;
         }
         check_range("blur_sigma_px", self.blur_sigma_px, 0.0, 10.0)?;
+        if self.exposure_ns > MAX_EXPOSURE_NS {
+            return Err(Error::Parameter {
+                name: "exposure_ns",
+                problem: format!("{} is above {MAX_EXPOSURE_NS} ns", self.exposure_ns),
+            });
+        }
         for s in self.frame_jitter_sigma_px {
             check_range("frame_jitter_sigma_px", s, 0.0, MAX_JITTER_SIGMA_PX)?;
         }
@@ -501,12 +509,11 @@ impl Renderer {
         let noise = if config.noise_sigma > 0.0 {
             let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(seed, STREAM_NOISE_TABLE));
             let scale = f64::from(1u32 << noise_shift);
-            let normal = Normal::new(0.0, config.noise_sigma * scale).map_err(|e| {
-                Error::Parameter {
+            let normal =
+                Normal::new(0.0, config.noise_sigma * scale).map_err(|e| Error::Parameter {
                     name: "noise_sigma",
                     problem: e.to_string(),
-                }
-            })?;
+                })?;
             (0..3 * n + NOISE_OFFSET_RANGE)
                 .map(|_| {
                     let x: f64 = normal.sample(&mut rng);
@@ -621,6 +628,7 @@ impl Renderer {
         self.check_buffer(out)?;
         let exposure = self.config.exposure_ns;
         let start = capture_ns.saturating_sub(exposure / 2);
+        let end = start.saturating_add(exposure);
         let mut draws = std::mem::take(&mut self.draws);
         draws.clear();
         let mut truths = Vec::with_capacity(world.robots().len());
@@ -630,7 +638,7 @@ impl Renderer {
                 1
             } else {
                 let first = world.pose_at(robot.id, start)?;
-                let last = world.pose_at(robot.id, start + exposure)?;
+                let last = world.pose_at(robot.id, end)?;
                 self.motion_samples(first, mid, last)
             };
             let mut draw = RobotDraw {

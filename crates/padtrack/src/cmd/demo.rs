@@ -10,7 +10,10 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
-use padtrack_demo::{DEFAULT_FRAME_RATE_HZ, DemoConfig, MCAP_NAME, REPORT_NAME, SUMMARY_NAME};
+use padtrack_demo::{
+    DEFAULT_FRAME_RATE_HZ, DEFAULT_RECORD_IMAGE_RATE_HZ, DemoConfig, MCAP_NAME, REPORT_NAME,
+    SUMMARY_NAME,
+};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -46,6 +49,10 @@ pub struct Args {
     /// Camera frame rate, Hz.
     #[arg(long, value_name = "HZ", default_value_t = DEFAULT_FRAME_RATE_HZ)]
     fps: f64,
+    /// Camera images recorded per simulated second (0: every frame; poses,
+    /// overlays and commands are recorded for every frame).
+    #[arg(long, value_name = "HZ", default_value_t = DEFAULT_RECORD_IMAGE_RATE_HZ)]
+    image_rate: f64,
     /// Kill the controller at this simulated time, s: the robots' watchdog
     /// must stop them (the run reports how fast).
     #[arg(long, value_name = "S")]
@@ -73,6 +80,9 @@ pub fn run(args: Args) -> Result<ExitCode> {
     if !(args.fps.is_finite() && args.fps >= 1.0) {
         bail!("--fps {}: expected a frame rate of at least 1 Hz", args.fps);
     }
+    if !(args.image_rate.is_finite() && args.image_rate >= 0.0) {
+        bail!("--image-rate {}: expected a rate ≥ 0 Hz", args.image_rate);
+    }
     if let Some(k) = args.kill_controller_at
         && !(k.is_finite() && k >= 0.0)
     {
@@ -91,6 +101,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         ws: (!args.no_ws).then_some(args.ws),
         record: (!args.no_record).then(|| mcap.clone()),
         kill_controller_at_s: args.kill_controller_at,
+        record_image_rate_hz: args.image_rate,
         ..DemoConfig::new(&args.formation, &args.gains, args.seed)
     };
     println!(
@@ -117,13 +128,19 @@ pub fn run(args: Args) -> Result<ExitCode> {
         .robots
         .iter()
         .map(|r| {
-            r.final_error_mm
-                .map_or_else(|| format!("{}: —", r.id), |e| format!("{}: {e:.1} mm", r.id))
+            r.final_error_mm.map_or_else(
+                || format!("{}: —", r.id),
+                |e| format!("{}: {e:.1} mm", r.id),
+            )
         })
         .collect();
     println!(
         "  formation {}: RMS error {} mm (robots {}), bound {:.1} mm; settled {}",
-        if summary.formed { "formed" } else { "NOT formed" },
+        if summary.formed {
+            "formed"
+        } else {
+            "NOT formed"
+        },
         summary
             .formation_rms_error_mm
             .map_or_else(|| "—".to_owned(), |e| format!("{e:.1}")),

@@ -178,14 +178,14 @@ fn resolve_calibration(
 ) -> Result<(Calibration, Camera, &'static str)> {
     if args.calibration.is_some() || args.camera_info.is_some() {
         let (cal, camera) = args.load()?;
-        return Ok((cal, camera, "flags"));
+        return Ok((cal, camera, "command line"));
     }
     match writer::read_calibration(file) {
         Some(found) => {
             let (cal, camera) = found.with_context(|| format!("{}", file.path().display()))?;
             Ok((cal, camera, "recording"))
         }
-        None => Ok((Calibration::default(), Camera::default(), "default")),
+        None => Ok((Calibration::default(), Camera::default(), "paper default")),
     }
 }
 
@@ -281,10 +281,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
         return Err(e.context(format!("replay stopped after {} frames", report.frames)));
     }
     eprintln!(
-        "padtrack replay: {} frames tracked from {} ({}), {} skipped; wrote {}",
+        "padtrack replay: {} frames tracked from {} ({}, calibration from the {}), {} skipped; wrote {}",
         report.frames,
         topic.topic,
         topic.kind.schema_name(),
+        calibration_source,
         report.skipped_frames(),
         args.out.display()
     );

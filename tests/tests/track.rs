@@ -1,0 +1,175 @@
+//! `padtrack track`: the daemon on dir: and sim: sources, pose datagrams to
+//! a UDP client, SIGTERM during a recording, bad configs.
+
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use padtrack_server::client::PoseClient;
+use padtrack_tests::{padtrack_bin, require_binary, run_padtrack, workspace_root};
+
+/// Longest a test waits for the daemon.
+const DAEMON_BUDGET: Duration = Duration::from_secs(60);
+
+fn render_frames(dir: &std::path::Path, frames: u32, robots: u32) {
+    let out = run_padtrack([
+        "sim",
+        "render",
+        "--out",
+        dir.to_str().unwrap(),
+        "--frames",
+        &frames.to_string(),
+        "--robots",
+        &robots.to_string(),
+        "--profile",
+        "ideal",
+        "--seed",
+        "3",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn a_dir_source_publishes_every_frame_to_a_udp_client() {
+    require_binary();
+    let dir = tempfile::tempdir().unwrap();
+    render_frames(dir.path(), 8, 2);
+    let mut client = PoseClient::bind("127.0.0.1:0".parse().unwrap()).unwrap();
+    let addr = client.local_addr().unwrap();
+    let mut child = Command::new(padtrack_bin())
+        .args([
+            "track",
+            "--source",
+            &format!("dir:{}", dir.path().display()),
+            "--publish",
+            &format!("udp://{addr}"),
+            "--no-ws",
+            "--flat-out",
+        ])
+        .current_dir(workspace_root())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut got = Vec::new();
+    let deadline = Instant::now() + DAEMON_BUDGET;
+    while got.len() < 8 && Instant::now() < deadline {
+        if let Some(d) = client.recv_timeout(Duration::from_secs(5)).unwrap() {
+            got.push(d);
+        } else {
+            break;
+        }
+    }
+    let status = child.wait().unwrap();
+    assert!(status.success());
+    assert_eq!(got.len(), 8);
+    for (i, d) in got.iter().enumerate() {
+        assert_eq!(d.v, 1);
+        assert_eq!(d.seq, i as u64);
+        assert_eq!(d.robots.len(), 2, "{:?}", d.robots);
+        assert!(d.publish_ns > 0);
+        for r in &d.robots {
+            assert!(r.quality > 0.0 && r.quality <= 1.0);
+            assert!(r.u_px > 0.0 && r.v_px > 0.0);
+        }
+    }
+    // Each rendered frame places the robots afresh: check the poses
+    // against the renderer's ground truth.
+    let truth: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("truth.json")).unwrap())
+            .unwrap();
+    for (d, t) in got.iter().zip(truth.as_array().unwrap()) {
+        for robot in t["robots"].as_array().unwrap() {
+            let (x, y) = (
+                robot["x_mm"].as_f64().unwrap(),
+                robot["y_mm"].as_f64().unwrap(),
+            );
+            let nearest = d
+                .robots
+                .iter()
+                .map(|r| (r.x_mm - x).hypot(r.y_mm - y))
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                nearest < 1.0,
+                "frame {}: robot at ({x}, {y}) missed by {nearest} mm",
+                d.seq
+            );
+        }
+    }
+}
+
+#[test]
+fn sigterm_during_a_recording_leaves_a_complete_mcap() {
+    require_binary();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("live.mcap");
+    let mut child = Command::new(padtrack_bin())
+        .args([
+            "track",
+            "--source",
+            "sim:realistic",
+            "--robots",
+            "2",
+            "--no-ws",
+            "--sim-command-addr",
+            "127.0.0.1:0",
+            "--record",
+            out.to_str().unwrap(),
+        ])
+        .current_dir(workspace_root())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    let kill = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let signalled = Instant::now();
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        assert!(
+            signalled.elapsed() < DAEMON_BUDGET,
+            "daemon ignored SIGTERM"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    assert!(status.success(), "exit status {status:?}");
+    let bytes = std::fs::read(&out).unwrap();
+    let summary = mcap::Summary::read(&bytes)
+        .expect("summary readable")
+        .expect("summary written");
+    let stats = summary.stats.expect("statistics");
+    assert!(stats.message_count > 0);
+    let topics: Vec<&str> = summary
+        .channels
+        .values()
+        .map(|c| c.topic.as_str())
+        .collect();
+    for t in ["/camera/image", "/padtrack/poses", "/padtrack/annotations"] {
+        assert!(topics.contains(&t), "{t} in {topics:?}");
+    }
+}
+
+#[test]
+fn a_bad_config_names_the_file_and_key() {
+    require_binary();
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("track.toml");
+    std::fs::write(&config, "[source]\nuri = \"sim:realistic\"\nfps = -1.0\n").unwrap();
+    let out = run_padtrack(["track", "--config", config.to_str().unwrap(), "--no-ws"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("track.toml") && err.contains("source.fps"),
+        "{err}"
+    );
+    let out = run_padtrack(["track", "--source", "ftp:somewhere", "--no-ws"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown scheme"));
+}
