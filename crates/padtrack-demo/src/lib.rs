@@ -39,7 +39,7 @@ use padtrack_control::{ControllerConfig, Formation, GainSet};
 use padtrack_geometry::{Calibration, RobotSpec};
 use padtrack_mcap::CompressedFormat;
 use padtrack_mcap::writer::ImageOutput;
-use padtrack_server::foxglove_sink::{DEFAULT_IMAGE_RATE_HZ, FoxgloveSink};
+use padtrack_server::foxglove_sink::{DEFAULT_IMAGE_RATE_HZ, FoxgloveSink, bed_outline};
 use padtrack_server::pipeline::{FrameSink, Pipeline, PipelineConfig, PipelineReport, Tracking};
 use padtrack_server::record_sink::{RecordSink, Rotation};
 use padtrack_server::sim_source::{SimPacing, SimSource, SimStatus};
@@ -299,7 +299,7 @@ pub fn run(config: &DemoConfig) -> Result<DemoOutcome> {
         } else {
             0
         };
-        let sink = DemoRecordSink::new(sink, receiver, image_period_ns);
+        let sink = DemoRecordSink::new(sink, receiver, image_period_ns, bed_outline(&camera));
         // Faster than real time the simulator waits for the recorder, so
         // the recording has every frame.
         if !config.realtime {

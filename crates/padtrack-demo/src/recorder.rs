@@ -5,6 +5,7 @@
 //! - every frame's tracking (poses, pad overlays, transforms);
 //! - the camera image, JPEG, at most every `image_period_ns` of capture time
 //!   (the bulk of the file: the noisy 768×576 frames take ~120 kB each);
+//! - the bed outline (`/padtrack/scene`, as the live view's), once;
 //! - the controller's command batches (JSON, `/padtrack/commands`) and the
 //!   formation scene (`/padtrack/formation`).
 //!
@@ -17,9 +18,11 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::Receiver;
 
+use foxglove::messages::SceneUpdate;
 use padtrack_mcap::OpenCvCodec;
 use padtrack_server::Error as ServerError;
 use padtrack_server::Result as ServerResult;
+use padtrack_server::foxglove_sink::SCENE_TOPIC;
 use padtrack_server::pipeline::{FrameSink, SinkItem};
 use padtrack_server::record_sink::RecordSink;
 
@@ -34,6 +37,8 @@ pub struct DemoRecordSink {
     codec: OpenCvCodec,
     image_period_ns: u64,
     next_image_ns: u64,
+    /// The bed outline, written with the first frame.
+    outline: Option<SceneUpdate>,
 }
 
 impl std::fmt::Debug for DemoRecordSink {
@@ -48,8 +53,13 @@ fn rec(e: padtrack_mcap::Error) -> ServerError {
 
 impl DemoRecordSink {
     /// `image_period_ns`: shortest capture-time interval between two
-    /// recorded images (0: every frame).
-    pub fn new(inner: RecordSink, extras: Receiver<RecordExtra>, image_period_ns: u64) -> Self {
+    /// recorded images (0: every frame); `outline`: the bed outline scene.
+    pub fn new(
+        inner: RecordSink,
+        extras: Receiver<RecordExtra>,
+        image_period_ns: u64,
+        outline: SceneUpdate,
+    ) -> Self {
         Self {
             inner,
             extras,
@@ -57,6 +67,7 @@ impl DemoRecordSink {
             codec: OpenCvCodec::new(),
             image_period_ns,
             next_image_ns: 0,
+            outline: Some(outline),
         }
     }
 
@@ -70,6 +81,11 @@ impl DemoRecordSink {
         let Some(writer) = self.inner.writer_mut() else {
             return Err(ServerError::Recording("no open recording".into()));
         };
+        if let Some(outline) = self.outline.take() {
+            writer
+                .write_message(SCENE_TOPIC, &outline, stamp_ns)
+                .map_err(rec)?;
+        }
         if stamp_ns >= self.next_image_ns {
             self.next_image_ns = stamp_ns.saturating_add(self.image_period_ns);
             writer

@@ -115,13 +115,13 @@ impl LensModel {
         self.distortion.coefficients().iter().all(|&c| c == 0.0)
     }
 
-    fn to_normalised(&self, p: PixelPoint) -> Vector2<f64> {
+    fn normalise(&self, p: PixelPoint) -> Vector2<f64> {
         let y = (p.v - self.cy) / self.fy;
         let x = (p.u - self.cx - self.skew * y) / self.fx;
         Vector2::new(x, y)
     }
 
-    fn to_pixel(&self, n: Vector2<f64>) -> PixelPoint {
+    fn pixel_of(&self, n: Vector2<f64>) -> PixelPoint {
         PixelPoint::new(
             self.fx * n.x + self.skew * n.y + self.cx,
             self.fy * n.y + self.cy,
@@ -170,7 +170,7 @@ impl LensModel {
         if self.is_ideal() {
             return ideal;
         }
-        self.to_pixel(self.distort_normalised(self.to_normalised(ideal)))
+        self.pixel_of(self.distort_normalised(self.normalise(ideal)))
     }
 
     /// Inverse model: the ideal pinhole pixel (same camera matrix) of a raw
@@ -179,7 +179,7 @@ impl LensModel {
         if self.is_ideal() {
             return Ok(raw);
         }
-        let target = self.to_normalised(raw);
+        let target = self.normalise(raw);
         let [k1, k2, p1, p2, k3, k4, k5, k6] = self.distortion.coefficients();
         // OpenCV's fixed-point start: x = (x_d − Δ(x)) / radial(x).
         let mut n = target;
@@ -218,7 +218,7 @@ impl LensModel {
                 reason: format!("lens undistortion did not converge (residual {residual:e})"),
             });
         }
-        Ok(self.to_pixel(n))
+        Ok(self.pixel_of(n))
     }
 }
 

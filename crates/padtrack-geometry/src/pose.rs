@@ -23,7 +23,7 @@ pub const MIN_CENTRE_DISTANCE_MM: f64 = 1e-9;
 /// Heading by equation (22) from the yellow-minus-blue offset in bed mm.
 pub fn heading_eq22(dx_mm: f64, dy_mm: f64) -> Result<f64> {
     let rho = dx_mm.hypot(dy_mm);
-    if !(rho >= MIN_CENTRE_DISTANCE_MM) || !rho.is_finite() {
+    if !rho.is_finite() || rho < MIN_CENTRE_DISTANCE_MM {
         return Err(Error::CoincidentCentres { distance_mm: rho });
     }
     let theta = (dx_mm / rho).clamp(-1.0, 1.0).acos();

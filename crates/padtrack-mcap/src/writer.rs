@@ -27,6 +27,9 @@ use crate::codec::{CompressedFormat, ImageCodec};
 use crate::error::{Error, Result};
 use crate::video::ChannelRecord;
 
+/// Chunk compression of [`RecordingOptions::compression`].
+pub use mcap::Compression;
+
 /// Image topic of raw frames.
 pub const RAW_IMAGE_TOPIC: &str = "/camera/image";
 /// Image topic of compressed frames.

@@ -214,6 +214,15 @@ mod tests {
     }
 
     #[test]
+    fn the_shipped_config_parses() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../calibration/track.toml");
+        let text = std::fs::read_to_string(path).unwrap();
+        let config = TrackConfig::from_toml(&text, path).unwrap();
+        assert_eq!(config.publish.udp, vec!["udp://127.0.0.1:9870".to_owned()]);
+        assert_eq!(config.ws.addr.as_deref(), Some("127.0.0.1:8765"));
+    }
+
+    #[test]
     fn bad_configs_name_the_key() {
         for (text, key) in [
             ("[source]\nfps = -3.0\n", "source.fps"),

@@ -297,12 +297,15 @@ impl Pipeline {
     pub fn join(mut self) -> PipelineReport {
         self.request_stop();
         self.frames.close();
+        let stopping = Instant::now();
         if let Some(t) = self.capture.take() {
             let _ = t.join();
         }
+        tracing::debug!("capture stopped after {:?}", stopping.elapsed());
         if let Some(t) = self.tracking.take() {
             let _ = t.join();
         }
+        tracing::debug!("tracking stopped after {:?}", stopping.elapsed());
         for (_, q) in &self.sink_queues {
             q.close();
         }
@@ -314,6 +317,7 @@ impl Pipeline {
                 Err(_) => sink_errors.push("a sink thread panicked".into()),
             }
         }
+        tracing::debug!("sinks finished after {:?}", stopping.elapsed());
         let health = self.health();
         let latency_samples_ms = lock(&self.shared).total_latency.samples_ms();
         PipelineReport {

@@ -90,7 +90,7 @@ impl RecordSink {
             file_start_ns: None,
             files: Vec::new(),
         };
-        sink.open_next(0)?;
+        sink.open_next(crate::pipeline::unix_now_ns())?;
         Ok(sink)
     }
 

@@ -239,11 +239,14 @@ fn directions<const N: usize>(phase: f64) -> [(f64, f64); N] {
     })
 }
 
-/// Directions of the outside ring and of the interior ring.
-static RING_DIRECTIONS: LazyLock<(
+/// Unit directions of the outside ring and of the interior ring.
+type RingDirections = (
     [(f64, f64); RING_SAMPLES],
     [(f64, f64); INTERIOR_SAMPLES - 1],
-)> = LazyLock::new(|| (directions(0.0), directions(std::f64::consts::PI / 8.0)));
+);
+
+static RING_DIRECTIONS: LazyLock<RingDirections> =
+    LazyLock::new(|| (directions(0.0), directions(std::f64::consts::PI / 8.0)));
 
 fn median(values: &mut [f32]) -> f32 {
     let mid = values.len() / 2;
@@ -464,6 +467,7 @@ impl<'a> CircleFinder<'a> {
     /// Samples BGR at (u + ρ·d.0, v + ρ·d.1) for each direction d into
     /// `out`, their offsets from (u, v) into `offsets`; returns how many
     /// samples are of the colour.
+    #[allow(clippy::too_many_arguments)]
     fn ring(
         &self,
         colour: PadColour,

@@ -23,7 +23,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use padtrack_geometry::{Calibration, Camera};
-use padtrack_mcap::writer::{self, ImageOutput, RecordingOptions, RecordingWriter};
+use padtrack_mcap::writer::{self, Compression, ImageOutput, RecordingOptions, RecordingWriter};
 use padtrack_mcap::{CompressedFormat, OpenCvCodec};
 use padtrack_sim::world::WorldConfig;
 use padtrack_sim::{Profile, RenderConfig, SimConfig, Simulation, quantise_speed, random_poses};
@@ -62,6 +62,10 @@ pub struct Args {
     /// Store frames compressed (foxglove.CompressedImage) instead of raw bgr8.
     #[arg(long, value_name = "FORMAT")]
     compress: Option<CompressedFormat>,
+    /// Chunk compression: zstd (default, smallest), lz4 or none (fastest
+    /// to replay when frames are noisy; see docs/benchmarks.md).
+    #[arg(long, value_name = "C", default_value = "zstd", value_parser = parse_chunk_compression)]
+    chunk_compression: ChunkCompression,
     /// Live poses as JSON lines (`-` for standard output).
     #[arg(long, value_name = "FILE")]
     jsonl: Option<PathBuf>,
@@ -81,6 +85,19 @@ pub struct Args {
     calibration: CalibrationArgs,
     #[command(flatten)]
     tracking: TrackingArgs,
+}
+
+/// `--chunk-compression`.
+#[derive(Debug, Clone, Copy)]
+struct ChunkCompression(Option<Compression>);
+
+fn parse_chunk_compression(text: &str) -> Result<ChunkCompression, String> {
+    match text {
+        "zstd" => Ok(ChunkCompression(Some(Compression::Zstd))),
+        "lz4" => Ok(ChunkCompression(Some(Compression::Lz4))),
+        "none" => Ok(ChunkCompression(None)),
+        other => Err(format!("`{other}`: expected zstd, lz4 or none")),
+    }
 }
 
 /// A simulated bed with robots driving arcs.
@@ -200,6 +217,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         BufWriter::new(file),
         RecordingOptions {
             images,
+            compression: args.chunk_compression.0,
             ..RecordingOptions::default()
         },
     )?;
