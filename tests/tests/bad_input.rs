@@ -1,6 +1,10 @@
 //! Bad calibration and camera_info files given to the built binary: each is
 //! an error that names the file and the key, exit code 1, never a panic.
 
+// Test helpers outside #[test] functions panic on purpose: a panic is a
+// test failure (clippy.toml allows unwrap only inside #[test] itself).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::path::Path;
 
 use padtrack_tests::{assert_clean_failure, require_binary, run_padtrack};

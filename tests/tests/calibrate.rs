@@ -2,6 +2,10 @@
 //! through a known camera (`padtrack render-chessboards`) are recovered, and
 //! unusable image folders fail cleanly without writing a file.
 
+// Test helpers outside #[test] functions panic on purpose: a panic is a
+// test failure (clippy.toml allows unwrap only inside #[test] itself).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::path::Path;
 
 use opencv::core::{CV_8UC1, Mat, Scalar, Vector};

@@ -320,7 +320,10 @@ fn recording_and_report_open() {
     ] {
         assert!(html.contains(needle), "report lacks `{needle}`");
     }
-    assert!(!html.contains("http://") && !html.contains("https://") && !html.contains("<script"));
+    // Self-contained: nothing fetched, nothing run.
+    for needle in ["src=\"http", "href=\"http", "<script", "<link", "@import"] {
+        assert!(!html.contains(needle), "report has `{needle}`");
+    }
     let shot = out.join("report.png");
     let profile = tempfile::tempdir().unwrap_or_else(|e| panic!("temp dir: {e}"));
     let chromium = Command::new("chromium")
@@ -362,7 +365,7 @@ fn bad_flags_are_named() {
             "--formation hexagon",
         ),
         (vec!["demo", "--gains", "fast", "--no-ws"], "--gains fast"),
-        (vec!["demo", "--duration", "-3", "--no-ws"], "--duration"),
+        (vec!["demo", "--duration=-3", "--no-ws"], "--duration -3"),
         (vec!["demo", "--duration", "nan", "--no-ws"], "--duration"),
         (
             vec!["demo", "--kill-controller-at", "inf", "--no-ws"],

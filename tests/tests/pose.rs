@@ -1,6 +1,10 @@
 //! `padtrack pose`: the conventions of docs/frames.md, checked on the built
 //! binary with numbers worked out by hand.
 
+// Test helpers outside #[test] functions panic on purpose: a panic is a
+// test failure (clippy.toml allows unwrap only inside #[test] itself).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::path::Path;
 

@@ -1,6 +1,9 @@
 //! `padtrack track`: the daemon on dir: and sim: sources, pose datagrams to
 //! a UDP client, SIGTERM during a recording, bad configs.
 
+// Tests: a failed set-up is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 

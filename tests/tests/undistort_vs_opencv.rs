@@ -8,6 +8,10 @@
 //! iterations and a tiny reprojection tolerance so OpenCV converges to the
 //! exact inverse too, and compare the two converged answers.
 
+// Test helpers outside #[test] functions panic on purpose: a panic is a
+// test failure (clippy.toml allows unwrap only inside #[test] itself).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use opencv::calib3d;
 use opencv::core::{CV_64F, Mat, Point2d, TermCriteria, TermCriteria_Type, Vector};
 use opencv::prelude::*;

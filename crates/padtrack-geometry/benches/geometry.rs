@@ -9,25 +9,27 @@ use padtrack_geometry::{Camera, Distortion, LensModel, pose_from_centres};
 use padtrack_types::{BedPoint, PixelPoint};
 
 fn plumb_bob() -> LensModel {
-    LensModel::new(
-        640.0,
-        636.0,
-        386.5,
-        290.25,
-        Distortion::PlumbBob([-0.3, 0.095, 0.0006, -0.0004, -0.012]),
-    )
-    .expect("valid lens")
+    LensModel {
+        fx: 640.0,
+        fy: 636.0,
+        cx: 386.5,
+        cy: 290.25,
+        skew: 0.0,
+        distortion: Distortion::PlumbBob([-0.3, 0.095, 0.0006, -0.0004, -0.012]),
+    }
 }
 
 fn rational() -> LensModel {
-    LensModel::new(
-        610.0,
-        608.0,
-        380.0,
-        295.0,
-        Distortion::RationalPolynomial([0.45, -0.08, -0.0007, 0.0005, 0.004, 0.78, 0.05, 0.002]),
-    )
-    .expect("valid lens")
+    LensModel {
+        fx: 610.0,
+        fy: 608.0,
+        cx: 380.0,
+        cy: 295.0,
+        skew: 0.0,
+        distortion: Distortion::RationalPolynomial([
+            0.45, -0.08, -0.0007, 0.0005, 0.004, 0.78, 0.05, 0.002,
+        ]),
+    }
 }
 
 fn undistort(c: &mut Criterion) {

@@ -1,6 +1,6 @@
 //! The report in a real browser: headless Chromium loads it from a file and
-//! takes a screenshot. Needs `chromium` on PATH, so it is ignored by default:
-//! `cargo test -p padtrack-noise --test chromium -- --ignored`.
+//! takes a screenshot. Needs `chromium` on PATH (scripts/setup installs it;
+//! CI runs this test, so a missing browser is a failure, not a skip).
 #![allow(clippy::expect_used)] // test code: a failed expectation is a failed test
 
 mod common;
@@ -15,7 +15,6 @@ const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', b'\r', b'\n', 0x1a, b'\n
 const MIN_SCREENSHOT_BYTES: u64 = 50_000;
 
 #[test]
-#[ignore = "needs headless chromium"]
 fn report_renders_in_headless_chromium() {
     let a = analyse(&common::paper_white(20_000, 8), &NoiseOptions::default()).expect("analysis");
     let html = render_html(&a, "chromium check").expect("report");
@@ -39,7 +38,7 @@ fn report_renders_in_headless_chromium() {
         .arg(format!("--screenshot={}", shot.display()))
         .arg(format!("file://{}", page.display()))
         .output()
-        .expect("chromium runs");
+        .expect("chromium runs (install it with scripts/setup)");
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "chromium failed: {stderr}");
     assert!(!stderr.contains("Page load failed"), "{stderr}");

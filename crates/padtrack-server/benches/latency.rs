@@ -8,6 +8,9 @@
 //! `cargo bench -p padtrack-server --bench latency`; it prints p50, p99 and
 //! max, and the same for the pipeline's internal handed → sent latency.
 
+// A bench's set-up failing is a bench failure: panicking says why.
+#![allow(clippy::expect_used, clippy::unwrap_used)]
+
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};

@@ -219,7 +219,7 @@ mod tests {
             name: None,
             x_mm: 1234.567891234,
             y_mm: -987.654321987,
-            theta_rad: -3.141592653589793,
+            theta_rad: -std::f64::consts::PI,
             u_px: 382.123456789,
             v_px: 287.987654321,
             quality: 0.987654321,

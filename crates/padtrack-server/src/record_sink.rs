@@ -184,6 +184,59 @@ impl FrameSink for RecordSink {
 mod tests {
     use super::*;
 
+    use padtrack_types::{Frame, FrameMeta, ImageBgr8};
+    use std::sync::Arc;
+
+    fn item(stamp_ns: u64) -> SinkItem {
+        let image = ImageBgr8::new(64, 48);
+        SinkItem {
+            frame: Arc::new(Frame {
+                meta: FrameMeta {
+                    seq: 0,
+                    capture_ns: stamp_ns,
+                    width: 64,
+                    height: 48,
+                },
+                image,
+            }),
+            robots: Vec::new(),
+            pads: Vec::new(),
+            publish_ns: 1_000 + stamp_ns,
+            health: None,
+        }
+    }
+
+    #[test]
+    fn rotation_by_duration_writes_complete_files() {
+        let dir = tempfile::tempdir().unwrap();
+        let base = dir.path().join("live.mcap");
+        let mut sink = RecordSink::create(
+            &base,
+            ImageOutput::Raw,
+            Camera::default(),
+            Calibration::default(),
+            BTreeMap::new(),
+            Rotation {
+                max_bytes: 0,
+                max_seconds: 1.0,
+            },
+        )
+        .unwrap();
+        // 0.25 s apart: a new file every four frames.
+        for i in 0..10u64 {
+            sink.consume(&item(i * 250_000_000)).unwrap();
+        }
+        let files = sink.files.clone();
+        Box::new(sink).finish().unwrap();
+        assert_eq!(files.len(), 3, "{files:?}");
+        assert_eq!(files[1], dir.path().join("live-0001.mcap"));
+        for f in &files {
+            let bytes = std::fs::read(f).unwrap();
+            let summary = mcap::Summary::read(&bytes).unwrap().expect("summary written");
+            assert!(summary.stats.unwrap().message_count > 0);
+        }
+    }
+
     #[test]
     fn rotated_parts_are_numbered_beside_the_first() {
         let base = Path::new("/tmp/run/live.mcap");

@@ -1,6 +1,9 @@
 //! The Foxglove live view: a WebSocket client speaking `foxglove.sdk.v1`
 //! sees the channels and receives pose messages while the pipeline runs.
 
+// Tests: a failed set-up is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::time::Duration;
 
 use futures_util::{SinkExt, StreamExt};

@@ -1,6 +1,9 @@
 //! The live pipeline on a simulated camera: poses reach a UDP client, a
 //! failing source is retried, a slow sink never stalls tracking.
 
+// Tests: a failed set-up is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::Duration;

@@ -1,5 +1,8 @@
 //! OpenCV sources: a video file written here, and GStreamer's videotestsrc.
 
+// Tests: a failed set-up is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use padtrack_server::source::{CameraSettings, CaptureSource, FrameSource, SourceUri};
 
 use opencv::core::{CV_8UC3, Mat, Scalar, Size};

@@ -91,6 +91,14 @@ pub const MAX_NOISE_SIGMA: f64 = 30.0;
 pub const MAX_EXPOSURE_NS: Nanos = 1_000_000_000;
 /// Largest jitter σ accepted, px.
 pub const MAX_JITTER_SIGMA_PX: f64 = 5.0;
+/// Flicker of fluorescent light on 50 Hz mains, Hz (twice the mains).
+pub const MAINS_FLICKER_HZ: f64 = 100.0;
+/// Largest flicker depth accepted (fraction of the mean light).
+pub const MAX_FLICKER_DEPTH: f64 = 0.5;
+/// Highest flicker frequency accepted, Hz.
+pub const MAX_FLICKER_HZ: f64 = 10_000.0;
+/// Fixed-point scale of the per-frame flicker gain (1/256).
+const FLICKER_Q8: f64 = 256.0;
 /// Extra pixels around a robot's box (rounding of the mapped outline).
 const BOX_MARGIN_PX: f64 = 1.5;
 /// Stream numbers of the seed's independent random streams.
@@ -216,6 +224,25 @@ pub struct RenderConfig {
     pub frame_jitter_sigma_px: [f64; 2],
     /// Independent jitter of each pad circle, σ along u and v, px.
     pub circle_jitter_sigma_px: [f64; 2],
+    /// Frame grabber line jitter: every scan line is shifted along u by its
+    /// own N(0, σ) px per frame (the grabber's line-sync PLL locking onto
+    /// analogue video; about 15–40 ns of timing jitter at a 14.75 MHz
+    /// pixel clock is 0.2–0.6 px). Moves each circle's centre along u on
+    /// its own unless both share scan lines. Robots only: the floor carries
+    /// no pose information and is not re-sampled per line.
+    pub line_jitter_sigma_px: f64,
+    /// Interlace field registration: the odd field (odd v) is shifted along
+    /// v against the even field by N(0, σ) px per frame (vertical sync
+    /// jitter between the two fields). Moves every circle by about half
+    /// of it, the same for all: vertical noise common to both circles.
+    /// Robots only, as the line jitter.
+    pub field_jitter_sigma_px: f64,
+    /// Lighting flicker depth d: the light is 1 + d·sin(2π f t), averaged
+    /// over each exposure (fluorescent tubes on mains flicker at twice the
+    /// mains frequency). 0 = steady light.
+    pub flicker_depth: f64,
+    /// Lighting flicker frequency f, Hz (100 on 50 Hz mains).
+    pub flicker_hz: f64,
     /// Pad circles and their spacing.
     pub pad: PadGeometry,
     /// Robot body diameter, mm.
@@ -246,6 +273,10 @@ impl RenderConfig {
             exposure_ns: 0,
             frame_jitter_sigma_px: [0.0; 2],
             circle_jitter_sigma_px: [0.0; 2],
+            line_jitter_sigma_px: 0.0,
+            field_jitter_sigma_px: 0.0,
+            flicker_depth: 0.0,
+            flicker_hz: MAINS_FLICKER_HZ,
             pad: PadGeometry::default(),
             body_diameter_mm: DEFAULT_BODY_DIAMETER_MM,
             palette: Palette::default(),
@@ -327,6 +358,20 @@ impl RenderConfig {
         for s in self.circle_jitter_sigma_px {
             check_range("circle_jitter_sigma_px", s, 0.0, MAX_JITTER_SIGMA_PX)?;
         }
+        check_range(
+            "line_jitter_sigma_px",
+            self.line_jitter_sigma_px,
+            0.0,
+            MAX_JITTER_SIGMA_PX,
+        )?;
+        check_range(
+            "field_jitter_sigma_px",
+            self.field_jitter_sigma_px,
+            0.0,
+            MAX_JITTER_SIGMA_PX,
+        )?;
+        check_range("flicker_depth", self.flicker_depth, 0.0, MAX_FLICKER_DEPTH)?;
+        check_range("flicker_hz", self.flicker_hz, 0.0, MAX_FLICKER_HZ)?;
         check_range(
             "pad.circle_diameter_mm",
             self.pad.circle_diameter_mm,
@@ -420,6 +465,8 @@ struct RobotDraw {
     samples: [ShapeSample; MAX_MOTION_SAMPLES],
     count: usize,
     rect: Option<PixelRect>,
+    /// d(bed mm)/d(raw px) at the robot, for the per-line shifts.
+    jacobian: [[f64; 2]; 2],
 }
 
 /// The camera: precomputed floor, noise table and scratch buffers.
@@ -448,6 +495,8 @@ pub struct Renderer {
     noise: Vec<i8>,
     noise_shift: u32,
     draws: Vec<RobotDraw>,
+    /// Per scan line (u, v) shift of this frame (line and field jitter), px.
+    row_shift_px: Vec<[f64; 2]>,
 }
 
 impl Renderer {
@@ -541,6 +590,7 @@ impl Renderer {
             noise,
             noise_shift,
             draws: Vec::new(),
+            row_shift_px: Vec::new(),
         };
         renderer.bake_base();
         Ok(renderer)
@@ -645,6 +695,7 @@ impl Renderer {
                 samples: [ShapeSample::default(); MAX_MOTION_SAMPLES],
                 count,
                 rect: None,
+                jacobian: [[0.0; 2]; 2],
             };
             for k in 0..count {
                 let t = if count == 1 {
@@ -678,6 +729,7 @@ impl Renderer {
                 samples: [ShapeSample::default(); MAX_MOTION_SAMPLES],
                 count: 1,
                 rect: None,
+                jacobian: [[0.0; 2]; 2],
             };
             draw.samples[0] = self.shape_sample(pose);
             draws.push(draw);

@@ -100,8 +100,14 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let file = McapFile::open(&args.file)?;
     let info = inspect(&file, &mut OpenCvCodec::new(), args.verify)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&to_json(&info))?);
-        return Ok(ExitCode::SUCCESS);
+        return print(serde_json::to_string_pretty(&to_json(&info))? + "\n");
+    }
+    let mut o = String::new();
+    macro_rules! println {
+        ($($t:tt)*) => {{
+            o.push_str(&format!($($t)*));
+            o.push('\n');
+        }};
     }
     println!(
         "file:      {} ({} bytes)",
@@ -157,5 +163,14 @@ pub fn run(args: Args) -> Result<ExitCode> {
         println!("damage:    {d}");
     }
     println!("video:     {}", verdict(&info).1);
-    Ok(ExitCode::SUCCESS)
+    print(o)
+}
+
+/// Writes to standard output; a closed pipe (`| head`) is not an error.
+fn print(text: String) -> Result<ExitCode> {
+    use std::io::Write;
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
+        _ => Ok(ExitCode::SUCCESS),
+    }
 }
