@@ -551,3 +551,101 @@ pub fn scattered_starts(
         },
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p(x: f64, y: f64) -> BedPoint {
+        BedPoint::new(x, y)
+    }
+
+    #[test]
+    fn path_distance_is_zero_for_crossing_paths_and_the_gap_otherwise() {
+        let d = path_distance(p(0.0, 0.0), p(10.0, 10.0), p(0.0, 10.0), p(10.0, 0.0));
+        assert_eq!(d, 0.0);
+        let d = path_distance(p(0.0, 0.0), p(10.0, 0.0), p(0.0, 3.0), p(10.0, 3.0));
+        assert!((d - 3.0).abs() < 1e-12);
+        let d = path_distance(p(0.0, 0.0), p(1.0, 0.0), p(4.0, 4.0), p(4.0, 9.0));
+        assert!((d - 5.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn permutations_visits_each_order_once() {
+        let mut seen = Vec::new();
+        let mut items = vec![0, 1, 2, 3];
+        permutations(&mut items, 0, &mut |perm| seen.push(perm.to_vec()));
+        seen.sort();
+        seen.dedup();
+        assert_eq!(seen.len(), 24);
+    }
+
+    #[test]
+    fn robots_get_the_segment_on_their_side() {
+        let formation = Formation::preset("triangle").unwrap();
+        // Robot 1 sits next to segment c, robot 3 next to segment a.
+        let starts = vec![
+            (RobotId(1), BedPose::new(1900.0, 500.0, 0.0)),
+            (RobotId(2), BedPose::new(600.0, 500.0, 0.0)),
+            (RobotId(3), BedPose::new(1240.0, 1650.0, 0.0)),
+        ];
+        let assigned = assign_segments(formation.clone(), &starts);
+        let segment_of = |id: u32| {
+            let a = assigned
+                .assignments
+                .iter()
+                .find(|a| a.robot == RobotId(id))
+                .unwrap();
+            assigned.segments[a.segment].name.clone()
+        };
+        assert_eq!(segment_of(1), "c");
+        assert_eq!(segment_of(2), "b");
+        assert_eq!(segment_of(3), "a");
+        // The file's own table when it is already the best.
+        let starts = vec![
+            (RobotId(1), BedPose::new(1240.0, 1650.0, 0.0)),
+            (RobotId(2), BedPose::new(600.0, 500.0, 0.0)),
+            (RobotId(3), BedPose::new(1900.0, 500.0, 0.0)),
+        ];
+        assert_eq!(assign_segments(formation.clone(), &starts), formation);
+    }
+
+    #[test]
+    fn scattered_starts_are_repeatable_feasible_and_on_the_bed() {
+        let render = RenderConfig::profile(Profile::Realistic);
+        let world = WorldConfig::default();
+        for name in ["triangle", "square"] {
+            let formation = Formation::preset(name).unwrap();
+            let (a, fa) = scattered_starts(formation.clone(), 11, &world, &render).unwrap();
+            let (b, fb) = scattered_starts(formation.clone(), 11, &world, &render).unwrap();
+            assert_eq!(a, b);
+            assert_eq!(fa, fb);
+            let r = world.body_radius_mm() + START_EDGE_MARGIN_MM;
+            for (_, pose) in &a {
+                assert!(
+                    pose.x_mm >= r && pose.x_mm <= world.bed_width_mm - r,
+                    "{pose:?}"
+                );
+                assert!(
+                    pose.y_mm >= r && pose.y_mm <= world.bed_height_mm - r,
+                    "{pose:?}"
+                );
+            }
+            let (c, _) = scattered_starts(formation, 12, &world, &render).unwrap();
+            assert_ne!(a, c);
+        }
+    }
+
+    #[test]
+    fn bad_settings_are_named() {
+        let config = DemoConfig {
+            duration_s: Some(-1.0),
+            ..DemoConfig::new("triangle", "default", 0)
+        };
+        assert!(run(&config).unwrap_err().to_string().contains("duration"));
+        let config = DemoConfig::new("hexagon", "default", 0);
+        assert!(run(&config).unwrap_err().to_string().contains("hexagon"));
+        let config = DemoConfig::new("square", "fast", 0);
+        assert!(run(&config).unwrap_err().to_string().contains("fast"));
+    }
+}

@@ -56,6 +56,15 @@ fn join_if_multicast(socket: &UdpSocket, address: SocketAddr) -> Result<()> {
     }
 }
 
+/// Binds a receiving socket: the address itself, or the group's port on
+/// the unspecified address with the group joined.
+fn bind_receiver(address: SocketAddr) -> Result<UdpSocket> {
+    let bind = bind_address(address);
+    let socket = UdpSocket::bind(bind).map_err(|e| Error::io(format!("binding {bind}"), e))?;
+    join_if_multicast(&socket, address)?;
+    Ok(socket)
+}
+
 fn bind_address(address: SocketAddr) -> SocketAddr {
     if address.ip().is_multicast() {
         let any: IpAddr = if address.is_ipv4() {
@@ -81,11 +90,8 @@ impl PoseClient {
     /// Listens on `address` (a unicast address to bind, or a multicast
     /// group to join on its port).
     pub fn bind(address: SocketAddr) -> Result<Self> {
-        let bind = bind_address(address);
-        let socket = UdpSocket::bind(bind).map_err(|e| Error::io(format!("binding {bind}"), e))?;
-        join_if_multicast(&socket, address)?;
         Ok(Self {
-            socket,
+            socket: bind_receiver(address)?,
             buffer: vec![0; RECEIVE_BUFFER_BYTES],
             stats: ClientStats::default(),
         })
@@ -140,10 +146,7 @@ pub struct AsyncPoseClient {
 impl AsyncPoseClient {
     /// Listens on `address` (unicast bind or multicast group).
     pub async fn bind(address: SocketAddr) -> Result<Self> {
-        let bind = bind_address(address);
-        let std_socket =
-            UdpSocket::bind(bind).map_err(|e| Error::io(format!("binding {bind}"), e))?;
-        join_if_multicast(&std_socket, address)?;
+        let std_socket = bind_receiver(address)?;
         std_socket
             .set_nonblocking(true)
             .map_err(|e| Error::io("making the socket non-blocking", e))?;

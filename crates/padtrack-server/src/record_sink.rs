@@ -232,7 +232,9 @@ mod tests {
         assert_eq!(files[1], dir.path().join("live-0001.mcap"));
         for f in &files {
             let bytes = std::fs::read(f).unwrap();
-            let summary = mcap::Summary::read(&bytes).unwrap().expect("summary written");
+            let summary = mcap::Summary::read(&bytes)
+                .unwrap()
+                .expect("summary written");
             assert!(summary.stats.unwrap().message_count > 0);
         }
     }

@@ -105,6 +105,9 @@ const BOX_MARGIN_PX: f64 = 1.5;
 const STREAM_NOISE_TABLE: u64 = 0x0A15E;
 const STREAM_FLOOR: u64 = 0xF100;
 const STREAM_FRAME: u64 = 0xF4A3E << 20;
+/// Line and field jitter draw from their own stream, so that switching them
+/// on leaves every other draw of a frame as it was.
+const STREAM_LINES: u64 = 0x11E5 << 40;
 
 /// Number of bytes of a BGR8 frame of the given size.
 pub fn frame_len_bytes(width: u32, height: u32) -> usize {
@@ -801,6 +804,7 @@ impl Renderer {
                 0.0
             }
         };
+        let row_shift_max_px = self.draw_row_shifts(seq);
         let [sju, sjv] = self.config.frame_jitter_sigma_px;
         let jitter = [gaussian(sju), gaussian(sjv)];
         let [scu, scv] = self.config.circle_jitter_sigma_px;
@@ -815,6 +819,7 @@ impl Renderer {
             // Jacobian (the offsets are far below a pixel's curvature scale).
             let raw_centre = camera.bed_to_raw(pose.position()).ok();
             let jacobian = raw_centre.and_then(|p| self.map.bed_jacobian(p));
+            draw.jacobian = jacobian.unwrap_or([[0.0; 2]; 2]);
             let to_bed = |d: [f64; 2]| match jacobian {
                 Some(j) => [
                     j[0][0] * d[0] + j[0][1] * d[1],
@@ -854,7 +859,7 @@ impl Renderer {
                 blue_px: raw(blue, circle_jitter[1]),
                 motion_samples: count,
             });
-            draw.rect = self.robot_rect(draw);
+            draw.rect = self.robot_rect(draw, row_shift_max_px);
         }
 
         let jittered = jitter != [0.0, 0.0];
@@ -863,24 +868,28 @@ impl Renderer {
         }
         let under: &[u8] = if jittered { &self.shifted } else { &self.base };
         let w = self.width;
-        // Robots are composited over the (jittered) floor in `clean`.
+        let flicker_q8 = (self.flicker_gain(capture_ns) * FLICKER_Q8).round() as u32;
+        let flicker = f64::from(flicker_q8) / FLICKER_Q8;
+        // Robots are composited over the (jittered, flickering) floor in `clean`.
         for rect in draws.iter().filter_map(|d| d.rect) {
             for v in rect.v0..rect.v1 {
                 let row = 3 * (v * w + rect.u0)..3 * (v * w + rect.u1);
                 for (q4, &b) in self.clean[row.clone()].iter_mut().zip(&under[row]) {
-                    *q4 = u16::from(b) << 4;
+                    *q4 = ((u32::from(b) * flicker_q8 + 8) >> 4).min(Q4_MAX as u32) as u16;
                 }
             }
         }
+        let gain = self.channel_gain.map(|g| g * flicker);
         for draw in &draws {
             draw_robot(
                 &mut self.clean,
                 draw,
                 &self.map,
                 &self.vignette,
-                self.channel_gain,
+                gain,
                 &self.config,
                 &self.edge,
+                &self.row_shift_px,
                 w,
             );
         }
@@ -889,7 +898,7 @@ impl Renderer {
         } else {
             Some(&self.noise[noise_offset..noise_offset + self.frame_len()])
         };
-        add_noise(out, under, noise, self.noise_shift);
+        add_noise(out, under, noise, self.noise_shift, flicker_q8);
         for rect in draws.iter().filter_map(|d| d.rect) {
             for v in rect.v0..rect.v1 {
                 let row = 3 * (v * w + rect.u0)..3 * (v * w + rect.u1);
@@ -916,7 +925,7 @@ impl Renderer {
     }
 
     /// Raw pixel box of a robot's body over all its samples.
-    fn robot_rect(&self, draw: &RobotDraw) -> Option<PixelRect> {
+    fn robot_rect(&self, draw: &RobotDraw, extra_margin_px: f64) -> Option<PixelRect> {
         let r = 0.5 * self.config.body_diameter_mm;
         let mut lo = [f64::INFINITY; 2];
         let mut hi = [f64::NEG_INFINITY; 2];
@@ -929,8 +938,50 @@ impl Renderer {
         self.map.raw_rect_of_bed_rect(
             BedPoint::new(lo[0], lo[1]),
             BedPoint::new(hi[0], hi[1]),
-            self.edge.extent_px() + BOX_MARGIN_PX,
+            self.edge.extent_px() + BOX_MARGIN_PX + extra_margin_px,
         )
+    }
+
+    /// Draws this frame's per-line shifts (line jitter along u, field
+    /// jitter along v on odd lines) into `row_shift_px`; returns the
+    /// largest shift, px (0 and an empty table when both are off).
+    fn draw_row_shifts(&mut self, seq: u64) -> f64 {
+        self.row_shift_px.clear();
+        let line = self.config.line_jitter_sigma_px;
+        let field = self.config.field_jitter_sigma_px;
+        if line == 0.0 && field == 0.0 {
+            return 0.0;
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(self.seed, STREAM_LINES ^ seq));
+        let z: f64 = StandardNormal.sample(&mut rng);
+        let odd_field_dv = field * z;
+        let mut max = 0.0f64;
+        for v in 0..self.height {
+            let z: f64 = StandardNormal.sample(&mut rng);
+            let du = line * z;
+            let dv = if v % 2 == 1 { odd_field_dv } else { 0.0 };
+            max = max.max(du.abs()).max(dv.abs());
+            self.row_shift_px.push([du, dv]);
+        }
+        max
+    }
+
+    /// Light level of the exposure centred on `capture_ns` relative to the
+    /// mean: the average of 1 + d·sin(2π f t) over the exposure.
+    pub fn flicker_gain(&self, capture_ns: Nanos) -> f64 {
+        let d = self.config.flicker_depth;
+        let f = self.config.flicker_hz;
+        if d == 0.0 || f == 0.0 {
+            return 1.0;
+        }
+        let omega = 2.0 * std::f64::consts::PI * f;
+        let centre = capture_ns as f64 * 1e-9;
+        let half = 0.5 * self.config.exposure_ns as f64 * 1e-9;
+        if half == 0.0 {
+            return 1.0 + d * (omega * centre).sin();
+        }
+        // ∫ sin(ωt) dt over [c − h, c + h] / 2h = sin(ωc)·sin(ωh)/(ωh).
+        1.0 + d * (omega * centre).sin() * (omega * half).sin() / (omega * half)
     }
 
     /// `shifted(p) = base(p − δ)`, bilinear, edges clamped.
@@ -980,6 +1031,7 @@ fn draw_robot(
     channel_gain: [f64; 3],
     config: &RenderConfig,
     edge: &EdgeProfile,
+    row_shift_px: &[[f64; 2]],
     width: usize,
 ) {
     let Some(rect) = draw.rect else {
@@ -995,14 +1047,19 @@ fn draw_robot(
     let body = palette.body_bgr;
     let yellow_minus_body: [f64; 3] = std::array::from_fn(|c| palette.yellow_bgr[c] - body[c]);
     let blue_minus_body: [f64; 3] = std::array::from_fn(|c| palette.blue_bgr[c] - body[c]);
+    let j = draw.jacobian;
     for v in rect.v0..rect.v1 {
+        // This line shows the scene at p − δ_v: bed(p) − J·δ_v.
+        let (ox, oy) = row_shift_px.get(v).map_or((0.0, 0.0), |&[du, dv]| {
+            (j[0][0] * du + j[0][1] * dv, j[1][0] * du + j[1][1] * dv)
+        });
         for u in rect.u0..rect.u1 {
             let i = v * width + u;
             let s = f64::from(ppm[i]);
             if s == 0.0 {
                 continue;
             }
-            let (x, y) = (bx[i], by[i]);
+            let (x, y) = (bx[i] - ox, by[i] - oy);
             let (mut cb, mut cy, mut cbl) = (0.0, 0.0, 0.0);
             for sample in samples {
                 let d_body = (distance(x, y, sample.body) - body_r) * s;
@@ -1035,8 +1092,30 @@ fn distance(x: f64, y: f64, c: [f64; 2]) -> f64 {
 }
 
 /// 8-bit floor + noise → 8-bit frame. With noise in units of 2^−shift:
-/// round(b + n·2^−shift) = (b·2^shift + n + ½·2^shift) >> shift.
-fn add_noise(out: &mut [u8], base: &[u8], noise: Option<&[i8]>, shift: u32) {
+/// round(b + n·2^−shift) = (b·2^shift + n + ½·2^shift) >> shift. With a
+/// flicker gain g = flicker_q8/256 ≠ 1 the floor is b·g, rounded to 2^−shift.
+fn add_noise(out: &mut [u8], base: &[u8], noise: Option<&[i8]>, shift: u32, flicker_q8: u32) {
+    if flicker_q8 != FLICKER_Q8 as u32 {
+        let down = 8 - shift;
+        let round = (1i32 << down) >> 1;
+        let gain = flicker_q8 as i32;
+        match noise {
+            Some(noise) => {
+                let half = (1i32 << shift) >> 1;
+                for ((o, &b), &n) in out.iter_mut().zip(base).zip(noise) {
+                    let lit = (i32::from(b) * gain + round) >> down;
+                    let value = (lit + i32::from(n) + half) >> shift;
+                    *o = value.clamp(0, 255) as u8;
+                }
+            }
+            None => {
+                for (o, &b) in out.iter_mut().zip(base) {
+                    *o = ((u32::from(b) * flicker_q8 + 128) >> 8).min(255) as u8;
+                }
+            }
+        }
+        return;
+    }
     match noise {
         Some(noise) => {
             let half = (1i16 << shift) >> 1;
