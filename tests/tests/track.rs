@@ -176,3 +176,56 @@ fn a_bad_config_names_the_file_and_key() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown scheme"));
 }
+
+/// Runs the daemon until it exits by itself, collecting pose datagrams.
+fn run_and_collect(args: &[&str], wanted: usize) -> (std::process::ExitStatus, Vec<padtrack_server::protocol::PoseDatagram>) {
+    let mut client = PoseClient::bind("127.0.0.1:0".parse().unwrap()).unwrap();
+    let addr = client.local_addr().unwrap();
+    let publish = format!("udp://{addr}");
+    let mut child = Command::new(padtrack_bin())
+        .arg("track")
+        .args(args)
+        .args(["--publish", &publish, "--no-ws"])
+        .current_dir(workspace_root())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut got = Vec::new();
+    let deadline = Instant::now() + DAEMON_BUDGET;
+    while got.len() < wanted && Instant::now() < deadline {
+        match client.recv_timeout(Duration::from_secs(10)).unwrap() {
+            Some(d) => got.push(d),
+            None => break,
+        }
+    }
+    (child.wait().unwrap(), got)
+}
+
+#[test]
+fn a_gstreamer_test_pipeline_is_tracked() {
+    require_binary();
+    let (status, got) = run_and_collect(
+        &[
+            "--source",
+            "gst:videotestsrc pattern=ball is-live=false ! video/x-raw,width=768,height=576 ! videoconvert ! appsink",
+            "--duration",
+            "2",
+        ],
+        5,
+    );
+    assert!(status.success());
+    assert!(got.len() >= 5, "{} datagrams", got.len());
+    assert!(got.iter().all(|d| d.robots.is_empty()), "no pads in a test pattern");
+}
+
+#[test]
+fn the_sample_recording_is_tracked_from_an_mcap_source() {
+    require_binary();
+    let sample = workspace_root().join("recordings/sample.mcap");
+    let source = format!("mcap:{}", sample.display());
+    let (status, got) = run_and_collect(&["--source", &source, "--flat-out"], usize::MAX);
+    assert!(status.success());
+    assert!(got.len() > 10, "{} datagrams", got.len());
+    let seen = got.iter().filter(|d| !d.robots.is_empty()).count();
+    assert_eq!(seen, got.len(), "every frame of the sample shows robots");
+}
