@@ -178,7 +178,13 @@ fn a_bad_config_names_the_file_and_key() {
 }
 
 /// Runs the daemon until it exits by itself, collecting pose datagrams.
-fn run_and_collect(args: &[&str], wanted: usize) -> (std::process::ExitStatus, Vec<padtrack_server::protocol::PoseDatagram>) {
+fn run_and_collect(
+    args: &[&str],
+    wanted: usize,
+) -> (
+    std::process::ExitStatus,
+    Vec<padtrack_server::protocol::PoseDatagram>,
+) {
     let mut client = PoseClient::bind("127.0.0.1:0".parse().unwrap()).unwrap();
     let addr = client.local_addr().unwrap();
     let publish = format!("udp://{addr}");
@@ -215,7 +221,10 @@ fn a_gstreamer_test_pipeline_is_tracked() {
     );
     assert!(status.success());
     assert!(got.len() >= 5, "{} datagrams", got.len());
-    assert!(got.iter().all(|d| d.robots.is_empty()), "no pads in a test pattern");
+    assert!(
+        got.iter().all(|d| d.robots.is_empty()),
+        "no pads in a test pattern"
+    );
 }
 
 #[test]

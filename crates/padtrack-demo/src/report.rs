@@ -285,7 +285,7 @@ fn latency_plot(samples_ms: &[f64]) -> Result<String> {
         .max(1e-3)
         * 1.2;
     let width = top / LATENCY_BINS as f64;
-    let mut counts = vec![0u32; LATENCY_BINS];
+    let mut counts = [0u32; LATENCY_BINS];
     for v in &sorted {
         let bin = ((v / width) as usize).min(LATENCY_BINS - 1);
         counts[bin] += 1;
@@ -368,9 +368,9 @@ pub fn render_html(outcome: &DemoOutcome, summary: &Summary) -> Result<String> {
         escape_html(&title),
         escape_html(&title)
     );
-    let _ = write!(
+    let _ = writeln!(
         html,
-        "<p class=\"note\">{} robots at random scattered starts on the simulated bed (sim:realistic camera, {} fps, {} s simulated, {}), tracked by padtrack's pipeline, poses sent as UDP datagrams to the formation controller, wheel commands back over the robot link. Gains K1 = {}, K2 = {}, K3 = {:.4} (1/s); dead zone V<sub>min</sub>/K1 = {:.1} mm.</p>\n",
+        "<p class=\"note\">{} robots at random scattered starts on the simulated bed (sim:realistic camera, {} fps, {} s simulated, {}), tracked by padtrack's pipeline, poses sent as UDP datagrams to the formation controller, wheel commands back over the robot link. Gains K1 = {}, K2 = {}, K3 = {:.4} (1/s); dead zone V<sub>min</sub>/K1 = {:.1} mm.</p>",
         ids.len(),
         summary.frame_rate_hz,
         summary.duration_s,
@@ -595,9 +595,9 @@ pub fn render_html(outcome: &DemoOutcome, summary: &Summary) -> Result<String> {
 
     html.push_str("<h2>Tracking</h2>\n");
     let health = &outcome.pipeline.health;
-    let _ = write!(
+    let _ = writeln!(
         html,
-        "<p class=\"note\">{} frames in, {} tracked, {} dropped because tracking fell behind, {} failed; sink drops {:?}. Latency over the last {} frames: p50 {:.3} ms, p99 {:.3} ms.</p>\n",
+        "<p class=\"note\">{} frames in, {} tracked, {} dropped because tracking fell behind, {} failed; sink drops {:?}. Latency over the last {} frames: p50 {:.3} ms, p99 {:.3} ms.</p>",
         health.frames_in,
         health.frames_processed,
         health.frames_dropped,

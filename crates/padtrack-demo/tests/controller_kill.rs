@@ -20,10 +20,7 @@ fn killed_controller_robots_are_stopped_by_their_watchdog() {
         .controller
         .killed_at_ns
         .expect("the controller was killed");
-    assert!(
-        killed >= 9_000_000_000 && killed < 9_100_000_000,
-        "{killed}"
-    );
+    assert!((9_000_000_000..9_100_000_000).contains(&killed), "{killed}");
     let watchdog = outcome.world_config.watchdog_ns;
     let step = outcome.world_config.step_ns;
 

@@ -24,6 +24,32 @@ fn main() {
     if let Some(v) = env("BRIGHT") {
         render.brightness = v;
     }
+    if let Some(v) = env("LJ") {
+        render.line_jitter_sigma_px = v;
+    }
+    if let Some(v) = env("FDJ") {
+        render.field_jitter_sigma_px = v;
+    }
+    if let Some(v) = env("FLK") {
+        render.flicker_depth = v;
+    }
+    if let Some(v) = env("CJX") {
+        render.circle_jitter_sigma_px[0] = v;
+    }
+    if let Some(v) = env("CJY") {
+        render.circle_jitter_sigma_px[1] = v;
+    }
+    if let Some(v) = env("EXP") {
+        render.exposure_ns = v as u64;
+    }
+    if let Some(v) = env("FADE") {
+        for c in 0..3 {
+            let m = (render.palette.yellow_bgr.iter().sum::<f64>()) / 3.0;
+            render.palette.yellow_bgr[c] = m + v * (render.palette.yellow_bgr[c] - m);
+            let m = (render.palette.blue_bgr.iter().sum::<f64>()) / 3.0;
+            render.palette.blue_bgr[c] = m + v * (render.palette.blue_bgr[c] - m);
+        }
+    }
     let theta = env("THETA").unwrap_or(0.5);
     let frames = env("FRAMES").unwrap_or(2000.0) as u64;
     let camera = render.camera;

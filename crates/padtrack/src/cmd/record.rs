@@ -4,7 +4,9 @@
 //!
 //! Sources: `sim:PROFILE` (padtrack-sim's bed and camera, PROFILE one of
 //! ideal, realistic, paper; `--robots`, `--seed` and `--realtime` shape
-//! it; the robots drive gentle arcs). Cameras come with the daemon.
+//! it; the robots drive gentle arcs), and every source of the daemon
+//! (docs/daemon.md): `v4l2:`, `file:`, `gst:`, `dir:` (at `--fps`) and
+//! `mcap:` (as fast as possible, or at recorded speed with `--realtime`).
 //!
 //! Without `--duration` or `--frames` the recording runs until SIGINT or
 //! SIGTERM; either signal ends it cleanly (summary and indexes written).
@@ -47,7 +49,8 @@ const SIM_ARC_SPEEDS_M_S: (f64, f64) = (0.045, 0.06);
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Frame source: `sim:PROFILE` (ideal, realistic, paper).
+    /// Frame source: `sim:PROFILE` (ideal, realistic, paper), or any daemon
+    /// source: v4l2:DEV, file:PATH, gst:PIPELINE, dir:PATH, mcap:FILE.
     #[arg(long, value_name = "SOURCE")]
     source: String,
     /// Output recording.
@@ -171,15 +174,40 @@ impl SimSource {
     }
 }
 
+/// Where `record` takes its frames from.
+enum Frames {
+    Sim(SimSource),
+    /// Any other source of the daemon (cameras, files, image sequences, MCAP).
+    Source(Box<dyn padtrack_server::source::FrameSource>),
+}
+
+impl Frames {
+    /// The next frame into `image` and its capture time; `None` at the end.
+    fn next(&mut self, image: &mut ImageBgr8) -> Result<Option<u64>> {
+        match self {
+            Frames::Sim(sim) => sim.next(image).map(Some),
+            Frames::Source(source) => match source.next_frame()? {
+                Some(frame) => {
+                    *image = frame.image;
+                    Ok(Some(frame.meta.capture_ns))
+                }
+                None => Ok(None),
+            },
+        }
+    }
+}
+
 pub fn run(args: Args) -> Result<ExitCode> {
-    let profile: Profile = match args.source.split_once(':') {
-        Some(("sim", name)) => name
-            .parse()
-            .with_context(|| format!("--source {}", args.source))?,
-        _ => bail!(
-            "--source {}: unknown source (padtrack record reads `sim:PROFILE`, PROFILE one of ideal, realistic, paper)",
-            args.source
+    let uri: padtrack_server::source::SourceUri = args
+        .source
+        .parse()
+        .with_context(|| format!("--source {}", args.source))?;
+    let profile: Option<Profile> = match &uri {
+        padtrack_server::source::SourceUri::Sim(name) => Some(
+            name.parse()
+                .with_context(|| format!("--source {}", args.source))?,
         ),
+        _ => None,
     };
     if let Some(d) = args.duration
         && !(d.is_finite() && d > 0.0)
@@ -190,14 +218,31 @@ pub fn run(args: Args) -> Result<ExitCode> {
         bail!("--frames 0: expected at least one frame");
     }
     let max_frames = args.frames.unwrap_or(MAX_FRAMES).min(MAX_FRAMES);
-    let (mut source, sim_camera) = SimSource::new(profile, args.robots, args.seed, args.fps)?;
+    let (mut source, camera_override) = match profile {
+        Some(profile) => {
+            let (sim, camera) = SimSource::new(profile, args.robots, args.seed, args.fps)?;
+            (Frames::Sim(sim), Some(camera))
+        }
+        None => {
+            let (source, _) = super::track::open_camera_source(
+                &uri,
+                Some(args.fps),
+                !args.realtime,
+                None,
+                &padtrack_server::source::CameraSettings::default(),
+            )?;
+            (Frames::Source(source), None)
+        }
+    };
     // The simulator's camera is the truth; flags override it.
-    let (calibration, camera) =
-        if args.calibration.calibration.is_some() || args.calibration.camera_info.is_some() {
-            args.calibration.load()?
-        } else {
+    let (calibration, camera) = match camera_override {
+        Some(sim_camera)
+            if args.calibration.calibration.is_none() && args.calibration.camera_info.is_none() =>
+        {
             (Calibration::default(), sim_camera)
-        };
+        }
+        _ => args.calibration.load()?,
+    };
     let mut pipeline = Pipeline::new(&calibration, camera, &args.tracking)?;
     let mut jsonl = args.jsonl.as_deref().map(open_jsonl).transpose()?;
 
@@ -250,7 +295,9 @@ pub fn run(args: Args) -> Result<ExitCode> {
             interrupted = true;
             break;
         }
-        let capture_ns = source.next(&mut image)?;
+        let Some(capture_ns) = source.next(&mut image)? else {
+            break;
+        };
         let start = *first_ns.get_or_insert(capture_ns);
         if let Some(d) = args.duration
             && (capture_ns - start) as f64 * 1e-9 >= d
@@ -268,7 +315,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
             out.flush()?;
             last_flush_ns = capture_ns;
         }
-        if args.realtime {
+        if args.realtime && matches!(source, Frames::Sim(_)) {
             let due = period * u32::try_from(frames).unwrap_or(u32::MAX);
             if let Some(wait) = due.checked_sub(started.elapsed()) {
                 std::thread::sleep(wait);

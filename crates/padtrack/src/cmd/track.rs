@@ -21,7 +21,7 @@ use padtrack_server::pipeline::{FrameSink, Pipeline, PipelineConfig, Tracking};
 use padtrack_server::record_sink::{RecordSink, Rotation};
 use padtrack_server::sim_source::{SimPacing, SimSource};
 use padtrack_server::source::{
-    CaptureSource, DEFAULT_SEQUENCE_FPS, DirSource, FrameSource, SourceUri,
+    CameraSettings, CaptureSource, DEFAULT_SEQUENCE_FPS, DirSource, FrameSource, SourceUri,
 };
 use padtrack_sim::{Profile, RenderConfig, SimConfig, WorldConfig, random_poses};
 use padtrack_types::RobotId;
@@ -235,6 +235,33 @@ fn sim_source(profile: &str, args: &Args, plan: &Plan) -> Result<(SimSource, Cam
     Ok((source, camera))
 }
 
+/// Opens any source but `sim:` (which needs the world's settings): returns
+/// it and whether failures are retried (live cameras) rather than skipped.
+pub fn open_camera_source(
+    uri: &SourceUri,
+    fps: Option<f64>,
+    flat_out: bool,
+    topic: Option<&str>,
+    settings: &CameraSettings,
+) -> Result<(Box<dyn FrameSource>, bool)> {
+    Ok(match uri {
+        SourceUri::Dir(path) => (
+            Box::new(DirSource::open(path, fps.unwrap_or(DEFAULT_SEQUENCE_FPS))?),
+            false,
+        ),
+        SourceUri::Mcap(path) => (Box::new(McapSource::open(path, topic, !flat_out)?), false),
+        SourceUri::V4l2(_) | SourceUri::Gst(_) => (
+            Box::new(CaptureSource::open(uri.clone(), settings.clone())?),
+            true,
+        ),
+        SourceUri::File(_) => (
+            Box::new(CaptureSource::open(uri.clone(), settings.clone())?),
+            false,
+        ),
+        SourceUri::Sim(_) => bail!("sim: sources are built with their world settings"),
+    })
+}
+
 pub fn run(args: Args) -> Result<ExitCode> {
     let _ = tracing_subscriber::fmt()
         .with_env_filter(
@@ -260,31 +287,13 @@ pub fn run(args: Args) -> Result<ExitCode> {
             }
             (Box::new(source), false)
         }
-        SourceUri::Dir(path) => {
-            let fps = args
-                .fps
-                .or(plan.config.source.fps)
-                .unwrap_or(DEFAULT_SEQUENCE_FPS);
-            (Box::new(DirSource::open(path, fps)?), false)
-        }
-        SourceUri::Mcap(path) => (
-            Box::new(McapSource::open(
-                path,
-                args.topic.as_deref(),
-                !plan.flat_out,
-            )?),
-            false,
-        ),
-        uri @ (SourceUri::V4l2(_) | SourceUri::File(_) | SourceUri::Gst(_)) => {
-            let live = !matches!(uri, SourceUri::File(_));
-            (
-                Box::new(CaptureSource::open(
-                    uri.clone(),
-                    plan.config.source.camera.clone(),
-                )?),
-                live,
-            )
-        }
+        other => open_camera_source(
+            other,
+            args.fps.or(plan.config.source.fps),
+            plan.flat_out,
+            args.topic.as_deref(),
+            &plan.config.source.camera,
+        )?,
     };
 
     let mut keep_lost = TrackerConfig::default();
