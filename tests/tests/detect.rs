@@ -1,6 +1,9 @@
 //! End-to-end tests of `padtrack detect` and `padtrack calibrate-colours`
 //! on padtrack-sim frames written as PNG.
 
+// Tests: a failed set-up is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::path::{Path, PathBuf};
 
 use opencv::core::{Mat, Vector};

@@ -19,7 +19,12 @@
 //! - V(p) = 1 − a·(r/r_corner)²: vignetting, a the loss at the corners;
 //! - g_c = brightness × white balance of channel c;
 //! - δ: the frame's sub-pixel jitter, N(0, σ_j) per axis; each pad circle
-//!   can also get its own jitter (interlacing, air turbulence);
+//!   can also get its own jitter (air turbulence, segmentation residue);
+//!   robots' scan lines can be shifted each on its own along u (frame
+//!   grabber line jitter) and the odd field along v (interlace field
+//!   jitter);
+//! - g_c also carries the light's flicker, 1 + d·sin(2π f t) averaged over
+//!   the exposure (quantised to 1/256);
 //! - n_c(p): Gaussian noise, σ grey levels, from a precomputed table read at
 //!   a random offset per frame (see [`NOISE_OFFSET_RANGE`]).
 //!
@@ -142,8 +147,10 @@ pub enum Profile {
     /// The default: σ = 3 grey levels, 30 % vignetting at the corners,
     /// blur σ 0.8 px, 4 ms exposure, mild barrel distortion.
     Realistic,
-    /// The paper's CCD camera as far as section 7 lets us guess it; the
-    /// noise issue tunes it against the paper's measured σ (see docs/sim.md).
+    /// The paper's CCD camera and frame grabber: heavier sensor noise, line
+    /// and interlace field jitter, per-circle jitter, 100 Hz flicker and a
+    /// wide-angle lens, tuned so that a static robot at 500 fps gives the
+    /// paper's measured pose noise (see docs/sim.md, docs/noise.md).
     Paper,
 }
 
@@ -299,25 +306,31 @@ impl RenderConfig {
                 exposure_ns: 4_000_000,
                 ..ideal
             },
-            // A 1990s PAL CCD under fluorescent light: noisier, darker and
-            // warmer, 20 ms shutter, wide-angle lens. The circle jitter
-            // (interlacing and segmentation noise, independent per circle)
-            // is sized so the pose noise lands near the paper's
-            // σ_x = 0.142 px, σ_y = 0.154 px, σ_θ = 0.0122 rad: with pad
-            // spacing L ≈ 23.4 px, σ_x ≈ σ_u/√2 and σ_θ ≈ √2 σ/L.
+            // A 1990s PAL CCD and analogue frame grabber under fluorescent
+            // light, tuned against the paper's measured noise (σ_x = 0.142
+            // px, σ_y = 0.154 px, σ_θ = 0.0122 rad, section 7) with the
+            // budget of docs/sim.md: per circle an independent 0.19 px
+            // (σ_θ ≈ √2·σ_c/ρ, ρ ≈ 23 px), on the midpoint σ_c/√2 ≈ 0.134 px
+            // plus the grabber's line jitter (along u) and the interlace
+            // field jitter (along v: half of it moves the whole pad), which
+            // is what makes σ_y larger than σ_x.
             Profile::Paper => Self {
                 camera: Camera {
                     lens: Some(paper_lens()),
                     ..Camera::default()
                 },
-                noise_sigma: 4.0,
+                noise_sigma: 6.0,
                 vignetting: 0.35,
                 brightness: 0.92,
                 white_balance_bgr: [0.94, 1.0, 1.05],
                 blur_sigma_px: 1.0,
                 exposure_ns: 20_000_000,
                 frame_jitter_sigma_px: [0.0; 2],
-                circle_jitter_sigma_px: [0.20, 0.215],
+                circle_jitter_sigma_px: [0.19, 0.19],
+                line_jitter_sigma_px: 0.28,
+                field_jitter_sigma_px: 0.17,
+                flicker_depth: 0.08,
+                flicker_hz: MAINS_FLICKER_HZ,
                 ..ideal
             },
         }

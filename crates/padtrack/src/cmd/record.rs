@@ -176,7 +176,7 @@ impl SimSource {
 
 /// Where `record` takes its frames from.
 enum Frames {
-    Sim(SimSource),
+    Sim(Box<SimSource>),
     /// Any other source of the daemon (cameras, files, image sequences, MCAP).
     Source(Box<dyn padtrack_server::source::FrameSource>),
 }
@@ -221,7 +221,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let (mut source, camera_override) = match profile {
         Some(profile) => {
             let (sim, camera) = SimSource::new(profile, args.robots, args.seed, args.fps)?;
-            (Frames::Sim(sim), Some(camera))
+            (Frames::Sim(Box::new(sim)), Some(camera))
         }
         None => {
             let (source, _) = super::track::open_camera_source(
