@@ -249,3 +249,29 @@ fn bad_board_flag_is_refused() {
     assert!(!out.status.success() && stderr.contains("2x6"), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
+
+#[test]
+fn bundled_samples_recover_the_example_camera() {
+    require_binary();
+    let root = padtrack_tests::workspace_root();
+    let dir = tempfile::tempdir().unwrap();
+    let out_yaml = dir.path().join("samples.yaml");
+    let out = calibrate(&root.join("calibration/samples"), &out_yaml);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let example =
+        std::fs::read_to_string(root.join("calibration/example-camera_info.yaml")).unwrap();
+    let t = CameraInfo::from_yaml(&example, "example").unwrap().lens;
+    let r = CameraInfo::from_yaml(&std::fs::read_to_string(&out_yaml).unwrap(), "samples")
+        .unwrap()
+        .lens;
+    for (want, got) in [(t.fx, r.fx), (t.fy, r.fy), (t.cx, r.cx), (t.cy, r.cy)] {
+        assert!(
+            (got - want).abs() / want < INTRINSICS_RELATIVE_TOLERANCE,
+            "{got} vs {want}"
+        );
+    }
+}

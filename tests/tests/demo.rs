@@ -5,10 +5,13 @@
 //!
 //! Runs are faster than real time (lockstep) and take a few seconds each.
 
+use std::io::{Read, Write};
+use std::net::{TcpListener, TcpStream};
 use std::path::Path;
-use std::process::Command;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
 
-use padtrack_tests::{require_binary, run_padtrack};
+use padtrack_tests::{padtrack_bin, require_binary, run_padtrack, workspace_root};
 use serde_json::Value;
 
 /// Margin beyond the dead zone V_min/K1 within which each robot must end
@@ -377,4 +380,141 @@ fn bad_flags_are_named() {
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert!(stderr.contains(needle), "{args:?}: {stderr}");
     }
+}
+
+/// Reads one unmasked WebSocket frame from the server: (opcode, payload).
+fn read_frame(stream: &mut TcpStream) -> std::io::Result<(u8, Vec<u8>)> {
+    let mut head = [0u8; 2];
+    stream.read_exact(&mut head)?;
+    let len = match head[1] & 0x7f {
+        126 => {
+            let mut ext = [0u8; 2];
+            stream.read_exact(&mut ext)?;
+            u64::from(u16::from_be_bytes(ext))
+        }
+        127 => {
+            let mut ext = [0u8; 8];
+            stream.read_exact(&mut ext)?;
+            u64::from_be_bytes(ext)
+        }
+        n => u64::from(n),
+    };
+    let mut payload = vec![0u8; usize::try_from(len).unwrap_or(0)];
+    stream.read_exact(&mut payload)?;
+    Ok((head[0] & 0x0f, payload))
+}
+
+/// In real time the loop runs at the camera's pace and the live view serves
+/// the demo's channels (a WebSocket client speaking foxglove.sdk.v1).
+#[test]
+fn realtime_run_serves_the_live_view() {
+    require_binary();
+    let port = TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .unwrap_or_else(|e| panic!("no free port: {e}"));
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("temp dir: {e}"));
+    let ws = format!("127.0.0.1:{port}");
+    let child = Command::new(padtrack_bin())
+        .args([
+            "demo",
+            "--realtime",
+            "--duration",
+            "3",
+            "--no-record",
+            "--ws",
+            &ws,
+        ])
+        .arg("--out")
+        .arg(dir.path())
+        .current_dir(workspace_root())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("cannot start padtrack: {e}"));
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let mut stream = loop {
+        match TcpStream::connect(&ws) {
+            Ok(s) => break s,
+            Err(e) if Instant::now() > deadline => panic!("no live view on {ws}: {e}"),
+            Err(_) => std::thread::sleep(Duration::from_millis(20)),
+        }
+    };
+    let _ = stream.set_read_timeout(Some(Duration::from_secs(5)));
+    let request = format!(
+        "GET / HTTP/1.1\r\nHost: {ws}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n\
+         Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\
+         Sec-WebSocket-Protocol: foxglove.sdk.v1\r\n\r\n"
+    );
+    stream
+        .write_all(request.as_bytes())
+        .unwrap_or_else(|e| panic!("handshake: {e}"));
+    let mut response = Vec::new();
+    let mut byte = [0u8; 1];
+    while !response.ends_with(b"\r\n\r\n") && response.len() < 4096 {
+        stream
+            .read_exact(&mut byte)
+            .unwrap_or_else(|e| panic!("handshake response: {e}"));
+        response.push(byte[0]);
+    }
+    let response = String::from_utf8_lossy(&response);
+    assert!(response.starts_with("HTTP/1.1 101"), "{response}");
+    assert!(response.contains("foxglove.sdk.v1"), "{response}");
+    let mut server_info = false;
+    let mut topics = std::collections::BTreeSet::new();
+    for _ in 0..200 {
+        let Ok((opcode, payload)) = read_frame(&mut stream) else {
+            break;
+        };
+        if opcode != 1 {
+            continue;
+        }
+        let message: Value = serde_json::from_slice(&payload).unwrap_or(Value::Null);
+        match message["op"].as_str() {
+            Some("serverInfo") => server_info = true,
+            Some("advertise") => {
+                for channel in message["channels"].as_array().cloned().unwrap_or_default() {
+                    if let Some(topic) = channel["topic"].as_str() {
+                        topics.insert(topic.to_owned());
+                    }
+                }
+            }
+            _ => {}
+        }
+        if server_info
+            && topics.contains("/padtrack/commands")
+            && topics.contains("/padtrack/formation")
+        {
+            break;
+        }
+    }
+    assert!(server_info, "no serverInfo");
+    for topic in [
+        "/padtrack/poses",
+        "/padtrack/commands",
+        "/padtrack/formation",
+    ] {
+        assert!(topics.contains(topic), "{topic} not advertised: {topics:?}");
+    }
+    drop(stream);
+    let output = child
+        .wait_with_output()
+        .unwrap_or_else(|e| panic!("padtrack: {e}"));
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let text = std::fs::read_to_string(dir.path().join("summary.json")).unwrap_or_default();
+    let s: Value = serde_json::from_str(&text).unwrap_or(Value::Null);
+    assert_eq!(s["realtime"], true);
+    assert_eq!(count(&s, "frames"), 75);
+    assert!(
+        s["robots"]
+            .as_array()
+            .is_some_and(|r| r.iter().any(|r| number(r, "max_wheel_speed_mps") > 0.0)),
+        "nobody moved: {s}"
+    );
+    assert_eq!(count(&s, "contacts"), 0);
+    assert_eq!(count(&s, "id_mismatches"), 0);
 }

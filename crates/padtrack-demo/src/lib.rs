@@ -493,8 +493,9 @@ pub fn scattered_starts(
     render: &RenderConfig,
 ) -> Result<(Vec<(RobotId, BedPose)>, Formation)> {
     let ids = formation.robots();
-    // A body larger by the edge margin keeps the real one that far inside;
-    // the clearance shrinks by as much, so robots stay as far apart.
+    // A body larger by the edge margin keeps the real one that far inside
+    // the bed; the clearance shrinks by as much (not below zero), so real
+    // bodies stay max(START_CLEARANCE_MM, 2 × START_EDGE_MARGIN_MM) apart.
     let placement = WorldConfig {
         body_diameter_mm: world.body_diameter_mm + 2.0 * START_EDGE_MARGIN_MM,
         ..*world

@@ -379,3 +379,92 @@ fn clutter_is_drawn_and_shared_maps_match() {
             .contains("fisheye")
     );
 }
+
+#[test]
+fn line_jitter_moves_circles_along_u_and_field_jitter_along_v() {
+    // Pad across the lines (heading 90°): the circles share no scan line.
+    let pose = BedPose::new(1240.0, 900.0, std::f64::consts::FRAC_PI_2);
+    let centres = |config: RenderConfig, frames: u64| {
+        let body = config.palette.body_bgr;
+        let mut renderer = Renderer::new(config, 3).unwrap();
+        let mut frame = vec![0u8; renderer.frame_len()];
+        (0..frames)
+            .map(|k| {
+                let truth = renderer
+                    .render_poses(&[(RobotId(0), pose)], 0, k, &mut frame)
+                    .unwrap();
+                let r = truth.robots[0];
+                let c = weighted_centre(&frame, 2, body[2], r.yellow_px, 12.0);
+                (c.u - r.yellow_px.u, c.v - r.yellow_px.v)
+            })
+            .collect::<Vec<_>>()
+    };
+    let rms = |d: &[(f64, f64)], f: fn(&(f64, f64)) -> f64| {
+        (d.iter().map(|p| f(p).powi(2)).sum::<f64>() / d.len() as f64).sqrt()
+    };
+    let mut line = ideal_flat();
+    line.line_jitter_sigma_px = 0.5;
+    let d = centres(line.clone(), 40);
+    // A disc of radius R ≈ 10 px moves by σ_l·√(16/(3π²R)) ≈ 0.23 σ_l.
+    let (su, sv) = (rms(&d, |p| p.0), rms(&d, |p| p.1));
+    assert!(su > 0.06 && su < 0.2, "σ_u {su}");
+    assert!(sv < 0.01, "σ_v {sv}");
+    // Same seed and frame: the same frame.
+    assert_eq!(centres(line, 3), d[..3].to_vec());
+
+    let mut field = ideal_flat();
+    field.field_jitter_sigma_px = 0.4;
+    let d = centres(field, 40);
+    let (su, sv) = (rms(&d, |p| p.0), rms(&d, |p| p.1));
+    // Half the lines move by δ: the circle by about δ/2.
+    assert!(sv > 0.1 && sv < 0.3, "σ_v {sv}");
+    assert!(su < 0.01, "σ_u {su}");
+}
+
+#[test]
+fn flicker_modulates_the_light_over_the_exposure() {
+    let mut config = ideal_flat();
+    config.flicker_depth = 0.1;
+    config.flicker_hz = 100.0;
+    let level = config.floor.light_bgr[1];
+    let mut renderer = Renderer::new(config.clone(), 1).unwrap();
+    // Instantaneous exposure at the crest (2.5 ms) and trough (7.5 ms).
+    assert!((renderer.flicker_gain(2_500_000) - 1.1).abs() < 1e-12);
+    assert!((renderer.flicker_gain(7_500_000) - 0.9).abs() < 1e-12);
+    let mut frame = vec![0u8; renderer.frame_len()];
+    renderer
+        .render_poses(&[], 2_500_000, 0, &mut frame)
+        .unwrap();
+    assert!((px(&frame, 384, 288, 1) - 1.1 * level).abs() <= 1.0);
+    renderer
+        .render_poses(&[], 7_500_000, 1, &mut frame)
+        .unwrap();
+    assert!((px(&frame, 384, 288, 1) - 0.9 * level).abs() <= 1.0);
+    // A whole flicker period of exposure averages it away.
+    config.exposure_ns = 10_000_000;
+    let renderer = Renderer::new(config, 1).unwrap();
+    assert!((renderer.flicker_gain(2_500_000) - 1.0).abs() < 1e-9);
+}
+
+#[test]
+fn paper_profile_effects_are_valid_and_bad_values_are_named() {
+    let paper = RenderConfig::profile(Profile::Paper);
+    paper.validate().unwrap();
+    assert!(paper.line_jitter_sigma_px > 0.0 && paper.field_jitter_sigma_px > 0.0);
+    for (name, mutate) in [
+        (
+            "line_jitter_sigma_px",
+            (|c: &mut RenderConfig| c.line_jitter_sigma_px = -1.0) as fn(&mut RenderConfig),
+        ),
+        ("field_jitter_sigma_px", |c| {
+            c.field_jitter_sigma_px = f64::NAN
+        }),
+        ("flicker_depth", |c| c.flicker_depth = 0.9),
+        ("flicker_hz", |c| c.flicker_hz = -100.0),
+    ] {
+        let mut c = paper.clone();
+        mutate(&mut c);
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains(name), "{name}: {e}");
+    }
+}

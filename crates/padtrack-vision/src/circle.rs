@@ -39,13 +39,14 @@ use padtrack_geometry::Camera;
 use padtrack_types::{BedPoint, ImageBgr8, PadColour, PixelPoint};
 
 use crate::colour::Classifier;
+use crate::lanes::{Band, BandParams, BandSums, CoreSums, RUN_BATCH, Run};
 use crate::map::BedMap;
 
 /// Inner half-width of the soft band, raw pixels: pixels deeper than this
 /// inside the estimated edge count fully.
-pub const BAND_INNER_PX: f64 = 2.0;
+pub const BAND_INNER_PX: f64 = 1.5;
 /// Outer half-width of the soft band, raw pixels: pixels farther out count 0.
-pub const BAND_OUTER_PX: f64 = 2.5;
+pub const BAND_OUTER_PX: f64 = 2.0;
 /// Radius offset of the ring that samples the outside level, raw pixels.
 pub const RING_OFFSET_PX: f64 = 3.0;
 /// Samples on the outside ring.
@@ -131,40 +132,6 @@ pub struct Circle {
     pub contrast: f64,
 }
 
-/// Running sums of one pass, relative to a reference bed point.
-#[derive(Debug, Default, Clone, Copy)]
-struct Sums {
-    /// Σ w·A (mm²).
-    w_sum: f64,
-    /// Σ w·A·(x − x_ref), Σ w·A·(y − y_ref).
-    mx: f64,
-    my: f64,
-    /// Σ A²(x − x_ref)², Σ A²(y − y_ref)² over unsaturated pixels.
-    qx: f64,
-    qy: f64,
-}
-
-impl Sums {
-    #[inline(always)]
-    fn add_soft(&mut self, w: f64, a: f64, ex: f64, ey: f64) {
-        // Branch-free: edge weights are unpredictable, mispredictions
-        // would cost more than the arithmetic.
-        self.w_sum += w * a;
-        self.mx += w * ex;
-        self.my += w * ey;
-        let soft = f64::from(u8::from(w > 0.0 && w < 1.0));
-        self.qx += soft * ex * ex;
-        self.qy += soft * ey * ey;
-    }
-
-    #[inline(always)]
-    fn add_core(&mut self, a: f64, ex: f64, ey: f64) {
-        self.w_sum += a;
-        self.mx += ex;
-        self.my += ey;
-    }
-}
-
 /// The core's illumination plane.
 #[derive(Debug, Clone, Copy)]
 struct CoreFit {
@@ -247,12 +214,6 @@ type RingDirections = (
 
 static RING_DIRECTIONS: LazyLock<RingDirections> =
     LazyLock::new(|| (directions(0.0), directions(std::f64::consts::PI / 8.0)));
-
-fn median(values: &mut [f32]) -> f32 {
-    let mid = values.len() / 2;
-    let (_, m, _) = values.select_nth_unstable_by(mid, f32::total_cmp);
-    *m
-}
 
 impl<'a> CircleFinder<'a> {
     pub fn new(
@@ -464,45 +425,41 @@ impl<'a> CircleFinder<'a> {
         })
     }
 
-    /// Samples BGR at (u + ρ·d.0, v + ρ·d.1) for each direction d into
-    /// `out`, their offsets from (u, v) into `offsets`; returns how many
-    /// samples are of the colour.
-    #[allow(clippy::too_many_arguments)]
-    fn ring(
+    /// The BGR of the pixels nearest (u + ρ·d.0, v + ρ·d.1) for each
+    /// direction d, and their offsets from (u, v).
+    #[inline(always)]
+    fn ring<const N: usize>(
         &self,
-        colour: PadColour,
         u: f64,
         v: f64,
         rho: f64,
-        directions: &[(f64, f64)],
-        out: &mut [[f32; 3]],
-        offsets: &mut [[f32; 2]],
-    ) -> usize {
-        let mut inside = 0;
+        directions: &[(f64, f64); N],
+    ) -> ([[u8; 3]; N], [[f32; 2]; N]) {
+        let mut samples = [[0u8; 3]; N];
+        let mut offsets = [[0f32; 2]; N];
         for ((d, slot), off) in directions
             .iter()
-            .zip(out.iter_mut())
+            .zip(samples.iter_mut())
             .zip(offsets.iter_mut())
         {
             let pu = round_i32(u + rho * d.0);
             let pv = round_i32(v + rho * d.1);
             let (b, g, r) = self.bgr(pu, pv);
-            *slot = [f32::from(b), f32::from(g), f32::from(r)];
+            *slot = [b, g, r];
             *off = [(f64::from(pu) - u) as f32, (f64::from(pv) - v) as f32];
-            if self.classifier.is(colour, b, g, r) {
-                inside += 1;
-            }
         }
-        inside
+        (samples, offsets)
     }
 
     /// Least-squares plane s ≈ s₀ + g·(p − c) over the core pixels
     /// (|p − c| < r_in), in the measuring direction `dir`.
-    fn core_fit(&self, dir: &[f32; 3], uc: f64, vc: f64, r_in: f64) -> Option<CoreFit> {
+    fn core_fit(&self, dir: &[f32; 3], s_ref: f32, uc: f64, vc: f64, r_in: f64) -> Option<CoreFit> {
         let r_in2 = r_in * r_in;
         let width = self.width as usize;
-        let (mut n, mut ss, mut su, mut sv, mut suu, mut svv, mut ssu, mut ssv, mut sss) =
-            (0f64, 0f64, 0f64, 0f64, 0f64, 0f64, 0f64, 0f64, 0f64);
+        let (mut n, mut su, mut sv, mut suu, mut svv) = (0f64, 0f64, 0f64, 0f64, 0f64);
+        let mut sums = CoreSums::new(dir, s_ref);
+        let mut runs = [Run::default(); RUN_BATCH];
+        let mut runs_len = 0;
         let v0 = ceil_i32(vc - r_in);
         let v1 = floor_i32(vc + r_in);
         for v in v0..=v1 {
@@ -514,32 +471,36 @@ impl<'a> CircleFinder<'a> {
             let half = (r_in2 - dv2).sqrt();
             let u0 = floor_i32(uc - half) + 1;
             let u1 = ceil_i32(uc + half);
-            let row = &self.data[3 * v as usize * width..3 * (v as usize + 1) * width];
-            let (mut rs, mut rsu, mut rsuu, mut rss) = (0f32, 0f32, 0f32, 0f32);
-            let mut ru = 0f32;
-            for u in u0..u1 {
-                let i = 3 * u as usize;
-                let s = dir[0] * f32::from(row[i])
-                    + dir[1] * f32::from(row[i + 1])
-                    + dir[2] * f32::from(row[i + 2]);
-                let du = (f64::from(u) - uc) as f32;
-                rs += s;
-                rsu += s * du;
-                rsuu += du * du;
-                rss += s * s;
-                ru += du;
+            if u1 <= u0 {
+                continue;
             }
+            let k0 = v as usize * width + u0 as usize;
+            let du0 = f64::from(u0) - uc;
             let m = f64::from(u1 - u0);
+            if runs_len == RUN_BATCH {
+                sums.add_runs(self.data, &runs);
+                runs_len = 0;
+            }
+            runs[runs_len] = Run {
+                k0,
+                k1: k0 + (u1 - u0) as usize,
+                start: du0 as f32,
+                row: dv as f32,
+            };
+            runs_len += 1;
+            // Σ du and Σ du² of du = du0 + k, k = 0 … m − 1, in closed form.
+            let sum_k = 0.5 * m * (m - 1.0);
+            let sum_k2 = (m - 1.0) * m * (2.0 * m - 1.0) / 6.0;
             n += m;
-            ss += f64::from(rs);
-            ssu += f64::from(rsu);
-            ssv += f64::from(rs) * dv;
-            su += f64::from(ru);
+            su += m * du0 + sum_k;
             sv += m * dv;
-            suu += f64::from(rsuu);
+            suu += m * du0 * du0 + 2.0 * du0 * sum_k + sum_k2;
             svv += m * dv2;
-            sss += f64::from(rss);
         }
+        sums.add_runs(self.data, &runs[..runs_len]);
+        // Sums of s′ = s − s_ref (the regression below is shift-invariant
+        // but for the level).
+        let [ss, ssu, ssv, sss] = sums.totals();
         if n < MIN_CORE_PIXELS {
             return None;
         }
@@ -554,7 +515,7 @@ impl<'a> CircleFinder<'a> {
             return None;
         }
         let (gu, gv) = (csu / cuu, csv / cvv);
-        let level = ms - gu * mu - gv * mv;
+        let level = ms - gu * mu - gv * mv + f64::from(s_ref);
         let residual = (css - gu * csu - gv * csv).max(0.0) / (n - 3.0);
         if level.is_nan() || level <= 0.0 {
             return None;
@@ -580,53 +541,25 @@ impl<'a> CircleFinder<'a> {
         // Local colours inside and outside (per-channel medians: robust to
         // the neighbouring circle or clutter touching the ring).
         let (ring_dirs, interior_dirs) = &*RING_DIRECTIONS;
-        let mut ring = [[0f32; 3]; RING_SAMPLES];
-        let mut ring_offsets = [[0f32; 2]; RING_SAMPLES];
-        self.ring(
-            colour,
-            uc,
-            vc,
-            r_c + RING_OFFSET_PX,
-            ring_dirs,
-            &mut ring,
-            &mut ring_offsets,
-        );
-        let mut interior = [[0f32; 3]; INTERIOR_SAMPLES];
-        let mut scratch = [[0f32; 2]; INTERIOR_SAMPLES];
-        let mut inside = self.ring(
-            colour,
-            uc,
-            vc,
-            0.0,
-            &[(0.0, 0.0)],
-            &mut interior[..1],
-            &mut scratch[..1],
-        );
-        inside += self.ring(
-            colour,
-            uc,
-            vc,
-            0.5 * r_in,
-            interior_dirs,
-            &mut interior[1..],
-            &mut scratch[1..],
-        );
-        let channel_median = |samples: &[[f32; 3]], c: usize| {
-            let mut values = [0f32; RING_SAMPLES];
-            for (v, s) in values.iter_mut().zip(samples) {
-                *v = s[c];
-            }
-            median(&mut values[..samples.len()])
-        };
-        let c_out: [f32; 3] = std::array::from_fn(|c| channel_median(&ring, c));
-        let c_in: [f32; 3] = std::array::from_fn(|c| channel_median(&interior, c));
+        let (ring, ring_offsets) = self.ring(uc, vc, r_c + RING_OFFSET_PX, ring_dirs);
+        let (interior_ring, _) = self.ring(uc, vc, 0.5 * r_in, interior_dirs);
+        let mut interior = [[0u8; 3]; INTERIOR_SAMPLES];
+        let (b, g, r) = self.bgr(round_i32(uc), round_i32(vc));
+        interior[0] = [b, g, r];
+        interior[1..].copy_from_slice(&interior_ring);
+        let inside = interior
+            .iter()
+            .filter(|p| self.classifier.is(colour, p[0], p[1], p[2]))
+            .count();
+        let c_out: [u8; 3] = std::array::from_fn(|c| median_u8(&ring.map(|p| p[c])));
+        let c_in: [u8; 3] = std::array::from_fn(|c| median_u8(&interior.map(|p| p[c])));
         // The measuring direction: inside minus outside colour, unit length,
         // so the score is in grey levels and its contrast is |Δ|.
-        let delta: [f32; 3] = std::array::from_fn(|c| c_in[c] - c_out[c]);
+        let delta: [f32; 3] = std::array::from_fn(|c| f32::from(c_in[c]) - f32::from(c_out[c]));
         let delta_norm = delta.iter().map(|d| d * d).sum::<f32>().sqrt();
         let test = self.classifier.test(colour);
-        let hue_contrast = test.score(c_in[0] as u8, c_in[1] as u8, c_in[2] as u8)
-            - test.score(c_out[0] as u8, c_out[1] as u8, c_out[2] as u8);
+        let hue_contrast =
+            test.score(c_in[0], c_in[1], c_in[2]) - test.score(c_out[0], c_out[1], c_out[2]);
         if delta_norm.is_nan()
             || delta_norm < MIN_CONTRAST_GREY
             || hue_contrast.is_nan()
@@ -635,21 +568,20 @@ impl<'a> CircleFinder<'a> {
             return Err(Reject::Contrast);
         }
         let dir: [f32; 3] = std::array::from_fn(|c| delta[c] / delta_norm);
-        let project = |p: &[f32; 3]| dir[0] * p[0] + dir[1] * p[1] + dir[2] * p[2];
+        let project = |p: &[u8; 3]| {
+            dir[0] * f32::from(p[0]) + dir[1] * f32::from(p[1]) + dir[2] * f32::from(p[2])
+        };
         // The illumination gradient across the circle (vignetting, lamps)
         // from the fully covered core, so that edge pixels are compared with
         // the levels *at their place*: without it the centre is pulled
         // toward the brighter side by ≈ 2·γ·R (0.03 px at 30 % vignetting).
-        let core = self.core_fit(&dir, uc, vc, r_in);
+        let core = self.core_fit(&dir, project(&c_in), uc, vc, r_in);
         let (s_in, gradient, noise) = match core {
             Some(fit) => (fit.level, fit.relative_gradient, fit.sigma),
             None => {
                 let s_in = project(&c_in);
-                let mut dev = [0f32; INTERIOR_SAMPLES];
-                for (d, p) in dev.iter_mut().zip(interior.iter()) {
-                    *d = (project(p) - s_in).abs();
-                }
-                (s_in, [0.0; 2], MAD_TO_SIGMA * median(&mut dev))
+                let dev = interior.map(|p| (project(&p) - s_in).abs());
+                (s_in, [0.0; 2], MAD_TO_SIGMA * median_f32(&dev))
             }
         };
         let noise = noise.max(SCORE_QUANTISATION_SIGMA);
@@ -658,7 +590,7 @@ impl<'a> CircleFinder<'a> {
         for ((o, p), d) in outside.iter_mut().zip(ring.iter()).zip(ring_offsets.iter()) {
             *o = project(p) * (1.0 - gradient[0] * d[0] - gradient[1] * d[1]);
         }
-        let s_out = median(&mut outside);
+        let s_out = median_f32(&outside);
         let contrast = s_in - s_out;
         if contrast.is_nan()
             || contrast < MIN_CONTRAST_GREY
@@ -667,13 +599,27 @@ impl<'a> CircleFinder<'a> {
             return Err(Reject::Contrast);
         }
         let inv = 1.0 / contrast;
-        let opposite_limit = -OPPOSITE_HUE_FRACTION * hue_contrast;
-        // Reference bed point near the centre keeps the sums well conditioned.
+        // Reference bed point near the centre keeps the sums well
+        // conditioned; rounded to f32 so the f32 band loop and the f64 core
+        // spans share it exactly.
         let (ru, rv) = (round_i32(uc) as usize, round_i32(vc) as usize);
         let [xc, yc] = self.map.pixel_bed(ru, rv).ok_or(Reject::Unmappable)?;
+        let (xr, yr) = (xc as f32, yc as f32);
+        let (xc, yc) = (f64::from(xr), f64::from(yr));
+        let band = Band::new(&BandParams {
+            weight_dir: dir.map(|d| d * inv),
+            weight_offset: s_out * inv,
+            hue: test.coefficients(),
+            opposite_limit: -OPPOSITE_HUE_FRACTION * hue_contrast,
+            xr,
+            yr,
+        });
 
-        let mut acc = Sums::default();
-        let ucf = uc as f32;
+        let (mut w_sum, mut mx, mut my) = (0f64, 0f64, 0f64);
+        let mut acc = BandSums::default();
+        let footprints = self.map.footprints();
+        let mut runs = [Run::default(); RUN_BATCH];
+        let mut runs_len = 0;
         let v0 = ceil_i32(vc - r_out);
         let v1 = floor_i32(vc + r_out);
         let r_out2 = r_out * r_out;
@@ -687,54 +633,52 @@ impl<'a> CircleFinder<'a> {
             }
             let half_out = (r_out2 - dv2).sqrt();
             let u0 = ceil_i32(uc - half_out);
-            let u1 = floor_i32(uc + half_out);
+            let u1 = floor_i32(uc + half_out) + 1;
             let vu = v as usize;
-            let row = &self.data[3 * vu * width..3 * (vu + 1) * width];
-            let gradient_v = gradient[1] * dv as f32;
-            let map_row = self.map.row(vu);
-            let band = |acc: &mut Sums, u: i32| {
-                let i = 3 * u as usize;
-                let (b, g, r) = (row[i], row[i + 1], row[i + 2]);
-                let s = (dir[0] * f32::from(b) + dir[1] * f32::from(g) + dir[2] * f32::from(r))
-                    * (1.0 - gradient[0] * (u as f32 - ucf) - gradient_v);
-                // Pixels of the opposite hue (the pad's other circle) never
-                // count, whatever their brightness.
-                let keep = f32::from(u8::from(test.score(b, g, r) >= opposite_limit));
-                let w = f64::from(keep * ((s - s_out) * inv).clamp(0.0, 1.0));
-                let (a, ax, ay) = map_row.pixel(u as usize);
-                acc.add_soft(w, a, ax - xc * a, ay - yc * a);
+            let row = vu * width;
+            // Illumination correction 1 − γ·(p − c), linear along the row.
+            let corr_v = 1.0 - gradient[1] * dv as f32;
+            let corr_at = |u: i32| corr_v - gradient[0] * (f64::from(u) - uc) as f32;
+            let mut run = |a: i32, b: i32| {
+                if b > a {
+                    if runs_len == RUN_BATCH {
+                        band.add_runs(self.data, &footprints, &runs, -gradient[0], &mut acc);
+                        runs_len = 0;
+                    }
+                    runs[runs_len] = Run {
+                        k0: row + a as usize,
+                        k1: row + b as usize,
+                        start: corr_at(a),
+                        row: 0.0,
+                    };
+                    runs_len += 1;
+                }
             };
             if dv2 < r_in2 {
                 let half_in = (r_in2 - dv2).sqrt();
                 // Pixels with |u − uc| < half_in are core: [core0, core1).
                 let core0 = (floor_i32(uc - half_in) + 1).max(u0);
-                let core1 = (ceil_i32(uc + half_in)).min(u1 + 1).max(core0);
-                for u in u0..core0 {
-                    band(&mut acc, u);
-                }
-                for u in core1..=u1 {
-                    band(&mut acc, u);
-                }
+                let core1 = (ceil_i32(uc + half_in)).min(u1).max(core0);
+                run(u0, core0);
+                run(core1, u1);
                 let (a, ax, ay) = self.map.span(vu, core0 as usize, core1 as usize);
-                acc.add_core(a, ax - xc * a, ay - yc * a);
+                w_sum += a;
+                mx += ax - xc * a;
+                my += ay - yc * a;
             } else {
-                for u in u0..=u1 {
-                    band(&mut acc, u);
-                }
+                run(u0, u1);
             }
         }
-        let Sums {
-            w_sum,
-            mx,
-            my,
-            qx,
-            qy,
-        } = acc;
+        band.add_runs(self.data, &footprints, &runs[..runs_len], -gradient[0], &mut acc);
+        let [band_w, band_mx, band_my, q] = acc.totals();
+        w_sum += band_w;
+        mx += band_mx;
+        my += band_my;
         if w_sum.is_nan() || w_sum <= 0.0 {
             return Err(Reject::Contrast);
         }
         let sigma_w = f64::from(noise * inv);
-        let sigma_mm = sigma_w * (0.5 * (qx + qy)).sqrt() / w_sum;
+        let sigma_mm = sigma_w * (0.5 * q).sqrt() / w_sum;
         Ok(Pass {
             bed: [xc + mx / w_sum, yc + my / w_sum],
             area_mm2: w_sum,
@@ -743,4 +687,31 @@ impl<'a> CircleFinder<'a> {
             interior_fraction: inside as f64 / INTERIOR_SAMPLES as f64,
         })
     }
+}
+
+/// The median (element ⌊n/2⌋ in sorted order) of a few bytes, by ranks.
+fn median_u8<const N: usize>(values: &[u8; N]) -> u8 {
+    let mid = N / 2;
+    for (i, &x) in values.iter().enumerate() {
+        let below = values.iter().filter(|&&y| y < x).count();
+        let equal_before = values[..i].iter().filter(|&&y| y == x).count();
+        if below + equal_before == mid {
+            return x;
+        }
+    }
+    values[mid]
+}
+
+/// The median (element ⌊n/2⌋ in sorted order) of a few floats, by ranks;
+/// NaN if a value is NaN.
+fn median_f32<const N: usize>(values: &[f32; N]) -> f32 {
+    let mid = N / 2;
+    for (i, &x) in values.iter().enumerate() {
+        let below = values.iter().filter(|&&y| y < x).count();
+        let equal_before = values[..i].iter().filter(|&&y| y == x).count();
+        if below + equal_before == mid {
+            return x;
+        }
+    }
+    f32::NAN
 }

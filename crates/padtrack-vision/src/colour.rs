@@ -220,6 +220,15 @@ impl ColourTest {
         (r + g - 2.0 * b) * self.dir[0] + SQRT_3 * (r - g) * self.dir[1]
     }
 
+    /// The score's weights of B, G and R: `score = Σ weight·channel`.
+    pub fn coefficients(&self) -> [f32; 3] {
+        [
+            -2.0 * self.dir[0],
+            self.dir[0] - SQRT_3 * self.dir[1],
+            self.dir[0] + SQRT_3 * self.dir[1],
+        ]
+    }
+
     #[inline(always)]
     fn accepts(&self, o1: f32, o2: f32, norm2: f32, sum: f32) -> bool {
         let proj = o1 * self.dir[0] + o2 * self.dir[1];
@@ -351,6 +360,8 @@ mod tests {
         let b = t.score(100, 100, 100);
         let mix = t.score(150, 100, 70);
         assert!((mix - 0.5 * (a + b)).abs() < 1e-3);
+        let [kb, kg, kr] = t.coefficients();
+        assert!((kb * 200.0 + kg * 100.0 + kr * 40.0 - a).abs() < 1e-3);
     }
 
     #[test]

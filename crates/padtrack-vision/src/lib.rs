@@ -17,6 +17,7 @@ pub mod circle;
 pub mod colour;
 pub mod detector;
 mod error;
+mod lanes;
 pub mod map;
 pub mod tracker;
 

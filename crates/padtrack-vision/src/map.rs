@@ -15,6 +15,12 @@
 //! is the centroid *on the bed*, which for a circle is its centre: this is
 //! what removes the lens bias at the margins (a centroid in raw pixels is
 //! pulled toward the image centre by barrel distortion).
+//!
+//! For the per-pixel loops of the soft mask the map also keeps every
+//! pixel's footprint directly, in f32 (area and centroid, row-major): a
+//! centroid coordinate of up to a few metres is then exact to 0.2 µm, far
+//! below the 30 µm the pipeline measures to, and the loops read three
+//! floats instead of differencing six doubles.
 
 use padtrack_geometry::Camera;
 use padtrack_types::PixelPoint;
@@ -32,26 +38,23 @@ pub struct BedMap {
     moment_x: Vec<f64>,
     /// Prefix sums of area × bed y (mm³).
     moment_y: Vec<f64>,
+    /// Footprint area of every pixel, mm², row-major (`width` per row).
+    pixel_area: Vec<f32>,
+    /// Bed x of every pixel's footprint centroid, mm.
+    pixel_x: Vec<f32>,
+    /// Bed y of every pixel's footprint centroid, mm.
+    pixel_y: Vec<f32>,
 }
 
-/// One row of a [`BedMap`].
+/// The per-pixel footprints of one row of a [`BedMap`] (f32).
 #[derive(Debug, Clone, Copy)]
 pub struct MapRow<'a> {
-    area: &'a [f64],
-    moment_x: &'a [f64],
-    moment_y: &'a [f64],
-}
-
-impl MapRow<'_> {
-    /// (A, A·x, A·y) of pixel `u` of the row.
-    #[inline(always)]
-    pub fn pixel(&self, u: usize) -> (f64, f64, f64) {
-        (
-            self.area[u + 1] - self.area[u],
-            self.moment_x[u + 1] - self.moment_x[u],
-            self.moment_y[u + 1] - self.moment_y[u],
-        )
-    }
+    /// Area of each pixel, mm².
+    pub area: &'a [f32],
+    /// Bed x of each pixel's centroid, mm.
+    pub x: &'a [f32],
+    /// Bed y of each pixel's centroid, mm.
+    pub y: &'a [f32],
 }
 
 /// Signed area and centroid of a quadrilateral (shoelace formula).
@@ -94,6 +97,9 @@ impl BedMap {
         let mut area = vec![0.0; stride * height];
         let mut moment_x = vec![0.0; stride * height];
         let mut moment_y = vec![0.0; stride * height];
+        let mut pixel_area = vec![0f32; width * height];
+        let mut pixel_x = vec![0f32; width * height];
+        let mut pixel_y = vec![0f32; width * height];
         for v in 0..height {
             let (mut sa, mut sx, mut sy) = (0.0, 0.0, 0.0);
             for u in 0..width {
@@ -110,6 +116,10 @@ impl BedMap {
                         sa += a;
                         sx += a * cx;
                         sy += a * cy;
+                        let k = v * width + u;
+                        pixel_area[k] = a as f32;
+                        pixel_x[k] = cx as f32;
+                        pixel_y[k] = cy as f32;
                     }
                 }
                 let i = v * stride + u + 1;
@@ -124,6 +134,9 @@ impl BedMap {
             area,
             moment_x,
             moment_y,
+            pixel_area,
+            pixel_x,
+            pixel_y,
         })
     }
 
@@ -146,15 +159,23 @@ impl BedMap {
         )
     }
 
-    /// The prefix sums of one row, for tight loops along it.
+    /// The per-pixel footprints of one row, for tight loops along it.
     #[inline(always)]
     pub fn row(&self, v: usize) -> MapRow<'_> {
-        let stride = self.width + 1;
-        let r = v * stride..(v + 1) * stride;
+        let r = v * self.width..(v + 1) * self.width;
         MapRow {
-            area: &self.area[r.clone()],
-            moment_x: &self.moment_x[r.clone()],
-            moment_y: &self.moment_y[r],
+            area: &self.pixel_area[r.clone()],
+            x: &self.pixel_x[r.clone()],
+            y: &self.pixel_y[r],
+        }
+    }
+
+    /// Every pixel's footprint (row-major), for the soft-mask loops.
+    pub(crate) fn footprints(&self) -> crate::lanes::Footprints<'_> {
+        crate::lanes::Footprints {
+            area: &self.pixel_area,
+            x: &self.pixel_x,
+            y: &self.pixel_y,
         }
     }
 
@@ -200,6 +221,10 @@ mod tests {
         assert!((ax / a - 322.9).abs() < 1e-9 && (ay / a - 317.7).abs() < 1e-9);
         let (sa, _, _) = map.span(10, 5, 15);
         assert!((sa - 10.0 * a).abs() < 1e-8);
+        let row = map.row(475);
+        assert!((f64::from(row.area[100]) - a).abs() < 1e-5);
+        assert!((f64::from(row.x[100]) - 322.9).abs() < 1e-4);
+        assert!((f64::from(row.y[100]) - 317.7).abs() < 1e-4);
     }
 
     #[test]

@@ -134,6 +134,12 @@ pub fn run(args: Args) -> Result<ExitCode> {
             )
         })
         .collect();
+    if summary.robots.iter().any(|r| r.final_error_mm.is_none()) {
+        println!(
+            "  the run ended before the travel phase ({} s): no vertices assigned yet",
+            outcome.formation.approach_s
+        );
+    }
     println!(
         "  formation {}: RMS error {} mm (robots {}), bound {:.1} mm; settled {}",
         if summary.formed {

@@ -9,6 +9,8 @@ pub mod detect;
 pub mod gains;
 pub mod info;
 pub mod noise;
+pub mod noise_input;
+pub mod noise_live;
 pub mod pose;
 pub mod record;
 pub mod render_chessboards;

@@ -3,10 +3,10 @@
 //! short table on the terminal, the analysis as JSON, a self-contained HTML
 //! report.
 //!
-//! Input for now: CSV with header `t,x,y,theta` (s, px, px, rad; extra
-//! columns ignored). MCAP recordings and the live `--source` sampler feed the
-//! same `padtrack_noise::PoseSeries` once padtrack-mcap and the tracker
-//! sources land.
+//! Input: CSV with header `t,x,y,theta` (s, px, px, rad; extra columns
+//! ignored); an MCAP recording of padtrack's poses ([`super::noise_input`]);
+//! or live, `--source sim:PROFILE`: the tracker sampled on an even clock
+//! ([`super::noise_live`]). All three become one `padtrack_noise::PoseSeries`.
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -22,12 +22,37 @@ use padtrack_noise::{
     Axis, NoiseAnalysis, NoiseOptions, PAPER_X_MM_PER_PX, PAPER_Y_MM_PER_PX, PixelScale,
     PoseSeries, analyse, render_html,
 };
+use padtrack_types::RobotId;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Pose series: CSV with header `t,x,y,theta` (s, px, px, rad).
-    #[arg(value_name = "INPUT")]
-    input: PathBuf,
+    /// Pose series: CSV with header `t,x,y,theta` (s, px, px, rad) or an
+    /// MCAP recording of padtrack's poses (`.mcap`).
+    #[arg(
+        value_name = "INPUT",
+        required_unless_present = "source",
+        conflicts_with = "source"
+    )]
+    input: Option<PathBuf>,
+    /// Live experiment instead of a file: track SOURCE (`sim:PROFILE`, a
+    /// static robot filmed at `--fps`) and sample the latest pose at `--rate`.
+    #[arg(long, value_name = "SOURCE")]
+    source: Option<String>,
+    /// Sampling rate of the live experiment, Hz.
+    #[arg(long, value_name = "HZ", default_value_t = super::noise_live::DEFAULT_RATE_HZ)]
+    rate: f64,
+    /// Length of the live experiment, s (of the source's clock).
+    #[arg(long, value_name = "S", default_value_t = super::noise_live::DEFAULT_DURATION_S)]
+    duration: f64,
+    /// Camera frame rate of a `sim:` source, Hz.
+    #[arg(long, value_name = "HZ", default_value_t = super::noise_live::DEFAULT_CAMERA_FPS)]
+    fps: f64,
+    /// Seed of a `sim:` source (noise, jitter).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    seed: u64,
+    /// Robot to analyse (tracker id); default: the only one (or the lowest id).
+    #[arg(long, value_name = "ID")]
+    robot: Option<u32>,
     /// Write the analysis as JSON to FILE (`-` for standard output).
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
@@ -57,23 +82,29 @@ pub struct Args {
     mm_per_px_y: f64,
 }
 
-/// Reads a pose series from a file (CSV for now).
-pub fn read_series(path: &Path) -> Result<PoseSeries> {
+/// Reads a pose series from a file: MCAP (by extension) or CSV.
+pub fn read_series(path: &Path, robot: Option<u32>) -> Result<(PoseSeries, String)> {
     let extension = path
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
     if extension.as_deref() == Some("mcap") {
+        let poses = super::noise_input::read_mcap_poses(path, robot.map(RobotId))?;
+        let label = format!("{} ({})", path.display(), poses.topic);
+        return Ok((poses.series, label));
+    }
+    if robot.is_some() {
         bail!(
-            "{}: MCAP input is not supported by `padtrack noise` yet; export the poses as CSV \
-             with header t,x,y,theta",
+            "{}: --robot selects a robot in an MCAP recording or a live source; a CSV holds one \
+             robot's series",
             path.display()
         );
     }
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    PoseSeries::from_csv(&text)
-        .with_context(|| format!("{}: not a usable pose CSV", path.display()))
+    let series = PoseSeries::from_csv(&text)
+        .with_context(|| format!("{}: not a usable pose CSV", path.display()))?;
+    Ok((series, path.display().to_string()))
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
@@ -89,11 +120,24 @@ pub fn run(args: Args) -> Result<ExitCode> {
         },
         ..NoiseOptions::default()
     };
-    let series = read_series(&args.input)?;
-    let analysis = analyse(&series, &options)
-        .with_context(|| format!("cannot analyse {}", args.input.display()))?;
     let json_to_stdout = args.json.as_deref() == Some(Path::new("-"));
-    let table = summary_table(&analysis, &args.input.display().to_string());
+    let (series, label) = match (&args.input, &args.source) {
+        (_, Some(source)) => {
+            let experiment = super::noise_live::Experiment {
+                rate_hz: args.rate,
+                duration_s: args.duration,
+                camera_fps: args.fps,
+                seed: args.seed,
+                robot: args.robot.map(RobotId),
+            };
+            let run = super::noise_live::run_source(source, &experiment, !json_to_stdout)?;
+            (run.series, run.label)
+        }
+        (Some(input), None) => read_series(input, args.robot)?,
+        (None, None) => bail!("give an INPUT file or --source SOURCE"),
+    };
+    let analysis = analyse(&series, &options).with_context(|| format!("cannot analyse {label}"))?;
+    let table = summary_table(&analysis, &label);
     if json_to_stdout {
         eprint!("{table}");
     } else {
@@ -110,7 +154,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         }
     }
     if let Some(path) = &args.report {
-        let html = render_html(&analysis, &args.input.display().to_string())?;
+        let html = render_html(&analysis, &label)?;
         std::fs::write(path, html).with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(ExitCode::SUCCESS)
