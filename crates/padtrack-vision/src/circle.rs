@@ -41,6 +41,7 @@ use padtrack_types::{BedPoint, ImageBgr8, PadColour, PixelPoint};
 use crate::colour::Classifier;
 use crate::lanes::{Band, BandParams, BandSums, CoreSums, RUN_BATCH, Run};
 use crate::map::BedMap;
+use wide::u8x16;
 
 /// Inner half-width of the soft band, raw pixels: pixels deeper than this
 /// inside the estimated edge count fully.
@@ -551,8 +552,8 @@ impl<'a> CircleFinder<'a> {
             .iter()
             .filter(|p| self.classifier.is(colour, p[0], p[1], p[2]))
             .count();
-        let c_out: [u8; 3] = std::array::from_fn(|c| median_u8(&ring.map(|p| p[c])));
-        let c_in: [u8; 3] = std::array::from_fn(|c| median_u8(&interior.map(|p| p[c])));
+        let c_out = channel_medians(&ring);
+        let c_in = channel_medians(&interior);
         // The measuring direction: inside minus outside colour, unit length,
         // so the score is in grey levels and its contrast is |Δ|.
         let delta: [f32; 3] = std::array::from_fn(|c| f32::from(c_in[c]) - f32::from(c_out[c]));
@@ -590,7 +591,7 @@ impl<'a> CircleFinder<'a> {
         for ((o, p), d) in outside.iter_mut().zip(ring.iter()).zip(ring_offsets.iter()) {
             *o = project(p) * (1.0 - gradient[0] * d[0] - gradient[1] * d[1]);
         }
-        let s_out = median_f32(&outside);
+        let s_out = median16_f32(&outside);
         let contrast = s_in - s_out;
         if contrast.is_nan()
             || contrast < MIN_CONTRAST_GREY
@@ -669,7 +670,13 @@ impl<'a> CircleFinder<'a> {
                 run(u0, u1);
             }
         }
-        band.add_runs(self.data, &footprints, &runs[..runs_len], -gradient[0], &mut acc);
+        band.add_runs(
+            self.data,
+            &footprints,
+            &runs[..runs_len],
+            -gradient[0],
+            &mut acc,
+        );
         let [band_w, band_mx, band_my, q] = acc.totals();
         w_sum += band_w;
         mx += band_mx;
@@ -689,17 +696,79 @@ impl<'a> CircleFinder<'a> {
     }
 }
 
-/// The median (element ⌊n/2⌋ in sorted order) of a few bytes, by ranks.
-fn median_u8<const N: usize>(values: &[u8; N]) -> u8 {
-    let mid = N / 2;
-    for (i, &x) in values.iter().enumerate() {
-        let below = values.iter().filter(|&&y| y < x).count();
-        let equal_before = values[..i].iter().filter(|&&y| y == x).count();
-        if below + equal_before == mid {
-            return x;
+/// Inputs of the sorting network: the ring's sample count.
+const NETWORK_INPUTS: usize = RING_SAMPLES;
+/// Comparators of Batcher's odd–even merge sort of 16 inputs.
+const NETWORK_COMPARATORS: usize = 63;
+
+/// Batcher's odd–even merge sort network for [`NETWORK_INPUTS`] inputs, as
+/// (lower, upper) index pairs: applying `min`/`max` to every pair in order
+/// sorts any input. Branch-free, so it works lane-wise on SIMD vectors.
+const SORTING_NETWORK: [(u8, u8); NETWORK_COMPARATORS] = {
+    let n = NETWORK_INPUTS;
+    let mut pairs = [(0u8, 0u8); NETWORK_COMPARATORS];
+    let mut count = 0;
+    let mut p = 1;
+    while p < n {
+        let mut k = p;
+        while k > 0 {
+            let mut j = k % p;
+            while j + k < n {
+                let mut i = 0;
+                while i < k && i + j + k < n {
+                    if (i + j) / (2 * p) == (i + j + k) / (2 * p) {
+                        pairs[count] = ((i + j) as u8, (i + j + k) as u8);
+                        count += 1;
+                    }
+                    i += 1;
+                }
+                j += 2 * k;
+            }
+            k /= 2;
         }
+        p *= 2;
     }
-    values[mid]
+    assert!(count == NETWORK_COMPARATORS);
+    pairs
+};
+
+/// Sorts 16 vectors lane-wise (each lane is one channel of every sample).
+#[inline(always)]
+fn sort_lanes(v: &mut [u8x16; NETWORK_INPUTS]) {
+    for &(a, b) in &SORTING_NETWORK {
+        let (x, y) = (v[a as usize], v[b as usize]);
+        v[a as usize] = x.min(y);
+        v[b as usize] = x.max(y);
+    }
+}
+
+/// Per-channel medians (element ⌊n/2⌋ in sorted order) of up to 16 BGR
+/// samples, all three channels at once.
+fn channel_medians(samples: &[[u8; 3]]) -> [u8; 3] {
+    // Missing samples are +∞ (255) so that they sort last.
+    let mut v = [u8x16::splat(u8::MAX); NETWORK_INPUTS];
+    for (slot, p) in v.iter_mut().zip(samples) {
+        let mut lanes = [u8::MAX; 16];
+        lanes[..3].copy_from_slice(p);
+        *slot = u8x16::new(lanes);
+    }
+    sort_lanes(&mut v);
+    let m = v[samples.len().min(NETWORK_INPUTS) / 2].to_array();
+    [m[0], m[1], m[2]]
+}
+
+/// The median (element ⌊n/2⌋ in sorted order) of 16 floats; NaN if any is.
+fn median16_f32(values: &[f32; NETWORK_INPUTS]) -> f32 {
+    if values.iter().any(|v| v.is_nan()) {
+        return f32::NAN;
+    }
+    let mut v = *values;
+    for &(a, b) in &SORTING_NETWORK {
+        let (x, y) = (v[a as usize], v[b as usize]);
+        v[a as usize] = x.min(y);
+        v[b as usize] = x.max(y);
+    }
+    v[NETWORK_INPUTS / 2]
 }
 
 /// The median (element ⌊n/2⌋ in sorted order) of a few floats, by ranks;
@@ -714,4 +783,38 @@ fn median_f32<const N: usize>(values: &[f32; N]) -> f32 {
         }
     }
     f32::NAN
+}
+
+#[cfg(test)]
+mod network_tests {
+    use super::*;
+
+    #[test]
+    fn sorting_network_sorts_and_medians_match_sorting() {
+        let mut state = 12345u32;
+        let mut next = || {
+            state = state.wrapping_mul(1_103_515_245).wrapping_add(12345);
+            (state >> 16) as u8
+        };
+        for n in [9usize, 16] {
+            for _ in 0..200 {
+                let samples: Vec<[u8; 3]> = (0..n).map(|_| [next(), next() % 7, next()]).collect();
+                let m = channel_medians(&samples);
+                for c in 0..3 {
+                    let mut v: Vec<u8> = samples.iter().map(|p| p[c]).collect();
+                    v.sort_unstable();
+                    assert_eq!(m[c], v[n / 2]);
+                }
+            }
+        }
+        for _ in 0..200 {
+            let v: [f32; 16] = std::array::from_fn(|_| f32::from(next()) - 100.0);
+            let mut sorted = v;
+            sorted.sort_by(f32::total_cmp);
+            assert_eq!(median16_f32(&v), sorted[8]);
+        }
+        let mut v = [1.0f32; 16];
+        v[3] = f32::NAN;
+        assert!(median16_f32(&v).is_nan());
+    }
 }

@@ -25,6 +25,7 @@ use std::f64::consts::PI;
 
 use padtrack_types::PadColour;
 use serde::{Deserialize, Serialize};
+use wide::f32x4;
 
 use crate::error::{Error, Result, key_error};
 
@@ -288,6 +289,20 @@ impl Classifier {
         } else {
             None
         }
+    }
+
+    /// Of four pixels (B, G, R as lanes), a bitmask of those that may be of
+    /// a pad colour: bright enough and chromatic enough for either colour.
+    /// A cheap pre-test for [`Classifier::classify`], which decides.
+    #[inline(always)]
+    pub fn candidates4(&self, b: f32x4, g: f32x4, r: f32x4) -> u32 {
+        let sum = b + g + r;
+        let o1 = r + g - b - b;
+        let o2 = f32x4::splat(SQRT_3) * (r - g);
+        let norm2 = o1 * o1 + o2 * o2;
+        let bright = sum.simd_ge(f32x4::splat(self.min_sum));
+        let chromatic = norm2.simd_ge(f32x4::splat(self.min_chroma2_any) * sum * sum);
+        (bright & chromatic).to_bitmask()
     }
 
     /// Whether a BGR pixel is of the given colour.

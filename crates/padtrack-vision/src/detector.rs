@@ -24,6 +24,7 @@ use pathfinding::prelude::{Matrix, kuhn_munkres};
 use crate::circle::{Circle, CircleFinder, CircleLimits};
 use crate::colour::{Classifier, ColourModel};
 use crate::error::{Error, Result};
+use crate::lanes::gather_bgr;
 use crate::map::BedMap;
 
 /// Default accepted |yellow–blue distance − centre distance|, as a fraction
@@ -325,44 +326,57 @@ impl Detector {
         let mut rejected: Vec<[i32; 4]> = Vec::new();
         let offset = self.stride / 2;
         let width = image.width as usize;
+        let grid_u: Vec<usize> = (offset..width).step_by(self.stride).collect();
         'scan: for v in (offset..image.height as usize).step_by(self.stride) {
             let row = &image.data[3 * v * width..3 * (v + 1) * width];
-            for u in (offset..width).step_by(self.stride) {
-                let i = 3 * u;
-                let Some(colour) = self.classifier.classify(row[i], row[i + 1], row[i + 2]) else {
-                    continue;
-                };
-                let (uf, vf) = (u as f64, v as f64);
-                let (ui, vi) = (u as i32, v as i32);
-                let known = out.circles.iter().any(|c| {
-                    let reach = c.radius_px + SKIP_MARGIN_PX;
-                    (c.raw.u - uf).powi(2) + (c.raw.v - vf).powi(2) < reach * reach
-                });
-                if known
-                    || rejected
-                        .iter()
-                        .any(|b| ui >= b[0] && ui <= b[2] && vi >= b[1] && vi <= b[3])
-                {
-                    continue;
-                }
-                if out.seeds >= self.config.max_seeds {
-                    out.truncated = true;
-                    break 'scan;
-                }
-                out.seeds += 1;
-                let Ok(coarse) = finder.coarse(colour, ui, vi) else {
-                    continue;
-                };
-                match finder.refine(colour, coarse.u, coarse.v, coarse.radius_px) {
-                    Ok(circle) => {
-                        let duplicate = out.circles.iter().any(|c| {
-                            c.raw.distance(&circle.raw) < c.radius_px.min(circle.radius_px)
-                        });
-                        if !duplicate {
-                            out.circles.push(circle);
-                        }
+            for group in grid_u.chunks(4) {
+                // Four grid pixels at once: most are floor, which fails the
+                // brightness/chroma pre-test; the rest are classified.
+                let k: [usize; 4] =
+                    std::array::from_fn(|j| v * width + group.get(j).copied().unwrap_or(group[0]));
+                let (b, g, r) = gather_bgr(&image.data, k);
+                let mut mask = self.classifier.candidates4(b, g, r) & ((1u32 << group.len()) - 1);
+                while mask != 0 {
+                    let j = mask.trailing_zeros() as usize;
+                    mask &= mask - 1;
+                    let u = group[j];
+                    let i = 3 * u;
+                    let Some(colour) = self.classifier.classify(row[i], row[i + 1], row[i + 2])
+                    else {
+                        continue;
+                    };
+                    let (uf, vf) = (u as f64, v as f64);
+                    let (ui, vi) = (u as i32, v as i32);
+                    let known = out.circles.iter().any(|c| {
+                        let reach = c.radius_px + SKIP_MARGIN_PX;
+                        (c.raw.u - uf).powi(2) + (c.raw.v - vf).powi(2) < reach * reach
+                    });
+                    if known
+                        || rejected
+                            .iter()
+                            .any(|b| ui >= b[0] && ui <= b[2] && vi >= b[1] && vi <= b[3])
+                    {
+                        continue;
                     }
-                    Err(_) => rejected.push(coarse.explored),
+                    if out.seeds >= self.config.max_seeds {
+                        out.truncated = true;
+                        break 'scan;
+                    }
+                    out.seeds += 1;
+                    let Ok(coarse) = finder.coarse(colour, ui, vi) else {
+                        continue;
+                    };
+                    match finder.refine(colour, coarse.u, coarse.v, coarse.radius_px) {
+                        Ok(circle) => {
+                            let duplicate = out.circles.iter().any(|c| {
+                                c.raw.distance(&circle.raw) < c.radius_px.min(circle.radius_px)
+                            });
+                            if !duplicate {
+                                out.circles.push(circle);
+                            }
+                        }
+                        Err(_) => rejected.push(coarse.explored),
+                    }
                 }
             }
         }

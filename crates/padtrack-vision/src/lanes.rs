@@ -14,6 +14,29 @@ use wide::{f32x4, i32x4};
 /// Lane offsets 0, 1, 2, 3.
 const LANE: [f32; 4] = [0.0, 1.0, 2.0, 3.0];
 
+/// B, G, R of four pixels anywhere in the image (row-major indices; zero
+/// for an index beyond the buffer).
+#[inline(always)]
+pub(crate) fn gather_bgr(data: &[u8], k: [usize; 4]) -> (f32x4, f32x4, f32x4) {
+    let word = |k: usize| -> i32 {
+        let i = 3 * k;
+        match data.get(i..i + 4) {
+            Some(&[b, g, r, x]) => i32::from_le_bytes([b, g, r, x]),
+            _ => match data.get(i..i + 3) {
+                Some(&[b, g, r]) => i32::from_le_bytes([b, g, r, 0]),
+                _ => 0,
+            },
+        }
+    };
+    let words = i32x4::new(k.map(word));
+    let byte = i32x4::splat(0xff);
+    (
+        f32x4::from_i32x4(words & byte),
+        f32x4::from_i32x4((words >> 8) & byte),
+        f32x4::from_i32x4((words >> 16) & byte),
+    )
+}
+
 /// B, G, R of the four pixels `k..k + 4` (zero beyond the buffer).
 #[inline(always)]
 fn load_bgr(data: &[u8], k: usize) -> (f32x4, f32x4, f32x4) {
@@ -421,7 +444,11 @@ mod tests {
             x: &x[..6],
             y: &y[..6],
         };
-        let run = Run { k0: 2, k1: 6, ..run };
+        let run = Run {
+            k0: 2,
+            k1: 6,
+            ..run
+        };
         band.add_runs(&data[..18], &short, &[run], 0.01, &mut tail);
         let mut fast = BandSums::default();
         band.add_runs(&data, &map, &[run], 0.01, &mut fast);
