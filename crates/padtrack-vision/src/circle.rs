@@ -790,6 +790,21 @@ mod network_tests {
     use super::*;
 
     #[test]
+    fn integer_rounding_matches_libm() {
+        for i in -4000..4000 {
+            let x = f64::from(i) * 0.137 + 0.25 * f64::from(i % 3);
+            assert_eq!(floor_i32(x), x.floor() as i32, "{x}");
+            assert_eq!(ceil_i32(x), x.ceil() as i32, "{x}");
+            assert_eq!(round_i32(x), (x + 0.5).floor() as i32, "{x}");
+        }
+        for x in [0.5, -0.5, 1.5, 2.5, -2.5, 767.0, -0.0, 1e6, -1e6] {
+            assert_eq!(floor_i32(x), x.floor() as i32, "{x}");
+            assert_eq!(ceil_i32(x), x.ceil() as i32, "{x}");
+        }
+        assert_eq!(floor_i32(f64::NAN), 0);
+    }
+
+    #[test]
     fn sorting_network_sorts_and_medians_match_sorting() {
         let mut state = 12345u32;
         let mut next = || {

@@ -1,13 +1,13 @@
 //! The per-pixel loops of the soft mask, four pixels at a time (`wide`:
 //! SSE2 on any x86-64, NEON on aarch64, plain arrays elsewhere).
 //!
-//! Both loops walk a run of consecutive pixels of one row, given by their
+//! Both loops walk runs of consecutive pixels of one row, given by their
 //! row-major indices `k0..k1` into the BGR bytes and the map's per-pixel
-//! arrays. A pixel's three bytes are read as one little-endian `u32` (the
-//! fourth byte belongs to the next pixel and is masked off), so four pixels
-//! become three `f32x4` channels with a handful of shifts and masks. Lanes
-//! past the run end are masked to zero; near the end of the buffers the
-//! loads fall back to per-pixel reads.
+//! arrays; a pass collects all its runs first and sums them in one call, so
+//! the splatted constants stay in registers. Four pixels are 12 bytes, read
+//! as one u64 and one u32 and split into B, G, R lanes with shifts and
+//! masks. Lanes past the run end are masked to zero; at the very end of the
+//! buffers the loads fall back to per-pixel reads.
 
 use wide::{f32x4, i32x4};
 
@@ -28,7 +28,7 @@ pub(crate) fn gather_bgr(data: &[u8], k: [usize; 4]) -> (f32x4, f32x4, f32x4) {
             },
         }
     };
-    let words = i32x4::new(k.map(word));
+    let words = i32x4::new([word(k[0]), word(k[1]), word(k[2]), word(k[3])]);
     let byte = i32x4::splat(0xff);
     (
         f32x4::from_i32x4(words & byte),
@@ -37,35 +37,15 @@ pub(crate) fn gather_bgr(data: &[u8], k: [usize; 4]) -> (f32x4, f32x4, f32x4) {
     )
 }
 
-/// B, G, R of the four pixels `k..k + 4` (zero beyond the buffer).
+/// B, G, R of the four pixels `k..k + 4`, read one by one (zero beyond
+/// the buffer): the slow path at the very end of the image.
 #[inline(always)]
 fn load_bgr(data: &[u8], k: usize) -> (f32x4, f32x4, f32x4) {
-    let i = 3 * k;
-    let words = match data.get(i..i + 16) {
-        // Two 8-byte loads hold all four pixels (bytes 0..12).
-        Some(bytes) => {
-            let mut lo = [0u8; 8];
-            let mut hi = [0u8; 8];
-            lo.copy_from_slice(&bytes[..8]);
-            hi.copy_from_slice(&bytes[8..]);
-            let (lo, hi) = (u64::from_le_bytes(lo), u64::from_le_bytes(hi));
-            i32x4::new([
-                lo as i32,
-                (lo >> 24) as i32,
-                ((lo >> 48) | (hi << 16)) as i32,
-                (hi >> 8) as i32,
-            ])
-        }
-        None => i32x4::new(std::array::from_fn(|j| {
-            let at = |o: usize| data.get(i + 3 * j + o).copied().unwrap_or(0);
-            i32::from_le_bytes([at(0), at(1), at(2), 0])
-        })),
-    };
-    let byte = i32x4::splat(0xff);
+    let at = |o: usize| f32::from(data.get(3 * k + o).copied().unwrap_or(0));
     (
-        f32x4::from_i32x4(words & byte),
-        f32x4::from_i32x4((words >> 8) & byte),
-        f32x4::from_i32x4((words >> 16) & byte),
+        f32x4::new(std::array::from_fn(|j| at(3 * j))),
+        f32x4::new(std::array::from_fn(|j| at(3 * j + 1))),
+        f32x4::new(std::array::from_fn(|j| at(3 * j + 2))),
     )
 }
 
@@ -132,9 +112,10 @@ fn load_f32(values: &[f32], k: usize) -> f32x4 {
     }
 }
 
-/// Σ s′, Σ s′·du, Σ s′·dv, Σ s′² over a run of the core, where
-/// s′ = dir·BGR − `s_ref` (a level near the run's, which keeps Σ s′²
-/// free of cancellation) and du = `du0` + (k − k0).
+/// Σ s′, Σ s′·du, Σ s′·dv, Σ s′² over runs of the core, where
+/// s′ = dir·BGR − `s_ref` (a level near the runs', which keeps Σ s′²
+/// free of cancellation in f32), du = `run.start` + (k − k0) and
+/// dv = `run.row`.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct CoreSums {
     /// The measuring direction and s_ref, splatted.

@@ -24,6 +24,11 @@ const HEADING_TOLERANCE: f64 = 0.25;
 /// Length of the shortened live experiment, s of simulated time (3000
 /// samples at 500 Hz: a few seconds of wall time).
 const LIVE_DURATION_S: &str = "6";
+/// α of the verdicts' tests in the shortened experiment: each test rejects
+/// truly white Gaussian noise with probability α, so with several tests on
+/// three axes α = 0.001 keeps a false alarm of one realisation near 1 %
+/// (the full experiment in docs/noise.md passes at the default 0.01).
+const VERDICT_SIGNIFICANCE: &str = "0.001";
 /// Noise written into the synthetic recording, px and rad.
 const RECORDED_SIGMA_PX: f64 = 0.2;
 const RECORDED_SIGMA_RAD: f64 = 0.01;
@@ -80,6 +85,8 @@ fn live_paper_experiment_gives_the_papers_white_gaussian_noise() {
         "500",
         "--duration",
         LIVE_DURATION_S,
+        "--significance",
+        VERDICT_SIGNIFICANCE,
         "--json",
         "-",
     ]);
@@ -168,6 +175,10 @@ fn live_source_errors_name_the_problem() {
         (
             vec!["--source", "sim:paper", "--duration", "0.01"],
             "samples",
+        ),
+        (
+            vec!["--source", "sim:paper", "--duration", "86400"],
+            "at most",
         ),
     ] {
         let mut all = vec!["noise"];

@@ -42,6 +42,9 @@ const SIM_ROBOT_ID: RobotId = RobotId(1);
 pub const MAX_DURATION_S: f64 = 86_400.0;
 /// Highest sampling rate accepted, Hz.
 pub const MAX_RATE_HZ: f64 = 100_000.0;
+/// Most samples one experiment takes (≈ 5.5 hours at 500 Hz; the series
+/// is held in memory: 32 bytes per sample).
+pub const MAX_SAMPLES: u64 = 10_000_000;
 /// Progress is printed every this many seconds of the experiment's clock.
 const PROGRESS_EVERY_S: f64 = 10.0;
 /// Fewest samples an experiment must give (the analysis needs a few
@@ -73,6 +76,14 @@ impl Experiment {
             );
         }
         let samples = (self.duration_s * self.rate_hz).round() as u64;
+        if samples > MAX_SAMPLES {
+            bail!(
+                "--duration {} s at --rate {} Hz gives {samples} samples; at most {MAX_SAMPLES} \
+                 are taken",
+                self.duration_s,
+                self.rate_hz
+            );
+        }
         if samples < MIN_SAMPLES {
             bail!(
                 "--duration {} s at --rate {} Hz gives {samples} samples; at least {MIN_SAMPLES} \
@@ -169,7 +180,8 @@ fn sample_simulation(
     let start_ns = available(sim, 0);
     let sample_ns =
         |j: u64| -> Nanos { start_ns + (j as f64 * 1e9 / experiment.rate_hz).round() as Nanos };
-    let capacity = usize::try_from(samples).unwrap_or(usize::MAX);
+    // `samples` ≤ MAX_SAMPLES (checked), so this fits and is affordable.
+    let capacity = usize::try_from(samples).unwrap_or(0);
     let (mut t, mut x, mut y, mut theta) = (
         Vec::with_capacity(capacity),
         Vec::with_capacity(capacity),
