@@ -56,6 +56,11 @@ const RING_SAMPLES: usize = 16;
 const INTERIOR_SAMPLES: usize = 9;
 /// A centre that moves less than this between passes has converged, raw px.
 pub const CONVERGED_PX: f64 = 0.02;
+/// A circle's measured levels (colour direction, inside/outside levels,
+/// illumination plane, noise) are reused while the pass centre stays within
+/// this of where they were measured, raw px: moving by d changes the
+/// plane's level at the centre by only γ·d (≈ 10⁻³·d at 35 % vignetting).
+pub const REUSE_LEVELS_MAX_SHIFT_PX: f64 = 0.5;
 /// Sub-pixel passes at most per circle.
 pub const MAX_PASSES: usize = 4;
 /// Non-colour pixels tolerated in a row while walking a chord.
@@ -131,6 +136,8 @@ pub struct Circle {
     pub area_ratio: f64,
     /// Inside-minus-outside colour score.
     pub contrast: f64,
+    /// The levels of the last pass (reusable in the next frame).
+    pub levels: Levels,
 }
 
 /// The core's illumination plane.
@@ -144,14 +151,56 @@ struct CoreFit {
     sigma: f32,
 }
 
+/// A circle's local levels, measured around one centre: the fixed work of
+/// a pass (ring and interior samples, their medians, the measuring
+/// direction). Reused for a circle that barely moved
+/// ([`REUSE_LEVELS_MAX_SHIFT_PX`]); the illumination plane (and with it
+/// the inside and outside levels and the noise) is fitted on every pass.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Levels {
+    /// Raw centre the levels were measured around, px.
+    at: [f64; 2],
+    /// Unit measuring direction Δ̂ in BGR.
+    dir: [f32; 3],
+    /// Score of the interior median colour (reference of the core fit).
+    s_ref: f32,
+    /// Noise of the interior samples (MAD), used when the core is too small.
+    interior_noise: f32,
+    /// Scores of the outside ring samples and their offsets from `at`, px.
+    ring_scores: [f32; RING_SAMPLES],
+    ring_offsets: [[f32; 2]; RING_SAMPLES],
+    /// Score at the centre (the core plane's level).
+    s_in: f32,
+    /// Outside level at the centre's illumination.
+    s_out: f32,
+    /// Relative illumination gradient per raw px (u, v).
+    gradient: [f32; 2],
+    /// Residual noise of the score.
+    noise: f32,
+    /// Inside-minus-outside hue score.
+    hue_contrast: f32,
+    /// Fraction of interior samples of the colour.
+    interior_fraction: f64,
+}
+
+impl Levels {
+    /// Raw centre the levels were measured around, px.
+    pub fn measured_at(&self) -> PixelPoint {
+        PixelPoint::new(self.at[0], self.at[1])
+    }
+
+    fn usable_at(&self, u: f64, v: f64) -> bool {
+        let (du, dv) = (u - self.at[0], v - self.at[1]);
+        du * du + dv * dv <= REUSE_LEVELS_MAX_SHIFT_PX * REUSE_LEVELS_MAX_SHIFT_PX
+    }
+}
+
 /// One sub-pixel pass.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Pass {
     bed: [f64; 2],
     area_mm2: f64,
     sigma_mm: f64,
-    contrast: f32,
-    interior_fraction: f64,
 }
 
 /// Limits the measurement checks against.
@@ -361,18 +410,31 @@ impl<'a> CircleFinder<'a> {
         Ok(coarse)
     }
 
-    /// Sub-pixel measurement starting from a centre and radius in raw px.
+    /// Sub-pixel measurement starting from a centre and radius in raw px;
+    /// `prior` levels (of the same circle in an earlier frame) are used
+    /// instead of re-measuring while the centre is within
+    /// [`REUSE_LEVELS_MAX_SHIFT_PX`] of where they were measured.
     pub fn refine(
         &self,
         colour: PadColour,
         u: f64,
         v: f64,
         radius_px: f64,
+        prior: Option<&Levels>,
     ) -> Result<Circle, Reject> {
         let (mut u, mut v, mut r) = (u, v, radius_px);
         let mut last = None;
         for _ in 0..MAX_PASSES {
-            let pass = self.pass(colour, u, v, r)?;
+            self.check_reach(u, v, r)?;
+            let levels = match prior {
+                Some(l) if l.usable_at(u, v) => {
+                    let mut l = *l;
+                    self.fit_plane(&mut l, u, v, (r - BAND_INNER_PX).max(0.0))?;
+                    l
+                }
+                _ => self.levels(colour, u, v, r)?,
+            };
+            let pass = self.pass(colour, u, v, r, &levels)?;
             let raw = self
                 .camera
                 .bed_to_raw(BedPoint::new(pass.bed[0], pass.bed[1]))
@@ -383,7 +445,9 @@ impl<'a> CircleFinder<'a> {
             {
                 return Err(Reject::Unmappable);
             }
-            let shift = (raw.u - u).hypot(raw.v - v);
+            // √(du² + dv²) rather than libm's hypot (no overflow here: px).
+            let (du, dv) = (raw.u - u, raw.v - v);
+            let shift = (du * du + dv * dv).sqrt();
             let mm = self
                 .map
                 .mm_per_px(round_i32(raw.u) as usize, round_i32(raw.v) as usize);
@@ -392,7 +456,7 @@ impl<'a> CircleFinder<'a> {
             }
             let r_new = (pass.area_mm2.max(0.0) / std::f64::consts::PI).sqrt() / mm;
             (u, v, r) = (raw.u, raw.v, r_new);
-            last = Some((pass, raw, mm));
+            last = Some((pass, levels, raw, mm));
             if shift < CONVERGED_PX {
                 break;
             }
@@ -401,7 +465,7 @@ impl<'a> CircleFinder<'a> {
                 return Err(Reject::Shape);
             }
         }
-        let Some((pass, raw, mm)) = last else {
+        let Some((pass, levels, raw, mm)) = last else {
             return Err(Reject::Shape);
         };
         let expected_area = std::f64::consts::PI * self.limits.radius_mm * self.limits.radius_mm;
@@ -409,7 +473,7 @@ impl<'a> CircleFinder<'a> {
         if (area_ratio - 1.0).abs() > self.limits.area_tolerance {
             return Err(Reject::Size);
         }
-        if pass.interior_fraction < MIN_INTERIOR_FRACTION {
+        if levels.interior_fraction < MIN_INTERIOR_FRACTION {
             return Err(Reject::Interior);
         }
         Ok(Circle {
@@ -422,7 +486,8 @@ impl<'a> CircleFinder<'a> {
             area_mm2: pass.area_mm2,
             area_px: pass.area_mm2 / (mm * mm),
             area_ratio,
-            contrast: f64::from(pass.contrast),
+            contrast: f64::from(levels.s_in - levels.s_out),
+            levels,
         })
     }
 
@@ -528,9 +593,8 @@ impl<'a> CircleFinder<'a> {
         })
     }
 
-    fn pass(&self, colour: PadColour, uc: f64, vc: f64, r_c: f64) -> Result<Pass, Reject> {
-        let r_out = r_c + BAND_OUTER_PX;
-        let r_in = (r_c - BAND_INNER_PX).max(0.0);
+    /// Whether a pass around (uc, vc) with radius r_c stays in the image.
+    fn check_reach(&self, uc: f64, vc: f64, r_c: f64) -> Result<(), Reject> {
         let reach = r_c + RING_OFFSET_PX + 1.0;
         if uc - reach < 0.0
             || vc - reach < 0.0
@@ -539,6 +603,13 @@ impl<'a> CircleFinder<'a> {
         {
             return Err(Reject::Border);
         }
+        Ok(())
+    }
+
+    /// Measures the local levels around (uc, vc) (inside the image: see
+    /// [`Self::check_reach`]).
+    fn levels(&self, colour: PadColour, uc: f64, vc: f64, r_c: f64) -> Result<Levels, Reject> {
+        let r_in = (r_c - BAND_INNER_PX).max(0.0);
         // Local colours inside and outside (per-channel medians: robust to
         // the neighbouring circle or clutter touching the ring).
         let (ring_dirs, interior_dirs) = &*RING_DIRECTIONS;
@@ -572,24 +643,50 @@ impl<'a> CircleFinder<'a> {
         let project = |p: &[u8; 3]| {
             dir[0] * f32::from(p[0]) + dir[1] * f32::from(p[1]) + dir[2] * f32::from(p[2])
         };
+        let s_ref = project(&c_in);
+        let interior_noise = {
+            let dev = interior.map(|p| (project(&p) - s_ref).abs());
+            MAD_TO_SIGMA * median_f32(&dev)
+        };
+        let mut levels = Levels {
+            at: [uc, vc],
+            dir,
+            s_ref,
+            interior_noise,
+            ring_scores: ring.map(|p| project(&p)),
+            ring_offsets,
+            s_in: 0.0,
+            s_out: 0.0,
+            gradient: [0.0; 2],
+            noise: 0.0,
+            hue_contrast,
+            interior_fraction: inside as f64 / INTERIOR_SAMPLES as f64,
+        };
+        self.fit_plane(&mut levels, uc, vc, r_in)?;
+        Ok(levels)
+    }
+
+    /// The illumination plane of the current frame: fits the core around
+    /// (uc, vc) and sets the inside and outside levels, gradient and noise.
+    fn fit_plane(&self, levels: &mut Levels, uc: f64, vc: f64, r_in: f64) -> Result<(), Reject> {
         // The illumination gradient across the circle (vignetting, lamps)
         // from the fully covered core, so that edge pixels are compared with
         // the levels *at their place*: without it the centre is pulled
         // toward the brighter side by ≈ 2·γ·R (0.03 px at 30 % vignetting).
-        let core = self.core_fit(&dir, project(&c_in), uc, vc, r_in);
+        let core = self.core_fit(&levels.dir, levels.s_ref, uc, vc, r_in);
         let (s_in, gradient, noise) = match core {
             Some(fit) => (fit.level, fit.relative_gradient, fit.sigma),
-            None => {
-                let s_in = project(&c_in);
-                let dev = interior.map(|p| (project(&p) - s_in).abs());
-                (s_in, [0.0; 2], MAD_TO_SIGMA * median_f32(&dev))
-            }
+            None => (levels.s_ref, [0.0; 2], levels.interior_noise),
         };
         let noise = noise.max(SCORE_QUANTISATION_SIGMA);
         // Outside level: ring samples brought to the centre's illumination.
         let mut outside = [0f32; RING_SAMPLES];
-        for ((o, p), d) in outside.iter_mut().zip(ring.iter()).zip(ring_offsets.iter()) {
-            *o = project(p) * (1.0 - gradient[0] * d[0] - gradient[1] * d[1]);
+        for ((o, s), d) in outside
+            .iter_mut()
+            .zip(levels.ring_scores.iter())
+            .zip(levels.ring_offsets.iter())
+        {
+            *o = s * (1.0 - gradient[0] * d[0] - gradient[1] * d[1]);
         }
         let s_out = median16_f32(&outside);
         let contrast = s_in - s_out;
@@ -599,7 +696,34 @@ impl<'a> CircleFinder<'a> {
         {
             return Err(Reject::Contrast);
         }
-        let inv = 1.0 / contrast;
+        levels.s_in = s_in;
+        levels.s_out = s_out;
+        levels.gradient = gradient;
+        levels.noise = noise;
+        Ok(())
+    }
+
+    /// One soft-mask centroid pass around (uc, vc) with the given levels.
+    fn pass(
+        &self,
+        colour: PadColour,
+        uc: f64,
+        vc: f64,
+        r_c: f64,
+        levels: &Levels,
+    ) -> Result<Pass, Reject> {
+        let r_out = r_c + BAND_OUTER_PX;
+        let r_in = (r_c - BAND_INNER_PX).max(0.0);
+        let Levels {
+            dir,
+            s_out,
+            gradient,
+            noise,
+            hue_contrast,
+            ..
+        } = *levels;
+        let test = self.classifier.test(colour);
+        let inv = 1.0 / (levels.s_in - s_out);
         // Reference bed point near the centre keeps the sums well
         // conditioned; rounded to f32 so the f32 band loop and the f64 core
         // spans share it exactly.
@@ -690,8 +814,6 @@ impl<'a> CircleFinder<'a> {
             bed: [xc + mx / w_sum, yc + my / w_sum],
             area_mm2: w_sum,
             sigma_mm,
-            contrast,
-            interior_fraction: inside as f64 / INTERIOR_SAMPLES as f64,
         })
     }
 }

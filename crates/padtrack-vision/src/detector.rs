@@ -21,7 +21,7 @@ use padtrack_types::{
 };
 use pathfinding::prelude::{Matrix, kuhn_munkres};
 
-use crate::circle::{Circle, CircleFinder, CircleLimits};
+use crate::circle::{Circle, CircleFinder, CircleLimits, Levels};
 use crate::colour::{Classifier, ColourModel};
 use crate::error::{Error, Result};
 use crate::lanes::gather_bgr;
@@ -91,6 +91,8 @@ pub struct RobotDetection {
     pub heading_sigma_rad: f64,
     /// In [0, 1]: 1 for circles of exactly the expected area and distance.
     pub quality: f64,
+    /// The yellow and the blue circle's levels (reused by the tracker).
+    pub levels: [Levels; 2],
 }
 
 impl RobotDetection {
@@ -119,6 +121,9 @@ pub struct PadPrediction {
     pub blue: PixelPoint,
     pub yellow_radius_px: f64,
     pub blue_radius_px: f64,
+    /// Levels of the yellow and blue circle from an earlier frame, reused
+    /// while the circle is near where they were measured.
+    pub levels: Option<[Levels; 2]>,
 }
 
 /// The pad detector of one camera: its undistortion map, colours and limits.
@@ -366,7 +371,7 @@ impl Detector {
                     let Ok(coarse) = finder.coarse(colour, ui, vi) else {
                         continue;
                     };
-                    match finder.refine(colour, coarse.u, coarse.v, coarse.radius_px) {
+                    match finder.refine(colour, coarse.u, coarse.v, coarse.radius_px, None) {
                         Ok(circle) => {
                             let duplicate = out.circles.iter().any(|c| {
                                 c.raw.distance(&circle.raw) < c.radius_px.min(circle.radius_px)
@@ -396,9 +401,24 @@ impl Detector {
         Ok(predictions
             .iter()
             .map(|p| {
-                let yellow =
-                    self.find_near(&finder, PadColour::Yellow, p.yellow, p.yellow_radius_px)?;
-                let blue = self.find_near(&finder, PadColour::Blue, p.blue, p.blue_radius_px)?;
+                let (yellow_levels, blue_levels) = match &p.levels {
+                    Some([y, b]) => (Some(y), Some(b)),
+                    None => (None, None),
+                };
+                let yellow = self.find_near(
+                    &finder,
+                    PadColour::Yellow,
+                    p.yellow,
+                    p.yellow_radius_px,
+                    yellow_levels,
+                )?;
+                let blue = self.find_near(
+                    &finder,
+                    PadColour::Blue,
+                    p.blue,
+                    p.blue_radius_px,
+                    blue_levels,
+                )?;
                 let error = (yellow.bed.distance(&blue.bed) - self.pad.centre_distance_mm).abs();
                 if error > self.pair_tolerance_mm {
                     return None;
@@ -414,6 +434,7 @@ impl Detector {
         colour: PadColour,
         at: PixelPoint,
         radius_px: f64,
+        prior: Option<&Levels>,
     ) -> Option<Circle> {
         let (ui, vi) = (at.u.round() as i32, at.v.round() as i32);
         if !(at.u.is_finite() && at.v.is_finite())
@@ -430,7 +451,7 @@ impl Detector {
             finder.expected_radius_px(ui, vi)
         };
         if finder.is(colour, ui, vi) {
-            if let Ok(c) = finder.refine(colour, at.u, at.v, r) {
+            if let Ok(c) = finder.refine(colour, at.u, at.v, r, prior) {
                 return Some(c);
             }
         }
@@ -450,7 +471,8 @@ impl Detector {
                     continue;
                 }
                 if let Ok(coarse) = finder.coarse(colour, u, v) {
-                    if let Ok(c) = finder.refine(colour, coarse.u, coarse.v, coarse.radius_px) {
+                    if let Ok(c) = finder.refine(colour, coarse.u, coarse.v, coarse.radius_px, None)
+                    {
                         return Some(c);
                     }
                 }
@@ -489,6 +511,7 @@ impl Detector {
             position_sigma_mm: 0.5 * var.sqrt(),
             heading_sigma_rad: var.sqrt() / distance.max(1.0),
             quality,
+            levels: [yellow.levels, blue.levels],
         })
     }
 

@@ -25,7 +25,7 @@ pub mod tracker;
 mod testimage;
 
 pub use calibrate::{ColourFit, ColourMargin, fit_colours};
-pub use circle::{Circle, Reject};
+pub use circle::{Circle, Levels, Reject};
 pub use colour::{Classifier, ColourClass, ColourModel};
 pub use detector::{Detector, DetectorConfig, FrameDetections, PadPrediction, RobotDetection};
 pub use error::{Error, Result};

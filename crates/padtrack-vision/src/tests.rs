@@ -450,3 +450,46 @@ proptest! {
         tracker.process(&det, &image, 0).unwrap();
     }
 }
+
+#[test]
+fn roi_tracking_of_still_robots_reuses_levels_and_matches_full_frame() {
+    let det = paper_detector();
+    let pad = PadGeometry::default();
+    let mut tracker = Tracker::new(TrackerConfig::default(), &[]).unwrap();
+    let mut reused = 0;
+    let mut previous: Vec<[padtrack_types::PixelPoint; 2]> = Vec::new();
+    for k in 0..6u64 {
+        // 0.1 mm per frame: well inside the reuse radius.
+        let robots: Vec<BedPose> = four_robots()
+            .into_iter()
+            .map(|p| BedPose::new(p.x_mm + 0.1 * k as f64, p.y_mm, p.theta_rad))
+            .collect();
+        let scene = Scene {
+            robots,
+            seed: 300 + k,
+            ..Scene::default()
+        };
+        let image = render(det.camera(), &pad, &scene);
+        let step = tracker.process(&det, &image, k * 2_000_000).unwrap();
+        let full = det.detect(&image).unwrap();
+        assert_eq!(step.robots.len(), 4);
+        let levels: Vec<_> = step
+            .robots
+            .iter()
+            .map(|r| r.detection.levels.map(|l| l.measured_at()))
+            .collect();
+        if !step.full_frame {
+            reused += levels.iter().filter(|l| previous.contains(l)).count();
+        }
+        previous = levels;
+        for r in &step.robots {
+            let f = nearest(&full.robots, &r.detection.pose);
+            assert!(
+                f.pose.position().distance(&r.detection.pose.position()) < 0.02,
+                "frame {k}"
+            );
+            assert!((f.pose.theta_rad - r.detection.pose.theta_rad).abs() < 1e-3);
+        }
+    }
+    assert!(reused >= 16, "levels reused for {reused} robot-frames");
+}

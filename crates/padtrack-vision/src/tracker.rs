@@ -249,6 +249,7 @@ impl Tracker {
                     blue: camera.bed_to_raw(offset(t.last.blue_mm)).ok()?,
                     yellow_radius_px: t.last.pad.yellow.radius_px,
                     blue_radius_px: t.last.pad.blue.radius_px,
+                    levels: Some(t.last.levels),
                 })
             })
             .collect()
@@ -290,32 +291,33 @@ impl Tracker {
                     (t.predict(capture_ns).0, gate)
                 })
                 .collect();
-            let max_gate = gates.iter().map(|g| g.1).fold(0.0, f64::max);
-            let base = max_gate * (gates.len().min(detections.len()) as f64 + 1.0);
-            let weight = |ti: usize, di: usize| -> i64 {
-                let (p, gate) = gates[ti];
-                let d = p.distance(&detections[di].pose.position());
-                if d <= gate {
-                    ((base - d) * WEIGHT_SCALE).round() as i64
-                } else {
-                    0
+            // Shortcut: when every track's nearest detection lies in its
+            // gate and no two tracks share one, giving each track its
+            // nearest is an assignment of every track at each track's own
+            // minimum cost, hence optimal: no Kuhn–Munkres needed.
+            let nearest: Option<Vec<usize>> = gates
+                .iter()
+                .map(|&(p, gate)| {
+                    let (di, d) = detections
+                        .iter()
+                        .enumerate()
+                        .map(|(di, det)| (di, p.distance(&det.pose.position())))
+                        .min_by(|a, b| a.1.total_cmp(&b.1))?;
+                    (d <= gate).then_some(di)
+                })
+                .collect();
+            if let Some(nearest) = nearest.filter(|n| {
+                n.iter()
+                    .enumerate()
+                    .all(|(i, a)| n[i + 1..].iter().all(|b| a != b))
+            }) {
+                for (ti, di) in nearest.into_iter().enumerate() {
+                    taken[di] = true;
+                    self.refresh(ti, detections[di], capture_ns);
+                    seen.push(ti);
                 }
-            };
-            let transpose = self.tracks.len() > detections.len();
-            let matrix = if transpose {
-                Matrix::from_fn(detections.len(), self.tracks.len(), |(i, j)| weight(j, i))
             } else {
-                Matrix::from_fn(self.tracks.len(), detections.len(), |(i, j)| weight(i, j))
-            };
-            let (_, assignment) = kuhn_munkres(&matrix);
-            for (i, &j) in assignment.iter().enumerate() {
-                if matrix[(i, j)] <= 0 {
-                    continue;
-                }
-                let (ti, di) = if transpose { (j, i) } else { (i, j) };
-                taken[di] = true;
-                self.refresh(ti, detections[di], capture_ns);
-                seen.push(ti);
+                self.assign_globally(&gates, &detections, capture_ns, &mut taken, &mut seen);
             }
         }
         for (di, detection) in detections.iter().enumerate() {
@@ -347,6 +349,44 @@ impl Tracker {
             .collect();
         robots.sort_by_key(|r| r.id);
         robots
+    }
+
+    /// Kuhn–Munkres assignment of detections to tracks within their gates.
+    fn assign_globally(
+        &mut self,
+        gates: &[(BedPoint, f64)],
+        detections: &[RobotDetection],
+        capture_ns: Nanos,
+        taken: &mut [bool],
+        seen: &mut Vec<usize>,
+    ) {
+        let max_gate = gates.iter().map(|g| g.1).fold(0.0, f64::max);
+        let base = max_gate * (gates.len().min(detections.len()) as f64 + 1.0);
+        let weight = |ti: usize, di: usize| -> i64 {
+            let (p, gate) = gates[ti];
+            let d = p.distance(&detections[di].pose.position());
+            if d <= gate {
+                ((base - d) * WEIGHT_SCALE).round() as i64
+            } else {
+                0
+            }
+        };
+        let transpose = self.tracks.len() > detections.len();
+        let matrix = if transpose {
+            Matrix::from_fn(detections.len(), self.tracks.len(), |(i, j)| weight(j, i))
+        } else {
+            Matrix::from_fn(self.tracks.len(), detections.len(), |(i, j)| weight(i, j))
+        };
+        let (_, assignment) = kuhn_munkres(&matrix);
+        for (i, &j) in assignment.iter().enumerate() {
+            if matrix[(i, j)] <= 0 {
+                continue;
+            }
+            let (ti, di) = if transpose { (j, i) } else { (i, j) };
+            taken[di] = true;
+            self.refresh(ti, detections[di], capture_ns);
+            seen.push(ti);
+        }
     }
 
     fn refresh(&mut self, ti: usize, detection: RobotDetection, now: Nanos) {
