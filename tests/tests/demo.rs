@@ -18,10 +18,12 @@ use serde_json::Value;
 /// with the default gains (issue 9), mm.
 const FORMED_MARGIN_MM: f64 = 15.0;
 /// The paper's gains stop their robots at the rim of their 162 mm dead
-/// zone as the controller measures it; the measured pose of a robot may be
-/// off its true pose by the tracker's systematic error under the wide-angle
-/// lens, mm.
-const TRACKING_BIAS_MM: f64 = 5.0;
+/// zone. A robot at rest there moves again only once it is farther than the
+/// dead zone plus the controller's arrival hysteresis
+/// (`padtrack_control::controller::DEFAULT_ARRIVAL_HYSTERESIS_MM`), so a
+/// robot that arrived while its virtual point was still moving can rest up
+/// to that much beyond the dead zone of its final vertex, mm.
+const ARRIVAL_HYSTERESIS_MM: f64 = 5.0;
 /// A PNG starts with these bytes.
 const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', b'\r', b'\n', 0x1a, b'\n'];
 /// Below this size a 1200 × 2400 screenshot would be a blank page.
@@ -172,7 +174,7 @@ fn paper_gains_end_inside_their_dead_zone() {
         assert!((dead_zone - 162.0).abs() < 1e-6, "V_min/K1 = {dead_zone}");
         assert_formed(
             &s,
-            dead_zone + TRACKING_BIAS_MM,
+            dead_zone + ARRIVAL_HYSTERESIS_MM,
             &format!("{formation} paper seed {seed}"),
         );
     }
