@@ -644,34 +644,15 @@ impl<W: Write + Seek> RecordingWriter<W> {
         pads: &[PadDetection],
     ) -> Result<()> {
         let stamp = timestamp(stamp_ns)?;
-        let poses = PosesInFrame {
-            timestamp: Some(stamp),
-            frame_id: BED_FRAME.into(),
-            poses: robots.iter().map(|r| foxglove_pose(&r.pose)).collect(),
-        };
-        self.log(POSES_TOPIC, &poses, log_time_ns, "PosesInFrame")?;
-        let mut transforms = FrameTransforms::default();
-        for robot in robots {
-            let Some(id) = robot.id else { continue };
-            let pose = foxglove_pose(&robot.pose);
-            transforms.transforms.push(FrameTransform {
-                timestamp: Some(stamp),
-                parent_frame_id: BED_FRAME.into(),
-                child_frame_id: robot_frame(id),
-                translation: pose.position,
-                rotation: pose.orientation,
-            });
-            let message = PoseInFrame {
-                timestamp: Some(stamp),
-                frame_id: BED_FRAME.into(),
-                pose: Some(pose),
-            };
-            self.log(&robot_pose_topic(id), &message, log_time_ns, "PoseInFrame")?;
+        let messages = TrackingMessages::new(stamp, robots);
+        self.log(POSES_TOPIC, &messages.poses, log_time_ns, "PosesInFrame")?;
+        for (id, message) in &messages.robots {
+            self.log(&robot_pose_topic(*id), message, log_time_ns, "PoseInFrame")?;
         }
-        if !transforms.transforms.is_empty() {
+        if !messages.transforms.transforms.is_empty() {
             self.log(
                 TRANSFORMS_TOPIC,
-                &transforms,
+                &messages.transforms,
                 log_time_ns,
                 "FrameTransforms",
             )?;
@@ -748,6 +729,50 @@ impl<W: Write + Seek> RecordingWriter<W> {
     pub fn finish(mut self) -> Result<W> {
         self.mcap.finish()?;
         Ok(self.mcap.into_inner())
+    }
+}
+
+/// One frame's robots as Foxglove messages: all robots as PosesInFrame,
+/// each identified robot as PoseInFrame and as a bed → robot transform
+/// (metres and quaternions, frame `bed`). Shared by recordings and the
+/// live view so both show the same thing.
+#[derive(Debug, Clone, Default)]
+pub struct TrackingMessages {
+    pub poses: PosesInFrame,
+    pub robots: Vec<(RobotId, PoseInFrame)>,
+    pub transforms: FrameTransforms,
+}
+
+impl TrackingMessages {
+    pub fn new(stamp: Timestamp, robots: &[RobotPose]) -> Self {
+        let mut out = Self {
+            poses: PosesInFrame {
+                timestamp: Some(stamp),
+                frame_id: BED_FRAME.into(),
+                poses: robots.iter().map(|r| foxglove_pose(&r.pose)).collect(),
+            },
+            ..Self::default()
+        };
+        for robot in robots {
+            let Some(id) = robot.id else { continue };
+            let pose = foxglove_pose(&robot.pose);
+            out.transforms.transforms.push(FrameTransform {
+                timestamp: Some(stamp),
+                parent_frame_id: BED_FRAME.into(),
+                child_frame_id: robot_frame(id),
+                translation: pose.position,
+                rotation: pose.orientation,
+            });
+            out.robots.push((
+                id,
+                PoseInFrame {
+                    timestamp: Some(stamp),
+                    frame_id: BED_FRAME.into(),
+                    pose: Some(pose),
+                },
+            ));
+        }
+        out
     }
 }
 

@@ -20,15 +20,15 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use foxglove::messages::{
-    Color, CompressedImage, FrameTransform, FrameTransforms, LinePrimitive, Point3, PoseInFrame,
-    PosesInFrame, SceneEntity, SceneUpdate, line_primitive,
+    Color, CompressedImage, FrameTransforms, LinePrimitive, Point3, PoseInFrame, PosesInFrame,
+    SceneEntity, SceneUpdate, line_primitive,
 };
 use foxglove::{Channel, Context, RawChannel, Schema, WebSocketServer, WebSocketServerHandle};
 use padtrack_geometry::Camera;
 use padtrack_mcap::codec::{CompressedFormat, ImageCodec, OpenCvCodec};
 use padtrack_mcap::writer::{
     ANNOTATIONS_TOPIC, BED_FRAME, CAMERA_FRAME, COMPRESSED_IMAGE_TOPIC, POSES_TOPIC,
-    TRANSFORMS_TOPIC, annotations, foxglove_pose, robot_frame, robot_pose_topic, timestamp,
+    TRANSFORMS_TOPIC, TrackingMessages, annotations, robot_pose_topic, timestamp,
 };
 use padtrack_types::{BedPoint, RobotId};
 
@@ -244,31 +244,14 @@ impl FrameSink for FoxgloveSink {
         self.channels
             .annotations
             .log_with_time(&annotations(stamp, &item.robots, &item.pads), log_ns);
-        let poses = PosesInFrame {
-            timestamp: Some(stamp),
-            frame_id: BED_FRAME.into(),
-            poses: item.robots.iter().map(|r| foxglove_pose(&r.pose)).collect(),
-        };
-        self.channels.poses.log_with_time(&poses, log_ns);
-        let mut transforms = FrameTransforms::default();
-        for robot in &item.robots {
-            let Some(id) = robot.id else { continue };
-            let pose = foxglove_pose(&robot.pose);
-            transforms.transforms.push(FrameTransform {
-                timestamp: Some(stamp),
-                parent_frame_id: BED_FRAME.into(),
-                child_frame_id: robot_frame(id),
-                translation: pose.position,
-                rotation: pose.orientation,
-            });
-            let message = PoseInFrame {
-                timestamp: Some(stamp),
-                frame_id: BED_FRAME.into(),
-                pose: Some(pose),
-            };
-            self.channels.robot(id).log_with_time(&message, log_ns);
+        let messages = TrackingMessages::new(stamp, &item.robots);
+        self.channels.poses.log_with_time(&messages.poses, log_ns);
+        for (id, message) in &messages.robots {
+            self.channels.robot(*id).log_with_time(message, log_ns);
         }
-        self.channels.transforms.log_with_time(&transforms, log_ns);
+        self.channels
+            .transforms
+            .log_with_time(&messages.transforms, log_ns);
         if let Some(health) = &item.health {
             if let Ok(json) = serde_json::to_vec(health) {
                 self.channels.health.log_with_meta(
