@@ -77,6 +77,10 @@ impl RecordSink {
             base: path.to_path_buf(),
             options: RecordingOptions {
                 images,
+                // lz4, not zstd: at 500 frames/s zstd of raw frames needs a
+                // whole core and the recorder dropped ~90 % of the frames;
+                // lz4 keeps ~98 % for a slightly larger file.
+                compression: Some(padtrack_mcap::writer::Compression::Lz4),
                 ..RecordingOptions::default()
             },
             camera,
