@@ -68,6 +68,21 @@ fn one() -> u32 {
     1
 }
 
+/// [`PoseDatagram`] as it is written: the same fields, borrowing the robots
+/// so encoding a frame copies no entry.
+#[derive(Serialize)]
+struct DatagramView<'a> {
+    v: u32,
+    seq: u64,
+    capture_ns: u64,
+    publish_ns: u64,
+    frame_seq: u64,
+    frame: u64,
+    part: u32,
+    parts: u32,
+    robots: &'a [RobotEntry],
+}
+
 impl PoseDatagram {
     /// Parses and checks a received datagram.
     pub fn decode(bytes: &[u8]) -> Result<Self> {
@@ -123,7 +138,7 @@ pub fn encode_frame(
         let mut out = Vec::with_capacity(chunks.len());
         let mut fits = true;
         for (i, chunk) in chunks.iter().enumerate() {
-            let datagram = PoseDatagram {
+            let datagram = DatagramView {
                 v: PROTOCOL_VERSION,
                 seq: frame_seq + i as u64,
                 capture_ns,
@@ -132,7 +147,7 @@ pub fn encode_frame(
                 frame,
                 part: i as u32,
                 parts: count,
-                robots: chunk.to_vec(),
+                robots: chunk,
             };
             let bytes = serde_json::to_vec(&datagram)
                 .map_err(|e| Error::Datagram(format!("cannot encode: {e}")))?;
