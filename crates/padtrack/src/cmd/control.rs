@@ -332,22 +332,16 @@ fn paper_figures(out: &Path) -> Result<ExitCode> {
     )?;
     let wedge: Vec<(String, Vec<(f64, f64)>)> = {
         let k2s: Vec<f64> = (0..=40).map(|i| f64::from(i) * 0.05).collect();
-        let low = k2s
+        let ranges: Vec<(f64, stable_zone::K3Range)> = k2s
             .iter()
             .filter_map(|&k| {
                 stable_zone::stable_k3_range(k1, k.max(1e-9))
                     .ok()
-                    .map(|r| (k, r.min))
+                    .map(|r| (k, r))
             })
             .collect();
-        let high = k2s
-            .iter()
-            .filter_map(|&k| {
-                stable_zone::stable_k3_range(k1, k.max(1e-9))
-                    .ok()
-                    .map(|r| (k, r.max))
-            })
-            .collect();
+        let low = ranges.iter().map(|(k, r)| (*k, r.min)).collect();
+        let high = ranges.iter().map(|(k, r)| (*k, r.max)).collect();
         let centred = k2s
             .iter()
             .map(|&k| (k, stable_zone::k3_centred(k1, k)))
