@@ -16,7 +16,6 @@
 
 use std::borrow::Cow;
 use std::fmt;
-use std::io::Read;
 use std::ops::ControlFlow;
 
 use mcap::records::{self, Record, op};
@@ -332,15 +331,15 @@ impl Scanner {
                 }
             }
             "lz4" => {
-                if self.decompressed.len() < size {
-                    self.decompressed.resize(size, 0);
-                }
-                let mut decoder =
-                    lz4::Decoder::new(data).map_err(|e| format!("lz4 data corrupt: {e}"))?;
-                decoder
-                    .read_exact(&mut self.decompressed[..size])
-                    .map_err(|e| format!("lz4 data corrupt: {e}"))?;
-                self.decompressed.truncate(size);
+                // The chunk CRC, when present and checked, covers the same
+                // bytes as the frame's content checksum: hash them once.
+                let chunk_crc_checked = self.verify_chunk_crcs && header.uncompressed_crc != 0;
+                crate::lz4_frame::decode_frames(
+                    data,
+                    size,
+                    &mut self.decompressed,
+                    !chunk_crc_checked,
+                )?;
             }
             other => return Err(format!("unsupported compression `{other}`")),
         }

@@ -21,6 +21,7 @@ pub mod codec;
 pub mod container;
 mod error;
 pub mod info;
+mod lz4_frame;
 pub mod pixels;
 pub mod video;
 pub mod writer;
