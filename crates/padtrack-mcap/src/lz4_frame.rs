@@ -183,11 +183,10 @@ fn decode_frame(
         *written += produced;
     }
     let frame_bytes = &output[frame_start..*written];
-    if let Some(size) = content_size
-        && size != frame_bytes.len() as u64
-    {
+    if content_size.is_some_and(|size| size != frame_bytes.len() as u64) {
         return Err(format!(
-            "frame declares {size} bytes of content but holds {}",
+            "frame declares {} bytes of content but holds {}",
+            content_size.unwrap_or_default(),
             frame_bytes.len()
         ));
     }

@@ -92,6 +92,22 @@ fn main() {
     if std::env::args().any(|a| a == "--list") {
         return;
     }
+    // SCHED_FIFO for capture, tracking and the client unless
+    // PADTRACK_BENCH_REALTIME=0 (to measure plain CFS/EEVDF scheduling).
+    let realtime = match std::env::var("PADTRACK_BENCH_REALTIME").as_deref() {
+        Ok("0") => None,
+        _ => Some(padtrack_server::sched::SUGGESTED_REALTIME_PRIORITY),
+    };
+    // The capture, tracking and client threads on CPU 0, sinks elsewhere,
+    // unless PADTRACK_BENCH_CPU says another CPU or `none`.
+    let latency_cpu = match std::env::var("PADTRACK_BENCH_CPU").as_deref() {
+        Ok("none") => None,
+        Ok(c) => Some(
+            c.parse()
+                .expect("PADTRACK_BENCH_CPU: a CPU number or `none`"),
+        ),
+        Err(_) => Some(0),
+    };
     let render = RenderConfig::profile(Profile::Realistic);
     let camera = render.camera;
     let world = WorldConfig::default();
@@ -197,11 +213,15 @@ fn main() {
         sinks,
         PipelineConfig {
             destinations: vec![client.local_addr().expect("addr")],
+            realtime_priority: realtime,
+            latency_cpu,
             ..PipelineConfig::default()
         },
     )
     .expect("pipeline");
 
+    // The receiving client is a controller: latency-critical like tracking.
+    padtrack_server::sched::apply_latency_settings(realtime, latency_cpu, "client");
     let mut latencies_ms = Vec::new();
     let mut robots_seen = 0usize;
     while let Ok(Some(d)) = client.recv_timeout(Duration::from_secs(2)) {
@@ -223,7 +243,7 @@ fn main() {
     }
     let h = &report.health;
     println!(
-        "pose latency, frame handed -> datagram received on 127.0.0.1 ({} frames at {FRAME_RATE_HZ} fps, {robots_seen} robots, Foxglove client + recording):",
+        "pose latency, frame handed -> datagram received on 127.0.0.1 ({} frames at {FRAME_RATE_HZ} fps, {robots_seen} robots, Foxglove client + recording, real-time priority {realtime:?}, latency CPU {latency_cpu:?}):",
         latencies_ms.len()
     );
     println!(

@@ -40,6 +40,8 @@
 //! [tracking]
 //! keep_lost_s = 2.0
 //! frame_queue = 2
+//! realtime_priority = 40     # SCHED_FIFO for capture + tracking (needs CAP_SYS_NICE)
+//! latency_cpu = 0            # capture + tracking on this CPU, sinks on the others
 //!
 //! [health]
 //! every_s = 1.0
@@ -131,6 +133,8 @@ pub struct SimSection {
 pub struct TrackingSection {
     pub keep_lost_s: Option<f64>,
     pub frame_queue: Option<usize>,
+    pub realtime_priority: Option<u8>,
+    pub latency_cpu: Option<usize>,
 }
 
 #[derive(Debug, Clone, Default, Deserialize, PartialEq)]
@@ -181,6 +185,14 @@ impl TrackConfig {
                 "{source_name}: key `tracking.frame_queue`: must be at least 1"
             )));
         }
+        if let Some(p) = config.tracking.realtime_priority {
+            if !(1..=crate::sched::MAX_REALTIME_PRIORITY).contains(&p) {
+                return Err(Error::Config(format!(
+                    "{source_name}: key `tracking.realtime_priority`: {p} is outside 1–{}",
+                    crate::sched::MAX_REALTIME_PRIORITY
+                )));
+            }
+        }
         if let Some(c) = &config.record.compress {
             if c != "jpeg" && c != "png" {
                 return Err(Error::Config(format!(
@@ -228,6 +240,10 @@ mod tests {
             ("[source]\nfps = -3.0\n", "source.fps"),
             ("[record]\ncompress = \"gif\"\n", "record.compress"),
             ("[tracking]\nframe_queue = 0\n", "tracking.frame_queue"),
+            (
+                "[tracking]\nrealtime_priority = 0\n",
+                "tracking.realtime_priority",
+            ),
             ("[wss]\n", "wss"),
             ("[source]\nuri = 3\n", "uri"),
         ] {

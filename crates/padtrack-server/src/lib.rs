@@ -5,7 +5,9 @@
 //! - [`client`]: receiving pose datagrams, blocking and async;
 //! - [`link`]: wheel commands to robots over UDP or a serial line;
 //! - [`source`]: frame sources chosen by URI;
-//! - [`sim_source`]: the simulator as a frame source and robot endpoint.
+//! - [`sim_source`]: the simulator as a frame source and robot endpoint;
+//! - [`pipeline`]: capture → tracking → broadcast and sinks, on threads
+//!   whose scheduling [`sched`] sets.
 
 pub mod client;
 pub mod config;
@@ -18,6 +20,7 @@ pub mod pipeline;
 pub mod protocol;
 pub mod queue;
 pub mod record_sink;
+pub mod sched;
 pub mod sim_source;
 pub mod source;
 

@@ -44,9 +44,6 @@ pub const DEFAULT_RETRY_INITIAL: Duration = Duration::from_millis(100);
 pub const DEFAULT_RETRY_MAX: Duration = Duration::from_secs(5);
 /// Consecutive frame errors after which a non-recoverable source is given up.
 pub const MAX_CONSECUTIVE_FRAME_ERRORS: u32 = 100;
-/// Niceness added to sink threads: recording and the live view yield the
-/// CPU to capture, tracking and broadcast (they drop frames instead).
-pub const SINK_THREAD_NICENESS: i32 = 10;
 /// How long blocked stages wait before re-checking the stop flag.
 const POLL: Duration = Duration::from_millis(20);
 
@@ -64,6 +61,13 @@ pub struct PipelineConfig {
     pub retry_source: bool,
     /// How often a health snapshot is handed to the sinks and the log.
     pub health_every: Duration,
+    /// SCHED_FIFO priority (1–99) for the capture and tracking threads, or
+    /// `None` to leave them normal threads (see [`crate::sched`]).
+    pub realtime_priority: Option<u8>,
+    /// A CPU for the capture and tracking threads (and none of the sinks'):
+    /// the frame hand-off then stays on one running CPU instead of waking
+    /// another, possibly idle, one.
+    pub latency_cpu: Option<usize>,
 }
 
 impl Default for PipelineConfig {
@@ -76,6 +80,8 @@ impl Default for PipelineConfig {
             retry_max: DEFAULT_RETRY_MAX,
             retry_source: true,
             health_every: Duration::from_secs(1),
+            realtime_priority: None,
+            latency_cpu: None,
         }
     }
 }
@@ -196,16 +202,30 @@ impl Pipeline {
             None => None,
         };
 
+        // Sinks keep off the latency CPU when there is another to use.
+        let sink_cpus: Option<Vec<usize>> = config.latency_cpu.and_then(|cpu| {
+            let others: Vec<usize> = crate::sched::allowed_cpus()
+                .into_iter()
+                .filter(|&c| c != cpu)
+                .collect();
+            (!others.is_empty()).then_some(others)
+        });
         let mut sink_queues = Vec::new();
         let mut sink_threads = Vec::new();
         for mut sink in sinks {
             let name = sink.name();
             let queue = Arc::new(DropOldestQueue::<Arc<SinkItem>>::new(config.sink_queue));
             sink_queues.push((name.clone(), Arc::clone(&queue)));
+            let sink_cpus = sink_cpus.clone();
             let thread = std::thread::Builder::new()
                 .name(format!("sink-{name}"))
                 .spawn(move || {
-                    lower_this_thread_priority();
+                    crate::sched::lower_current_thread_priority();
+                    if let Some(cpus) = &sink_cpus {
+                        if let Err(e) = crate::sched::pin_current_thread(cpus) {
+                            tracing::warn!("sink {name}: {e}");
+                        }
+                    }
                     let mut first_error = None;
                     loop {
                         match queue.pop_timeout(POLL) {
@@ -238,7 +258,14 @@ impl Pipeline {
             let config = config.clone();
             std::thread::Builder::new()
                 .name("capture".into())
-                .spawn(move || capture_loop(source.as_mut(), &frames, &shared, &stop, &config))
+                .spawn(move || {
+                    crate::sched::apply_latency_settings(
+                        config.realtime_priority,
+                        config.latency_cpu,
+                        "capture",
+                    );
+                    capture_loop(source.as_mut(), &frames, &shared, &stop, &config)
+                })
                 .map_err(|e| Error::io("spawning the capture thread", e))?
         };
 
@@ -251,6 +278,11 @@ impl Pipeline {
             std::thread::Builder::new()
                 .name("tracking".into())
                 .spawn(move || {
+                    crate::sched::apply_latency_settings(
+                        config.realtime_priority,
+                        config.latency_cpu,
+                        "tracking",
+                    );
                     tracking_loop(tracking, socket, &frames, &queues, &shared, &stop, &config)
                 })
                 .map_err(|e| Error::io("spawning the tracking thread", e))?
@@ -333,21 +365,6 @@ impl Pipeline {
             std::thread::sleep(POLL);
         }
         self.join()
-    }
-}
-
-/// Makes the calling thread nicer by [`SINK_THREAD_NICENESS`] (Linux: the
-/// niceness of a thread id applies to that thread alone).
-fn lower_this_thread_priority() {
-    #[cfg(target_os = "linux")]
-    {
-        let tid = rustix::thread::gettid();
-        let current = rustix::process::getpriority_process(Some(tid)).unwrap_or(0);
-        if let Err(e) =
-            rustix::process::setpriority_process(Some(tid), current + SINK_THREAD_NICENESS)
-        {
-            tracing::debug!("cannot lower a sink thread's priority: {e}");
-        }
     }
 }
 

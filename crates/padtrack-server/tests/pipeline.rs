@@ -195,3 +195,86 @@ fn a_slow_sink_drops_its_oldest_items_and_never_stalls_tracking() {
     assert!(dropped > 0, "the slow sink must have dropped frames");
     assert_eq!(u64::from(seen.load(Ordering::SeqCst)) + dropped, 60);
 }
+
+/// Notes the CPUs its thread may run on.
+struct AffinitySink {
+    cpus: Arc<std::sync::Mutex<Vec<usize>>>,
+}
+
+impl FrameSink for AffinitySink {
+    fn name(&self) -> String {
+        "affinity".into()
+    }
+
+    fn consume(&mut self, _item: &SinkItem) -> Result<()> {
+        *self.cpus.lock().unwrap() = padtrack_server::sched::allowed_cpus();
+        Ok(())
+    }
+
+    fn finish(self: Box<Self>) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// Wraps a source, noting the CPUs the capture thread may run on.
+struct AffinitySource {
+    inner: SimSource,
+    left: u32,
+    cpus: Arc<std::sync::Mutex<Vec<usize>>>,
+}
+
+impl FrameSource for AffinitySource {
+    fn next_frame(&mut self) -> Result<Option<Frame>> {
+        if self.left == 0 {
+            return Ok(None);
+        }
+        self.left -= 1;
+        *self.cpus.lock().unwrap() = padtrack_server::sched::allowed_cpus();
+        self.inner.next_frame()
+    }
+
+    fn describe(&self) -> String {
+        "affinity".into()
+    }
+}
+
+#[test]
+fn latency_settings_pin_capture_and_keep_sinks_off_its_cpu() {
+    let allowed = padtrack_server::sched::allowed_cpus();
+    let latency_cpu = allowed[0];
+    let (inner, camera) = sim_source(500.0);
+    let capture_cpus = Arc::new(std::sync::Mutex::new(Vec::new()));
+    let sink_cpus = Arc::new(std::sync::Mutex::new(Vec::new()));
+    let source = AffinitySource {
+        inner,
+        left: 20,
+        cpus: Arc::clone(&capture_cpus),
+    };
+    let config = PipelineConfig {
+        frame_queue: 64,
+        // Granted or refused (an unprivileged run): the pipeline runs.
+        realtime_priority: Some(padtrack_server::sched::SUGGESTED_REALTIME_PRIORITY),
+        latency_cpu: Some(latency_cpu),
+        ..PipelineConfig::default()
+    };
+    let sink = AffinitySink {
+        cpus: Arc::clone(&sink_cpus),
+    };
+    let pipeline = Pipeline::start(
+        Box::new(source),
+        tracking(camera),
+        vec![Box::new(sink)],
+        config,
+    )
+    .unwrap();
+    let report = pipeline.run_to_end();
+    assert_eq!(report.health.frames_processed, 20);
+    assert_eq!(*capture_cpus.lock().unwrap(), vec![latency_cpu]);
+    let sink_cpus = sink_cpus.lock().unwrap().clone();
+    if allowed.len() > 1 {
+        assert!(!sink_cpus.contains(&latency_cpu), "{sink_cpus:?}");
+        assert_eq!(sink_cpus.len(), allowed.len() - 1);
+    } else {
+        assert_eq!(sink_cpus, allowed, "one CPU: sinks share it");
+    }
+}

@@ -89,6 +89,13 @@ pub struct Args {
     /// MCAP sources: the image topic (default: found automatically).
     #[arg(long, value_name = "TOPIC")]
     topic: Option<String>,
+    /// Run capture and tracking as SCHED_FIFO threads at this priority
+    /// (1-99, e.g. 40; needs CAP_SYS_NICE): a shorter latency tail.
+    #[arg(long, value_name = "P", value_parser = clap::value_parser!(u8).range(1..=99))]
+    realtime_priority: Option<u8>,
+    /// Keep capture and tracking on this CPU and the sinks off it.
+    #[arg(long, value_name = "CPU")]
+    latency_cpu: Option<usize>,
 }
 
 fn parse_addr(text: &str, what: &str) -> Result<SocketAddr> {
@@ -370,6 +377,10 @@ pub fn run(args: Args) -> Result<ExitCode> {
             .unwrap_or(padtrack_server::pipeline::DEFAULT_FRAME_QUEUE),
         retry_source,
         health_every: Duration::from_secs_f64(plan.config.health.every_s.unwrap_or(1.0)),
+        realtime_priority: args
+            .realtime_priority
+            .or(plan.config.tracking.realtime_priority),
+        latency_cpu: args.latency_cpu.or(plan.config.tracking.latency_cpu),
         ..PipelineConfig::default()
     };
     let pipeline = Pipeline::start(source, tracking, sinks, config)?;
