@@ -238,3 +238,31 @@ fn the_sample_recording_is_tracked_from_an_mcap_source() {
     let seen = got.iter().filter(|d| !d.robots.is_empty()).count();
     assert_eq!(seen, got.len(), "every frame of the sample shows robots");
 }
+
+#[test]
+fn latency_settings_are_taken_from_flags_and_bad_ones_refused() {
+    require_binary();
+    let sample = workspace_root().join("recordings/sample.mcap");
+    let source = format!("mcap:{}", sample.display());
+    // Granted (root, CAP_SYS_NICE) or refused with a warning: poses flow.
+    let (status, got) = run_and_collect(
+        &[
+            "--source",
+            &source,
+            "--flat-out",
+            "--realtime-priority",
+            "40",
+            "--latency-cpu",
+            "0",
+        ],
+        usize::MAX,
+    );
+    assert!(status.success());
+    assert!(got.len() > 10, "{} datagrams", got.len());
+    for bad in ["0", "100", "high"] {
+        let out = run_padtrack(["track", "--source", &source, "--realtime-priority", bad]);
+        assert!(!out.status.success(), "priority {bad} accepted");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("--realtime-priority"), "{err}");
+    }
+}
