@@ -41,7 +41,8 @@ use padtrack_types::{BedPoint, ImageBgr8, PadColour, PixelPoint};
 use crate::colour::Classifier;
 use crate::lanes::{Band, BandParams, BandSums, CoreSums, RUN_BATCH, Run};
 use crate::map::BedMap;
-use wide::u8x16;
+use wide::bytemuck::cast;
+use wide::{f32x4, i32x4, u8x16};
 
 /// Inner half-width of the soft band, raw pixels: pixels deeper than this
 /// inside the estimated edge count fully.
@@ -56,10 +57,10 @@ const RING_SAMPLES: usize = 16;
 const INTERIOR_SAMPLES: usize = 9;
 /// A centre that moves less than this between passes has converged, raw px.
 pub const CONVERGED_PX: f64 = 0.02;
-/// A circle's measured levels (colour direction, inside/outside levels,
-/// illumination plane, noise) are reused while the pass centre stays within
-/// this of where they were measured, raw px: moving by d changes the
-/// plane's level at the centre by only γ·d (≈ 10⁻³·d at 35 % vignetting).
+/// A circle's sampled levels (ring and interior samples, colour direction,
+/// noise) are reused while the pass centre stays within this of where they
+/// were measured, raw px: moving by d changes the plane's level at the
+/// centre by only γ·d (≈ 10⁻³·d at 35 % vignetting).
 pub const REUSE_LEVELS_MAX_SHIFT_PX: f64 = 0.5;
 /// Sub-pixel passes at most per circle.
 pub const MAX_PASSES: usize = 4;
@@ -147,15 +148,15 @@ struct CoreFit {
     level: f32,
     /// Gradient of the score relative to `level`, per raw pixel (u, v).
     relative_gradient: [f32; 2],
-    /// Residual noise of the score, grey levels.
-    sigma: f32,
+    /// Residual noise of the score, grey levels (when fitted).
+    sigma: Option<f32>,
 }
 
 /// A circle's local levels, measured around one centre: the fixed work of
 /// a pass (ring and interior samples, their medians, the measuring
-/// direction). Reused for a circle that barely moved
-/// ([`REUSE_LEVELS_MAX_SHIFT_PX`]); the illumination plane (and with it
-/// the inside and outside levels and the noise) is fitted on every pass.
+/// direction) and the core's residual noise. Reused for a circle that
+/// barely moved ([`REUSE_LEVELS_MAX_SHIFT_PX`]); the illumination plane
+/// (and with it the inside and outside levels) is fitted on every pass.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Levels {
     /// Raw centre the levels were measured around, px.
@@ -201,6 +202,127 @@ struct Pass {
     bed: [f64; 2],
     area_mm2: f64,
     sigma_mm: f64,
+}
+
+/// One row of a pass's disc: the band's outer span [u0, u1) and the core
+/// span [core0, core1) inside it (empty, at u1, where the row misses the
+/// core), raw px.
+#[derive(Debug, Clone, Copy, Default)]
+struct RowSpan {
+    u0: i32,
+    core0: i32,
+    core1: i32,
+    u1: i32,
+}
+
+/// Rows of a disc kept on the stack (radius up to ≈ 20 px); larger discs
+/// (fine cameras) go to the heap.
+const DISC_STACK_ROWS: usize = 48;
+
+/// The pixel rows of one pass around (uc, vc) with radius r_c, raw px: the
+/// band out to r_c + [`BAND_OUTER_PX`] and the core r < r_c −
+/// [`BAND_INNER_PX`]. Computed once per pass, four rows at a time, for
+/// both the plane fit and the centroid.
+struct Disc {
+    uc: f64,
+    vc: f64,
+    r_c: f64,
+    r_in: f64,
+    /// Row of `rows()[0]`; row k is v0 + k.
+    v0: i32,
+    len: usize,
+    stack: [RowSpan; DISC_STACK_ROWS],
+    heap: Vec<RowSpan>,
+}
+
+impl Disc {
+    /// An empty disc, to be [`Self::set`] (one per refinement, reused by
+    /// its passes).
+    fn new() -> Self {
+        Self {
+            uc: 0.0,
+            vc: 0.0,
+            r_c: 0.0,
+            r_in: 0.0,
+            v0: 0,
+            len: 0,
+            stack: [RowSpan::default(); DISC_STACK_ROWS],
+            heap: Vec::new(),
+        }
+    }
+
+    /// The disc around (uc, vc), which [`CircleFinder::check_reach`] has
+    /// kept inside the image.
+    fn set(&mut self, uc: f64, vc: f64, r_c: f64) {
+        let r_out = r_c + BAND_OUTER_PX;
+        let r_in = (r_c - BAND_INNER_PX).max(0.0);
+        let v0 = ceil_i32(vc - r_out);
+        let len = usize::try_from(floor_i32(vc + r_out) - v0 + 1).unwrap_or(0);
+        (self.uc, self.vc, self.r_c, self.r_in) = (uc, vc, r_c, r_in);
+        (self.v0, self.len) = (v0, len);
+        self.heap.clear();
+        if len > DISC_STACK_ROWS {
+            self.heap.resize(len, RowSpan::default());
+        }
+        // Bounds relative to iu = ⌊uc⌋ and lifted by `lift` whole pixels,
+        // so that every value truncated below is positive (truncation is
+        // then ⌊·⌋): one conversion per bound and lane, no libm. In f32: a
+        // pixel within ≈ 10⁻⁴ px of a boundary may fall either way.
+        let iu = floor_i32(uc);
+        let lift = ceil_i32(r_out) + 2;
+        let fu = f32x4::splat((uc - f64::from(iu) + f64::from(lift)) as f32);
+        let base = i32x4::splat(iu - lift);
+        let one = i32x4::splat(1);
+        let dv0 = (f64::from(v0) - vc) as f32;
+        let (r_out2, r_in2) = (
+            f32x4::splat((r_out * r_out) as f32),
+            f32x4::splat((r_in * r_in) as f32),
+        );
+        let lane = f32x4::new([0.0, 1.0, 2.0, 3.0]);
+        let floor = |x: f32x4| x.fast_trunc_int();
+        let ceil = |x: f32x4| {
+            let t = x.fast_trunc_int();
+            t - cast::<f32x4, i32x4>(f32x4::from_i32x4(t).simd_lt(x))
+        };
+        let rows = if self.heap.is_empty() {
+            &mut self.stack[..len]
+        } else {
+            &mut self.heap[..]
+        };
+        for (block, out) in rows.chunks_mut(4).enumerate() {
+            let dv = f32x4::splat(dv0 + 4.0 * block as f32) + lane;
+            let dv2 = dv * dv;
+            let h_out = (r_out2 - dv2).fast_max(f32x4::ZERO).sqrt();
+            let h_in = (r_in2 - dv2).fast_max(f32x4::ZERO).sqrt();
+            let in_band: i32x4 = cast(dv2.simd_le(r_out2));
+            let in_core: i32x4 = cast(dv2.simd_lt(r_in2));
+            let u0 = base + ceil(fu - h_out);
+            let u1 = in_band.select(base + floor(fu + h_out) + one, u0);
+            let core0 = in_core.select(base + floor(fu - h_in) + one, u1);
+            let core1 = in_core.select(base + ceil(fu + h_in), u1);
+            // A core thinner than a pixel may round to core1 < core0.
+            let thickness = core1 - core0;
+            let core1 = core0 + (thickness & thickness.simd_gt(i32x4::ZERO));
+            let spans = f32x4::transpose([u0, core0, core1, u1].map(cast::<i32x4, f32x4>));
+            for (row, span) in out.iter_mut().zip(spans) {
+                let [u0, core0, core1, u1] = cast::<f32x4, [i32; 4]>(span);
+                *row = RowSpan {
+                    u0,
+                    core0,
+                    core1,
+                    u1,
+                };
+            }
+        }
+    }
+
+    fn rows(&self) -> &[RowSpan] {
+        if self.heap.is_empty() {
+            &self.stack[..self.len]
+        } else {
+            &self.heap
+        }
+    }
 }
 
 /// Limits the measurement checks against.
@@ -424,17 +546,19 @@ impl<'a> CircleFinder<'a> {
     ) -> Result<Circle, Reject> {
         let (mut u, mut v, mut r) = (u, v, radius_px);
         let mut last = None;
+        let mut disc = Disc::new();
         for _ in 0..MAX_PASSES {
             self.check_reach(u, v, r)?;
+            disc.set(u, v, r);
             let levels = match prior {
                 Some(l) if l.usable_at(u, v) => {
                     let mut l = *l;
-                    self.fit_plane(&mut l, u, v, (r - BAND_INNER_PX).max(0.0))?;
+                    self.fit_plane(&mut l, &disc, false)?;
                     l
                 }
-                _ => self.levels(colour, u, v, r)?,
+                _ => self.levels(colour, &disc)?,
             };
-            let pass = self.pass(colour, u, v, r, &levels)?;
+            let pass = self.pass(colour, &disc, &levels)?;
             let raw = self
                 .camera
                 .bed_to_raw(BedPoint::new(pass.bed[0], pass.bed[1]))
@@ -518,33 +642,31 @@ impl<'a> CircleFinder<'a> {
     }
 
     /// Least-squares plane s ≈ s₀ + g·(p − c) over the core pixels
-    /// (|p − c| < r_in), in the measuring direction `dir`.
-    fn core_fit(&self, dir: &[f32; 3], s_ref: f32, uc: f64, vc: f64, r_in: f64) -> Option<CoreFit> {
-        let r_in2 = r_in * r_in;
+    /// (|p − c| < r_in) of the disc, in the measuring direction `dir`; its
+    /// residual noise too when `NOISE` (that needs Σ s², a fifth of the loop).
+    fn core_fit<const NOISE: bool>(
+        &self,
+        dir: &[f32; 3],
+        s_ref: f32,
+        disc: &Disc,
+    ) -> Option<CoreFit> {
+        let (uc, vc) = (disc.uc, disc.vc);
         let width = self.width as usize;
         let (mut n, mut su, mut sv, mut suu, mut svv) = (0f64, 0f64, 0f64, 0f64, 0f64);
         let mut sums = CoreSums::new(dir, s_ref);
         let mut runs = [Run::default(); RUN_BATCH];
         let mut runs_len = 0;
-        let v0 = ceil_i32(vc - r_in);
-        let v1 = floor_i32(vc + r_in);
-        for v in v0..=v1 {
-            let dv = f64::from(v) - vc;
-            let dv2 = dv * dv;
-            if dv2 >= r_in2 {
-                continue;
-            }
-            let half = (r_in2 - dv2).sqrt();
-            let u0 = floor_i32(uc - half) + 1;
-            let u1 = ceil_i32(uc + half);
+        for (v, row) in (disc.v0..).zip(disc.rows()) {
+            let (u0, u1) = (row.core0, row.core1);
             if u1 <= u0 {
                 continue;
             }
+            let dv = f64::from(v) - vc;
             let k0 = v as usize * width + u0 as usize;
             let du0 = f64::from(u0) - uc;
             let m = f64::from(u1 - u0);
             if runs_len == RUN_BATCH {
-                sums.add_runs(self.data, &runs);
+                sums.add_runs::<NOISE>(self.data, &runs);
                 runs_len = 0;
             }
             runs[runs_len] = Run {
@@ -561,9 +683,9 @@ impl<'a> CircleFinder<'a> {
             su += m * du0 + sum_k;
             sv += m * dv;
             suu += m * du0 * du0 + 2.0 * du0 * sum_k + sum_k2;
-            svv += m * dv2;
+            svv += m * dv * dv;
         }
-        sums.add_runs(self.data, &runs[..runs_len]);
+        sums.add_runs::<NOISE>(self.data, &runs[..runs_len]);
         // Sums of s′ = s − s_ref (the regression below is shift-invariant
         // but for the level).
         let [ss, ssu, ssv, sss] = sums.totals();
@@ -582,14 +704,14 @@ impl<'a> CircleFinder<'a> {
         }
         let (gu, gv) = (csu / cuu, csv / cvv);
         let level = ms - gu * mu - gv * mv + f64::from(s_ref);
-        let residual = (css - gu * csu - gv * csv).max(0.0) / (n - 3.0);
         if level.is_nan() || level <= 0.0 {
             return None;
         }
+        let residual = (css - gu * csu - gv * csv).max(0.0) / (n - 3.0);
         Some(CoreFit {
             level: level as f32,
             relative_gradient: [(gu / level) as f32, (gv / level) as f32],
-            sigma: residual.sqrt() as f32,
+            sigma: NOISE.then(|| residual.sqrt() as f32),
         })
     }
 
@@ -608,8 +730,8 @@ impl<'a> CircleFinder<'a> {
 
     /// Measures the local levels around (uc, vc) (inside the image: see
     /// [`Self::check_reach`]).
-    fn levels(&self, colour: PadColour, uc: f64, vc: f64, r_c: f64) -> Result<Levels, Reject> {
-        let r_in = (r_c - BAND_INNER_PX).max(0.0);
+    fn levels(&self, colour: PadColour, disc: &Disc) -> Result<Levels, Reject> {
+        let (uc, vc, r_c, r_in) = (disc.uc, disc.vc, disc.r_c, disc.r_in);
         // Local colours inside and outside (per-channel medians: robust to
         // the neighbouring circle or clutter touching the ring).
         let (ring_dirs, interior_dirs) = &*RING_DIRECTIONS;
@@ -662,20 +784,31 @@ impl<'a> CircleFinder<'a> {
             hue_contrast,
             interior_fraction: inside as f64 / INTERIOR_SAMPLES as f64,
         };
-        self.fit_plane(&mut levels, uc, vc, r_in)?;
+        self.fit_plane(&mut levels, disc, true)?;
         Ok(levels)
     }
 
-    /// The illumination plane of the current frame: fits the core around
-    /// (uc, vc) and sets the inside and outside levels, gradient and noise.
-    fn fit_plane(&self, levels: &mut Levels, uc: f64, vc: f64, r_in: f64) -> Result<(), Reject> {
+    /// The illumination plane of the current frame: fits the disc's core
+    /// and sets the inside and outside levels, the gradient and,
+    /// when `refit_noise`, the noise (else the noise measured with the
+    /// reused levels stays: it only scales the reported uncertainty and
+    /// the contrast-to-noise check, never the centre).
+    fn fit_plane(&self, levels: &mut Levels, disc: &Disc, refit_noise: bool) -> Result<(), Reject> {
         // The illumination gradient across the circle (vignetting, lamps)
         // from the fully covered core, so that edge pixels are compared with
         // the levels *at their place*: without it the centre is pulled
         // toward the brighter side by ≈ 2·γ·R (0.03 px at 30 % vignetting).
-        let core = self.core_fit(&levels.dir, levels.s_ref, uc, vc, r_in);
+        let core = if refit_noise {
+            self.core_fit::<true>(&levels.dir, levels.s_ref, disc)
+        } else {
+            self.core_fit::<false>(&levels.dir, levels.s_ref, disc)
+        };
         let (s_in, gradient, noise) = match core {
-            Some(fit) => (fit.level, fit.relative_gradient, fit.sigma),
+            Some(fit) => (
+                fit.level,
+                fit.relative_gradient,
+                fit.sigma.unwrap_or(levels.noise),
+            ),
             None => (levels.s_ref, [0.0; 2], levels.interior_noise),
         };
         let noise = noise.max(SCORE_QUANTISATION_SIGMA);
@@ -703,17 +836,9 @@ impl<'a> CircleFinder<'a> {
         Ok(())
     }
 
-    /// One soft-mask centroid pass around (uc, vc) with the given levels.
-    fn pass(
-        &self,
-        colour: PadColour,
-        uc: f64,
-        vc: f64,
-        r_c: f64,
-        levels: &Levels,
-    ) -> Result<Pass, Reject> {
-        let r_out = r_c + BAND_OUTER_PX;
-        let r_in = (r_c - BAND_INNER_PX).max(0.0);
+    /// One soft-mask centroid pass over the disc with the given levels.
+    fn pass(&self, colour: PadColour, disc: &Disc, levels: &Levels) -> Result<Pass, Reject> {
+        let (uc, vc) = (disc.uc, disc.vc);
         let Levels {
             dir,
             s_out,
@@ -745,24 +870,12 @@ impl<'a> CircleFinder<'a> {
         let footprints = self.map.footprints();
         let mut runs = [Run::default(); RUN_BATCH];
         let mut runs_len = 0;
-        let v0 = ceil_i32(vc - r_out);
-        let v1 = floor_i32(vc + r_out);
-        let r_out2 = r_out * r_out;
-        let r_in2 = r_in * r_in;
         let width = self.width as usize;
-        for v in v0..=v1 {
-            let dv = f64::from(v) - vc;
-            let dv2 = dv * dv;
-            if dv2 > r_out2 {
-                continue;
-            }
-            let half_out = (r_out2 - dv2).sqrt();
-            let u0 = ceil_i32(uc - half_out);
-            let u1 = floor_i32(uc + half_out) + 1;
+        for (v, span) in (disc.v0..).zip(disc.rows()) {
             let vu = v as usize;
             let row = vu * width;
             // Illumination correction 1 − γ·(p − c), linear along the row.
-            let corr_v = 1.0 - gradient[1] * dv as f32;
+            let corr_v = 1.0 - gradient[1] * (f64::from(v) - vc) as f32;
             let corr_at = |u: i32| corr_v - gradient[0] * (f64::from(u) - uc) as f32;
             let mut run = |a: i32, b: i32| {
                 if b > a {
@@ -779,19 +892,13 @@ impl<'a> CircleFinder<'a> {
                     runs_len += 1;
                 }
             };
-            if dv2 < r_in2 {
-                let half_in = (r_in2 - dv2).sqrt();
-                // Pixels with |u − uc| < half_in are core: [core0, core1).
-                let core0 = (floor_i32(uc - half_in) + 1).max(u0);
-                let core1 = (ceil_i32(uc + half_in)).min(u1).max(core0);
-                run(u0, core0);
-                run(core1, u1);
-                let (a, ax, ay) = self.map.span(vu, core0 as usize, core1 as usize);
+            run(span.u0, span.core0);
+            run(span.core1, span.u1);
+            if span.core1 > span.core0 {
+                let (a, ax, ay) = self.map.span(vu, span.core0 as usize, span.core1 as usize);
                 w_sum += a;
                 mx += ax - xc * a;
                 my += ay - yc * a;
-            } else {
-                run(u0, u1);
             }
         }
         band.add_runs(
@@ -880,17 +987,38 @@ fn channel_medians(samples: &[[u8; 3]]) -> [u8; 3] {
 }
 
 /// The median (element ⌊n/2⌋ in sorted order) of 16 floats; NaN if any is.
+///
+/// By ranks, four candidates at a time: the sorted element ⌊n/2⌋ is the
+/// largest value with at most ⌊n/2⌋ values below it (ties included), which
+/// takes 64 four-lane comparisons and no data-dependent branch.
 fn median16_f32(values: &[f32; NETWORK_INPUTS]) -> f32 {
-    if values.iter().any(|v| v.is_nan()) {
+    let candidates: [f32x4; 4] = std::array::from_fn(|m| {
+        let mut block = [0f32; 4];
+        block.copy_from_slice(&values[4 * m..4 * m + 4]);
+        f32x4::new(block)
+    });
+    if candidates.iter().any(|c| c.is_nan().any()) {
         return f32::NAN;
     }
-    let mut v = *values;
-    for &(a, b) in &SORTING_NETWORK {
-        let (x, y) = (v[a as usize], v[b as usize]);
-        v[a as usize] = x.min(y);
-        v[b as usize] = x.max(y);
+    // Per candidate lane: minus the count of values below it (a true lane
+    // mask is −1 as an integer).
+    let mut below = [i32x4::ZERO; 4];
+    for &x in values {
+        let x = f32x4::splat(x);
+        for (b, c) in below.iter_mut().zip(&candidates) {
+            *b += cast::<f32x4, i32x4>(x.simd_lt(*c));
+        }
     }
-    v[NETWORK_INPUTS / 2]
+    let most_below = i32x4::splat(-((NETWORK_INPUTS / 2) as i32) - 1);
+    let lowest = f32x4::splat(f32::NEG_INFINITY);
+    let best = below
+        .iter()
+        .zip(&candidates)
+        .map(|(b, c)| cast::<i32x4, f32x4>(b.simd_gt(most_below)).select(*c, lowest))
+        .fold(lowest, f32x4::max);
+    best.to_array()
+        .into_iter()
+        .fold(f32::NEG_INFINITY, f32::max)
 }
 
 /// The median (element ⌊n/2⌋ in sorted order) of a few floats, by ranks;
@@ -924,6 +1052,43 @@ mod network_tests {
             assert_eq!(ceil_i32(x), x.ceil() as i32, "{x}");
         }
         assert_eq!(floor_i32(f64::NAN), 0);
+    }
+
+    #[test]
+    fn disc_rows_are_the_band_and_core_pixels() {
+        let mut state = 99u32;
+        let mut next = || {
+            state = state.wrapping_mul(1_103_515_245).wrapping_add(12345);
+            f64::from(state >> 8) / f64::from(1u32 << 24)
+        };
+        // Bounds are computed in f32: pixels this close to a boundary may
+        // fall either way, px.
+        const SLACK_PX: f64 = 1e-3;
+        let mut disc = Disc::new();
+        for _ in 0..400 {
+            let (uc, vc, r_c) = (40.0 + 600.0 * next(), 40.0 + 400.0 * next(), 25.0 * next());
+            disc.set(uc, vc, r_c);
+            let r_out = r_c + BAND_OUTER_PX;
+            let r_in = (r_c - BAND_INNER_PX).max(0.0);
+            let rows = disc.rows();
+            assert_eq!(disc.v0, (vc - r_out).ceil() as i32);
+            assert_eq!(disc.v0 + rows.len() as i32 - 1, (vc + r_out).floor() as i32);
+            for (v, row) in (disc.v0..).zip(rows) {
+                assert!(row.u0 <= row.core0 && row.core0 <= row.core1 && row.core1 <= row.u1);
+                let dv = f64::from(v) - vc;
+                for u in row.u0 - 3..row.u1 + 3 {
+                    let du = (f64::from(u) - uc).abs();
+                    let r = (du * du + dv * dv).sqrt();
+                    let (band, core) = (u >= row.u0 && u < row.u1, u >= row.core0 && u < row.core1);
+                    if (r - r_out).abs() > SLACK_PX {
+                        assert_eq!(band, r <= r_out, "band {uc} {vc} {r_c} u {u} v {v}");
+                    }
+                    if (r - r_in).abs() > SLACK_PX {
+                        assert_eq!(core, r < r_in, "core {uc} {vc} {r_c} u {u} v {v}");
+                    }
+                }
+            }
+        }
     }
 
     #[test]

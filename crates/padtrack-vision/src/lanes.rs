@@ -5,11 +5,13 @@
 //! row-major indices `k0..k1` into the BGR bytes and the map's per-pixel
 //! arrays; a pass collects all its runs first and sums them in one call, so
 //! the splatted constants stay in registers. Four pixels are 12 bytes, read
-//! as one u64 and one u32 and split into B, G, R lanes with shifts and
-//! masks. Lanes past the run end are masked to zero; at the very end of the
-//! buffers the loads fall back to per-pixel reads.
+//! as two overlapping u64 and split into B, G, R lanes with shifts and
+//! masks. Whole chunks of four need no lane mask; the partial last chunk of
+//! a run is masked to zero past the run end; at the very end of the buffers
+//! the loads fall back to per-pixel reads.
 
-use wide::{f32x4, i32x4};
+use wide::bytemuck::cast;
+use wide::{f32x4, i32x4, u32x4, u64x2};
 
 /// Lane offsets 0, 1, 2, 3.
 const LANE: [f32; 4] = [0.0, 1.0, 2.0, 3.0];
@@ -49,20 +51,23 @@ fn load_bgr(data: &[u8], k: usize) -> (f32x4, f32x4, f32x4) {
     )
 }
 
-/// B, G, R of four pixels from their 12 bytes.
+/// Keeps the even u32 lanes of a vector (the low half of each u64).
+const EVEN_WORDS: [u32; 4] = [u32::MAX, 0, u32::MAX, 0];
+
+/// B, G, R of four pixels from their 12 bytes. Two u64 reads (bytes 0–7,
+/// and bytes 4–11 shifted down to start at byte 6) hold pixels 0 and 2 in
+/// their low 32-bit words; shifted up a byte, their high words hold pixels
+/// 1 and 3, so one blend puts each pixel's B, G, R in its lane's low bytes
+/// (four scalar loads would be split into byte loads by the compiler).
 #[inline(always)]
 fn bgr4(bytes: &[u8]) -> (f32x4, f32x4, f32x4) {
-    let mut lo = [0u8; 8];
-    let mut hi = [0u8; 4];
+    let (mut lo, mut hi) = ([0u8; 8], [0u8; 8]);
     lo.copy_from_slice(&bytes[..8]);
-    hi.copy_from_slice(&bytes[8..12]);
-    let (lo, hi) = (u64::from_le_bytes(lo), u32::from_le_bytes(hi));
-    let words = i32x4::new([
-        lo as i32,
-        (lo >> 24) as i32,
-        ((lo >> 48) as u32 | (hi << 16)) as i32,
-        (hi >> 8) as i32,
-    ]);
+    hi.copy_from_slice(&bytes[4..12]);
+    let (lo, hi) = (u64::from_le_bytes(lo), u64::from_le_bytes(hi) >> 16);
+    let v = u64x2::new([lo, hi]);
+    let even: u64x2 = cast(u32x4::new(EVEN_WORDS));
+    let words: i32x4 = cast((v & even) | ((v << 8) & !even));
     let byte = i32x4::splat(0xff);
     (
         f32x4::from_i32x4(words & byte),
@@ -147,44 +152,53 @@ impl CoreSums {
     }
 
     /// Adds runs of the core; `start` is du at k0, `row` the row's dv.
-    pub(crate) fn add_runs(&mut self, data: &[u8], runs: &[Run]) {
+    /// Σ s′² (the fit's noise) only when `SQUARES`.
+    pub(crate) fn add_runs<const SQUARES: bool>(&mut self, data: &[u8], runs: &[Run]) {
         let [d0, d1, d2] = self.dir;
         let s_ref = self.s_ref;
         let lane = f32x4::new(LANE);
         let four = f32x4::splat(4.0);
         let (mut ts, mut tsu, mut tsv, mut tss) = (self.s, self.su, self.sv, self.ss);
         for run in runs {
-            let dv = f32x4::splat(run.row);
             let mut du = lane + f32x4::splat(run.start);
-            let chunks = (run.k1 - run.k0).div_ceil(4);
-            let Some(bytes) = data.get(3 * run.k0..3 * (run.k0 + 4 * chunks)) else {
+            // Σ s′ of the run: dv is constant along it, so Σ s′·dv is one
+            // product per run.
+            let mut rs = f32x4::ZERO;
+            let mut add = |s: f32x4, du: f32x4| {
+                rs += s;
+                tsu += s * du;
+                if SQUARES {
+                    tss += s * s;
+                }
+            };
+            let len = run.k1 - run.k0;
+            let (full, rest) = (len / 4, len % 4);
+            let chunks = full + usize::from(rest > 0);
+            if let Some(bytes) = data.get(3 * run.k0..3 * (run.k0 + 4 * chunks)) {
+                let (whole, tail) = bytes.split_at(12 * full);
+                for p in whole.chunks_exact(12) {
+                    let (b, g, r) = bgr4(p);
+                    add(d0 * b + d1 * g + d2 * r - s_ref, du);
+                    du += four;
+                }
+                if rest > 0 {
+                    let valid = lane.simd_lt(f32x4::splat(rest as f32));
+                    let (b, g, r) = bgr4(tail);
+                    add((d0 * b + d1 * g + d2 * r - s_ref) & valid, du);
+                }
+            } else {
                 // At the very end of the image: per-pixel loads.
                 let mut k = run.k0;
                 while k < run.k1 {
                     let (b, g, r) = load_bgr(data, k);
                     let valid = lane.simd_lt(f32x4::splat(remaining(k, run.k1)));
-                    let s = (d0 * b + d1 * g + d2 * r - s_ref) & valid;
-                    ts += s;
-                    tsu += s * du;
-                    tsv += s * dv;
-                    tss += s * s;
+                    add((d0 * b + d1 * g + d2 * r - s_ref) & valid, du);
                     du += four;
                     k += 4;
                 }
-                continue;
-            };
-            let mut left = (run.k1 - run.k0) as i32 as f32;
-            for px in bytes.chunks_exact(12) {
-                let (b, g, r) = bgr4(px);
-                let valid = lane.simd_lt(f32x4::splat(left));
-                let s = (d0 * b + d1 * g + d2 * r - s_ref) & valid;
-                ts += s;
-                tsu += s * du;
-                tsv += s * dv;
-                tss += s * s;
-                du += four;
-                left -= 4.0;
             }
+            ts += rs;
+            tsv += rs * f32x4::splat(run.row);
         }
         (self.s, self.su, self.sv, self.ss) = (ts, tsu, tsv, tss);
     }
@@ -316,8 +330,9 @@ impl Band {
         };
         for run in runs {
             let mut corr = splat(run.start) + corr_lane;
-            let chunks = (run.k1 - run.k0).div_ceil(4);
-            let (k0, k4) = (run.k0, run.k0 + 4 * chunks);
+            let (k0, len) = (run.k0, run.k1 - run.k0);
+            let (full, rest) = (len / 4, len % 4);
+            let k4 = k0 + 4 * (full + usize::from(rest > 0));
             let (Some(bytes), Some(area), Some(x), Some(y)) = (
                 data.get(3 * k0..3 * k4),
                 map.area.get(k0..k4),
@@ -344,18 +359,27 @@ impl Band {
                 }
                 continue;
             };
-            let mut left = (run.k1 - run.k0) as i32 as f32;
-            for (((px, a), x), y) in bytes
+            let (px, px_tail) = bytes.split_at(12 * full);
+            let (area, area_tail) = area.split_at(4 * full);
+            let (x, x_tail) = x.split_at(4 * full);
+            let (y, y_tail) = y.split_at(4 * full);
+            // Whole chunks need no lane mask; only the last may be partial.
+            let all = lane.simd_lt(splat(4.0));
+            for (((p, a), x), y) in px
                 .chunks_exact(12)
                 .zip(area.chunks_exact(4))
                 .zip(x.chunks_exact(4))
                 .zip(y.chunks_exact(4))
             {
-                let (b, g, r) = bgr4(px);
-                let valid = lane.simd_lt(splat(left));
-                pixels(b, g, r, f32x4_at(a), f32x4_at(x), f32x4_at(y), corr, valid);
+                let (b, g, r) = bgr4(p);
+                pixels(b, g, r, f32x4_at(a), f32x4_at(x), f32x4_at(y), corr, all);
                 corr += corr_step4;
-                left -= 4.0;
+            }
+            if rest > 0 {
+                let valid = lane.simd_lt(splat(rest as f32));
+                let (b, g, r) = bgr4(px_tail);
+                let (a, x, y) = (f32x4_at(area_tail), f32x4_at(x_tail), f32x4_at(y_tail));
+                pixels(b, g, r, a, x, y, corr, valid);
             }
         }
         (acc.w, acc.mx, acc.my, acc.q) = (tw, tmx, tmy, tq);
@@ -378,7 +402,7 @@ mod tests {
             start: -2.5,
             row: 1.5,
         };
-        core.add_runs(&data, &[run]);
+        core.add_runs::<true>(&data, &[run]);
         let [s, su, sv, ss] = core.totals();
         let (mut es, mut esu, mut ess) = (0f64, 0f64, 0f64);
         for k in 1..7 {
@@ -393,6 +417,11 @@ mod tests {
         }
         assert!((s - es).abs() < 1e-3 && (sv - 1.5 * es).abs() < 1e-3);
         assert!((su - esu).abs() < 1e-3 && (ss - ess).abs() < 1e-2);
+        // Without the squares: the same linear sums.
+        let mut linear = CoreSums::new(&dir, 50.0);
+        linear.add_runs::<false>(&data, &[run]);
+        let [ls, lsu, lsv, _] = linear.totals();
+        assert!(ls == s && lsu == su && lsv == sv);
 
         let area = [1.0f32, 2.0, 1.5, 1.0, 0.5, 2.0, 1.0];
         let x = [0.0f32, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0];

@@ -43,6 +43,14 @@ const SAME_ROBOT_MM: f64 = 20.0;
 /// Integer scale of assignment weights.
 const WEIGHT_SCALE: f64 = 1000.0;
 
+/// Squared distance of two bed points, mm²: comparisons need no square
+/// root (nor libm's overflow-safe `hypot`, which costs more than the rest of
+/// a comparison).
+fn distance_sq(a: BedPoint, b: BedPoint) -> f64 {
+    let (dx, dy) = (a.x_mm - b.x_mm, a.y_mm - b.y_mm);
+    dx * dx + dy * dy
+}
+
 /// Settings of a [`Tracker`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackerConfig {
@@ -208,9 +216,10 @@ impl Tracker {
                 let detections: Option<Vec<RobotDetection>> = found.into_iter().collect();
                 if let Some(detections) = detections {
                     let distinct = detections.iter().enumerate().all(|(i, a)| {
-                        detections[i + 1..]
-                            .iter()
-                            .all(|b| a.pose.position().distance(&b.pose.position()) > SAME_ROBOT_MM)
+                        detections[i + 1..].iter().all(|b| {
+                            distance_sq(a.pose.position(), b.pose.position())
+                                > SAME_ROBOT_MM * SAME_ROBOT_MM
+                        })
                     });
                     if distinct {
                         self.frames_since_full += 1;
@@ -298,12 +307,12 @@ impl Tracker {
             let nearest: Option<Vec<usize>> = gates
                 .iter()
                 .map(|&(p, gate)| {
-                    let (di, d) = detections
+                    let (di, d2) = detections
                         .iter()
                         .enumerate()
-                        .map(|(di, det)| (di, p.distance(&det.pose.position())))
+                        .map(|(di, det)| (di, distance_sq(p, det.pose.position())))
                         .min_by(|a, b| a.1.total_cmp(&b.1))?;
-                    (d <= gate).then_some(di)
+                    (d2 <= gate * gate).then_some(di)
                 })
                 .collect();
             if let Some(nearest) = nearest.filter(|n| {
