@@ -222,8 +222,10 @@ const DISC_STACK_ROWS: usize = 48;
 /// The pixel rows of one pass around (uc, vc) with radius r_c, raw px: the
 /// band out to r_c + [`BAND_OUTER_PX`] and the core r < r_c −
 /// [`BAND_INNER_PX`]. Computed once per pass, four rows at a time, for
-/// both the plane fit and the centroid.
-struct Disc {
+/// both the plane fit and the centroid. Also holds the runs buffer of the
+/// pixel loops, so that one `Disc` serves every pass and circle of a frame
+/// (its buffers are zeroed once, not per pass).
+pub(crate) struct Disc {
     uc: f64,
     vc: f64,
     r_c: f64,
@@ -233,12 +235,13 @@ struct Disc {
     len: usize,
     stack: [RowSpan; DISC_STACK_ROWS],
     heap: Vec<RowSpan>,
+    runs: [Run; RUN_BATCH],
 }
 
 impl Disc {
-    /// An empty disc, to be [`Self::set`] (one per refinement, reused by
-    /// its passes).
-    fn new() -> Self {
+    /// An empty disc, to be [`Self::set`] (reused by the passes of every
+    /// refinement it is handed to).
+    pub(crate) fn new() -> Self {
         Self {
             uc: 0.0,
             vc: 0.0,
@@ -248,6 +251,7 @@ impl Disc {
             len: 0,
             stack: [RowSpan::default(); DISC_STACK_ROWS],
             heap: Vec::new(),
+            runs: [Run::default(); RUN_BATCH],
         }
     }
 
@@ -316,12 +320,23 @@ impl Disc {
         }
     }
 
+    #[cfg(test)]
     fn rows(&self) -> &[RowSpan] {
         if self.heap.is_empty() {
             &self.stack[..self.len]
         } else {
             &self.heap
         }
+    }
+
+    /// The rows and the runs buffer, borrowed apart.
+    fn rows_and_runs(&mut self) -> (&[RowSpan], &mut [Run; RUN_BATCH]) {
+        let rows = if self.heap.is_empty() {
+            &self.stack[..self.len]
+        } else {
+            &self.heap[..]
+        };
+        (rows, &mut self.runs)
     }
 }
 
@@ -544,21 +559,33 @@ impl<'a> CircleFinder<'a> {
         radius_px: f64,
         prior: Option<&Levels>,
     ) -> Result<Circle, Reject> {
+        self.refine_in(&mut Disc::new(), colour, u, v, radius_px, prior)
+    }
+
+    /// [`Self::refine`] with a caller's (reused) [`Disc`].
+    pub(crate) fn refine_in(
+        &self,
+        disc: &mut Disc,
+        colour: PadColour,
+        u: f64,
+        v: f64,
+        radius_px: f64,
+        prior: Option<&Levels>,
+    ) -> Result<Circle, Reject> {
         let (mut u, mut v, mut r) = (u, v, radius_px);
         let mut last = None;
-        let mut disc = Disc::new();
         for _ in 0..MAX_PASSES {
             self.check_reach(u, v, r)?;
             disc.set(u, v, r);
             let levels = match prior {
                 Some(l) if l.usable_at(u, v) => {
                     let mut l = *l;
-                    self.fit_plane(&mut l, &disc, false)?;
+                    self.fit_plane(&mut l, disc, false)?;
                     l
                 }
-                _ => self.levels(colour, &disc)?,
+                _ => self.levels(colour, disc)?,
             };
-            let pass = self.pass(colour, &disc, &levels)?;
+            let pass = self.pass(colour, disc, &levels)?;
             let raw = self
                 .camera
                 .bed_to_raw(BedPoint::new(pass.bed[0], pass.bed[1]))
@@ -648,15 +675,16 @@ impl<'a> CircleFinder<'a> {
         &self,
         dir: &[f32; 3],
         s_ref: f32,
-        disc: &Disc,
+        disc: &mut Disc,
     ) -> Option<CoreFit> {
         let (uc, vc) = (disc.uc, disc.vc);
         let width = self.width as usize;
         let (mut n, mut su, mut sv, mut suu, mut svv) = (0f64, 0f64, 0f64, 0f64, 0f64);
         let mut sums = CoreSums::new(dir, s_ref);
-        let mut runs = [Run::default(); RUN_BATCH];
+        let v0 = disc.v0;
+        let (rows, runs) = disc.rows_and_runs();
         let mut runs_len = 0;
-        for (v, row) in (disc.v0..).zip(disc.rows()) {
+        for (v, row) in (v0..).zip(rows) {
             let (u0, u1) = (row.core0, row.core1);
             if u1 <= u0 {
                 continue;
@@ -666,7 +694,7 @@ impl<'a> CircleFinder<'a> {
             let du0 = f64::from(u0) - uc;
             let m = f64::from(u1 - u0);
             if runs_len == RUN_BATCH {
-                sums.add_runs::<NOISE>(self.data, &runs);
+                sums.add_runs::<NOISE>(self.data, &runs[..]);
                 runs_len = 0;
             }
             runs[runs_len] = Run {
@@ -730,7 +758,7 @@ impl<'a> CircleFinder<'a> {
 
     /// Measures the local levels around (uc, vc) (inside the image: see
     /// [`Self::check_reach`]).
-    fn levels(&self, colour: PadColour, disc: &Disc) -> Result<Levels, Reject> {
+    fn levels(&self, colour: PadColour, disc: &mut Disc) -> Result<Levels, Reject> {
         let (uc, vc, r_c, r_in) = (disc.uc, disc.vc, disc.r_c, disc.r_in);
         // Local colours inside and outside (per-channel medians: robust to
         // the neighbouring circle or clutter touching the ring).
@@ -793,7 +821,12 @@ impl<'a> CircleFinder<'a> {
     /// when `refit_noise`, the noise (else the noise measured with the
     /// reused levels stays: it only scales the reported uncertainty and
     /// the contrast-to-noise check, never the centre).
-    fn fit_plane(&self, levels: &mut Levels, disc: &Disc, refit_noise: bool) -> Result<(), Reject> {
+    fn fit_plane(
+        &self,
+        levels: &mut Levels,
+        disc: &mut Disc,
+        refit_noise: bool,
+    ) -> Result<(), Reject> {
         // The illumination gradient across the circle (vignetting, lamps)
         // from the fully covered core, so that edge pixels are compared with
         // the levels *at their place*: without it the centre is pulled
@@ -837,7 +870,7 @@ impl<'a> CircleFinder<'a> {
     }
 
     /// One soft-mask centroid pass over the disc with the given levels.
-    fn pass(&self, colour: PadColour, disc: &Disc, levels: &Levels) -> Result<Pass, Reject> {
+    fn pass(&self, colour: PadColour, disc: &mut Disc, levels: &Levels) -> Result<Pass, Reject> {
         let (uc, vc) = (disc.uc, disc.vc);
         let Levels {
             dir,
@@ -868,10 +901,11 @@ impl<'a> CircleFinder<'a> {
         let (mut w_sum, mut mx, mut my) = (0f64, 0f64, 0f64);
         let mut acc = BandSums::default();
         let footprints = self.map.footprints();
-        let mut runs = [Run::default(); RUN_BATCH];
         let mut runs_len = 0;
         let width = self.width as usize;
-        for (v, span) in (disc.v0..).zip(disc.rows()) {
+        let v0 = disc.v0;
+        let (rows, runs) = disc.rows_and_runs();
+        for (v, span) in (v0..).zip(rows) {
             let vu = v as usize;
             let row = vu * width;
             // Illumination correction 1 − γ·(p − c), linear along the row.
@@ -880,7 +914,7 @@ impl<'a> CircleFinder<'a> {
             let mut run = |a: i32, b: i32| {
                 if b > a {
                     if runs_len == RUN_BATCH {
-                        band.add_runs(self.data, &footprints, &runs, -gradient[0], &mut acc);
+                        band.add_runs(self.data, &footprints, &runs[..], -gradient[0], &mut acc);
                         runs_len = 0;
                     }
                     runs[runs_len] = Run {

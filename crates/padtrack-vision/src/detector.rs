@@ -21,7 +21,7 @@ use padtrack_types::{
 };
 use pathfinding::prelude::{Matrix, kuhn_munkres};
 
-use crate::circle::{Circle, CircleFinder, CircleLimits, Levels};
+use crate::circle::{Circle, CircleFinder, CircleLimits, Disc, Levels};
 use crate::colour::{Classifier, ColourModel};
 use crate::error::{Error, Result};
 use crate::lanes::gather_bgr;
@@ -124,6 +124,29 @@ pub struct PadPrediction {
     /// Levels of the yellow and blue circle from an earlier frame, reused
     /// while the circle is near where they were measured.
     pub levels: Option<[Levels; 2]>,
+}
+
+/// A [`PadPrediction`] that borrows its levels (the tracker's, without
+/// copying them per frame).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct NearTarget<'a> {
+    pub yellow: PixelPoint,
+    pub blue: PixelPoint,
+    pub yellow_radius_px: f64,
+    pub blue_radius_px: f64,
+    pub levels: Option<&'a [Levels; 2]>,
+}
+
+impl PadPrediction {
+    fn target(&self) -> NearTarget<'_> {
+        NearTarget {
+            yellow: self.yellow,
+            blue: self.blue,
+            yellow_radius_px: self.yellow_radius_px,
+            blue_radius_px: self.blue_radius_px,
+            levels: self.levels.as_ref(),
+        }
+    }
 }
 
 /// The pad detector of one camera: its undistortion map, colours and limits.
@@ -398,39 +421,74 @@ impl Detector {
     ) -> Result<Vec<Option<RobotDetection>>> {
         self.check_image(image)?;
         let finder = self.finder(image);
+        let mut disc = Disc::new();
         Ok(predictions
             .iter()
-            .map(|p| {
-                let (yellow_levels, blue_levels) = match &p.levels {
-                    Some([y, b]) => (Some(y), Some(b)),
-                    None => (None, None),
-                };
-                let yellow = self.find_near(
-                    &finder,
-                    PadColour::Yellow,
-                    p.yellow,
-                    p.yellow_radius_px,
-                    yellow_levels,
-                )?;
-                let blue = self.find_near(
-                    &finder,
-                    PadColour::Blue,
-                    p.blue,
-                    p.blue_radius_px,
-                    blue_levels,
-                )?;
-                let error = (yellow.bed.distance(&blue.bed) - self.pad.centre_distance_mm).abs();
-                if error > self.pair_tolerance_mm {
-                    return None;
-                }
-                self.robot(&yellow, &blue)
-            })
+            .map(|p| self.measure_near(&finder, &mut disc, &p.target()))
             .collect())
+    }
+
+    /// The tracker's form of [`Self::detect_near`]: measures the targets in
+    /// order into `out` (cleared first; a reused buffer, so no allocation
+    /// per frame) and stops at the first that is not found (or a target
+    /// that is `None`: not predictable), returning whether all were found.
+    pub(crate) fn detect_near_into<'t>(
+        &self,
+        image: &ImageBgr8,
+        targets: impl Iterator<Item = Option<NearTarget<'t>>>,
+        out: &mut Vec<RobotDetection>,
+    ) -> Result<bool> {
+        self.check_image(image)?;
+        out.clear();
+        let finder = self.finder(image);
+        let mut disc = Disc::new();
+        for target in targets {
+            match target.and_then(|t| self.measure_near(&finder, &mut disc, &t)) {
+                Some(detection) => out.push(detection),
+                None => return Ok(false),
+            }
+        }
+        Ok(true)
+    }
+
+    /// One predicted pad measured near its prediction.
+    fn measure_near(
+        &self,
+        finder: &CircleFinder<'_>,
+        disc: &mut Disc,
+        p: &NearTarget<'_>,
+    ) -> Option<RobotDetection> {
+        let (yellow_levels, blue_levels) = match p.levels {
+            Some([y, b]) => (Some(y), Some(b)),
+            None => (None, None),
+        };
+        let yellow = self.find_near(
+            finder,
+            disc,
+            PadColour::Yellow,
+            p.yellow,
+            p.yellow_radius_px,
+            yellow_levels,
+        )?;
+        let blue = self.find_near(
+            finder,
+            disc,
+            PadColour::Blue,
+            p.blue,
+            p.blue_radius_px,
+            blue_levels,
+        )?;
+        let error = (yellow.bed.distance(&blue.bed) - self.pad.centre_distance_mm).abs();
+        if error > self.pair_tolerance_mm {
+            return None;
+        }
+        self.robot(&yellow, &blue)
     }
 
     fn find_near(
         &self,
         finder: &CircleFinder<'_>,
+        disc: &mut Disc,
         colour: PadColour,
         at: PixelPoint,
         radius_px: f64,
@@ -451,7 +509,7 @@ impl Detector {
             finder.expected_radius_px(ui, vi)
         };
         if finder.is(colour, ui, vi) {
-            if let Ok(c) = finder.refine(colour, at.u, at.v, r, prior) {
+            if let Ok(c) = finder.refine_in(disc, colour, at.u, at.v, r, prior) {
                 return Some(c);
             }
         }
@@ -471,7 +529,8 @@ impl Detector {
                     continue;
                 }
                 if let Ok(coarse) = finder.coarse(colour, u, v) {
-                    if let Ok(c) = finder.refine(colour, coarse.u, coarse.v, coarse.radius_px, None)
+                    if let Ok(c) =
+                        finder.refine_in(disc, colour, coarse.u, coarse.v, coarse.radius_px, None)
                     {
                         return Some(c);
                     }

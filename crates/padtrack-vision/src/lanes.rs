@@ -302,6 +302,7 @@ impl Band {
         let lane = f32x4::new(LANE);
         let corr_lane = lane * splat(corr_step);
         let corr_step4 = splat(4.0 * corr_step);
+        let four = splat(4.0);
         let (mut tw, mut tmx, mut tmy, mut tq) = (acc.w, acc.mx, acc.my, acc.q);
         // Branch-free: edge weights are unpredictable, mispredictions
         // would cost more than the arithmetic.
@@ -328,17 +329,16 @@ impl Band {
             let soft = w.simd_gt(zero) & w.simd_lt(one);
             tq += (area * area * (dx * dx + dy * dy)) & soft;
         };
+        // Pixels every footprint array and the image hold (one bound per
+        // run instead of four slice checks).
+        let n = data.len() / 3;
+        let n = n.min(map.area.len()).min(map.x.len()).min(map.y.len());
+        let (data, area, xs, ys) = (&data[..3 * n], &map.area[..n], &map.x[..n], &map.y[..n]);
         for run in runs {
             let mut corr = splat(run.start) + corr_lane;
             let (k0, len) = (run.k0, run.k1 - run.k0);
-            let (full, rest) = (len / 4, len % 4);
-            let k4 = k0 + 4 * (full + usize::from(rest > 0));
-            let (Some(bytes), Some(area), Some(x), Some(y)) = (
-                data.get(3 * k0..3 * k4),
-                map.area.get(k0..k4),
-                map.x.get(k0..k4),
-                map.y.get(k0..k4),
-            ) else {
+            let k4 = k0 + 4 * len.div_ceil(4);
+            if k4 > n {
                 // At the very end of the image: per-pixel loads.
                 let mut k = k0;
                 while k < run.k1 {
@@ -348,9 +348,9 @@ impl Band {
                         b,
                         g,
                         r,
-                        load_f32(map.area, k),
-                        load_f32(map.x, k),
-                        load_f32(map.y, k),
+                        load_f32(area, k),
+                        load_f32(xs, k),
+                        load_f32(ys, k),
                         corr,
                         valid,
                     );
@@ -358,28 +358,21 @@ impl Band {
                     k += 4;
                 }
                 continue;
-            };
-            let (px, px_tail) = bytes.split_at(12 * full);
-            let (area, area_tail) = area.split_at(4 * full);
-            let (x, x_tail) = x.split_at(4 * full);
-            let (y, y_tail) = y.split_at(4 * full);
-            // Whole chunks need no lane mask; only the last may be partial.
-            let all = lane.simd_lt(splat(4.0));
-            for (((p, a), x), y) in px
+            }
+            // One loop over the run's chunks; lanes past the run end (only
+            // in its last chunk) are masked off.
+            let mut left = splat(len as i32 as f32);
+            for (((p, a), x), y) in data[3 * k0..3 * k4]
                 .chunks_exact(12)
-                .zip(area.chunks_exact(4))
-                .zip(x.chunks_exact(4))
-                .zip(y.chunks_exact(4))
+                .zip(area[k0..k4].chunks_exact(4))
+                .zip(xs[k0..k4].chunks_exact(4))
+                .zip(ys[k0..k4].chunks_exact(4))
             {
                 let (b, g, r) = bgr4(p);
-                pixels(b, g, r, f32x4_at(a), f32x4_at(x), f32x4_at(y), corr, all);
+                let valid = lane.simd_lt(left);
+                pixels(b, g, r, f32x4_at(a), f32x4_at(x), f32x4_at(y), corr, valid);
                 corr += corr_step4;
-            }
-            if rest > 0 {
-                let valid = lane.simd_lt(splat(rest as f32));
-                let (b, g, r) = bgr4(px_tail);
-                let (a, x, y) = (f32x4_at(area_tail), f32x4_at(x_tail), f32x4_at(y_tail));
-                pixels(b, g, r, a, x, y, corr, valid);
+                left -= four;
             }
         }
         (acc.w, acc.mx, acc.my, acc.q) = (tw, tmx, tmy, tq);

@@ -22,7 +22,7 @@ use padtrack_geometry::{RobotSpec, wrap_angle};
 use padtrack_types::{BedPoint, Nanos, RobotId, RobotPose};
 use pathfinding::prelude::{Matrix, kuhn_munkres};
 
-use crate::detector::{Detector, PadPrediction, RobotDetection};
+use crate::detector::{Detector, NearTarget, RobotDetection};
 use crate::error::{Error, Result};
 
 /// Default time a lost robot keeps its id, ns (2 s).
@@ -148,6 +148,19 @@ pub struct Tracker {
     next_id: u32,
     frames_since_full: u32,
     last_ns: Option<Nanos>,
+    /// The ROI frame's detections (reused: no allocation per frame).
+    roi_detections: Vec<RobotDetection>,
+    /// Assignment buffers (reused likewise).
+    scratch: Scratch,
+}
+
+/// Buffers of one assignment, kept between frames.
+#[derive(Debug, Clone, Default)]
+struct Scratch {
+    taken: Vec<bool>,
+    seen: Vec<usize>,
+    gates: Vec<(BedPoint, f64)>,
+    nearest: Vec<usize>,
 }
 
 impl Tracker {
@@ -186,6 +199,8 @@ impl Tracker {
             next_id: robots.len() as u32 + 1,
             frames_since_full: 0,
             last_ns: None,
+            roi_detections: Vec::new(),
+            scratch: Scratch::default(),
         })
     }
 
@@ -210,25 +225,31 @@ impl Tracker {
         let periodic = self.frames_since_full + 1 >= self.config.full_frame_every;
         let all_fresh = !self.tracks.is_empty() && self.tracks.iter().all(|t| t.fresh);
         if all_fresh && !periodic {
-            let predictions = self.predictions(detector, capture_ns);
-            if let Some(predictions) = predictions {
-                let found = detector.detect_near(image, &predictions)?;
-                let detections: Option<Vec<RobotDetection>> = found.into_iter().collect();
-                if let Some(detections) = detections {
-                    let distinct = detections.iter().enumerate().all(|(i, a)| {
-                        detections[i + 1..].iter().all(|b| {
-                            distance_sq(a.pose.position(), b.pose.position())
-                                > SAME_ROBOT_MM * SAME_ROBOT_MM
-                        })
-                    });
-                    if distinct {
-                        self.frames_since_full += 1;
-                        return Ok(TrackStep {
-                            robots: self.update(detections, capture_ns),
-                            full_frame: false,
-                        });
-                    }
+            let mut detections = std::mem::take(&mut self.roi_detections);
+            let found = detector.detect_near_into(
+                image,
+                self.tracks
+                    .iter()
+                    .map(|t| Self::target(t, detector, capture_ns)),
+                &mut detections,
+            );
+            let step = match found {
+                Ok(true) if Self::distinct(&detections) => {
+                    self.frames_since_full += 1;
+                    Some(TrackStep {
+                        robots: self.assign(&detections, capture_ns),
+                        full_frame: false,
+                    })
                 }
+                Ok(_) => None,
+                Err(e) => {
+                    self.roi_detections = detections;
+                    return Err(e);
+                }
+            };
+            self.roi_detections = detections;
+            if let Some(step) = step {
+                return Ok(step);
             }
         }
         let frame = detector.detect(image)?;
@@ -239,29 +260,35 @@ impl Tracker {
         })
     }
 
-    fn predictions(&self, detector: &Detector, now: Nanos) -> Option<Vec<PadPrediction>> {
-        let camera = detector.camera();
-        self.tracks
-            .iter()
-            .map(|t| {
-                let (centre, theta) = t.predict(now);
-                let p = t.last.pose;
-                // Rotate the last circle offsets by the predicted turn.
-                let turn = wrap_angle(theta - p.theta_rad);
-                let (s, c) = turn.sin_cos();
-                let offset = |b: BedPoint| {
-                    let (dx, dy) = (b.x_mm - p.x_mm, b.y_mm - p.y_mm);
-                    BedPoint::new(centre.x_mm + c * dx - s * dy, centre.y_mm + s * dx + c * dy)
-                };
-                Some(PadPrediction {
-                    yellow: camera.bed_to_raw(offset(t.last.yellow_mm)).ok()?,
-                    blue: camera.bed_to_raw(offset(t.last.blue_mm)).ok()?,
-                    yellow_radius_px: t.last.pad.yellow.radius_px,
-                    blue_radius_px: t.last.pad.blue.radius_px,
-                    levels: Some(t.last.levels),
-                })
+    /// No two ROI detections are the same robot.
+    fn distinct(detections: &[RobotDetection]) -> bool {
+        detections.iter().enumerate().all(|(i, a)| {
+            detections[i + 1..].iter().all(|b| {
+                distance_sq(a.pose.position(), b.pose.position()) > SAME_ROBOT_MM * SAME_ROBOT_MM
             })
-            .collect()
+        })
+    }
+
+    /// Where a track's circles are expected in raw pixels (`None` if not
+    /// mappable), with its last levels.
+    fn target<'t>(t: &'t Track, detector: &Detector, now: Nanos) -> Option<NearTarget<'t>> {
+        let camera = detector.camera();
+        let (centre, theta) = t.predict(now);
+        let p = t.last.pose;
+        // Rotate the last circle offsets by the predicted turn.
+        let turn = wrap_angle(theta - p.theta_rad);
+        let (s, c) = turn.sin_cos();
+        let offset = |b: BedPoint| {
+            let (dx, dy) = (b.x_mm - p.x_mm, b.y_mm - p.y_mm);
+            BedPoint::new(centre.x_mm + c * dx - s * dy, centre.y_mm + s * dx + c * dy)
+        };
+        Some(NearTarget {
+            yellow: camera.bed_to_raw(offset(t.last.yellow_mm)).ok()?,
+            blue: camera.bed_to_raw(offset(t.last.blue_mm)).ok()?,
+            yellow_radius_px: t.last.pad.yellow.radius_px,
+            blue_radius_px: t.last.pad.blue.radius_px,
+            levels: Some(&t.last.levels),
+        })
     }
 
     fn expire(&mut self, now: Nanos) {
@@ -277,6 +304,23 @@ impl Tracker {
         detections: Vec<RobotDetection>,
         capture_ns: Nanos,
     ) -> Vec<TrackedRobot> {
+        self.assign(&detections, capture_ns)
+    }
+
+    /// [`Self::update`] on borrowed detections, with the reused buffers.
+    fn assign(&mut self, detections: &[RobotDetection], capture_ns: Nanos) -> Vec<TrackedRobot> {
+        let mut scratch = std::mem::take(&mut self.scratch);
+        let robots = self.assign_with(detections, capture_ns, &mut scratch);
+        self.scratch = scratch;
+        robots
+    }
+
+    fn assign_with(
+        &mut self,
+        detections: &[RobotDetection],
+        capture_ns: Nanos,
+        scratch: &mut Scratch,
+    ) -> Vec<TrackedRobot> {
         if let Some(last) = self.last_ns {
             if capture_ns < last {
                 // Time went backwards (a new sequence): start afresh.
@@ -288,45 +332,54 @@ impl Tracker {
         for t in &mut self.tracks {
             t.fresh = false;
         }
-        let mut taken = vec![false; detections.len()];
-        let mut seen: Vec<usize> = Vec::new();
+        let Scratch {
+            taken,
+            seen,
+            gates,
+            nearest,
+        } = scratch;
+        taken.clear();
+        taken.resize(detections.len(), false);
+        seen.clear();
         if !self.tracks.is_empty() && !detections.is_empty() {
-            let gates: Vec<(BedPoint, f64)> = self
-                .tracks
-                .iter()
-                .map(|t| {
-                    let gate =
-                        self.config.gate_mm + self.config.max_speed_mm_per_s * t.dt_s(capture_ns);
-                    (t.predict(capture_ns).0, gate)
-                })
-                .collect();
+            gates.clear();
+            gates.extend(self.tracks.iter().map(|t| {
+                let gate =
+                    self.config.gate_mm + self.config.max_speed_mm_per_s * t.dt_s(capture_ns);
+                (t.predict(capture_ns).0, gate)
+            }));
             // Shortcut: when every track's nearest detection lies in its
             // gate and no two tracks share one, giving each track its
             // nearest is an assignment of every track at each track's own
             // minimum cost, hence optimal: no Kuhn–Munkres needed.
-            let nearest: Option<Vec<usize>> = gates
-                .iter()
-                .map(|&(p, gate)| {
-                    let (di, d2) = detections
-                        .iter()
-                        .enumerate()
-                        .map(|(di, det)| (di, distance_sq(p, det.pose.position())))
-                        .min_by(|a, b| a.1.total_cmp(&b.1))?;
-                    (d2 <= gate * gate).then_some(di)
-                })
-                .collect();
-            if let Some(nearest) = nearest.filter(|n| {
-                n.iter()
+            nearest.clear();
+            let all_near = gates.iter().all(|&(p, gate)| {
+                let best = detections
+                    .iter()
                     .enumerate()
-                    .all(|(i, a)| n[i + 1..].iter().all(|b| a != b))
-            }) {
-                for (ti, di) in nearest.into_iter().enumerate() {
+                    .map(|(di, det)| (di, distance_sq(p, det.pose.position())))
+                    .min_by(|a, b| a.1.total_cmp(&b.1));
+                match best {
+                    Some((di, d2)) if d2 <= gate * gate => {
+                        nearest.push(di);
+                        true
+                    }
+                    _ => false,
+                }
+            });
+            let distinct = all_near
+                && nearest
+                    .iter()
+                    .enumerate()
+                    .all(|(i, a)| nearest[i + 1..].iter().all(|b| a != b));
+            if distinct {
+                for (ti, &di) in nearest.iter().enumerate() {
                     taken[di] = true;
-                    self.refresh(ti, detections[di], capture_ns);
+                    self.refresh(ti, &detections[di], capture_ns);
                     seen.push(ti);
                 }
             } else {
-                self.assign_globally(&gates, &detections, capture_ns, &mut taken, &mut seen);
+                self.assign_globally(gates, detections, capture_ns, taken, seen);
             }
         }
         for (di, detection) in detections.iter().enumerate() {
@@ -345,8 +398,8 @@ impl Tracker {
             }
         }
         let mut robots: Vec<TrackedRobot> = seen
-            .into_iter()
-            .map(|ti| {
+            .iter()
+            .map(|&ti| {
                 let t = &self.tracks[ti];
                 TrackedRobot {
                     id: t.id,
@@ -393,12 +446,12 @@ impl Tracker {
             }
             let (ti, di) = if transpose { (j, i) } else { (i, j) };
             taken[di] = true;
-            self.refresh(ti, detections[di], capture_ns);
+            self.refresh(ti, &detections[di], capture_ns);
             seen.push(ti);
         }
     }
 
-    fn refresh(&mut self, ti: usize, detection: RobotDetection, now: Nanos) {
+    fn refresh(&mut self, ti: usize, detection: &RobotDetection, now: Nanos) {
         let gain = self.config.velocity_gain;
         let t = &mut self.tracks[ti];
         let dt = t.dt_s(now);
@@ -412,7 +465,7 @@ impl Tracker {
             }
             t.omega += gain * (w - t.omega);
         }
-        t.last = detection;
+        t.last = *detection;
         t.last_seen_ns = now;
         t.fresh = true;
     }
