@@ -30,7 +30,9 @@ use padtrack_vision::{Detector, DetectorConfig, Tracker, TrackerConfig};
 const FRAME_RATE_HZ: f64 = 500.0;
 const ROBOTS: usize = 4;
 const WARM_UP_FRAMES: u64 = 250;
-const MEASURED_FRAMES: u64 = 2500;
+/// 15 s at 500 frames/s: p99 then rests on 75 frames, not 25, so one
+/// stall of the (virtual) machine does not decide it alone.
+const MEASURED_FRAMES: u64 = 7500;
 const PRE_RENDERED_FRAMES: usize = 50;
 /// Busy-wait only this close to a frame's due time.
 const SPIN_WINDOW: Duration = Duration::from_micros(150);

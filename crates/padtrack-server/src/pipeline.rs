@@ -547,6 +547,13 @@ fn tracking_loop(
             }
         }
         let done = Instant::now();
+        if config.realtime_priority.is_some() && sent > 0 {
+            // Under SCHED_FIFO a controller of equal priority on this CPU
+            // would otherwise wait for the housekeeping below (health, the
+            // sink hand-off, freeing evicted frames): let it take its
+            // datagram first (bench: p50 −25 µs, p99 −0.1 ms).
+            std::thread::yield_now();
+        }
         let health = {
             let mut s = lock(shared);
             s.health.frames_processed += 1;
