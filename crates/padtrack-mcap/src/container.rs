@@ -211,8 +211,9 @@ impl Default for Scanner {
     }
 }
 
-fn read_u64(bytes: &[u8], at: usize) -> Option<u64> {
-    let b: [u8; 8] = bytes.get(at..at + 8)?.try_into().ok()?;
+/// The little-endian u64 at `at`, if the bytes hold one there.
+pub(crate) fn read_u64(bytes: &[u8], at: usize) -> Option<u64> {
+    let b: [u8; 8] = bytes.get(at..at.checked_add(8)?)?.try_into().ok()?;
     Some(u64::from_le_bytes(b))
 }
 

@@ -17,6 +17,8 @@
 
 use xxhash_rust::xxh32::xxh32;
 
+use crate::container::read_u64;
+
 /// The LZ4 frame magic number, little endian on disk.
 const FRAME_MAGIC: u32 = 0x184D_2204;
 /// Skippable frames carry magic numbers 0x184D2A50..=0x184D2A5F.
@@ -203,12 +205,6 @@ fn decode_frame(
 fn read_u32(bytes: &[u8], at: usize) -> Option<u32> {
     Some(u32::from_le_bytes(
         bytes.get(at..at.checked_add(4)?)?.try_into().ok()?,
-    ))
-}
-
-fn read_u64(bytes: &[u8], at: usize) -> Option<u64> {
-    Some(u64::from_le_bytes(
-        bytes.get(at..at.checked_add(8)?)?.try_into().ok()?,
     ))
 }
 

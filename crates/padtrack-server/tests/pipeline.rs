@@ -52,6 +52,18 @@ fn tracking(camera: padtrack_geometry::Camera) -> Tracking {
     }
 }
 
+/// Runs a finite source through tracking and one sink to its end.
+fn run_with_sink(
+    source: Box<dyn FrameSource>,
+    camera: padtrack_geometry::Camera,
+    sink: Box<dyn FrameSink>,
+    config: PipelineConfig,
+) -> padtrack_server::pipeline::PipelineReport {
+    Pipeline::start(source, tracking(camera), vec![sink], config)
+        .unwrap()
+        .run_to_end()
+}
+
 /// A source of `frames` frames that fails `failures` times in the middle.
 struct FlakySource {
     inner: SimSource,
@@ -182,14 +194,7 @@ fn a_slow_sink_drops_its_oldest_items_and_never_stalls_tracking() {
         sink_queue: 2,
         ..PipelineConfig::default()
     };
-    let pipeline = Pipeline::start(
-        Box::new(source),
-        tracking(camera),
-        vec![Box::new(sink)],
-        config,
-    )
-    .unwrap();
-    let report = pipeline.run_to_end();
+    let report = run_with_sink(Box::new(source), camera, Box::new(sink), config);
     assert_eq!(report.health.frames_processed, 60);
     let dropped: u64 = report.health.sink_dropped.iter().map(|(_, n)| n).sum();
     assert!(dropped > 0, "the slow sink must have dropped frames");
@@ -260,14 +265,7 @@ fn latency_settings_pin_capture_and_keep_sinks_off_its_cpu() {
     let sink = AffinitySink {
         cpus: Arc::clone(&sink_cpus),
     };
-    let pipeline = Pipeline::start(
-        Box::new(source),
-        tracking(camera),
-        vec![Box::new(sink)],
-        config,
-    )
-    .unwrap();
-    let report = pipeline.run_to_end();
+    let report = run_with_sink(Box::new(source), camera, Box::new(sink), config);
     assert_eq!(report.health.frames_processed, 20);
     assert_eq!(*capture_cpus.lock().unwrap(), vec![latency_cpu]);
     let sink_cpus = sink_cpus.lock().unwrap().clone();

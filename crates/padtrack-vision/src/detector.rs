@@ -114,39 +114,16 @@ pub struct FrameDetections {
     pub truncated: bool,
 }
 
-/// Where the tracker expects a pad's circles (raw pixels).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PadPrediction {
-    pub yellow: PixelPoint,
-    pub blue: PixelPoint,
-    pub yellow_radius_px: f64,
-    pub blue_radius_px: f64,
-    /// Levels of the yellow and blue circle from an earlier frame, reused
-    /// while the circle is near where they were measured.
-    pub levels: Option<[Levels; 2]>,
-}
-
-/// A [`PadPrediction`] that borrows its levels (the tracker's, without
-/// copying them per frame).
+/// Where the tracker expects a pad's circles (raw pixels), with the levels
+/// of its yellow and blue circle from an earlier frame (borrowed: no copy
+/// per frame), reused while a circle is near where they were measured.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct NearTarget<'a> {
+pub struct PadPrediction<'a> {
     pub yellow: PixelPoint,
     pub blue: PixelPoint,
     pub yellow_radius_px: f64,
     pub blue_radius_px: f64,
     pub levels: Option<&'a [Levels; 2]>,
-}
-
-impl PadPrediction {
-    fn target(&self) -> NearTarget<'_> {
-        NearTarget {
-            yellow: self.yellow,
-            blue: self.blue,
-            yellow_radius_px: self.yellow_radius_px,
-            blue_radius_px: self.blue_radius_px,
-            levels: self.levels.as_ref(),
-        }
-    }
 }
 
 /// The pad detector of one camera: its undistortion map, colours and limits.
@@ -412,30 +389,14 @@ impl Detector {
         Ok(out)
     }
 
-    /// Measures each predicted pad near its prediction; `None` where a
-    /// circle was not found there or the two do not form a pad.
-    pub fn detect_near(
+    /// Measures the predicted pads in order into `out` (cleared first; a
+    /// reused buffer, so no allocation per frame) and stops at the first
+    /// that is not found (or is `None`: not predictable), returning whether
+    /// all were found.
+    pub fn detect_near<'t>(
         &self,
         image: &ImageBgr8,
-        predictions: &[PadPrediction],
-    ) -> Result<Vec<Option<RobotDetection>>> {
-        self.check_image(image)?;
-        let finder = self.finder(image);
-        let mut disc = Disc::new();
-        Ok(predictions
-            .iter()
-            .map(|p| self.measure_near(&finder, &mut disc, &p.target()))
-            .collect())
-    }
-
-    /// The tracker's form of [`Self::detect_near`]: measures the targets in
-    /// order into `out` (cleared first; a reused buffer, so no allocation
-    /// per frame) and stops at the first that is not found (or a target
-    /// that is `None`: not predictable), returning whether all were found.
-    pub(crate) fn detect_near_into<'t>(
-        &self,
-        image: &ImageBgr8,
-        targets: impl Iterator<Item = Option<NearTarget<'t>>>,
+        targets: impl Iterator<Item = Option<PadPrediction<'t>>>,
         out: &mut Vec<RobotDetection>,
     ) -> Result<bool> {
         self.check_image(image)?;
@@ -456,7 +417,7 @@ impl Detector {
         &self,
         finder: &CircleFinder<'_>,
         disc: &mut Disc,
-        p: &NearTarget<'_>,
+        p: &PadPrediction<'_>,
     ) -> Option<RobotDetection> {
         let (yellow_levels, blue_levels) = match p.levels {
             Some([y, b]) => (Some(y), Some(b)),

@@ -22,7 +22,7 @@ use padtrack_geometry::{RobotSpec, wrap_angle};
 use padtrack_types::{BedPoint, Nanos, RobotId, RobotPose};
 use pathfinding::prelude::{Matrix, kuhn_munkres};
 
-use crate::detector::{Detector, NearTarget, RobotDetection};
+use crate::detector::{Detector, PadPrediction, RobotDetection};
 use crate::error::{Error, Result};
 
 /// Default time a lost robot keeps its id, ns (2 s).
@@ -226,7 +226,7 @@ impl Tracker {
         let all_fresh = !self.tracks.is_empty() && self.tracks.iter().all(|t| t.fresh);
         if all_fresh && !periodic {
             let mut detections = std::mem::take(&mut self.roi_detections);
-            let found = detector.detect_near_into(
+            let found = detector.detect_near(
                 image,
                 self.tracks
                     .iter()
@@ -237,7 +237,7 @@ impl Tracker {
                 Ok(true) if Self::distinct(&detections) => {
                     self.frames_since_full += 1;
                     Some(TrackStep {
-                        robots: self.assign(&detections, capture_ns),
+                        robots: self.update(&detections, capture_ns),
                         full_frame: false,
                     })
                 }
@@ -255,7 +255,7 @@ impl Tracker {
         let frame = detector.detect(image)?;
         self.frames_since_full = 0;
         Ok(TrackStep {
-            robots: self.update(frame.robots, capture_ns),
+            robots: self.update(&frame.robots, capture_ns),
             full_frame: true,
         })
     }
@@ -271,7 +271,7 @@ impl Tracker {
 
     /// Where a track's circles are expected in raw pixels (`None` if not
     /// mappable), with its last levels.
-    fn target<'t>(t: &'t Track, detector: &Detector, now: Nanos) -> Option<NearTarget<'t>> {
+    fn target<'t>(t: &'t Track, detector: &Detector, now: Nanos) -> Option<PadPrediction<'t>> {
         let camera = detector.camera();
         let (centre, theta) = t.predict(now);
         let p = t.last.pose;
@@ -282,7 +282,7 @@ impl Tracker {
             let (dx, dy) = (b.x_mm - p.x_mm, b.y_mm - p.y_mm);
             BedPoint::new(centre.x_mm + c * dx - s * dy, centre.y_mm + s * dx + c * dy)
         };
-        Some(NearTarget {
+        Some(PadPrediction {
             yellow: camera.bed_to_raw(offset(t.last.yellow_mm)).ok()?,
             blue: camera.bed_to_raw(offset(t.last.blue_mm)).ok()?,
             yellow_radius_px: t.last.pad.yellow.radius_px,
@@ -301,14 +301,9 @@ impl Tracker {
     /// the robots seen, by id. Detection-only callers can use this directly.
     pub fn update(
         &mut self,
-        detections: Vec<RobotDetection>,
+        detections: &[RobotDetection],
         capture_ns: Nanos,
     ) -> Vec<TrackedRobot> {
-        self.assign(&detections, capture_ns)
-    }
-
-    /// [`Self::update`] on borrowed detections, with the reused buffers.
-    fn assign(&mut self, detections: &[RobotDetection], capture_ns: Nanos) -> Vec<TrackedRobot> {
         let mut scratch = std::mem::take(&mut self.scratch);
         let robots = self.assign_with(detections, capture_ns, &mut scratch);
         self.scratch = scratch;
