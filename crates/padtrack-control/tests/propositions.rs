@@ -30,11 +30,13 @@ fn run(k1: f64, k2: f64, k3: f64, r0: f64, phi0: f64, duration: f64, samples: us
         .expect("well-posed run")
 }
 
-/// Time for φ to settle for κ = K4/K2, generous: the linear rate at the
-/// limit, plus the passage near the ghost of the tangency.
-fn settle_time(k2: f64, kappa: f64) -> f64 {
+/// Time for φ to settle at `phi_end` for κ = K4/K2, generous: the linear
+/// rate at the limit, K2·|1 + 2κ cos 2φ∞| (the derivative of
+/// φ̇ = −K2 φ − K4 sin 2φ there), plus the passage near the ghost of the
+/// tangency.
+fn settle_time(k2: f64, kappa: f64, phi_end: f64) -> f64 {
     let c = stable_zone_constants();
-    let rate = k2 * (1.0 + 2.0 * kappa).abs().max(0.1);
+    let rate = k2 * (1.0 + 2.0 * kappa * (2.0 * phi_end).cos()).abs().max(0.1);
     let bottleneck = if kappa > c.c2 && kappa < c.c1 {
         PI / (k2 * (c.c1 - kappa).sqrt())
     } else {
@@ -56,7 +58,7 @@ proptest! {
         let k3 = k1 + 2.0 * kappa * k2;
         prop_assert!(stable_zone::is_stable(k1, k2, k3));
         // r decays at K1 cos²φ ≥ K1/2 once |φ| < π/4: ln(1e3)/(K1/2) more.
-        let duration = settle_time(k2, kappa) + 14.0 / k1;
+        let duration = settle_time(k2, kappa, 0.0) + 14.0 / k1;
         for phi0 in [PI, -PI, 2.5, -1.6, 0.5, phi_extra] {
             let end = *run(k1, k2, k3, 1.0, phi0, duration, 2).last().unwrap();
             prop_assert!(end.phi.abs() < PHI_CONVERGED_RAD, "φ0 {phi0}: φ(T) = {}", end.phi);
@@ -79,7 +81,8 @@ proptest! {
         prop_assert!(!stable_zone::is_stable(k1, k2, k3));
         let expected = phi_limit(k2, (k3 - k1) / 2.0, phi0).unwrap();
         prop_assert!(expected.abs() > 0.05);
-        let end = *run(k1, k2, k3, 1.0, phi0, settle_time(k2, kappa), 2).last().unwrap();
+        let duration = settle_time(k2, kappa, expected);
+        let end = *run(k1, k2, k3, 1.0, phi0, duration, 2).last().unwrap();
         prop_assert!((end.phi - expected).abs() < 1e-4, "φ(T) {} vs {expected}", end.phi);
     }
 
@@ -98,7 +101,7 @@ proptest! {
         for unstable in stable_zone::nonzero_equilibria(kappa).into_iter().take(1) {
             prop_assume!(kappa < c.c1 || (phi0.abs() - unstable).abs() > 0.05);
         }
-        let settle = settle_time(k2, kappa) + 20.0 / k2;
+        let settle = settle_time(k2, kappa, phi_end) + 20.0 / k2;
         let duration = 2.0 * settle;
         let trajectory = run(k1, k2, k3, 1.0, phi0, duration, 201);
         for pair in trajectory.samples.windows(2) {
