@@ -39,7 +39,7 @@ use padtrack_geometry::Camera;
 use padtrack_types::{BedPoint, ImageBgr8, PadColour, PixelPoint};
 
 use crate::colour::Classifier;
-use crate::lanes::{Band, BandParams, BandSums, CoreSums, RUN_BATCH, Run};
+use crate::lanes::{Band, BandParams, BandSums, CoreSums, QuadWriter, Quads};
 use crate::map::BedMap;
 use wide::bytemuck::cast;
 use wide::{f32x4, i32x4, u8x16};
@@ -204,70 +204,53 @@ struct Pass {
     sigma_mm: f64,
 }
 
-/// One row of a pass's disc: the band's outer span [u0, u1) and the core
-/// span [core0, core1) inside it (empty, at u1, where the row misses the
-/// core), raw px.
-#[derive(Debug, Clone, Copy, Default)]
-struct RowSpan {
-    u0: i32,
-    core0: i32,
-    core1: i32,
-    u1: i32,
-}
-
-/// Rows of a disc kept on the stack (radius up to ≈ 20 px); larger discs
-/// (fine cameras) go to the heap.
-const DISC_STACK_ROWS: usize = 48;
-
-/// The pixel rows of one pass around (uc, vc) with radius r_c, raw px: the
-/// band out to r_c + [`BAND_OUTER_PX`] and the core r < r_c −
-/// [`BAND_INNER_PX`]. Computed once per pass, four rows at a time, for
-/// both the plane fit and the centroid. Also holds the runs buffer of the
-/// pixel loops, so that one `Disc` serves every pass and circle of a frame
-/// (its buffers are zeroed once, not per pass).
-pub(crate) struct Disc {
+/// The pixels of one pass around (uc, vc) with radius r_c, raw px, as runs
+/// of consecutive pixels per row: the band out to r_c + [`BAND_OUTER_PX`]
+/// and the core r < r_c − [`BAND_INNER_PX`] (the band without the core).
+/// Computed once per pass, four rows at a time, for both the plane fit and
+/// the centroid, with the core's pixel-count moments and bed footprint,
+/// which depend on the geometry only. One `Disc` serves every pass and
+/// circle of a frame (its buffers are kept).
+#[derive(Debug, Clone, Default)]
+pub struct Disc {
     uc: f64,
     vc: f64,
     r_c: f64,
     r_in: f64,
-    /// Row of `rows()[0]`; row k is v0 + k.
-    v0: i32,
-    len: usize,
-    stack: [RowSpan; DISC_STACK_ROWS],
-    heap: Vec<RowSpan>,
-    runs: [Run; RUN_BATCH],
+    /// The band: left and right of the core, whole rows above and below.
+    band: Quads,
+    /// The core.
+    core: Quads,
+    /// Over the core pixels, (du, dv) from the centre: Σ 1, Σ du, Σ dv,
+    /// Σ du², Σ dv².
+    core_moments: [f64; 5],
+    /// Over the core pixels' bed footprints: Σ A, Σ A·x, Σ A·y.
+    core_footprint: [f64; 3],
 }
 
 impl Disc {
     /// An empty disc, to be [`Self::set`] (reused by the passes of every
     /// refinement it is handed to).
-    pub(crate) fn new() -> Self {
-        Self {
-            uc: 0.0,
-            vc: 0.0,
-            r_c: 0.0,
-            r_in: 0.0,
-            v0: 0,
-            len: 0,
-            stack: [RowSpan::default(); DISC_STACK_ROWS],
-            heap: Vec::new(),
-            runs: [Run::default(); RUN_BATCH],
-        }
+    pub fn new() -> Self {
+        Self::default()
     }
 
     /// The disc around (uc, vc), which [`CircleFinder::check_reach`] has
-    /// kept inside the image.
-    fn set(&mut self, uc: f64, vc: f64, r_c: f64) {
+    /// kept inside the image of `width` columns.
+    fn set(&mut self, uc: f64, vc: f64, r_c: f64, width: usize, map: &BedMap) {
         let r_out = r_c + BAND_OUTER_PX;
         let r_in = (r_c - BAND_INNER_PX).max(0.0);
         let v0 = ceil_i32(vc - r_out);
-        let len = usize::try_from(floor_i32(vc + r_out) - v0 + 1).unwrap_or(0);
+        let rows = floor_i32(vc + r_out) - v0 + 1;
         (self.uc, self.vc, self.r_c, self.r_in) = (uc, vc, r_c, r_in);
-        (self.v0, self.len) = (v0, len);
-        self.heap.clear();
-        if len > DISC_STACK_ROWS {
-            self.heap.resize(len, RowSpan::default());
-        }
+        // At most ⌈n/4⌉ ≤ n/4 + 1 quads per run of n pixels, three runs per
+        // row within its 2·r_out + 1 pixels.
+        let per_row = (0.25 * (2.0 * r_out + 1.0)) as usize + 4;
+        let capacity = usize::try_from(rows).unwrap_or(0) * per_row;
+        let mut band = self.band.writer(capacity);
+        let mut core = self.core.writer(capacity);
+        let (mut n, mut su, mut sv, mut suu, mut svv) = (0f64, 0f64, 0f64, 0f64, 0f64);
+        let mut footprint = [0f64; 3];
         // Bounds relative to iu = ⌊uc⌋ and lifted by `lift` whole pixels,
         // so that every value truncated below is positive (truncation is
         // then ⌊·⌋): one conversion per bound and lane, no libm. In f32: a
@@ -288,13 +271,8 @@ impl Disc {
             let t = x.fast_trunc_int();
             t - cast::<f32x4, i32x4>(f32x4::from_i32x4(t).simd_lt(x))
         };
-        let rows = if self.heap.is_empty() {
-            &mut self.stack[..len]
-        } else {
-            &mut self.heap[..]
-        };
-        for (block, out) in rows.chunks_mut(4).enumerate() {
-            let dv = f32x4::splat(dv0 + 4.0 * block as f32) + lane;
+        for block in (0..rows).step_by(4) {
+            let dv = f32x4::splat(dv0 + block as f32) + lane;
             let dv2 = dv * dv;
             let h_out = (r_out2 - dv2).fast_max(f32x4::ZERO).sqrt();
             let h_in = (r_in2 - dv2).fast_max(f32x4::ZERO).sqrt();
@@ -307,36 +285,45 @@ impl Disc {
             // A core thinner than a pixel may round to core1 < core0.
             let thickness = core1 - core0;
             let core1 = core0 + (thickness & thickness.simd_gt(i32x4::ZERO));
-            let spans = f32x4::transpose([u0, core0, core1, u1].map(cast::<i32x4, f32x4>));
-            for (row, span) in out.iter_mut().zip(spans) {
-                let [u0, core0, core1, u1] = cast::<f32x4, [i32; 4]>(span);
-                *row = RowSpan {
-                    u0,
-                    core0,
-                    core1,
-                    u1,
+            let [u0, core0, core1, u1] = [u0, core0, core1, u1].map(|x| x.to_array());
+            for j in 0..(rows - block).min(4) as usize {
+                let v = v0 + block + j as i32;
+                let dv = f64::from(v) - vc;
+                let row = v as usize * width;
+                let run = |quads: &mut QuadWriter<'_>, a: i32, b: i32| {
+                    let du = (f64::from(a) - uc) as f32;
+                    quads.push_run(row + a as usize, (b - a) as usize, du, dv as f32);
                 };
+                if core0[j] > u0[j] {
+                    run(&mut band, u0[j], core0[j]);
+                }
+                if u1[j] > core1[j] {
+                    run(&mut band, core1[j], u1[j]);
+                }
+                if core1[j] > core0[j] {
+                    run(&mut core, core0[j], core1[j]);
+                    // Σ du and Σ du² of du = du0 + k, k = 0 … m − 1, in
+                    // closed form.
+                    let m = f64::from(core1[j] - core0[j]);
+                    let du0 = f64::from(core0[j]) - uc;
+                    let sum_k = 0.5 * m * (m - 1.0);
+                    let sum_k2 = (m - 1.0) * m * (2.0 * m - 1.0) / 6.0;
+                    n += m;
+                    su += m * du0 + sum_k;
+                    sv += m * dv;
+                    suu += m * du0 * du0 + 2.0 * du0 * sum_k + sum_k2;
+                    svv += m * dv * dv;
+                    let (a, ax, ay) = map.span(v as usize, core0[j] as usize, core1[j] as usize);
+                    footprint[0] += a;
+                    footprint[1] += ax;
+                    footprint[2] += ay;
+                }
             }
         }
-    }
-
-    #[cfg(test)]
-    fn rows(&self) -> &[RowSpan] {
-        if self.heap.is_empty() {
-            &self.stack[..self.len]
-        } else {
-            &self.heap
-        }
-    }
-
-    /// The rows and the runs buffer, borrowed apart.
-    fn rows_and_runs(&mut self) -> (&[RowSpan], &mut [Run; RUN_BATCH]) {
-        let rows = if self.heap.is_empty() {
-            &self.stack[..self.len]
-        } else {
-            &self.heap[..]
-        };
-        (rows, &mut self.runs)
+        band.finish();
+        core.finish();
+        self.core_moments = [n, su, sv, suu, svv];
+        self.core_footprint = footprint;
     }
 }
 
@@ -576,7 +563,7 @@ impl<'a> CircleFinder<'a> {
         let mut last = None;
         for _ in 0..MAX_PASSES {
             self.check_reach(u, v, r)?;
-            disc.set(u, v, r);
+            disc.set(u, v, r, self.width as usize, self.map);
             let levels = match prior {
                 Some(l) if l.usable_at(u, v) => {
                     let mut l = *l;
@@ -675,45 +662,11 @@ impl<'a> CircleFinder<'a> {
         &self,
         dir: &[f32; 3],
         s_ref: f32,
-        disc: &mut Disc,
+        disc: &Disc,
     ) -> Option<CoreFit> {
-        let (uc, vc) = (disc.uc, disc.vc);
-        let width = self.width as usize;
-        let (mut n, mut su, mut sv, mut suu, mut svv) = (0f64, 0f64, 0f64, 0f64, 0f64);
+        let [n, su, sv, suu, svv] = disc.core_moments;
         let mut sums = CoreSums::new(dir, s_ref);
-        let v0 = disc.v0;
-        let (rows, runs) = disc.rows_and_runs();
-        let mut runs_len = 0;
-        for (v, row) in (v0..).zip(rows) {
-            let (u0, u1) = (row.core0, row.core1);
-            if u1 <= u0 {
-                continue;
-            }
-            let dv = f64::from(v) - vc;
-            let k0 = v as usize * width + u0 as usize;
-            let du0 = f64::from(u0) - uc;
-            let m = f64::from(u1 - u0);
-            if runs_len == RUN_BATCH {
-                sums.add_runs::<NOISE>(self.data, &runs[..]);
-                runs_len = 0;
-            }
-            runs[runs_len] = Run {
-                k0,
-                k1: k0 + (u1 - u0) as usize,
-                start: du0 as f32,
-                row: dv as f32,
-            };
-            runs_len += 1;
-            // Σ du and Σ du² of du = du0 + k, k = 0 … m − 1, in closed form.
-            let sum_k = 0.5 * m * (m - 1.0);
-            let sum_k2 = (m - 1.0) * m * (2.0 * m - 1.0) / 6.0;
-            n += m;
-            su += m * du0 + sum_k;
-            sv += m * dv;
-            suu += m * du0 * du0 + 2.0 * du0 * sum_k + sum_k2;
-            svv += m * dv * dv;
-        }
-        sums.add_runs::<NOISE>(self.data, &runs[..runs_len]);
+        sums.add::<NOISE>(self.data, &disc.core);
         // Sums of s′ = s − s_ref (the regression below is shift-invariant
         // but for the level).
         let [ss, ssu, ssv, sss] = sums.totals();
@@ -758,7 +711,7 @@ impl<'a> CircleFinder<'a> {
 
     /// Measures the local levels around (uc, vc) (inside the image: see
     /// [`Self::check_reach`]).
-    fn levels(&self, colour: PadColour, disc: &mut Disc) -> Result<Levels, Reject> {
+    fn levels(&self, colour: PadColour, disc: &Disc) -> Result<Levels, Reject> {
         let (uc, vc, r_c, r_in) = (disc.uc, disc.vc, disc.r_c, disc.r_in);
         // Local colours inside and outside (per-channel medians: robust to
         // the neighbouring circle or clutter touching the ring).
@@ -821,12 +774,7 @@ impl<'a> CircleFinder<'a> {
     /// when `refit_noise`, the noise (else the noise measured with the
     /// reused levels stays: it only scales the reported uncertainty and
     /// the contrast-to-noise check, never the centre).
-    fn fit_plane(
-        &self,
-        levels: &mut Levels,
-        disc: &mut Disc,
-        refit_noise: bool,
-    ) -> Result<(), Reject> {
+    fn fit_plane(&self, levels: &mut Levels, disc: &Disc, refit_noise: bool) -> Result<(), Reject> {
         // The illumination gradient across the circle (vignetting, lamps)
         // from the fully covered core, so that edge pixels are compared with
         // the levels *at their place*: without it the centre is pulled
@@ -870,7 +818,7 @@ impl<'a> CircleFinder<'a> {
     }
 
     /// One soft-mask centroid pass over the disc with the given levels.
-    fn pass(&self, colour: PadColour, disc: &mut Disc, levels: &Levels) -> Result<Pass, Reject> {
+    fn pass(&self, colour: PadColour, disc: &Disc, levels: &Levels) -> Result<Pass, Reject> {
         let (uc, vc) = (disc.uc, disc.vc);
         let Levels {
             dir,
@@ -898,50 +846,17 @@ impl<'a> CircleFinder<'a> {
             yr,
         });
 
-        let (mut w_sum, mut mx, mut my) = (0f64, 0f64, 0f64);
         let mut acc = BandSums::default();
-        let footprints = self.map.footprints();
-        let mut runs_len = 0;
-        let width = self.width as usize;
-        let v0 = disc.v0;
-        let (rows, runs) = disc.rows_and_runs();
-        for (v, span) in (v0..).zip(rows) {
-            let vu = v as usize;
-            let row = vu * width;
-            // Illumination correction 1 − γ·(p − c), linear along the row.
-            let corr_v = 1.0 - gradient[1] * (f64::from(v) - vc) as f32;
-            let corr_at = |u: i32| corr_v - gradient[0] * (f64::from(u) - uc) as f32;
-            let mut run = |a: i32, b: i32| {
-                if b > a {
-                    if runs_len == RUN_BATCH {
-                        band.add_runs(self.data, &footprints, &runs[..], -gradient[0], &mut acc);
-                        runs_len = 0;
-                    }
-                    runs[runs_len] = Run {
-                        k0: row + a as usize,
-                        k1: row + b as usize,
-                        start: corr_at(a),
-                        row: 0.0,
-                    };
-                    runs_len += 1;
-                }
-            };
-            run(span.u0, span.core0);
-            run(span.core1, span.u1);
-            if span.core1 > span.core0 {
-                let (a, ax, ay) = self.map.span(vu, span.core0 as usize, span.core1 as usize);
-                w_sum += a;
-                mx += ax - xc * a;
-                my += ay - yc * a;
-            }
-        }
-        band.add_runs(
+        band.add(
             self.data,
-            &footprints,
-            &runs[..runs_len],
-            -gradient[0],
+            &self.map.footprints(),
+            &disc.band,
+            gradient,
             &mut acc,
         );
+        // The core counts fully: its footprint sums, about the reference.
+        let [a, ax, ay] = disc.core_footprint;
+        let (mut w_sum, mut mx, mut my) = (a, ax - xc * a, ay - yc * a);
         let [band_w, band_mx, band_my, q] = acc.totals();
         w_sum += band_w;
         mx += band_mx;
@@ -1089,7 +1004,8 @@ mod network_tests {
     }
 
     #[test]
-    fn disc_rows_are_the_band_and_core_pixels() {
+    fn disc_quads_are_the_band_and_core_pixels() {
+        use std::collections::HashMap;
         let mut state = 99u32;
         let mut next = || {
             state = state.wrapping_mul(1_103_515_245).wrapping_add(12345);
@@ -1098,30 +1014,59 @@ mod network_tests {
         // Bounds are computed in f32: pixels this close to a boundary may
         // fall either way, px.
         const SLACK_PX: f64 = 1e-3;
+        const WIDTH: usize = 768;
+        let map = BedMap::new(&Camera::default()).expect("map");
         let mut disc = Disc::new();
         for _ in 0..400 {
             let (uc, vc, r_c) = (40.0 + 600.0 * next(), 40.0 + 400.0 * next(), 25.0 * next());
-            disc.set(uc, vc, r_c);
+            disc.set(uc, vc, r_c, WIDTH, &map);
             let r_out = r_c + BAND_OUTER_PX;
             let r_in = (r_c - BAND_INNER_PX).max(0.0);
-            let rows = disc.rows();
-            assert_eq!(disc.v0, (vc - r_out).ceil() as i32);
-            assert_eq!(disc.v0 + rows.len() as i32 - 1, (vc + r_out).floor() as i32);
-            for (v, row) in (disc.v0..).zip(rows) {
-                assert!(row.u0 <= row.core0 && row.core0 <= row.core1 && row.core1 <= row.u1);
+            assert_eq!(disc.band.as_slice().len() % 2, 0);
+            assert_eq!(disc.core.as_slice().len() % 2, 0);
+            let band: HashMap<usize, (f32, f32)> = disc
+                .band
+                .pixels()
+                .into_iter()
+                .map(|(k, du, dv)| (k, (du, dv)))
+                .collect();
+            let core: HashMap<usize, (f32, f32)> = disc
+                .core
+                .pixels()
+                .into_iter()
+                .map(|(k, du, dv)| (k, (du, dv)))
+                .collect();
+            // No pixel twice, none in both.
+            assert_eq!(band.len(), disc.band.pixels().len());
+            assert_eq!(core.len(), disc.core.pixels().len());
+            let (mut n, mut area) = (0.0, 0.0);
+            let v_range = (vc - r_out - 2.0) as i32..(vc + r_out + 3.0) as i32;
+            for v in v_range {
                 let dv = f64::from(v) - vc;
-                for u in row.u0 - 3..row.u1 + 3 {
-                    let du = (f64::from(u) - uc).abs();
+                for u in (uc - r_out - 2.0) as i32..(uc + r_out + 3.0) as i32 {
+                    let du = f64::from(u) - uc;
                     let r = (du * du + dv * dv).sqrt();
-                    let (band, core) = (u >= row.u0 && u < row.u1, u >= row.core0 && u < row.core1);
-                    if (r - r_out).abs() > SLACK_PX {
-                        assert_eq!(band, r <= r_out, "band {uc} {vc} {r_c} u {u} v {v}");
+                    let k = v as usize * WIDTH + u as usize;
+                    let (in_band, in_core) = (band.get(&k), core.get(&k));
+                    let case = format!("{uc} {vc} {r_c} u {u} v {v}");
+                    if (r - r_out).abs() > SLACK_PX && (r - r_in).abs() > SLACK_PX {
+                        assert_eq!(in_core.is_some(), r < r_in, "core {case}");
+                        assert_eq!(in_band.is_some(), r <= r_out && r >= r_in, "band {case}");
                     }
-                    if (r - r_in).abs() > SLACK_PX {
-                        assert_eq!(core, r < r_in, "core {uc} {vc} {r_c} u {u} v {v}");
+                    assert!(!(in_band.is_some() && in_core.is_some()), "both {case}");
+                    if let Some(&(qu, qv)) = in_band.or(in_core) {
+                        assert!((f64::from(qu) - du).abs() < 1e-4, "du {case}");
+                        assert!((f64::from(qv) - dv).abs() < 1e-4, "dv {case}");
+                    }
+                    if in_core.is_some() {
+                        n += 1.0;
+                        area += map.pixel_area(u as usize, v as usize);
                     }
                 }
             }
+            // The core's moments and footprint are those of its pixels.
+            assert_eq!(disc.core_moments[0], n);
+            assert!((disc.core_footprint[0] - area).abs() < 1e-6 * area.max(1.0));
         }
     }
 

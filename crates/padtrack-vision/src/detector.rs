@@ -126,6 +126,14 @@ pub struct PadPrediction<'a> {
     pub levels: Option<&'a [Levels; 2]>,
 }
 
+/// The buffers of the sub-pixel measurement (each pass's pixel runs), kept
+/// by a caller that measures frame after frame ([`Detector::detect_near`])
+/// so that none is allocated per frame.
+#[derive(Debug, Clone, Default)]
+pub struct MeasureScratch {
+    disc: Disc,
+}
+
 /// The pad detector of one camera: its undistortion map, colours and limits.
 #[derive(Debug, Clone)]
 pub struct Detector {
@@ -329,6 +337,7 @@ impl Detector {
         let finder = self.finder(image);
         let mut out = FrameDetections::default();
         let mut rejected: Vec<[i32; 4]> = Vec::new();
+        let mut disc = Disc::new();
         let offset = self.stride / 2;
         let width = image.width as usize;
         let grid_u: Vec<usize> = (offset..width).step_by(self.stride).collect();
@@ -371,7 +380,14 @@ impl Detector {
                     let Ok(coarse) = finder.coarse(colour, ui, vi) else {
                         continue;
                     };
-                    match finder.refine(colour, coarse.u, coarse.v, coarse.radius_px, None) {
+                    match finder.refine_in(
+                        &mut disc,
+                        colour,
+                        coarse.u,
+                        coarse.v,
+                        coarse.radius_px,
+                        None,
+                    ) {
                         Ok(circle) => {
                             let duplicate = out.circles.iter().any(|c| {
                                 c.raw.distance(&circle.raw) < c.radius_px.min(circle.radius_px)
@@ -392,19 +408,21 @@ impl Detector {
     /// Measures the predicted pads in order into `out` (cleared first; a
     /// reused buffer, so no allocation per frame) and stops at the first
     /// that is not found (or is `None`: not predictable), returning whether
-    /// all were found.
+    /// all were found. `scratch` holds the measurement's buffers from frame
+    /// to frame.
     pub fn detect_near<'t>(
         &self,
         image: &ImageBgr8,
         targets: impl Iterator<Item = Option<PadPrediction<'t>>>,
         out: &mut Vec<RobotDetection>,
+        scratch: &mut MeasureScratch,
     ) -> Result<bool> {
         self.check_image(image)?;
         out.clear();
         let finder = self.finder(image);
-        let mut disc = Disc::new();
+        let disc = &mut scratch.disc;
         for target in targets {
-            match target.and_then(|t| self.measure_near(&finder, &mut disc, &t)) {
+            match target.and_then(|t| self.measure_near(&finder, disc, &t)) {
                 Some(detection) => out.push(detection),
                 None => return Ok(false),
             }

@@ -1,17 +1,20 @@
 //! The per-pixel loops of the soft mask, four pixels at a time (`wide`:
-//! SSE2 on any x86-64, NEON on aarch64, plain arrays elsewhere).
+//! SSE2 on any x86-64, NEON on aarch64, plain arrays elsewhere), or eight
+//! with AVX2 and FMA where the CPU has them ([`avx2`]).
 //!
-//! Both loops walk runs of consecutive pixels of one row, given by their
-//! row-major indices `k0..k1` into the BGR bytes and the map's per-pixel
-//! arrays; a pass collects all its runs first and sums them in one call, so
-//! the splatted constants stay in registers. Four pixels are 12 bytes, read
-//! as two overlapping u64 and split into B, G, R lanes with shifts and
-//! masks. Whole chunks of four need no lane mask; the partial last chunk of
-//! a run is masked to zero past the run end; at the very end of the buffers
-//! the loads fall back to per-pixel reads.
+//! A pass's pixels come as [`Quads`]: up to four consecutive pixels of one
+//! row each, with the offsets of the first from the centre, so that the
+//! loops have no per-run set-up (the band's runs are only 3–5 pixels long:
+//! per-run bookkeeping cost as much as the pixels). Four pixels are 12
+//! bytes, read as two overlapping u64 and split into B, G, R lanes with
+//! shifts and masks; lanes past a quad's length are masked to zero; at the
+//! very end of the buffers the loads fall back to per-pixel reads.
 
 use wide::bytemuck::cast;
 use wide::{f32x4, i32x4, u32x4, u64x2};
+
+#[cfg(target_arch = "x86_64")]
+mod avx2;
 
 /// Lane offsets 0, 1, 2, 3.
 const LANE: [f32; 4] = [0.0, 1.0, 2.0, 3.0];
@@ -84,121 +87,200 @@ fn f32x4_at(values: &[f32]) -> f32x4 {
     f32x4::new(a)
 }
 
-/// A run of consecutive pixels of one row, `k0..k1` (row-major indices),
-/// with the run's starting value of a linear per-pixel quantity and a
-/// per-run constant.
-#[derive(Debug, Clone, Copy, Default)]
-pub(crate) struct Run {
-    pub k0: usize,
-    pub k1: usize,
-    /// Band: illumination correction at k0. Core: du at k0.
-    pub start: f32,
-    /// Core: dv of the row.
-    pub row: f32,
+/// The pixels of a pass in groups of up to four consecutive pixels of one
+/// row (a run of n pixels is ⌈n/4⌉ quads). Each quad is (length, du, dv,
+/// k): its pixel count 1–4 as a float, the first pixel's offset from the
+/// centre in raw px, and the first pixel's row-major index k as the bits of
+/// the fourth float, so that one 16-byte store writes a quad and two quads
+/// load as one eight-lane register. Kept at an even count (a zero-length
+/// quad pads) for the eight-lane loops; the buffer is kept between passes.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Quads {
+    quads: Vec<[f32; 4]>,
+    len: usize,
+    /// The largest first-pixel index of a quad.
+    max_start: usize,
 }
 
-/// Most runs buffered before they are summed.
-pub(crate) const RUN_BATCH: usize = 64;
-
-/// Pixels left in a run, as a float (saturated: only compared with 0…3).
+/// A quad's first pixel index.
 #[inline(always)]
-fn remaining(k: usize, k1: usize) -> f32 {
-    (k1 - k).min(4) as i32 as f32
+fn quad_start(q: &[f32; 4]) -> usize {
+    q[3].to_bits() as usize
+}
+
+impl Quads {
+    /// The largest first-pixel index of a quad (0 if there is none).
+    pub(crate) fn max_start(&self) -> usize {
+        self.max_start
+    }
+
+    /// The quads.
+    pub(crate) fn as_slice(&self) -> &[[f32; 4]] {
+        &self.quads[..self.len]
+    }
+
+    /// Replaces the quads by those of a [`QuadWriter`] of at most
+    /// `capacity` quads (the buffer grows to hold them; one that kept them
+    /// from an earlier pass does not).
+    pub(crate) fn writer(&mut self, capacity: usize) -> QuadWriter<'_> {
+        // The pad quad needs one more.
+        let capacity = capacity + 1;
+        if self.quads.len() < capacity {
+            self.quads.resize(capacity, [0.0; 4]);
+        }
+        self.len = 0;
+        QuadWriter {
+            buf: &mut self.quads,
+            n: 0,
+            max_start: 0,
+            len: &mut self.len,
+            max_start_out: &mut self.max_start,
+        }
+    }
+
+    /// Every pixel, as (row-major index, du, dv).
+    #[cfg(test)]
+    pub(crate) fn pixels(&self) -> Vec<(usize, f32, f32)> {
+        let mut out = Vec::new();
+        for q in self.as_slice() {
+            for j in 0..q[0] as usize {
+                out.push((quad_start(q) + j, q[1] + j as f32, q[2]));
+            }
+        }
+        out
+    }
+}
+
+/// Writes a [`Quads`] run by run, its count kept in a register, into a
+/// buffer sized beforehand; [`Self::finish`] sets the quads.
+#[derive(Debug)]
+pub(crate) struct QuadWriter<'a> {
+    buf: &'a mut [[f32; 4]],
+    n: usize,
+    max_start: u32,
+    len: &'a mut usize,
+    max_start_out: &'a mut usize,
+}
+
+impl QuadWriter<'_> {
+    /// Adds the `len` pixels from index `k0` (an image pixel, so below
+    /// 2³²), the first (du, dv) from the centre. A run beyond the capacity
+    /// the writer was made for is left out: the caller's capacity bounds
+    /// its runs.
+    #[inline(always)]
+    pub(crate) fn push_run(&mut self, k0: usize, len: usize, du: f32, dv: f32) {
+        // i32 and u32: one instruction per conversion.
+        let (k0, len) = (k0 as u32, len as i32);
+        let mut start = 0i32;
+        while start < len {
+            if let Some(slot) = self.buf.get_mut(self.n) {
+                *slot = [
+                    (len - start).min(4) as f32,
+                    du + start as f32,
+                    dv,
+                    f32::from_bits(k0.wrapping_add(start as u32)),
+                ];
+                self.n += 1;
+                self.max_start = self.max_start.max(k0.wrapping_add(start as u32));
+            }
+            start += 4;
+        }
+    }
+
+    /// Pads to an even count and sets the quads.
+    pub(crate) fn finish(mut self) {
+        if self.n % 2 == 1 {
+            let last = self.buf[..self.n].last().map_or(0, |q| q[3].to_bits());
+            if let Some(slot) = self.buf.get_mut(self.n) {
+                *slot = [0.0, 0.0, 0.0, f32::from_bits(last)];
+                self.n += 1;
+            }
+        }
+        *self.len = self.n;
+        *self.max_start_out = self.max_start as usize;
+    }
+}
+
+/// One quad's pixels: B, G, R, and the lanes within its length.
+#[inline(always)]
+fn quad_bgr(data: &[u8], k: usize, len: f32) -> (f32x4, f32x4, f32x4, f32x4) {
+    let valid = f32x4::new(LANE).simd_lt(f32x4::splat(len));
+    let (b, g, r) = match data.get(3 * k..3 * k + 12) {
+        Some(bytes) => bgr4(bytes),
+        // At the very end of the image: per-pixel loads.
+        None => load_bgr(data, k),
+    };
+    (b, g, r, valid)
 }
 
 /// Four consecutive values from `k` (zero beyond the slice).
 #[inline(always)]
 fn load_f32(values: &[f32], k: usize) -> f32x4 {
     match values.get(k..k + 4) {
-        Some(&[a, b, c, d]) => f32x4::new([a, b, c, d]),
-        _ => f32x4::new(std::array::from_fn(|j| {
+        Some(v) => f32x4_at(v),
+        None => f32x4::new(std::array::from_fn(|j| {
             values.get(k + j).copied().unwrap_or(0.0)
         })),
     }
 }
 
-/// Σ s′, Σ s′·du, Σ s′·dv, Σ s′² over runs of the core, where
-/// s′ = dir·BGR − `s_ref` (a level near the runs', which keeps Σ s′²
-/// free of cancellation in f32), du = `run.start` + (k − k0) and
-/// dv = `run.row`.
+/// Σ s′, Σ s′·du, Σ s′·dv, Σ s′² over the core's quads, where
+/// s′ = dir·BGR − `s_ref` (a level near the core's, which keeps Σ s′²
+/// free of cancellation in f32) and du, dv the pixel's offsets from the
+/// centre.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct CoreSums {
-    /// The measuring direction and s_ref, splatted.
-    dir: [f32x4; 3],
-    s_ref: f32x4,
-    s: f32x4,
-    su: f32x4,
-    sv: f32x4,
-    ss: f32x4,
+    dir: [f32; 3],
+    s_ref: f32,
+    pub(crate) s: f32x4,
+    pub(crate) su: f32x4,
+    pub(crate) sv: f32x4,
+    pub(crate) ss: f32x4,
 }
 
 impl CoreSums {
     pub(crate) fn new(dir: &[f32; 3], s_ref: f32) -> Self {
         Self {
-            dir: dir.map(f32x4::splat),
-            s_ref: f32x4::splat(s_ref),
+            dir: *dir,
+            s_ref,
             s: f32x4::ZERO,
             su: f32x4::ZERO,
             sv: f32x4::ZERO,
             ss: f32x4::ZERO,
         }
     }
-}
 
-impl CoreSums {
     /// (Σ s′, Σ s′·du, Σ s′·dv, Σ s′²).
     pub(crate) fn totals(&self) -> [f64; 4] {
         [self.s, self.su, self.sv, self.ss].map(|v| f64::from(v.reduce_add()))
     }
 
-    /// Adds runs of the core; `start` is du at k0, `row` the row's dv.
-    /// Σ s′² (the fit's noise) only when `SQUARES`.
-    pub(crate) fn add_runs<const SQUARES: bool>(&mut self, data: &[u8], runs: &[Run]) {
-        let [d0, d1, d2] = self.dir;
-        let s_ref = self.s_ref;
+    /// Adds the quads. Σ s′² (the fit's noise) only when `SQUARES`. Eight
+    /// pixels at a time where the CPU has AVX2 and FMA.
+    pub(crate) fn add<const SQUARES: bool>(&mut self, data: &[u8], quads: &Quads) {
+        #[cfg(target_arch = "x86_64")]
+        if avx2::core_quads::<SQUARES>(self, data, quads) {
+            return;
+        }
+        self.add_portable::<SQUARES>(data, quads.as_slice());
+    }
+
+    /// [`Self::add`] on any CPU, four pixels at a time.
+    pub(crate) fn add_portable<const SQUARES: bool>(&mut self, data: &[u8], quads: &[[f32; 4]]) {
+        let [d0, d1, d2] = self.dir.map(f32x4::splat);
+        let s_ref = f32x4::splat(self.s_ref);
         let lane = f32x4::new(LANE);
-        let four = f32x4::splat(4.0);
         let (mut ts, mut tsu, mut tsv, mut tss) = (self.s, self.su, self.sv, self.ss);
-        for run in runs {
-            let mut du = lane + f32x4::splat(run.start);
-            // Σ s′ of the run: dv is constant along it, so Σ s′·dv is one
-            // product per run.
-            let mut rs = f32x4::ZERO;
-            let mut add = |s: f32x4, du: f32x4| {
-                rs += s;
-                tsu += s * du;
-                if SQUARES {
-                    tss += s * s;
-                }
-            };
-            let len = run.k1 - run.k0;
-            let (full, rest) = (len / 4, len % 4);
-            let chunks = full + usize::from(rest > 0);
-            if let Some(bytes) = data.get(3 * run.k0..3 * (run.k0 + 4 * chunks)) {
-                let (whole, tail) = bytes.split_at(12 * full);
-                for p in whole.chunks_exact(12) {
-                    let (b, g, r) = bgr4(p);
-                    add(d0 * b + d1 * g + d2 * r - s_ref, du);
-                    du += four;
-                }
-                if rest > 0 {
-                    let valid = lane.simd_lt(f32x4::splat(rest as f32));
-                    let (b, g, r) = bgr4(tail);
-                    add((d0 * b + d1 * g + d2 * r - s_ref) & valid, du);
-                }
-            } else {
-                // At the very end of the image: per-pixel loads.
-                let mut k = run.k0;
-                while k < run.k1 {
-                    let (b, g, r) = load_bgr(data, k);
-                    let valid = lane.simd_lt(f32x4::splat(remaining(k, run.k1)));
-                    add((d0 * b + d1 * g + d2 * r - s_ref) & valid, du);
-                    du += four;
-                    k += 4;
-                }
+        for q in quads {
+            let [len, du, dv, _] = *q;
+            let (b, g, r, valid) = quad_bgr(data, quad_start(q), len);
+            let s = (d0 * b + d1 * g + d2 * r - s_ref) & valid;
+            ts += s;
+            tsu += s * (lane + f32x4::splat(du));
+            tsv += s * f32x4::splat(dv);
+            if SQUARES {
+                tss += s * s;
             }
-            ts += rs;
-            tsv += rs * f32x4::splat(run.row);
         }
         (self.s, self.su, self.sv, self.ss) = (ts, tsu, tsv, tss);
     }
@@ -223,6 +305,7 @@ pub(crate) struct BandParams {
 /// [`BandParams`] splatted to lanes, built once per pass.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Band {
+    params: BandParams,
     weight_dir: [f32x4; 3],
     weight_offset: f32x4,
     hue: [f32x4; 3],
@@ -234,6 +317,7 @@ pub(crate) struct Band {
 impl Band {
     pub(crate) fn new(p: &BandParams) -> Self {
         Self {
+            params: *p,
             weight_dir: p.weight_dir.map(f32x4::splat),
             weight_offset: f32x4::splat(p.weight_offset),
             hue: p.hue.map(f32x4::splat),
@@ -248,12 +332,12 @@ impl Band {
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct BandSums {
     /// Σ w·A.
-    w: f32x4,
+    pub(crate) w: f32x4,
     /// Σ w·A·(x − x_ref), Σ w·A·(y − y_ref).
-    mx: f32x4,
-    my: f32x4,
+    pub(crate) mx: f32x4,
+    pub(crate) my: f32x4,
     /// Σ A²·|p − p_ref|² over unsaturated pixels (the uncertainty).
-    q: f32x4,
+    pub(crate) q: f32x4,
 }
 
 impl Default for BandSums {
@@ -283,14 +367,36 @@ pub(crate) struct Footprints<'a> {
 }
 
 impl Band {
-    /// Adds runs of band pixels; a run's `start` is the illumination
-    /// correction at its first pixel, changing by `corr_step` per pixel.
-    pub(crate) fn add_runs(
+    /// The constants the band was built from.
+    pub(crate) fn params(&self) -> &BandParams {
+        &self.params
+    }
+
+    /// Adds the band's quads, with the illumination correction
+    /// 1 − γ·(du, dv) of the relative gradient γ (per raw px). Eight pixels
+    /// at a time where the CPU has AVX2 and FMA.
+    pub(crate) fn add(
         &self,
         data: &[u8],
         map: &Footprints<'_>,
-        runs: &[Run],
-        corr_step: f32,
+        quads: &Quads,
+        gradient: [f32; 2],
+        acc: &mut BandSums,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if avx2::band_quads(self, data, map, quads, gradient, acc) {
+            return;
+        }
+        self.add_portable(data, map, quads.as_slice(), gradient, acc);
+    }
+
+    /// [`Self::add`] on any CPU, four pixels at a time.
+    pub(crate) fn add_portable(
+        &self,
+        data: &[u8],
+        map: &Footprints<'_>,
+        quads: &[[f32; 4]],
+        gradient: [f32; 2],
         acc: &mut BandSums,
     ) {
         let splat = f32x4::splat;
@@ -299,21 +405,20 @@ impl Band {
         let (offset, limit) = (self.weight_offset, self.opposite_limit);
         let (xr, yr) = (self.xr, self.yr);
         let (zero, one) = (f32x4::ZERO, f32x4::ONE);
-        let lane = f32x4::new(LANE);
-        let corr_lane = lane * splat(corr_step);
-        let corr_step4 = splat(4.0 * corr_step);
-        let four = splat(4.0);
+        let [gu, gv] = gradient;
+        let corr_lane = f32x4::new(LANE) * splat(-gu);
         let (mut tw, mut tmx, mut tmy, mut tq) = (acc.w, acc.mx, acc.my, acc.q);
-        // Branch-free: edge weights are unpredictable, mispredictions
-        // would cost more than the arithmetic.
-        let mut pixels = |b: f32x4,
-                          g: f32x4,
-                          r: f32x4,
-                          area: f32x4,
-                          x: f32x4,
-                          y: f32x4,
-                          corr: f32x4,
-                          valid: f32x4| {
+        for q in quads {
+            let ([len, du, dv, _], k) = (*q, quad_start(q));
+            let (b, g, r, valid) = quad_bgr(data, k, len);
+            let (area, x, y) = (
+                load_f32(map.area, k),
+                load_f32(map.x, k),
+                load_f32(map.y, k),
+            );
+            let corr = splat((1.0 - gv * dv) - gu * du) + corr_lane;
+            // Branch-free: edge weights are unpredictable, mispredictions
+            // would cost more than the arithmetic.
             let w = ((w0 * b + w1 * g + w2 * r) * corr - offset)
                 .fast_max(zero)
                 .fast_min(one);
@@ -328,52 +433,6 @@ impl Band {
             tmy += wa * dy;
             let soft = w.simd_gt(zero) & w.simd_lt(one);
             tq += (area * area * (dx * dx + dy * dy)) & soft;
-        };
-        // Pixels every footprint array and the image hold (one bound per
-        // run instead of four slice checks).
-        let n = data.len() / 3;
-        let n = n.min(map.area.len()).min(map.x.len()).min(map.y.len());
-        let (data, area, xs, ys) = (&data[..3 * n], &map.area[..n], &map.x[..n], &map.y[..n]);
-        for run in runs {
-            let mut corr = splat(run.start) + corr_lane;
-            let (k0, len) = (run.k0, run.k1 - run.k0);
-            let k4 = k0 + 4 * len.div_ceil(4);
-            if k4 > n {
-                // At the very end of the image: per-pixel loads.
-                let mut k = k0;
-                while k < run.k1 {
-                    let (b, g, r) = load_bgr(data, k);
-                    let valid = lane.simd_lt(splat(remaining(k, run.k1)));
-                    pixels(
-                        b,
-                        g,
-                        r,
-                        load_f32(area, k),
-                        load_f32(xs, k),
-                        load_f32(ys, k),
-                        corr,
-                        valid,
-                    );
-                    corr += corr_step4;
-                    k += 4;
-                }
-                continue;
-            }
-            // One loop over the run's chunks; lanes past the run end (only
-            // in its last chunk) are masked off.
-            let mut left = splat(len as i32 as f32);
-            for (((p, a), x), y) in data[3 * k0..3 * k4]
-                .chunks_exact(12)
-                .zip(area[k0..k4].chunks_exact(4))
-                .zip(xs[k0..k4].chunks_exact(4))
-                .zip(ys[k0..k4].chunks_exact(4))
-            {
-                let (b, g, r) = bgr4(p);
-                let valid = lane.simd_lt(left);
-                pixels(b, g, r, f32x4_at(a), f32x4_at(x), f32x4_at(y), corr, valid);
-                corr += corr_step4;
-                left -= four;
-            }
         }
         (acc.w, acc.mx, acc.my, acc.q) = (tw, tmx, tmy, tq);
     }
@@ -383,95 +442,173 @@ impl Band {
 mod tests {
     use super::*;
 
-    #[test]
-    fn runs_match_per_pixel_sums() {
-        // A 7-pixel row with a ramp of colours, one run of 6 from pixel 1.
-        let data: Vec<u8> = (0..21u8).map(|i| 10 + 11 * i).collect();
-        let dir = [0.2f32, -0.5, 0.8];
-        let mut core = CoreSums::new(&dir, 50.0);
-        let run = Run {
-            k0: 1,
-            k1: 7,
-            start: -2.5,
-            row: 1.5,
-        };
-        core.add_runs::<true>(&data, &[run]);
-        let [s, su, sv, ss] = core.totals();
-        let (mut es, mut esu, mut ess) = (0f64, 0f64, 0f64);
-        for k in 1..7 {
-            let p = &data[3 * k..3 * k + 3];
-            let v = f64::from(dir[0]) * f64::from(p[0])
-                + f64::from(dir[1]) * f64::from(p[1])
-                + f64::from(dir[2]) * f64::from(p[2])
-                - 50.0;
-            es += v;
-            esu += v * (k as f64 - 1.0 - 2.5);
-            ess += v * v;
+    /// Quads of runs given as (k0, len, du, dv).
+    fn quads(runs: &[(usize, usize, f32, f32)]) -> Quads {
+        let mut q = Quads::default();
+        let mut w = q.writer(runs.iter().map(|r| r.1.div_ceil(4)).sum());
+        for &(k0, len, du, dv) in runs {
+            w.push_run(k0, len, du, dv);
         }
-        assert!((s - es).abs() < 1e-3 && (sv - 1.5 * es).abs() < 1e-3);
-        assert!((su - esu).abs() < 1e-3 && (ss - ess).abs() < 1e-2);
-        // Without the squares: the same linear sums.
-        let mut linear = CoreSums::new(&dir, 50.0);
-        linear.add_runs::<false>(&data, &[run]);
-        let [ls, lsu, lsv, _] = linear.totals();
-        assert!(ls == s && lsu == su && lsv == sv);
+        w.finish();
+        q
+    }
 
-        let area = [1.0f32, 2.0, 1.5, 1.0, 0.5, 2.0, 1.0];
-        let x = [0.0f32, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
-        let y = [1.0f32; 7];
+    /// Per-pixel f64 references of both loops over `runs`.
+    fn reference(
+        data: &[u8],
+        map: &Footprints<'_>,
+        runs: &[(usize, usize, f32, f32)],
+        dir: [f32; 3],
+        s_ref: f32,
+        band: &BandParams,
+        gradient: [f32; 2],
+    ) -> ([f64; 4], [f64; 4]) {
+        let (mut core, mut acc) = ([0f64; 4], [0f64; 4]);
+        let f = f64::from;
+        for &(k0, len, du0, dv) in runs {
+            for j in 0..len {
+                let k = k0 + j;
+                let p = &data[3 * k..3 * k + 3];
+                let px = |c: usize| f64::from(p[c]);
+                let dot = |w: [f32; 3]| f(w[0]) * px(0) + f(w[1]) * px(1) + f(w[2]) * px(2);
+                let du = f(du0) + j as f64;
+                let s = dot(dir) - f(s_ref);
+                core[0] += s;
+                core[1] += s * du;
+                core[2] += s * f(dv);
+                core[3] += s * s;
+                let corr = 1.0 - f(gradient[0]) * du - f(gradient[1]) * f(dv);
+                let mut w = (dot(band.weight_dir) * corr - f(band.weight_offset)).clamp(0.0, 1.0);
+                if dot(band.hue) < f(band.opposite_limit) {
+                    w = 0.0;
+                }
+                let a = f(map.area[k]);
+                let (dx, dy) = (f(map.x[k]) - f(band.xr), f(map.y[k]) - f(band.yr));
+                acc[0] += w * a;
+                acc[1] += w * a * dx;
+                acc[2] += w * a * dy;
+                if w > 0.0 && w < 1.0 {
+                    acc[3] += a * a * (dx * dx + dy * dy);
+                }
+            }
+        }
+        (core, acc)
+    }
+
+    fn close(a: [f64; 4], b: [f64; 4], tolerance: f64) -> bool {
+        (0..4).all(|i| (a[i] - b[i]).abs() <= tolerance * (1.0 + b[i].abs()))
+    }
+
+    #[test]
+    fn quads_cover_runs_in_order() {
+        let q = quads(&[(10, 5, -2.5, 1.0), (40, 4, 3.0, 1.0), (80, 1, 0.0, 2.0)]);
+        // 2 + 1 + 1 quads, even already.
+        assert_eq!(q.as_slice().len(), 4);
+        let pixels = q.pixels();
+        let expected: Vec<usize> = (10..15).chain(40..44).chain([80]).collect();
+        assert_eq!(pixels.iter().map(|p| p.0).collect::<Vec<_>>(), expected);
+        assert_eq!(pixels[4], (14, 1.5, 1.0));
+        // An odd count is padded by an empty quad.
+        let q = quads(&[(3, 2, 0.0, 0.0)]);
+        assert_eq!(q.as_slice().len(), 2);
+        assert_eq!(q.pixels().len(), 2);
+        // A writer never writes past the capacity it was made for (one
+        // quad and the pad).
+        let mut q = Quads::default();
+        let mut w = q.writer(1);
+        w.push_run(0, 3, 0.0, 0.0);
+        w.push_run(10, 9, 0.0, 0.0);
+        w.finish();
+        assert_eq!(q.as_slice().len(), 2);
+        assert_eq!(
+            q.pixels()[..3].iter().map(|p| p.0).collect::<Vec<_>>(),
+            [0, 1, 2]
+        );
+    }
+
+    #[test]
+    fn loops_match_per_pixel_sums_on_every_cpu_path() {
+        // Random rows of a 64×8 image, runs of every length 1–19 anywhere,
+        // including the last pixels of the buffers (the per-pixel reads).
+        const WIDTH: usize = 64;
+        const HEIGHT: usize = 8;
+        let mut state = 7u32;
+        let mut next = || {
+            state = state.wrapping_mul(1_103_515_245).wrapping_add(12345);
+            state >> 8
+        };
+        let n = WIDTH * HEIGHT;
+        let data: Vec<u8> = (0..3 * n).map(|_| (next() % 256) as u8).collect();
+        let area: Vec<f32> = (0..n).map(|_| 8.0 + (next() % 100) as f32 * 0.03).collect();
+        let x: Vec<f32> = (0..n).map(|k| 1200.0 + 3.2 * (k % WIDTH) as f32).collect();
+        let y: Vec<f32> = (0..n).map(|k| 600.0 + 3.1 * (k / WIDTH) as f32).collect();
         let map = Footprints {
             area: &area,
             x: &x,
             y: &y,
         };
-        let band = Band::new(&BandParams {
-            weight_dir: [0.004, 0.0, 0.0],
-            weight_offset: 0.1,
-            hue: [0.0, 0.0, 1.0],
-            opposite_limit: 0.0,
-            xr: 2.0,
-            yr: 0.0,
-        });
-        let mut acc = BandSums::default();
-        let run = Run {
-            k0: 1,
-            k1: 7,
-            start: 1.0,
-            row: 0.0,
+        let dir = [0.3f32, -0.55, 0.78];
+        let s_ref = 40.0;
+        let params = BandParams {
+            weight_dir: [0.004, 0.003, 0.006],
+            weight_offset: 0.6,
+            hue: [-0.5, 0.2, 0.4],
+            opposite_limit: -20.0,
+            xr: 1290.0,
+            yr: 610.0,
         };
-        band.add_runs(&data, &map, &[run], 0.01, &mut acc);
-        // The per-pixel fallback at the end of the buffers agrees.
-        let mut tail = BandSums::default();
-        let short = Footprints {
-            area: &area[..6],
-            x: &x[..6],
-            y: &y[..6],
-        };
-        let run = Run {
-            k0: 2,
-            k1: 6,
-            ..run
-        };
-        band.add_runs(&data[..18], &short, &[run], 0.01, &mut tail);
-        let mut fast = BandSums::default();
-        band.add_runs(&data, &map, &[run], 0.01, &mut fast);
-        let (t, f) = (tail.totals(), fast.totals());
-        assert!((0..4).all(|i| (t[i] - f[i]).abs() < 1e-4), "{t:?} {f:?}");
-        let [w, mx, my, q] = acc.totals();
-        let (mut ew, mut emx, mut emy, mut eq) = (0f64, 0f64, 0f64, 0f64);
-        for k in 1..7 {
-            let corr = 1.0 + 0.01 * (k as f64 - 1.0);
-            let wk = (0.004 * f64::from(data[3 * k]) * corr - 0.1).clamp(0.0, 1.0);
-            let a = f64::from(area[k]);
-            let (dx, dy) = (f64::from(x[k]) - 2.0, 1.0);
-            ew += wk * a;
-            emx += wk * a * dx;
-            emy += wk * a * dy;
-            if wk > 0.0 && wk < 1.0 {
-                eq += a * a * (dx * dx + dy * dy);
+        let band = Band::new(&params);
+        let gradient = [0.002f32, -0.003];
+        for case in 0..200 {
+            let mut runs = Vec::new();
+            for row in 0..HEIGHT {
+                let len = 1 + (next() % 19) as usize;
+                // The last case ends exactly at the buffers' end.
+                let u0 = if case == 199 && row == HEIGHT - 1 {
+                    WIDTH - len
+                } else {
+                    (next() as usize) % (WIDTH - len)
+                };
+                let du = u0 as f32 - 31.7;
+                runs.push((row * WIDTH + u0, len, du, row as f32 - 3.4));
             }
+            let q = quads(&runs);
+            let (core_ref, band_ref) = reference(&data, &map, &runs, dir, s_ref, &params, gradient);
+
+            let mut fast = CoreSums::new(&dir, s_ref);
+            fast.add::<true>(&data, &q);
+            let mut portable = CoreSums::new(&dir, s_ref);
+            portable.add_portable::<true>(&data, q.as_slice());
+            assert!(
+                close(fast.totals(), core_ref, 1e-4),
+                "{case} {:?} {core_ref:?}",
+                fast.totals()
+            );
+            assert!(
+                close(portable.totals(), core_ref, 1e-4),
+                "{case} portable core"
+            );
+            let mut linear = CoreSums::new(&dir, s_ref);
+            linear.add::<false>(&data, &q);
+            let [s, su, sv, _] = linear.totals();
+            assert!(close(
+                [s, su, sv, 0.0],
+                [core_ref[0], core_ref[1], core_ref[2], 0.0],
+                1e-4
+            ));
+
+            let (mut fast, mut portable) = (BandSums::default(), BandSums::default());
+            band.add(&data, &map, &q, gradient, &mut fast);
+            band.add_portable(&data, &map, q.as_slice(), gradient, &mut portable);
+            assert!(
+                close(fast.totals(), band_ref, 1e-4),
+                "{case} {:?} {band_ref:?}",
+                fast.totals()
+            );
+            assert!(
+                close(portable.totals(), band_ref, 1e-4),
+                "{case} portable band"
+            );
         }
-        assert!((w - ew).abs() < 1e-4 && (mx - emx).abs() < 1e-4);
-        assert!((my - emy).abs() < 1e-4 && (q - eq).abs() < 1e-3);
     }
 }

@@ -27,7 +27,9 @@ mod testimage;
 pub use calibrate::{ColourFit, ColourMargin, fit_colours};
 pub use circle::{Circle, Levels, Reject};
 pub use colour::{Classifier, ColourClass, ColourModel};
-pub use detector::{Detector, DetectorConfig, FrameDetections, PadPrediction, RobotDetection};
+pub use detector::{
+    Detector, DetectorConfig, FrameDetections, MeasureScratch, PadPrediction, RobotDetection,
+};
 pub use error::{Error, Result};
 pub use map::BedMap;
 pub use tracker::{TrackStep, TrackedRobot, Tracker, TrackerConfig};

@@ -22,7 +22,7 @@ use padtrack_geometry::{RobotSpec, wrap_angle};
 use padtrack_types::{BedPoint, Nanos, RobotId, RobotPose};
 use pathfinding::prelude::{Matrix, kuhn_munkres};
 
-use crate::detector::{Detector, PadPrediction, RobotDetection};
+use crate::detector::{Detector, MeasureScratch, PadPrediction, RobotDetection};
 use crate::error::{Error, Result};
 
 /// Default time a lost robot keeps its id, ns (2 s).
@@ -152,6 +152,8 @@ pub struct Tracker {
     roi_detections: Vec<RobotDetection>,
     /// Assignment buffers (reused likewise).
     scratch: Scratch,
+    /// The sub-pixel measurement's buffers.
+    measure: MeasureScratch,
 }
 
 /// Buffers of one assignment, kept between frames.
@@ -201,6 +203,7 @@ impl Tracker {
             last_ns: None,
             roi_detections: Vec::new(),
             scratch: Scratch::default(),
+            measure: MeasureScratch::default(),
         })
     }
 
@@ -232,6 +235,7 @@ impl Tracker {
                     .iter()
                     .map(|t| Self::target(t, detector, capture_ns)),
                 &mut detections,
+                &mut self.measure,
             );
             let step = match found {
                 Ok(true) if Self::distinct(&detections) => {
