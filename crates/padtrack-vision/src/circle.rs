@@ -249,7 +249,9 @@ impl Disc {
         let capacity = usize::try_from(rows).unwrap_or(0) * per_row;
         let mut band = self.band.writer(capacity);
         let mut core = self.core.writer(capacity);
-        let (mut n, mut su, mut sv, mut suu, mut svv) = (0f64, 0f64, 0f64, 0f64, 0f64);
+        // The core's moments, four rows at a time (f32 is ample: they are
+        // sums of a few hundred small numbers).
+        let mut moments = [f32x4::ZERO; 5];
         let mut footprint = [0f64; 3];
         // Bounds relative to iu = ⌊uc⌋ and lifted by `lift` whole pixels,
         // so that every value truncated below is positive (truncation is
@@ -266,6 +268,7 @@ impl Disc {
             f32x4::splat((r_in * r_in) as f32),
         );
         let lane = f32x4::new([0.0, 1.0, 2.0, 3.0]);
+        let frac_u = f32x4::splat((uc - f64::from(iu)) as f32);
         let floor = |x: f32x4| x.fast_trunc_int();
         let ceil = |x: f32x4| {
             let t = x.fast_trunc_int();
@@ -285,6 +288,20 @@ impl Disc {
             // A core thinner than a pixel may round to core1 < core0.
             let thickness = core1 - core0;
             let core1 = core0 + (thickness & thickness.simd_gt(i32x4::ZERO));
+            // Σ 1, du, dv, du², dv² over the row's core pixels du = du0 + k,
+            // k = 0 … m − 1, in closed form (m = 0 off the core and past the
+            // last row).
+            let live = lane.simd_lt(f32x4::splat((rows - block) as f32));
+            let m = f32x4::from_i32x4(core1 - core0) & live;
+            let du0 = f32x4::from_i32x4(core0 - i32x4::splat(iu)) - frac_u;
+            let sum_k = f32x4::splat(0.5) * m * (m - f32x4::ONE);
+            let sum_k2 =
+                (m - f32x4::ONE) * m * (m + m - f32x4::ONE) * f32x4::splat(1.0 / 6.0);
+            moments[0] += m;
+            moments[1] += m * du0 + sum_k;
+            moments[2] += m * dv;
+            moments[3] += m * du0 * du0 + (du0 + du0) * sum_k + sum_k2;
+            moments[4] += m * dv2;
             let [u0, core0, core1, u1] = [u0, core0, core1, u1].map(|x| x.to_array());
             for j in 0..(rows - block).min(4) as usize {
                 let v = v0 + block + j as i32;
@@ -301,18 +318,9 @@ impl Disc {
                     run(&mut band, core1[j], u1[j]);
                 }
                 if core1[j] > core0[j] {
-                    run(&mut core, core0[j], core1[j]);
-                    // Σ du and Σ du² of du = du0 + k, k = 0 … m − 1, in
-                    // closed form.
-                    let m = f64::from(core1[j] - core0[j]);
-                    let du0 = f64::from(core0[j]) - uc;
-                    let sum_k = 0.5 * m * (m - 1.0);
-                    let sum_k2 = (m - 1.0) * m * (2.0 * m - 1.0) / 6.0;
-                    n += m;
-                    su += m * du0 + sum_k;
-                    sv += m * dv;
-                    suu += m * du0 * du0 + 2.0 * du0 * sum_k + sum_k2;
-                    svv += m * dv * dv;
+                    let du = (f64::from(core0[j]) - uc) as f32;
+                    let len = (core1[j] - core0[j]) as usize;
+                    core.push_whole_run(row + core0[j] as usize, len, du, dv as f32);
                     let (a, ax, ay) = map.span(v as usize, core0[j] as usize, core1[j] as usize);
                     footprint[0] += a;
                     footprint[1] += ax;
@@ -320,9 +328,10 @@ impl Disc {
                 }
             }
         }
-        band.finish();
-        core.finish();
-        self.core_moments = [n, su, sv, suu, svv];
+        let (band, core) = (band.finish(), core.finish());
+        self.band.set_written(band);
+        self.core.set_written(core);
+        self.core_moments = moments.map(|m| f64::from(m.reduce_add()));
         self.core_footprint = footprint;
     }
 }

@@ -98,7 +98,8 @@ fn f32x4_at(values: &[f32]) -> f32x4 {
 pub(crate) struct Quads {
     quads: Vec<[f32; 4]>,
     len: usize,
-    /// The largest first-pixel index of a quad.
+    /// The largest pixel index an eight-lane loop loads 16 bytes from (a
+    /// quad's start or the pixel after it).
     max_start: usize,
 }
 
@@ -109,7 +110,8 @@ fn quad_start(q: &[f32; 4]) -> usize {
 }
 
 impl Quads {
-    /// The largest first-pixel index of a quad (0 if there is none).
+    /// The largest pixel index an eight-lane loop loads from (0 if there
+    /// is no quad).
     pub(crate) fn max_start(&self) -> usize {
         self.max_start
     }
@@ -119,23 +121,26 @@ impl Quads {
         &self.quads[..self.len]
     }
 
-    /// Replaces the quads by those of a [`QuadWriter`] of at most
-    /// `capacity` quads (the buffer grows to hold them; one that kept them
-    /// from an earlier pass does not).
+    /// A [`QuadWriter`] of at most `capacity` quads into this buffer (it
+    /// grows to hold them; one kept from an earlier pass does not), whose
+    /// [`QuadWriter::finish`] goes to [`Self::set_written`].
     pub(crate) fn writer(&mut self, capacity: usize) -> QuadWriter<'_> {
         // The pad quad needs one more.
         let capacity = capacity + 1;
         if self.quads.len() < capacity {
             self.quads.resize(capacity, [0.0; 4]);
         }
-        self.len = 0;
         QuadWriter {
             buf: &mut self.quads,
             n: 0,
             max_start: 0,
-            len: &mut self.len,
-            max_start_out: &mut self.max_start,
         }
+    }
+
+    /// Takes the quads a writer wrote: (count, largest start).
+    pub(crate) fn set_written(&mut self, (len, max_start): (usize, usize)) {
+        self.len = len.min(self.quads.len());
+        self.max_start = max_start;
     }
 
     /// Every pixel, as (row-major index, du, dv).
@@ -151,15 +156,13 @@ impl Quads {
     }
 }
 
-/// Writes a [`Quads`] run by run, its count kept in a register, into a
-/// buffer sized beforehand; [`Self::finish`] sets the quads.
+/// Writes a [`Quads`] run by run into its buffer, sized beforehand, the
+/// count kept in a register.
 #[derive(Debug)]
 pub(crate) struct QuadWriter<'a> {
     buf: &'a mut [[f32; 4]],
     n: usize,
     max_start: u32,
-    len: &'a mut usize,
-    max_start_out: &'a mut usize,
 }
 
 impl QuadWriter<'_> {
@@ -181,14 +184,32 @@ impl QuadWriter<'_> {
                     f32::from_bits(k0.wrapping_add(start as u32)),
                 ];
                 self.n += 1;
-                self.max_start = self.max_start.max(k0.wrapping_add(start as u32));
+                // Eight-lane loops may load from the pixel after the quad.
+                self.max_start = self.max_start.max(k0.wrapping_add(start as u32 + 4));
             }
             start += 4;
         }
     }
 
-    /// Pads to an even count and sets the quads.
-    pub(crate) fn finish(mut self) {
+    /// Adds the `len` pixels from index `k0` (an image pixel) as one
+    /// record of any length, the first (du, dv) from the centre: the core's
+    /// long runs, summed eight pixels at a time by [`CoreSums::add`]. The
+    /// largest load start kept is that of the run's last eight-pixel
+    /// chunk's second half.
+    #[inline(always)]
+    pub(crate) fn push_whole_run(&mut self, k0: usize, len: usize, du: f32, dv: f32) {
+        let (k0, n) = (k0 as u32, len as u32);
+        if let Some(slot) = self.buf.get_mut(self.n) {
+            *slot = [n as f32, du, dv, f32::from_bits(k0)];
+            self.n += 1;
+            let last_half = k0.wrapping_add(n.div_ceil(8) * 8).wrapping_sub(4);
+            self.max_start = self.max_start.max(last_half);
+        }
+    }
+
+    /// Pads to an even count: (count, largest start) for
+    /// [`Quads::set_written`].
+    pub(crate) fn finish(mut self) -> (usize, usize) {
         if self.n % 2 == 1 {
             let last = self.buf[..self.n].last().map_or(0, |q| q[3].to_bits());
             if let Some(slot) = self.buf.get_mut(self.n) {
@@ -196,8 +217,7 @@ impl QuadWriter<'_> {
                 self.n += 1;
             }
         }
-        *self.len = self.n;
-        *self.max_start_out = self.max_start as usize;
+        (self.n, self.max_start as usize)
     }
 }
 
@@ -266,21 +286,32 @@ impl CoreSums {
     }
 
     /// [`Self::add`] on any CPU, four pixels at a time.
-    pub(crate) fn add_portable<const SQUARES: bool>(&mut self, data: &[u8], quads: &[[f32; 4]]) {
+    pub(crate) fn add_portable<const SQUARES: bool>(&mut self, data: &[u8], runs: &[[f32; 4]]) {
         let [d0, d1, d2] = self.dir.map(f32x4::splat);
         let s_ref = f32x4::splat(self.s_ref);
         let lane = f32x4::new(LANE);
+        let four = f32x4::splat(4.0);
         let (mut ts, mut tsu, mut tsv, mut tss) = (self.s, self.su, self.sv, self.ss);
-        for q in quads {
-            let [len, du, dv, _] = *q;
-            let (b, g, r, valid) = quad_bgr(data, quad_start(q), len);
-            let s = (d0 * b + d1 * g + d2 * r - s_ref) & valid;
-            ts += s;
-            tsu += s * (lane + f32x4::splat(du));
-            tsv += s * f32x4::splat(dv);
-            if SQUARES {
-                tss += s * s;
+        for run in runs {
+            let [len, du, dv, _] = *run;
+            let (mut k, mut left) = (quad_start(run), len);
+            let mut du = lane + f32x4::splat(du);
+            // Σ s′·dv is one product per run: dv is constant along it.
+            let mut rs = f32x4::ZERO;
+            while left > 0.0 {
+                let (b, g, r, valid) = quad_bgr(data, k, left);
+                let s = (d0 * b + d1 * g + d2 * r - s_ref) & valid;
+                rs += s;
+                tsu += s * du;
+                if SQUARES {
+                    tss += s * s;
+                }
+                du += four;
+                k += 4;
+                left -= 4.0;
             }
+            ts += rs;
+            tsv += rs * f32x4::splat(dv);
         }
         (self.s, self.su, self.sv, self.ss) = (ts, tsu, tsv, tss);
     }
@@ -449,7 +480,8 @@ mod tests {
         for &(k0, len, du, dv) in runs {
             w.push_run(k0, len, du, dv);
         }
-        w.finish();
+        let written = w.finish();
+        q.set_written(written);
         q
     }
 
@@ -518,7 +550,8 @@ mod tests {
         let mut w = q.writer(1);
         w.push_run(0, 3, 0.0, 0.0);
         w.push_run(10, 9, 0.0, 0.0);
-        w.finish();
+        let written = w.finish();
+        q.set_written(written);
         assert_eq!(q.as_slice().len(), 2);
         assert_eq!(
             q.pixels()[..3].iter().map(|p| p.0).collect::<Vec<_>>(),

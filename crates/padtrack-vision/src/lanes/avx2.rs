@@ -27,6 +27,8 @@ use wide::f32x4;
 
 use super::{Band, BandSums, CoreSums, Footprints, Quads, quad_start};
 
+/// Lane offsets 0 … 7.
+const LANE8: [f32; 8] = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0];
 /// Lane offsets within each quad of a pair.
 const PAIR_LANE: [f32; 8] = [0.0, 1.0, 2.0, 3.0, 0.0, 1.0, 2.0, 3.0];
 /// Permutes broadcasting a quad's length, du and dv to its four lanes.
@@ -171,10 +173,14 @@ fn band_kernel(
         band.add_portable(data, map, quads, gradient, acc);
         return;
     }
+    // Set if a load is out of bounds after all (never: the largest was
+    // checked above); then the portable loop redoes every quad, so that no
+    // pixel is skipped and the loop stays free of calls.
+    let mut missed = false;
     for pair in quads.chunks_exact(2) {
         let (ka, kb) = (quad_start(&pair[0]), quad_start(&pair[1]));
-        // Never missing (every start is at most `last`): the checks only
-        // stand in for the bounds the compiler cannot see.
+        // Never missing (every start is at most `last`): the checks stand in
+        // for the bounds the compiler cannot see.
         let (Some(pa), Some(pb), Some(aa), Some(ab), Some(xa), Some(xb), Some(ya), Some(yb)) = (
             data.get(3 * ka..3 * ka + QUAD_READ_BYTES),
             data.get(3 * kb..3 * kb + QUAD_READ_BYTES),
@@ -185,7 +191,8 @@ fn band_kernel(
             ys.get(ka..ka + 4),
             ys.get(kb..kb + 4),
         ) else {
-            continue;
+            missed = true;
+            break;
         };
         let (b, g, r) = bgr4x2(pa, pb);
         let (len, du, dv) = pair_geometry(pair);
@@ -219,6 +226,10 @@ fn band_kernel(
             _mm256_and_ps(_mm256_mul_ps(_mm256_mul_ps(a, a), d2), soft),
         );
     }
+    if missed {
+        band.add_portable(data, map, quads, gradient, acc);
+        return;
+    }
     acc.w += halves(tw);
     acc.mx += halves(tmx);
     acc.my += halves(tmy);
@@ -226,40 +237,59 @@ fn band_kernel(
 }
 
 #[target_feature(enable = "avx2,fma")]
-fn core_kernel<const SQUARES: bool>(sums: &mut CoreSums, data: &[u8], quads: &Quads) {
+fn core_kernel<const SQUARES: bool>(sums: &mut CoreSums, data: &[u8], runs: &Quads) {
     let splat = _mm256_set1_ps;
     let [d0, d1, d2] = sums.dir.map(|x| splat(x));
     let s_ref = splat(sums.s_ref);
     let zero = _mm256_setzero_ps();
-    let lane = cast::<_, __m256>(PAIR_LANE);
+    let lane = cast::<_, __m256>(LANE8);
+    let eight = splat(8.0);
     let (mut ts, mut tsu, mut tsv, mut tss) = (zero, zero, zero, zero);
-    let last = quads.max_start();
-    let quads = quads.as_slice();
+    let last = runs.max_start();
+    let runs = runs.as_slice();
     if 3 * last + QUAD_READ_BYTES > data.len() {
         // Near the end of the buffer: the portable loop's per-pixel reads.
-        sums.add_portable::<SQUARES>(data, quads);
+        sums.add_portable::<SQUARES>(data, runs);
         return;
     }
-    for pair in quads.chunks_exact(2) {
-        let (ka, kb) = (quad_start(&pair[0]), quad_start(&pair[1]));
-        // Never missing (see the band kernel).
-        let (Some(pa), Some(pb)) = (
-            data.get(3 * ka..3 * ka + QUAD_READ_BYTES),
-            data.get(3 * kb..3 * kb + QUAD_READ_BYTES),
-        ) else {
-            continue;
-        };
-        let (b, g, r) = bgr4x2(pa, pb);
-        let (len, du, dv) = pair_geometry(pair);
-        let valid = _mm256_cmp_ps::<_CMP_LT_OQ>(lane, len);
-        let level = _mm256_fmadd_ps(d2, r, _mm256_fmadd_ps(d1, g, _mm256_mul_ps(d0, b)));
-        let s = _mm256_and_ps(_mm256_sub_ps(level, s_ref), valid);
-        ts = _mm256_add_ps(ts, s);
-        tsu = _mm256_fmadd_ps(s, _mm256_add_ps(du, lane), tsu);
-        tsv = _mm256_fmadd_ps(s, dv, tsv);
-        if SQUARES {
-            tss = _mm256_fmadd_ps(s, s, tss);
+    // As in the band kernel.
+    let mut missed = false;
+    for run in runs {
+        let [len, du, dv, _] = *run;
+        let k0 = quad_start(run);
+        let mut left = splat(len);
+        let mut du = _mm256_add_ps(splat(du), lane);
+        // Σ s′·dv is one product per run: dv is constant along it.
+        let mut rs = zero;
+        for c in 0..(len as usize).div_ceil(8) {
+            let k = k0 + 8 * c;
+            // Never missing (every chunk's second half starts at most at
+            // `last`), as in the band kernel.
+            let (Some(pa), Some(pb)) = (
+                data.get(3 * k..3 * k + QUAD_READ_BYTES),
+                data.get(3 * k + 12..3 * k + 12 + QUAD_READ_BYTES),
+            ) else {
+                missed = true;
+                break;
+            };
+            let (b, g, r) = bgr4x2(pa, pb);
+            let valid = _mm256_cmp_ps::<_CMP_LT_OQ>(lane, left);
+            let level = _mm256_fmadd_ps(d2, r, _mm256_fmadd_ps(d1, g, _mm256_mul_ps(d0, b)));
+            let s = _mm256_and_ps(_mm256_sub_ps(level, s_ref), valid);
+            rs = _mm256_add_ps(rs, s);
+            tsu = _mm256_fmadd_ps(s, du, tsu);
+            if SQUARES {
+                tss = _mm256_fmadd_ps(s, s, tss);
+            }
+            du = _mm256_add_ps(du, eight);
+            left = _mm256_sub_ps(left, eight);
         }
+        ts = _mm256_add_ps(ts, rs);
+        tsv = _mm256_fmadd_ps(rs, splat(dv), tsv);
+    }
+    if missed {
+        sums.add_portable::<SQUARES>(data, runs);
+        return;
     }
     sums.s += halves(ts);
     sums.su += halves(tsu);
