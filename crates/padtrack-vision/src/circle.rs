@@ -570,18 +570,20 @@ impl<'a> CircleFinder<'a> {
     ) -> Result<Circle, Reject> {
         let (mut u, mut v, mut r) = (u, v, radius_px);
         let mut last = None;
+        // Kept in place across passes (a `Levels` is a few hundred bytes).
+        let mut levels: Option<Levels> = None;
         for _ in 0..MAX_PASSES {
             self.check_reach(u, v, r)?;
             disc.set(u, v, r, self.width as usize, self.map);
-            let levels = match prior {
+            let pass_levels: &Levels = match prior {
                 Some(l) if l.usable_at(u, v) => {
-                    let mut l = *l;
-                    self.fit_plane(&mut l, disc, false)?;
+                    let l = levels.insert(*l);
+                    self.fit_plane(l, disc, false)?;
                     l
                 }
-                _ => self.levels(colour, disc)?,
+                _ => levels.insert(self.levels(colour, disc)?),
             };
-            let pass = self.pass(colour, disc, &levels)?;
+            let pass = self.pass(colour, disc, pass_levels)?;
             let raw = self
                 .camera
                 .bed_to_raw(BedPoint::new(pass.bed[0], pass.bed[1]))
@@ -603,7 +605,7 @@ impl<'a> CircleFinder<'a> {
             }
             let r_new = (pass.area_mm2.max(0.0) / std::f64::consts::PI).sqrt() / mm;
             (u, v, r) = (raw.u, raw.v, r_new);
-            last = Some((pass, levels, raw, mm));
+            last = Some((pass, raw, mm));
             if shift < CONVERGED_PX {
                 break;
             }
@@ -612,7 +614,7 @@ impl<'a> CircleFinder<'a> {
                 return Err(Reject::Shape);
             }
         }
-        let Some((pass, levels, raw, mm)) = last else {
+        let (Some((pass, raw, mm)), Some(levels)) = (last, levels) else {
             return Err(Reject::Shape);
         };
         let expected_area = std::f64::consts::PI * self.limits.radius_mm * self.limits.radius_mm;
