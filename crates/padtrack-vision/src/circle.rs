@@ -39,7 +39,7 @@ use padtrack_geometry::Camera;
 use padtrack_types::{BedPoint, ImageBgr8, PadColour, PixelPoint};
 
 use crate::colour::Classifier;
-use crate::lanes::{Band, BandParams, BandSums, CoreSums, QuadWriter, Quads};
+use crate::lanes::{Band, BandParams, BandSums, CoreSums, QuadWriter, Quads, Runs};
 use crate::map::BedMap;
 use wide::bytemuck::cast;
 use wide::{f32x4, i32x4, u8x16};
@@ -219,8 +219,8 @@ pub struct Disc {
     r_in: f64,
     /// The band: left and right of the core, whole rows above and below.
     band: Quads,
-    /// The core.
-    core: Quads,
+    /// The core, one run per row.
+    core: Runs,
     /// Over the core pixels, (du, dv) from the centre: Σ 1, Σ du, Σ dv,
     /// Σ du², Σ dv².
     core_moments: [f64; 5],
@@ -243,12 +243,12 @@ impl Disc {
         let v0 = ceil_i32(vc - r_out);
         let rows = floor_i32(vc + r_out) - v0 + 1;
         (self.uc, self.vc, self.r_c, self.r_in) = (uc, vc, r_c, r_in);
-        // At most ⌈n/4⌉ ≤ n/4 + 1 quads per run of n pixels, three runs per
-        // row within its 2·r_out + 1 pixels.
-        let per_row = (0.25 * (2.0 * r_out + 1.0)) as usize + 4;
-        let capacity = usize::try_from(rows).unwrap_or(0) * per_row;
-        let mut band = self.band.writer(capacity);
-        let mut core = self.core.writer(capacity);
+        // At most ⌈n/4⌉ ≤ n/4 + 1 quads per run of n pixels, two band runs
+        // per row within its 2·r_out + 1 pixels; one core run per row.
+        let rows_len = usize::try_from(rows).unwrap_or(0);
+        let quads_per_row = (0.25 * (2.0 * r_out + 1.0)) as usize + 3;
+        let mut band = self.band.writer(rows_len * quads_per_row);
+        let mut core = self.core.writer(rows_len);
         // The core's moments, four rows at a time (f32 is ample: they are
         // sums of a few hundred small numbers).
         let mut moments = [f32x4::ZERO; 5];
@@ -295,8 +295,7 @@ impl Disc {
             let m = f32x4::from_i32x4(core1 - core0) & live;
             let du0 = f32x4::from_i32x4(core0 - i32x4::splat(iu)) - frac_u;
             let sum_k = f32x4::splat(0.5) * m * (m - f32x4::ONE);
-            let sum_k2 =
-                (m - f32x4::ONE) * m * (m + m - f32x4::ONE) * f32x4::splat(1.0 / 6.0);
+            let sum_k2 = (m - f32x4::ONE) * m * (m + m - f32x4::ONE) * f32x4::splat(1.0 / 6.0);
             moments[0] += m;
             moments[1] += m * du0 + sum_k;
             moments[2] += m * dv;
@@ -320,7 +319,7 @@ impl Disc {
                 if core1[j] > core0[j] {
                     let du = (f64::from(core0[j]) - uc) as f32;
                     let len = (core1[j] - core0[j]) as usize;
-                    core.push_whole_run(row + core0[j] as usize, len, du, dv as f32);
+                    core.push_run(row + core0[j] as usize, len, du, dv as f32);
                     let (a, ax, ay) = map.span(v as usize, core0[j] as usize, core1[j] as usize);
                     footprint[0] += a;
                     footprint[1] += ax;
@@ -328,9 +327,8 @@ impl Disc {
                 }
             }
         }
-        let (band, core) = (band.finish(), core.finish());
-        self.band.set_written(band);
-        self.core.set_written(core);
+        band.finish();
+        drop(core);
         self.core_moments = moments.map(|m| f64::from(m.reduce_add()));
         self.core_footprint = footprint;
     }
@@ -1034,7 +1032,6 @@ mod network_tests {
             let r_out = r_c + BAND_OUTER_PX;
             let r_in = (r_c - BAND_INNER_PX).max(0.0);
             assert_eq!(disc.band.as_slice().len() % 2, 0);
-            assert_eq!(disc.core.as_slice().len() % 2, 0);
             let band: HashMap<usize, (f32, f32)> = disc
                 .band
                 .pixels()

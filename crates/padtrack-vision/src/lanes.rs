@@ -16,6 +16,12 @@ use wide::{f32x4, i32x4, u32x4, u64x2};
 #[cfg(target_arch = "x86_64")]
 mod avx2;
 
+#[cfg(test)]
+thread_local! {
+    /// Tests set this to run the portable loops on a CPU with AVX2.
+    pub(crate) static PORTABLE_ONLY: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
 /// Lane offsets 0, 1, 2, 3.
 const LANE: [f32; 4] = [0.0, 1.0, 2.0, 3.0];
 
@@ -87,137 +93,192 @@ fn f32x4_at(values: &[f32]) -> f32x4 {
     f32x4::new(a)
 }
 
-/// The pixels of a pass in groups of up to four consecutive pixels of one
-/// row (a run of n pixels is ⌈n/4⌉ quads). Each quad is (length, du, dv,
-/// k): its pixel count 1–4 as a float, the first pixel's offset from the
-/// centre in raw px, and the first pixel's row-major index k as the bits of
-/// the fourth float, so that one 16-byte store writes a quad and two quads
-/// load as one eight-lane register. Kept at an even count (a zero-length
-/// quad pads) for the eight-lane loops; the buffer is kept between passes.
+/// Runs of consecutive pixels of one row, each one 16-byte record (length,
+/// du, dv, k): its pixel count as a float, the first pixel's offset from
+/// the centre in raw px, and the first pixel's row-major index k as the
+/// bits of the fourth float, so that one store writes a record and two load
+/// as one eight-lane register. The buffer is kept between passes.
 #[derive(Debug, Clone, Default)]
-pub(crate) struct Quads {
-    quads: Vec<[f32; 4]>,
+struct Records {
+    records: Vec<[f32; 4]>,
     len: usize,
-    /// The largest pixel index an eight-lane loop loads 16 bytes from (a
-    /// quad's start or the pixel after it).
-    max_start: usize,
+    /// The largest pixel index an eight-lane loop loads 16 bytes from.
+    max_load: usize,
 }
 
-/// A quad's first pixel index.
+/// A record's first pixel index.
 #[inline(always)]
-fn quad_start(q: &[f32; 4]) -> usize {
+fn record_start(q: &[f32; 4]) -> usize {
     q[3].to_bits() as usize
 }
 
-impl Quads {
-    /// The largest pixel index an eight-lane loop loads from (0 if there
-    /// is no quad).
-    pub(crate) fn max_start(&self) -> usize {
-        self.max_start
+impl Records {
+    fn as_slice(&self) -> &[[f32; 4]] {
+        &self.records[..self.len]
     }
 
-    /// The quads.
-    pub(crate) fn as_slice(&self) -> &[[f32; 4]] {
-        &self.quads[..self.len]
-    }
-
-    /// A [`QuadWriter`] of at most `capacity` quads into this buffer (it
-    /// grows to hold them; one kept from an earlier pass does not), whose
-    /// [`QuadWriter::finish`] goes to [`Self::set_written`].
-    pub(crate) fn writer(&mut self, capacity: usize) -> QuadWriter<'_> {
-        // The pad quad needs one more.
-        let capacity = capacity + 1;
-        if self.quads.len() < capacity {
-            self.quads.resize(capacity, [0.0; 4]);
+    /// A writer of at most `capacity` records (the buffer grows to hold
+    /// them; one kept from an earlier pass does not).
+    fn writer(&mut self, capacity: usize) -> RecordWriter<'_> {
+        if self.records.len() < capacity {
+            self.records.resize(capacity, [0.0; 4]);
         }
-        QuadWriter {
-            buf: &mut self.quads,
+        RecordWriter {
+            records: self,
             n: 0,
-            max_start: 0,
+            max_load: 0,
         }
-    }
-
-    /// Takes the quads a writer wrote: (count, largest start).
-    pub(crate) fn set_written(&mut self, (len, max_start): (usize, usize)) {
-        self.len = len.min(self.quads.len());
-        self.max_start = max_start;
     }
 
     /// Every pixel, as (row-major index, du, dv).
     #[cfg(test)]
-    pub(crate) fn pixels(&self) -> Vec<(usize, f32, f32)> {
+    fn pixels(&self) -> Vec<(usize, f32, f32)> {
         let mut out = Vec::new();
         for q in self.as_slice() {
             for j in 0..q[0] as usize {
-                out.push((quad_start(q) + j, q[1] + j as f32, q[2]));
+                out.push((record_start(q) + j, q[1] + j as f32, q[2]));
             }
         }
         out
     }
 }
 
-/// Writes a [`Quads`] run by run into its buffer, sized beforehand, the
-/// count kept in a register.
+/// Writes [`Records`] into their buffer, sized beforehand, its count kept
+/// in a register; dropping it sets the records.
 #[derive(Debug)]
-pub(crate) struct QuadWriter<'a> {
-    buf: &'a mut [[f32; 4]],
+struct RecordWriter<'a> {
+    records: &'a mut Records,
     n: usize,
-    max_start: u32,
+    max_load: u32,
+}
+
+impl RecordWriter<'_> {
+    /// One record; beyond the capacity the writer was made for it is left
+    /// out (the caller's capacity bounds its runs). `max_load` is the
+    /// largest pixel an eight-lane loop loads 16 bytes from for it.
+    #[inline(always)]
+    fn push(&mut self, record: [f32; 4], max_load: u32) {
+        if let Some(slot) = self.records.records.get_mut(self.n) {
+            *slot = record;
+            self.n += 1;
+            self.max_load = self.max_load.max(max_load);
+        }
+    }
+}
+
+impl Drop for RecordWriter<'_> {
+    fn drop(&mut self) {
+        self.records.len = self.n;
+        self.records.max_load = self.max_load as usize;
+    }
+}
+
+/// The band of a pass in *quads*, groups of up to four consecutive pixels
+/// of one row (a run of n pixels is ⌈n/4⌉ quads), kept at an even count (a
+/// zero-length quad pads) so that the eight-lane loop takes them in pairs.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Quads(Records);
+
+/// Writes [`Quads`] run by run; [`Self::finish`] sets them.
+#[derive(Debug)]
+pub(crate) struct QuadWriter<'a>(RecordWriter<'a>);
+
+impl Quads {
+    /// A [`QuadWriter`] of runs that make at most `capacity` quads.
+    pub(crate) fn writer(&mut self, capacity: usize) -> QuadWriter<'_> {
+        // The pad quad needs one more.
+        QuadWriter(self.0.writer(capacity + 1))
+    }
+
+    pub(crate) fn as_slice(&self) -> &[[f32; 4]] {
+        self.0.as_slice()
+    }
+
+    /// The largest pixel index an eight-lane loop loads from (a quad's
+    /// start or the pixel after it; 0 without quads).
+    pub(crate) fn max_load(&self) -> usize {
+        self.0.max_load
+    }
+
+    #[cfg(test)]
+    pub(crate) fn pixels(&self) -> Vec<(usize, f32, f32)> {
+        self.0.pixels()
+    }
 }
 
 impl QuadWriter<'_> {
     /// Adds the `len` pixels from index `k0` (an image pixel, so below
-    /// 2³²), the first (du, dv) from the centre. A run beyond the capacity
-    /// the writer was made for is left out: the caller's capacity bounds
-    /// its runs.
+    /// 2³²), the first (du, dv) from the centre.
     #[inline(always)]
     pub(crate) fn push_run(&mut self, k0: usize, len: usize, du: f32, dv: f32) {
         // i32 and u32: one instruction per conversion.
         let (k0, len) = (k0 as u32, len as i32);
         let mut start = 0i32;
         while start < len {
-            if let Some(slot) = self.buf.get_mut(self.n) {
-                *slot = [
-                    (len - start).min(4) as f32,
-                    du + start as f32,
-                    dv,
-                    f32::from_bits(k0.wrapping_add(start as u32)),
-                ];
-                self.n += 1;
-                // Eight-lane loops may load from the pixel after the quad.
-                self.max_start = self.max_start.max(k0.wrapping_add(start as u32 + 4));
-            }
+            let k = k0.wrapping_add(start as u32);
+            let quad = [
+                (len - start).min(4) as f32,
+                du + start as f32,
+                dv,
+                f32::from_bits(k),
+            ];
+            // An eight-lane loop may load from the pixel after the quad.
+            self.0.push(quad, k.wrapping_add(4));
             start += 4;
         }
     }
 
-    /// Adds the `len` pixels from index `k0` (an image pixel) as one
-    /// record of any length, the first (du, dv) from the centre: the core's
-    /// long runs, summed eight pixels at a time by [`CoreSums::add`]. The
-    /// largest load start kept is that of the run's last eight-pixel
-    /// chunk's second half.
-    #[inline(always)]
-    pub(crate) fn push_whole_run(&mut self, k0: usize, len: usize, du: f32, dv: f32) {
-        let (k0, n) = (k0 as u32, len as u32);
-        if let Some(slot) = self.buf.get_mut(self.n) {
-            *slot = [n as f32, du, dv, f32::from_bits(k0)];
-            self.n += 1;
-            let last_half = k0.wrapping_add(n.div_ceil(8) * 8).wrapping_sub(4);
-            self.max_start = self.max_start.max(last_half);
+    /// Pads to an even count and sets the quads.
+    pub(crate) fn finish(mut self) {
+        if self.0.n % 2 == 1 {
+            let last = (self.0.n.checked_sub(1))
+                .and_then(|i| self.0.records.records.get(i))
+                .map_or(0, |q| q[3].to_bits());
+            self.0.push([0.0, 0.0, 0.0, f32::from_bits(last)], 0);
         }
     }
+}
 
-    /// Pads to an even count: (count, largest start) for
-    /// [`Quads::set_written`].
-    pub(crate) fn finish(mut self) -> (usize, usize) {
-        if self.n % 2 == 1 {
-            let last = self.buf[..self.n].last().map_or(0, |q| q[3].to_bits());
-            if let Some(slot) = self.buf.get_mut(self.n) {
-                *slot = [0.0, 0.0, 0.0, f32::from_bits(last)];
-                self.n += 1;
-            }
-        }
-        (self.n, self.max_start as usize)
+/// The core of a pass as whole runs of one row, any length, summed eight
+/// pixels at a time by [`CoreSums::add`].
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Runs(Records);
+
+/// Writes [`Runs`]; dropping it sets them.
+#[derive(Debug)]
+pub(crate) struct RunWriter<'a>(RecordWriter<'a>);
+
+impl Runs {
+    /// A [`RunWriter`] of at most `capacity` runs.
+    pub(crate) fn writer(&mut self, capacity: usize) -> RunWriter<'_> {
+        RunWriter(self.0.writer(capacity))
+    }
+
+    pub(crate) fn as_slice(&self) -> &[[f32; 4]] {
+        self.0.as_slice()
+    }
+
+    /// The largest pixel index an eight-lane loop loads from (the second
+    /// half of a run's last chunk of eight; 0 without runs).
+    pub(crate) fn max_load(&self) -> usize {
+        self.0.max_load
+    }
+
+    #[cfg(test)]
+    pub(crate) fn pixels(&self) -> Vec<(usize, f32, f32)> {
+        self.0.pixels()
+    }
+}
+
+impl RunWriter<'_> {
+    /// Adds the `len` pixels from index `k0` (an image pixel, so below
+    /// 2³²), the first (du, dv) from the centre.
+    #[inline(always)]
+    pub(crate) fn push_run(&mut self, k0: usize, len: usize, du: f32, dv: f32) {
+        let (k0, n) = (k0 as u32, len as u32);
+        let last_half = k0.wrapping_add(n.div_ceil(8) * 8).wrapping_sub(4);
+        self.0
+            .push([n as f32, du, dv, f32::from_bits(k0)], last_half);
     }
 }
 
@@ -244,7 +305,7 @@ fn load_f32(values: &[f32], k: usize) -> f32x4 {
     }
 }
 
-/// Σ s′, Σ s′·du, Σ s′·dv, Σ s′² over the core's quads, where
+/// Σ s′, Σ s′·du, Σ s′·dv, Σ s′² over the core's runs, where
 /// s′ = dir·BGR − `s_ref` (a level near the core's, which keeps Σ s′²
 /// free of cancellation in f32) and du, dv the pixel's offsets from the
 /// centre.
@@ -275,14 +336,14 @@ impl CoreSums {
         [self.s, self.su, self.sv, self.ss].map(|v| f64::from(v.reduce_add()))
     }
 
-    /// Adds the quads. Σ s′² (the fit's noise) only when `SQUARES`. Eight
+    /// Adds the runs. Σ s′² (the fit's noise) only when `SQUARES`. Eight
     /// pixels at a time where the CPU has AVX2 and FMA.
-    pub(crate) fn add<const SQUARES: bool>(&mut self, data: &[u8], quads: &Quads) {
+    pub(crate) fn add<const SQUARES: bool>(&mut self, data: &[u8], runs: &Runs) {
         #[cfg(target_arch = "x86_64")]
-        if avx2::core_quads::<SQUARES>(self, data, quads) {
+        if avx2::core_runs::<SQUARES>(self, data, runs) {
             return;
         }
-        self.add_portable::<SQUARES>(data, quads.as_slice());
+        self.add_portable::<SQUARES>(data, runs.as_slice());
     }
 
     /// [`Self::add`] on any CPU, four pixels at a time.
@@ -294,7 +355,7 @@ impl CoreSums {
         let (mut ts, mut tsu, mut tsv, mut tss) = (self.s, self.su, self.sv, self.ss);
         for run in runs {
             let [len, du, dv, _] = *run;
-            let (mut k, mut left) = (quad_start(run), len);
+            let (mut k, mut left) = (record_start(run), len);
             let mut du = lane + f32x4::splat(du);
             // Σ s′·dv is one product per run: dv is constant along it.
             let mut rs = f32x4::ZERO;
@@ -440,7 +501,7 @@ impl Band {
         let corr_lane = f32x4::new(LANE) * splat(-gu);
         let (mut tw, mut tmx, mut tmy, mut tq) = (acc.w, acc.mx, acc.my, acc.q);
         for q in quads {
-            let ([len, du, dv, _], k) = (*q, quad_start(q));
+            let ([len, du, dv, _], k) = (*q, record_start(q));
             let (b, g, r, valid) = quad_bgr(data, k, len);
             let (area, x, y) = (
                 load_f32(map.area, k),
@@ -480,9 +541,18 @@ mod tests {
         for &(k0, len, du, dv) in runs {
             w.push_run(k0, len, du, dv);
         }
-        let written = w.finish();
-        q.set_written(written);
+        w.finish();
         q
+    }
+
+    fn whole_runs(runs: &[(usize, usize, f32, f32)]) -> Runs {
+        let mut r = Runs::default();
+        let mut w = r.writer(runs.len());
+        for &(k0, len, du, dv) in runs {
+            w.push_run(k0, len, du, dv);
+        }
+        drop(w);
+        r
     }
 
     /// Per-pixel f64 references of both loops over `runs`.
@@ -550,13 +620,20 @@ mod tests {
         let mut w = q.writer(1);
         w.push_run(0, 3, 0.0, 0.0);
         w.push_run(10, 9, 0.0, 0.0);
-        let written = w.finish();
-        q.set_written(written);
+        w.finish();
         assert_eq!(q.as_slice().len(), 2);
         assert_eq!(
             q.pixels()[..3].iter().map(|p| p.0).collect::<Vec<_>>(),
             [0, 1, 2]
         );
+        // Whole runs: one record each, the largest load the last chunk's
+        // second half.
+        let r = whole_runs(&[(10, 5, -2.5, 1.0), (40, 9, 3.0, 2.0)]);
+        assert_eq!(r.as_slice().len(), 2);
+        assert_eq!(r.pixels().len(), 14);
+        assert_eq!(r.pixels()[13], (48, 11.0, 2.0));
+        assert_eq!(r.max_load(), 40 + 16 - 4);
+        assert_eq!(quads(&[(10, 5, 0.0, 0.0)]).max_load(), 14 + 4);
     }
 
     #[test]
@@ -605,13 +682,20 @@ mod tests {
                 let du = u0 as f32 - 31.7;
                 runs.push((row * WIDTH + u0, len, du, row as f32 - 3.4));
             }
-            let q = quads(&runs);
+            let (q, whole) = (quads(&runs), whole_runs(&runs));
             let (core_ref, band_ref) = reference(&data, &map, &runs, dir, s_ref, &params, gradient);
 
             let mut fast = CoreSums::new(&dir, s_ref);
-            fast.add::<true>(&data, &q);
+            fast.add::<true>(&data, &whole);
             let mut portable = CoreSums::new(&dir, s_ref);
-            portable.add_portable::<true>(&data, q.as_slice());
+            portable.add_portable::<true>(&data, whole.as_slice());
+            // Quads are runs too (of up to four pixels).
+            let mut by_quads = CoreSums::new(&dir, s_ref);
+            by_quads.add_portable::<true>(&data, q.as_slice());
+            assert!(
+                close(by_quads.totals(), core_ref, 1e-4),
+                "{case} core by quads"
+            );
             assert!(
                 close(fast.totals(), core_ref, 1e-4),
                 "{case} {:?} {core_ref:?}",
@@ -622,7 +706,7 @@ mod tests {
                 "{case} portable core"
             );
             let mut linear = CoreSums::new(&dir, s_ref);
-            linear.add::<false>(&data, &q);
+            linear.add::<false>(&data, &whole);
             let [s, su, sv, _] = linear.totals();
             assert!(close(
                 [s, su, sv, 0.0],

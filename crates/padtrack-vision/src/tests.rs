@@ -94,6 +94,37 @@ fn finds_four_robots_precisely() {
 }
 
 #[test]
+fn portable_loops_measure_what_the_eight_lane_loops_do() {
+    // On a CPU without AVX2 both runs take the portable loops and agree
+    // exactly; with it they differ by the fused multiply-adds' rounding.
+    const SAME_MM: f64 = 1e-4;
+    const SAME_RAD: f64 = 1e-5;
+    let camera = wide_lens_camera();
+    let pad = PadGeometry::default();
+    let det = Detector::new(camera, pad, DetectorConfig::default()).unwrap();
+    let scene = Scene {
+        robots: four_robots(),
+        vignetting: 0.35,
+        ..Scene::default()
+    };
+    let image = render(&camera, &pad, &scene);
+    let fast = det.detect(&image).unwrap();
+    crate::lanes::PORTABLE_ONLY.with(|p| p.set(true));
+    let portable = det.detect(&image);
+    crate::lanes::PORTABLE_ONLY.with(|p| p.set(false));
+    let portable = portable.unwrap();
+    assert_eq!(fast.robots.len(), scene.robots.len());
+    assert_eq!(portable.robots.len(), fast.robots.len());
+    for (a, b) in fast.robots.iter().zip(&portable.robots) {
+        let d = a.pose.position().distance(&b.pose.position());
+        assert!(d < SAME_MM, "{d} mm: {a:?} {b:?}");
+        assert!(wrap_angle(a.pose.theta_rad - b.pose.theta_rad).abs() < SAME_RAD);
+        let ds = (a.position_sigma_mm - b.position_sigma_mm).abs();
+        assert!(ds < 1e-3 * a.position_sigma_mm, "sigma {ds}");
+    }
+}
+
+#[test]
 fn lens_margins_are_unbiased() {
     let camera = wide_lens_camera();
     let pad = PadGeometry::default();

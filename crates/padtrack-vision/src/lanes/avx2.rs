@@ -25,7 +25,7 @@ use std::arch::x86_64::{
 use wide::bytemuck::cast;
 use wide::f32x4;
 
-use super::{Band, BandSums, CoreSums, Footprints, Quads, quad_start};
+use super::{Band, BandSums, CoreSums, Footprints, Quads, Runs, record_start};
 
 /// Lane offsets 0 … 7.
 const LANE8: [f32; 8] = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0];
@@ -56,6 +56,10 @@ const SHUFFLE_R: [i8; 32] = channel_shuffle(2);
 
 /// Whether this CPU runs the kernels (std caches the detection).
 pub(super) fn available() -> bool {
+    #[cfg(test)]
+    if super::PORTABLE_ONLY.with(std::cell::Cell::get) {
+        return false;
+    }
     std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
 }
 
@@ -82,16 +86,16 @@ pub(super) fn band_quads(
 /// [`CoreSums::add`] with AVX2, if the CPU has it; false if it has not
 /// (nothing is added then).
 #[allow(unsafe_code)]
-pub(super) fn core_quads<const SQUARES: bool>(
+pub(super) fn core_runs<const SQUARES: bool>(
     sums: &mut CoreSums,
     data: &[u8],
-    quads: &Quads,
+    runs: &Runs,
 ) -> bool {
     if !available() {
         return false;
     }
     // SAFETY: as in `band_quads`, the features were just detected.
-    unsafe { core_kernel::<SQUARES>(sums, data, quads) };
+    unsafe { core_kernel::<SQUARES>(sums, data, runs) };
     true
 }
 
@@ -166,7 +170,7 @@ fn band_kernel(
     // Every footprint array cut to one length, so one bound covers three.
     let m = map.area.len().min(map.x.len()).min(map.y.len());
     let (area, xs, ys) = (&map.area[..m], &map.x[..m], &map.y[..m]);
-    let last = quads.max_start();
+    let last = quads.max_load();
     let quads = quads.as_slice();
     if 3 * last + QUAD_READ_BYTES > data.len() || last + 4 > m {
         // Near the end of the buffers: the portable loop's per-pixel reads.
@@ -178,7 +182,7 @@ fn band_kernel(
     // pixel is skipped and the loop stays free of calls.
     let mut missed = false;
     for pair in quads.chunks_exact(2) {
-        let (ka, kb) = (quad_start(&pair[0]), quad_start(&pair[1]));
+        let (ka, kb) = (record_start(&pair[0]), record_start(&pair[1]));
         // Never missing (every start is at most `last`): the checks stand in
         // for the bounds the compiler cannot see.
         let (Some(pa), Some(pb), Some(aa), Some(ab), Some(xa), Some(xb), Some(ya), Some(yb)) = (
@@ -237,7 +241,7 @@ fn band_kernel(
 }
 
 #[target_feature(enable = "avx2,fma")]
-fn core_kernel<const SQUARES: bool>(sums: &mut CoreSums, data: &[u8], runs: &Quads) {
+fn core_kernel<const SQUARES: bool>(sums: &mut CoreSums, data: &[u8], runs: &Runs) {
     let splat = _mm256_set1_ps;
     let [d0, d1, d2] = sums.dir.map(|x| splat(x));
     let s_ref = splat(sums.s_ref);
@@ -245,7 +249,7 @@ fn core_kernel<const SQUARES: bool>(sums: &mut CoreSums, data: &[u8], runs: &Qua
     let lane = cast::<_, __m256>(LANE8);
     let eight = splat(8.0);
     let (mut ts, mut tsu, mut tsv, mut tss) = (zero, zero, zero, zero);
-    let last = runs.max_start();
+    let last = runs.max_load();
     let runs = runs.as_slice();
     if 3 * last + QUAD_READ_BYTES > data.len() {
         // Near the end of the buffer: the portable loop's per-pixel reads.
@@ -256,7 +260,7 @@ fn core_kernel<const SQUARES: bool>(sums: &mut CoreSums, data: &[u8], runs: &Qua
     let mut missed = false;
     for run in runs {
         let [len, du, dv, _] = *run;
-        let k0 = quad_start(run);
+        let k0 = record_start(run);
         let mut left = splat(len);
         let mut du = _mm256_add_ps(splat(du), lane);
         // Σ s′·dv is one product per run: dv is constant along it.
