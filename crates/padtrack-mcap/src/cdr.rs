@@ -136,7 +136,7 @@ impl CdrWriter {
     }
 
     fn align(&mut self, n: usize) {
-        while (self.buf.len() - ENCAPSULATION_BYTES) % n != 0 {
+        while !(self.buf.len() - ENCAPSULATION_BYTES).is_multiple_of(n) {
             self.buf.push(0);
         }
     }

@@ -141,7 +141,11 @@ impl Welch {
         }
         let window_power: f64 = self.window.iter().map(|w| w * w).sum();
         let scale = 1.0 / (fs_hz * window_power * segments as f64);
-        let last_single = if n_seg_len % 2 == 0 { bins - 1 } else { bins };
+        let last_single = if n_seg_len.is_multiple_of(2) {
+            bins - 1
+        } else {
+            bins
+        };
         let density: Vec<f64> = acc
             .iter()
             .enumerate()

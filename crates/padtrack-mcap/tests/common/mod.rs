@@ -22,7 +22,7 @@ pub fn picture(w: u32, h: u32, frame: u32) -> ImageBgr8 {
     for y in 0..h {
         for x in 0..w {
             let i = 3 * (y * w + x) as usize;
-            let inside = (x / 8 + frame) % 5 == 0 && y / 8 % 3 == 0;
+            let inside = (x / 8 + frame).is_multiple_of(5) && y / 8 % 3 == 0;
             img.data[i] = (x * 255 / w.max(1)) as u8;
             img.data[i + 1] = (y * 255 / h.max(1)) as u8;
             img.data[i + 2] = if inside { 250 } else { ((x + y) % 64) as u8 };

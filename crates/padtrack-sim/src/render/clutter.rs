@@ -174,7 +174,7 @@ fn random_item(
             } else {
                 rng.random_range(0.6..1.4) * pad_circle_diameter_mm
             };
-            let colour_bgr = if (index / 4 + index) % 2 == 0 {
+            let colour_bgr = if (index / 4 + index).is_multiple_of(2) {
                 yellow_bgr
             } else {
                 blue_bgr
