@@ -39,7 +39,7 @@ use padtrack_geometry::Camera;
 use padtrack_types::{BedPoint, ImageBgr8, PadColour, PixelPoint};
 
 use crate::colour::Classifier;
-use crate::lanes::{Band, BandParams, BandSums, CoreSums, QuadWriter, Quads, Runs};
+use crate::lanes::{Band, BandParams, BandSums, CoreSums, Quads, Runs};
 use crate::map::BedMap;
 use wide::bytemuck::cast;
 use wide::{f32x4, i32x4, u8x16};
@@ -301,26 +301,24 @@ impl Disc {
             moments[2] += m * dv;
             moments[3] += m * du0 * du0 + (du0 + du0) * sum_k + sum_k2;
             moments[4] += m * dv2;
+            // Each run's du at its first pixel, and the rows' dv.
+            let du_at = |x: i32x4| (f32x4::from_i32x4(x - i32x4::splat(iu)) - frac_u).to_array();
+            let (du_u0, du_core0, du_core1) = (du_at(u0), du_at(core0), du_at(core1));
+            let dv = dv.to_array();
             let [u0, core0, core1, u1] = [u0, core0, core1, u1].map(|x| x.to_array());
             for j in 0..(rows - block).min(4) as usize {
                 let v = v0 + block + j as i32;
-                let dv = f64::from(v) - vc;
                 let row = v as usize * width;
-                let run = |quads: &mut QuadWriter<'_>, a: i32, b: i32| {
-                    let du = (f64::from(a) - uc) as f32;
-                    quads.push_run(row + a as usize, (b - a) as usize, du, dv as f32);
-                };
-                if core0[j] > u0[j] {
-                    run(&mut band, u0[j], core0[j]);
+                let (a, c0, c1, b) = (u0[j], core0[j], core1[j], u1[j]);
+                if c0 > a {
+                    band.push_run(row + a as usize, (c0 - a) as usize, du_u0[j], dv[j]);
                 }
-                if u1[j] > core1[j] {
-                    run(&mut band, core1[j], u1[j]);
+                if b > c1 {
+                    band.push_run(row + c1 as usize, (b - c1) as usize, du_core1[j], dv[j]);
                 }
-                if core1[j] > core0[j] {
-                    let du = (f64::from(core0[j]) - uc) as f32;
-                    let len = (core1[j] - core0[j]) as usize;
-                    core.push_run(row + core0[j] as usize, len, du, dv as f32);
-                    let (a, ax, ay) = map.span(v as usize, core0[j] as usize, core1[j] as usize);
+                if c1 > c0 {
+                    core.push_run(row + c0 as usize, (c1 - c0) as usize, du_core0[j], dv[j]);
+                    let (a, ax, ay) = map.span(v as usize, c0 as usize, c1 as usize);
                     footprint[0] += a;
                     footprint[1] += ax;
                     footprint[2] += ay;

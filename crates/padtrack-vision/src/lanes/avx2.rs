@@ -185,19 +185,18 @@ fn band_kernel(
         let (ka, kb) = (record_start(&pair[0]), record_start(&pair[1]));
         // Never missing (every start is at most `last`): the checks stand in
         // for the bounds the compiler cannot see.
-        let (Some(pa), Some(pb), Some(aa), Some(ab), Some(xa), Some(xb), Some(ya), Some(yb)) = (
+        // One bound for the three footprint arrays (cut to length m).
+        let (Some(pa), Some(pb), true) = (
             data.get(3 * ka..3 * ka + QUAD_READ_BYTES),
             data.get(3 * kb..3 * kb + QUAD_READ_BYTES),
-            area.get(ka..ka + 4),
-            area.get(kb..kb + 4),
-            xs.get(ka..ka + 4),
-            xs.get(kb..kb + 4),
-            ys.get(ka..ka + 4),
-            ys.get(kb..kb + 4),
+            ka.max(kb) + 4 <= m,
         ) else {
             missed = true;
             break;
         };
+        let (aa, ab) = (&area[ka..ka + 4], &area[kb..kb + 4]);
+        let (xa, xb) = (&xs[ka..ka + 4], &xs[kb..kb + 4]);
+        let (ya, yb) = (&ys[ka..ka + 4], &ys[kb..kb + 4]);
         let (b, g, r) = bgr4x2(pa, pb);
         let (len, du, dv) = pair_geometry(pair);
         let valid = _mm256_cmp_ps::<_CMP_LT_OQ>(lane, len);
