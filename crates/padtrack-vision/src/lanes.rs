@@ -99,7 +99,7 @@ fn f32x4_at(values: &[f32]) -> f32x4 {
 /// bits of the fourth float, so that one store writes a record and two load
 /// as one eight-lane register. The buffer is kept between passes.
 #[derive(Debug, Clone, Default)]
-struct Records {
+pub(crate) struct Records {
     records: Vec<[f32; 4]>,
     len: usize,
     /// The largest pixel index an eight-lane loop loads 16 bytes from.
@@ -113,8 +113,15 @@ fn record_start(q: &[f32; 4]) -> usize {
 }
 
 impl Records {
-    fn as_slice(&self) -> &[[f32; 4]] {
+    pub(crate) fn as_slice(&self) -> &[[f32; 4]] {
         &self.records[..self.len]
+    }
+
+    /// The largest pixel index an eight-lane loop loads 16 bytes from (0
+    /// without records): a quad's start or the pixel after it, the second
+    /// half of a run's last chunk of eight.
+    pub(crate) fn max_load(&self) -> usize {
+        self.max_load
     }
 
     /// A writer of at most `capacity` records (the buffer grows to hold
@@ -132,7 +139,7 @@ impl Records {
 
     /// Every pixel, as (row-major index, du, dv).
     #[cfg(test)]
-    fn pixels(&self) -> Vec<(usize, f32, f32)> {
+    pub(crate) fn pixels(&self) -> Vec<(usize, f32, f32)> {
         let mut out = Vec::new();
         for q in self.as_slice() {
             for j in 0..q[0] as usize {
@@ -189,20 +196,13 @@ impl Quads {
         // The pad quad needs one more.
         QuadWriter(self.0.writer(capacity + 1))
     }
+}
 
-    pub(crate) fn as_slice(&self) -> &[[f32; 4]] {
-        self.0.as_slice()
-    }
+impl std::ops::Deref for Quads {
+    type Target = Records;
 
-    /// The largest pixel index an eight-lane loop loads from (a quad's
-    /// start or the pixel after it; 0 without quads).
-    pub(crate) fn max_load(&self) -> usize {
-        self.0.max_load
-    }
-
-    #[cfg(test)]
-    pub(crate) fn pixels(&self) -> Vec<(usize, f32, f32)> {
-        self.0.pixels()
+    fn deref(&self) -> &Records {
+        &self.0
     }
 }
 
@@ -253,20 +253,13 @@ impl Runs {
     pub(crate) fn writer(&mut self, capacity: usize) -> RunWriter<'_> {
         RunWriter(self.0.writer(capacity))
     }
+}
 
-    pub(crate) fn as_slice(&self) -> &[[f32; 4]] {
-        self.0.as_slice()
-    }
+impl std::ops::Deref for Runs {
+    type Target = Records;
 
-    /// The largest pixel index an eight-lane loop loads from (the second
-    /// half of a run's last chunk of eight; 0 without runs).
-    pub(crate) fn max_load(&self) -> usize {
-        self.0.max_load
-    }
-
-    #[cfg(test)]
-    pub(crate) fn pixels(&self) -> Vec<(usize, f32, f32)> {
-        self.0.pixels()
+    fn deref(&self) -> &Records {
+        &self.0
     }
 }
 
