@@ -213,6 +213,14 @@ impl QuadWriter<'_> {
     pub(crate) fn push_run(&mut self, k0: usize, len: usize, du: f32, dv: f32) {
         // i32 and u32: one instruction per conversion.
         let (k0, len) = (k0 as u32, len as i32);
+        if len <= 4 {
+            // Most band runs: one quad, no loop.
+            if len > 0 {
+                self.0
+                    .push([len as f32, du, dv, f32::from_bits(k0)], k0.wrapping_add(4));
+            }
+            return;
+        }
         let mut start = 0i32;
         while start < len {
             let k = k0.wrapping_add(start as u32);
