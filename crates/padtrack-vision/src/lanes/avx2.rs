@@ -1,15 +1,17 @@
-//! The soft-mask loops of [`super`] with AVX2 and FMA, two quads (eight
-//! pixels) at a time, taken at run time on CPUs that have both (x86-64
-//! since about 2013; every other CPU runs the portable loops). The same
-//! sums over the same pixels; only the rounding of the fused multiply-adds
-//! differs (≈ 10⁻⁷ relative, far below the measurement noise).
+//! The soft-mask loops of [`super`] with AVX2 and FMA, eight pixels at a
+//! time (two quads of the band, or a chunk of eight of a core run), taken
+//! at run time on CPUs that have both (x86-64 since about 2013; every other
+//! CPU runs the portable loops). The same sums over the same pixels; only
+//! the rounding of the fused multiply-adds differs (≈ 10⁻⁷ relative, far
+//! below the measurement noise).
 //!
-//! A quad's four pixels are 12 bytes: one 16-byte load per quad fills each
+//! Four pixels are 12 bytes: one 16-byte load per four pixels fills each
 //! 128-bit half of a register, and one byte shuffle per channel spreads B,
 //! G, R into 32-bit lanes. A quad's geometry (length, du, dv) is broadcast
-//! to its half by a lane permute, so no quad or run needs set-up of its
-//! own. A pair whose loads would pass the end of the buffers goes to the
-//! portable loop.
+//! to its half by a lane permute, so no quad needs set-up of its own. A
+//! pass whose largest load would pass the end of the buffers (a disc at
+//! the image's last rows) is summed by the portable loops, which read
+//! pixel by pixel there.
 //!
 //! The only `unsafe` of the crate is here: calling the `target_feature`
 //! kernels, right after the CPU was seen to have the features.
