@@ -204,13 +204,14 @@ struct Pass {
     sigma_mm: f64,
 }
 
-/// The pixels of one pass around (uc, vc) with radius r_c, raw px, as runs
-/// of consecutive pixels per row: the band out to r_c + [`BAND_OUTER_PX`]
-/// and the core r < r_c − [`BAND_INNER_PX`] (the band without the core).
+/// The pixels of one pass around (uc, vc) with radius r_c, raw px: the
+/// band out to r_c + [`BAND_OUTER_PX`] (without the core) as quads of up to
+/// four pixels, and the core r < r_c − [`BAND_INNER_PX`] as one run per row.
 /// Computed once per pass, four rows at a time, for both the plane fit and
 /// the centroid, with the core's pixel-count moments and bed footprint,
 /// which depend on the geometry only. One `Disc` serves every pass and
-/// circle of a frame (its buffers are kept).
+/// circle; its buffers are kept, from frame to frame by a tracker
+/// ([`crate::MeasureScratch`]).
 #[derive(Debug, Clone, Default)]
 pub struct Disc {
     uc: f64,
