@@ -39,7 +39,7 @@ use padtrack_geometry::Camera;
 use padtrack_types::{BedPoint, ImageBgr8, PadColour, PixelPoint};
 
 use crate::colour::Classifier;
-use crate::lanes::{Band, BandParams, BandSums, CoreSums, Quads, Runs};
+use crate::lanes::{Band, BandSums, CoreSums, Quads, Runs};
 use crate::map::BedMap;
 use wide::bytemuck::cast;
 use wide::{f32x4, i32x4, u8x16};
@@ -213,7 +213,7 @@ struct Pass {
 /// circle; its buffers are kept, from frame to frame by a tracker
 /// ([`crate::MeasureScratch`]).
 #[derive(Debug, Clone, Default)]
-pub struct Disc {
+pub(crate) struct Disc {
     uc: f64,
     vc: f64,
     r_c: f64,
@@ -232,7 +232,7 @@ pub struct Disc {
 impl Disc {
     /// An empty disc, to be [`Self::set`] (reused by the passes of every
     /// refinement it is handed to).
-    pub fn new() -> Self {
+    pub(crate) fn new() -> Self {
         Self::default()
     }
 
@@ -845,14 +845,14 @@ impl<'a> CircleFinder<'a> {
         let [xc, yc] = self.map.pixel_bed(ru, rv).ok_or(Reject::Unmappable)?;
         let (xr, yr) = (xc as f32, yc as f32);
         let (xc, yc) = (f64::from(xr), f64::from(yr));
-        let band = Band::new(&BandParams {
+        let band = Band {
             weight_dir: dir.map(|d| d * inv),
             weight_offset: s_out * inv,
             hue: test.coefficients(),
             opposite_limit: -OPPOSITE_HUE_FRACTION * hue_contrast,
             xr,
             yr,
-        });
+        };
 
         let mut acc = BandSums::default();
         band.add(
@@ -1013,6 +1013,7 @@ mod network_tests {
 
     #[test]
     fn disc_quads_are_the_band_and_core_pixels() {
+        use crate::lanes::Records;
         use std::collections::HashMap;
         let mut state = 99u32;
         let mut next = || {
@@ -1031,18 +1032,11 @@ mod network_tests {
             let r_out = r_c + BAND_OUTER_PX;
             let r_in = (r_c - BAND_INNER_PX).max(0.0);
             assert_eq!(disc.band.as_slice().len() % 2, 0);
-            let band: HashMap<usize, (f32, f32)> = disc
-                .band
-                .pixels()
-                .into_iter()
-                .map(|(k, du, dv)| (k, (du, dv)))
-                .collect();
-            let core: HashMap<usize, (f32, f32)> = disc
-                .core
-                .pixels()
-                .into_iter()
-                .map(|(k, du, dv)| (k, (du, dv)))
-                .collect();
+            let by_pixel = |records: &Records| -> HashMap<usize, (f32, f32)> {
+                let pixels = records.pixels().into_iter();
+                pixels.map(|(k, du, dv)| (k, (du, dv))).collect()
+            };
+            let (band, core) = (by_pixel(&disc.band), by_pixel(&disc.core));
             // No pixel twice, none in both.
             assert_eq!(band.len(), disc.band.pixels().len());
             assert_eq!(core.len(), disc.core.pixels().len());

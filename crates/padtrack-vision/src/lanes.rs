@@ -2,10 +2,11 @@
 //! SSE2 on any x86-64, NEON on aarch64, plain arrays elsewhere), or eight
 //! with AVX2 and FMA where the CPU has them ([`avx2`]).
 //!
-//! A pass's pixels come as [`Quads`]: up to four consecutive pixels of one
-//! row each, with the offsets of the first from the centre, so that the
-//! loops have no per-run set-up (the band's runs are only 3–5 pixels long:
-//! per-run bookkeeping cost as much as the pixels). Four pixels are 12
+//! A pass's band comes as [`Quads`], up to four consecutive pixels of one
+//! row each with the offsets of the first from the centre, so that its loop
+//! has no per-run set-up (the band's runs are only 3–5 pixels long: per-run
+//! bookkeeping cost as much as the pixels); its core as [`Runs`], one per
+//! row. Four pixels are 12
 //! bytes, read as two overlapping u64 and split into B, G, R lanes with
 //! shifts and masks; lanes past a quad's length are masked to zero; at the
 //! very end of the buffers the loads fall back to per-pixel reads.
@@ -214,7 +215,8 @@ impl QuadWriter<'_> {
         // i32 and u32: one instruction per conversion.
         let (k0, len) = (k0 as u32, len as i32);
         if len <= 4 {
-            // Most band runs: one quad, no loop.
+            // Most band runs are one quad: no loop (1.6 k instructions a
+            // tracking frame less).
             if len > 0 {
                 self.0
                     .push([len as f32, du, dv, f32::from_bits(k0)], k0.wrapping_add(4));
@@ -381,7 +383,7 @@ impl CoreSums {
 
 /// The constants of one pass's soft band (see [`crate::circle`]).
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct BandParams {
+pub(crate) struct Band {
     /// Measuring direction over the contrast: w = Δ̂·BGR/(s_in − s_out) …
     pub weight_dir: [f32; 3],
     /// … − s_out/(s_in − s_out), before the clamp to [0, 1].
@@ -393,32 +395,6 @@ pub(crate) struct BandParams {
     /// Bed reference point, mm.
     pub xr: f32,
     pub yr: f32,
-}
-
-/// [`BandParams`] splatted to lanes, built once per pass.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Band {
-    params: BandParams,
-    weight_dir: [f32x4; 3],
-    weight_offset: f32x4,
-    hue: [f32x4; 3],
-    opposite_limit: f32x4,
-    xr: f32x4,
-    yr: f32x4,
-}
-
-impl Band {
-    pub(crate) fn new(p: &BandParams) -> Self {
-        Self {
-            params: *p,
-            weight_dir: p.weight_dir.map(f32x4::splat),
-            weight_offset: f32x4::splat(p.weight_offset),
-            hue: p.hue.map(f32x4::splat),
-            opposite_limit: f32x4::splat(p.opposite_limit),
-            xr: f32x4::splat(p.xr),
-            yr: f32x4::splat(p.yr),
-        }
-    }
 }
 
 /// The band sums of one pass.
@@ -460,11 +436,6 @@ pub(crate) struct Footprints<'a> {
 }
 
 impl Band {
-    /// The constants the band was built from.
-    pub(crate) fn params(&self) -> &BandParams {
-        &self.params
-    }
-
     /// Adds the band's quads, with the illumination correction
     /// 1 − γ·(du, dv) of the relative gradient γ (per raw px). Eight pixels
     /// at a time where the CPU has AVX2 and FMA.
@@ -493,10 +464,10 @@ impl Band {
         acc: &mut BandSums,
     ) {
         let splat = f32x4::splat;
-        let [w0, w1, w2] = self.weight_dir;
-        let [h0, h1, h2] = self.hue;
-        let (offset, limit) = (self.weight_offset, self.opposite_limit);
-        let (xr, yr) = (self.xr, self.yr);
+        let [w0, w1, w2] = self.weight_dir.map(splat);
+        let [h0, h1, h2] = self.hue.map(splat);
+        let (offset, limit) = (splat(self.weight_offset), splat(self.opposite_limit));
+        let (xr, yr) = (splat(self.xr), splat(self.yr));
         let (zero, one) = (f32x4::ZERO, f32x4::ONE);
         let [gu, gv] = gradient;
         let corr_lane = f32x4::new(LANE) * splat(-gu);
@@ -563,7 +534,7 @@ mod tests {
         runs: &[(usize, usize, f32, f32)],
         dir: [f32; 3],
         s_ref: f32,
-        band: &BandParams,
+        band: &Band,
         gradient: [f32; 2],
     ) -> ([f64; 4], [f64; 4]) {
         let (mut core, mut acc) = ([0f64; 4], [0f64; 4]);
@@ -660,7 +631,7 @@ mod tests {
         };
         let dir = [0.3f32, -0.55, 0.78];
         let s_ref = 40.0;
-        let params = BandParams {
+        let band = Band {
             weight_dir: [0.004, 0.003, 0.006],
             weight_offset: 0.6,
             hue: [-0.5, 0.2, 0.4],
@@ -668,7 +639,6 @@ mod tests {
             xr: 1290.0,
             yr: 610.0,
         };
-        let band = Band::new(&params);
         let gradient = [0.002f32, -0.003];
         for case in 0..200 {
             let mut runs = Vec::new();
@@ -684,7 +654,7 @@ mod tests {
                 runs.push((row * WIDTH + u0, len, du, row as f32 - 3.4));
             }
             let (q, whole) = (quads(&runs), whole_runs(&runs));
-            let (core_ref, band_ref) = reference(&data, &map, &runs, dir, s_ref, &params, gradient);
+            let (core_ref, band_ref) = reference(&data, &map, &runs, dir, s_ref, &band, gradient);
 
             let mut fast = CoreSums::new(&dir, s_ref);
             fast.add::<true>(&data, &whole);

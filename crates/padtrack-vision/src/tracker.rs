@@ -237,21 +237,16 @@ impl Tracker {
                 &mut detections,
                 &mut self.measure,
             );
-            let step = match found {
-                Ok(true) if Self::distinct(&detections) => {
-                    self.frames_since_full += 1;
-                    Some(TrackStep {
-                        robots: self.update(&detections, capture_ns),
-                        full_frame: false,
-                    })
+            let step = (matches!(found, Ok(true)) && Self::distinct(&detections)).then(|| {
+                self.frames_since_full += 1;
+                TrackStep {
+                    robots: self.update(&detections, capture_ns),
+                    full_frame: false,
                 }
-                Ok(_) => None,
-                Err(e) => {
-                    self.roi_detections = detections;
-                    return Err(e);
-                }
-            };
+            });
+            // The buffer goes back before an error is passed on.
             self.roi_detections = detections;
+            found?;
             if let Some(step) = step {
                 return Ok(step);
             }

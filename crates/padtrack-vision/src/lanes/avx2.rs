@@ -159,7 +159,7 @@ fn band_kernel(
     gradient: [f32; 2],
     acc: &mut BandSums,
 ) {
-    let p = *band.params();
+    let p = *band;
     let splat = _mm256_set1_ps;
     let [w0, w1, w2] = p.weight_dir.map(|x| splat(x));
     let [h0, h1, h2] = p.hue.map(|x| splat(x));
