@@ -16,6 +16,65 @@ pub const FRAME_WIDTH_PX: u32 = 768;
 /// Height of a camera frame in pixels (the paper's 576-pixel axis).
 pub const FRAME_HEIGHT_PX: u32 = 576;
 
+/// Widest image accepted anywhere (calibrations, camera_info, recordings,
+/// cameras), px: 8K is 7680.
+pub const MAX_IMAGE_WIDTH_PX: u32 = 8192;
+/// Tallest image accepted anywhere, px.
+pub const MAX_IMAGE_HEIGHT_PX: u32 = 8192;
+/// Most pixels an image may have (2²⁴: 4096 × 4096, twice 4K UHD). The
+/// vision pipeline keeps about 36 bytes of undistortion map per pixel, so
+/// this bounds one camera's map to about 600 MB and a BGR8 frame to 48 MiB.
+pub const MAX_IMAGE_PIXELS: u64 = 1 << 24;
+/// Most robots one frame may hold: what a detector reports, a calibration
+/// names and a pose datagram carries (a pad is at least two circles of a
+/// few pixels each, so a real frame holds far fewer).
+pub const MAX_ROBOTS_PER_FRAME: usize = 256;
+
+/// An image size beyond [`MAX_IMAGE_WIDTH_PX`], [`MAX_IMAGE_HEIGHT_PX`] or
+/// [`MAX_IMAGE_PIXELS`], or with a zero side.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ImageLimitError {
+    pub width: u32,
+    pub height: u32,
+}
+
+impl std::fmt::Display for ImageLimitError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "image size {}x{} is outside the supported range (1 to {MAX_IMAGE_WIDTH_PX} px wide, \
+             1 to {MAX_IMAGE_HEIGHT_PX} px high, at most {MAX_IMAGE_PIXELS} pixels)",
+            self.width, self.height
+        )
+    }
+}
+
+impl std::error::Error for ImageLimitError {}
+
+/// Checks an image size against the limits and returns its pixel count.
+/// Every product is computed in u64, so no size can overflow it.
+pub fn check_image_size(width: u32, height: u32) -> Result<usize, ImageLimitError> {
+    let pixels = u64::from(width) * u64::from(height);
+    if width == 0
+        || height == 0
+        || width > MAX_IMAGE_WIDTH_PX
+        || height > MAX_IMAGE_HEIGHT_PX
+        || pixels > MAX_IMAGE_PIXELS
+    {
+        return Err(ImageLimitError { width, height });
+    }
+    usize::try_from(pixels).map_err(|_| ImageLimitError { width, height })
+}
+
+/// Bytes of a packed BGR8 image of this size, `None` when the product does
+/// not fit in a `usize` (no size is ever computed with overflow).
+pub fn bgr8_len(width: u32, height: u32) -> Option<usize> {
+    usize::try_from(width)
+        .ok()?
+        .checked_mul(usize::try_from(height).ok()?)?
+        .checked_mul(3)
+}
+
 /// A time stamp in nanoseconds.
 pub type Nanos = u64;
 
@@ -182,14 +241,18 @@ pub struct ImageSizeError {
 
 impl std::fmt::Display for ImageSizeError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "a {}x{} BGR8 image needs {} bytes, got {}",
-            self.width,
-            self.height,
-            3 * self.width as usize * self.height as usize,
-            self.bytes
-        )
+        match bgr8_len(self.width, self.height) {
+            Some(needed) => write!(
+                f,
+                "a {}x{} BGR8 image needs {needed} bytes, got {}",
+                self.width, self.height, self.bytes
+            ),
+            None => write!(
+                f,
+                "a {}x{} BGR8 image is too large to address, got {} bytes",
+                self.width, self.height, self.bytes
+            ),
+        }
     }
 }
 
@@ -207,7 +270,7 @@ impl ImageBgr8 {
 
     /// Wraps packed BGR bytes, checking their length.
     pub fn from_bytes(width: u32, height: u32, data: Vec<u8>) -> Result<Self, ImageSizeError> {
-        if data.len() != 3 * width as usize * height as usize {
+        if bgr8_len(width, height) != Some(data.len()) {
             return Err(ImageSizeError {
                 width,
                 height,
@@ -305,6 +368,29 @@ mod tests {
         let back: WheelCommand = serde_json::from_str(&text).unwrap();
         assert_eq!(back, cmd);
         assert!(text.contains("\"robot\":3"));
+    }
+
+    #[test]
+    fn image_limits_hold_without_overflow() {
+        assert_eq!(check_image_size(768, 576), Ok(768 * 576));
+        assert_eq!(check_image_size(4096, 4096), Ok(1 << 24));
+        for (w, h) in [
+            (0, 576),
+            (768, 0),
+            (MAX_IMAGE_WIDTH_PX + 1, 1),
+            (1, MAX_IMAGE_HEIGHT_PX + 1),
+            (8192, 8192),
+            (100_000, 100_000),
+            (u32::MAX, u32::MAX),
+        ] {
+            let e = check_image_size(w, h).unwrap_err();
+            assert!(e.to_string().contains(&format!("{w}x{h}")), "{e}");
+        }
+        assert_eq!(bgr8_len(2, 3), Some(18));
+        // 3 · (2³² − 1)² does not fit in 64 bits: refused, not wrapped.
+        assert_eq!(bgr8_len(u32::MAX, u32::MAX), None);
+        let e = ImageBgr8::from_bytes(u32::MAX, u32::MAX, vec![0; 3]).unwrap_err();
+        assert!(e.to_string().contains("too large"), "{e}");
     }
 
     #[test]
