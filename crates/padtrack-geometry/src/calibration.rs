@@ -8,7 +8,9 @@
 
 use std::path::{Path, PathBuf};
 
-use padtrack_types::{BedPoint, FRAME_HEIGHT_PX, FRAME_WIDTH_PX};
+use padtrack_types::{
+    BedPoint, FRAME_HEIGHT_PX, FRAME_WIDTH_PX, MAX_ROBOTS_PER_FRAME, PixelPoint, check_image_size,
+};
 use serde::Deserialize;
 
 use crate::bed::{BedMapping, PAPER_MM_PER_PX_X, PAPER_MM_PER_PX_Y, ScaleMapping};
@@ -16,6 +18,18 @@ use crate::camera::Camera;
 use crate::camera_info::CameraInfo;
 use crate::error::{Error, FileFormat, Result, key_error};
 use crate::homography::{Homography, MIN_HOMOGRAPHY_POINTS};
+use crate::limits::{
+    MAX_ABS_BED_COORDINATE_MM, MAX_ABS_PIXEL_COORDINATE_PX, MAX_CENTRE_DISTANCE_MM,
+    MAX_CIRCLE_DIAMETER_MM, MAX_MM_PER_PX, MAX_ROBOT_NAME_CHARS, MIN_CIRCLE_DIAMETER_MM,
+    MIN_MM_PER_PX, fmt_number, in_range, quoted,
+};
+
+/// Most surveyed floor points in one calibration (a least-squares fit
+/// gains nothing from thousands).
+pub const MAX_SURVEY_POINTS: usize = 1024;
+/// What an empty calibration file is told to do instead.
+const EMPTY_FILE_ADVICE: &str = "holds no settings; for the paper's bed and an ideal lens leave \
+     out --calibration or give calibration/default.toml";
 
 /// The paper's pad circle diameter, mm.
 pub const PAPER_CIRCLE_DIAMETER_MM: f64 = 65.0;
@@ -214,15 +228,94 @@ fn require_positive(source: &str, key: &str, values: &[f64]) -> Result<()> {
     }
 }
 
+/// Every value within `[min, max]` (unit named in the message).
+fn require_range(
+    source: &str,
+    key: &str,
+    values: &[f64],
+    (min, max): (f64, f64),
+    unit: &str,
+) -> Result<()> {
+    match values.iter().find(|&&v| !in_range(v, min, max)) {
+        None => Ok(()),
+        Some(v) => Err(key_error(
+            source,
+            key,
+            format!(
+                "{} {unit} is outside the plausible range {} to {} {unit}",
+                fmt_number(*v),
+                fmt_number(min),
+                fmt_number(max)
+            ),
+        )),
+    }
+}
+
+const PIXEL_RANGE: (f64, f64) = (-MAX_ABS_PIXEL_COORDINATE_PX, MAX_ABS_PIXEL_COORDINATE_PX);
+const BED_RANGE: (f64, f64) = (-MAX_ABS_BED_COORDINATE_MM, MAX_ABS_BED_COORDINATE_MM);
+const SCALE_RANGE: (f64, f64) = (MIN_MM_PER_PX, MAX_MM_PER_PX);
+
+/// The image size against `padtrack_types`' limits, as a key error.
+pub(crate) fn check_image(source: &str, key: &str, width: u32, height: u32) -> Result<()> {
+    check_image_size(width, height)
+        .map(drop)
+        .map_err(|e| key_error(source, key, e.to_string()))
+}
+
+/// A bed mapping's numbers against [`crate::limits`]: a scale mapping's
+/// scales and origin directly, a homography by its local scale at the
+/// image centre (which must also be mappable).
+pub(crate) fn check_bed(source: &str, bed: &BedMapping, width: u32, height: u32) -> Result<()> {
+    match bed {
+        BedMapping::Scale(s) => {
+            require_range(
+                source,
+                "bed.mm_per_px",
+                &[s.mm_per_px_x, s.mm_per_px_y],
+                SCALE_RANGE,
+                "mm/px",
+            )?;
+            require_range(
+                source,
+                "bed.origin_px",
+                &[s.origin_u, s.origin_v],
+                PIXEL_RANGE,
+                "px",
+            )
+        }
+        BedMapping::Homography(_) => {
+            let centre = PixelPoint::new(
+                0.5 * (f64::from(width) - 1.0),
+                0.5 * (f64::from(height) - 1.0),
+            );
+            let (sx, sy) = bed
+                .local_mm_per_px(centre)
+                .map_err(|e| key_error(source, "bed.survey", format!("image centre: {e}")))?;
+            require_range(
+                source,
+                "bed.survey",
+                &[sx, sy],
+                SCALE_RANGE,
+                "mm/px at the image centre",
+            )
+        }
+    }
+}
+
 impl Calibration {
-    /// Parses calibration TOML; `source_name` is named in every error.
+    /// Parses calibration TOML; `source_name` is named in every error. A
+    /// file without any key is an error (it used to mean the defaults
+    /// silently): `calibration/default.toml` holds them.
     pub fn from_toml(text: &str, source_name: &str) -> Result<Self> {
         // Syntax first (not TOML at all), then the layout (which key is wrong).
-        toml::from_str::<toml::Table>(text).map_err(|e| Error::Syntax {
+        let table = toml::from_str::<toml::Table>(text).map_err(|e| Error::Syntax {
             source_name: source_name.to_owned(),
             format: FileFormat::Toml,
             message: e.to_string().trim_end().to_owned(),
         })?;
+        if table.is_empty() {
+            return Err(key_error(source_name, "(top level)", EMPTY_FILE_ADVICE));
+        }
         let raw: RawFile = toml::from_str(text).map_err(|e| {
             let span = e.span();
             let key = span
@@ -245,6 +338,7 @@ impl Calibration {
                     "width and height must be positive",
                 ));
             }
+            check_image(source_name, "image", image.width, image.height)?;
             cal.image_width = image.width;
             cal.image_height = image.height;
         }
@@ -261,6 +355,16 @@ impl Calibration {
                     ));
                 }
                 (Some(points), false) => {
+                    if points.len() > MAX_SURVEY_POINTS {
+                        return Err(key_error(
+                            source_name,
+                            "bed.survey",
+                            format!(
+                                "{} surveyed points; at most {MAX_SURVEY_POINTS} are taken",
+                                points.len()
+                            ),
+                        ));
+                    }
                     if points.len() < MIN_HOMOGRAPHY_POINTS {
                         return Err(key_error(
                             source_name,
@@ -276,6 +380,20 @@ impl Calibration {
                             source_name,
                             &format!("bed.survey[{i}]"),
                             &[p.px.0[0], p.px.0[1], p.mm.0[0], p.mm.0[1]],
+                        )?;
+                        require_range(
+                            source_name,
+                            &format!("bed.survey[{i}].px"),
+                            &p.px.0,
+                            PIXEL_RANGE,
+                            "px",
+                        )?;
+                        require_range(
+                            source_name,
+                            &format!("bed.survey[{i}].mm"),
+                            &p.mm.0,
+                            BED_RANGE,
+                            "mm",
                         )?;
                     }
                     let from: Vec<[f64; 2]> = points.iter().map(|p| p.px.0).collect();
@@ -327,6 +445,16 @@ impl Calibration {
                 ));
             }
         }
+        if raw.robots.len() > MAX_ROBOTS_PER_FRAME {
+            return Err(key_error(
+                source_name,
+                "robots",
+                format!(
+                    "{} robots; at most {MAX_ROBOTS_PER_FRAME} can be named",
+                    raw.robots.len()
+                ),
+            ));
+        }
         for (i, robot) in raw.robots.iter().enumerate() {
             if robot.name.trim().is_empty() {
                 return Err(key_error(
@@ -343,7 +471,79 @@ impl Calibration {
                 start: robot.start_mm.map(|Pair([x, y])| BedPoint::new(x, y)),
             });
         }
+        cal.validate(source_name)?;
         Ok(cal)
+    }
+
+    /// Checks every number against its plausible range ([`crate::limits`]
+    /// and the image limits of `padtrack_types`), naming `source_name` and
+    /// the key: for calibrations that did not come from
+    /// [`Calibration::from_toml`] (a recording's attachment, code).
+    pub fn validate(&self, source_name: &str) -> Result<()> {
+        check_image(source_name, "image", self.image_width, self.image_height)?;
+        check_bed(source_name, &self.bed, self.image_width, self.image_height)?;
+        let pad = &self.pad;
+        require_range(
+            source_name,
+            "pad.circle_diameter_mm",
+            &[pad.circle_diameter_mm],
+            (MIN_CIRCLE_DIAMETER_MM, MAX_CIRCLE_DIAMETER_MM),
+            "mm",
+        )?;
+        require_range(
+            source_name,
+            "pad.centre_distance_mm",
+            &[pad.centre_distance_mm],
+            (pad.circle_diameter_mm, MAX_CENTRE_DISTANCE_MM),
+            "mm",
+        )?;
+        if self.robots.len() > MAX_ROBOTS_PER_FRAME {
+            return Err(key_error(
+                source_name,
+                "robots",
+                format!(
+                    "{} robots; at most {MAX_ROBOTS_PER_FRAME} can be named",
+                    self.robots.len()
+                ),
+            ));
+        }
+        for (i, robot) in self.robots.iter().enumerate() {
+            let key = format!("robots[{i}].name");
+            let name = &robot.name;
+            if name.trim().is_empty() {
+                return Err(key_error(source_name, &key, "is empty"));
+            }
+            if name.chars().count() > MAX_ROBOT_NAME_CHARS {
+                return Err(key_error(
+                    source_name,
+                    &key,
+                    format!(
+                        "`{}` is longer than {MAX_ROBOT_NAME_CHARS} characters",
+                        quoted(name)
+                    ),
+                ));
+            }
+            if name.chars().any(char::is_control) {
+                return Err(key_error(source_name, &key, "contains control characters"));
+            }
+            if self.robots[..i].iter().any(|r| r.name == *name) {
+                return Err(key_error(
+                    source_name,
+                    &key,
+                    format!("`{name}` is named twice"),
+                ));
+            }
+            if let Some(start) = robot.start {
+                require_range(
+                    source_name,
+                    &format!("robots[{i}].start_mm"),
+                    &[start.x_mm, start.y_mm],
+                    BED_RANGE,
+                    "mm",
+                )?;
+            }
+        }
+        Ok(())
     }
 
     /// Builds the camera, checking a camera_info's image size against the
@@ -379,11 +579,13 @@ impl Calibration {
 
 /// A calibration and camera resolved from the two flags every subcommand
 /// takes: `--calibration FILE` and `--camera-info FILE` (which overrides the
-/// camera_info the calibration names). `read` reads a file to text.
-pub fn resolve_camera(
+/// camera_info the calibration names). `read` reads a file to text (the
+/// caller owns the file system and its limits); its error says what is
+/// wrong without the path, which is added here.
+pub fn resolve_camera<E: std::fmt::Display>(
     calibration_path: Option<&Path>,
     camera_info_path: Option<&Path>,
-    read: impl Fn(&Path) -> std::io::Result<String>,
+    read: impl Fn(&Path) -> std::result::Result<String, E>,
 ) -> Result<(Calibration, Camera)> {
     let read_named = |path: &Path| {
         read(path).map_err(|e| Error::Read {
@@ -422,9 +624,162 @@ mod tests {
     use padtrack_types::PixelPoint;
 
     #[test]
-    fn empty_file_is_the_paper_default() {
-        let cal = Calibration::from_toml("", "empty.toml").unwrap();
+    fn an_empty_file_is_an_error_that_points_to_the_defaults() {
+        // Regression: an empty calibration file silently meant the defaults.
+        for text in ["", "\n\n", "# only a comment\n"] {
+            let msg = Calibration::from_toml(text, "empty.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                msg.contains("empty.toml")
+                    && msg.contains("holds no settings")
+                    && msg.contains("calibration/default.toml"),
+                "{text:?}: {msg}"
+            );
+        }
+        // The file the message points to is the default.
+        let text = include_str!("../../../calibration/default.toml");
+        let cal = Calibration::from_toml(text, "calibration/default.toml").unwrap();
         assert_eq!(cal, Calibration::default());
+    }
+
+    #[test]
+    fn image_sizes_beyond_the_limits_are_refused_at_parse_time() {
+        // Regression: 4294967295 × 4294967295 overflowed padtrack-vision's
+        // map and 100000 × 100000 tried to allocate 240 GB.
+        for (w, h) in [
+            (4_294_967_295_u64, 4_294_967_295_u64),
+            (100_000, 100_000),
+            (8193, 576),
+        ] {
+            let text = format!("[image]\nwidth = {w}\nheight = {h}\n");
+            let msg = Calibration::from_toml(&text, "huge.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                msg.contains("huge.toml")
+                    && msg.contains("key `image`")
+                    && msg.contains(&format!("{w}x{h}"))
+                    && msg.contains("at most 16777216 pixels"),
+                "{msg}"
+            );
+        }
+        let cal =
+            Calibration::from_toml("[image]\nwidth = 4096\nheight = 4096\n", "4k.toml").unwrap();
+        assert_eq!((cal.image_width, cal.image_height), (4096, 4096));
+    }
+
+    #[test]
+    fn absurd_numbers_are_refused_with_their_key() {
+        // Regression: mm_per_px = 1e308 was accepted, then reported NaN mm.
+        let cases = [
+            (
+                "[bed]\nmm_per_px = [1e308, 1e308]\n",
+                "bed.mm_per_px",
+                "1e308",
+            ),
+            (
+                "[bed]\nmm_per_px = [3.2, 1e-9]\n",
+                "bed.mm_per_px",
+                "plausible range",
+            ),
+            (
+                "[bed]\norigin_px = [1e300, 0.0]\n",
+                "bed.origin_px",
+                "plausible range",
+            ),
+            (
+                "[pad]\ncircle_diameter_mm = 1e9\ncentre_distance_mm = 2e9\n",
+                "pad.circle_diameter_mm",
+                "mm",
+            ),
+            (
+                "[pad]\ncentre_distance_mm = 1e7\n",
+                "pad.centre_distance_mm",
+                "plausible range",
+            ),
+            (
+                "[[robots]]\nname = \"a\"\nstart_mm = [1e200, 0.0]\n",
+                "robots[0].start_mm",
+                "plausible",
+            ),
+            (
+                "[[robots]]\nname = \"a\"\n[[robots]]\nname = \"a\"\n",
+                "robots[1].name",
+                "twice",
+            ),
+            (
+                "[[robots]]\nname = \"a\\u0007b\"\n",
+                "robots[0].name",
+                "control",
+            ),
+            (
+                "[[bed.survey]]\npx = [0.0, 0.0]\nmm = [0.0, 0.0]\n\
+                 [[bed.survey]]\npx = [700.0, 0.0]\nmm = [1e300, 0.0]\n\
+                 [[bed.survey]]\npx = [700.0, 500.0]\nmm = [2000.0, 1500.0]\n\
+                 [[bed.survey]]\npx = [0.0, 500.0]\nmm = [0.0, 1500.0]\n",
+                "bed.survey[1].mm",
+                "plausible",
+            ),
+            (
+                // A valid homography at 1e5 mm per pixel: not a floor.
+                "[[bed.survey]]\npx = [0.0, 0.0]\nmm = [0.0, 0.0]\n\
+                 [[bed.survey]]\npx = [7.0, 0.0]\nmm = [700000.0, 0.0]\n\
+                 [[bed.survey]]\npx = [7.0, 5.0]\nmm = [700000.0, 500000.0]\n\
+                 [[bed.survey]]\npx = [0.0, 5.0]\nmm = [0.0, 500000.0]\n",
+                "bed.survey",
+                "mm/px at the image centre",
+            ),
+        ];
+        for (text, key, needle) in cases {
+            let msg = Calibration::from_toml(text, "bad.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                msg.contains("bad.toml")
+                    && msg.contains(&format!("key `{key}`"))
+                    && msg.contains(needle),
+                "{text:?}: {msg}"
+            );
+        }
+        let long = format!("[[robots]]\nname = \"{}\"\n", "r".repeat(65));
+        let msg = Calibration::from_toml(&long, "bad.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("longer than 64") && msg.contains('…'), "{msg}");
+        let many: String = (0..=MAX_ROBOTS_PER_FRAME)
+            .map(|i| format!("[[robots]]\nname = \"r{i}\"\n"))
+            .collect();
+        let msg = Calibration::from_toml(&many, "bad.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("key `robots`") && msg.contains("at most 256"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn validate_checks_what_did_not_come_from_a_file() {
+        let mut cal = Calibration::default();
+        cal.validate("code").unwrap();
+        cal.image_width = u32::MAX;
+        let msg = cal.validate("rec.mcap").unwrap_err().to_string();
+        assert!(
+            msg.contains("rec.mcap") && msg.contains("key `image`"),
+            "{msg}"
+        );
+        let mut cal = Calibration::default();
+        cal.bed = BedMapping::Scale(ScaleMapping {
+            mm_per_px_x: f64::NAN,
+            ..ScaleMapping::paper()
+        });
+        assert!(
+            cal.validate("rec.mcap")
+                .unwrap_err()
+                .to_string()
+                .contains("bed.mm_per_px")
+        );
     }
 
     #[test]

@@ -31,6 +31,21 @@ impl Default for Camera {
 }
 
 impl Camera {
+    /// Checks the image size against `padtrack_types`' limits and every
+    /// number of the lens and the floor mapping against
+    /// [`crate::limits`], so that whoever sizes buffers from the camera
+    /// (the undistortion map: one entry per pixel) can trust it. The error
+    /// names `source_name` (where the camera came from) and the key.
+    pub fn validate(&self, source_name: &str) -> Result<()> {
+        crate::calibration::check_image(source_name, "image", self.width, self.height)?;
+        crate::calibration::check_bed(source_name, &self.bed, self.width, self.height)?;
+        if let Some(lens) = &self.lens {
+            lens.validate()
+                .map_err(|e| crate::error::key_error(source_name, "lens", e.to_string()))?;
+        }
+        Ok(())
+    }
+
     /// Raw (distorted) pixel → ideal pinhole pixel.
     pub fn raw_to_ideal(&self, raw: PixelPoint) -> Result<PixelPoint> {
         match &self.lens {
@@ -99,6 +114,32 @@ mod tests {
         assert!((p.x_mm - 322.9).abs() < 1e-9 && (p.y_mm - 317.7).abs() < 1e-9);
         let back = cam.bed_to_raw(p).unwrap();
         assert!(back.distance(&PixelPoint::new(100.0, 475.0)) < 1e-9);
+    }
+
+    #[test]
+    fn validate_refuses_sizes_and_numbers_beyond_the_limits() {
+        Camera::default().validate("paper").unwrap();
+        let huge = Camera {
+            width: u32::MAX,
+            height: u32::MAX,
+            ..Camera::default()
+        };
+        let msg = huge.validate("rec.mcap").unwrap_err().to_string();
+        assert!(
+            msg.contains("rec.mcap") && msg.contains("4294967295x4294967295"),
+            "{msg}"
+        );
+        let mut lens = LensModel::new(700.0, 700.0, 384.0, 288.0, Distortion::None).unwrap();
+        lens.skew = f64::INFINITY;
+        let skewed = Camera {
+            lens: Some(lens),
+            ..Camera::default()
+        };
+        let msg = skewed.validate("cam").unwrap_err().to_string();
+        assert!(
+            msg.contains("key `lens`") && msg.contains("skew = inf"),
+            "{msg}"
+        );
     }
 
     #[test]

@@ -16,6 +16,10 @@ use serde_yaml_ng::Value;
 
 use crate::error::{Error, FileFormat, Result, key_error};
 use crate::lens::{Distortion, LensModel};
+use crate::limits::{
+    MAX_ABS_DISTORTION_COEFFICIENT, MAX_CAMERA_INFO_DATA_LEN, MAX_CAMERA_NAME_CHARS, fmt_number,
+    quoted,
+};
 
 /// A parsed ROS camera_info.
 #[derive(Debug, Clone, PartialEq)]
@@ -44,10 +48,28 @@ impl CameraInfo {
         }
         let image_width = read_dimension(&doc, source_name, "image_width")?;
         let image_height = read_dimension(&doc, source_name, "image_height")?;
+        crate::calibration::check_image(
+            source_name,
+            "image_width/image_height",
+            image_width,
+            image_height,
+        )?;
         let camera_name = doc
             .get("camera_name")
             .and_then(Value::as_str)
             .map(str::to_owned);
+        if let Some(name) = &camera_name
+            && name.chars().count() > MAX_CAMERA_NAME_CHARS
+        {
+            return Err(key_error(
+                source_name,
+                "camera_name",
+                format!(
+                    "`{}` is longer than {MAX_CAMERA_NAME_CHARS} characters",
+                    quoted(name)
+                ),
+            ));
+        }
 
         let k = read_matrix(&doc, source_name, "camera_matrix", 3, 3)?;
         if k[3] != 0.0 || k[6] != 0.0 || k[7] != 0.0 || (k[8] - 1.0).abs() > 1e-9 {
@@ -106,13 +128,33 @@ impl CameraInfo {
                 return Err(key_error(
                     source_name,
                     "distortion_model",
-                    format!("unknown model `{other}` (expected plumb_bob or rational_polynomial)"),
+                    format!(
+                        "unknown model `{}` (expected plumb_bob or rational_polynomial)",
+                        quoted(other)
+                    ),
                 ));
             }
         };
+        if let Some((i, k)) = coefficients
+            .iter()
+            .enumerate()
+            .find(|(_, k)| k.abs() > MAX_ABS_DISTORTION_COEFFICIENT)
+        {
+            return Err(key_error(
+                source_name,
+                "distortion_coefficients",
+                format!(
+                    "data[{i}] = {} is outside the plausible range ±{}",
+                    fmt_number(*k),
+                    fmt_number(MAX_ABS_DISTORTION_COEFFICIENT)
+                ),
+            ));
+        }
         let mut lens = LensModel::new(k[0], k[4], k[2], k[5], distortion)
             .map_err(|e| key_error(source_name, "camera_matrix", e.to_string()))?;
         lens.skew = k[1];
+        lens.validate()
+            .map_err(|e| key_error(source_name, "camera_matrix", e.to_string()))?;
         Ok(Self {
             image_width,
             image_height,
@@ -220,6 +262,16 @@ fn read_numbers(value: &Value, source_name: &str, key: &str) -> Result<Vec<f64>>
         .ok_or_else(|| key_error(source_name, key, "missing `data` list"))?
         .as_sequence()
         .ok_or_else(|| key_error(source_name, key, "`data` must be a list of numbers"))?;
+    if data.len() > MAX_CAMERA_INFO_DATA_LEN {
+        return Err(key_error(
+            source_name,
+            key,
+            format!(
+                "`data` has {} numbers; no camera_info matrix has more than {MAX_CAMERA_INFO_DATA_LEN}",
+                data.len()
+            ),
+        ));
+    }
     data.iter()
         .enumerate()
         .map(|(i, x)| {
@@ -378,5 +430,73 @@ distortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [-0.3, 0.1, 0.0, 0.0, 0.
             .unwrap_err()
             .to_string();
         assert!(msg.contains("x.yaml") && msg.contains("YAML"), "{msg}");
+    }
+
+    fn error_of(text: &str) -> String {
+        CameraInfo::from_yaml(text, "cam.yaml")
+            .unwrap_err()
+            .to_string()
+    }
+
+    #[test]
+    fn sizes_lengths_and_numbers_beyond_the_limits_are_refused() {
+        // Regression: image sizes up to u32::MAX reached the vision map.
+        let huge = SAMPLE.replace(
+            "image_width: 768\nimage_height: 576",
+            "image_width: 4294967295\nimage_height: 4294967295",
+        );
+        let msg = error_of(&huge);
+        assert!(
+            msg.contains("key `image_width/image_height`") && msg.contains("4294967295x4294967295"),
+            "{msg}"
+        );
+        let long_list = format!(
+            "{}\nprojection_matrix: {{rows: 3, cols: 4, data: [{}]}}\n",
+            SAMPLE.replace(
+                "data: [-0.3, 0.1, 0.0, 0.0, 0.0]",
+                &format!("data: [{}]", ["0.0"; 100].join(", "))
+            ),
+            "1.0"
+        );
+        let msg = error_of(&long_list);
+        assert!(
+            msg.contains("distortion_coefficients") && msg.contains("100 numbers"),
+            "{msg}"
+        );
+        let name = SAMPLE.replace(
+            "camera_name: ceiling",
+            &format!("camera_name: {}", "c".repeat(300)),
+        );
+        assert!(error_of(&name).contains("key `camera_name`"));
+        let model = SAMPLE.replace("plumb_bob", &"x".repeat(5000));
+        let msg = error_of(&model);
+        assert!(msg.contains("unknown model") && msg.len() < 300, "{msg}");
+        for (from, to, key) in [
+            ("702.0", "1e300", "camera_matrix"),
+            ("384.0", "1e12", "camera_matrix"),
+            ("700.0, 0.0", "700.0, 1e300", "camera_matrix"),
+            ("-0.3, 0.1", "-1e300, 0.1", "distortion_coefficients"),
+            ("-0.3, 0.1", "-1e13, 0.1", "distortion_coefficients"),
+        ] {
+            let msg = error_of(&SAMPLE.replace(from, to));
+            assert!(
+                msg.contains(&format!("key `{key}`")),
+                "{from} → {to}: {msg}"
+            );
+        }
+    }
+
+    #[test]
+    fn yaml_alias_bombs_end_in_an_error() {
+        // "Billion laughs": nine levels of nine aliases each would expand to
+        // 9⁹ strings; the YAML parser refuses it instead of expanding.
+        let mut text = String::from("a0: &a0 [\"lol\"]\n");
+        for level in 1..10 {
+            let refs = vec![format!("*a{}", level - 1); 9].join(", ");
+            text.push_str(&format!("a{level}: &a{level} [{refs}]\n"));
+        }
+        text.push_str(SAMPLE);
+        assert!(text.len() < 2000);
+        assert!(CameraInfo::from_yaml(&text, "bomb.yaml").is_err());
     }
 }

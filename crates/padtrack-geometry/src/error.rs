@@ -35,6 +35,15 @@ pub enum Error {
     #[error("pad centres coincide (distance {distance_mm} mm): no heading can be computed")]
     CoincidentCentres { distance_mm: f64 },
 
+    #[error(
+        "pad centres are not a finite distance apart (Δx = {dx_mm} mm, Δy = {dy_mm} mm): \
+         no heading can be computed"
+    )]
+    CentresOutOfRange { dx_mm: f64, dy_mm: f64 },
+
+    #[error("camera: {0}")]
+    Camera(String),
+
     #[error("point ({u}, {v}) cannot be mapped: {reason}")]
     Unmappable { u: f64, v: f64, reason: String },
 }

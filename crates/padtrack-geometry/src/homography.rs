@@ -37,6 +37,11 @@ impl Homography {
         if norm == 0.0 {
             return Err(Error::Homography("matrix is zero".into()));
         }
+        if !norm.is_finite() {
+            // Entries near f64::MAX: their norm overflows, scaling would
+            // turn them into zeros and NaN.
+            return Err(Error::Homography("matrix entries are too large".into()));
+        }
         let scaled = matrix / norm;
         if scaled.determinant().abs() < MIN_NORMALISED_DETERMINANT {
             return Err(Error::Homography("matrix is singular".into()));
@@ -207,5 +212,7 @@ mod tests {
         let three = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]];
         assert!(Homography::fit(&three, &three).is_err());
         assert!(Homography::new(Matrix3::zeros()).is_err());
+        let huge = Homography::new(Matrix3::from_element(1e308)).unwrap_err();
+        assert!(huge.to_string().contains("too large"), "{huge}");
     }
 }

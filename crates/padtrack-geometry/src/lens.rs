@@ -21,6 +21,10 @@ use nalgebra::{Matrix2, Vector2};
 use padtrack_types::PixelPoint;
 
 use crate::error::{Error, Result};
+use crate::limits::{
+    MAX_ABS_DISTORTION_COEFFICIENT, MAX_ABS_PIXEL_COORDINATE_PX, MAX_FOCAL_LENGTH_PX,
+    MIN_FOCAL_LENGTH_PX, fmt_number, in_range,
+};
 
 /// Fixed-point iterations OpenCV uses by default; we use them as the start.
 const FIXED_POINT_ITERATIONS: usize = 5;
@@ -87,27 +91,61 @@ pub struct LensModel {
 }
 
 impl LensModel {
-    /// Builds a lens, rejecting non-finite or non-positive focal lengths.
+    /// Builds a lens, rejecting non-finite or implausible intrinsics (see
+    /// [`LensModel::validate`]).
     pub fn new(fx: f64, fy: f64, cx: f64, cy: f64, distortion: Distortion) -> Result<Self> {
-        let finite = [fx, fy, cx, cy]
-            .iter()
-            .chain(distortion.coefficients().iter())
-            .all(|x| x.is_finite());
-        if !finite || fx <= 0.0 || fy <= 0.0 {
-            return Err(Error::InvalidLens(format!(
-                "intrinsics must be finite with positive focal lengths \
-                 (fx = {fx}, fy = {fy}, cx = {cx}, cy = {cy}, distortion = {:?})",
-                distortion.coefficients()
-            )));
-        }
-        Ok(Self {
+        let lens = Self {
             fx,
             fy,
             cx,
             cy,
             skew: 0.0,
             distortion,
-        })
+        };
+        lens.validate()?;
+        Ok(lens)
+    }
+
+    /// Checks the intrinsics against [`crate::limits`]: focal lengths in
+    /// [`MIN_FOCAL_LENGTH_PX`, `MAX_FOCAL_LENGTH_PX`], |skew| ≤
+    /// `MAX_FOCAL_LENGTH_PX`, |principal point| ≤
+    /// `MAX_ABS_PIXEL_COORDINATE_PX`, |coefficients| ≤
+    /// `MAX_ABS_DISTORTION_COEFFICIENT`, all finite.
+    pub fn validate(&self) -> Result<()> {
+        let focal_ok = in_range(self.fx, MIN_FOCAL_LENGTH_PX, MAX_FOCAL_LENGTH_PX)
+            && in_range(self.fy, MIN_FOCAL_LENGTH_PX, MAX_FOCAL_LENGTH_PX);
+        let centre_ok = [self.cx, self.cy]
+            .iter()
+            .all(|&c| in_range(c, -MAX_ABS_PIXEL_COORDINATE_PX, MAX_ABS_PIXEL_COORDINATE_PX));
+        let skew_ok = in_range(self.skew, -MAX_FOCAL_LENGTH_PX, MAX_FOCAL_LENGTH_PX);
+        let distortion_ok = self.distortion.coefficients().iter().all(|&k| {
+            in_range(
+                k,
+                -MAX_ABS_DISTORTION_COEFFICIENT,
+                MAX_ABS_DISTORTION_COEFFICIENT,
+            )
+        });
+        if focal_ok && centre_ok && skew_ok && distortion_ok {
+            return Ok(());
+        }
+        Err(Error::InvalidLens(format!(
+            "intrinsics must be finite, focal lengths {MIN_FOCAL_LENGTH_PX} to \
+             {MAX_FOCAL_LENGTH_PX} px, |skew| at most {MAX_FOCAL_LENGTH_PX} px, principal point \
+             within ±{MAX_ABS_PIXEL_COORDINATE_PX} px, |distortion coefficients| at most \
+             {} (fx = {}, fy = {}, cx = {}, cy = {}, skew = {}, distortion = [{}])",
+            fmt_number(MAX_ABS_DISTORTION_COEFFICIENT),
+            fmt_number(self.fx),
+            fmt_number(self.fy),
+            fmt_number(self.cx),
+            fmt_number(self.cy),
+            fmt_number(self.skew),
+            self.distortion
+                .coefficients()
+                .iter()
+                .map(|&k| fmt_number(k))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )))
     }
 
     /// Whether the lens distorts at all.

@@ -5,7 +5,8 @@
 //! - [`camera_info`]: ROS camera_info YAML;
 //! - [`bed`] and [`homography`]: ideal pixel ↔ bed millimetres;
 //! - [`camera`]: the whole raw-pixel ↔ bed chain;
-//! - [`calibration`]: padtrack calibration TOML.
+//! - [`calibration`]: padtrack calibration TOML;
+//! - [`limits`]: the plausible ranges every number is checked against.
 //!
 //! Conventions are in `docs/frames.md`.
 
@@ -16,6 +17,7 @@ pub mod camera_info;
 mod error;
 pub mod homography;
 pub mod lens;
+pub mod limits;
 pub mod pose;
 
 pub use bed::{BedMapping, PAPER_MM_PER_PX_X, PAPER_MM_PER_PX_Y, ScaleMapping};

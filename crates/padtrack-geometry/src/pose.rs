@@ -23,7 +23,11 @@ pub const MIN_CENTRE_DISTANCE_MM: f64 = 1e-9;
 /// Heading by equation (22) from the yellow-minus-blue offset in bed mm.
 pub fn heading_eq22(dx_mm: f64, dy_mm: f64) -> Result<f64> {
     let rho = dx_mm.hypot(dy_mm);
-    if !rho.is_finite() || rho < MIN_CENTRE_DISTANCE_MM {
+    if !rho.is_finite() {
+        // NaN, or an offset beyond f64 (two far-apart points): not a pad.
+        return Err(Error::CentresOutOfRange { dx_mm, dy_mm });
+    }
+    if rho < MIN_CENTRE_DISTANCE_MM {
         return Err(Error::CoincidentCentres { distance_mm: rho });
     }
     let theta = (dx_mm / rho).clamp(-1.0, 1.0).acos();
@@ -121,6 +125,21 @@ mod tests {
         assert!(heading_eq22(f64::NAN, 1.0).is_err());
         assert_eq!(wrap_angle(PI), PI);
         assert_eq!(wrap_angle(-PI), PI);
+    }
+
+    #[test]
+    fn centres_at_the_ends_of_f64_are_out_of_range_not_coincident() {
+        // Regression: `pose --yellow 1e308,1e308 --blue -1e308,-1e308` said
+        // "pad centres coincide (distance inf mm)".
+        let e = heading_eq22(f64::MAX, f64::MAX).unwrap_err();
+        assert!(matches!(e, Error::CentresOutOfRange { .. }), "{e}");
+        let e = pose_from_centres(BedPoint::new(f64::MAX, 0.0), BedPoint::new(-f64::MAX, 0.0))
+            .unwrap_err();
+        assert!(e.to_string().contains("not a finite distance apart"), "{e}");
+        assert!(matches!(
+            heading_eq22(f64::NAN, 1.0),
+            Err(Error::CentresOutOfRange { .. })
+        ));
     }
 
     #[test]
