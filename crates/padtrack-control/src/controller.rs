@@ -41,6 +41,9 @@ pub const GAIN_SET_NAMES: &str = "default, paper";
 pub const DEFAULT_K1_PER_S: f64 = 1.0;
 /// K2 of the default gain set (1/s): away from zero (guideline 1).
 pub const DEFAULT_K2_PER_S: f64 = 1.0;
+/// Largest K1, K2 or |K3| accepted, 1/s: a gain far above the camera rate
+/// (25–500 Hz) only makes the sampled loop unstable.
+pub const MAX_GAIN_PER_S: f64 = 1000.0;
 
 /// K1, K2, K3 of the mismatched law (13); r in mm, v in mm/s, so K1 in
 /// 1/s; K2 and K3 in 1/s (ω in rad/s).
@@ -141,6 +144,19 @@ impl ControllerConfig {
     fn validate(&self) -> Result<()> {
         positive("K1", self.gains.k1)?;
         positive("K2", self.gains.k2)?;
+        for (name, gain) in [
+            ("K1", self.gains.k1),
+            ("K2", self.gains.k2),
+            ("K3", self.gains.k3),
+        ] {
+            if gain.abs() > MAX_GAIN_PER_S {
+                return Err(Error::InvalidParameter {
+                    name,
+                    value: gain,
+                    reason: "must be at most 1000 /s in magnitude (MAX_GAIN_PER_S)",
+                });
+            }
+        }
         if !stable_zone::is_stable(self.gains.k1, self.gains.k2, self.gains.k3) {
             return Err(Error::InvalidParameter {
                 name: "K3",
@@ -766,6 +782,20 @@ mod tests {
         config.wheels.wheel_offset_mm = 0.0;
         assert!(Controller::new(f, config, 0).is_err());
         assert!(GainSet::preset("fast").is_err());
+    }
+
+    #[test]
+    fn absurd_gains_are_refused_by_name() {
+        let f = Formation::preset("triangle").unwrap();
+        for (k1, k2, name) in [(1e308, 1.0, "K1"), (1.0, 1e4, "K2")] {
+            let mut config = ControllerConfig::default();
+            config.gains.k1 = k1;
+            config.gains.k2 = k2;
+            let msg = Controller::new(f.clone(), config, 0)
+                .unwrap_err()
+                .to_string();
+            assert!(msg.contains(name) && msg.contains("1000"), "{msg}");
+        }
     }
 
     #[test]

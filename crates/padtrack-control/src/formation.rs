@@ -36,13 +36,24 @@
 
 use std::f64::consts::TAU;
 
-use padtrack_types::{BedPoint, RobotId};
+use padtrack_geometry::limits::MAX_ABS_BED_COORDINATE_MM;
+use padtrack_types::{BedPoint, MAX_ROBOTS_PER_FRAME, RobotId};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 
 /// A vertex must lie this close to each segment that names it (mm).
 pub const VERTEX_ON_SEGMENT_TOLERANCE_MM: f64 = 1.0;
+/// Most vertices, and most segments, one formation may have.
+pub const MAX_FORMATION_ELEMENTS: usize = 256;
+/// Longest vertex or segment name, characters.
+pub const MAX_FORMATION_NAME_CHARS: usize = 64;
+/// Longest approach phase, s (an hour).
+pub const MAX_APPROACH_S: f64 = 3600.0;
+/// Fastest virtual point, mm/s (10 m/s; the robots do 0.3 m/s).
+pub const MAX_TRAVEL_MM_PER_S: f64 = 10_000.0;
+/// Fastest virtual point given in pixels, px/s.
+pub const MAX_TRAVEL_PX_PER_S: f64 = 10_000.0;
 /// Names of the built-in formations.
 pub const PRESET_NAMES: &str = "triangle, square";
 
@@ -339,26 +350,56 @@ impl Formation {
             formation: name.clone(),
             reason,
         };
-        if !(file.approach_s.is_finite() && file.approach_s >= 0.0) {
+        check_name("formation", &file.name).map_err(fail)?;
+        for (what, count) in [
+            ("vertices", file.vertices.len()),
+            ("segments", file.segments.len()),
+        ] {
+            if count > MAX_FORMATION_ELEMENTS {
+                return Err(fail(format!(
+                    "{count} {what}; at most {MAX_FORMATION_ELEMENTS} are taken"
+                )));
+            }
+        }
+        if file.robots.len() > MAX_ROBOTS_PER_FRAME {
             return Err(fail(format!(
-                "approach_s = {} must be a finite number ≥ 0",
+                "{} robots; at most {MAX_ROBOTS_PER_FRAME} are taken",
+                file.robots.len()
+            )));
+        }
+        if !(file.approach_s.is_finite() && (0.0..=MAX_APPROACH_S).contains(&file.approach_s)) {
+            return Err(fail(format!(
+                "approach_s = {} must be a finite number from 0 to {MAX_APPROACH_S} s",
                 file.approach_s
             )));
         }
+        let in_speed_range = |v: f64, max: f64| v.is_finite() && v > 0.0 && v <= max;
         let speed = match (file.speed.px_per_s, file.speed.mm_per_s) {
-            (Some(px), None) if px.is_finite() && px > 0.0 => TravelSpeed::PixelsPerSecond(px),
-            (None, Some(mm)) if mm.is_finite() && mm > 0.0 => TravelSpeed::MillimetresPerSecond(mm),
+            (Some(px), None) if in_speed_range(px, MAX_TRAVEL_PX_PER_S) => {
+                TravelSpeed::PixelsPerSecond(px)
+            }
+            (None, Some(mm)) if in_speed_range(mm, MAX_TRAVEL_MM_PER_S) => {
+                TravelSpeed::MillimetresPerSecond(mm)
+            }
             _ => {
-                return Err(fail(
-                    "speed needs exactly one of px_per_s or mm_per_s, finite and > 0".into(),
-                ));
+                return Err(fail(format!(
+                    "speed needs exactly one of px_per_s (0 < px_per_s ≤ {MAX_TRAVEL_PX_PER_S}) \
+                     or mm_per_s (0 < mm_per_s ≤ {MAX_TRAVEL_MM_PER_S})"
+                )));
             }
         };
         let mut vertices = Vec::with_capacity(file.vertices.len());
         for v in &file.vertices {
+            check_name("vertex", &v.name).map_err(fail)?;
             if !(v.x_mm.is_finite() && v.y_mm.is_finite()) {
                 return Err(fail(format!(
                     "vertex `{}` has a non-finite coordinate",
+                    v.name
+                )));
+            }
+            if !on_bed(&[v.x_mm, v.y_mm]) {
+                return Err(fail(format!(
+                    "vertex `{}` lies beyond ±{MAX_ABS_BED_COORDINATE_MM} mm",
                     v.name
                 )));
             }
@@ -372,6 +413,7 @@ impl Formation {
         }
         let mut segments: Vec<Segment> = Vec::with_capacity(file.segments.len());
         for seg in &file.segments {
+            check_name("segment", &seg.name).map_err(fail)?;
             if segments.iter().any(|s| s.name == seg.name) {
                 return Err(fail(format!("segment `{}` is defined twice", seg.name)));
             }
@@ -491,12 +533,36 @@ impl Formation {
     }
 }
 
+/// Every coordinate within ±[`MAX_ABS_BED_COORDINATE_MM`].
+fn on_bed(values: &[f64]) -> bool {
+    values.iter().all(|v| v.abs() <= MAX_ABS_BED_COORDINATE_MM)
+}
+
+/// A name: not empty, at most [`MAX_FORMATION_NAME_CHARS`], no control
+/// characters (names end up in reports and logs).
+fn check_name(what: &str, name: &str) -> std::result::Result<(), String> {
+    if name.trim().is_empty() {
+        return Err(format!("a {what} name is empty"));
+    }
+    if name.chars().count() > MAX_FORMATION_NAME_CHARS || name.chars().any(char::is_control) {
+        let shown: String = name.chars().take(MAX_FORMATION_NAME_CHARS).collect();
+        return Err(format!(
+            "{what} name `{}…` is longer than {MAX_FORMATION_NAME_CHARS} characters or has control characters",
+            shown.escape_debug()
+        ));
+    }
+    Ok(())
+}
+
 fn shape_from_file(shape: &ShapeFile) -> std::result::Result<SegmentShape, String> {
     let all_finite = |values: &[f64]| values.iter().all(|v| v.is_finite());
     match *shape {
         ShapeFile::Line { from, to } => {
             if !all_finite(&[from[0], from[1], to[0], to[1]]) {
                 return Err("non-finite line end".into());
+            }
+            if !on_bed(&[from[0], from[1], to[0], to[1]]) {
+                return Err(format!("line end beyond ±{MAX_ABS_BED_COORDINATE_MM} mm"));
             }
             let shape = SegmentShape::Line {
                 from: BedPoint::new(from[0], from[1]),
@@ -515,6 +581,15 @@ fn shape_from_file(shape: &ShapeFile) -> std::result::Result<SegmentShape, Strin
         } => {
             if !all_finite(&[centre[0], centre[1], radius_mm, start_deg, end_deg]) {
                 return Err("non-finite arc parameter".into());
+            }
+            if !on_bed(&[centre[0], centre[1], radius_mm])
+                || start_deg.abs() > 360.0
+                || end_deg.abs() > 720.0
+            {
+                return Err(format!(
+                    "arc beyond ±{MAX_ABS_BED_COORDINATE_MM} mm (centre, radius) or its angles \
+                     beyond ±360° (start_deg) and ±720° (end_deg)"
+                ));
             }
             let sweep = (end_deg - start_deg).to_radians();
             if radius_mm <= 0.0 || sweep == 0.0 || sweep.abs() > TAU {
@@ -594,6 +669,18 @@ mod tests {
                 "off segment",
             ),
             (good.replace("px_per_s = 20.0", "px_per_s = 0.0"), "speed"),
+            // Absurd numbers and sizes (issue 14).
+            (good.replace("px_per_s = 20.0", "px_per_s = 1e300"), "speed"),
+            (
+                good.replace("approach_s = 3.0", "approach_s = 1e300"),
+                "approach_s",
+            ),
+            (good.replace("x_mm = 940.0", "x_mm = 1e300"), "beyond"),
+            (
+                good.replace("name = \"bl\"", &format!("name = \"{}\"", "v".repeat(100))),
+                "longer than 64",
+            ),
+            (String::new(), "missing field `name`"),
             (
                 good.replace("name = \"square\"", "name = \"square\"\ncolour = 3"),
                 "colour",

@@ -211,6 +211,16 @@ fn key_at_offset(text: &str, offset: usize) -> Option<String> {
     None
 }
 
+/// The 1-based line holding byte `offset` (counted on bytes: no slicing
+/// that could split a character).
+fn line_of(text: &str, offset: usize) -> usize {
+    let end = offset.min(text.len());
+    1 + text.as_bytes()[..end]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+}
+
 fn require_finite(source: &str, key: &str, values: &[f64]) -> Result<()> {
     if values.iter().all(|v| v.is_finite()) {
         Ok(())
@@ -308,10 +318,19 @@ impl Calibration {
     /// silently): `calibration/default.toml` holds them.
     pub fn from_toml(text: &str, source_name: &str) -> Result<Self> {
         // Syntax first (not TOML at all), then the layout (which key is wrong).
+        // The parser's own rendering quotes the offending line, which may be
+        // a megabyte long: its message and the line number only.
         let table = toml::from_str::<toml::Table>(text).map_err(|e| Error::Syntax {
             source_name: source_name.to_owned(),
             format: FileFormat::Toml,
-            message: e.to_string().trim_end().to_owned(),
+            message: match e.span() {
+                Some(span) => format!(
+                    "{} (line {})",
+                    e.message().trim_end(),
+                    line_of(text, span.start)
+                ),
+                None => e.message().trim_end().to_owned(),
+            },
         })?;
         if table.is_empty() {
             return Err(key_error(source_name, "(top level)", EMPTY_FILE_ADVICE));
@@ -322,7 +341,7 @@ impl Calibration {
                 .as_ref()
                 .and_then(|s| key_at_offset(text, s.start))
                 .unwrap_or_else(|| "(top level)".to_owned());
-            let line = span.map(|s| 1 + text[..s.start.min(text.len())].matches('\n').count());
+            let line = span.map(|s| line_of(text, s.start));
             let problem = match line {
                 Some(line) => format!("{} (line {line})", e.message().trim_end()),
                 None => e.message().trim_end().to_owned(),

@@ -20,13 +20,19 @@ pub enum Error {
         expected: usize,
         found: usize,
     },
-    /// A field is not a number.
+    /// A field is not a number (`text` is cut to a few dozen characters).
     #[error("CSV line {line}, column `{column}`: `{text}` is not a number")]
     CsvNumber {
         line: usize,
         column: &'static str,
         text: String,
     },
+    /// More data lines than a series may hold.
+    #[error(
+        "CSV line {line}: more than {max_samples} samples (the most one series may hold; \
+         split the file)"
+    )]
+    CsvTooLong { line: usize, max_samples: usize },
     /// The series holds no samples at all.
     #[error("the pose series is empty: no samples to analyse")]
     Empty,
@@ -38,14 +44,18 @@ pub enum Error {
         y: usize,
         theta: usize,
     },
-    /// A value is NaN or infinite.
-    #[error("sample {index} (t = {t}) has a non-finite `{column}` value ({value})")]
+    /// A value is NaN or infinite (`line`: the CSV line it came from).
+    #[error("{}sample {index} (t = {t}) has a non-finite `{column}` value ({value})", csv_line(.line))]
     NonFinite {
         index: usize,
         column: &'static str,
         value: f64,
         t: f64,
+        line: Option<usize>,
     },
+    /// More samples than a series may hold.
+    #[error("{n} samples; a series holds at most {max_samples}")]
+    TooLong { n: usize, max_samples: usize },
     /// Time stamps go backwards or repeat.
     #[error("time stamps must increase: sample {index} has t = {t} s after t = {previous} s")]
     NonIncreasingTime { index: usize, t: f64, previous: f64 },
@@ -81,6 +91,10 @@ pub enum Error {
     /// Serialising the analysis to JSON failed.
     #[error("could not serialise the analysis to JSON: {0}")]
     Json(#[from] serde_json::Error),
+}
+
+fn csv_line(line: &Option<usize>) -> String {
+    line.map_or_else(String::new, |l| format!("CSV line {l}: "))
 }
 
 /// Result alias for this crate.

@@ -36,4 +36,4 @@ pub use analysis::{
 };
 pub use error::{Error, Result};
 pub use report::render_html;
-pub use series::{PoseSeries, TimingStats, unwrap_angle};
+pub use series::{MAX_SERIES_SAMPLES, PoseSeries, TimingStats, unwrap_angle};

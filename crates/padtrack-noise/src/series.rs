@@ -5,6 +5,23 @@ use serde::{Deserialize, Serialize};
 
 use crate::{Error, Result};
 
+/// Most samples one series may hold: the live experiment's limit (10⁷, a
+/// day at 115 Hz), about 320 MB of columns.
+pub const MAX_SERIES_SAMPLES: usize = 10_000_000;
+/// Characters of a CSV field or header quoted back in an error.
+const QUOTED_CSV_CHARS: usize = 40;
+
+/// `text` cut to [`QUOTED_CSV_CHARS`] characters for an error message.
+fn quoted(text: &str) -> String {
+    let mut chars = text.chars();
+    let head: String = chars.by_ref().take(QUOTED_CSV_CHARS).collect();
+    if chars.next().is_some() {
+        format!("{head}…")
+    } else {
+        head
+    }
+}
+
 /// A pose time series as measured: t in seconds, x and y in pixels, θ in
 /// radians. This is the seam every source (CSV, MCAP recording, live
 /// tracker) feeds into.
@@ -53,6 +70,12 @@ impl PoseSeries {
         if n == 0 {
             return Err(Error::Empty);
         }
+        if n > MAX_SERIES_SAMPLES {
+            return Err(Error::TooLong {
+                n,
+                max_samples: MAX_SERIES_SAMPLES,
+            });
+        }
         for i in 0..n {
             let t = self.t[i];
             for (column, value) in [
@@ -67,6 +90,7 @@ impl PoseSeries {
                         column,
                         value,
                         t,
+                        line: None,
                     });
                 }
             }
@@ -83,8 +107,14 @@ impl PoseSeries {
 
     /// Parses CSV text with a header naming the columns `t`, `x`, `y` and
     /// `theta` in any order (extra columns are ignored; blank lines and lines
-    /// starting with `#` are skipped). The result is validated.
+    /// starting with `#` are skipped). The result is validated; errors name
+    /// the CSV line, and more than [`MAX_SERIES_SAMPLES`] data lines are
+    /// refused before they are stored.
     pub fn from_csv(text: &str) -> Result<Self> {
+        Self::from_csv_limited(text, MAX_SERIES_SAMPLES)
+    }
+
+    fn from_csv_limited(text: &str, max_samples: usize) -> Result<Self> {
         let mut lines = text
             .lines()
             .enumerate()
@@ -101,7 +131,7 @@ impl PoseSeries {
                 .position(|n| n.eq_ignore_ascii_case(column))
                 .ok_or_else(|| Error::CsvMissingColumn {
                     column,
-                    header: header.to_string(),
+                    header: quoted(header),
                 })
         };
         let columns: [(&'static str, usize); 4] = [
@@ -114,6 +144,9 @@ impl PoseSeries {
         let mut values: [Vec<f64>; 4] = Default::default();
         let mut fields: Vec<&str> = Vec::with_capacity(names.len());
         for (line, text) in lines {
+            if values[0].len() == max_samples {
+                return Err(Error::CsvTooLong { line, max_samples });
+            }
             fields.clear();
             fields.extend(text.split(',').map(str::trim));
             if fields.len() < needed {
@@ -128,9 +161,24 @@ impl PoseSeries {
                 let value: f64 = field.parse().map_err(|_| Error::CsvNumber {
                     line,
                     column,
-                    text: field.to_string(),
+                    text: quoted(field),
                 })?;
                 slot.push(value);
+            }
+            let row = values[0].len() - 1;
+            if let Some((column, value)) = columns
+                .iter()
+                .zip(&values)
+                .map(|((column, _), v)| (*column, v[row]))
+                .find(|(_, v)| !v.is_finite())
+            {
+                return Err(Error::NonFinite {
+                    index: row,
+                    column,
+                    value,
+                    t: values[0][row],
+                    line: Some(line),
+                });
             }
         }
         let [t, x, y, theta] = values;
@@ -340,5 +388,53 @@ impl HoldRuns {
         };
         let mut v: Vec<f64> = interior.iter().map(|&l| l as f64).collect();
         median_in_place(&mut v)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_errors_name_the_line_and_stay_short() {
+        let csv = "# comment\nt,x,y,theta\n0,1,2,0.1\n\n0.002,1,inf,0.1\n";
+        let err = PoseSeries::from_csv(csv).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                Error::NonFinite {
+                    index: 1,
+                    column: "y",
+                    line: Some(5),
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        assert!(err.to_string().starts_with("CSV line 5: sample 1"), "{err}");
+        let long_field = format!("t,x,y,theta\n0,1,{},0\n", "z".repeat(100_000));
+        let msg = PoseSeries::from_csv(&long_field).unwrap_err().to_string();
+        assert!(msg.contains("CSV line 2") && msg.len() < 200, "{msg}");
+        let long_header = format!("{},t,x\n", "h".repeat(100_000));
+        let msg = PoseSeries::from_csv(&long_header).unwrap_err().to_string();
+        assert!(msg.contains("theta") && msg.len() < 200, "{msg}");
+    }
+
+    #[test]
+    fn csv_rows_beyond_the_limit_are_refused_with_the_line() {
+        let csv = "t,x,y,theta\n0,1,2,0\n0.1,1,2,0\n0.2,1,2,0\n";
+        assert_eq!(PoseSeries::from_csv_limited(csv, 3).unwrap().len(), 3);
+        let err = PoseSeries::from_csv_limited(csv, 2).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                Error::CsvTooLong {
+                    line: 4,
+                    max_samples: 2
+                }
+            ),
+            "{err}"
+        );
+        assert!(err.to_string().contains("CSV line 4"), "{err}");
     }
 }

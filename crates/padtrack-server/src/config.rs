@@ -57,6 +57,41 @@ use crate::source::CameraSettings;
 /// Default robot-command address of `sim:` sources.
 pub const DEFAULT_SIM_COMMAND_ADDR: &str = "127.0.0.1:9871";
 
+/// Slowest frame rate a config or flag may give (dir: sequences, the sim
+/// camera, camera settings), Hz: one frame per 100 s.
+pub const MIN_FRAME_RATE_HZ: f64 = 0.01;
+/// Fastest frame rate a config or flag may give, Hz.
+pub const MAX_FRAME_RATE_HZ: f64 = 1000.0;
+/// Slowest and fastest live-view image rate, Hz.
+pub const MIN_IMAGE_RATE_HZ: f64 = 0.01;
+pub const MAX_IMAGE_RATE_HZ: f64 = MAX_FRAME_RATE_HZ;
+/// Largest recording rotation size, MB (a terabyte).
+pub const MAX_ROTATE_MB: f64 = 1e6;
+/// Longest recording rotation period, s (a week).
+pub const MAX_ROTATE_S: f64 = 604_800.0;
+/// Most robots a `sim:` source places.
+pub const MAX_SIM_ROBOTS: usize = 64;
+/// Shortest and longest time a lost robot keeps its id, s.
+pub const MIN_KEEP_LOST_S: f64 = 0.001;
+pub const MAX_KEEP_LOST_S: f64 = 3600.0;
+/// Most frames held between capture and tracking.
+pub const MAX_FRAME_QUEUE: usize = 32;
+/// Highest CPU index accepted for `latency_cpu` (Linux's CPU_SETSIZE − 1).
+pub const MAX_CPU_INDEX: usize = 1023;
+/// Shortest and longest health-report period, s.
+pub const MIN_HEALTH_EVERY_S: f64 = 0.1;
+pub const MAX_HEALTH_EVERY_S: f64 = 3600.0;
+/// Most pose-datagram destinations.
+pub const MAX_PUBLISH_DESTINATIONS: usize = 64;
+/// Largest camera exposure setting, driver units (V4L2: 100 µs; 10 s).
+pub const MAX_EXPOSURE: f64 = 100_000.0;
+/// White-balance temperatures accepted, kelvin.
+pub const MIN_WHITE_BALANCE_K: f64 = 1000.0;
+pub const MAX_WHITE_BALANCE_K: f64 = 20_000.0;
+/// What an empty config file is told to do instead.
+const EMPTY_FILE_ADVICE: &str =
+    "holds no settings; leave out --config to run on flags and defaults alone";
+
 #[derive(Debug, Clone, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct TrackConfig {
@@ -143,48 +178,218 @@ pub struct HealthSection {
     pub every_s: Option<f64>,
 }
 
-fn check_positive(source_name: &str, key: &str, value: Option<f64>) -> Result<()> {
-    match value {
-        Some(v) if !(v.is_finite() && v > 0.0) => Err(Error::Config(format!(
-            "{source_name}: key `{key}`: must be a positive number, got {v}"
-        ))),
-        _ => Ok(()),
+/// A number of `unit` within `[min, max]`, as a check any caller (the
+/// config, the command line) can use: `what` names the key or flag.
+pub fn check_range(what: &str, value: f64, min: f64, max: f64, unit: &str) -> Result<f64> {
+    if value.is_finite() && (min..=max).contains(&value) {
+        Ok(value)
+    } else {
+        Err(Error::Config(format!(
+            "{what}: {value} is outside {min} to {max} {unit}"
+        )))
     }
 }
 
-fn check_non_negative(source_name: &str, key: &str, value: Option<f64>) -> Result<()> {
+/// A count within `[min, max]`; `what` names the key or flag.
+pub fn check_count(what: &str, value: usize, min: usize, max: usize) -> Result<usize> {
+    if (min..=max).contains(&value) {
+        Ok(value)
+    } else {
+        Err(Error::Config(format!(
+            "{what}: {value} is outside {min} to {max}"
+        )))
+    }
+}
+
+fn range(
+    source_name: &str,
+    key: &str,
+    value: Option<f64>,
+    (min, max): (f64, f64),
+    unit: &str,
+) -> Result<()> {
     match value {
-        Some(v) if !(v.is_finite() && v >= 0.0) => Err(Error::Config(format!(
-            "{source_name}: key `{key}`: must be zero or positive, got {v}"
-        ))),
-        _ => Ok(()),
+        Some(v) => check_range(&format!("{source_name}: key `{key}`"), v, min, max, unit).map(drop),
+        None => Ok(()),
+    }
+}
+
+fn count(
+    source_name: &str,
+    key: &str,
+    value: Option<usize>,
+    (min, max): (usize, usize),
+) -> Result<()> {
+    match value {
+        Some(v) => check_count(&format!("{source_name}: key `{key}`"), v, min, max).map(drop),
+        None => Ok(()),
+    }
+}
+
+/// The dotted key (`source.uri`) of the line holding byte `offset`: the
+/// table header above it and the key left of its `=`, for messages about
+/// a value of the wrong type or an unknown key.
+fn key_at(text: &str, offset: usize) -> Option<String> {
+    let mut table = String::new();
+    let mut start = 0;
+    for line in text.split_inclusive('\n') {
+        let trimmed = line.trim();
+        let end = start + line.len();
+        if let Some(header) = trimmed.strip_prefix('[') {
+            table = header
+                .trim_matches(|c| c == '[' || c == ']')
+                .trim()
+                .to_owned();
+        }
+        if offset < end {
+            return match trimmed.split_once('=') {
+                Some((key, _)) if !trimmed.starts_with('#') && !trimmed.starts_with('[') => {
+                    let key = key.trim().trim_matches('"');
+                    Some(if table.is_empty() {
+                        key.to_owned()
+                    } else {
+                        format!("{table}.{key}")
+                    })
+                }
+                _ => (!table.is_empty()).then_some(table),
+            };
+        }
+        start = end;
+    }
+    (!table.is_empty()).then_some(table)
+}
+
+/// The TOML parser's message and line, without its rendering of the line
+/// itself (which may be a megabyte long).
+fn toml_message(e: &toml::de::Error, text: &str) -> String {
+    let message = e.message().trim_end();
+    match e.span() {
+        Some(span) => {
+            let end = span.start.min(text.len());
+            let line = 1 + text.as_bytes()[..end]
+                .iter()
+                .filter(|&&b| b == b'\n')
+                .count();
+            format!("{message} (line {line})")
+        }
+        None => message.to_owned(),
     }
 }
 
 impl TrackConfig {
     /// Parses config TOML; `source_name` is named in every error.
+    /// Every number is checked against its plausible range (the `MIN_` and
+    /// `MAX_` constants of this module); a file without any setting is an
+    /// error (leave out `--config` instead).
     pub fn from_toml(text: &str, source_name: &str) -> Result<Self> {
-        let config: TrackConfig = toml::from_str(text).map_err(|e| {
+        let table: toml::Table = toml::from_str(text).map_err(|e| {
             Error::Config(format!(
                 "{source_name}: not valid TOML: {}",
-                e.to_string().trim_end()
+                toml_message(&e, text)
             ))
         })?;
-        check_positive(source_name, "source.fps", config.source.fps)?;
-        check_positive(source_name, "ws.image_rate_hz", config.ws.image_rate_hz)?;
-        check_non_negative(source_name, "record.rotate_mb", config.record.rotate_mb)?;
-        check_non_negative(source_name, "record.rotate_s", config.record.rotate_s)?;
-        check_positive(
+        if table.is_empty() {
+            return Err(Error::Config(format!("{source_name}: {EMPTY_FILE_ADVICE}")));
+        }
+        let config: TrackConfig = toml::from_str(text).map_err(|e| {
+            let key = e
+                .span()
+                .and_then(|span| key_at(text, span.start))
+                .unwrap_or_else(|| "(top level)".to_owned());
+            Error::Config(format!(
+                "{source_name}: key `{key}`: {}",
+                toml_message(&e, text)
+            ))
+        })?;
+        let fps = (MIN_FRAME_RATE_HZ, MAX_FRAME_RATE_HZ);
+        range(source_name, "source.fps", config.source.fps, fps, "Hz")?;
+        let camera = &config.source.camera;
+        range(source_name, "source.camera.fps", camera.fps, fps, "Hz")?;
+        let max_side = padtrack_types::MAX_IMAGE_WIDTH_PX.max(padtrack_types::MAX_IMAGE_HEIGHT_PX);
+        for (key, side) in [
+            ("source.camera.width", camera.width),
+            ("source.camera.height", camera.height),
+        ] {
+            count(
+                source_name,
+                key,
+                side.map(|s| s as usize),
+                (1, max_side as usize),
+            )?;
+        }
+        range(
+            source_name,
+            "source.camera.exposure",
+            camera.exposure,
+            (0.0, MAX_EXPOSURE),
+            "driver units",
+        )?;
+        range(
+            source_name,
+            "source.camera.white_balance_k",
+            camera.white_balance_k,
+            (MIN_WHITE_BALANCE_K, MAX_WHITE_BALANCE_K),
+            "K",
+        )?;
+        range(
+            source_name,
+            "ws.image_rate_hz",
+            config.ws.image_rate_hz,
+            (MIN_IMAGE_RATE_HZ, MAX_IMAGE_RATE_HZ),
+            "Hz",
+        )?;
+        range(
+            source_name,
+            "record.rotate_mb",
+            config.record.rotate_mb,
+            (0.0, MAX_ROTATE_MB),
+            "MB",
+        )?;
+        range(
+            source_name,
+            "record.rotate_s",
+            config.record.rotate_s,
+            (0.0, MAX_ROTATE_S),
+            "s",
+        )?;
+        range(
             source_name,
             "tracking.keep_lost_s",
             config.tracking.keep_lost_s,
+            (MIN_KEEP_LOST_S, MAX_KEEP_LOST_S),
+            "s",
         )?;
-        check_positive(source_name, "health.every_s", config.health.every_s)?;
-        if config.tracking.frame_queue == Some(0) {
-            return Err(Error::Config(format!(
-                "{source_name}: key `tracking.frame_queue`: must be at least 1"
-            )));
-        }
+        range(
+            source_name,
+            "health.every_s",
+            config.health.every_s,
+            (MIN_HEALTH_EVERY_S, MAX_HEALTH_EVERY_S),
+            "s",
+        )?;
+        count(
+            source_name,
+            "tracking.frame_queue",
+            config.tracking.frame_queue,
+            (1, MAX_FRAME_QUEUE),
+        )?;
+        count(
+            source_name,
+            "tracking.latency_cpu",
+            config.tracking.latency_cpu,
+            (0, MAX_CPU_INDEX),
+        )?;
+        count(
+            source_name,
+            "sim.robots",
+            config.sim.robots,
+            (0, MAX_SIM_ROBOTS),
+        )?;
+        count(
+            source_name,
+            "publish.udp",
+            Some(config.publish.udp.len()),
+            (0, MAX_PUBLISH_DESTINATIONS),
+        )?;
         if let Some(p) = config.tracking.realtime_priority {
             if !(1..=crate::sched::MAX_REALTIME_PRIORITY).contains(&p) {
                 return Err(Error::Config(format!(
@@ -232,6 +437,71 @@ mod tests {
         let config = TrackConfig::from_toml(&text, path).unwrap();
         assert_eq!(config.publish.udp, vec!["udp://127.0.0.1:9870".to_owned()]);
         assert_eq!(config.ws.addr.as_deref(), Some("127.0.0.1:8765"));
+    }
+
+    #[test]
+    fn empty_configs_are_an_error_that_says_what_to_do() {
+        for text in ["", "# only comments\n\n"] {
+            let msg = TrackConfig::from_toml(text, "empty.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                msg.contains("empty.toml")
+                    && msg.contains("holds no settings")
+                    && msg.contains("leave out --config"),
+                "{msg}"
+            );
+        }
+    }
+
+    #[test]
+    fn absurd_numbers_are_refused_with_their_key_and_range() {
+        for (text, key) in [
+            ("[source]\nfps = 1e308\n", "source.fps"),
+            ("[source]\nfps = 1e-300\n", "source.fps"),
+            (
+                "[source.camera]\nwidth = 4294967295\n",
+                "source.camera.width",
+            ),
+            ("[source.camera]\nfps = nan\n", "source.camera.fps"),
+            (
+                "[source.camera]\nexposure = -1.0\n",
+                "source.camera.exposure",
+            ),
+            (
+                "[source.camera]\nwhite_balance_k = 1e9\n",
+                "source.camera.white_balance_k",
+            ),
+            ("[ws]\nimage_rate_hz = 1e-300\n", "ws.image_rate_hz"),
+            ("[record]\nrotate_mb = inf\n", "record.rotate_mb"),
+            ("[record]\nrotate_s = 1e300\n", "record.rotate_s"),
+            ("[tracking]\nkeep_lost_s = 1e300\n", "tracking.keep_lost_s"),
+            (
+                "[tracking]\nframe_queue = 1000000000\n",
+                "tracking.frame_queue",
+            ),
+            ("[tracking]\nlatency_cpu = 100000\n", "tracking.latency_cpu"),
+            ("[sim]\nrobots = 1000000\n", "sim.robots"),
+            ("[health]\nevery_s = 1e-9\n", "health.every_s"),
+        ] {
+            let msg = TrackConfig::from_toml(text, "bad.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                msg.contains("bad.toml")
+                    && msg.contains(&format!("key `{key}`"))
+                    && msg.contains(" to "),
+                "{text}: {msg}"
+            );
+        }
+        let many = format!(
+            "[publish]\nudp = [{}]\n",
+            vec!["\"udp://127.0.0.1:9\""; MAX_PUBLISH_DESTINATIONS + 1].join(", ")
+        );
+        let msg = TrackConfig::from_toml(&many, "bad.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("key `publish.udp`"), "{msg}");
     }
 
     #[test]

@@ -21,8 +21,9 @@ pub const PROTOCOL_VERSION: u32 = 1;
 /// Largest datagram payload sent, in bytes: below the IPv6 minimum MTU
 /// (1280) less headers, so no datagram is ever fragmented.
 pub const MAX_DATAGRAM_BYTES: usize = 1200;
-/// Most robots a single frame may carry once split; more is refused.
-pub const MAX_ROBOTS_PER_FRAME: usize = 256;
+/// Most robots a single frame may carry once split; more is refused (the
+/// workspace-wide limit, which detectors and calibrations also keep).
+pub const MAX_ROBOTS_PER_FRAME: usize = padtrack_types::MAX_ROBOTS_PER_FRAME;
 
 /// One robot in a pose datagram.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -33,6 +33,10 @@ use crate::error::{Error, Result, key_error};
 const SQRT_3: f32 = 1.732_050_8;
 /// Largest hue tolerance accepted, degrees: a sector must stay a convex cone.
 pub const MAX_HUE_TOLERANCE_DEG: f64 = 80.0;
+/// Largest |hue_deg| accepted, degrees: one turn either way.
+pub const MAX_ABS_HUE_DEG: f64 = 360.0;
+/// What an empty colours file is told to do instead.
+const EMPTY_FILE_ADVICE: &str = "holds no settings; for the built-in colours leave out --colours or give calibration/colours.toml";
 
 /// One pad colour: a hue sector above a minimum chroma.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -96,11 +100,18 @@ pub fn hue_chroma(b: u8, g: u8, r: u8) -> Option<(f64, f64)> {
 
 impl ColourModel {
     /// Parses a colours file; `source_name` is named in every error.
+    /// Syntax first (not TOML at all), then the layout: an empty file, a
+    /// missing or unknown key is named as a key error with its line.
     pub fn from_toml(text: &str, source_name: &str) -> Result<Self> {
-        let model: ColourModel = toml::from_str(text).map_err(|e| Error::Syntax {
+        let table: toml::Table = toml::from_str(text).map_err(|e| Error::Syntax {
             source_name: source_name.to_owned(),
-            message: e.to_string().trim_end().to_owned(),
+            message: toml_message(&e, text),
         })?;
+        if table.is_empty() {
+            return Err(key_error(source_name, "(top level)", EMPTY_FILE_ADVICE));
+        }
+        let model: ColourModel = toml::from_str(text)
+            .map_err(|e| key_error(source_name, "(top level)", toml_message(&e, text)))?;
         model.validate(source_name)?;
         Ok(model)
     }
@@ -120,6 +131,13 @@ impl ColourModel {
                     source_name,
                     &format!("{name}.hue_deg"),
                     "is not finite",
+                ));
+            }
+            if class.hue_deg.abs() > MAX_ABS_HUE_DEG {
+                return Err(key_error(
+                    source_name,
+                    &format!("{name}.hue_deg"),
+                    format!("must be within ±{MAX_ABS_HUE_DEG} degrees"),
                 ));
             }
             if !(class.hue_tolerance_deg > 0.0 && class.hue_tolerance_deg <= MAX_HUE_TOLERANCE_DEG)
@@ -188,6 +206,23 @@ impl ColourModel {
             PadColour::Yellow => &self.yellow,
             PadColour::Blue => &self.blue,
         }
+    }
+}
+
+/// A TOML error as one short line: the parser's message and where (its
+/// own rendering quotes the offending line, which may be a megabyte long).
+pub(crate) fn toml_message(e: &toml::de::Error, text: &str) -> String {
+    let message = e.message().trim_end();
+    match e.span() {
+        Some(span) => {
+            let start = span.start.min(text.len());
+            let line = 1 + text.as_bytes()[..start]
+                .iter()
+                .filter(|&&b| b == b'\n')
+                .count();
+            format!("{message} (line {line})")
+        }
+        None => message.to_owned(),
     }
 }
 
@@ -380,6 +415,16 @@ mod tests {
     }
 
     #[test]
+    fn errors_stay_short_whatever_the_line_length() {
+        let text = format!("min_brightness = {}x\n", "9".repeat(100_000));
+        let msg = ColourModel::from_toml(&text, "long.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("long.toml") && msg.contains("line 1"), "{msg}");
+        assert!(msg.len() < 300, "{} bytes", msg.len());
+    }
+
+    #[test]
     fn shipped_colours_file_is_the_default() {
         let text = include_str!("../../../calibration/colours.toml");
         let model = ColourModel::from_toml(text, "calibration/colours.toml").unwrap();
@@ -412,6 +457,12 @@ mod tests {
             ("min_brightness = 20.0\n", "yellow"),
             ("min_brightness = 20.0\ncolour = 1\n", "colour"),
             ("= =", "TOML"),
+            ("", "holds no settings"),
+            ("# nothing but a comment\n", "calibration/colours.toml"),
+            (
+                "min_brightness = 20.0\n[yellow]\nhue_deg=1e300\nhue_tolerance_deg=20.0\nmin_chroma=0.3\n[blue]\nhue_deg=180.0\nhue_tolerance_deg=20.0\nmin_chroma=0.3\n",
+                "yellow.hue_deg",
+            ),
         ];
         for (text, key) in cases {
             let msg = ColourModel::from_toml(text, "bad.toml")

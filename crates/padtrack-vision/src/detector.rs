@@ -17,7 +17,8 @@ use std::sync::Arc;
 
 use padtrack_geometry::{Camera, PadGeometry, pose_from_centres};
 use padtrack_types::{
-    BedPoint, BedPose, CircleDetection, ImageBgr8, PadColour, PadDetection, PixelPoint,
+    BedPoint, BedPose, CircleDetection, ImageBgr8, MAX_ROBOTS_PER_FRAME, PadColour, PadDetection,
+    PixelPoint, bgr8_len,
 };
 use pathfinding::prelude::{Matrix, kuhn_munkres};
 
@@ -39,6 +40,13 @@ pub const DEFAULT_MAX_ROUNDNESS: f64 = 1.3;
 /// Default most seeds grown per frame (bounds the work on pathological
 /// frames such as pure noise).
 pub const DEFAULT_MAX_SEEDS: usize = 400;
+/// Largest seed budget a [`DetectorConfig`] may ask for (Kuhn–Munkres on
+/// the circles found costs O(n³)).
+pub const MAX_SEEDS_PER_FRAME: usize = 1024;
+/// Most circles one frame keeps: two per robot of
+/// [`padtrack_types::MAX_ROBOTS_PER_FRAME`], so no frame reports more
+/// robots than a pose datagram may carry. More marks the frame truncated.
+pub const MAX_CIRCLES_PER_FRAME: usize = 2 * MAX_ROBOTS_PER_FRAME;
 /// Grid stride per smallest expected radius (≤ √2 guarantees a hit).
 pub const STRIDE_PER_MIN_RADIUS: f64 = 1.0;
 /// Seeds within a found circle's radius plus this margin (px) are skipped.
@@ -58,6 +66,7 @@ pub struct DetectorConfig {
     pub area_tolerance: f64,
     pub radius_tolerance: f64,
     pub max_roundness: f64,
+    /// Seeds grown per frame at most, 1 to [`MAX_SEEDS_PER_FRAME`].
     pub max_seeds: usize,
     /// Grid stride override, px; `None`: from the smallest expected radius.
     pub stride_px: Option<u32>,
@@ -110,7 +119,8 @@ pub struct FrameDetections {
     pub circles: Vec<Circle>,
     /// Seeds grown (a measure of the work done).
     pub seeds: usize,
-    /// Whether the seed budget ran out before the scan ended.
+    /// Whether the seed budget (or [`MAX_CIRCLES_PER_FRAME`]) ran out
+    /// before the scan ended.
     pub truncated: bool,
 }
 
@@ -148,6 +158,17 @@ pub struct Detector {
     min_radius_px: f64,
 }
 
+fn check_seeds(max_seeds: usize) -> Result<()> {
+    if (1..=MAX_SEEDS_PER_FRAME).contains(&max_seeds) {
+        Ok(())
+    } else {
+        Err(Error::Config {
+            key: "max_seeds".into(),
+            problem: format!("{max_seeds} is not in 1..={MAX_SEEDS_PER_FRAME}"),
+        })
+    }
+}
+
 fn check_fraction(key: &str, value: f64, max: f64) -> Result<()> {
     if value.is_finite() && value > 0.0 && value <= max {
         Ok(())
@@ -163,7 +184,10 @@ impl Detector {
     /// Builds the detector (and the camera's undistortion map: about one
     /// lens inversion per pixel, done once).
     pub fn new(camera: Camera, pad: PadGeometry, config: DetectorConfig) -> Result<Self> {
+        // Sizes and numbers first: the map below allocates per pixel.
+        camera.validate("calibration")?;
         config.colours.validate("colours")?;
+        check_seeds(config.max_seeds)?;
         check_fraction("area_tolerance", config.area_tolerance, 0.9)?;
         check_fraction("radius_tolerance", config.radius_tolerance, 0.9)?;
         if !(config.max_roundness.is_finite() && config.max_roundness >= 1.0) {
@@ -231,6 +255,7 @@ impl Detector {
     /// The same camera and map with other settings (no map rebuild: cheap).
     pub fn with_config(&self, config: DetectorConfig) -> Result<Self> {
         config.colours.validate("colours")?;
+        check_seeds(config.max_seeds)?;
         check_fraction("area_tolerance", config.area_tolerance, 0.9)?;
         check_fraction("radius_tolerance", config.radius_tolerance, 0.9)?;
         let pair_tolerance_mm = config
@@ -309,7 +334,8 @@ impl Detector {
                 expected_height: self.camera.height,
             });
         }
-        let needed = 3 * image.width as usize * image.height as usize;
+        // The size equals the validated camera's, so the product fits.
+        let needed = bgr8_len(image.width, image.height).unwrap_or(usize::MAX);
         if image.data.len() != needed {
             return Err(Error::ImageData {
                 width: image.width,
@@ -372,7 +398,9 @@ impl Detector {
                     {
                         continue;
                     }
-                    if out.seeds >= self.config.max_seeds {
+                    if out.seeds >= self.config.max_seeds
+                        || out.circles.len() >= MAX_CIRCLES_PER_FRAME
+                    {
                         out.truncated = true;
                         break 'scan;
                     }

@@ -14,6 +14,9 @@ pub enum Error {
         expected_height: u32,
     },
 
+    #[error("camera model: {0}")]
+    ImageLimit(#[from] padtrack_types::ImageLimitError),
+
     #[error("image buffer has {bytes} bytes but a {width}x{height} BGR8 image needs {needed}")]
     ImageData {
         width: u32,

@@ -23,9 +23,9 @@
 //! floats instead of differencing six doubles.
 
 use padtrack_geometry::Camera;
-use padtrack_types::PixelPoint;
+use padtrack_types::{PixelPoint, check_image_size};
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 
 /// Row-wise prefix sums of each raw pixel's bed footprint.
 #[derive(Debug, Clone)]
@@ -78,37 +78,51 @@ fn quad_area_centroid(p: [[f64; 2]; 4]) -> (f64, [f64; 2]) {
     (a, [cx / (6.0 * a), cy / (6.0 * a)])
 }
 
+/// The bed positions of one row of pixel corners (`None`: unmappable).
+fn corner_row(camera: &Camera, v: usize, width: usize, out: &mut Vec<Option<[f64; 2]>>) {
+    out.clear();
+    out.extend((0..=width).map(|u| {
+        let raw = PixelPoint::new(u as f64 - 0.5, v as f64 - 0.5);
+        camera.raw_to_bed(raw).ok().map(|b| [b.x_mm, b.y_mm])
+    }));
+}
+
 impl BedMap {
     /// Builds the map of a camera (one lens inversion per pixel corner).
     /// Corners that cannot be mapped give their pixels zero area, so they
     /// never contribute to a centroid.
+    ///
+    /// The map holds 3 f64 prefix sums and 3 f32 footprints per pixel
+    /// (36 bytes); the image size is checked against
+    /// [`padtrack_types::MAX_IMAGE_PIXELS`] (and every size computed with
+    /// checked arithmetic) before anything is allocated.
     pub fn new(camera: &Camera) -> Result<Self> {
-        let width = camera.width as usize;
-        let height = camera.height as usize;
-        let corner_w = width + 1;
-        let mut corners: Vec<Option<[f64; 2]>> = Vec::with_capacity(corner_w * (height + 1));
-        for v in 0..=height {
-            for u in 0..=width {
-                let raw = PixelPoint::new(u as f64 - 0.5, v as f64 - 0.5);
-                corners.push(camera.raw_to_bed(raw).ok().map(|b| [b.x_mm, b.y_mm]));
-            }
-        }
+        let pixels = check_image_size(camera.width, camera.height)?;
+        let too_large = || {
+            Error::ImageLimit(padtrack_types::ImageLimitError {
+                width: camera.width,
+                height: camera.height,
+            })
+        };
+        let width = usize::try_from(camera.width).map_err(|_| too_large())?;
+        let height = usize::try_from(camera.height).map_err(|_| too_large())?;
         let stride = width + 1;
-        let mut area = vec![0.0; stride * height];
-        let mut moment_x = vec![0.0; stride * height];
-        let mut moment_y = vec![0.0; stride * height];
-        let mut pixel_area = vec![0f32; width * height];
-        let mut pixel_x = vec![0f32; width * height];
-        let mut pixel_y = vec![0f32; width * height];
+        let prefix_len = stride.checked_mul(height).ok_or_else(too_large)?;
+        let mut area = vec![0.0; prefix_len];
+        let mut moment_x = vec![0.0; prefix_len];
+        let mut moment_y = vec![0.0; prefix_len];
+        let mut pixel_area = vec![0f32; pixels];
+        let mut pixel_x = vec![0f32; pixels];
+        let mut pixel_y = vec![0f32; pixels];
+        // Two rows of corners at a time, not the whole grid.
+        let mut upper = Vec::with_capacity(stride);
+        let mut lower = Vec::with_capacity(stride);
+        corner_row(camera, 0, width, &mut upper);
         for v in 0..height {
+            corner_row(camera, v + 1, width, &mut lower);
             let (mut sa, mut sx, mut sy) = (0.0, 0.0, 0.0);
             for u in 0..width {
-                let quad = [
-                    corners[v * corner_w + u],
-                    corners[v * corner_w + u + 1],
-                    corners[(v + 1) * corner_w + u + 1],
-                    corners[(v + 1) * corner_w + u],
-                ];
+                let quad = [upper[u], upper[u + 1], lower[u + 1], lower[u]];
                 if let [Some(a), Some(b), Some(c), Some(d)] = quad {
                     let (signed, [cx, cy]) = quad_area_centroid([a, b, c, d]);
                     let a = signed.abs();
@@ -127,6 +141,7 @@ impl BedMap {
                 moment_x[i] = sx;
                 moment_y[i] = sy;
             }
+            std::mem::swap(&mut upper, &mut lower);
         }
         Ok(Self {
             width,
@@ -225,6 +240,30 @@ mod tests {
         assert!((f64::from(row.area[100]) - a).abs() < 1e-5);
         assert!((f64::from(row.x[100]) - 322.9).abs() < 1e-4);
         assert!((f64::from(row.y[100]) - 317.7).abs() < 1e-4);
+    }
+
+    #[test]
+    fn sizes_beyond_the_limits_are_an_error_not_an_overflow() {
+        // Regression: 4294967295 × 4294967295 overflowed `corner_w *
+        // (height + 1)` and 100000 × 100000 aborted allocating 240 GB.
+        for (width, height) in [(u32::MAX, u32::MAX), (100_000, 100_000), (0, 576)] {
+            let camera = Camera {
+                width,
+                height,
+                ..Camera::default()
+            };
+            let e = BedMap::new(&camera).unwrap_err();
+            assert!(matches!(e, Error::ImageLimit(_)), "{e}");
+            assert!(e.to_string().contains(&format!("{width}x{height}")), "{e}");
+        }
+        let small = Camera {
+            width: 3,
+            height: 2,
+            ..Camera::default()
+        };
+        let map = BedMap::new(&small).unwrap();
+        assert_eq!((map.width(), map.height()), (3, 2));
+        assert!(map.pixel_area(2, 1) > 0.0);
     }
 
     #[test]

@@ -524,3 +524,119 @@ fn roi_tracking_of_still_robots_reuses_levels_and_matches_full_frame() {
     }
     assert!(reused >= 16, "levels reused for {reused} robot-frames");
 }
+
+#[test]
+fn a_frame_full_of_pads_reports_at_most_max_robots_per_frame() {
+    use crate::detector::{MAX_CIRCLES_PER_FRAME, MAX_SEEDS_PER_FRAME};
+    use crate::testimage::{BLUE_BGR, YELLOW_BGR};
+    use padtrack_types::{BedPoint, MAX_ROBOTS_PER_FRAME};
+    let det = Detector::new(
+        Camera::default(),
+        PadGeometry::default(),
+        DetectorConfig {
+            max_seeds: MAX_SEEDS_PER_FRAME,
+            ..DetectorConfig::default()
+        },
+    )
+    .unwrap();
+    let pad = PadGeometry::default();
+    let camera = *det.camera();
+    // 16 × 19 = 304 bare pads (no robot bodies), more than a frame may
+    // hold, painted with hard edges (the test renderer is too slow for
+    // six hundred discs).
+    let radius = 0.5 * pad.circle_diameter_mm;
+    let mut image = ImageBgr8::new(camera.width, camera.height);
+    for px in image.data.chunks_exact_mut(3) {
+        px.copy_from_slice(&[120, 160, 190]);
+    }
+    let mut discs = 0;
+    let mut paint = |centre: BedPoint, bgr: [f64; 3]| {
+        let c = camera.bed_to_raw(centre).unwrap();
+        let reach = (radius / 3.0).ceil() as i64 + 2;
+        for v in (c.v.round() as i64 - reach)..=(c.v.round() as i64 + reach) {
+            for u in (c.u.round() as i64 - reach)..=(c.u.round() as i64 + reach) {
+                let bed = camera
+                    .raw_to_bed(padtrack_types::PixelPoint::new(u as f64, v as f64))
+                    .unwrap();
+                if (0..768).contains(&u) && (0..576).contains(&v) && bed.distance(&centre) <= radius
+                {
+                    let i = 3 * (v as usize * 768 + u as usize);
+                    for (k, &x) in bgr.iter().enumerate() {
+                        image.data[i + k] = x as u8;
+                    }
+                }
+            }
+        }
+        discs += 1;
+    };
+    for i in 0..16 {
+        for j in 0..19 {
+            let (x, y) = (100.0 + 150.0 * f64::from(i), 60.0 + 95.0 * f64::from(j));
+            let half = 0.5 * pad.centre_distance_mm;
+            paint(BedPoint::new(x + half, y), YELLOW_BGR);
+            paint(BedPoint::new(x - half, y), BLUE_BGR);
+        }
+    }
+    assert!(discs > MAX_CIRCLES_PER_FRAME);
+    let frame = det.detect(&image).unwrap();
+    assert!(frame.truncated, "{} circles", frame.circles.len());
+    assert_eq!(frame.circles.len(), MAX_CIRCLES_PER_FRAME);
+    assert!(frame.robots.len() <= MAX_ROBOTS_PER_FRAME);
+    // Most of what was kept is paired: the cap, not the detector, limited it.
+    assert!(
+        frame.robots.len() > MAX_ROBOTS_PER_FRAME / 2,
+        "{}",
+        frame.robots.len()
+    );
+    // A seed budget beyond the limit is refused by name.
+    let msg = det
+        .with_config(DetectorConfig {
+            max_seeds: MAX_SEEDS_PER_FRAME + 1,
+            ..DetectorConfig::default()
+        })
+        .unwrap_err()
+        .to_string();
+    assert!(msg.contains("max_seeds"), "{msg}");
+}
+
+#[test]
+fn tracks_stay_bounded_however_many_robots_come_and_go() {
+    use crate::tracker::MAX_TRACKS;
+    let det = paper_detector();
+    let pad = PadGeometry::default();
+    let scene = Scene {
+        robots: vec![BedPose::new(800.0, 800.0, 0.0)],
+        ..Scene::default()
+    };
+    let one = det
+        .detect(&render(det.camera(), &pad, &scene))
+        .unwrap()
+        .robots[0];
+    // Keep lost tracks (almost) forever; every frame 200 robots appear far
+    // from all earlier ones.
+    let mut tracker = Tracker::new(
+        TrackerConfig {
+            keep_lost_ns: u64::MAX,
+            ..TrackerConfig::default()
+        },
+        &[],
+    )
+    .unwrap();
+    for frame in 0..5u32 {
+        let detections: Vec<RobotDetection> = (0..200u32)
+            .map(|i| {
+                let mut d = one;
+                d.pose.x_mm = 1e5 * f64::from(frame) + 1000.0 * f64::from(i);
+                d
+            })
+            .collect();
+        let robots = tracker.update(&detections, u64::from(frame) * 1_000_000);
+        assert_eq!(
+            robots.len(),
+            200,
+            "every detection of the frame is reported"
+        );
+        assert!(tracker.track_ids().len() <= MAX_TRACKS);
+    }
+    assert_eq!(tracker.track_ids().len(), MAX_TRACKS);
+}

@@ -38,6 +38,10 @@ pub const DEFAULT_MAX_SPEED_MM_PER_S: f64 = 600.0;
 pub const DEFAULT_VELOCITY_GAIN: f64 = 0.5;
 /// Distance within which a new track takes a named robot's start, mm.
 pub const DEFAULT_START_GATE_MM: f64 = 150.0;
+/// Most tracks kept at once (lost ones included): one frame's worth of
+/// robots. Beyond it the longest-lost tracks are dropped first, so a noisy
+/// video with a long `keep_lost_ns` cannot grow the tracker without bound.
+pub const MAX_TRACKS: usize = padtrack_types::MAX_ROBOTS_PER_FRAME;
 /// Two ROI detections closer than this are the same robot, mm.
 const SAME_ROBOT_MM: f64 = 20.0;
 /// Integer scale of assignment weights.
@@ -168,6 +172,16 @@ struct Scratch {
 impl Tracker {
     /// A tracker; `robots` are the calibration's named robots.
     pub fn new(config: TrackerConfig, robots: &[RobotSpec]) -> Result<Self> {
+        if robots.len() > padtrack_types::MAX_ROBOTS_PER_FRAME {
+            return Err(Error::Config {
+                key: "robots".into(),
+                problem: format!(
+                    "{} named robots; at most {} can be tracked",
+                    robots.len(),
+                    padtrack_types::MAX_ROBOTS_PER_FRAME
+                ),
+            });
+        }
         let positive = |key: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
@@ -198,6 +212,7 @@ impl Tracker {
             specs: robots.to_vec(),
             claimed: vec![false; robots.len()],
             tracks: Vec::new(),
+            // ≤ MAX_ROBOTS_PER_FRAME names (checked above): fits a u32.
             next_id: robots.len() as u32 + 1,
             frames_since_full: 0,
             last_ns: None,
@@ -404,6 +419,13 @@ impl Tracker {
             })
             .collect();
         robots.sort_by_key(|r| r.id);
+        if self.tracks.len() > MAX_TRACKS {
+            // Lost tracks first, the longest-lost first; the fresh ones (at
+            // most one frame's detections, hence ≤ MAX_TRACKS) stay.
+            self.tracks.sort_by_key(|t| (t.fresh, t.last_seen_ns));
+            let excess = self.tracks.len() - MAX_TRACKS;
+            self.tracks.drain(..excess);
+        }
         robots
     }
 
@@ -487,7 +509,10 @@ impl Tracker {
             return (RobotId(i as u32 + 1), Some(self.specs[i].name.clone()));
         }
         let id = RobotId(self.next_id);
-        self.next_id += 1;
+        // After 2³² − n new tracks the ids start again above the named
+        // ones (at most MAX_TRACKS are alive, so none is reused in sight).
+        let first_unnamed = u32::try_from(self.specs.len()).unwrap_or(u32::MAX - 1) + 1;
+        self.next_id = self.next_id.checked_add(1).unwrap_or(first_unnamed);
         (id, None)
     }
 }
