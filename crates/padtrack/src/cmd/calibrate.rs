@@ -19,6 +19,10 @@ use padtrack_geometry::{CameraInfo, Distortion, LensModel};
 pub const MIN_USABLE_VIEWS: usize = 5;
 /// Fewest inner corners along either board axis (OpenCV needs > 2).
 const MIN_BOARD_CORNERS: u32 = 3;
+/// Most inner corners along either board axis (printed boards have tens).
+const MAX_BOARD_CORNERS: u32 = 200;
+/// Largest chessboard square, mm.
+pub const MAX_SQUARE_MM: f64 = 1000.0;
 /// File name endings read as images (lower case).
 const IMAGE_EXTENSIONS: [&str; 9] = [
     "png", "jpg", "jpeg", "bmp", "tif", "tiff", "pgm", "ppm", "pnm",
@@ -62,6 +66,11 @@ impl FromStr for BoardSize {
         if size.cols < MIN_BOARD_CORNERS || size.rows < MIN_BOARD_CORNERS {
             return Err(format!(
                 "`{text}`: a board needs at least {MIN_BOARD_CORNERS} inner corners along each axis"
+            ));
+        }
+        if size.cols > MAX_BOARD_CORNERS || size.rows > MAX_BOARD_CORNERS {
+            return Err(format!(
+                "`{text}`: at most {MAX_BOARD_CORNERS} inner corners along each axis"
             ));
         }
         Ok(size)
@@ -134,9 +143,9 @@ pub struct Args {
 
 fn parse_square_mm(text: &str) -> Result<f64, String> {
     match text.trim().parse::<f64>() {
-        Ok(s) if s.is_finite() && s > 0.0 => Ok(s),
+        Ok(s) if s.is_finite() && s > 0.0 && s <= MAX_SQUARE_MM => Ok(s),
         _ => Err(format!(
-            "`{text}`: expected a positive number of millimetres"
+            "`{text}`: expected a positive number of millimetres, at most {MAX_SQUARE_MM}"
         )),
     }
 }

@@ -46,6 +46,12 @@ fn margin_json(m: &ColourMargin, class: &padtrack_vision::ColourClass) -> serde_
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
+    super::common::check_count(
+        "--robots",
+        args.robots,
+        1,
+        padtrack_types::MAX_ROBOTS_PER_FRAME,
+    )?;
     let (calibration, camera) = args.calibration.load()?;
     let colours = args.colours.load()?;
     let mut images = Vec::with_capacity(args.images.len());

@@ -1,9 +1,17 @@
-//! Flag groups and helpers shared by subcommands.
+//! Flag groups and helpers shared by subcommands: the calibration flags,
+//! bounded reading of config-like files (through `padtrack-files`), and the
+//! range checks of numeric flags.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use anyhow::Result;
+use anyhow::{Result, bail};
 use padtrack_geometry::{Calibration, Camera, resolve_camera};
+
+/// Longest `--duration` of a recording or a daemon run, s (a year).
+pub const MAX_RUN_DURATION_S: f64 = 31_536_000.0;
+/// Largest image file `detect` and `calibrate-colours` read, bytes
+/// (256 MiB: far above any 8K PNG).
+pub const MAX_IMAGE_FILE_BYTES: u64 = 256 << 20;
 
 /// `--calibration FILE` and `--camera-info FILE`, accepted by every
 /// subcommand that maps pixels to the bed.
@@ -20,10 +28,64 @@ pub struct CalibrationArgs {
 impl CalibrationArgs {
     /// Reads and checks both files.
     pub fn load(&self) -> Result<(Calibration, Camera)> {
-        Ok(resolve_camera(
-            self.calibration.as_deref(),
-            self.camera_info.as_deref(),
-            |p| std::fs::read_to_string(p),
-        )?)
+        load_camera(self.calibration.as_deref(), self.camera_info.as_deref())
+    }
+}
+
+/// The calibration and camera from a calibration file and a camera_info
+/// file, both read with [`read_config`]'s bounds.
+pub fn load_camera(
+    calibration: Option<&Path>,
+    camera_info: Option<&Path>,
+) -> Result<(Calibration, Camera)> {
+    // The geometry names the file itself: hand it only what is wrong.
+    Ok(resolve_camera(calibration, camera_info, |p| {
+        padtrack_files::read_config(p).map_err(|e| e.problem)
+    })?)
+}
+
+/// Reads a config-like file (colours, daemon config, camera_info): a
+/// regular file of at most `padtrack_files::MAX_CONFIG_FILE_BYTES`, as
+/// UTF-8 text; the error names the file.
+pub fn read_config(path: &Path) -> Result<String> {
+    Ok(padtrack_files::read_config(path)?)
+}
+
+/// A numeric flag within `[min, max]` (`unit` for the message).
+pub fn check_flag(flag: &str, value: f64, min: f64, max: f64, unit: &str) -> Result<f64> {
+    if value.is_finite() && (min..=max).contains(&value) {
+        Ok(value)
+    } else {
+        bail!("{flag} {value}: expected {min} to {max} {unit}")
+    }
+}
+
+/// A count flag within `[min, max]`.
+pub fn check_count(flag: &str, value: usize, min: usize, max: usize) -> Result<usize> {
+    if (min..=max).contains(&value) {
+        Ok(value)
+    } else {
+        bail!("{flag} {value}: expected {min} to {max}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flag_checks_name_the_flag_and_the_range() {
+        assert_eq!(check_flag("--fps", 25.0, 0.01, 1000.0, "Hz").unwrap(), 25.0);
+        for bad in [0.0, 1e308, f64::NAN, f64::INFINITY, -1.0] {
+            let msg = check_flag("--fps", bad, 0.01, 1000.0, "Hz")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                msg.starts_with("--fps ") && msg.contains("0.01 to 1000 Hz"),
+                "{msg}"
+            );
+        }
+        assert!(check_count("--robots", 65, 0, 64).is_err());
+        assert_eq!(check_count("--robots", 64, 0, 64).unwrap(), 64);
     }
 }

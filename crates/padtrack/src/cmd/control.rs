@@ -16,10 +16,19 @@ use padtrack_control::dynamics::{ClosedLoop, Sample, Trajectory};
 use padtrack_control::stable_zone::{self, bifurcation_kappa, phi_limit, stable_zone_constants};
 use plotters::prelude::*;
 
+use super::common::check_flag;
+
 /// Default number of samples printed or written by `simulate`.
 const DEFAULT_SAMPLES: usize = 201;
 /// Samples per curve in the paper figures.
 const FIGURE_SAMPLES: usize = 1501;
+/// Largest |K| of `control simulate` (dimensionless studies).
+const MAX_SIMULATE_GAIN: f64 = 1e6;
+/// Largest r0 of `control simulate`.
+const MAX_SIMULATE_R0: f64 = 1e12;
+/// Largest exponent n, p, q, s of the law family (7) (2q and 2p + 1 must
+/// stay small integers).
+const MAX_LAW_EXPONENT: u32 = 16;
 /// Size of every SVG figure, px.
 const FIGURE_SIZE: (u32, u32) = (900, 640);
 /// Curve colours (the tab10 palette: distinct and dark enough on white).
@@ -139,6 +148,21 @@ fn law_of(a: &SimulateArgs) -> ControlLaw {
 fn simulate(a: SimulateArgs) -> Result<ExitCode> {
     if !(a.r0.is_finite() && a.r0 >= 0.0) {
         bail!("--r0 {}: must be a finite number ≥ 0", a.r0);
+    }
+    // The laws are studied dimensionless here (r in units of r0), so the
+    // bounds are only what keeps every product finite.
+    check_flag("--r0", a.r0, 0.0, MAX_SIMULATE_R0, "(units of r)")?;
+    for (flag, value) in [
+        ("--k1", a.k1),
+        ("--k2", a.k2),
+        ("--k3", a.k3.unwrap_or(a.k1)),
+    ] {
+        check_flag(flag, value, -MAX_SIMULATE_GAIN, MAX_SIMULATE_GAIN, "")?;
+    }
+    for (flag, value) in [("--n", a.n), ("--p", a.p), ("--q", a.q), ("--s", a.s)] {
+        if value > MAX_LAW_EXPONENT {
+            bail!("{flag} {value}: expected 0 to {MAX_LAW_EXPONENT}");
+        }
     }
     if !(a.duration.is_finite() && a.duration >= 0.0) {
         bail!(

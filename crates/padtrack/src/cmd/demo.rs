@@ -10,10 +10,16 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
+use padtrack_server::config;
+
+use super::common::check_flag;
 use padtrack_demo::{
     DEFAULT_FRAME_RATE_HZ, DEFAULT_RECORD_IMAGE_RATE_HZ, DemoConfig, MCAP_NAME, REPORT_NAME,
     SUMMARY_NAME,
 };
+
+/// Longest simulated `--duration` of a demo, s (a day).
+const MAX_DEMO_DURATION_S: f64 = 86_400.0;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -87,6 +93,21 @@ pub fn run(args: Args) -> Result<ExitCode> {
         && !(k.is_finite() && k >= 0.0)
     {
         bail!("--kill-controller-at {k}: expected a time ≥ 0 s");
+    }
+    // Upper bounds: a simulated day, the daemon's frame-rate limit.
+    if let Some(d) = args.duration {
+        check_flag("--duration", d, 0.0, MAX_DEMO_DURATION_S, "s")?;
+    }
+    check_flag("--fps", args.fps, 1.0, config::MAX_FRAME_RATE_HZ, "Hz")?;
+    check_flag(
+        "--image-rate",
+        args.image_rate,
+        0.0,
+        config::MAX_IMAGE_RATE_HZ,
+        "Hz",
+    )?;
+    if let Some(k) = args.kill_controller_at {
+        check_flag("--kill-controller-at", k, 0.0, MAX_DEMO_DURATION_S, "s")?;
     }
     let out = args.out.clone().unwrap_or_else(|| {
         PathBuf::from(format!("recordings/demo-{}-{}", args.formation, args.seed))

@@ -14,7 +14,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use opencv::core::{Mat, Vector};
 use opencv::imgcodecs;
 use opencv::prelude::*;
@@ -24,7 +24,7 @@ use padtrack_vision::{
 };
 use serde_json::{Value, json};
 
-use super::common::CalibrationArgs;
+use super::common::{CalibrationArgs, MAX_IMAGE_FILE_BYTES, check_flag};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -50,6 +50,9 @@ pub struct Args {
     full_frame_every: u32,
 }
 
+/// Longest `--frame-interval-ms`, ms (an hour between images).
+const MAX_FRAME_INTERVAL_MS: f64 = 3_600_000.0;
+
 /// `--colours FILE`, shared with other vision subcommands.
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct ColoursArg {
@@ -63,18 +66,19 @@ impl ColoursArg {
         match &self.colours {
             None => Ok(ColourModel::default()),
             Some(path) => {
-                let name = path.display().to_string();
-                let text = std::fs::read_to_string(path)
-                    .with_context(|| format!("{name}: cannot be read"))?;
-                Ok(ColourModel::from_toml(&text, &name)?)
+                let text = super::common::read_config(path)?;
+                Ok(ColourModel::from_toml(&text, &path.display().to_string())?)
             }
         }
     }
 }
 
-/// Reads and decodes an image file into a packed BGR8 buffer.
+/// Reads (a regular file of at most [`MAX_IMAGE_FILE_BYTES`]) and decodes
+/// an image file into a packed BGR8 buffer; the error says what is wrong
+/// (the caller names the file).
 pub fn load_image(path: &Path) -> Result<ImageBgr8, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("cannot read the file: {e}"))?;
+    let bytes = padtrack_files::read_bytes(path, MAX_IMAGE_FILE_BYTES)
+        .map_err(|e| format!("cannot read the file: {}", e.problem))?;
     let buffer = Vector::<u8>::from_iter(bytes);
     let mat = imgcodecs::imdecode(&buffer, imgcodecs::IMREAD_COLOR)
         .map_err(|e| format!("cannot decode: {e}"))?;
@@ -99,6 +103,8 @@ fn mat_to_image(mat: &Mat) -> Result<ImageBgr8, String> {
         owned = mat.try_clone().map_err(|e| e.to_string())?;
         &owned
     };
+    // OpenCV bounds what it decodes (2³⁰ pixels); ours are tighter.
+    padtrack_types::check_image_size(w as u32, h as u32).map_err(|e| e.to_string())?;
     let data = continuous.data_bytes().map_err(|e| e.to_string())?.to_vec();
     ImageBgr8::from_bytes(w as u32, h as u32, data).map_err(|e| e.to_string())
 }
@@ -132,8 +138,25 @@ pub fn run(args: Args) -> Result<ExitCode> {
     if !(args.frame_interval_ms.is_finite() && args.frame_interval_ms > 0.0) {
         bail!("--frame-interval-ms must be a positive number of milliseconds");
     }
+    check_flag(
+        "--frame-interval-ms",
+        args.frame_interval_ms,
+        0.0,
+        MAX_FRAME_INTERVAL_MS,
+        "ms",
+    )?;
     if !(args.keep_lost_s.is_finite() && args.keep_lost_s >= 0.0) {
         bail!("--keep-lost-s must be a non-negative number of seconds");
+    }
+    check_flag(
+        "--keep-lost-s",
+        args.keep_lost_s,
+        0.0,
+        padtrack_server::config::MAX_KEEP_LOST_S,
+        "s",
+    )?;
+    if args.full_frame_every == 0 {
+        bail!("--full-frame-every 0: expected at least 1 frame");
     }
     let detector = Detector::new(
         camera,
@@ -162,7 +185,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
             let robots = match tracker.as_mut() {
                 Some(tracker) => {
                     let step = tracker
-                        .process(&detector, &image, frame_index * frame_ns)
+                        .process(&detector, &image, frame_index.saturating_mul(frame_ns))
                         .map_err(|e| e.to_string())?;
                     frame_index += 1;
                     step.robots

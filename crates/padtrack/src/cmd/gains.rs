@@ -5,6 +5,7 @@
 use std::process::ExitCode;
 
 use anyhow::{Result, bail};
+use padtrack_control::controller::MAX_GAIN_PER_S;
 use padtrack_control::stable_zone::{self, stable_zone_constants};
 use padtrack_control::wheels::{DeadZonePolicy, V_MIN_MM_S, dead_zone_radius_mm};
 
@@ -34,6 +35,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
             && !v.is_finite()
         {
             bail!("{name} {v}: must be a finite number");
+        }
+        if let Some(v) = value
+            && v.abs() > MAX_GAIN_PER_S
+        {
+            bail!("{name} {v}: must be within ±{MAX_GAIN_PER_S} /s");
         }
     }
     let c = stable_zone_constants();

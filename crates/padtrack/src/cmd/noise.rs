@@ -24,6 +24,10 @@ use padtrack_noise::{
 };
 use padtrack_types::RobotId;
 
+/// Largest pose CSV read, bytes (512 MiB: [`padtrack_noise::MAX_SERIES_SAMPLES`]
+/// rows of about 50 characters).
+pub const MAX_POSE_CSV_BYTES: u64 = 512 << 20;
+
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Pose series: CSV with header `t,x,y,theta` (s, px, px, rad) or an
@@ -100,14 +104,31 @@ pub fn read_series(path: &Path, robot: Option<u32>) -> Result<(PoseSeries, Strin
             path.display()
         );
     }
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = padtrack_files::read_text(path, MAX_POSE_CSV_BYTES)?;
     let series = PoseSeries::from_csv(&text)
         .with_context(|| format!("{}: not a usable pose CSV", path.display()))?;
     Ok((series, path.display().to_string()))
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
+    super::common::check_count(
+        "--nperseg",
+        args.nperseg,
+        1,
+        padtrack_noise::MAX_SERIES_SAMPLES,
+    )?;
+    for (flag, value) in [
+        ("--mm-per-px-x", args.mm_per_px_x),
+        ("--mm-per-px-y", args.mm_per_px_y),
+    ] {
+        super::common::check_flag(
+            flag,
+            value,
+            padtrack_geometry::limits::MIN_MM_PER_PX,
+            padtrack_geometry::limits::MAX_MM_PER_PX,
+            "mm/px",
+        )?;
+    }
     let options = NoiseOptions {
         nperseg: args.nperseg,
         max_jitter_fraction: args.max_jitter,

@@ -4,6 +4,7 @@
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
+use padtrack_geometry::limits::MAX_ABS_PIXEL_COORDINATE_PX;
 use padtrack_types::PixelPoint;
 
 use super::common::CalibrationArgs;
@@ -20,7 +21,8 @@ pub struct Args {
     calibration: CalibrationArgs,
 }
 
-/// Parses `U,V` into a pixel point.
+/// Parses `U,V` into a pixel point, each coordinate finite and within
+/// ±[`MAX_ABS_PIXEL_COORDINATE_PX`] (far outside any image).
 pub fn parse_pixel(text: &str) -> Result<PixelPoint, String> {
     let (u, v) = text
         .split_once(',')
@@ -30,10 +32,14 @@ pub fn parse_pixel(text: &str) -> Result<PixelPoint, String> {
             .trim()
             .parse()
             .map_err(|_| format!("`{text}`: {axis} `{s}` is not a number"))?;
-        if x.is_finite() {
-            Ok(x)
-        } else {
+        if !x.is_finite() {
             Err(format!("`{text}`: {axis} is not finite"))
+        } else if x.abs() > MAX_ABS_PIXEL_COORDINATE_PX {
+            Err(format!(
+                "`{text}`: {axis} is outside ±{MAX_ABS_PIXEL_COORDINATE_PX} px"
+            ))
+        } else {
+            Ok(x)
         }
     };
     Ok(PixelPoint::new(parse(u, "U")?, parse(v, "V")?))

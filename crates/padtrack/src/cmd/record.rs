@@ -31,7 +31,9 @@ use padtrack_sim::world::WorldConfig;
 use padtrack_sim::{Profile, RenderConfig, SimConfig, Simulation, quantise_speed, random_poses};
 use padtrack_types::{ImageBgr8, RobotId, WheelCommand};
 
-use super::common::CalibrationArgs;
+use padtrack_server::config;
+
+use super::common::{CalibrationArgs, MAX_RUN_DURATION_S, check_count, check_flag};
 use super::replay::{Pipeline, TrackingArgs, jsonl_line, open_jsonl};
 
 /// Finish the current chunk at least this often (simulated or capture
@@ -214,9 +216,20 @@ pub fn run(args: Args) -> Result<ExitCode> {
     {
         bail!("--duration {d}: expected a positive number of seconds");
     }
+    if let Some(d) = args.duration {
+        check_flag("--duration", d, 0.0, MAX_RUN_DURATION_S, "s")?;
+    }
     if args.frames == Some(0) {
         bail!("--frames 0: expected at least one frame");
     }
+    check_flag(
+        "--fps",
+        args.fps,
+        config::MIN_FRAME_RATE_HZ,
+        config::MAX_FRAME_RATE_HZ,
+        "Hz",
+    )?;
+    check_count("--robots", args.robots, 0, config::MAX_SIM_ROBOTS)?;
     let max_frames = args.frames.unwrap_or(MAX_FRAMES).min(MAX_FRAMES);
     let (mut source, camera_override) = match profile {
         Some(profile) => {
@@ -242,6 +255,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
             (Calibration::default(), sim_camera)
         }
         _ => args.calibration.load()?,
+    };
+    let calibration_name = match (&args.calibration.calibration, &args.calibration.camera_info) {
+        (Some(path), _) | (None, Some(path)) => path.display().to_string(),
+        (None, None) if camera_override.is_some() => "the simulated camera".to_owned(),
+        (None, None) => "the paper's default".to_owned(),
     };
     let mut pipeline = Pipeline::new(&calibration, camera, &args.tracking)?;
     let mut jsonl = args.jsonl.as_deref().map(open_jsonl).transpose()?;
@@ -300,9 +318,19 @@ pub fn run(args: Args) -> Result<ExitCode> {
         };
         let start = *first_ns.get_or_insert(capture_ns);
         if let Some(d) = args.duration
-            && (capture_ns - start) as f64 * 1e-9 >= d
+            && capture_ns.saturating_sub(start) as f64 * 1e-9 >= d
         {
             break;
+        }
+        if (image.width, image.height) != (camera.width, camera.height) {
+            bail!(
+                "--source {}: frames are {}x{} but the calibration ({calibration_name}) is for {}x{}",
+                args.source,
+                image.width,
+                image.height,
+                camera.width,
+                camera.height
+            );
         }
         let (robots, pads) = pipeline.process(&image, capture_ns)?;
         out.write_image(capture_ns, capture_ns, &image, &mut codec)?;

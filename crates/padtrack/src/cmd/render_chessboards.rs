@@ -342,8 +342,7 @@ fn render_view(board: &Board, coords: &[(f64, f64)], width: usize, height: usize
 
 pub fn run(args: Args) -> Result<ExitCode> {
     let path = args.camera_info.display().to_string();
-    let text = std::fs::read_to_string(&args.camera_info)
-        .with_context(|| format!("{path}: cannot be read"))?;
+    let text = super::common::read_config(&args.camera_info)?;
     let info = CameraInfo::from_yaml(&text, &path)?;
     if args.views == 0 || args.views > VIEW_POSES.len() {
         bail!("--views {}: choose 1 to {}", args.views, VIEW_POSES.len());
@@ -351,6 +350,13 @@ pub fn run(args: Args) -> Result<ExitCode> {
     if !(args.square_mm.is_finite() && args.square_mm > 0.0) {
         bail!("--square-mm {}: must be a positive number", args.square_mm);
     }
+    super::common::check_flag(
+        "--square-mm",
+        args.square_mm,
+        0.0,
+        super::calibrate::MAX_SQUARE_MM,
+        "mm",
+    )?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("--out {}: cannot create", args.out.display()))?;
     let (width, height) = (info.image_width as usize, info.image_height as usize);

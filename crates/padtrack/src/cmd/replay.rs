@@ -84,6 +84,13 @@ impl Pipeline {
                 args.keep_lost_s
             );
         }
+        super::common::check_flag(
+            "--keep-lost-s",
+            args.keep_lost_s,
+            0.0,
+            padtrack_server::config::MAX_KEEP_LOST_S,
+            "s",
+        )?;
         let colours: ColourModel = args.colours.load()?;
         let detector = Detector::new(
             camera,
@@ -183,6 +190,11 @@ fn resolve_calibration(
     match writer::read_calibration(file) {
         Some(found) => {
             let (cal, camera) = found.with_context(|| format!("{}", file.path().display()))?;
+            // What a recording says is input like any file: its sizes and
+            // numbers are checked before anything is sized from them.
+            let name = format!("{} (calibration attachment)", file.path().display());
+            cal.validate(&name)?;
+            camera.validate(&name)?;
             Ok((cal, camera, "recording"))
         }
         None => Ok((Calibration::default(), Camera::default(), "paper default")),

@@ -38,6 +38,8 @@ const DRIVE_CHANGE_NS: u64 = 500_000_000;
 const DRIVE_MAX_SPEED_M_S: f64 = 0.1;
 /// Most frames one run writes.
 const MAX_FRAMES: usize = 1_000_000;
+/// Most clutter items one scene gets.
+const MAX_CLUTTER: usize = 256;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -99,6 +101,13 @@ fn render(args: RenderArgs) -> Result<ExitCode> {
     if args.frames == 0 || args.frames > MAX_FRAMES {
         bail!("--frames {}: expected 1..={MAX_FRAMES}", args.frames);
     }
+    super::common::check_count(
+        "--robots",
+        args.robots,
+        0,
+        padtrack_server::config::MAX_SIM_ROBOTS,
+    )?;
+    super::common::check_count("--clutter", args.clutter, 0, MAX_CLUTTER)?;
     let profile: Profile = args.profile.parse().context("--profile")?;
     let render_config = RenderConfig::profile(profile);
     let world_config = WorldConfig::default();

@@ -10,11 +10,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use padtrack_geometry::{Calibration, Camera, resolve_camera};
+use padtrack_geometry::{Calibration, Camera};
 use padtrack_mcap::codec::CompressedFormat;
 use padtrack_mcap::writer::ImageOutput;
 use padtrack_server::client::parse_udp_address;
-use padtrack_server::config::{DEFAULT_SIM_COMMAND_ADDR, TrackConfig};
+use padtrack_server::config::{self, DEFAULT_SIM_COMMAND_ADDR, TrackConfig};
 use padtrack_server::foxglove_sink::{DEFAULT_IMAGE_RATE_HZ, DEFAULT_WS_ADDR, FoxgloveSink};
 use padtrack_server::mcap_source::McapSource;
 use padtrack_server::pipeline::{FrameSink, Pipeline, PipelineConfig, Tracking};
@@ -26,6 +26,8 @@ use padtrack_server::source::{
 use padtrack_sim::{Profile, RenderConfig, SimConfig, WorldConfig, random_poses};
 use padtrack_types::RobotId;
 use padtrack_vision::{ColourModel, Detector, DetectorConfig, Tracker, TrackerConfig};
+
+use super::common::{MAX_RUN_DURATION_S, check_count, check_flag};
 
 /// Robots a `sim:` source places when neither flag nor config says.
 const DEFAULT_SIM_ROBOTS: usize = 3;
@@ -116,13 +118,12 @@ struct Plan {
 fn plan(args: &Args) -> Result<Plan> {
     let config = match &args.config {
         Some(path) => {
-            let name = path.display().to_string();
-            let text =
-                std::fs::read_to_string(path).with_context(|| format!("{name}: cannot be read"))?;
-            TrackConfig::from_toml(&text, &name)?
+            let text = super::common::read_config(path)?;
+            TrackConfig::from_toml(&text, &path.display().to_string())?
         }
         None => TrackConfig::default(),
     };
+    check_flags(args)?;
     let uri = args
         .source
         .clone()
@@ -130,6 +131,12 @@ fn plan(args: &Args) -> Result<Plan> {
         .context("no frame source: give --source URI or [source] uri in the config")?;
     let source: SourceUri = uri.parse()?;
     let mut destinations = Vec::new();
+    check_count(
+        "--publish",
+        args.publish.len(),
+        0,
+        config::MAX_PUBLISH_DESTINATIONS,
+    )?;
     let publish = if args.publish.is_empty() {
         config.publish.udp.clone()
     } else {
@@ -161,6 +168,35 @@ fn plan(args: &Args) -> Result<Plan> {
     })
 }
 
+/// The numeric flags against the ranges the config's keys have.
+fn check_flags(args: &Args) -> Result<()> {
+    if let Some(fps) = args.fps {
+        check_flag(
+            "--fps",
+            fps,
+            config::MIN_FRAME_RATE_HZ,
+            config::MAX_FRAME_RATE_HZ,
+            "Hz",
+        )?;
+    }
+    if let Some(d) = args.duration {
+        check_flag("--duration", d, 0.0, MAX_RUN_DURATION_S, "s")?;
+    }
+    if let Some(mb) = args.rotate_mb {
+        check_flag("--rotate-mb", mb, 0.0, config::MAX_ROTATE_MB, "MB")?;
+    }
+    if let Some(s) = args.rotate_s {
+        check_flag("--rotate-s", s, 0.0, config::MAX_ROTATE_S, "s")?;
+    }
+    if let Some(k) = args.robots {
+        check_count("--robots", k, 0, config::MAX_SIM_ROBOTS)?;
+    }
+    if let Some(cpu) = args.latency_cpu {
+        check_count("--latency-cpu", cpu, 0, config::MAX_CPU_INDEX)?;
+    }
+    Ok(())
+}
+
 fn load_calibration(args: &Args, config: &TrackConfig) -> Result<(Calibration, Camera)> {
     let calibration = args
         .calibration
@@ -172,11 +208,7 @@ fn load_calibration(args: &Args, config: &TrackConfig) -> Result<(Calibration, C
         .camera_info
         .clone()
         .or_else(|| config.calibration.camera_info.clone());
-    Ok(resolve_camera(
-        calibration.as_deref(),
-        camera_info.as_deref(),
-        |p| std::fs::read_to_string(p),
-    )?)
+    super::common::load_camera(calibration.as_deref(), camera_info.as_deref())
 }
 
 fn load_colours(args: &Args, config: &TrackConfig) -> Result<ColourModel> {
