@@ -788,11 +788,13 @@ mod tests {
             msg.contains("rec.mcap") && msg.contains("key `image`"),
             "{msg}"
         );
-        let mut cal = Calibration::default();
-        cal.bed = BedMapping::Scale(ScaleMapping {
-            mm_per_px_x: f64::NAN,
-            ..ScaleMapping::paper()
-        });
+        let cal = Calibration {
+            bed: BedMapping::Scale(ScaleMapping {
+                mm_per_px_x: f64::NAN,
+                ..ScaleMapping::paper()
+            }),
+            ..Calibration::default()
+        };
         assert!(
             cal.validate("rec.mcap")
                 .unwrap_err()

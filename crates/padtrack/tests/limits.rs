@@ -89,12 +89,11 @@ fn blank_png(dir: &Path) -> PathBuf {
         "0",
     ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
-    let png = std::fs::read_dir(&out)
+    std::fs::read_dir(&out)
         .unwrap()
         .map(|e| e.unwrap().path())
         .find(|p| p.extension().is_some_and(|e| e == "png"))
-        .expect("a rendered frame");
-    png
+        .expect("a rendered frame")
 }
 
 #[test]
