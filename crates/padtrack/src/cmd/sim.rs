@@ -101,12 +101,13 @@ fn render(args: RenderArgs) -> Result<ExitCode> {
     if args.frames == 0 || args.frames > MAX_FRAMES {
         bail!("--frames {}: expected 1..={MAX_FRAMES}", args.frames);
     }
-    super::common::check_count(
-        "--robots",
-        args.robots,
-        0,
-        padtrack_server::config::MAX_SIM_ROBOTS,
-    )?;
+    let max_robots = padtrack_server::config::MAX_SIM_ROBOTS;
+    if args.robots > max_robots {
+        bail!(
+            "--robots {0}: {0} robots is more than the {max_robots} a simulated bed takes",
+            args.robots
+        );
+    }
     super::common::check_count("--clutter", args.clutter, 0, MAX_CLUTTER)?;
     let profile: Profile = args.profile.parse().context("--profile")?;
     let render_config = RenderConfig::profile(profile);
