@@ -178,9 +178,8 @@ pub struct HealthSection {
     pub every_s: Option<f64>,
 }
 
-/// A number of `unit` within `[min, max]`, as a check any caller (the
-/// config, the command line) can use: `what` names the key or flag.
-pub fn check_range(what: &str, value: f64, min: f64, max: f64, unit: &str) -> Result<f64> {
+/// A number of `unit` within `[min, max]`; `what` names the key.
+fn check_range(what: &str, value: f64, min: f64, max: f64, unit: &str) -> Result<f64> {
     if value.is_finite() && (min..=max).contains(&value) {
         Ok(value)
     } else {
@@ -190,8 +189,8 @@ pub fn check_range(what: &str, value: f64, min: f64, max: f64, unit: &str) -> Re
     }
 }
 
-/// A count within `[min, max]`; `what` names the key or flag.
-pub fn check_count(what: &str, value: usize, min: usize, max: usize) -> Result<usize> {
+/// A count within `[min, max]`; `what` names the key.
+fn check_count(what: &str, value: usize, min: usize, max: usize) -> Result<usize> {
     if (min..=max).contains(&value) {
         Ok(value)
     } else {
