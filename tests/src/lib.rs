@@ -1,4 +1,6 @@
-//! Helpers for padtrack's end-to-end tests: find and run the built binary.
+//! Helpers for padtrack's end-to-end tests (find and run the built
+//! binary), the crafted hostile inputs of issue 14 ([`crafted`]) and the
+//! seeded mutation harness ([`mutation`], docs/testing.md).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -73,3 +75,6 @@ pub fn assert_clean_failure(output: &Output, expected: &[&str]) {
         assert!(stderr.contains(needle), "stderr lacks `{needle}`: {stderr}");
     }
 }
+
+pub mod crafted;
+pub mod mutation;

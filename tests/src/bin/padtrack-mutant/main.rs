@@ -1,0 +1,247 @@
+//! `padtrack-mutant`: the child process of the mutation harness
+//! (docs/testing.md). It limits its own memory (RLIMIT_AS) and CPU time
+//! (RLIMIT_CPU), rebuilds the seeds and mutants of one format from the run
+//! seed, and feeds each mutant to the parsers the commands use. Before each
+//! mutant it prints `start I`, after it `done I PEAK_KB ok|err SUMMARY`, so
+//! when it dies the parent knows which mutant killed it.
+//!
+//! ```text
+//! padtrack-mutant run FORMAT RUN_SEED FROM COUNT     a batch (the harness)
+//! padtrack-mutant one FORMAT RUN_SEED INDEX          one mutant, described
+//! padtrack-mutant write FORMAT RUN_SEED INDEX FILE   one mutant's bytes to FILE
+//! padtrack-mutant crafted NAME                       one crafted case
+//! padtrack-mutant list                               formats and crafted cases
+//! ```
+//!
+//! Limits: `PADTRACK_MUTANT_MEM_MB` (address space, default 1024) and
+//! `PADTRACK_MUTANT_CPU_S` (CPU seconds per mutant, default 20).
+
+// The child reports on stdout by design.
+#![allow(clippy::print_stdout)]
+
+mod targets;
+
+use std::io::Write;
+use std::path::Path;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use padtrack_tests::mutation::cases::{CraftedInput, crafted_cases};
+use padtrack_tests::mutation::{Format, SeedSet, mutant};
+use rustix::process::{Resource, Rlimit, setrlimit};
+
+/// Address-space limit of the child, MiB.
+const DEFAULT_MEMORY_LIMIT_MB: u64 = 1024;
+/// CPU seconds one mutant may use.
+const DEFAULT_CPU_PER_MUTANT_S: u64 = 20;
+const BYTES_PER_MB: u64 = 1024 * 1024;
+
+fn env_u64(name: &str, default: u64) -> Result<u64> {
+    match std::env::var(name) {
+        Ok(v) => v
+            .parse()
+            .with_context(|| format!("{name}={v}: expected a whole number")),
+        Err(_) => Ok(default),
+    }
+}
+
+/// Applies the address-space and core-dump limits to this process.
+fn limit_memory() -> Result<()> {
+    let bytes = env_u64("PADTRACK_MUTANT_MEM_MB", DEFAULT_MEMORY_LIMIT_MB)? * BYTES_PER_MB;
+    setrlimit(
+        Resource::As,
+        Rlimit {
+            current: Some(bytes),
+            maximum: Some(bytes),
+        },
+    )
+    .context("setrlimit(RLIMIT_AS)")?;
+    setrlimit(
+        Resource::Core,
+        Rlimit {
+            current: Some(0),
+            maximum: Some(0),
+        },
+    )
+    .context("setrlimit(RLIMIT_CORE)")?;
+    Ok(())
+}
+
+/// CPU seconds used by this process so far.
+fn cpu_seconds() -> u64 {
+    use nix::sys::resource::{UsageWho, getrusage};
+    getrusage(UsageWho::RUSAGE_SELF).map_or(0, |u| {
+        (u.user_time().tv_sec() + u.system_time().tv_sec()).max(0) as u64
+    })
+}
+
+/// Lets the next mutant use `per_mutant_s` more CPU seconds (SIGXCPU
+/// after, SIGKILL a second later).
+fn limit_cpu(per_mutant_s: u64) {
+    let soft = cpu_seconds() + per_mutant_s;
+    let _ = setrlimit(
+        Resource::Cpu,
+        Rlimit {
+            current: Some(soft),
+            maximum: Some(soft + 1),
+        },
+    );
+}
+
+/// Resets the peak resident set size to the current one (Linux ≥ 4.0).
+fn reset_peak_rss() {
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
+}
+
+/// Peak resident set size since the last reset, KiB.
+fn peak_rss_kb() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|v| v.parse().ok())
+        })
+        .unwrap_or(0)
+}
+
+fn one_line(text: &str) -> String {
+    let mut s: String = text
+        .chars()
+        .map(|c| if c.is_control() { ' ' } else { c })
+        .collect();
+    if s.len() > 300 {
+        let mut cut = 300;
+        while !s.is_char_boundary(cut) {
+            cut -= 1;
+        }
+        s.truncate(cut);
+        s.push('…');
+    }
+    s
+}
+
+fn parse_format(name: &str) -> Result<Format> {
+    Format::from_name(name).with_context(|| {
+        let names: Vec<&str> = Format::ALL.iter().map(|f| f.name()).collect();
+        format!("unknown format `{name}` (formats: {})", names.join(", "))
+    })
+}
+
+fn number(args: &[String], i: usize, what: &str) -> Result<u64> {
+    let text = args.get(i).with_context(|| format!("missing {what}"))?;
+    text.parse()
+        .with_context(|| format!("{what} `{text}`: expected a whole number"))
+}
+
+/// Runs mutants `from..from + count`, reporting each.
+fn run_batch(format: Format, run_seed: u64, from: u64, count: u64, verbose: bool) -> Result<()> {
+    let per_mutant_s = env_u64("PADTRACK_MUTANT_CPU_S", DEFAULT_CPU_PER_MUTANT_S)?;
+    let set = SeedSet::new(format);
+    let dir = tempfile::tempdir().context("creating a scratch directory")?;
+    let mut out = std::io::stdout().lock();
+    for index in from..from.saturating_add(count) {
+        let m = mutant(&set, run_seed, index);
+        if verbose {
+            writeln!(out, "mutant {index}: {}", one_line(&m.describe()))?;
+            writeln!(out, "bytes: {}", m.bytes.len())?;
+        }
+        writeln!(out, "start {index}")?;
+        out.flush()?;
+        reset_peak_rss();
+        limit_cpu(per_mutant_s);
+        let result = targets::run(format, &m.bytes, dir.path());
+        let peak = peak_rss_kb();
+        let (verdict, text) = match &result {
+            Ok(s) => ("ok", s.as_str()),
+            Err(s) => ("err", s.as_str()),
+        };
+        writeln!(out, "done {index} {peak} {verdict} {}", one_line(text))?;
+        out.flush()?;
+    }
+    writeln!(out, "end")?;
+    Ok(())
+}
+
+fn run_crafted(name: &str) -> Result<()> {
+    let cases = crafted_cases();
+    let Some(case) = cases.iter().find(|c| c.name == name) else {
+        let names: Vec<&str> = cases.iter().map(|c| c.name).collect();
+        bail!("unknown crafted case `{name}` (cases: {})", names.join(", "));
+    };
+    let per_mutant_s = env_u64("PADTRACK_MUTANT_CPU_S", DEFAULT_CPU_PER_MUTANT_S)?;
+    let dir = tempfile::tempdir().context("creating a scratch directory")?;
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "start 0")?;
+    out.flush()?;
+    reset_peak_rss();
+    limit_cpu(per_mutant_s);
+    let result = match &case.input {
+        CraftedInput::Bytes(bytes) => targets::run(case.target, bytes, dir.path()),
+        CraftedInput::Path(path) => targets::run_path(case.target, path, dir.path()),
+    };
+    let peak = peak_rss_kb();
+    let (verdict, text) = match &result {
+        Ok(s) => ("ok", s.as_str()),
+        Err(s) => ("err", s.as_str()),
+    };
+    writeln!(out, "done 0 {peak} {verdict} {}", one_line(text))?;
+    writeln!(out, "end")?;
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().collect();
+    let result = (|| -> Result<()> {
+        let command = args.get(1).map(String::as_str).unwrap_or("");
+        match command {
+            "list" => {
+                for f in Format::ALL {
+                    println!("format {}", f.name());
+                }
+                for c in crafted_cases() {
+                    println!("crafted {} ({}): {}", c.name, c.target.name(), c.finding);
+                }
+                Ok(())
+            }
+            "write" => {
+                let format = parse_format(args.get(2).map_or("", String::as_str))?;
+                let set = SeedSet::new(format);
+                let m = mutant(&set, number(&args, 3, "RUN_SEED")?, number(&args, 4, "INDEX")?);
+                let path = args.get(5).context("missing FILE")?;
+                std::fs::write(Path::new(path), &m.bytes)
+                    .with_context(|| format!("{path}: cannot be written"))?;
+                println!("{}: {} bytes; {}", path, m.bytes.len(), m.describe());
+                Ok(())
+            }
+            "run" | "one" => {
+                limit_memory()?;
+                let format = parse_format(args.get(2).map_or("", String::as_str))?;
+                let seed = number(&args, 3, "RUN_SEED")?;
+                let from = number(&args, 4, "FROM")?;
+                let count = if command == "one" {
+                    1
+                } else {
+                    number(&args, 5, "COUNT")?
+                };
+                run_batch(format, seed, from, count, command == "one")
+            }
+            "crafted" => {
+                limit_memory()?;
+                run_crafted(args.get(2).map_or("", String::as_str))
+            }
+            _ => bail!(
+                "usage: padtrack-mutant run FORMAT RUN_SEED FROM COUNT | one FORMAT RUN_SEED INDEX | \
+                 write FORMAT RUN_SEED INDEX FILE | crafted NAME | list"
+            ),
+        }
+    })();
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("padtrack-mutant: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,326 @@
+//! What each format's mutant is fed to: the library entry points the
+//! commands call, in the order they call them, down to what the parsed
+//! value reaches (a calibration builds the detector, a colours file the
+//! classifier, a command frame drives a simulated robot).
+//!
+//! `Ok` and `Err` are both fine outcomes (a result or a clean error); a
+//! panic, an abort, a signal or a hang is what the harness looks for.
+//! Text inputs are written to a regular file and read back the way the
+//! commands read them, so size and file-type checks are exercised too.
+
+use std::ops::ControlFlow;
+use std::path::Path;
+
+use padtrack_geometry::{Calibration, Camera, resolve_camera};
+use padtrack_mcap::{McapFile, OpenCvCodec, VideoOptions, inspect, read_video, select_video_topic};
+use padtrack_noise::{NoiseOptions, analyse};
+use padtrack_tests::mutation::Format;
+use padtrack_tests::mutation::seeds::{self, CAMERA_INFO_BESIDE};
+use padtrack_types::RobotId;
+use padtrack_vision::{ColourModel, Detector, DetectorConfig, Tracker, TrackerConfig};
+
+// `padtrack noise FILE.mcap` reads its poses with this module of the
+// binary; it is compiled here unchanged so the harness runs the command's
+// own code.
+#[path = "../../../../crates/padtrack/src/cmd/noise_input.rs"]
+#[allow(dead_code, clippy::all)]
+mod noise_input;
+
+/// File name each format's mutant is written under.
+fn file_name(format: Format) -> &'static str {
+    match format {
+        Format::CameraInfo => "camera_info.yaml",
+        Format::Calibration => "calibration.toml",
+        Format::Colours => "colours.toml",
+        Format::Formation => "formation.toml",
+        Format::Daemon => "track.toml",
+        Format::NoiseCsv => "poses.csv",
+        _ => "mutant.mcap",
+    }
+}
+
+/// Writes `bytes` where the format's parser reads it and runs the parser.
+pub fn run(format: Format, bytes: &[u8], dir: &Path) -> Result<String, String> {
+    match format {
+        Format::PoseDatagram => return pose_datagram(bytes),
+        Format::CommandFrame => return command_frame(bytes),
+        Format::CommandStream => return command_stream(bytes),
+        _ => {}
+    }
+    let path = dir.join(file_name(format));
+    std::fs::write(&path, bytes).map_err(|e| format!("harness: writing {}: {e}", path.display()))?;
+    run_path(format, &path, dir)
+}
+
+/// Runs the parser of `format` on the file at `path`.
+pub fn run_path(format: Format, path: &Path, dir: &Path) -> Result<String, String> {
+    match format {
+        Format::CameraInfo => camera_info(path),
+        Format::Calibration => calibration(path, dir),
+        Format::Colours => colours(path),
+        Format::Formation => formation(path),
+        Format::Daemon => daemon(path),
+        Format::NoiseCsv => noise_csv(path),
+        Format::PoseDatagram | Format::CommandFrame | Format::CommandStream => {
+            let bytes = std::fs::read(path).map_err(|e| e.to_string())?;
+            run(format, &bytes, dir)
+        }
+        _ => mcap_readers(path),
+    }
+}
+
+fn read_text(path: &Path) -> Result<String, String> {
+    // As the commands read config files today (std::fs::read_to_string).
+    std::fs::read_to_string(path).map_err(|e| format!("{}: cannot be read: {e}", path.display()))
+}
+
+/// The detector and tracker `detect`, `replay` and `record` build.
+fn build_tracking(calibration: &Calibration, camera: Camera) -> Result<(Detector, Tracker), String> {
+    let detector = Detector::new(camera, calibration.pad, DetectorConfig::default())
+        .map_err(|e| format!("detector: {e}"))?;
+    let tracker = Tracker::new(TrackerConfig::default(), &calibration.robots)
+        .map_err(|e| format!("tracker: {e}"))?;
+    Ok((detector, tracker))
+}
+
+fn camera_info(path: &Path) -> Result<String, String> {
+    // `--camera-info FILE` alone, through the calibration flags' loader.
+    let (calibration, camera) =
+        resolve_camera(None, Some(path), |p| std::fs::read_to_string(p)).map_err(|e| e.to_string())?;
+    build_tracking(&calibration, camera)?;
+    Ok(format!("camera {}x{}", camera.width, camera.height))
+}
+
+fn calibration(path: &Path, dir: &Path) -> Result<String, String> {
+    // The camera_info files the seeds name, beside the calibration.
+    let info = seeds::camera_info_yaml(padtrack_geometry::Distortion::PlumbBob([
+        -0.1, 0.01, 0.0, 0.0, 0.0,
+    ]));
+    for name in [CAMERA_INFO_BESIDE, "example-camera_info.yaml"] {
+        std::fs::write(dir.join(name), &info).map_err(|e| format!("harness: {e}"))?;
+    }
+    let (calibration, camera) =
+        resolve_camera(Some(path), None, |p| std::fs::read_to_string(p)).map_err(|e| e.to_string())?;
+    build_tracking(&calibration, camera)?;
+    Ok(format!(
+        "camera {}x{}, {} robots",
+        camera.width,
+        camera.height,
+        calibration.robots.len()
+    ))
+}
+
+fn colours(path: &Path) -> Result<String, String> {
+    let name = path.display().to_string();
+    let colours = ColourModel::from_toml(&read_text(path)?, &name).map_err(|e| e.to_string())?;
+    let classifier = padtrack_vision::Classifier::new(&colours);
+    let hits = (0..=255u8)
+        .step_by(15)
+        .filter(|&v| classifier.classify(v, 255 - v, v / 2).is_some())
+        .count();
+    // The detector validates the model again and builds its tests from it.
+    Detector::new(
+        seeds::seed_camera(false),
+        Default::default(),
+        DetectorConfig {
+            colours,
+            ..DetectorConfig::default()
+        },
+    )
+    .map_err(|e| format!("detector: {e}"))?;
+    Ok(format!("{hits} test colours classified"))
+}
+
+fn formation(path: &Path) -> Result<String, String> {
+    let formation =
+        padtrack_control::Formation::from_toml(&read_text(path)?).map_err(|e| e.to_string())?;
+    let robots = formation.robots().len();
+    padtrack_control::Controller::new(formation, padtrack_control::ControllerConfig::default(), 0)
+        .map_err(|e| format!("controller: {e}"))?;
+    Ok(format!("{robots} robots"))
+}
+
+fn daemon(path: &Path) -> Result<String, String> {
+    use padtrack_server::config::TrackConfig;
+    let name = path.display().to_string();
+    let config = TrackConfig::from_toml(&read_text(path)?, &name).map_err(|e| e.to_string())?;
+    // What `track` parses out of the values next.
+    let mut notes = Vec::new();
+    if let Some(uri) = &config.source.uri {
+        let parsed = uri.parse::<padtrack_server::source::SourceUri>();
+        notes.push(format!("source {}", if parsed.is_ok() { "ok" } else { "bad" }));
+    }
+    for udp in &config.publish.udp {
+        let parsed = padtrack_server::client::parse_udp_address(udp);
+        notes.push(format!("udp {}", if parsed.is_ok() { "ok" } else { "bad" }));
+    }
+    for addr in [&config.ws.addr, &config.sim.command_addr].into_iter().flatten() {
+        let parsed = addr.parse::<std::net::SocketAddr>();
+        notes.push(format!("addr {}", if parsed.is_ok() { "ok" } else { "bad" }));
+    }
+    Ok(notes.join(", "))
+}
+
+fn noise_csv(path: &Path) -> Result<String, String> {
+    let series =
+        padtrack_noise::PoseSeries::from_csv(&read_text(path)?).map_err(|e| e.to_string())?;
+    let analysis = analyse(&series, &NoiseOptions::default()).map_err(|e| e.to_string())?;
+    analysis.to_json().map_err(|e| e.to_string())?;
+    Ok(format!("{} samples analysed", analysis.n))
+}
+
+/// Every reader a command points at a recording: `info` and `info
+/// --verify`, `replay` (topic, calibration attachment, detector, frames
+/// through the OpenCV codec and the tracker), and `noise`.
+fn mcap_readers(path: &Path) -> Result<String, String> {
+    let file = McapFile::open(path).map_err(|e| e.to_string())?;
+    let mut codec = OpenCvCodec::new();
+    let mut notes = Vec::new();
+    for verify in [false, true] {
+        let note = match inspect(&file, &mut codec, verify) {
+            Ok(info) => format!("{} messages, {} damage", info.message_count, info.damage.len()),
+            Err(e) => format!("error {e}"),
+        };
+        notes.push(format!("info{}: {note}", if verify { " --verify" } else { "" }));
+    }
+    notes.push(format!("replay: {}", replay(&file)));
+    for robot in [None, Some(RobotId(0))] {
+        let note = match noise_input::read_mcap_poses(path, robot) {
+            Ok(poses) => match analyse(&poses.series, &NoiseOptions::default()) {
+                Ok(a) => format!("{} poses on {} analysed", a.n, poses.topic),
+                Err(e) => format!("{} poses on {}, not analysable: {e}", poses.series.len(), poses.topic),
+            },
+            Err(e) => format!("error {e:#}"),
+        };
+        notes.push(format!("noise: {note}"));
+    }
+    Ok(notes.join("; "))
+}
+
+/// `padtrack replay IN.mcap` without calibration flags.
+fn replay(file: &McapFile) -> String {
+    let topic = match select_video_topic(file, None) {
+        Ok(t) => t,
+        Err(e) => return format!("error {e}"),
+    };
+    let (calibration, camera) = match padtrack_mcap::writer::read_calibration(file) {
+        Some(Ok(found)) => found,
+        Some(Err(e)) => return format!("calibration error {e}"),
+        None => (Calibration::default(), Camera::default()),
+    };
+    let (detector, mut tracker) = match build_tracking(&calibration, camera) {
+        Ok(t) => t,
+        Err(e) => return format!("error {e}"),
+    };
+    let options = VideoOptions {
+        expected_size: Some((camera.width, camera.height)),
+        ..VideoOptions::default()
+    };
+    let mut robots = 0usize;
+    let mut failure = None;
+    let result = read_video(file, &topic, &options, &mut OpenCvCodec::new(), |frame| {
+        match tracker.process(&detector, frame.image, frame.capture_ns()) {
+            Ok(step) => {
+                robots += step.robots.len();
+                ControlFlow::Continue(())
+            }
+            Err(e) => {
+                failure = Some(e.to_string());
+                ControlFlow::Break(())
+            }
+        }
+    });
+    match (result, failure) {
+        (Ok(report), None) => format!(
+            "{} frames, {} skipped, {robots} robot sightings",
+            report.frames,
+            report.skipped_frames()
+        ),
+        (Ok(_), Some(e)) => format!("tracker error {e}"),
+        (Err(e), _) => format!("error {e}"),
+    }
+}
+
+fn pose_datagram(bytes: &[u8]) -> Result<String, String> {
+    use padtrack_server::client::ClientStats;
+    use padtrack_server::protocol::PoseDatagram;
+    let decoded = PoseDatagram::decode(bytes).map_err(|e| e.to_string());
+    // A client that has seen the valid stream, then the mutant, then the
+    // stream again: whatever the mutant claims must not break it.
+    let mut client = ClientStats::default();
+    let valid = seeds::pose_datagram_seeds();
+    let mut fresh = 0;
+    for d in valid.iter().chain(std::iter::once(&seeds::Seed {
+        name: String::new(),
+        bytes: bytes.to_vec(),
+    })) {
+        fresh += usize::from(client.classify(&d.bytes).is_some());
+    }
+    let _ = client.sequence.lost.checked_add(client.sequence.reordered);
+    let d = decoded?;
+    Ok(format!("seq {} with {} robots; {fresh} fresh", d.seq, d.robots.len()))
+}
+
+/// The simulated robots that receive commands, as the `sim:` source runs
+/// them.
+fn apply_to_world(command: &padtrack_types::WheelCommand) -> String {
+    use padtrack_sim::{World, WorldConfig};
+    let Ok(mut world) = World::new(WorldConfig::default(), 1) else {
+        return "no world".into();
+    };
+    for i in 0..3u32 {
+        let pose = padtrack_types::BedPose::new(500.0 + 600.0 * f64::from(i), 900.0, 0.0);
+        let _ = world.add_robot(RobotId(i), pose);
+    }
+    let outcome = world.apply(command);
+    world.advance_to(50_000_000);
+    match outcome {
+        Ok(o) => format!("applied: {o:?}"),
+        Err(e) => format!("refused: {e}"),
+    }
+}
+
+fn command_frame(bytes: &[u8]) -> Result<String, String> {
+    use padtrack_server::link::{CommandFilter, decode_command};
+    let mut filter = CommandFilter::default();
+    for seed in seeds::command_frame_seeds() {
+        filter.accept_datagram(&seed.bytes);
+    }
+    let accepted = filter.accept_datagram(bytes);
+    let command = decode_command(bytes).map_err(|e| e.to_string())?;
+    Ok(format!(
+        "robot {} seq {} ({}); world {}",
+        command.robot,
+        command.seq,
+        if accepted.is_some() { "fresh" } else { "stale" },
+        apply_to_world(&command)
+    ))
+}
+
+fn command_stream(bytes: &[u8]) -> Result<String, String> {
+    use padtrack_server::link::{CommandFilter, FrameStreamDecoder};
+    // Serial reads arrive in pieces of any size: three different splits.
+    let mut summaries = Vec::new();
+    for piece in [1usize, 7, 64] {
+        let mut decoder = FrameStreamDecoder::default();
+        let mut filter = CommandFilter::default();
+        let mut commands = Vec::new();
+        for part in bytes.chunks(piece) {
+            commands.extend(decoder.push(part));
+        }
+        let fresh = commands
+            .into_iter()
+            .filter_map(|c| filter.accept(c))
+            .collect::<Vec<_>>();
+        if let Some(c) = fresh.first() {
+            apply_to_world(c);
+        }
+        summaries.push(format!(
+            "{} frames, {} bad, {} bytes skipped",
+            fresh.len(),
+            decoder.bad_frames,
+            decoder.skipped_bytes
+        ));
+    }
+    Ok(summaries.join(" / "))
+}
