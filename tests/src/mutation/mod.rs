@@ -131,7 +131,28 @@ pub struct SeedSet {
 
 impl SeedSet {
     pub fn new(format: Format) -> SeedSet {
+        Self::from_seeds(format, format.seeds())
+    }
+
+    /// The seeds, from `cache_dir` when an earlier process stored them
+    /// there (rendering and encoding the recordings takes most of a child's
+    /// start-up), else generated and stored. Seeds are a pure function of
+    /// the format, so a cache can only be stale across code changes: the
+    /// harness keys its directory by the child binary's modification time.
+    pub fn cached(format: Format, cache_dir: &std::path::Path) -> SeedSet {
+        let path = cache_dir.join(format!("{}.seeds", format.name()));
+        if let Some(seeds) = std::fs::read(&path).ok().and_then(|b| decode_seeds(&b)) {
+            return Self::from_seeds(format, seeds);
+        }
         let seeds = format.seeds();
+        let tmp = cache_dir.join(format!("{}.seeds.{}", format.name(), std::process::id()));
+        if std::fs::write(&tmp, encode_seeds(&seeds)).is_ok() {
+            let _ = std::fs::rename(&tmp, &path);
+        }
+        Self::from_seeds(format, seeds)
+    }
+
+    fn from_seeds(format: Format, seeds: Vec<Seed>) -> SeedSet {
         let models = seeds
             .iter()
             .map(|s| format.layout().and_then(|_| Model::parse(&s.bytes)))
@@ -142,6 +163,36 @@ impl SeedSet {
             models,
         }
     }
+}
+
+/// Seeds as bytes: per seed, `u64` name length, name, `u64` length, bytes.
+fn encode_seeds(seeds: &[Seed]) -> Vec<u8> {
+    let mut out = Vec::new();
+    for s in seeds {
+        for part in [s.name.as_bytes(), &s.bytes] {
+            out.extend_from_slice(&(part.len() as u64).to_le_bytes());
+            out.extend_from_slice(part);
+        }
+    }
+    out
+}
+
+fn decode_seeds(mut bytes: &[u8]) -> Option<Vec<Seed>> {
+    let mut take = || -> Option<Vec<u8>> {
+        let (len, rest) = bytes.split_at_checked(8)?;
+        let len = usize::try_from(u64::from_le_bytes(len.try_into().ok()?)).ok()?;
+        let (part, rest) = rest.split_at_checked(len)?;
+        bytes = rest;
+        Some(part.to_vec())
+    };
+    let mut seeds = Vec::new();
+    while let Some(name) = take() {
+        seeds.push(Seed {
+            name: String::from_utf8(name).ok()?,
+            bytes: take()?,
+        });
+    }
+    Some(seeds)
 }
 
 /// One mutant: its bytes and how they were made.
@@ -717,6 +768,44 @@ fn payload_tweak(rng: &mut ChaCha8Rng, schema: &str, payload: &mut Vec<u8>) -> O
             Some(format!("pose component {axis} set to {v}"))
         }
         _ => None,
+    }
+}
+
+/// Where a crash happened, from a Rust backtrace: the first frame in
+/// padtrack's own crates (not the harness), with the first frame outside
+/// the standard library when that is elsewhere (a dependency).
+pub fn backtrace_site(backtrace: &str) -> String {
+    let frames: Vec<&str> = backtrace
+        .lines()
+        .map(str::trim)
+        .filter_map(|l| l.strip_prefix("at "))
+        .filter(|l| !l.starts_with("/rustc/") && !l.contains("/library/std/"))
+        .collect();
+    let harness = |f: &&&str| f.contains("padtrack-mutant/main.rs") || f.contains("padtrack-mutant/targets.rs");
+    let ours = frames
+        .iter()
+        .find(|f| f.contains("crates/") && !f.contains("/registry/") && !harness(f));
+    let first = frames.iter().find(|f| !harness(f));
+    match (ours, first) {
+        (Some(o), Some(f)) if short_path(o) != short_path(f) => {
+            format!("{} (in {})", short_path(o), short_path(f))
+        }
+        (Some(o), _) => short_path(o),
+        (None, Some(f)) => short_path(f),
+        (None, None) => "no backtrace".to_owned(),
+    }
+}
+
+/// `crates/…` for the workspace, `CRATE-VERSION/src/…` for dependencies.
+pub fn short_path(frame: &str) -> String {
+    if !frame.contains("/registry/") {
+        if let Some((_, p)) = frame.rsplit_once("/crates/") {
+            return format!("crates/{p}");
+        }
+    }
+    match frame.rsplit_once("/src/") {
+        Some((a, p)) => format!("{}/src/{p}", a.rsplit('/').next().unwrap_or(a)),
+        None => frame.to_owned(),
     }
 }
 

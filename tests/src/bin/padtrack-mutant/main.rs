@@ -3,7 +3,8 @@
 //! (RLIMIT_CPU), rebuilds the seeds and mutants of one format from the run
 //! seed, and feeds each mutant to the parsers the commands use. Before each
 //! mutant it prints `start I`, after it `done I PEAK_KB ok|err SUMMARY`, so
-//! when it dies the parent knows which mutant killed it.
+//! when it dies the parent knows which mutant killed it. A panic is
+//! caught and reported as `done I PEAK_KB panic LOCATION: MESSAGE`.
 //!
 //! ```text
 //! padtrack-mutant run FORMAT RUN_SEED FROM COUNT     a batch (the harness)
@@ -27,7 +28,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use padtrack_tests::mutation::cases::{CraftedInput, crafted_cases};
-use padtrack_tests::mutation::{Format, SeedSet, mutant};
+use padtrack_tests::mutation::{Format, SeedSet, backtrace_site, mutant, short_path};
 use rustix::process::{Resource, Rlimit, setrlimit};
 
 /// Address-space limit of the child, MiB.
@@ -122,6 +123,63 @@ fn one_line(text: &str) -> String {
     s
 }
 
+/// How one mutant ended.
+enum Outcome {
+    Handled(Result<String, String>),
+    /// A panic: its location and message.
+    Panicked(String),
+}
+
+thread_local! {
+    static LAST_PANIC: std::cell::RefCell<String> = const { std::cell::RefCell::new(String::new()) };
+}
+
+/// Records each panic's location and message for [`catch`] (and still
+/// prints it, with the backtrace, on stderr).
+fn install_panic_hook() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let location = info
+            .location()
+            .map_or_else(|| "unknown".to_owned(), |l| format!("{}:{}", l.file(), l.line()));
+        // A panic inside a dependency or the standard library is located by
+        // the padtrack frame that called it.
+        let ours = location.starts_with("crates/") && !location.contains("registry");
+        let location = if ours {
+            location
+        } else {
+            let trace = std::backtrace::Backtrace::force_capture().to_string();
+            format!("{} (panic at {})", backtrace_site(&trace), short_path(&location))
+        };
+        let message = info
+            .payload()
+            .downcast_ref::<&str>()
+            .map(|s| (*s).to_owned())
+            .or_else(|| info.payload().downcast_ref::<String>().cloned())
+            .unwrap_or_default();
+        LAST_PANIC.with(|p| *p.borrow_mut() = format!("at {location}: {message}"));
+        default(info);
+    }));
+}
+
+/// Runs one mutant; a panic is caught and reported so the batch goes on
+/// (aborts and signals still end the process, and the parent restarts
+/// after the culprit).
+fn catch(f: impl FnOnce() -> Result<String, String>) -> Outcome {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
+        Ok(result) => Outcome::Handled(result),
+        Err(_) => Outcome::Panicked(LAST_PANIC.with(|p| p.borrow().clone())),
+    }
+}
+
+fn verdict(outcome: &Outcome) -> (&'static str, &str) {
+    match outcome {
+        Outcome::Handled(Ok(s)) => ("ok", s),
+        Outcome::Handled(Err(s)) => ("err", s),
+        Outcome::Panicked(s) => ("panic", s),
+    }
+}
+
 fn parse_format(name: &str) -> Result<Format> {
     Format::from_name(name).with_context(|| {
         let names: Vec<&str> = Format::ALL.iter().map(|f| f.name()).collect();
@@ -138,7 +196,10 @@ fn number(args: &[String], i: usize, what: &str) -> Result<u64> {
 /// Runs mutants `from..from + count`, reporting each.
 fn run_batch(format: Format, run_seed: u64, from: u64, count: u64, verbose: bool) -> Result<()> {
     let per_mutant_s = env_u64("PADTRACK_MUTANT_CPU_S", DEFAULT_CPU_PER_MUTANT_S)?;
-    let set = SeedSet::new(format);
+    let set = match std::env::var_os("PADTRACK_MUTANT_CACHE") {
+        Some(dir) => SeedSet::cached(format, Path::new(&dir)),
+        None => SeedSet::new(format),
+    };
     let dir = tempfile::tempdir().context("creating a scratch directory")?;
     let mut out = std::io::stdout().lock();
     for index in from..from.saturating_add(count) {
@@ -149,14 +210,12 @@ fn run_batch(format: Format, run_seed: u64, from: u64, count: u64, verbose: bool
         }
         writeln!(out, "start {index}")?;
         out.flush()?;
+        eprintln!("--- mutant {index}");
         reset_peak_rss();
         limit_cpu(per_mutant_s);
-        let result = targets::run(format, &m.bytes, dir.path());
+        let result = catch(|| targets::run(format, &m.bytes, dir.path()));
         let peak = peak_rss_kb();
-        let (verdict, text) = match &result {
-            Ok(s) => ("ok", s.as_str()),
-            Err(s) => ("err", s.as_str()),
-        };
+        let (verdict, text) = verdict(&result);
         writeln!(out, "done {index} {peak} {verdict} {}", one_line(text))?;
         out.flush()?;
     }
@@ -177,15 +236,12 @@ fn run_crafted(name: &str) -> Result<()> {
     out.flush()?;
     reset_peak_rss();
     limit_cpu(per_mutant_s);
-    let result = match &case.input {
+    let result = catch(|| match &case.input {
         CraftedInput::Bytes(bytes) => targets::run(case.target, bytes, dir.path()),
         CraftedInput::Path(path) => targets::run_path(case.target, path, dir.path()),
-    };
+    });
     let peak = peak_rss_kb();
-    let (verdict, text) = match &result {
-        Ok(s) => ("ok", s.as_str()),
-        Err(s) => ("err", s.as_str()),
-    };
+    let (verdict, text) = verdict(&result);
     writeln!(out, "done 0 {peak} {verdict} {}", one_line(text))?;
     writeln!(out, "end")?;
     Ok(())
@@ -193,6 +249,7 @@ fn run_crafted(name: &str) -> Result<()> {
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().collect();
+    install_panic_hook();
     let result = (|| -> Result<()> {
         let command = args.get(1).map(String::as_str).unwrap_or("");
         match command {

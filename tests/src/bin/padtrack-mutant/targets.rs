@@ -74,6 +74,25 @@ fn read_text(path: &Path) -> Result<String, String> {
     std::fs::read_to_string(path).map_err(|e| format!("{}: cannot be read: {e}", path.display()))
 }
 
+thread_local! {
+    /// Calibrations whose detector was already built in this process.
+    static BUILT: std::cell::RefCell<std::collections::HashSet<String>> =
+        std::cell::RefCell::default();
+}
+
+/// [`build_tracking`] once per distinct calibration: building the maps of
+/// a 768×576 camera with a lens takes tens of milliseconds, and most
+/// mutants of a config file that still parse carry the seed's values.
+fn build_tracking_once(calibration: &Calibration, camera: Camera) -> Result<(), String> {
+    let key = format!("{calibration:?}{camera:?}");
+    if BUILT.with(|b| b.borrow().contains(&key)) {
+        return Ok(());
+    }
+    build_tracking(calibration, camera)?;
+    BUILT.with(|b| b.borrow_mut().insert(key));
+    Ok(())
+}
+
 /// The detector and tracker `detect`, `replay` and `record` build.
 fn build_tracking(calibration: &Calibration, camera: Camera) -> Result<(Detector, Tracker), String> {
     let detector = Detector::new(camera, calibration.pad, DetectorConfig::default())
@@ -87,7 +106,7 @@ fn camera_info(path: &Path) -> Result<String, String> {
     // `--camera-info FILE` alone, through the calibration flags' loader.
     let (calibration, camera) =
         resolve_camera(None, Some(path), |p| std::fs::read_to_string(p)).map_err(|e| e.to_string())?;
-    build_tracking(&calibration, camera)?;
+    build_tracking_once(&calibration, camera)?;
     Ok(format!("camera {}x{}", camera.width, camera.height))
 }
 
@@ -101,7 +120,7 @@ fn calibration(path: &Path, dir: &Path) -> Result<String, String> {
     }
     let (calibration, camera) =
         resolve_camera(Some(path), None, |p| std::fs::read_to_string(p)).map_err(|e| e.to_string())?;
-    build_tracking(&calibration, camera)?;
+    build_tracking_once(&calibration, camera)?;
     Ok(format!(
         "camera {}x{}, {} robots",
         camera.width,
@@ -197,6 +216,40 @@ fn mcap_readers(path: &Path) -> Result<String, String> {
     Ok(notes.join("; "))
 }
 
+thread_local! {
+    /// Detectors already built for a calibration, by its value (replay
+    /// builds one per run; most mutants keep the seed's calibration).
+    static DETECTORS: std::cell::RefCell<Vec<(String, std::rc::Rc<Detector>)>> =
+        std::cell::RefCell::default();
+}
+
+/// Distinct detectors kept by [`DETECTORS`].
+const DETECTORS_KEPT: usize = 8;
+
+/// The detector of `camera` (built once per distinct calibration) and a
+/// fresh tracker.
+fn tracking_for(
+    calibration: &Calibration,
+    camera: Camera,
+) -> Result<(std::rc::Rc<Detector>, Tracker), String> {
+    let key = format!("{calibration:?}{camera:?}");
+    if let Some(d) = DETECTORS.with(|d| d.borrow().iter().find(|e| e.0 == key).map(|e| e.1.clone())) {
+        let tracker = Tracker::new(TrackerConfig::default(), &calibration.robots)
+            .map_err(|e| format!("tracker: {e}"))?;
+        return Ok((d, tracker));
+    }
+    let (detector, tracker) = build_tracking(calibration, camera)?;
+    let detector = std::rc::Rc::new(detector);
+    DETECTORS.with(|d| {
+        let mut d = d.borrow_mut();
+        if d.len() >= DETECTORS_KEPT {
+            d.remove(0);
+        }
+        d.push((key, detector.clone()));
+    });
+    Ok((detector, tracker))
+}
+
 /// `padtrack replay IN.mcap` without calibration flags.
 fn replay(file: &McapFile) -> String {
     let topic = match select_video_topic(file, None) {
@@ -208,7 +261,7 @@ fn replay(file: &McapFile) -> String {
         Some(Err(e)) => return format!("calibration error {e}"),
         None => (Calibration::default(), Camera::default()),
     };
-    let (detector, mut tracker) = match build_tracking(&calibration, camera) {
+    let (detector, mut tracker) = match tracking_for(&calibration, camera) {
         Ok(t) => t,
         Err(e) => return format!("error {e}"),
     };
