@@ -21,8 +21,8 @@ use std::process::{Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use padtrack_tests::mutation::{Format, backtrace_site};
 use padtrack_tests::mutation::cases::crafted_cases;
+use padtrack_tests::mutation::{Format, backtrace_site};
 
 /// TEMPORARY allow list, to be emptied by the merge of the parser fixes
 /// (issue 14): formats whose mutants fail on today's code. A failure in
@@ -45,15 +45,20 @@ const DEFAULT_RUN_SEED: u64 = 1;
 /// Mutants one child runs before it is replaced (a few hundred keeps the
 /// start-up cost small and a leak visible).
 const BATCH_MUTANTS: u64 = 400;
-/// A child that reports nothing for this long is hung and killed. Long,
-/// because the machine is shared; the child's own CPU limit is the tight
-/// bound.
+/// A child that reports nothing for this long is hung (blocked, not
+/// computing) and killed. Long, because the machine is shared; the child's
+/// own CPU limit is the tight bound.
 const MUTANT_WALL_TIMEOUT_S: u64 = 30;
 /// CPU seconds one mutant may use in the child (RLIMIT_CPU): a mutant of
 /// these small seeds takes milliseconds; seconds means unbounded work.
-const MUTANT_CPU_LIMIT_S: u64 = 5;
+const MUTANT_CPU_LIMIT_S: u64 = 2;
 /// Address-space limit of the child, MiB (RLIMIT_AS).
 const MUTANT_MEMORY_LIMIT_MB: u64 = 1024;
+/// Most a mutant may raise the child's RSS, MiB. Inputs are at most a
+/// few MB and a seed's replay needs about 20 MiB; a parser that takes more
+/// is sized by a claim in the input, not by the input (a `memory` failure).
+const MUTANT_MEMORY_GROWTH_LIMIT_MB: u64 = 256;
+const KIB_PER_MIB: u64 = 1024;
 /// Distinct failures re-run alone (one child each) per format, to confirm
 /// they do not depend on the mutants before them in the batch.
 const ISOLATED_RERUNS_PER_FORMAT: usize = 12;
@@ -113,6 +118,8 @@ struct Report {
     failures: Vec<Failure>,
     /// Largest peak RSS of a mutant the child survived, KiB, and its index.
     peak_kb: (u64, u64),
+    /// Largest rise of RSS during one mutant, KiB, and its index.
+    growth_kb: (u64, u64),
     children: u64,
     /// (signature, index, reproduced alone, stderr of the lone run).
     isolated: Vec<(String, u64, bool)>,
@@ -134,10 +141,19 @@ fn child_command(args: &[String]) -> Command {
     c
 }
 
+/// One `done` line.
+struct Done {
+    index: u64,
+    peak_kb: u64,
+    growth_kb: u64,
+    verdict: String,
+    text: String,
+}
+
 /// What one child did.
 struct ChildRun {
-    /// (index, peak KiB, verdict, text) per finished mutant.
-    done: Vec<(u64, u64, String, String)>,
+    /// Per finished mutant.
+    done: Vec<Done>,
     /// Index started but not finished when the child ended.
     unfinished: Option<u64>,
     ended_cleanly: bool,
@@ -178,15 +194,19 @@ fn run_child(args: &[String]) -> ChildRun {
     loop {
         match rx.recv_timeout(Duration::from_secs(MUTANT_WALL_TIMEOUT_S)) {
             Ok(line) => {
-                let mut parts = line.splitn(5, ' ');
+                let mut parts = line.splitn(6, ' ');
                 match parts.next() {
                     Some("start") => run.unfinished = parts.next().and_then(|i| i.parse().ok()),
                     Some("done") => {
-                        let index = parts.next().and_then(|i| i.parse().ok()).unwrap_or(0);
-                        let peak = parts.next().and_then(|i| i.parse().ok()).unwrap_or(0);
-                        let verdict = parts.next().unwrap_or("").to_owned();
-                        let text = parts.next().unwrap_or("").to_owned();
-                        run.done.push((index, peak, verdict, text));
+                        let mut number = || parts.next().and_then(|i| i.parse().ok()).unwrap_or(0);
+                        let (index, peak_kb, growth_kb) = (number(), number(), number());
+                        run.done.push(Done {
+                            index,
+                            peak_kb,
+                            growth_kb,
+                            verdict: parts.next().unwrap_or("").to_owned(),
+                            text: parts.next().unwrap_or("").to_owned(),
+                        });
                         run.unfinished = None;
                     }
                     Some("end") => run.ended_cleanly = true,
@@ -248,7 +268,12 @@ fn stderr_head(stderr: &str) -> Vec<String> {
                 && !l.contains("stack backtrace")
                 && !l.starts_with(MUTANT_MARKER)
         })
-        .filter(|l| !l.trim_start().chars().next().is_some_and(|c| c.is_ascii_digit()))
+        .filter(|l| {
+            !l.trim_start()
+                .chars()
+                .next()
+                .is_some_and(|c| c.is_ascii_digit())
+        })
         .take(STDERR_LINES_KEPT)
         .map(str::to_owned)
         .collect()
@@ -280,13 +305,32 @@ fn run_format(format: Format, seed: u64, count: u64) -> Report {
         ]);
         report.children += 1;
         let mut last = from;
-        for (index, peak, verdict, text) in &run.done {
+        for d in &run.done {
+            let (index, text) = (&d.index, &d.text);
             report.mutants += 1;
             last = index + 1;
-            if *peak > report.peak_kb.0 {
-                report.peak_kb = (*peak, *index);
+            if d.peak_kb > report.peak_kb.0 {
+                report.peak_kb = (d.peak_kb, d.index);
             }
-            match verdict.as_str() {
+            if d.growth_kb > report.growth_kb.0 {
+                report.growth_kb = (d.growth_kb, d.index);
+            }
+            if d.verdict != "panic" && d.growth_kb > MUTANT_MEMORY_GROWTH_LIMIT_MB * KIB_PER_MIB {
+                report.failures.push(Failure {
+                    index: d.index,
+                    kind: "memory".into(),
+                    site: format!("over {MUTANT_MEMORY_GROWTH_LIMIT_MB} MiB"),
+                    detail: format!(
+                        "RSS rose by {:.0} MiB, then: {} {}",
+                        d.growth_kb as f64 / 1024.0,
+                        d.verdict,
+                        d.text
+                    ),
+                    stderr: Vec::new(),
+                });
+                continue;
+            }
+            match d.verdict.as_str() {
                 "ok" => report.results += 1,
                 "err" => report.errors += 1,
                 _ => {
@@ -297,7 +341,7 @@ fn run_format(format: Format, seed: u64, count: u64) -> Report {
                             (s.to_owned(), m.to_owned())
                         });
                     report.failures.push(Failure {
-                        index: *index,
+                        index: d.index,
                         kind: "panic".into(),
                         site,
                         detail: message,
@@ -335,8 +379,15 @@ fn run_format(format: Format, seed: u64, count: u64) -> Report {
         seen.entry(signature(f)).or_insert(f.index);
     }
     for (sig, index) in seen.into_iter().take(ISOLATED_RERUNS_PER_FORMAT) {
-        let run = run_child(&["one".into(), name.into(), seed.to_string(), index.to_string()]);
-        let panicked = run.done.iter().any(|d| d.2 == "panic");
+        let run = run_child(&[
+            "one".into(),
+            name.into(),
+            seed.to_string(),
+            index.to_string(),
+        ]);
+        let panicked = run.done.iter().any(|d| {
+            d.verdict == "panic" || d.growth_kb > MUTANT_MEMORY_GROWTH_LIMIT_MB * KIB_PER_MIB
+        });
         let died = !run.ended_cleanly || run.unfinished.is_some();
         report.isolated.push((sig, index, panicked || died));
     }
@@ -348,14 +399,16 @@ fn print_report(title: &str, seed: u64, report: &Report) -> String {
     let mut o = String::new();
     let _ = writeln!(
         o,
-        "== {title}: {} mutants (run seed {seed}) in {} children: {} results, {} clean errors, {} failures; largest peak RSS {:.1} MiB (mutant {})",
+        "== {title}: {} mutants (run seed {seed}) in {} children: {} results, {} clean errors, {} failures; largest peak RSS {:.1} MiB (mutant {}), largest rise during one mutant {:.1} MiB (mutant {})",
         report.mutants,
         report.children,
         report.results,
         report.errors,
         report.failures.len(),
         report.peak_kb.0 as f64 / 1024.0,
-        report.peak_kb.1
+        report.peak_kb.1,
+        report.growth_kb.0 as f64 / 1024.0,
+        report.growth_kb.1
     );
     let mut groups: BTreeMap<String, Vec<&Failure>> = BTreeMap::new();
     for f in &report.failures {
@@ -368,12 +421,20 @@ fn print_report(title: &str, seed: u64, report: &Report) -> String {
         for line in first.stderr.iter().skip(1) {
             let _ = writeln!(o, "        | {line}");
         }
-        let _ = writeln!(o, "      reproduce: {}", reproduce_command(title, seed, first.index));
+        let _ = writeln!(
+            o,
+            "      reproduce: {}",
+            reproduce_command(title, seed, first.index)
+        );
         if let Some((_, _, alone)) = report.isolated.iter().find(|i| &i.0 == sig) {
             let _ = writeln!(
                 o,
                 "      alone in a fresh child: {}",
-                if *alone { "reproduced" } else { "NOT reproduced (depends on the batch)" }
+                if *alone {
+                    "reproduced"
+                } else {
+                    "NOT reproduced (depends on the batch)"
+                }
             );
         }
     }
@@ -480,9 +541,10 @@ fn crafted_cases_end_in_a_result_or_a_clean_error() {
     for case in crafted_cases() {
         let run = run_child(&["crafted".into(), case.name.into()]);
         let outcome = match run.done.first() {
-            Some((_, peak, verdict, detail)) if verdict != "panic" => {
-                Ok(format!("{verdict} ({:.1} MiB): {detail}", *peak as f64 / 1024.0))
-            }
+            Some((_, peak, verdict, detail)) if verdict != "panic" => Ok(format!(
+                "{verdict} ({:.1} MiB): {detail}",
+                *peak as f64 / 1024.0
+            )),
             Some((_, _, _, detail)) => Err(format!("panic {detail}")),
             None => {
                 let (kind, site) = classify_death(&run);
@@ -512,5 +574,8 @@ fn crafted_cases_end_in_a_result_or_a_clean_error() {
     }
     println!("{text}");
     write_report("crafted", &text);
-    assert!(unexpected.is_empty(), "crafted cases failed: {unexpected:?}\n{text}");
+    assert!(
+        unexpected.is_empty(),
+        "crafted cases failed: {unexpected:?}\n{text}"
+    );
 }

@@ -26,12 +26,7 @@ pub struct CraftedCase {
     pub finding: &'static str,
 }
 
-fn bytes(
-    name: &'static str,
-    target: Format,
-    input: Vec<u8>,
-    finding: &'static str,
-) -> CraftedCase {
+fn bytes(name: &'static str, target: Format, input: Vec<u8>, finding: &'static str) -> CraftedCase {
     CraftedCase {
         name,
         target,

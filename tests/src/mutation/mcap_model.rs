@@ -381,7 +381,13 @@ pub fn length_fields(op: u8, body: &[u8]) -> Vec<Field> {
         }
         op::FOOTER => {
             fixed(&mut f, &mut at, "footer.summary_start", 8, SizeOrOffset);
-            fixed(&mut f, &mut at, "footer.summary_offset_start", 8, SizeOrOffset);
+            fixed(
+                &mut f,
+                &mut at,
+                "footer.summary_offset_start",
+                8,
+                SizeOrOffset,
+            );
             fixed(&mut f, &mut at, "footer.summary_crc", 4, Crc);
         }
         op::SCHEMA => {
@@ -426,13 +432,37 @@ pub fn length_fields(op: u8, body: &[u8]) -> Vec<Field> {
         op::CHUNK_INDEX => {
             fixed(&mut f, &mut at, "chunk_index.message_start_time", 8, Time);
             fixed(&mut f, &mut at, "chunk_index.message_end_time", 8, Time);
-            fixed(&mut f, &mut at, "chunk_index.chunk_start_offset", 8, SizeOrOffset);
+            fixed(
+                &mut f,
+                &mut at,
+                "chunk_index.chunk_start_offset",
+                8,
+                SizeOrOffset,
+            );
             fixed(&mut f, &mut at, "chunk_index.chunk_length", 8, SizeOrOffset);
             if prefixed(&mut f, &mut at, "chunk_index.message_index_offsets length") {
-                fixed(&mut f, &mut at, "chunk_index.message_index_length", 8, SizeOrOffset);
+                fixed(
+                    &mut f,
+                    &mut at,
+                    "chunk_index.message_index_length",
+                    8,
+                    SizeOrOffset,
+                );
                 if prefixed(&mut f, &mut at, "chunk_index.compression length") {
-                    fixed(&mut f, &mut at, "chunk_index.compressed_size", 8, SizeOrOffset);
-                    fixed(&mut f, &mut at, "chunk_index.uncompressed_size", 8, SizeOrOffset);
+                    fixed(
+                        &mut f,
+                        &mut at,
+                        "chunk_index.compressed_size",
+                        8,
+                        SizeOrOffset,
+                    );
+                    fixed(
+                        &mut f,
+                        &mut at,
+                        "chunk_index.uncompressed_size",
+                        8,
+                        SizeOrOffset,
+                    );
                 }
             }
         }
@@ -455,7 +485,13 @@ pub fn length_fields(op: u8, body: &[u8]) -> Vec<Field> {
             fixed(&mut f, &mut at, "attachment_index.length", 8, SizeOrOffset);
             fixed(&mut f, &mut at, "attachment_index.log_time", 8, Time);
             fixed(&mut f, &mut at, "attachment_index.create_time", 8, Time);
-            fixed(&mut f, &mut at, "attachment_index.data_size", 8, SizeOrOffset);
+            fixed(
+                &mut f,
+                &mut at,
+                "attachment_index.data_size",
+                8,
+                SizeOrOffset,
+            );
             let _ = prefixed(&mut f, &mut at, "attachment_index.name length")
                 && prefixed(&mut f, &mut at, "attachment_index.media_type length");
         }
@@ -463,8 +499,20 @@ pub fn length_fields(op: u8, body: &[u8]) -> Vec<Field> {
             fixed(&mut f, &mut at, "statistics.message_count", 8, SizeOrOffset);
             fixed(&mut f, &mut at, "statistics.schema_count", 2, SizeOrOffset);
             fixed(&mut f, &mut at, "statistics.channel_count", 4, SizeOrOffset);
-            fixed(&mut f, &mut at, "statistics.attachment_count", 4, SizeOrOffset);
-            fixed(&mut f, &mut at, "statistics.metadata_count", 4, SizeOrOffset);
+            fixed(
+                &mut f,
+                &mut at,
+                "statistics.attachment_count",
+                4,
+                SizeOrOffset,
+            );
+            fixed(
+                &mut f,
+                &mut at,
+                "statistics.metadata_count",
+                4,
+                SizeOrOffset,
+            );
             fixed(&mut f, &mut at, "statistics.chunk_count", 4, SizeOrOffset);
             fixed(&mut f, &mut at, "statistics.message_start_time", 8, Time);
             fixed(&mut f, &mut at, "statistics.message_end_time", 8, Time);
@@ -481,8 +529,20 @@ pub fn length_fields(op: u8, body: &[u8]) -> Vec<Field> {
         }
         op::SUMMARY_OFFSET => {
             at = 1;
-            fixed(&mut f, &mut at, "summary_offset.group_start", 8, SizeOrOffset);
-            fixed(&mut f, &mut at, "summary_offset.group_length", 8, SizeOrOffset);
+            fixed(
+                &mut f,
+                &mut at,
+                "summary_offset.group_start",
+                8,
+                SizeOrOffset,
+            );
+            fixed(
+                &mut f,
+                &mut at,
+                "summary_offset.group_length",
+                8,
+                SizeOrOffset,
+            );
         }
         op::DATA_END => {
             fixed(&mut f, &mut at, "data_end.data_section_crc", 4, Crc);

@@ -247,7 +247,8 @@ pub fn mutant(set: &SeedSet, run_seed: u64, index: u64) -> Mutant {
         }
         (None, format) => {
             let syntax = format.syntax();
-            let stacked = 1 + usize::from(rng.random_bool(0.25)) + usize::from(rng.random_bool(0.1));
+            let stacked =
+                1 + usize::from(rng.random_bool(0.25)) + usize::from(rng.random_bool(0.1));
             for _ in 0..stacked {
                 let step = match syntax {
                     Some(s) if rng.random_bool(0.6) => mutate_text(&mut rng, &mut bytes, s),
@@ -436,9 +437,9 @@ fn mutate_mcap(rng: &mut ChaCha8Rng, seed: &Model, bytes: &mut Vec<u8>) -> Strin
         }
         // The calibration attachment's JSON or the metadata.
         76..=81 => {
-            let found = model.items.iter().position(|i| {
-                matches!(i, Item::Record(r) if r.op == op::ATTACHMENT || r.op == op::METADATA)
-            });
+            let found = model.items.iter().position(
+                |i| matches!(i, Item::Record(r) if r.op == op::ATTACHMENT || r.op == op::METADATA),
+            );
             let Some(i) = found else {
                 return top_level_record_edit(rng, &mut model, bytes);
             };
@@ -464,7 +465,7 @@ fn mutate_mcap(rng: &mut ChaCha8Rng, seed: &Model, bytes: &mut Vec<u8>) -> Strin
         // Duplicated, deleted, reordered records.
         82..=89 => top_level_or_inner_edit(rng, &mut model, bytes),
         // Chunk header claims.
-        90..=95 => {
+        90..=97 => {
             let chunks = model.chunk_indices();
             let Some(&ci) = pick(rng, &chunks) else {
                 return top_level_record_edit(rng, &mut model, bytes);
@@ -477,7 +478,10 @@ fn mutate_mcap(rng: &mut ChaCha8Rng, seed: &Model, bytes: &mut Vec<u8>) -> Strin
                 0 => {
                     let size = *pick(rng, CLAIMED_SIZES).unwrap_or(&u64::MAX);
                     put_le(bytes, header + 16, 8, size);
-                    format!("chunk {ci} at byte {}: claims {size} uncompressed bytes", p.offset)
+                    format!(
+                        "chunk {ci} at byte {}: claims {size} uncompressed bytes",
+                        p.offset
+                    )
                 }
                 1 => {
                     bytes[header + 24] ^= 0x01;
@@ -498,7 +502,7 @@ fn mutate_mcap(rng: &mut ChaCha8Rng, seed: &Model, bytes: &mut Vec<u8>) -> Strin
                 }
             }
         }
-        // Decompression bombs.
+        // Decompression bombs (rare: today each one costs the CPU limit).
         _ => {
             let chunks = model.chunk_indices();
             let ci = match pick(rng, &chunks) {
@@ -627,8 +631,8 @@ fn rebuild_attachment(head: &[u8], data: &[u8]) -> Vec<u8> {
 /// Field-level changes of decoded messages: image sizes, steps,
 /// encodings, formats, pose values. `None` when the schema has none.
 fn payload_tweak(rng: &mut ChaCha8Rng, schema: &str, payload: &mut Vec<u8>) -> Option<String> {
-    use foxglove::{Decode, Encode};
     use foxglove::messages::{CompressedImage, PoseInFrame, PosesInFrame, RawImage};
+    use foxglove::{Decode, Encode};
     let size = |rng: &mut ChaCha8Rng, current: u32| -> u32 {
         let v = interesting_values(4, u64::from(current));
         let extra = [100_000u64, 65_536, 1 << 16 | 1, 3];
@@ -636,11 +640,29 @@ fn payload_tweak(rng: &mut ChaCha8Rng, schema: &str, payload: &mut Vec<u8>) -> O
         all[rng.random_range(0..all.len())] as u32
     };
     let encodings = [
-        "bgr8", "rgb8", "mono8", "bayer_rggb8", "bayer_bggr8", "bayer_gbrg8", "bayer_grbg8",
-        "16UC1", "yuv422", "", "BGR8", "bgra8",
+        "bgr8",
+        "rgb8",
+        "mono8",
+        "bayer_rggb8",
+        "bayer_bggr8",
+        "bayer_gbrg8",
+        "bayer_grbg8",
+        "16UC1",
+        "yuv422",
+        "",
+        "BGR8",
+        "bgra8",
     ];
     let formats = ["jpeg", "png", "jpg", "gif", "", "JPEG", "png; compressed"];
-    let hostile_f64 = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e308, -1e308, 0.0, 5e-324];
+    let hostile_f64 = [
+        f64::NAN,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        1e308,
+        -1e308,
+        0.0,
+        5e-324,
+    ];
     match schema {
         "foxglove.RawImage" => {
             let mut m = RawImage::decode(&payload[..]).ok()?;
@@ -781,7 +803,9 @@ pub fn backtrace_site(backtrace: &str) -> String {
         .filter_map(|l| l.strip_prefix("at "))
         .filter(|l| !l.starts_with("/rustc/") && !l.contains("/library/std/"))
         .collect();
-    let harness = |f: &&&str| f.contains("padtrack-mutant/main.rs") || f.contains("padtrack-mutant/targets.rs");
+    let harness = |f: &&&str| {
+        f.contains("padtrack-mutant/main.rs") || f.contains("padtrack-mutant/targets.rs")
+    };
     let ours = frames
         .iter()
         .find(|f| f.contains("crates/") && !f.contains("/registry/") && !harness(f));

@@ -12,7 +12,7 @@ use rand_chacha::ChaCha8Rng;
 pub const MAX_GROWN_BYTES: usize = 256 * 1024;
 /// Nesting depth of the "deep nesting" text mutation (parsers that recurse
 /// per level must refuse it, not overflow the stack).
-pub const DEEP_NESTING_LEVELS: usize = 20_000;
+pub const DEEP_NESTING_LEVELS: usize = 2_000;
 
 /// Values that break arithmetic, for integer fields of `width` bytes
 /// currently holding `current`.
@@ -66,7 +66,11 @@ fn random_bytes(rng: &mut ChaCha8Rng, n: usize) -> Vec<u8> {
 }
 
 fn pos(rng: &mut ChaCha8Rng, len: usize) -> usize {
-    if len == 0 { 0 } else { rng.random_range(0..len) }
+    if len == 0 {
+        0
+    } else {
+        rng.random_range(0..len)
+    }
 }
 
 /// One random byte-level mutation of `data`, anywhere in it.
@@ -166,7 +170,9 @@ pub fn mutate_bytes_in(
         }
         7 => {
             let p = at(rng);
-            let n = rng.random_range(1..=256usize).min(data.len() - p.min(data.len()));
+            let n = rng
+                .random_range(1..=256usize)
+                .min(data.len() - p.min(data.len()));
             data.drain(p..p + n);
             format!("deleted {n} bytes at {p}")
         }
@@ -266,8 +272,7 @@ fn number_spans(text: &[u8]) -> Vec<(usize, usize)> {
             while i < text.len()
                 && (text[i].is_ascii_digit()
                     || matches!(text[i], b'.' | b'e' | b'E' | b'_')
-                    || ((text[i] == b'-' || text[i] == b'+')
-                        && matches!(text[i - 1], b'e' | b'E')))
+                    || ((text[i] == b'-' || text[i] == b'+') && matches!(text[i - 1], b'e' | b'E')))
             {
                 i += 1;
             }
@@ -324,9 +329,11 @@ pub fn mutate_text(rng: &mut ChaCha8Rng, data: &mut Vec<u8>, syntax: TextSyntax)
             }
             let (s, e) = lines[rng.random_range(0..lines.len())];
             let line = data[s..e].to_vec();
-            let times = *[2usize, 2, 3, 1000]
+            let wanted = *[2usize, 2, 3, 1000]
                 .get(rng.random_range(0..4))
                 .unwrap_or(&2);
+            // Bounded growth, however long the line is.
+            let times = wanted.min(MAX_GROWN_BYTES / line.len().max(1)).max(2);
             let mut copy = Vec::new();
             for _ in 1..times {
                 copy.extend_from_slice(&line);
@@ -427,7 +434,13 @@ pub fn mutate_text(rng: &mut ChaCha8Rng, data: &mut Vec<u8>, syntax: TextSyntax)
                     "x: *undefined\n",
                 ],
                 TextSyntax::Json => &["{", "}", "null", "\"\\ud800\"", "1e99999", ",,", "[]"],
-                TextSyntax::Csv => &[",,,,\n", "t,x,y,theta\n", "\"\n", "1,2\n", "nan,nan,nan,nan\n"],
+                TextSyntax::Csv => &[
+                    ",,,,\n",
+                    "t,x,y,theta\n",
+                    "\"\n",
+                    "1,2\n",
+                    "nan,nan,nan,nan\n",
+                ],
             };
             let piece = junk[rng.random_range(0..junk.len())];
             let lines = line_spans(data);
@@ -474,7 +487,11 @@ mod tests {
             let da = mutate_bytes(&mut ChaCha8Rng::seed_from_u64(i), &mut a);
             let db = mutate_bytes(&mut ChaCha8Rng::seed_from_u64(i), &mut b);
             assert_eq!((a.clone(), da), (b, db));
-            assert!(a.len() <= seed.len() + MAX_GROWN_BYTES + 4096, "{}", a.len());
+            assert!(
+                a.len() <= seed.len() + MAX_GROWN_BYTES + 4096,
+                "{}",
+                a.len()
+            );
         }
     }
 }

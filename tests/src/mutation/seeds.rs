@@ -27,8 +27,7 @@ use padtrack_server::link::encode_command;
 use padtrack_server::protocol::{RobotEntry, encode_frame};
 use padtrack_sim::{Profile, RenderConfig, Renderer};
 use padtrack_types::{
-    BedPoint, BedPose, ImageBgr8, RobotId, RobotPose, StepperCommand, WheelCommand,
-    WheelDirection,
+    BedPoint, BedPose, ImageBgr8, RobotId, RobotPose, StepperCommand, WheelCommand, WheelDirection,
 };
 
 /// Image size of the seed recordings: small, so a mutant is mostly
@@ -527,7 +526,12 @@ pub fn write_padtrack_recording(
     out.write_calibration(camera, &seed_calibration(), SEED_START_NS)?;
     let mut codec = OpenCvCodec::new();
     for frame in frames {
-        out.write_image(frame.log_time_ns, frame.log_time_ns, &frame.image, &mut codec)?;
+        out.write_image(
+            frame.log_time_ns,
+            frame.log_time_ns,
+            &frame.image,
+            &mut codec,
+        )?;
         out.write_tracking(frame.log_time_ns, frame.log_time_ns, &frame.robots, &[])?;
     }
     Ok(out.finish()?.into_inner())
@@ -574,8 +578,7 @@ pub fn mcap_seeds(layout: Layout) -> Vec<Seed> {
 /// The shipped example files, by their path in the repository.
 pub const SHIPPED_CALIBRATION: &str = include_str!("../../../calibration/default.toml");
 pub const SHIPPED_EXAMPLE_CALIBRATION: &str = include_str!("../../../calibration/example.toml");
-pub const SHIPPED_CAMERA_INFO: &str =
-    include_str!("../../../calibration/example-camera_info.yaml");
+pub const SHIPPED_CAMERA_INFO: &str = include_str!("../../../calibration/example-camera_info.yaml");
 pub const SHIPPED_COLOURS: &str = include_str!("../../../calibration/colours.toml");
 pub const SHIPPED_TRIANGLE: &str = include_str!("../../../calibration/formations/triangle.toml");
 pub const SHIPPED_SQUARE: &str = include_str!("../../../calibration/formations/square.toml");

@@ -2,9 +2,10 @@
 //! (docs/testing.md). It limits its own memory (RLIMIT_AS) and CPU time
 //! (RLIMIT_CPU), rebuilds the seeds and mutants of one format from the run
 //! seed, and feeds each mutant to the parsers the commands use. Before each
-//! mutant it prints `start I`, after it `done I PEAK_KB ok|err SUMMARY`, so
+//! mutant it prints `start I`, after it `done I PEAK_KB GROWTH_KB ok|err
+//! SUMMARY` (peak RSS, and how far it rose during the mutant), so
 //! when it dies the parent knows which mutant killed it. A panic is
-//! caught and reported as `done I PEAK_KB panic LOCATION: MESSAGE`.
+//! caught and reported as `done I PEAK_KB GROWTH_KB panic LOCATION: MESSAGE`.
 //!
 //! ```text
 //! padtrack-mutant run FORMAT RUN_SEED FROM COUNT     a batch (the harness)
@@ -94,17 +95,30 @@ fn reset_peak_rss() {
     let _ = std::fs::write("/proc/self/clear_refs", "5");
 }
 
-/// Peak resident set size since the last reset, KiB.
-fn peak_rss_kb() -> u64 {
+/// A `/proc/self/status` field in KiB (`VmHWM`: peak RSS since the last
+/// reset, `VmRSS`: now).
+fn status_kb(field: &str) -> u64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
         .and_then(|s| {
             s.lines()
-                .find(|l| l.starts_with("VmHWM:"))
+                .find(|l| l.starts_with(field))
                 .and_then(|l| l.split_whitespace().nth(1))
                 .and_then(|v| v.parse().ok())
         })
         .unwrap_or(0)
+}
+
+/// Resets the peak RSS and returns the RSS the next mutant starts from.
+fn start_measuring() -> u64 {
+    reset_peak_rss();
+    status_kb("VmRSS:")
+}
+
+/// Peak RSS of the mutant and how far it rose above its start, KiB.
+fn peak_and_growth(start_kb: u64) -> (u64, u64) {
+    let peak = status_kb("VmHWM:");
+    (peak, peak.saturating_sub(start_kb))
 }
 
 fn one_line(text: &str) -> String {
@@ -139,9 +153,10 @@ thread_local! {
 fn install_panic_hook() {
     let default = std::panic::take_hook();
     std::panic::set_hook(Box::new(move |info| {
-        let location = info
-            .location()
-            .map_or_else(|| "unknown".to_owned(), |l| format!("{}:{}", l.file(), l.line()));
+        let location = info.location().map_or_else(
+            || "unknown".to_owned(),
+            |l| format!("{}:{}", l.file(), l.line()),
+        );
         // A panic inside a dependency or the standard library is located by
         // the padtrack frame that called it.
         let ours = location.starts_with("crates/") && !location.contains("registry");
@@ -149,7 +164,11 @@ fn install_panic_hook() {
             location
         } else {
             let trace = std::backtrace::Backtrace::force_capture().to_string();
-            format!("{} (panic at {})", backtrace_site(&trace), short_path(&location))
+            format!(
+                "{} (panic at {})",
+                backtrace_site(&trace),
+                short_path(&location)
+            )
         };
         let message = info
             .payload()
@@ -211,12 +230,12 @@ fn run_batch(format: Format, run_seed: u64, from: u64, count: u64, verbose: bool
         writeln!(out, "start {index}")?;
         out.flush()?;
         eprintln!("--- mutant {index}");
-        reset_peak_rss();
+        let start_kb = start_measuring();
         limit_cpu(per_mutant_s);
         let result = catch(|| targets::run(format, &m.bytes, dir.path()));
-        let peak = peak_rss_kb();
+        let (peak, growth) = peak_and_growth(start_kb);
         let (verdict, text) = verdict(&result);
-        writeln!(out, "done {index} {peak} {verdict} {}", one_line(text))?;
+        writeln!(out, "done {index} {peak} {growth} {verdict} {}", one_line(text))?;
         out.flush()?;
     }
     writeln!(out, "end")?;
@@ -227,22 +246,25 @@ fn run_crafted(name: &str) -> Result<()> {
     let cases = crafted_cases();
     let Some(case) = cases.iter().find(|c| c.name == name) else {
         let names: Vec<&str> = cases.iter().map(|c| c.name).collect();
-        bail!("unknown crafted case `{name}` (cases: {})", names.join(", "));
+        bail!(
+            "unknown crafted case `{name}` (cases: {})",
+            names.join(", ")
+        );
     };
     let per_mutant_s = env_u64("PADTRACK_MUTANT_CPU_S", DEFAULT_CPU_PER_MUTANT_S)?;
     let dir = tempfile::tempdir().context("creating a scratch directory")?;
     let mut out = std::io::stdout().lock();
     writeln!(out, "start 0")?;
     out.flush()?;
-    reset_peak_rss();
+    let start_kb = start_measuring();
     limit_cpu(per_mutant_s);
     let result = catch(|| match &case.input {
         CraftedInput::Bytes(bytes) => targets::run(case.target, bytes, dir.path()),
         CraftedInput::Path(path) => targets::run_path(case.target, path, dir.path()),
     });
-    let peak = peak_rss_kb();
+    let (peak, growth) = peak_and_growth(start_kb);
     let (verdict, text) = verdict(&result);
-    writeln!(out, "done 0 {peak} {verdict} {}", one_line(text))?;
+    writeln!(out, "done 0 {peak} {growth} {verdict} {}", one_line(text))?;
     writeln!(out, "end")?;
     Ok(())
 }
@@ -265,7 +287,11 @@ fn main() -> ExitCode {
             "write" => {
                 let format = parse_format(args.get(2).map_or("", String::as_str))?;
                 let set = SeedSet::new(format);
-                let m = mutant(&set, number(&args, 3, "RUN_SEED")?, number(&args, 4, "INDEX")?);
+                let m = mutant(
+                    &set,
+                    number(&args, 3, "RUN_SEED")?,
+                    number(&args, 4, "INDEX")?,
+                );
                 let path = args.get(5).context("missing FILE")?;
                 std::fs::write(Path::new(path), &m.bytes)
                     .with_context(|| format!("{path}: cannot be written"))?;

@@ -48,7 +48,8 @@ pub fn run(format: Format, bytes: &[u8], dir: &Path) -> Result<String, String> {
         _ => {}
     }
     let path = dir.join(file_name(format));
-    std::fs::write(&path, bytes).map_err(|e| format!("harness: writing {}: {e}", path.display()))?;
+    std::fs::write(&path, bytes)
+        .map_err(|e| format!("harness: writing {}: {e}", path.display()))?;
     run_path(format, &path, dir)
 }
 
@@ -74,6 +75,9 @@ fn read_text(path: &Path) -> Result<String, String> {
     std::fs::read_to_string(path).map_err(|e| format!("{}: cannot be read: {e}", path.display()))
 }
 
+/// Image size the detector of an unchanged-size config mutant is built at.
+const SMALL_CAMERA: (u32, u32) = (seeds::SEED_WIDTH_PX, seeds::SEED_HEIGHT_PX);
+
 thread_local! {
     /// Calibrations whose detector was already built in this process.
     static BUILT: std::cell::RefCell<std::collections::HashSet<String>> =
@@ -81,9 +85,22 @@ thread_local! {
 }
 
 /// [`build_tracking`] once per distinct calibration: building the maps of
-/// a 768×576 camera with a lens takes tens of milliseconds, and most
-/// mutants of a config file that still parse carry the seed's values.
+/// a 768×576 camera with a lens takes about 100 ms, and most mutants of a
+/// config file that still parse carry the seed's values. A camera of the
+/// seeds' full size is built at [`SMALL_CAMERA`] size with the same lens
+/// and bed mapping (the lens and mapping are what the mutant changed); a
+/// camera of any other size is built as it is.
 fn build_tracking_once(calibration: &Calibration, camera: Camera) -> Result<(), String> {
+    let full = (padtrack_types::FRAME_WIDTH_PX, padtrack_types::FRAME_HEIGHT_PX);
+    let camera = if (camera.width, camera.height) == full {
+        Camera {
+            width: SMALL_CAMERA.0,
+            height: SMALL_CAMERA.1,
+            ..camera
+        }
+    } else {
+        camera
+    };
     let key = format!("{calibration:?}{camera:?}");
     if BUILT.with(|b| b.borrow().contains(&key)) {
         return Ok(());
@@ -94,7 +111,10 @@ fn build_tracking_once(calibration: &Calibration, camera: Camera) -> Result<(), 
 }
 
 /// The detector and tracker `detect`, `replay` and `record` build.
-fn build_tracking(calibration: &Calibration, camera: Camera) -> Result<(Detector, Tracker), String> {
+fn build_tracking(
+    calibration: &Calibration,
+    camera: Camera,
+) -> Result<(Detector, Tracker), String> {
     let detector = Detector::new(camera, calibration.pad, DetectorConfig::default())
         .map_err(|e| format!("detector: {e}"))?;
     let tracker = Tracker::new(TrackerConfig::default(), &calibration.robots)
@@ -104,8 +124,8 @@ fn build_tracking(calibration: &Calibration, camera: Camera) -> Result<(Detector
 
 fn camera_info(path: &Path) -> Result<String, String> {
     // `--camera-info FILE` alone, through the calibration flags' loader.
-    let (calibration, camera) =
-        resolve_camera(None, Some(path), |p| std::fs::read_to_string(p)).map_err(|e| e.to_string())?;
+    let (calibration, camera) = resolve_camera(None, Some(path), |p| std::fs::read_to_string(p))
+        .map_err(|e| e.to_string())?;
     build_tracking_once(&calibration, camera)?;
     Ok(format!("camera {}x{}", camera.width, camera.height))
 }
@@ -118,8 +138,8 @@ fn calibration(path: &Path, dir: &Path) -> Result<String, String> {
     for name in [CAMERA_INFO_BESIDE, "example-camera_info.yaml"] {
         std::fs::write(dir.join(name), &info).map_err(|e| format!("harness: {e}"))?;
     }
-    let (calibration, camera) =
-        resolve_camera(Some(path), None, |p| std::fs::read_to_string(p)).map_err(|e| e.to_string())?;
+    let (calibration, camera) = resolve_camera(Some(path), None, |p| std::fs::read_to_string(p))
+        .map_err(|e| e.to_string())?;
     build_tracking_once(&calibration, camera)?;
     Ok(format!(
         "camera {}x{}, {} robots",
@@ -167,15 +187,24 @@ fn daemon(path: &Path) -> Result<String, String> {
     let mut notes = Vec::new();
     if let Some(uri) = &config.source.uri {
         let parsed = uri.parse::<padtrack_server::source::SourceUri>();
-        notes.push(format!("source {}", if parsed.is_ok() { "ok" } else { "bad" }));
+        notes.push(format!(
+            "source {}",
+            if parsed.is_ok() { "ok" } else { "bad" }
+        ));
     }
     for udp in &config.publish.udp {
         let parsed = padtrack_server::client::parse_udp_address(udp);
         notes.push(format!("udp {}", if parsed.is_ok() { "ok" } else { "bad" }));
     }
-    for addr in [&config.ws.addr, &config.sim.command_addr].into_iter().flatten() {
+    for addr in [&config.ws.addr, &config.sim.command_addr]
+        .into_iter()
+        .flatten()
+    {
         let parsed = addr.parse::<std::net::SocketAddr>();
-        notes.push(format!("addr {}", if parsed.is_ok() { "ok" } else { "bad" }));
+        notes.push(format!(
+            "addr {}",
+            if parsed.is_ok() { "ok" } else { "bad" }
+        ));
     }
     Ok(notes.join(", "))
 }
@@ -197,17 +226,28 @@ fn mcap_readers(path: &Path) -> Result<String, String> {
     let mut notes = Vec::new();
     for verify in [false, true] {
         let note = match inspect(&file, &mut codec, verify) {
-            Ok(info) => format!("{} messages, {} damage", info.message_count, info.damage.len()),
+            Ok(info) => format!(
+                "{} messages, {} damage",
+                info.message_count,
+                info.damage.len()
+            ),
             Err(e) => format!("error {e}"),
         };
-        notes.push(format!("info{}: {note}", if verify { " --verify" } else { "" }));
+        notes.push(format!(
+            "info{}: {note}",
+            if verify { " --verify" } else { "" }
+        ));
     }
     notes.push(format!("replay: {}", replay(&file)));
     for robot in [None, Some(RobotId(0))] {
         let note = match noise_input::read_mcap_poses(path, robot) {
             Ok(poses) => match analyse(&poses.series, &NoiseOptions::default()) {
                 Ok(a) => format!("{} poses on {} analysed", a.n, poses.topic),
-                Err(e) => format!("{} poses on {}, not analysable: {e}", poses.series.len(), poses.topic),
+                Err(e) => format!(
+                    "{} poses on {}, not analysable: {e}",
+                    poses.series.len(),
+                    poses.topic
+                ),
             },
             Err(e) => format!("error {e:#}"),
         };
@@ -233,7 +273,8 @@ fn tracking_for(
     camera: Camera,
 ) -> Result<(std::rc::Rc<Detector>, Tracker), String> {
     let key = format!("{calibration:?}{camera:?}");
-    if let Some(d) = DETECTORS.with(|d| d.borrow().iter().find(|e| e.0 == key).map(|e| e.1.clone())) {
+    if let Some(d) = DETECTORS.with(|d| d.borrow().iter().find(|e| e.0 == key).map(|e| e.1.clone()))
+    {
         let tracker = Tracker::new(TrackerConfig::default(), &calibration.robots)
             .map_err(|e| format!("tracker: {e}"))?;
         return Ok((d, tracker));
@@ -271,8 +312,12 @@ fn replay(file: &McapFile) -> String {
     };
     let mut robots = 0usize;
     let mut failure = None;
-    let result = read_video(file, &topic, &options, &mut OpenCvCodec::new(), |frame| {
-        match tracker.process(&detector, frame.image, frame.capture_ns()) {
+    let result = read_video(
+        file,
+        &topic,
+        &options,
+        &mut OpenCvCodec::new(),
+        |frame| match tracker.process(&detector, frame.image, frame.capture_ns()) {
             Ok(step) => {
                 robots += step.robots.len();
                 ControlFlow::Continue(())
@@ -281,8 +326,8 @@ fn replay(file: &McapFile) -> String {
                 failure = Some(e.to_string());
                 ControlFlow::Break(())
             }
-        }
-    });
+        },
+    );
     match (result, failure) {
         (Ok(report), None) => format!(
             "{} frames, {} skipped, {robots} robot sightings",
@@ -311,7 +356,11 @@ fn pose_datagram(bytes: &[u8]) -> Result<String, String> {
     }
     let _ = client.sequence.lost.checked_add(client.sequence.reordered);
     let d = decoded?;
-    Ok(format!("seq {} with {} robots; {fresh} fresh", d.seq, d.robots.len()))
+    Ok(format!(
+        "seq {} with {} robots; {fresh} fresh",
+        d.seq,
+        d.robots.len()
+    ))
 }
 
 /// The simulated robots that receive commands, as the `sim:` source runs
