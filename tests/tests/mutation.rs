@@ -541,11 +541,19 @@ fn crafted_cases_end_in_a_result_or_a_clean_error() {
     for case in crafted_cases() {
         let run = run_child(&["crafted".into(), case.name.into()]);
         let outcome = match run.done.first() {
-            Some((_, peak, verdict, detail)) if verdict != "panic" => Ok(format!(
-                "{verdict} ({:.1} MiB): {detail}",
-                *peak as f64 / 1024.0
+            Some(d) if d.growth_kb > MUTANT_MEMORY_GROWTH_LIMIT_MB * KIB_PER_MIB => Err(format!(
+                "memory: RSS rose by {:.0} MiB (limit {MUTANT_MEMORY_GROWTH_LIMIT_MB}), then {} {}",
+                d.growth_kb as f64 / 1024.0,
+                d.verdict,
+                d.text
             )),
-            Some((_, _, _, detail)) => Err(format!("panic {detail}")),
+            Some(d) if d.verdict != "panic" => Ok(format!(
+                "{} (peak {:.1} MiB): {}",
+                d.verdict,
+                d.peak_kb as f64 / 1024.0,
+                d.text
+            )),
+            Some(d) => Err(format!("panic {}", d.text)),
             None => {
                 let (kind, site) = classify_death(&run);
                 Err(format!(

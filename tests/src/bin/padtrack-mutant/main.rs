@@ -235,7 +235,11 @@ fn run_batch(format: Format, run_seed: u64, from: u64, count: u64, verbose: bool
         let result = catch(|| targets::run(format, &m.bytes, dir.path()));
         let (peak, growth) = peak_and_growth(start_kb);
         let (verdict, text) = verdict(&result);
-        writeln!(out, "done {index} {peak} {growth} {verdict} {}", one_line(text))?;
+        writeln!(
+            out,
+            "done {index} {peak} {growth} {verdict} {}",
+            one_line(text)
+        )?;
         out.flush()?;
     }
     writeln!(out, "end")?;

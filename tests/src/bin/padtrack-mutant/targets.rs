@@ -91,7 +91,10 @@ thread_local! {
 /// and bed mapping (the lens and mapping are what the mutant changed); a
 /// camera of any other size is built as it is.
 fn build_tracking_once(calibration: &Calibration, camera: Camera) -> Result<(), String> {
-    let full = (padtrack_types::FRAME_WIDTH_PX, padtrack_types::FRAME_HEIGHT_PX);
+    let full = (
+        padtrack_types::FRAME_WIDTH_PX,
+        padtrack_types::FRAME_HEIGHT_PX,
+    );
     let camera = if (camera.width, camera.height) == full {
         Camera {
             width: SMALL_CAMERA.0,
