@@ -283,7 +283,8 @@ mod tests {
         assert!(file.len() < 160, "{} bytes", file.len());
         // The frame itself is valid (its header checksum holds).
         let mut out = Vec::new();
-        let mut d = lz4::Decoder::new(&empty_lz4_frame()[..]).unwrap();
+        let frame = empty_lz4_frame();
+        let mut d = lz4::Decoder::new(&frame[..]).unwrap();
         std::io::Read::read_to_end(&mut d, &mut out).unwrap();
         assert!(out.is_empty());
     }

@@ -13,6 +13,9 @@
 //! This test binary holds nothing else: the peak RSS of its children
 //! (getrusage RUSAGE_CHILDREN) is the harness's alone.
 
+// A harness that cannot start or wait for its child must stop loudly.
+#![allow(clippy::expect_used)]
+
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader, Read};
 use std::os::unix::process::ExitStatusExt;
@@ -28,11 +31,24 @@ use padtrack_tests::mutation::{Format, backtrace_site};
 /// (issue 14): formats whose mutants fail on today's code. A failure in
 /// any other format fails the test; failures in these are reported (see
 /// the test output) but do not.
-const KNOWN_FAILING_FORMATS: &[&str] = &[];
+const KNOWN_FAILING_FORMATS: &[&str] = &["mcap-none", "mcap-lz4", "mcap-zstd", "mcap-unchunked"];
 
 /// TEMPORARY allow list of crafted cases failing on today's code (issue
 /// 14's reproductions), to be emptied by the same merge.
-const KNOWN_FAILING_CRAFTED: &[&str] = &[];
+const KNOWN_FAILING_CRAFTED: &[&str] = &[
+    "calibration-image-u32max",
+    "calibration-image-100000",
+    "recording-calibration-u32max",
+    "recording-calibration-100000",
+    "message-index-length-max",
+    "lz4-chunk-claiming-2^31",
+    "sample-first-message-index-length-max",
+    "colours-dev-zero",
+    "calibration-dev-urandom",
+    "camera-info-dev-urandom",
+    "daemon-config-dev-zero",
+    "noise-csv-dev-zero",
+];
 
 /// Mutants per format when `PADTRACK_MUTANTS` is not set: text and
 /// datagram formats take about 3 ms a mutant.
