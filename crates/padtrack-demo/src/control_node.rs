@@ -66,6 +66,9 @@ pub struct ControllerLog {
     /// unanswered.
     pub killed_at_ns: Option<Nanos>,
     pub datagrams: u64,
+    /// Every datagram the client decoded (fresh, late or duplicate).
+    pub datagrams_seen: u64,
+    /// Gaps in the sequence numbers seen.
     pub datagrams_lost: u64,
     pub datagrams_reordered: u64,
     pub datagrams_malformed: u64,
@@ -283,6 +286,7 @@ impl Node {
             }
         }
         let stats = &self.client.stats;
+        self.log.datagrams_seen = stats.sequence.received;
         self.log.datagrams_lost = stats.sequence.lost;
         self.log.datagrams_reordered = stats.sequence.reordered;
         self.log.datagrams_malformed = stats.malformed;

@@ -9,6 +9,10 @@
 //! - the controller's command batches (JSON, `/padtrack/commands`) and the
 //!   formation scene (`/padtrack/formation`).
 //!
+//! A write that fails for good (a full disk) stops the recording through
+//! [`RecordSink::write_with`]: the file is finished with what fit, the
+//! frames the cut cost are counted, and the run goes on.
+//!
 //! Log times are the frames' capture times (simulated time from 0, the
 //! calibration's log time too), so the recording plays back in Foxglove at
 //! the simulated speed however fast the run went, and a lockstep run
@@ -16,11 +20,13 @@
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
+
+use padtrack_server::health::HealthSnapshot;
+use padtrack_server::pipeline::SinkStatus;
 use std::sync::mpsc::Receiver;
 
 use foxglove::messages::SceneUpdate;
 use padtrack_mcap::OpenCvCodec;
-use padtrack_server::Error as ServerError;
 use padtrack_server::Result as ServerResult;
 use padtrack_server::foxglove_sink::SCENE_TOPIC;
 use padtrack_server::pipeline::{FrameSink, SinkItem};
@@ -45,10 +51,6 @@ impl std::fmt::Debug for DemoRecordSink {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("DemoRecordSink").finish_non_exhaustive()
     }
-}
-
-fn rec(e: padtrack_mcap::Error) -> ServerError {
-    ServerError::Recording(e.to_string())
 }
 
 impl DemoRecordSink {
@@ -78,48 +80,45 @@ impl DemoRecordSink {
 
     fn write_frame(&mut self, item: &SinkItem) -> ServerResult<()> {
         let stamp_ns = item.frame.meta.capture_ns;
-        let Some(writer) = self.inner.writer_mut() else {
-            return Err(ServerError::Recording("no open recording".into()));
-        };
         if let Some(outline) = self.outline.take() {
-            writer
-                .write_message(SCENE_TOPIC, &outline, stamp_ns)
-                .map_err(rec)?;
+            self.inner
+                .write_with(false, |w| w.write_message(SCENE_TOPIC, &outline, stamp_ns))?;
         }
         if stamp_ns >= self.next_image_ns {
             self.next_image_ns = stamp_ns.saturating_add(self.image_period_ns);
-            writer
-                .write_image(stamp_ns, stamp_ns, &item.frame.image, &mut self.codec)
-                .map_err(rec)?;
+            let codec = &mut self.codec;
+            self.inner.write_with(false, |w| {
+                w.write_image(stamp_ns, stamp_ns, &item.frame.image, codec)
+            })?;
         }
-        writer
-            .write_tracking(stamp_ns, stamp_ns, &item.robots, &item.pads)
-            .map_err(rec)
+        self.inner.write_with(true, |w| {
+            w.write_tracking(stamp_ns, stamp_ns, &item.robots, &item.pads)
+        })?;
+        Ok(())
     }
 
     fn write_extras(&mut self) -> ServerResult<()> {
-        let Some(writer) = self.inner.writer_mut() else {
-            return Ok(());
-        };
+        // Taken even once the recording has stopped: the controller's
+        // channel must not fill up.
         while let Ok(extra) = self.extras.try_recv() {
             match extra {
                 RecordExtra::Json {
                     topic,
                     log_ns,
                     json,
-                } => writer
-                    .write_json(
+                } => self.inner.write_with(false, |w| {
+                    w.write_json(
                         topic,
                         "padtrack.Commands",
                         COMMANDS_SCHEMA.as_bytes(),
                         &json,
                         log_ns,
                     )
-                    .map_err(rec)?,
-                RecordExtra::Scene { log_ns, scene } => writer
-                    .write_message(FORMATION_TOPIC, &scene, log_ns)
-                    .map_err(rec)?,
-            }
+                })?,
+                RecordExtra::Scene { log_ns, scene } => self
+                    .inner
+                    .write_with(false, |w| w.write_message(FORMATION_TOPIC, &scene, log_ns))?,
+            };
         }
         Ok(())
     }
@@ -135,6 +134,14 @@ impl FrameSink for DemoRecordSink {
         self.consumed.fetch_add(1, Ordering::Release);
         written?;
         self.write_extras()
+    }
+
+    fn status(&self) -> Option<Arc<SinkStatus>> {
+        self.inner.status()
+    }
+
+    fn observe_health(&mut self, health: &HealthSnapshot) {
+        self.inner.observe_health(health);
     }
 
     fn finish(mut self: Box<Self>) -> ServerResult<()> {

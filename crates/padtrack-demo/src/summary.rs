@@ -18,10 +18,16 @@
 //!   within `formed_bound_mm` = V_min/K1 + [`FORMED_MARGIN_MM`] of its
 //!   vertex to the end (null when the run ends unsettled);
 //! - `id_mismatches`: datagram poses that lie nearer another robot's true
-//!   position than their own, or farther than [`ID_MATCH_MM`] from it.
+//!   position than their own, or farther than [`ID_MATCH_MM`] from it;
+//! - `datagrams_lost`: pose datagrams the daemon sent that never reached
+//!   the controller, as the smaller of two upper bounds of it
+//!   ([`datagrams_lost`]);
+//! - `drops`: every count of something lost between the camera and the
+//!   robots ([`DropSummary`]).
 
 use std::collections::HashMap;
 
+use padtrack_server::health::SinkHealth;
 use padtrack_sim::{Stopped, WorldEvent};
 use padtrack_types::{BedPoint, Nanos, RobotId, StepperCommand};
 use serde::Serialize;
@@ -82,6 +88,47 @@ pub struct TimingSummary {
     pub lockstep_timeouts: u64,
 }
 
+/// Everything lost on the way from the camera to the robots, by stage.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct DropSummary {
+    /// Frames dropped because tracking fell behind (`dropped_frames`).
+    pub frames_dropped: u64,
+    /// Frames tracking could not process.
+    pub frames_failed: u64,
+    /// Pose datagrams the daemon could not send.
+    pub datagram_send_errors: u64,
+    /// Pose datagrams sent that the controller never received
+    /// (`datagrams_lost`).
+    pub datagrams_lost: u64,
+    /// Pose datagrams the controller could not decode.
+    pub datagrams_malformed: u64,
+    /// Wheel-command frames the controller could not send.
+    pub command_send_errors: u64,
+    /// Controller messages (commands, formation scene) the recorder had no
+    /// room for.
+    pub recorder_messages_dropped: u64,
+    /// Each sink's accounting of the frames handed to it (Foxglove, the
+    /// recorder): handed = consumed + queue_dropped + failed + after_stop.
+    pub sinks: Vec<SinkHealth>,
+    /// Frames in the recording, when there is one.
+    pub frames_recorded: Option<u64>,
+    /// Why the recording stopped early (a full disk), when it did.
+    pub recording_stopped: Option<String>,
+}
+
+/// Pose datagrams lost between the daemon and the controller.
+///
+/// Two counts bound the true loss from above: the gaps in the sequence
+/// numbers the controller saw (`sequence_gaps`; blind to datagrams after
+/// the last one it saw, but a single datagram with a forged or corrupt
+/// sequence number jumps it to anything up to 2^64) and what the daemon
+/// sent less what reached the controller's client (`sent − seen`; also
+/// counts the datagrams a killed controller never read). The smaller is
+/// the tighter bound; neither can underflow.
+pub fn datagrams_lost(sequence_gaps: u64, sent: u64, seen: u64) -> u64 {
+    sequence_gaps.min(sent.saturating_sub(seen))
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Summary {
     pub formation: String,
@@ -120,6 +167,7 @@ pub struct Summary {
     /// f64s): equal digests mean equal trajectories to the last digit.
     pub trajectory_digest: String,
     pub timed_out: bool,
+    pub drops: DropSummary,
     pub timing: TimingSummary,
 }
 
@@ -341,6 +389,25 @@ impl Summary {
             .all(|r| r.final_error_mm.is_some_and(|e| e <= formed_bound_mm));
         let stalls = count(&|e| matches!(e, WorldEvent::Stall { .. }));
         let frames = outcome.world.samples.len() as u64;
+        let controller = &outcome.controller;
+        let lost = datagrams_lost(
+            controller.datagrams_lost,
+            health.datagrams_sent,
+            controller.datagrams_seen,
+        );
+        let recorder = health.sinks.iter().find(|s| s.name == "record");
+        let drops = DropSummary {
+            frames_dropped: health.frames_dropped,
+            frames_failed: health.frames_failed,
+            datagram_send_errors: health.send_errors,
+            datagrams_lost: lost,
+            datagrams_malformed: controller.datagrams_malformed,
+            command_send_errors: controller.send_errors,
+            recorder_messages_dropped: controller.record_dropped,
+            sinks: health.sinks.clone(),
+            frames_recorded: recorder.map(SinkHealth::kept),
+            recording_stopped: recorder.and_then(|r| r.stopped.clone()),
+        };
         Summary {
             formation: outcome.formation.name.clone(),
             gains: outcome.config.gains.clone(),
@@ -366,7 +433,7 @@ impl Summary {
             frames_processed: health.frames_processed,
             frames_failed: health.frames_failed,
             datagrams_received: outcome.controller.datagrams,
-            datagrams_lost: outcome.controller.datagrams_lost,
+            datagrams_lost: lost,
             command_batches: outcome.controller.steps.len() as u64,
             commands_accepted: outcome.world.commands_accepted,
             commands_malformed: outcome.world.commands_malformed,
@@ -379,6 +446,7 @@ impl Summary {
             controller_kill,
             trajectory_digest: format!("{digest:016x}"),
             timed_out: outcome.timed_out,
+            drops,
             timing: TimingSummary {
                 wall_time_s: outcome.wall_time_s,
                 speed_vs_real_time: if outcome.wall_time_s > 0.0 {
@@ -394,5 +462,43 @@ impl Summary {
                 lockstep_timeouts: outcome.world.lockstep_timeouts,
             },
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// summary.json once said `datagrams_lost: 18446744073709551115`: that is
+    /// 2^64 − 501, the sequence gap a client counts when, after seq 499, one
+    /// datagram claims seq 2^64 − 1. The reported figure stays within what
+    /// the daemon sent.
+    #[test]
+    fn a_sequence_jump_cannot_make_the_loss_exceed_what_was_sent() {
+        let mut sequence = padtrack_server::protocol::SequenceTracker::default();
+        for seq in 0..500 {
+            sequence.observe(seq);
+        }
+        sequence.observe(u64::MAX);
+        // Genuine datagrams keep coming, now all "late".
+        for seq in 500..600 {
+            sequence.observe(seq);
+        }
+        let sent = 600;
+        let lost = datagrams_lost(sequence.lost, sent, sequence.received);
+        assert!(lost <= sent, "{lost}");
+        assert_eq!(lost, 0);
+    }
+
+    #[test]
+    fn lost_datagrams_are_the_smaller_bound() {
+        // Three lost on the way: both bounds agree.
+        assert_eq!(datagrams_lost(3, 100, 97), 3);
+        // A killed controller stopped reading 250 datagrams early; the
+        // sequence saw no gap.
+        assert_eq!(datagrams_lost(0, 750, 500), 0);
+        // More seen than sent (a stray sender): no underflow.
+        assert_eq!(datagrams_lost(0, 10, 12), 0);
+        assert_eq!(datagrams_lost(u64::MAX, 0, 0), 0);
     }
 }

@@ -59,7 +59,82 @@ impl LatencyWindow {
     }
 }
 
+/// What one sink did with the frames handed to it. At the end of a run
+/// (every queue drained) the counts add up:
+///
+/// `handed = consumed + queue_dropped + failed + after_stop`, and the
+/// frames the sink kept (the recorder: frames in its files) are
+/// `consumed - lost`.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct SinkHealth {
+    pub name: String,
+    /// Frames tracking handed to the sink (every processed frame).
+    pub handed: u64,
+    /// Frames the sink took and handled.
+    pub consumed: u64,
+    /// Frames evicted from the sink's queue because it fell behind.
+    pub queue_dropped: u64,
+    /// Frames the sink took but failed on (a write error).
+    pub failed: u64,
+    /// Frames that reached the sink after it had stopped.
+    pub after_stop: u64,
+    /// Frames handled, then lost to a later failure (the recorder: the
+    /// frames of the chunk a full disk cut off).
+    pub lost: u64,
+    /// Why the sink stopped, when it did (tracking goes on without it).
+    pub stopped: Option<String>,
+}
+
+impl SinkHealth {
+    /// Frames the sink kept: handled and not lost since.
+    pub fn kept(&self) -> u64 {
+        self.consumed.saturating_sub(self.lost)
+    }
+
+    /// Frames handed to the sink that it did not keep, for any reason.
+    pub fn not_kept(&self) -> u64 {
+        self.queue_dropped
+            .saturating_add(self.failed)
+            .saturating_add(self.after_stop)
+            .saturating_add(self.lost)
+    }
+}
+
+impl std::fmt::Display for SinkHealth {
+    /// `record: 213 handed, 144 kept, 69 dropped (queue full)`, with the
+    /// other reasons only when they are not zero.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{}: {} handed, {} kept, {} dropped (queue full)",
+            self.name,
+            self.handed,
+            self.kept(),
+            self.queue_dropped
+        )?;
+        for (count, reason) in [
+            (self.failed, "failed"),
+            (self.after_stop, "after it stopped"),
+            (self.lost, "lost with an unfinished chunk"),
+        ] {
+            if count > 0 {
+                write!(f, ", {count} {reason}")?;
+            }
+        }
+        // Why is in `stopped` (health JSON) and in the error logged when
+        // it stopped.
+        if self.stopped.is_some() {
+            write!(f, "; STOPPED")?;
+        }
+        Ok(())
+    }
+}
+
 /// A snapshot of the pipeline's health.
+///
+/// Frames are accounted for at every stage: once the pipeline has stopped,
+/// `frames_in = frames_processed + frames_dropped + frames_failed`, and
+/// every sink accounts for each processed frame ([`SinkHealth`]).
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct HealthSnapshot {
     pub source: String,
@@ -74,15 +149,59 @@ pub struct HealthSnapshot {
     pub reconnects: u64,
     pub robots_tracked: usize,
     pub datagrams_sent: u64,
+    /// Pose datagrams that could not be sent (or encoded).
     pub send_errors: u64,
-    /// Items each sink (Foxglove, recording) dropped because it was slow.
+    /// Items each sink (Foxglove, recording) dropped because it was slow
+    /// (the `queue_dropped` of [`HealthSnapshot::sinks`]).
     pub sink_dropped: Vec<(String, u64)>,
+    /// Every sink's accounting of the frames handed to it.
+    pub sinks: Vec<SinkHealth>,
     /// Frame handed to the pipeline → tracking starts.
     pub queue_latency: LatencySummary,
     /// Detection and tracking.
     pub track_latency: LatencySummary,
     /// Frame handed to the pipeline → last datagram sent.
     pub total_latency: LatencySummary,
+}
+
+impl HealthSnapshot {
+    /// Frames taken from the source that are neither processed, dropped
+    /// nor failed: the ones still in flight (0 once the pipeline stopped).
+    pub fn frames_in_flight(&self) -> u64 {
+        self.frames_in.saturating_sub(
+            self.frames_processed
+                .saturating_add(self.frames_dropped)
+                .saturating_add(self.frames_failed),
+        )
+    }
+
+    /// Sinks that stopped, with why.
+    pub fn stopped_sinks(&self) -> impl Iterator<Item = (&str, &str)> {
+        self.sinks
+            .iter()
+            .filter_map(|s| s.stopped.as_deref().map(|why| (s.name.as_str(), why)))
+    }
+
+    /// One line of every count, for logs and exit lines:
+    /// `214 frames in, 213 processed, 1 dropped (tracking behind), 0 failed;
+    /// 213 datagrams sent, 0 send errors; record: …`.
+    pub fn counts_line(&self) -> String {
+        let mut line = format!(
+            "{} frames in, {} processed, {} dropped (tracking behind), {} failed; \
+             {} datagrams sent, {} send errors",
+            self.frames_in,
+            self.frames_processed,
+            self.frames_dropped,
+            self.frames_failed,
+            self.datagrams_sent,
+            self.send_errors
+        );
+        for sink in &self.sinks {
+            line.push_str("; ");
+            line.push_str(&sink.to_string());
+        }
+        line
+    }
 }
 
 #[cfg(test)]

@@ -24,4 +24,4 @@ pub mod sched;
 pub mod sim_source;
 pub mod source;
 
-pub use error::{Error, Result};
+pub use error::{Error, Result, error_chain};

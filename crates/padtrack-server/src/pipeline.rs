@@ -14,12 +14,17 @@
 //! - Each sink has its own queue; a slow sink (a Foxglove client on a bad
 //!   link, a slow disk) loses its oldest items (counted per sink in
 //!   `sink_dropped`), never stalling tracking.
+//! - Every frame is accounted for: the capture queue's drops, tracking's
+//!   failures, and per sink the frames it kept, dropped from its queue,
+//!   failed on, got after it stopped or lost afterwards
+//!   ([`crate::health::SinkHealth`]). A sink that stops (a full disk) says
+//!   why in the health and the log, and tracking goes on without it.
 //! - A source that fails is retried with exponential backoff; meanwhile no
 //!   poses are published (controllers stop their robots on silence), and
 //!   the tracker keeps identities for its keep-lost time.
 
 use std::net::{SocketAddr, UdpSocket};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
@@ -27,8 +32,8 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use padtrack_types::{Frame, PadDetection, RobotPose};
 use padtrack_vision::{Detector, Tracker};
 
-use crate::error::{Error, Result};
-use crate::health::{HealthSnapshot, LatencyWindow};
+use crate::error::{Error, Result, error_chain};
+use crate::health::{HealthSnapshot, LatencyWindow, SinkHealth};
 use crate::link::local_bind_for;
 use crate::protocol::{RobotEntry, encode_frame};
 use crate::queue::{DropOldestQueue, Pop};
@@ -104,6 +109,105 @@ pub trait FrameSink: Send {
     fn consume(&mut self, item: &SinkItem) -> Result<()>;
     /// Called once when the pipeline stops: flush, finish files.
     fn finish(self: Box<Self>) -> Result<()>;
+    /// What the sink reports about itself (frames lost after it handled
+    /// them, and whether it stopped), shared with the pipeline; asked once
+    /// at start. `None`: a sink that can neither lose frames nor stop.
+    fn status(&self) -> Option<Arc<SinkStatus>> {
+        None
+    }
+    /// The pipeline's counts, on the sink's own thread: every health
+    /// period, and once more after the last frame, before
+    /// [`FrameSink::finish`], with the final counts (the recorder stores
+    /// them in its files' metadata).
+    fn observe_health(&mut self, _health: &HealthSnapshot) {}
+}
+
+/// What a sink tells the pipeline about itself while it runs.
+#[derive(Debug, Default)]
+pub struct SinkStatus {
+    lost: AtomicU64,
+    is_stopped: AtomicBool,
+    stopped: Mutex<Option<String>>,
+}
+
+impl SinkStatus {
+    /// `frames` the sink had handled are lost after all (cut off with an
+    /// unfinished chunk).
+    pub fn add_lost(&self, frames: u64) {
+        self.lost.fetch_add(frames, Ordering::Relaxed);
+    }
+
+    pub fn lost(&self) -> u64 {
+        self.lost.load(Ordering::Relaxed)
+    }
+
+    /// The sink has stopped for good; the first reason given is kept.
+    /// Frames handed to it from now on count as `after_stop`.
+    pub fn stop(&self, why: impl Into<String>) {
+        let mut stopped = self.stopped.lock().unwrap_or_else(|p| p.into_inner());
+        if stopped.is_none() {
+            *stopped = Some(why.into());
+        }
+        self.is_stopped.store(true, Ordering::Release);
+    }
+
+    pub fn is_stopped(&self) -> bool {
+        self.is_stopped.load(Ordering::Acquire)
+    }
+
+    /// Why the sink stopped, when it did.
+    pub fn stopped(&self) -> Option<String> {
+        self.stopped
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .clone()
+    }
+}
+
+/// The pipeline's side of one sink's accounting.
+#[derive(Debug, Default)]
+struct SinkCounters {
+    handed: AtomicU64,
+    consumed: AtomicU64,
+    failed: AtomicU64,
+    after_stop: AtomicU64,
+}
+
+/// One sink as the pipeline holds it: its queue and its counts.
+#[derive(Debug)]
+struct SinkSlot {
+    name: String,
+    queue: Arc<DropOldestQueue<Arc<SinkItem>>>,
+    counters: SinkCounters,
+    status: Arc<SinkStatus>,
+}
+
+impl SinkSlot {
+    fn health(&self) -> SinkHealth {
+        let c = &self.counters;
+        SinkHealth {
+            name: self.name.clone(),
+            handed: c.handed.load(Ordering::Relaxed),
+            consumed: c.consumed.load(Ordering::Relaxed),
+            queue_dropped: self.queue.dropped(),
+            failed: c.failed.load(Ordering::Relaxed),
+            after_stop: c.after_stop.load(Ordering::Relaxed),
+            lost: self.status.lost(),
+            stopped: self.status.stopped(),
+        }
+    }
+}
+
+/// The health of the pipeline with every sink's counts.
+fn snapshot_with_sinks(shared: &Mutex<Shared>, sinks: &[SinkSlot]) -> HealthSnapshot {
+    let mut h = lock(shared).snapshot();
+    h.sinks = sinks.iter().map(SinkSlot::health).collect();
+    h.sink_dropped = h
+        .sinks
+        .iter()
+        .map(|s| (s.name.clone(), s.queue_dropped))
+        .collect();
+    h
 }
 
 /// The vision stage: a detector and a tracker for one camera.
@@ -153,7 +257,7 @@ pub struct Pipeline {
     stop: Arc<AtomicBool>,
     shared: Arc<Mutex<Shared>>,
     frames: Arc<DropOldestQueue<Handed>>,
-    sink_queues: Vec<(String, Arc<DropOldestQueue<Arc<SinkItem>>>)>,
+    sink_slots: Arc<[SinkSlot]>,
     capture: Option<JoinHandle<()>>,
     tracking: Option<JoinHandle<()>>,
     sinks: Vec<JoinHandle<Result<()>>>,
@@ -210,42 +314,31 @@ impl Pipeline {
                 .collect();
             (!others.is_empty()).then_some(others)
         });
-        let mut sink_queues = Vec::new();
+        let sink_slots: Arc<[SinkSlot]> = sinks
+            .iter()
+            .map(|sink| SinkSlot {
+                name: sink.name(),
+                queue: Arc::new(DropOldestQueue::new(config.sink_queue)),
+                counters: SinkCounters::default(),
+                status: sink.status().unwrap_or_default(),
+            })
+            .collect();
         let mut sink_threads = Vec::new();
-        for mut sink in sinks {
-            let name = sink.name();
-            let queue = Arc::new(DropOldestQueue::<Arc<SinkItem>>::new(config.sink_queue));
-            sink_queues.push((name.clone(), Arc::clone(&queue)));
+        for (index, sink) in sinks.into_iter().enumerate() {
+            let slots = Arc::clone(&sink_slots);
+            let shared = Arc::clone(&shared);
             let sink_cpus = sink_cpus.clone();
+            let health_every = config.health_every;
             let thread = std::thread::Builder::new()
-                .name(format!("sink-{name}"))
+                .name(format!("sink-{}", sink_slots[index].name))
                 .spawn(move || {
                     crate::sched::lower_current_thread_priority();
                     if let Some(cpus) = &sink_cpus {
                         if let Err(e) = crate::sched::pin_current_thread(cpus) {
-                            tracing::warn!("sink {name}: {e}");
+                            tracing::warn!("sink {}: {e}", slots[index].name);
                         }
                     }
-                    let mut first_error = None;
-                    loop {
-                        match queue.pop_timeout(POLL) {
-                            Pop::Item(item) => {
-                                if let Err(e) = sink.consume(&item) {
-                                    if first_error.is_none() {
-                                        tracing::warn!("sink {}: {e}", sink.name());
-                                        first_error = Some(e);
-                                    }
-                                }
-                            }
-                            Pop::Empty => {}
-                            Pop::Closed => break,
-                        }
-                    }
-                    let finished = sink.finish();
-                    match first_error {
-                        Some(e) => Err(e),
-                        None => finished,
-                    }
+                    sink_loop(sink, index, &slots, &shared, health_every)
                 })
                 .map_err(|e| Error::io("spawning a sink thread", e))?;
             sink_threads.push(thread);
@@ -270,10 +363,9 @@ impl Pipeline {
         };
 
         let tracking_thread = {
-            let stop = Arc::clone(&stop);
             let shared = Arc::clone(&shared);
             let frames = Arc::clone(&frames);
-            let queues = sink_queues.clone();
+            let slots = Arc::clone(&sink_slots);
             let config = config.clone();
             std::thread::Builder::new()
                 .name("tracking".into())
@@ -283,7 +375,7 @@ impl Pipeline {
                         config.latency_cpu,
                         "tracking",
                     );
-                    tracking_loop(tracking, socket, &frames, &queues, &shared, &stop, &config)
+                    tracking_loop(tracking, socket, &frames, &slots, &shared, &config)
                 })
                 .map_err(|e| Error::io("spawning the tracking thread", e))?
         };
@@ -292,7 +384,7 @@ impl Pipeline {
             stop,
             shared,
             frames,
-            sink_queues,
+            sink_slots,
             capture: Some(capture),
             tracking: Some(tracking_thread),
             sinks: sink_threads,
@@ -301,13 +393,7 @@ impl Pipeline {
 
     /// The current health.
     pub fn health(&self) -> HealthSnapshot {
-        let mut h = lock(&self.shared).snapshot();
-        h.sink_dropped = self
-            .sink_queues
-            .iter()
-            .map(|(n, q)| (n.clone(), q.dropped()))
-            .collect();
-        h
+        snapshot_with_sinks(&self.shared, &self.sink_slots)
     }
 
     /// Whether a finite source has ended and every frame was processed.
@@ -338,14 +424,14 @@ impl Pipeline {
             let _ = t.join();
         }
         tracing::debug!("tracking stopped after {:?}", stopping.elapsed());
-        for (_, q) in &self.sink_queues {
-            q.close();
+        for slot in self.sink_slots.iter() {
+            slot.queue.close();
         }
         let mut sink_errors = Vec::new();
         for t in self.sinks.drain(..) {
             match t.join() {
                 Ok(Ok(())) => {}
-                Ok(Err(e)) => sink_errors.push(e.to_string()),
+                Ok(Err(e)) => sink_errors.push(error_chain(&e)),
                 Err(_) => sink_errors.push("a sink thread panicked".into()),
             }
         }
@@ -365,6 +451,76 @@ impl Pipeline {
             std::thread::sleep(POLL);
         }
         self.join()
+    }
+}
+
+/// One sink's thread: takes its frames until the queue closes, accounts
+/// for each, then hands it the final counts and finishes it.
+fn sink_loop(
+    mut sink: Box<dyn FrameSink>,
+    index: usize,
+    slots: &[SinkSlot],
+    shared: &Mutex<Shared>,
+    health_every: Duration,
+) -> Result<()> {
+    let slot = &slots[index];
+    let mut first_error = None;
+    let mut later_errors = 0u64;
+    let mut last_health = Instant::now();
+    loop {
+        if last_health.elapsed() >= health_every {
+            last_health = Instant::now();
+            sink.observe_health(&snapshot_with_sinks(shared, slots));
+        }
+        let item = match slot.queue.pop_timeout(POLL) {
+            Pop::Item(item) => item,
+            Pop::Empty => continue,
+            Pop::Closed => break,
+        };
+        // A stopped sink is still handed its frames (it may pace or count
+        // them) but they are not its to keep.
+        let stopped_before = slot.status.is_stopped();
+        let result = sink.consume(&item);
+        let counter = match (&result, stopped_before) {
+            (_, true) => &slot.counters.after_stop,
+            (Ok(()), false) => &slot.counters.consumed,
+            (Err(_), false) => &slot.counters.failed,
+        };
+        counter.fetch_add(1, Ordering::Relaxed);
+        if let Err(e) = result {
+            if stopped_before {
+                continue;
+            }
+            if let Some(why) = slot.status.stopped() {
+                tracing::error!(
+                    "sink {} stopped, tracking goes on without it: {why}",
+                    slot.name
+                );
+            } else if first_error.is_none() {
+                tracing::warn!("sink {}: {}", slot.name, error_chain(&e));
+            } else {
+                later_errors += 1;
+                tracing::debug!("sink {}: {}", slot.name, error_chain(&e));
+            }
+            if first_error.is_none() {
+                first_error = Some(e);
+            }
+        }
+    }
+    if later_errors > 0 {
+        tracing::warn!(
+            "sink {}: {later_errors} more errors after the first",
+            slot.name
+        );
+    }
+    sink.observe_health(&snapshot_with_sinks(shared, slots));
+    let finished = sink.finish();
+    if let Err(e) = &finished {
+        tracing::error!("sink {}: {}", slot.name, error_chain(e));
+    }
+    match first_error {
+        Some(e) => Err(e),
+        None => finished,
     }
 }
 
@@ -399,13 +555,13 @@ fn capture_loop(
                 {
                     let mut s = lock(shared);
                     s.health.source_errors += 1;
-                    s.last_error = Some(e.to_string());
+                    s.last_error = Some(error_chain(&e));
                     if config.retry_source {
                         s.health.source_ok = false;
                     }
                 }
                 if !config.retry_source {
-                    tracing::warn!("{}: frame skipped: {e}", source.describe());
+                    tracing::warn!("{}: frame skipped: {}", source.describe(), error_chain(&e));
                     if consecutive_errors >= MAX_CONSECUTIVE_FRAME_ERRORS {
                         tracing::error!(
                             "{}: {consecutive_errors} failures in a row, giving up",
@@ -416,8 +572,9 @@ fn capture_loop(
                     continue;
                 }
                 tracing::warn!(
-                    "{} failed ({e}); retrying in {} ms",
+                    "{} failed ({}); retrying in {} ms",
                     source.describe(),
+                    error_chain(&e),
                     backoff.as_millis()
                 );
                 sleep_unless_stopped(backoff, stop);
@@ -427,7 +584,13 @@ fn capture_loop(
                         lock(shared).health.reconnects += 1;
                         tracing::info!("{} reopened", source.describe());
                     }
-                    Err(e) => tracing::debug!("{}: reopen failed: {e}", source.describe()),
+                    Err(e) => {
+                        tracing::debug!(
+                            "{}: reopen failed: {}",
+                            source.describe(),
+                            error_chain(&e)
+                        );
+                    }
                 }
             }
         }
@@ -467,9 +630,8 @@ fn tracking_loop(
     mut tracking: Tracking,
     socket: Option<UdpSocket>,
     frames: &DropOldestQueue<Handed>,
-    sinks: &[(String, Arc<DropOldestQueue<Arc<SinkItem>>>)],
+    sinks: &[SinkSlot],
     shared: &Mutex<Shared>,
-    stop: &AtomicBool,
     config: &PipelineConfig,
 ) {
     let mut seq = 0u64;
@@ -479,14 +641,12 @@ fn tracking_loop(
         tracking.detector.camera().height,
     );
     loop {
+        // Tracking ends when capture has closed the queue and it is
+        // drained (`join` closes it too), so every frame capture handed
+        // over is either processed, failed or counted dropped.
         let handed = match frames.pop_timeout(POLL) {
             Pop::Item(h) => h,
-            Pop::Empty => {
-                if stop.load(Ordering::SeqCst) {
-                    break;
-                }
-                continue;
-            }
+            Pop::Empty => continue,
             Pop::Closed => break,
         };
         let started = Instant::now();
@@ -565,19 +725,14 @@ fn tracking_loop(
             s.total_latency.record(done - handed.at);
             if last_health.elapsed() >= config.health_every {
                 last_health = Instant::now();
-                let mut h = s.snapshot();
-                h.sink_dropped = sinks
-                    .iter()
-                    .map(|(n, q)| (n.clone(), q.dropped()))
-                    .collect();
+                drop(s);
+                let h = snapshot_with_sinks(shared, sinks);
                 tracing::info!(
-                    frames_in = h.frames_in,
-                    processed = h.frames_processed,
-                    dropped = h.frames_dropped,
                     robots = h.robots_tracked,
                     p50_ms = h.total_latency.p50_ms,
                     p99_ms = h.total_latency.p99_ms,
-                    "health"
+                    "health: {}",
+                    h.counts_line()
                 );
                 Some(h)
             } else {
@@ -593,8 +748,9 @@ fn tracking_loop(
                 publish_ns,
                 health,
             });
-            for (_, queue) in sinks {
-                queue.push(Arc::clone(&item));
+            for slot in sinks {
+                slot.counters.handed.fetch_add(1, Ordering::Relaxed);
+                slot.queue.push(Arc::clone(&item));
             }
         }
     }

@@ -5,18 +5,39 @@
 //! the first; each is a complete recording (calibration, metadata,
 //! summary). Every chunk is flushed as it fills, so a hard kill loses at
 //! most the chunk being written.
+//!
+//! At finish every file gets a [`DROPS_METADATA`] metadata record: the
+//! pipeline's counts (frames in, processed, dropped, failed, datagrams)
+//! and the recorder's (frames handed, kept, dropped from its queue, …).
+//!
+//! When a write fails for a reason that is not one frame's (the disk is
+//! full, the file may grow no further), the recorder stops for good:
+//! the file is cut back to its last complete record and finished there
+//! ([`seal_cut_recording`]: a metadata record, DataEnd and Footer with no
+//! summary, which streaming and seeking MCAP readers both read), the
+//! frames the cut cost are counted `lost`, the health says the recorder
+//! stopped and why, and tracking goes on without it.
 
 use std::collections::BTreeMap;
-use std::fs::File;
-use std::io::BufWriter;
+use std::fs::{File, OpenOptions};
+use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use padtrack_geometry::{Calibration, Camera};
 use padtrack_mcap::codec::OpenCvCodec;
-use padtrack_mcap::writer::{ImageOutput, RecordingOptions, RecordingWriter};
+use padtrack_mcap::writer::{ImageOutput, POSES_TOPIC, RecordingOptions, RecordingWriter};
 
-use crate::error::{Error, Result};
-use crate::pipeline::{FrameSink, SinkItem};
+use crate::error::{Error, Result, error_chain};
+use crate::foxglove_sink::HEALTH_TOPIC;
+use crate::health::{HealthSnapshot, SinkHealth};
+use crate::pipeline::{FrameSink, SinkItem, SinkStatus};
+
+/// Name of the metadata record that holds the drop counts.
+pub const DROPS_METADATA: &str = "padtrack-drops";
+/// JSON schema of the recorded health snapshots.
+const HEALTH_SCHEMA: &[u8] =
+    br#"{"type":"object","description":"padtrack pipeline health (see docs/daemon.md)"}"#;
 
 /// When to start a new file.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -27,6 +48,73 @@ pub struct Rotation {
     pub max_seconds: f64,
 }
 
+/// The recording the sink writes into.
+pub type Recording = RecordingWriter<BufWriter<FusedFile>>;
+
+/// A file that takes no more writes or seeks once one has failed.
+///
+/// The mcap writer, when dropped after a failed write, tries to finish the
+/// file: it patches the unfinished chunk's length and writes a summary
+/// where it can (a write past RLIMIT_FSIZE fails, a seek back into the
+/// file does not). That would make a cut chunk look whole. Behind this
+/// fuse the file ends where the first failed write left it, with the
+/// unfinished chunk plainly unfinished, for [`seal_cut_recording`].
+#[derive(Debug)]
+pub struct FusedFile {
+    file: File,
+    blown: bool,
+}
+
+impl FusedFile {
+    pub fn new(file: File) -> Self {
+        Self { file, blown: false }
+    }
+
+    /// The file, to sync it.
+    pub fn into_file(self) -> File {
+        self.file
+    }
+
+    fn refused() -> std::io::Error {
+        std::io::Error::other("an earlier write to this file failed")
+    }
+
+    fn guard<T>(&mut self, result: std::io::Result<T>) -> std::io::Result<T> {
+        if result.is_err() {
+            self.blown = true;
+        }
+        result
+    }
+}
+
+impl Write for FusedFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self.blown {
+            return Err(Self::refused());
+        }
+        let result = self.file.write(buf);
+        self.guard(result)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        if self.blown {
+            return Err(Self::refused());
+        }
+        let result = self.file.flush();
+        self.guard(result)
+    }
+}
+
+impl Seek for FusedFile {
+    fn seek(&mut self, to: SeekFrom) -> std::io::Result<u64> {
+        if self.blown {
+            return Err(Self::refused());
+        }
+        let result = self.file.seek(to);
+        self.guard(result)
+    }
+}
+
 /// A [`FrameSink`] writing an MCAP recording.
 pub struct RecordSink {
     base: PathBuf,
@@ -35,11 +123,18 @@ pub struct RecordSink {
     calibration: Calibration,
     settings: BTreeMap<String, String>,
     rotation: Rotation,
-    writer: Option<RecordingWriter<BufWriter<File>>>,
+    writer: Option<Recording>,
     codec: OpenCvCodec,
     part: u32,
     file_bytes: u64,
     file_start_ns: Option<u64>,
+    /// Frames whose tracking went into the open file.
+    file_frames: u64,
+    /// Frames kept in files already finished.
+    frames_in_finished_files: u64,
+    /// The latest pipeline counts ([`FrameSink::observe_health`]).
+    health: Option<HealthSnapshot>,
+    status: Arc<SinkStatus>,
     /// Every file written so far.
     pub files: Vec<PathBuf>,
 }
@@ -61,6 +156,69 @@ fn part_path(base: &Path, part: u32) -> PathBuf {
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "recording".into());
     base.with_file_name(format!("{stem}-{part:04}.mcap"))
+}
+
+/// Whether a failed write cost only the one frame (it could not be
+/// encoded), so the recording can go on; anything else (I/O, a writer in
+/// a failed state) ends it.
+fn frame_only(error: &padtrack_mcap::Error) -> bool {
+    matches!(
+        error,
+        padtrack_mcap::Error::Encode { .. }
+            | padtrack_mcap::Error::Codec(_)
+            | padtrack_mcap::Error::Image(_)
+    )
+}
+
+/// The pipeline's counts and the recorder's as metadata entries.
+pub fn drops_entries(health: Option<&HealthSnapshot>, recorder: &str) -> BTreeMap<String, String> {
+    let mut entries = BTreeMap::new();
+    let Some(h) = health else {
+        return entries;
+    };
+    let mut put = |key: String, value: u64| {
+        entries.insert(key, value.to_string());
+    };
+    put("frames_in".into(), h.frames_in);
+    put("frames_processed".into(), h.frames_processed);
+    put("frames_dropped".into(), h.frames_dropped);
+    put("frames_failed".into(), h.frames_failed);
+    put("source_errors".into(), h.source_errors);
+    put("datagrams_sent".into(), h.datagrams_sent);
+    put("send_errors".into(), h.send_errors);
+    for sink in &h.sinks {
+        let SinkHealth {
+            name,
+            handed,
+            consumed,
+            queue_dropped,
+            failed,
+            after_stop,
+            lost,
+            stopped: _,
+        } = sink;
+        // The recorder's own entries are plain (`recorder.*`); the other
+        // sinks are named (`sink.foxglove.*`).
+        let prefix = if name == recorder {
+            "recorder".to_owned()
+        } else {
+            format!("sink.{name}")
+        };
+        for (key, value) in [
+            ("handed", *handed),
+            ("consumed", *consumed),
+            ("queue_dropped", *queue_dropped),
+            ("failed", *failed),
+            ("after_stop", *after_stop),
+            ("lost", *lost),
+        ] {
+            put(format!("{prefix}.{key}"), value);
+        }
+    }
+    for (name, why) in h.stopped_sinks() {
+        entries.insert(format!("stopped.{name}"), why.to_owned());
+    }
+    entries
 }
 
 impl RecordSink {
@@ -92,25 +250,82 @@ impl RecordSink {
             part: 0,
             file_bytes: 0,
             file_start_ns: None,
+            file_frames: 0,
+            frames_in_finished_files: 0,
+            health: None,
+            status: Arc::new(SinkStatus::default()),
             files: Vec::new(),
         };
         sink.open_next(crate::pipeline::unix_now_ns())?;
         Ok(sink)
     }
 
-    /// The open recording, for messages beyond the pipeline's (the demo's
-    /// commands and formation scene).
-    pub fn writer_mut(&mut self) -> Option<&mut RecordingWriter<BufWriter<File>>> {
-        self.writer.as_mut()
+    /// The file being written (the last one, once finished).
+    pub fn current_path(&self) -> PathBuf {
+        part_path(&self.base, self.part)
+    }
+
+    /// Whether a failure has stopped the recording.
+    pub fn is_stopped(&self) -> bool {
+        self.status.is_stopped()
+    }
+
+    /// Frames in the files so far (finished ones and the open one).
+    pub fn frames_recorded(&self) -> u64 {
+        self.frames_in_finished_files + self.file_frames
+    }
+
+    /// Runs `write` on the open recording, for messages beyond the
+    /// pipeline's (the demo's commands and formation scene); `frame`: the
+    /// write completes one frame (its tracking), counted in the file.
+    ///
+    /// `Ok(None)` once the recording has stopped. A failure that is not one
+    /// message's stops the recording, finishes the file with what fit and
+    /// is returned naming the file.
+    pub fn write_with<T>(
+        &mut self,
+        frame: bool,
+        write: impl FnOnce(&mut Recording) -> padtrack_mcap::Result<T>,
+    ) -> Result<Option<T>> {
+        let Some(writer) = self.writer.as_mut() else {
+            return Ok(None);
+        };
+        match write(writer) {
+            Ok(value) => {
+                if frame {
+                    self.file_frames += 1;
+                }
+                Ok(Some(value))
+            }
+            Err(e) => Err(self.write_failed(e)),
+        }
+    }
+
+    /// A write failed: one message lost, or the end of the recording.
+    fn write_failed(&mut self, error: padtrack_mcap::Error) -> Error {
+        if frame_only(&error) {
+            Error::RecordingFile {
+                path: self.current_path(),
+                doing: "a message could not be recorded".into(),
+                source: error,
+            }
+        } else {
+            self.stop_after("writing", error)
+        }
     }
 
     fn open_next(&mut self, log_time_ns: u64) -> Result<()> {
         let path = part_path(&self.base, self.part);
         let file = File::create(&path)
             .map_err(|e| Error::io(format!("creating recording {}", path.display()), e))?;
-        let rec = |e: padtrack_mcap::Error| Error::Recording(format!("{}: {e}", path.display()));
+        let rec = |e: padtrack_mcap::Error| Error::RecordingFile {
+            path: path.clone(),
+            doing: "starting the recording".into(),
+            source: e,
+        };
         let mut writer =
-            RecordingWriter::new(BufWriter::new(file), self.options.clone()).map_err(rec)?;
+            RecordingWriter::new(BufWriter::new(FusedFile::new(file)), self.options.clone())
+                .map_err(rec)?;
         let mut metadata = self.settings.clone();
         metadata.insert(
             "tool".into(),
@@ -125,16 +340,94 @@ impl RecordSink {
         self.writer = Some(writer);
         self.file_bytes = 0;
         self.file_start_ns = None;
+        self.file_frames = 0;
         Ok(())
     }
 
+    /// The drop counts for the open file's metadata.
+    fn drops_metadata(&self) -> BTreeMap<String, String> {
+        let mut entries = drops_entries(self.health.as_ref(), &self.name());
+        entries.insert("part".into(), self.part.to_string());
+        entries.insert("frames_in_file".into(), self.file_frames.to_string());
+        entries
+    }
+
     fn finish_current(&mut self) -> Result<()> {
-        if let Some(writer) = self.writer.take() {
-            writer
-                .finish()
-                .map_err(|e| Error::Recording(format!("finishing the recording: {e}")))?;
+        let metadata = self.drops_metadata();
+        let Some(mut writer) = self.writer.take() else {
+            return Ok(());
+        };
+        let finished = writer
+            .write_metadata(DROPS_METADATA, metadata)
+            .and_then(|()| writer.finish())
+            .and_then(|out| {
+                out.into_inner()
+                    .map_err(|e| e.into_error())
+                    .and_then(|file| file.into_file().sync_all())
+                    .map_err(|e| padtrack_mcap::Error::Io {
+                        path: self.current_path(),
+                        source: e,
+                    })
+            });
+        match finished {
+            Ok(()) => {
+                self.frames_in_finished_files += self.file_frames;
+                self.file_frames = 0;
+                Ok(())
+            }
+            Err(e) => Err(self.stop_after("finishing", e)),
         }
-        Ok(())
+    }
+
+    /// Ends the recording after `error`: drops the writer, cuts the file
+    /// back to its last complete record, finishes it there, counts what the
+    /// cut cost and marks the sink stopped. Returns the error to report.
+    fn stop_after(&mut self, doing: &str, error: padtrack_mcap::Error) -> Error {
+        // Dropping the mcap writer tries to finish the file; on a full disk
+        // that fails too, and the cut below finishes it instead.
+        drop(self.writer.take());
+        let path = self.current_path();
+        let written = self.file_frames;
+        // Frames of this file in its complete records: kept (readable)
+        // even when finishing the file fails below.
+        let plan = CutPlan::new(&path, POSES_TOPIC);
+        let kept = plan.as_ref().map_or(0, |p| p.frames);
+        let lost = written.saturating_sub(kept);
+        self.status.add_lost(lost);
+        self.file_frames = kept;
+        let sealed = plan.and_then(|plan| {
+            let mut entries = self.drops_metadata();
+            let name = self.name();
+            entries.insert("recorder.lost".into(), self.status.lost().to_string());
+            entries.insert(
+                format!("stopped.{name}"),
+                format!("{doing} failed: {}", error_chain(&error)),
+            );
+            plan.apply(&entries)
+        });
+        self.frames_in_finished_files += kept;
+        self.file_frames = 0;
+        let outcome = match sealed {
+            Ok(sealed) if sealed.already_finished => {
+                format!("recording stopped after {written} frames in this file")
+            }
+            Ok(_) => format!(
+                "recording stopped after {written} frames in this file; it was finished \
+                 with the {kept} that fit ({lost} lost)"
+            ),
+            Err(seal_error) => format!(
+                "recording stopped after {written} frames in this file, and it could not \
+                 be finished ({}; `padtrack recover` may still read it)",
+                error_chain(&seal_error)
+            ),
+        };
+        let error = Error::RecordingFile {
+            path,
+            doing: format!("{doing} failed, {outcome}"),
+            source: error,
+        };
+        self.status.stop(error_chain(&error));
+        error
     }
 
     fn rotation_due(&self, stamp_ns: u64) -> bool {
@@ -153,6 +446,9 @@ impl FrameSink for RecordSink {
     }
 
     fn consume(&mut self, item: &SinkItem) -> Result<()> {
+        if self.writer.is_none() {
+            return Ok(());
+        }
         let stamp_ns = item.frame.meta.capture_ns;
         if self.rotation_due(stamp_ns) {
             self.finish_current()?;
@@ -161,27 +457,313 @@ impl FrameSink for RecordSink {
         }
         self.file_start_ns.get_or_insert(stamp_ns);
         let Some(writer) = self.writer.as_mut() else {
-            return Err(Error::Recording("no open recording".into()));
+            return Ok(());
         };
-        let rec = |e: padtrack_mcap::Error| Error::Recording(e.to_string());
-        writer
-            .write_image(
-                item.publish_ns,
-                stamp_ns,
-                &item.frame.image,
-                &mut self.codec,
-            )
-            .map_err(rec)?;
-        writer
-            .write_tracking(item.publish_ns, stamp_ns, &item.robots, &item.pads)
-            .map_err(rec)?;
-        self.file_bytes += item.frame.image.data.len() as u64;
-        Ok(())
+        let publish_ns = item.publish_ns;
+        let written = writer
+            .write_image(publish_ns, stamp_ns, &item.frame.image, &mut self.codec)
+            .and_then(|()| match &item.health {
+                // Serialising plain numbers and strings cannot fail.
+                Some(h) => writer.write_json(
+                    HEALTH_TOPIC,
+                    "padtrack.Health",
+                    HEALTH_SCHEMA,
+                    &serde_json::to_vec(h).unwrap_or_default(),
+                    publish_ns,
+                ),
+                None => Ok(()),
+            })
+            .and_then(|()| writer.write_tracking(publish_ns, stamp_ns, &item.robots, &item.pads));
+        match written {
+            Ok(()) => {
+                self.file_frames += 1;
+                self.file_bytes += item.frame.image.data.len() as u64;
+                Ok(())
+            }
+            Err(e) => Err(self.write_failed(e)),
+        }
+    }
+
+    fn status(&self) -> Option<Arc<SinkStatus>> {
+        Some(Arc::clone(&self.status))
+    }
+
+    fn observe_health(&mut self, health: &HealthSnapshot) {
+        self.health = Some(health.clone());
     }
 
     fn finish(mut self: Box<Self>) -> Result<()> {
         self.finish_current()
     }
+}
+
+/// What [`seal_cut_recording`] did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Sealed {
+    /// The file was already finished (footer and closing magic): untouched.
+    pub already_finished: bool,
+    /// Bytes of the file kept (the complete records).
+    pub kept_bytes: u64,
+    /// Bytes cut off (an unfinished record at the end).
+    pub cut_bytes: u64,
+    /// Messages on the frame topic in the kept part: frames kept.
+    pub frames: u64,
+}
+
+/// Bytes before each record's body: opcode (1) and body length (8).
+const RECORD_PREFIX_BYTES: u64 = 9;
+
+/// Where the complete records of an MCAP file end.
+enum Walk {
+    /// Footer and closing magic present.
+    Finished,
+    /// The complete records end here (no footer, or a cut after it).
+    CutAt(u64),
+    /// Not even the magic and the header are whole.
+    NoHeader,
+}
+
+/// Walks the top-level records of `bytes` (opcode, length, body) up to the
+/// first that is not whole, without opening chunks. The data section ends
+/// at a DataEnd record; what follows it (a summary the writer did not
+/// finish) is not kept.
+fn walk_records(bytes: &[u8]) -> Walk {
+    use mcap::records::op;
+    let len = bytes.len() as u64;
+    let magic = mcap::MAGIC.len() as u64;
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Walk::NoHeader;
+    }
+    let mut pos = magic;
+    let mut records = 0u64;
+    loop {
+        let Some(body_start) = pos.checked_add(RECORD_PREFIX_BYTES).filter(|&b| b <= len) else {
+            break;
+        };
+        // Both in bounds: body_start ≤ len.
+        let at = pos as usize;
+        let opcode = bytes[at];
+        let mut length = [0u8; 8];
+        length.copy_from_slice(&bytes[at + 1..at + 9]);
+        let Some(end) = body_start
+            .checked_add(u64::from_le_bytes(length))
+            .filter(|&e| e <= len)
+        else {
+            break;
+        };
+        if records == 0 && opcode != op::HEADER {
+            return Walk::NoHeader;
+        }
+        match opcode {
+            op::DATA_END => break,
+            op::FOOTER if len.checked_sub(end) == Some(magic) && bytes.ends_with(mcap::MAGIC) => {
+                return Walk::Finished;
+            }
+            op::FOOTER => break,
+            _ => {}
+        }
+        records += 1;
+        pos = end;
+    }
+    if records == 0 {
+        Walk::NoHeader
+    } else {
+        Walk::CutAt(pos)
+    }
+}
+
+/// Messages on `topic` in `bytes` (complete records of an MCAP file, read
+/// with the mcap crate's streaming reader up to the first incomplete one).
+fn count_messages(bytes: &[u8], topic: &str) -> u64 {
+    let Ok(stream) = mcap::MessageStream::new(bytes) else {
+        return 0;
+    };
+    let mut count = 0;
+    for message in stream {
+        match message {
+            Ok(m) if m.channel.topic == topic => count += 1,
+            Ok(_) => {}
+            // The stream ends without a footer: everything before is read.
+            Err(_) => break,
+        }
+    }
+    count
+}
+
+fn put_string(out: &mut Vec<u8>, text: &str) {
+    // Metadata strings are short (names and counts): far below 4 GiB.
+    out.extend_from_slice(&u32::try_from(text.len()).unwrap_or(u32::MAX).to_le_bytes());
+    out.extend_from_slice(text.as_bytes());
+}
+
+fn put_record(out: &mut Vec<u8>, opcode: u8, body: &[u8]) {
+    out.push(opcode);
+    out.extend_from_slice(&(body.len() as u64).to_le_bytes());
+    out.extend_from_slice(body);
+}
+
+/// The records that finish a data section: a `name` metadata record (when
+/// `entries` is not empty), DataEnd (no CRC), a Footer without summary and
+/// the closing magic.
+fn finishing_records(name: &str, entries: &BTreeMap<String, String>) -> Vec<u8> {
+    use mcap::records::op;
+    let mut out = Vec::new();
+    if !entries.is_empty() {
+        let mut map = Vec::new();
+        for (key, value) in entries {
+            put_string(&mut map, key);
+            put_string(&mut map, value);
+        }
+        let mut body = Vec::new();
+        put_string(&mut body, name);
+        body.extend_from_slice(&u32::try_from(map.len()).unwrap_or(u32::MAX).to_le_bytes());
+        body.extend_from_slice(&map);
+        put_record(&mut out, op::METADATA, &body);
+    }
+    // DataEnd: data section CRC 0 (not computed).
+    put_record(&mut out, op::DATA_END, &0u32.to_le_bytes());
+    // Footer: summary start 0 (no summary), summary offset start 0, CRC 0.
+    let mut footer = Vec::new();
+    footer.extend_from_slice(&0u64.to_le_bytes());
+    footer.extend_from_slice(&0u64.to_le_bytes());
+    footer.extend_from_slice(&0u32.to_le_bytes());
+    put_record(&mut out, op::FOOTER, &footer);
+    out.extend_from_slice(mcap::MAGIC);
+    out
+}
+
+/// A header for a file cut before its own header was whole.
+fn fresh_header() -> Vec<u8> {
+    let mut out = mcap::MAGIC.to_vec();
+    let mut body = Vec::new();
+    put_string(&mut body, "");
+    put_string(
+        &mut body,
+        &format!("padtrack-server/{} (sealed)", env!("CARGO_PKG_VERSION")),
+    );
+    put_record(&mut out, mcap::records::op::HEADER, &body);
+    out
+}
+
+/// How a recording whose writer failed part-way (a full disk) will be
+/// finished: where its complete records end and how many frames they hold.
+/// [`CutPlan::apply`] then cuts and finishes it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CutPlan {
+    path: PathBuf,
+    len: u64,
+    /// `None`: already finished (footer and closing magic), left alone.
+    keep: Option<u64>,
+    /// Messages on the frame topic in what is kept: frames kept.
+    pub frames: u64,
+}
+
+impl CutPlan {
+    /// Looks at `path`: walks its top-level records to the first that is
+    /// not whole and counts the messages on `frame_topic` before it.
+    pub fn new(path: &Path, frame_topic: &str) -> Result<Self> {
+        let metadata = std::fs::metadata(path)
+            .map_err(|e| Error::io(format!("reading the size of {}", path.display()), e))?;
+        if !metadata.is_file() {
+            return Err(Error::Recording(format!(
+                "{} is not a regular file: there is no recording to finish",
+                path.display()
+            )));
+        }
+        let len = metadata.len();
+        let mut plan = Self {
+            path: path.to_owned(),
+            len,
+            keep: Some(0),
+            frames: 0,
+        };
+        if len < mcap::MAGIC.len() as u64 {
+            return Ok(plan);
+        }
+        let file = padtrack_mcap::McapFile::open(path).map_err(|e| Error::RecordingFile {
+            path: path.to_owned(),
+            doing: "reading back the cut recording".into(),
+            source: e,
+        })?;
+        let bytes = file.bytes();
+        match walk_records(bytes) {
+            Walk::Finished => {
+                plan.keep = None;
+                plan.frames = count_messages(bytes, frame_topic);
+            }
+            Walk::CutAt(end) => {
+                plan.keep = Some(end);
+                // In bounds: the walk stops within the file.
+                plan.frames = count_messages(&bytes[..end as usize], frame_topic);
+            }
+            Walk::NoHeader => {}
+        }
+        // The map is dropped here, before the file is cut.
+        Ok(plan)
+    }
+
+    /// Whether the file was already finished and stays as it is.
+    pub fn already_finished(&self) -> bool {
+        self.keep.is_none()
+    }
+
+    /// Cuts the file back to the end of its last complete record and
+    /// appends a [`DROPS_METADATA`] record with `entries` (when not empty),
+    /// a DataEnd record, a Footer without summary and the closing magic
+    /// (a new header first when not even that was whole). Cutting the
+    /// unfinished chunk frees more than these few hundred bytes take, so
+    /// this fits on the disk that just filled up. A finished file is left
+    /// as it is.
+    ///
+    /// The result is a complete MCAP file without summary or indexes:
+    /// streaming readers read it to its end; seeking readers (the Python
+    /// `mcap` reader's `make_reader`) fall back to reading it through.
+    pub fn apply(&self, entries: &BTreeMap<String, String>) -> Result<Sealed> {
+        let Some(keep) = self.keep else {
+            return Ok(Sealed {
+                already_finished: true,
+                kept_bytes: self.len,
+                cut_bytes: 0,
+                frames: self.frames,
+            });
+        };
+        let path = &self.path;
+        let io =
+            |doing: &str, e: std::io::Error| Error::io(format!("{doing} {}", path.display()), e);
+        let mut file = OpenOptions::new()
+            .write(true)
+            .open(path)
+            .map_err(|e| io("opening", e))?;
+        file.set_len(keep).map_err(|e| io("cutting", e))?;
+        file.seek(SeekFrom::Start(keep))
+            .map_err(|e| io("seeking in", e))?;
+        let mut tail = if keep == 0 {
+            fresh_header()
+        } else {
+            Vec::new()
+        };
+        tail.extend_from_slice(&finishing_records(DROPS_METADATA, entries));
+        file.write_all(&tail).map_err(|e| io("finishing", e))?;
+        file.sync_all().map_err(|e| io("syncing", e))?;
+        Ok(Sealed {
+            already_finished: false,
+            kept_bytes: keep,
+            cut_bytes: self.len.saturating_sub(keep),
+            frames: self.frames,
+        })
+    }
+}
+
+/// [`CutPlan::new`] then [`CutPlan::apply`] with `entries` and the
+/// `frames_in_file` found.
+pub fn seal_cut_recording(
+    path: &Path,
+    mut entries: BTreeMap<String, String>,
+    frame_topic: &str,
+) -> Result<Sealed> {
+    let plan = CutPlan::new(path, frame_topic)?;
+    entries.insert("frames_in_file".into(), plan.frames.to_string());
+    plan.apply(&entries)
 }
 
 #[cfg(test)]

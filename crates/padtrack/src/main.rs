@@ -69,7 +69,10 @@ fn main() -> std::process::ExitCode {
     match result {
         Ok(code) => code,
         Err(error) => {
-            eprintln!("padtrack: error: {error:#}");
+            // Each cause once, even where a wrapper printed its source
+            // into its own message.
+            let chain = padtrack_server::error_chain(error.as_ref());
+            eprintln!("padtrack: error: {chain}");
             std::process::ExitCode::FAILURE
         }
     }

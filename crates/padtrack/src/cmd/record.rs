@@ -27,6 +27,7 @@ use anyhow::{Context, Result, bail};
 use padtrack_geometry::{Calibration, Camera};
 use padtrack_mcap::writer::{self, Compression, ImageOutput, RecordingOptions, RecordingWriter};
 use padtrack_mcap::{CompressedFormat, OpenCvCodec};
+use padtrack_server::record_sink;
 use padtrack_sim::world::WorldConfig;
 use padtrack_sim::{Profile, RenderConfig, SimConfig, Simulation, quantise_speed, random_poses};
 use padtrack_types::{ImageBgr8, RobotId, WheelCommand};
@@ -174,6 +175,110 @@ impl SimSource {
     }
 }
 
+/// The recording `record` writes.
+type Recording = record_sink::Recording;
+
+fn jsonl_failed(args: &Args) -> String {
+    let name = args
+        .jsonl
+        .as_deref()
+        .map_or_else(String::new, |p| p.display().to_string());
+    format!("--jsonl {name}: write failed")
+}
+
+/// The drop counts stored in the recording: `record` takes every frame in
+/// turn, so frames are only ever lost to a failed write.
+fn drops_entries(frames_in: u64, recorded: u64) -> BTreeMap<String, String> {
+    let dropped = frames_in.saturating_sub(recorded);
+    BTreeMap::from([
+        ("frames_in".to_owned(), frames_in.to_string()),
+        ("frames_processed".to_owned(), frames_in.to_string()),
+        ("frames_dropped".to_owned(), "0".to_owned()),
+        ("frames_failed".to_owned(), "0".to_owned()),
+        ("recorder.handed".to_owned(), frames_in.to_string()),
+        ("recorder.consumed".to_owned(), recorded.to_string()),
+        ("recorder.lost".to_owned(), dropped.to_string()),
+        ("frames_in_file".to_owned(), recorded.to_string()),
+    ])
+}
+
+/// Opens the recording: header, settings, calibration, first flush. On a
+/// failure the writer (when there is one) comes back with the error.
+#[allow(clippy::type_complexity)]
+fn start_recording(
+    file: File,
+    images: ImageOutput,
+    compression: Option<Compression>,
+    settings: BTreeMap<String, String>,
+    calibrate: impl FnOnce(&mut Recording) -> padtrack_mcap::Result<()>,
+) -> Result<Recording, (Option<Recording>, padtrack_mcap::Error)> {
+    let mut out = RecordingWriter::new(
+        BufWriter::new(record_sink::FusedFile::new(file)),
+        RecordingOptions {
+            images,
+            compression,
+            ..RecordingOptions::default()
+        },
+    )
+    .map_err(|e| (None, e))?;
+    let started = out
+        .write_metadata(writer::METADATA_NAME, settings)
+        .and_then(|()| calibrate(&mut out))
+        .and_then(|()| out.flush());
+    match started {
+        Ok(()) => Ok(out),
+        Err(e) => Err((Some(out), e)),
+    }
+}
+
+/// A write to the recording failed after `frames` frames: drops the
+/// writer, cuts the file back to its last complete record and finishes it
+/// there (record_sink::seal_cut_recording); the error names the file, says
+/// what was kept and carries the cause.
+fn stopped(
+    out: Option<Recording>,
+    path: &std::path::Path,
+    frames: u64,
+    error: padtrack_mcap::Error,
+) -> anyhow::Error {
+    // Dropping the writer tries to finish the file; on a full disk that
+    // fails too and the cut below finishes it instead.
+    drop(out);
+    let kept = match record_sink::CutPlan::new(path, writer::POSES_TOPIC) {
+        Ok(plan) => {
+            let mut entries = drops_entries(frames, plan.frames);
+            entries.insert(
+                "stopped.record".to_owned(),
+                padtrack_server::error_chain(&error),
+            );
+            match plan.apply(&entries) {
+                Ok(sealed) if sealed.already_finished => {
+                    format!("the file is finished with {} frames", plan.frames)
+                }
+                Ok(_) => format!(
+                    "the file was finished with the {} frames that fit ({} lost)",
+                    plan.frames,
+                    frames.saturating_sub(plan.frames)
+                ),
+                Err(e) => format!(
+                    "its {} complete frames could not be finished ({}; `padtrack recover` \
+                     may still read them)",
+                    plan.frames,
+                    padtrack_server::error_chain(&e)
+                ),
+            }
+        }
+        Err(e) => format!(
+            "the file could not be read back ({})",
+            padtrack_server::error_chain(&e)
+        ),
+    };
+    anyhow::Error::new(error).context(format!(
+        "{}: recording stopped after {frames} frames; {kept}",
+        path.display()
+    ))
+}
+
 /// Where `record` takes its frames from.
 enum Frames {
     Sim(Box<SimSource>),
@@ -258,14 +363,6 @@ pub fn run(args: Args) -> Result<ExitCode> {
     };
     let file = File::create(&args.out)
         .with_context(|| format!("{}: cannot be created", args.out.display()))?;
-    let mut out = RecordingWriter::new(
-        BufWriter::new(file),
-        RecordingOptions {
-            images,
-            compression: args.chunk_compression.0,
-            ..RecordingOptions::default()
-        },
-    )?;
     let mut settings: BTreeMap<String, String> = args.tracking.settings();
     settings.insert("tool".into(), "padtrack record".into());
     settings.insert("version".into(), env!("CARGO_PKG_VERSION").into());
@@ -278,9 +375,13 @@ pub fn run(args: Args) -> Result<ExitCode> {
         args.compress
             .map_or("raw bgr8".into(), |f| f.name().to_owned()),
     );
-    out.write_metadata(writer::METADATA_NAME, settings)?;
-    out.write_calibration(&camera, &calibration, 0)?;
-    out.flush()?;
+    let mut out = match start_recording(file, images, args.chunk_compression.0, settings, {
+        let (camera, calibration) = (&camera, &calibration);
+        move |out: &mut Recording| out.write_calibration(camera, calibration, 0)
+    }) {
+        Ok(out) => out,
+        Err((out, e)) => return Err(stopped(out, &args.out, 0, e)),
+    };
 
     let mut codec = OpenCvCodec::new();
     let mut image = ImageBgr8::default();
@@ -299,22 +400,32 @@ pub fn run(args: Args) -> Result<ExitCode> {
             break;
         };
         let start = *first_ns.get_or_insert(capture_ns);
+        // A source's clock may step back (a recording's out-of-order stamps).
         if let Some(d) = args.duration
-            && (capture_ns - start) as f64 * 1e-9 >= d
+            && capture_ns.saturating_sub(start) as f64 * 1e-9 >= d
         {
             break;
         }
         let (robots, pads) = pipeline.process(&image, capture_ns)?;
-        out.write_image(capture_ns, capture_ns, &image, &mut codec)?;
-        out.write_tracking(capture_ns, capture_ns, &robots, &pads)?;
+        let written = out
+            .write_image(capture_ns, capture_ns, &image, &mut codec)
+            .and_then(|()| out.write_tracking(capture_ns, capture_ns, &robots, &pads))
+            .and_then(|()| {
+                if capture_ns.saturating_sub(last_flush_ns) >= FLUSH_EVERY_NS {
+                    last_flush_ns = capture_ns;
+                    out.flush()
+                } else {
+                    Ok(())
+                }
+            });
+        if let Err(e) = written {
+            return Err(stopped(Some(out), &args.out, frames, e));
+        }
         if let Some(w) = jsonl.as_mut() {
-            writeln!(w, "{}", jsonl_line(capture_ns, &robots)).context("--jsonl write failed")?;
+            writeln!(w, "{}", jsonl_line(capture_ns, &robots))
+                .with_context(|| jsonl_failed(&args))?;
         }
         frames += 1;
-        if capture_ns.saturating_sub(last_flush_ns) >= FLUSH_EVERY_NS {
-            out.flush()?;
-            last_flush_ns = capture_ns;
-        }
         if args.realtime && matches!(source, Frames::Sim(_)) {
             let due = period * u32::try_from(frames).unwrap_or(u32::MAX);
             if let Some(wait) = due.checked_sub(started.elapsed()) {
@@ -323,15 +434,27 @@ pub fn run(args: Args) -> Result<ExitCode> {
         }
     }
     if let Some(mut w) = jsonl {
-        w.flush().context("--jsonl write failed")?;
+        w.flush().with_context(|| jsonl_failed(&args))?;
     }
-    out.finish()?
-        .into_inner()
-        .map_err(|e| e.into_error())
-        .and_then(|f| f.sync_all())
-        .with_context(|| format!("{}: cannot be written", args.out.display()))?;
+    if let Err(e) = out.write_metadata(record_sink::DROPS_METADATA, drops_entries(frames, frames)) {
+        return Err(stopped(Some(out), &args.out, frames, e));
+    }
+    let finished = out.finish().and_then(|w| {
+        w.into_inner()
+            .map_err(|e| e.into_error())
+            .and_then(|f| f.into_file().sync_all())
+            .map_err(|e| padtrack_mcap::Error::Io {
+                path: args.out.clone(),
+                source: e,
+            })
+    });
+    if let Err(e) = finished {
+        // The writer is gone: what reached the file is cut back and
+        // finished below.
+        return Err(stopped(None, &args.out, frames, e));
+    }
     eprintln!(
-        "padtrack record: {frames} frames{} written to {}",
+        "padtrack record: {frames} frames in, {frames} recorded, 0 dropped{}, written to {}",
         if interrupted {
             " (stopped by signal)"
         } else {

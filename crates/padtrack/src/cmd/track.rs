@@ -404,16 +404,15 @@ pub fn run(args: Args) -> Result<ExitCode> {
     }
     let report = pipeline.join();
     let h = &report.health;
+    // Every frame accounted for: capture queue, tracking, each sink.
     eprintln!(
-        "padtrack: {} frames in, {} processed, {} dropped, {} failed; latency p50 {:.3} ms, p99 {:.3} ms",
-        h.frames_in,
-        h.frames_processed,
-        h.frames_dropped,
-        h.frames_failed,
+        "padtrack: {}; latency p50 {:.3} ms, p99 {:.3} ms",
+        h.counts_line(),
         h.total_latency.p50_ms,
         h.total_latency.p99_ms
     );
     if !report.sink_errors.is_empty() {
+        // Each already names its sink's file and cause.
         bail!("{}", report.sink_errors.join("; "));
     }
     Ok(ExitCode::SUCCESS)
