@@ -51,7 +51,8 @@ pub struct Rotation {
 /// The recording the sink writes into.
 pub type Recording = RecordingWriter<BufWriter<FusedFile>>;
 
-/// A file that takes no more writes or seeks once one has failed.
+/// A file (or any writer) that takes no more writes or seeks once one has
+/// failed.
 ///
 /// The mcap writer, when dropped after a failed write, tries to finish the
 /// file: it patches the unfinished chunk's length and writes a summary
@@ -60,19 +61,30 @@ pub type Recording = RecordingWriter<BufWriter<FusedFile>>;
 /// fuse the file ends where the first failed write left it, with the
 /// unfinished chunk plainly unfinished, for [`seal_cut_recording`].
 #[derive(Debug)]
-pub struct FusedFile {
-    file: File,
+pub struct FusedWriter<W> {
+    inner: W,
     blown: bool,
 }
 
-impl FusedFile {
-    pub fn new(file: File) -> Self {
-        Self { file, blown: false }
+/// The recording file behind its fuse.
+pub type FusedFile = FusedWriter<File>;
+
+impl<W> FusedWriter<W> {
+    pub fn new(inner: W) -> Self {
+        Self {
+            inner,
+            blown: false,
+        }
     }
 
-    /// The file, to sync it.
-    pub fn into_file(self) -> File {
-        self.file
+    /// The writer (the file, to sync it).
+    pub fn into_inner(self) -> W {
+        self.inner
+    }
+
+    /// Whether a write or seek has failed.
+    pub fn is_blown(&self) -> bool {
+        self.blown
     }
 
     fn refused() -> std::io::Error {
@@ -87,12 +99,12 @@ impl FusedFile {
     }
 }
 
-impl Write for FusedFile {
+impl<W: Write> Write for FusedWriter<W> {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
         if self.blown {
             return Err(Self::refused());
         }
-        let result = self.file.write(buf);
+        let result = self.inner.write(buf);
         self.guard(result)
     }
 
@@ -100,17 +112,17 @@ impl Write for FusedFile {
         if self.blown {
             return Err(Self::refused());
         }
-        let result = self.file.flush();
+        let result = self.inner.flush();
         self.guard(result)
     }
 }
 
-impl Seek for FusedFile {
+impl<W: Seek> Seek for FusedWriter<W> {
     fn seek(&mut self, to: SeekFrom) -> std::io::Result<u64> {
         if self.blown {
             return Err(Self::refused());
         }
-        let result = self.file.seek(to);
+        let result = self.inner.seek(to);
         self.guard(result)
     }
 }
@@ -363,7 +375,7 @@ impl RecordSink {
             .and_then(|out| {
                 out.into_inner()
                     .map_err(|e| e.into_error())
-                    .and_then(|file| file.into_file().sync_all())
+                    .and_then(|file| file.into_inner().sync_all())
                     .map_err(|e| padtrack_mcap::Error::Io {
                         path: self.current_path(),
                         source: e,
@@ -512,6 +524,8 @@ pub struct Sealed {
 
 /// Bytes before each record's body: opcode (1) and body length (8).
 const RECORD_PREFIX_BYTES: u64 = 9;
+/// A Footer's body: summary start (8), summary offset start (8), CRC (4).
+const FOOTER_BODY_BYTES: u64 = 20;
 
 /// Where the complete records of an MCAP file end.
 enum Walk {
@@ -523,16 +537,31 @@ enum Walk {
     NoHeader,
 }
 
-/// Walks the top-level records of `bytes` (opcode, length, body) up to the
-/// first that is not whole, without opening chunks. The data section ends
-/// at a DataEnd record; what follows it (a summary the writer did not
-/// finish) is not kept.
+/// Whether `bytes` end in a Footer and the magic (finished); otherwise
+/// walks the top-level records (opcode, length, body) up to the first that
+/// is not whole, without opening chunks. The data section ends at a
+/// DataEnd record; what follows it (a summary the writer did not finish)
+/// is not kept.
 fn walk_records(bytes: &[u8]) -> Walk {
     use mcap::records::op;
     let len = bytes.len() as u64;
     let magic = mcap::MAGIC.len() as u64;
     if !bytes.starts_with(mcap::MAGIC) {
         return Walk::NoHeader;
+    }
+    // A finished file ends with a Footer (fixed length) and the magic.
+    let footer_start = len.checked_sub(RECORD_PREFIX_BYTES + FOOTER_BODY_BYTES + magic);
+    if let Some(start) = footer_start.filter(|&s| s >= magic) {
+        // In bounds: start + 9 + 20 + 8 = len.
+        let at = start as usize;
+        let mut length = [0u8; 8];
+        length.copy_from_slice(&bytes[at + 1..at + 9]);
+        if bytes[at] == op::FOOTER
+            && u64::from_le_bytes(length) == FOOTER_BODY_BYTES
+            && bytes.ends_with(mcap::MAGIC)
+        {
+            return Walk::Finished;
+        }
     }
     let mut pos = magic;
     let mut records = 0u64;
@@ -554,13 +583,8 @@ fn walk_records(bytes: &[u8]) -> Walk {
         if records == 0 && opcode != op::HEADER {
             return Walk::NoHeader;
         }
-        match opcode {
-            op::DATA_END => break,
-            op::FOOTER if len.checked_sub(end) == Some(magic) && bytes.ends_with(mcap::MAGIC) => {
-                return Walk::Finished;
-            }
-            op::FOOTER => break,
-            _ => {}
+        if matches!(opcode, op::DATA_END | op::FOOTER) {
+            break;
         }
         records += 1;
         pos = end;
@@ -823,6 +847,281 @@ mod tests {
                 .expect("summary written");
             assert!(summary.stats.unwrap().message_count > 0);
         }
+    }
+
+    /// A file that fails like one under RLIMIT_FSIZE: writes end short at
+    /// `limit` bytes, then fail; seeks back into the file still work.
+    struct FileSizeLimit {
+        file: File,
+        limit: u64,
+    }
+
+    impl Write for FileSizeLimit {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            let pos = self.file.stream_position()?;
+            let room = self.limit.saturating_sub(pos);
+            if room == 0 {
+                return Err(std::io::Error::from_raw_os_error(27));
+            }
+            let n = buf.len().min(usize::try_from(room).unwrap_or(usize::MAX));
+            self.file.write(&buf[..n])
+        }
+
+        fn flush(&mut self) -> std::io::Result<()> {
+            self.file.flush()
+        }
+    }
+
+    impl Seek for FileSizeLimit {
+        fn seek(&mut self, to: SeekFrom) -> std::io::Result<u64> {
+            self.file.seek(to)
+        }
+    }
+
+    fn small_options() -> RecordingOptions {
+        options_with(Some(padtrack_mcap::writer::Compression::Lz4))
+    }
+
+    fn options_with(compression: Option<padtrack_mcap::writer::Compression>) -> RecordingOptions {
+        RecordingOptions {
+            images: ImageOutput::Raw,
+            // Several chunks in a small file.
+            chunk_bytes: 20_000,
+            compression,
+            ..RecordingOptions::default()
+        }
+    }
+
+    /// Writes up to `frames` frames of `width`×`height`; returns how many
+    /// were accepted before the first error.
+    fn write_frames<W: Write + Seek>(
+        writer: &mut RecordingWriter<W>,
+        frames: u64,
+        (width, height): (u32, u32),
+    ) -> u64 {
+        let mut codec = OpenCvCodec::new();
+        let mut image = ImageBgr8::new(width, height);
+        // Noise (an LCG): it does not compress, like a camera's.
+        let mut state = 0x2545_f491_u32;
+        for byte in &mut image.data {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            *byte = (state >> 24) as u8;
+        }
+        for i in 0..frames {
+            let t = i * 40_000_000;
+            let ok = writer
+                .write_image(t, t, &image, &mut codec)
+                .and_then(|()| writer.write_tracking(t, t, &[], &[]));
+            if ok.is_err() {
+                return i;
+            }
+        }
+        frames
+    }
+
+    /// Every message of a whole MCAP file by the mcap crate's streaming
+    /// reader, which must reach the end without an error.
+    fn read_all(bytes: &[u8]) -> Vec<(String, u64)> {
+        mcap::MessageStream::new(bytes)
+            .unwrap()
+            .map(|m| {
+                let m = m.unwrap();
+                (m.channel.topic.clone(), m.log_time)
+            })
+            .collect()
+    }
+
+    fn poses(messages: &[(String, u64)]) -> Vec<u64> {
+        messages
+            .iter()
+            .filter(|(topic, _)| topic == POSES_TOPIC)
+            .map(|(_, t)| *t)
+            .collect()
+    }
+
+    fn drops_metadata_of(bytes: &[u8]) -> BTreeMap<String, String> {
+        let mut found = None;
+        for record in mcap::read::LinearReader::new(bytes).unwrap() {
+            if let mcap::records::Record::Metadata(m) = record.unwrap() {
+                if m.name == DROPS_METADATA {
+                    found = Some(m.metadata);
+                }
+            }
+        }
+        found.expect("a padtrack-drops metadata record")
+    }
+
+    /// A recording cut anywhere (a crash, a disk that filled up) is
+    /// finished at its last whole record: the mcap crate then reads it to
+    /// the end, every pose before the cut that sat in a whole chunk is
+    /// there, in order, and the count matches.
+    #[test]
+    fn a_recording_cut_anywhere_is_finished_with_what_fit() {
+        let dir = tempfile::tempdir().unwrap();
+        let whole = dir.path().join("whole.mcap");
+        let mut writer =
+            RecordingWriter::new(File::create(&whole).unwrap(), small_options()).unwrap();
+        assert_eq!(write_frames(&mut writer, 30, (64, 48)), 30);
+        writer.finish().unwrap();
+        let bytes = std::fs::read(&whole).unwrap();
+        let all_poses = poses(&read_all(&bytes));
+        assert_eq!(all_poses.len(), 30);
+        let cut_path = dir.path().join("cut.mcap");
+        let mut kept_counts = Vec::new();
+        for cut in (0..bytes.len()).step_by(997) {
+            std::fs::write(&cut_path, &bytes[..cut]).unwrap();
+            let entries = BTreeMap::from([("frames_in".to_owned(), "30".to_owned())]);
+            let sealed = seal_cut_recording(&cut_path, entries, POSES_TOPIC).unwrap();
+            assert!(!sealed.already_finished, "cut at {cut}");
+            let sealed_bytes = std::fs::read(&cut_path).unwrap();
+            let got = poses(&read_all(&sealed_bytes));
+            assert_eq!(got.len() as u64, sealed.frames, "cut at {cut}");
+            assert_eq!(got[..], all_poses[..got.len()], "cut at {cut}");
+            assert!(mcap::Summary::read(&sealed_bytes).unwrap().is_none());
+            let metadata = drops_metadata_of(&sealed_bytes);
+            assert_eq!(metadata["frames_in_file"], sealed.frames.to_string());
+            assert_eq!(metadata["frames_in"], "30");
+            assert!(sealed.kept_bytes <= cut as u64);
+            kept_counts.push(sealed.frames);
+        }
+        assert!(
+            kept_counts.windows(2).all(|w| w[0] <= w[1]),
+            "{kept_counts:?}"
+        );
+        assert!(*kept_counts.last().unwrap() >= 20, "{kept_counts:?}");
+        // A finished file is left as it is.
+        std::fs::write(&cut_path, &bytes).unwrap();
+        let sealed = seal_cut_recording(&cut_path, BTreeMap::new(), POSES_TOPIC).unwrap();
+        assert!(sealed.already_finished);
+        assert_eq!(sealed.frames, 30);
+        assert_eq!(std::fs::read(&cut_path).unwrap(), bytes);
+    }
+
+    /// The writer fails part-way as under RLIMIT_FSIZE and is dropped (the
+    /// mcap writer then tries to finish the file: with full-size raw
+    /// frames and no compression it seeks back and patches the cut chunk's
+    /// length, which made it look whole, its last record cut: without the
+    /// fuse this test fails). Behind the fuse nothing more reaches the
+    /// file, so sealing it keeps only whole chunks, and every message in it
+    /// is intact.
+    #[test]
+    fn behind_the_fuse_a_failed_writer_leaves_a_file_that_seals_cleanly() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("limited.mcap");
+        let compressions = [None, Some(padtrack_mcap::writer::Compression::Lz4)];
+        for (compression, limit) in compressions
+            .into_iter()
+            .flat_map(|c| [500u64, 3_000_000, 7_000_000, 12_000_000].map(|l| (c, l)))
+        {
+            let file = FileSizeLimit {
+                file: File::create(&path).unwrap(),
+                limit,
+            };
+            let options = RecordingOptions {
+                chunk_bytes: padtrack_mcap::writer::DEFAULT_CHUNK_BYTES,
+                ..options_with(compression)
+            };
+            let written =
+                match RecordingWriter::new(BufWriter::new(FusedWriter::new(file)), options) {
+                    Ok(mut writer) => write_frames(&mut writer, 100, (768, 576)),
+                    Err(_) => 0,
+                };
+            assert!(written < 100, "limit {limit}");
+            let sealed = seal_cut_recording(&path, BTreeMap::new(), POSES_TOPIC).unwrap();
+            let bytes = std::fs::read(&path).unwrap();
+            let got = poses(&read_all(&bytes));
+            assert_eq!(got.len() as u64, sealed.frames, "limit {limit}");
+            assert!(sealed.frames <= written, "limit {limit}");
+            assert!(sealed.kept_bytes <= limit, "limit {limit}");
+            if limit >= 7_000_000 {
+                assert!(sealed.frames > 0, "limit {limit}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_fuse_refuses_everything_after_a_failure() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = FileSizeLimit {
+            file: File::create(dir.path().join("f")).unwrap(),
+            limit: 4,
+        };
+        let mut fused = FusedWriter::new(file);
+        assert_eq!(fused.write(b"abcdef").unwrap(), 4);
+        assert!(fused.write(b"g").is_err());
+        assert!(fused.is_blown());
+        assert!(fused.seek(SeekFrom::Start(0)).is_err());
+        assert!(fused.write(b"h").is_err());
+        assert!(fused.flush().is_err());
+    }
+
+    fn sink_at(path: &Path) -> RecordSink {
+        RecordSink::create(
+            path,
+            ImageOutput::Raw,
+            Camera::default(),
+            Calibration::default(),
+            BTreeMap::new(),
+            Rotation::default(),
+        )
+        .unwrap()
+    }
+
+    /// A write that fails for good stops the recorder: it names the file
+    /// and the cause, writes nothing more and keeps what the file holds.
+    #[test]
+    fn a_sink_that_cannot_write_stops_and_says_where_and_why() {
+        let dir = tempfile::tempdir().unwrap();
+        let base = dir.path().join("live.mcap");
+        let mut sink = sink_at(&base);
+        for i in 0..3 {
+            sink.consume(&item(i * 40_000_000)).unwrap();
+        }
+        let error = sink
+            .write_with(false, |_| {
+                Err::<(), _>(padtrack_mcap::Error::Write(mcap::McapError::Io(
+                    std::io::Error::from_raw_os_error(28),
+                )))
+            })
+            .unwrap_err();
+        let text = error_chain(&error);
+        assert!(text.contains(&base.display().to_string()), "{text}");
+        assert!(text.contains("No space left on device"), "{text}");
+        assert!(sink.is_stopped());
+        let status = sink.status().unwrap();
+        assert_eq!(status.stopped().as_deref(), Some(text.as_str()));
+        // The file itself took every write (the failure was the test's):
+        // the writer finished it when dropped, and the frames are kept.
+        assert_eq!(status.lost(), 0);
+        assert_eq!(sink.frames_recorded(), 3);
+        // Later frames are not written, and are not errors.
+        sink.consume(&item(200_000_000)).unwrap();
+        assert_eq!(sink.write_with(true, |_| Ok(())).unwrap(), None);
+        Box::new(sink).finish().unwrap();
+        let bytes = std::fs::read(&base).unwrap();
+        assert_eq!(poses(&read_all(&bytes)).len(), 3);
+    }
+
+    /// A real ENOSPC (/dev/full refuses every write) at start-up: the
+    /// error names the device and the cause.
+    #[test]
+    fn a_full_device_is_refused_at_start_with_enospc_named() {
+        let full = Path::new("/dev/full");
+        if !full.exists() {
+            return;
+        }
+        let error = RecordSink::create(
+            full,
+            ImageOutput::Raw,
+            Camera::default(),
+            Calibration::default(),
+            BTreeMap::new(),
+            Rotation::default(),
+        )
+        .unwrap_err();
+        let text = error_chain(&error);
+        assert!(text.contains("/dev/full"), "{text}");
+        assert!(text.contains("No space left on device"), "{text}");
     }
 
     #[test]

@@ -442,7 +442,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let finished = out.finish().and_then(|w| {
         w.into_inner()
             .map_err(|e| e.into_error())
-            .and_then(|f| f.into_file().sync_all())
+            .and_then(|f| f.into_inner().sync_all())
             .map_err(|e| padtrack_mcap::Error::Io {
                 path: args.out.clone(),
                 source: e,
