@@ -21,8 +21,7 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use padtrack_server::health::HealthSnapshot;
-use padtrack_server::pipeline::SinkStatus;
+use padtrack_server::pipeline::{HealthSource, SinkStatus};
 use std::sync::mpsc::Receiver;
 
 use foxglove::messages::SceneUpdate;
@@ -140,8 +139,8 @@ impl FrameSink for DemoRecordSink {
         self.inner.status()
     }
 
-    fn observe_health(&mut self, health: &HealthSnapshot) {
-        self.inner.observe_health(health);
+    fn attach_health(&mut self, health: HealthSource) {
+        self.inner.attach_health(health);
     }
 
     fn finish(mut self: Box<Self>) -> ServerResult<()> {

@@ -115,11 +115,30 @@ pub trait FrameSink: Send {
     fn status(&self) -> Option<Arc<SinkStatus>> {
         None
     }
-    /// The pipeline's counts, on the sink's own thread: every health
-    /// period, and once more after the last frame, before
-    /// [`FrameSink::finish`], with the final counts (the recorder stores
-    /// them in its files' metadata).
-    fn observe_health(&mut self, _health: &HealthSnapshot) {}
+    /// Called once, on the sink's own thread before its first frame, with
+    /// a handle to the pipeline's live counts (the recorder stores them in
+    /// its files' metadata; after the last frame they are final).
+    fn attach_health(&mut self, _health: HealthSource) {}
+}
+
+/// The pipeline's live counts, for a sink to read when it needs them.
+#[derive(Clone)]
+pub struct HealthSource {
+    shared: Arc<Mutex<Shared>>,
+    slots: Arc<[SinkSlot]>,
+}
+
+impl std::fmt::Debug for HealthSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("HealthSource").finish_non_exhaustive()
+    }
+}
+
+impl HealthSource {
+    /// The health now, every sink's counts included.
+    pub fn snapshot(&self) -> HealthSnapshot {
+        snapshot_with_sinks(&self.shared, &self.slots)
+    }
 }
 
 /// What a sink tells the pipeline about itself while it runs.
@@ -325,20 +344,21 @@ impl Pipeline {
             .collect();
         let mut sink_threads = Vec::new();
         for (index, sink) in sinks.into_iter().enumerate() {
-            let slots = Arc::clone(&sink_slots);
-            let shared = Arc::clone(&shared);
+            let health = HealthSource {
+                shared: Arc::clone(&shared),
+                slots: Arc::clone(&sink_slots),
+            };
             let sink_cpus = sink_cpus.clone();
-            let health_every = config.health_every;
             let thread = std::thread::Builder::new()
                 .name(format!("sink-{}", sink_slots[index].name))
                 .spawn(move || {
                     crate::sched::lower_current_thread_priority();
                     if let Some(cpus) = &sink_cpus {
                         if let Err(e) = crate::sched::pin_current_thread(cpus) {
-                            tracing::warn!("sink {}: {e}", slots[index].name);
+                            tracing::warn!("sink {}: {e}", health.slots[index].name);
                         }
                     }
-                    sink_loop(sink, index, &slots, &shared, health_every)
+                    sink_loop(sink, index, health)
                 })
                 .map_err(|e| Error::io("spawning a sink thread", e))?;
             sink_threads.push(thread);
@@ -456,22 +476,12 @@ impl Pipeline {
 
 /// One sink's thread: takes its frames until the queue closes, accounts
 /// for each, then hands it the final counts and finishes it.
-fn sink_loop(
-    mut sink: Box<dyn FrameSink>,
-    index: usize,
-    slots: &[SinkSlot],
-    shared: &Mutex<Shared>,
-    health_every: Duration,
-) -> Result<()> {
-    let slot = &slots[index];
+fn sink_loop(mut sink: Box<dyn FrameSink>, index: usize, health: HealthSource) -> Result<()> {
+    let slot = &health.slots[index];
+    sink.attach_health(health.clone());
     let mut first_error = None;
     let mut later_errors = 0u64;
-    let mut last_health = Instant::now();
     loop {
-        if last_health.elapsed() >= health_every {
-            last_health = Instant::now();
-            sink.observe_health(&snapshot_with_sinks(shared, slots));
-        }
         let item = match slot.queue.pop_timeout(POLL) {
             Pop::Item(item) => item,
             Pop::Empty => continue,
@@ -513,7 +523,6 @@ fn sink_loop(
             slot.name
         );
     }
-    sink.observe_health(&snapshot_with_sinks(shared, slots));
     let finished = sink.finish();
     if let Err(e) = &finished {
         tracing::error!("sink {}: {}", slot.name, error_chain(e));

@@ -31,7 +31,7 @@ use padtrack_mcap::writer::{ImageOutput, POSES_TOPIC, RecordingOptions, Recordin
 use crate::error::{Error, Result, error_chain};
 use crate::foxglove_sink::HEALTH_TOPIC;
 use crate::health::{HealthSnapshot, SinkHealth};
-use crate::pipeline::{FrameSink, SinkItem, SinkStatus};
+use crate::pipeline::{FrameSink, HealthSource, SinkItem, SinkStatus};
 
 /// Name of the metadata record that holds the drop counts.
 pub const DROPS_METADATA: &str = "padtrack-drops";
@@ -144,8 +144,8 @@ pub struct RecordSink {
     file_frames: u64,
     /// Frames kept in files already finished.
     frames_in_finished_files: u64,
-    /// The latest pipeline counts ([`FrameSink::observe_health`]).
-    health: Option<HealthSnapshot>,
+    /// The pipeline's live counts ([`FrameSink::attach_health`]).
+    health: Option<HealthSource>,
     status: Arc<SinkStatus>,
     /// Every file written so far.
     pub files: Vec<PathBuf>,
@@ -358,7 +358,8 @@ impl RecordSink {
 
     /// The drop counts for the open file's metadata.
     fn drops_metadata(&self) -> BTreeMap<String, String> {
-        let mut entries = drops_entries(self.health.as_ref(), &self.name());
+        let health = self.health.as_ref().map(HealthSource::snapshot);
+        let mut entries = drops_entries(health.as_ref(), &self.name());
         entries.insert("part".into(), self.part.to_string());
         entries.insert("frames_in_file".into(), self.file_frames.to_string());
         entries
@@ -500,8 +501,8 @@ impl FrameSink for RecordSink {
         Some(Arc::clone(&self.status))
     }
 
-    fn observe_health(&mut self, health: &HealthSnapshot) {
-        self.health = Some(health.clone());
+    fn attach_health(&mut self, health: HealthSource) {
+        self.health = Some(health);
     }
 
     fn finish(mut self: Box<Self>) -> Result<()> {

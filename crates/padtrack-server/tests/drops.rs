@@ -15,7 +15,8 @@ use padtrack_mcap::writer::{ImageOutput, POSES_TOPIC};
 use padtrack_server::foxglove_sink::HEALTH_TOPIC;
 use padtrack_server::health::{HealthSnapshot, SinkHealth};
 use padtrack_server::pipeline::{
-    FrameSink, Pipeline, PipelineConfig, PipelineReport, SinkItem, SinkStatus, Tracking,
+    FrameSink, HealthSource, Pipeline, PipelineConfig, PipelineReport, SinkItem, SinkStatus,
+    Tracking,
 };
 use padtrack_server::record_sink::{DROPS_METADATA, RecordSink, Rotation};
 use padtrack_server::sim_source::{SimPacing, SimSource};
@@ -100,8 +101,8 @@ impl FrameSink for SlowRecorder {
         self.0.status()
     }
 
-    fn observe_health(&mut self, health: &HealthSnapshot) {
-        self.0.observe_health(health);
+    fn attach_health(&mut self, health: HealthSource) {
+        self.0.attach_health(health);
     }
 }
 
