@@ -313,6 +313,7 @@ fn recording_and_report_open() {
     assert_eq!(messages("/padtrack/formation"), 150);
     assert_eq!(messages("/camera/image/compressed"), 30);
     assert_eq!(messages("/padtrack/scene"), 1);
+    assert_drops_accounted(out, &mcap, 150);
 
     let report = out.join("report.html");
     let html = std::fs::read_to_string(&report).unwrap_or_default();
@@ -359,6 +360,61 @@ fn recording_and_report_open() {
         "screenshot only {} bytes",
         png.len()
     );
+}
+
+/// summary.json's `drops` and `timing` and the recording's
+/// `padtrack-drops` metadata account for every frame: the lockstep
+/// recorder kept all `frames`.
+fn assert_drops_accounted(out: &Path, mcap: &Path, frames: u64) {
+    let text = std::fs::read_to_string(out.join("summary.json")).unwrap_or_default();
+    let s: Value = serde_json::from_str(&text).unwrap_or(Value::Null);
+    let drops = &s["drops"];
+    assert!(drops.is_object(), "no drops in {s}");
+    for key in [
+        "frames_dropped",
+        "frames_failed",
+        "datagram_send_errors",
+        "datagrams_lost",
+        "command_send_errors",
+    ] {
+        assert_eq!(count(drops, key), 0, "{key}: {drops}");
+    }
+    assert_eq!(count(&s, "datagrams_lost"), 0);
+    assert!(drops["recording_stopped"].is_null(), "{drops}");
+    // The machine-dependent counts are with the timing.
+    let timing = &s["timing"];
+    assert_eq!(count(timing, "frames_recorded"), frames, "{timing}");
+    assert_eq!(count(timing, "recorder_messages_dropped"), 0, "{timing}");
+    let sinks = timing["sinks"].as_array().cloned().unwrap_or_default();
+    let names: Vec<&str> = sinks.iter().filter_map(|k| k["name"].as_str()).collect();
+    assert_eq!(names, ["foxglove", "record"], "{timing}");
+    for sink in &sinks {
+        assert_eq!(count(sink, "handed"), frames, "{sink}");
+        assert_eq!(
+            count(sink, "handed"),
+            count(sink, "consumed")
+                + count(sink, "queue_dropped")
+                + count(sink, "failed")
+                + count(sink, "after_stop"),
+            "{sink}"
+        );
+    }
+    let bytes = std::fs::read(mcap).unwrap_or_default();
+    let summary = mcap::Summary::read(&bytes)
+        .ok()
+        .flatten()
+        .unwrap_or_else(|| panic!("demo.mcap has no summary"));
+    let index = summary
+        .metadata_indexes
+        .iter()
+        .find(|m| m.name == "padtrack-drops")
+        .unwrap_or_else(|| panic!("demo.mcap has no padtrack-drops metadata"));
+    let metadata = mcap::read::metadata(&bytes, index)
+        .unwrap_or_else(|e| panic!("padtrack-drops: {e}"))
+        .metadata;
+    assert_eq!(metadata.get("frames_in_file"), Some(&frames.to_string()));
+    assert_eq!(metadata.get("recorder.consumed"), Some(&frames.to_string()));
+    assert_eq!(metadata.get("frames_processed"), Some(&frames.to_string()));
 }
 
 #[test]

@@ -84,11 +84,21 @@ pub struct TimingSummary {
     pub latency_max_ms: f64,
     pub latency_samples: usize,
     pub sink_dropped: Vec<(String, u64)>,
+    /// Each sink's accounting of the frames handed to it (Foxglove, the
+    /// recorder): handed = consumed + queue_dropped + failed + after_stop.
+    pub sinks: Vec<SinkHealth>,
+    /// Frames in the recording (kept by the recorder), when there is one.
+    pub frames_recorded: Option<u64>,
+    /// Controller messages (commands, formation scene) the recorder had no
+    /// room for.
     pub recorder_messages_dropped: u64,
     pub lockstep_timeouts: u64,
 }
 
-/// Everything lost on the way from the camera to the robots, by stage.
+/// What was lost on the way from the camera to the robots, by stage. The
+/// counts that depend on this machine's speed (each sink's queue drops,
+/// the frames recorded, the recorder's message drops) are in
+/// [`TimingSummary`].
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
 pub struct DropSummary {
     /// Frames dropped because tracking fell behind (`dropped_frames`).
@@ -104,14 +114,6 @@ pub struct DropSummary {
     pub datagrams_malformed: u64,
     /// Wheel-command frames the controller could not send.
     pub command_send_errors: u64,
-    /// Controller messages (commands, formation scene) the recorder had no
-    /// room for.
-    pub recorder_messages_dropped: u64,
-    /// Each sink's accounting of the frames handed to it (Foxglove, the
-    /// recorder): handed = consumed + queue_dropped + failed + after_stop.
-    pub sinks: Vec<SinkHealth>,
-    /// Frames in the recording, when there is one.
-    pub frames_recorded: Option<u64>,
     /// Why the recording stopped early (a full disk), when it did.
     pub recording_stopped: Option<String>,
 }
@@ -403,9 +405,6 @@ impl Summary {
             datagrams_lost: lost,
             datagrams_malformed: controller.datagrams_malformed,
             command_send_errors: controller.send_errors,
-            recorder_messages_dropped: controller.record_dropped,
-            sinks: health.sinks.clone(),
-            frames_recorded: recorder.map(SinkHealth::kept),
             recording_stopped: recorder.and_then(|r| r.stopped.clone()),
         };
         Summary {
@@ -458,6 +457,8 @@ impl Summary {
                 latency_max_ms: health.total_latency.max_ms,
                 latency_samples: outcome.pipeline.latency_samples_ms.len(),
                 sink_dropped: health.sink_dropped.clone(),
+                sinks: health.sinks.clone(),
+                frames_recorded: recorder.map(SinkHealth::kept),
                 recorder_messages_dropped: outcome.controller.record_dropped,
                 lockstep_timeouts: outcome.world.lockstep_timeouts,
             },

@@ -83,7 +83,7 @@ fn to_json(info: &FileInfo) -> serde_json::Value {
         "messages": info.message_count,
         "start_ns": info.start_ns,
         "end_ns": info.end_ns,
-        "duration_s": info.start_ns.zip(info.end_ns).map(|(a, b)| seconds(b - a)),
+        "duration_s": info.start_ns.zip(info.end_ns).map(|(a, b)| seconds(b.saturating_sub(a))),
         "chunks": info.chunk_count,
         "finished": info.finished,
         "counts_from_summary": info.from_summary,
@@ -127,7 +127,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
             "time:      {:.3} s to {:.3} s ({:.3} s)",
             seconds(a),
             seconds(b),
-            seconds(b - a)
+            seconds(b.saturating_sub(a))
         ),
         _ => println!("time:      no messages"),
     }
