@@ -566,10 +566,7 @@ fn walk_records(bytes: &[u8]) -> Walk {
     }
     let mut pos = magic;
     let mut records = 0u64;
-    loop {
-        let Some(body_start) = pos.checked_add(RECORD_PREFIX_BYTES).filter(|&b| b <= len) else {
-            break;
-        };
+    while let Some(body_start) = pos.checked_add(RECORD_PREFIX_BYTES).filter(|&b| b <= len) {
         // Both in bounds: body_start ≤ len.
         let at = pos as usize;
         let opcode = bytes[at];

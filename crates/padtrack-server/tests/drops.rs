@@ -289,7 +289,7 @@ impl FrameSink for Failing {
             self.status.stop("the disk went away");
             return Err(Error::Recording("the disk went away".into()));
         }
-        if self.taken % 2 == 0 {
+        if self.taken.is_multiple_of(2) {
             return Err(Error::Recording(format!("frame {} refused", self.taken)));
         }
         Ok(())

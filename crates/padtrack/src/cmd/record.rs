@@ -203,15 +203,14 @@ fn drops_entries(frames_in: u64, recorded: u64) -> BTreeMap<String, String> {
 }
 
 /// Opens the recording: header, settings, calibration, first flush. On a
-/// failure the writer (when there is one) comes back with the error.
-#[allow(clippy::type_complexity)]
+/// failure the writer is dropped before the error is returned.
 fn start_recording(
     file: File,
     images: ImageOutput,
     compression: Option<Compression>,
     settings: BTreeMap<String, String>,
     calibrate: impl FnOnce(&mut Recording) -> padtrack_mcap::Result<()>,
-) -> Result<Recording, (Option<Recording>, padtrack_mcap::Error)> {
+) -> padtrack_mcap::Result<Recording> {
     let mut out = RecordingWriter::new(
         BufWriter::new(record_sink::FusedFile::new(file)),
         RecordingOptions {
@@ -219,16 +218,12 @@ fn start_recording(
             compression,
             ..RecordingOptions::default()
         },
-    )
-    .map_err(|e| (None, e))?;
+    )?;
     let started = out
         .write_metadata(writer::METADATA_NAME, settings)
         .and_then(|()| calibrate(&mut out))
         .and_then(|()| out.flush());
-    match started {
-        Ok(()) => Ok(out),
-        Err(e) => Err((Some(out), e)),
-    }
+    started.map(|()| out)
 }
 
 /// A write to the recording failed after `frames` frames: drops the
@@ -380,7 +375,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         move |out: &mut Recording| out.write_calibration(camera, calibration, 0)
     }) {
         Ok(out) => out,
-        Err((out, e)) => return Err(stopped(out, &args.out, 0, e)),
+        Err(e) => return Err(stopped(None, &args.out, 0, e)),
     };
 
     let mut codec = OpenCvCodec::new();
