@@ -326,33 +326,31 @@ impl RecordSink {
         }
     }
 
+    /// Starts the next file. A failure once the file exists stops the
+    /// recording (the file is finished with what fit, like any other).
     fn open_next(&mut self, log_time_ns: u64) -> Result<()> {
         let path = part_path(&self.base, self.part);
         let file = File::create(&path)
             .map_err(|e| Error::io(format!("creating recording {}", path.display()), e))?;
-        let rec = |e: padtrack_mcap::Error| Error::RecordingFile {
-            path: path.clone(),
-            doing: "starting the recording".into(),
-            source: e,
-        };
-        let mut writer =
-            RecordingWriter::new(BufWriter::new(FusedFile::new(file)), self.options.clone())
-                .map_err(rec)?;
+        self.files.push(path);
+        self.file_bytes = 0;
+        self.file_start_ns = None;
+        self.file_frames = 0;
+        match RecordingWriter::new(BufWriter::new(FusedFile::new(file)), self.options.clone()) {
+            Ok(writer) => self.writer = Some(writer),
+            Err(e) => return Err(self.stop_after("starting", e)),
+        }
         let mut metadata = self.settings.clone();
         metadata.insert(
             "tool".into(),
             format!("padtrack {}", env!("CARGO_PKG_VERSION")),
         );
         metadata.insert("part".into(), self.part.to_string());
-        writer.write_metadata("padtrack", metadata).map_err(rec)?;
-        writer
-            .write_calibration(&self.camera, &self.calibration, log_time_ns)
-            .map_err(rec)?;
-        self.files.push(path);
-        self.writer = Some(writer);
-        self.file_bytes = 0;
-        self.file_start_ns = None;
-        self.file_frames = 0;
+        self.write_with(false, |w| w.write_metadata("padtrack", metadata))?;
+        let (camera, calibration) = (self.camera, self.calibration.clone());
+        self.write_with(false, |w| {
+            w.write_calibration(&camera, &calibration, log_time_ns)
+        })?;
         Ok(())
     }
 
@@ -466,7 +464,11 @@ impl FrameSink for RecordSink {
         if self.rotation_due(stamp_ns) {
             self.finish_current()?;
             self.part += 1;
-            self.open_next(item.publish_ns)?;
+            if let Err(e) = self.open_next(item.publish_ns) {
+                // No file to write into: the recording ends here.
+                self.status.stop(error_chain(&e));
+                return Err(e);
+            }
         }
         self.file_start_ns.get_or_insert(stamp_ns);
         let Some(writer) = self.writer.as_mut() else {
@@ -1120,6 +1122,40 @@ mod tests {
         let text = error_chain(&error);
         assert!(text.contains("/dev/full"), "{text}");
         assert!(text.contains("No space left on device"), "{text}");
+    }
+
+    /// The next part cannot be created (here a directory is in its way):
+    /// the recorder stops, names that file, and the finished part keeps
+    /// its frames.
+    #[test]
+    fn a_part_that_cannot_be_created_stops_the_recording() {
+        let dir = tempfile::tempdir().unwrap();
+        let base = dir.path().join("live.mcap");
+        std::fs::create_dir(dir.path().join("live-0001.mcap")).unwrap();
+        let mut sink = RecordSink::create(
+            &base,
+            ImageOutput::Raw,
+            Camera::default(),
+            Calibration::default(),
+            BTreeMap::new(),
+            Rotation {
+                max_bytes: 0,
+                max_seconds: 1.0,
+            },
+        )
+        .unwrap();
+        let results: Vec<bool> = (0..6u64)
+            .map(|i| sink.consume(&item(i * 250_000_000)).is_ok())
+            .collect();
+        // Four frames in the first part; the fifth needs the second part.
+        assert_eq!(results, [true, true, true, true, false, true]);
+        let status = sink.status().unwrap();
+        let why = status.stopped().expect("stopped");
+        assert!(why.contains("live-0001.mcap"), "{why}");
+        assert_eq!(sink.frames_recorded(), 4);
+        Box::new(sink).finish().unwrap();
+        let bytes = std::fs::read(&base).unwrap();
+        assert_eq!(poses(&read_all(&bytes)).len(), 4);
     }
 
     #[test]
