@@ -475,7 +475,7 @@ impl Pipeline {
 }
 
 /// One sink's thread: takes its frames until the queue closes, accounts
-/// for each, then hands it the final counts and finishes it.
+/// for each, then finishes the sink.
 fn sink_loop(mut sink: Box<dyn FrameSink>, index: usize, health: HealthSource) -> Result<()> {
     let slot = &health.slots[index];
     sink.attach_health(health.clone());
@@ -497,24 +497,26 @@ fn sink_loop(mut sink: Box<dyn FrameSink>, index: usize, health: HealthSource) -
             (Err(_), false) => &slot.counters.failed,
         };
         counter.fetch_add(1, Ordering::Relaxed);
+        if stopped_before {
+            continue;
+        }
+        let stopped_now = slot.status.stopped();
+        if let Some(why) = &stopped_now {
+            tracing::error!(
+                "sink {} stopped, tracking goes on without it: {why}",
+                slot.name
+            );
+        }
         if let Err(e) = result {
-            if stopped_before {
-                continue;
-            }
-            if let Some(why) = slot.status.stopped() {
-                tracing::error!(
-                    "sink {} stopped, tracking goes on without it: {why}",
-                    slot.name
-                );
+            if stopped_now.is_some() {
+                // Logged above, with what became of its output.
             } else if first_error.is_none() {
                 tracing::warn!("sink {}: {}", slot.name, error_chain(&e));
             } else {
                 later_errors += 1;
                 tracing::debug!("sink {}: {}", slot.name, error_chain(&e));
             }
-            if first_error.is_none() {
-                first_error = Some(e);
-            }
+            first_error.get_or_insert(e);
         }
     }
     if later_errors > 0 {

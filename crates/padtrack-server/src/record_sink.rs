@@ -183,7 +183,7 @@ fn frame_only(error: &padtrack_mcap::Error) -> bool {
 }
 
 /// The pipeline's counts and the recorder's as metadata entries.
-pub fn drops_entries(health: Option<&HealthSnapshot>, recorder: &str) -> BTreeMap<String, String> {
+fn drops_entries(health: Option<&HealthSnapshot>, recorder: &str) -> BTreeMap<String, String> {
     let mut entries = BTreeMap::new();
     let Some(h) = health else {
         return entries;
