@@ -7,6 +7,9 @@ pub enum Error {
     #[error("robot command frame: {0}")]
     CommandFrame(String),
 
+    #[error("key: {0}")]
+    Key(String),
+
     #[error("{context}: {source}")]
     Io {
         context: String,

@@ -83,6 +83,10 @@ pub struct HealthSnapshot {
     pub track_latency: LatencySummary,
     /// Frame handed to the pipeline → last datagram sent.
     pub total_latency: LatencySummary,
+    /// `sim:` sources: command frames the robots obeyed and ignored
+    /// (forged, stale, malformed; docs/protocol.md).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robot_link: Option<crate::link::LinkCounters>,
 }
 
 #[cfg(test)]

@@ -3,7 +3,8 @@
 //! - [`protocol`]: the pose datagram (docs/protocol.md) and sequence
 //!   bookkeeping;
 //! - [`client`]: receiving pose datagrams, blocking and async;
-//! - [`link`]: wheel commands to robots over UDP or a serial line;
+//! - [`link`]: wheel commands to robots over UDP or a serial line, and
+//!   how robots decide to obey them (authenticated under a [`key`]);
 //! - [`source`]: frame sources chosen by URI;
 //! - [`sim_source`]: the simulator as a frame source and robot endpoint;
 //! - [`pipeline`]: capture → tracking → broadcast and sinks, on threads
@@ -14,6 +15,7 @@ pub mod config;
 mod error;
 pub mod foxglove_sink;
 pub mod health;
+pub mod key;
 pub mod link;
 pub mod mcap_source;
 pub mod pipeline;

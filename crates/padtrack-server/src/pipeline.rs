@@ -386,9 +386,13 @@ fn capture_loop(
                     frame,
                     at: Instant::now(),
                 });
+                let link = source.link_counters();
                 let mut s = lock(shared);
                 s.health.frames_in += 1;
                 s.health.source_ok = true;
+                if link.is_some() {
+                    s.health.robot_link = link;
+                }
                 if dropped {
                     s.health.frames_dropped += 1;
                 }
@@ -579,6 +583,16 @@ fn tracking_loop(
                     p99_ms = h.total_latency.p99_ms,
                     "health"
                 );
+                if let Some(link) = &h.robot_link {
+                    tracing::info!(
+                        accepted = link.accepted,
+                        forged = link.forged,
+                        stale = link.stale,
+                        malformed = link.malformed,
+                        sessions = link.sessions,
+                        "robot link"
+                    );
+                }
                 Some(h)
             } else {
                 None

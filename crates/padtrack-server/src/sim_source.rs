@@ -2,6 +2,15 @@
 //! robots listen for wheel commands on a UDP port (the robot-link frames of
 //! [`crate::link`]), as real robots listen on their radio.
 //!
+//! The robots check every frame as firmware would ([`CommandFilter`]): with
+//! a key ([`SimSource::with_link_security`]) only authenticated, fresh
+//! frames are obeyed; with [`LinkSecurity::Insecure`], unauthenticated
+//! ones; with neither (the default) nothing is. Forged, stale and
+//! malformed frames change nothing and are counted ([`SimStatus::link`],
+//! and the daemon's health snapshot). Like firmware that remembers the
+//! highest session it obeyed, the robots refuse sessions that started
+//! before the source did ([`crate::link::session_floor_now`]).
+//!
 //! Pacing:
 //! - [`SimPacing::RealTime`]: frames are released at the simulated frame
 //!   rate on the wall clock, like a real camera;
@@ -22,12 +31,14 @@ use padtrack_sim::{FrameTruth, RobotState, SimConfig, Simulation, WorldEvent};
 use padtrack_types::{Frame, ImageBgr8, RobotId};
 
 use crate::error::{Error, Result};
-use crate::link::{COMMAND_FRAME_BYTES, CommandFilter};
+use crate::link::{
+    CommandFilter, LinkCounters, LinkSecurity, MAX_FRAME_BYTES, Rejection, session_floor_now,
+};
 use crate::source::{FrameSource, Pacer};
 
 /// Receive buffer for command datagrams; larger than a frame so oversize
 /// datagrams are seen and counted as malformed.
-const COMMAND_BUFFER_BYTES: usize = 4 * COMMAND_FRAME_BYTES;
+const COMMAND_BUFFER_BYTES: usize = 4 * MAX_FRAME_BYTES;
 /// Poll interval while waiting in lockstep.
 const LOCKSTEP_POLL: Duration = Duration::from_micros(200);
 
@@ -48,9 +59,8 @@ pub struct SimStatus {
     pub robots: Vec<RobotState>,
     pub truth: Option<FrameTruth>,
     pub events: Vec<WorldEvent>,
-    pub commands_accepted: u64,
-    pub commands_malformed: u64,
-    pub commands_stale: u64,
+    /// What the robots made of the command frames they received.
+    pub link: LinkCounters,
     pub lockstep_timeouts: u64,
 }
 
@@ -96,10 +106,11 @@ impl SimSource {
             robots: sim.world().robots().to_vec(),
             ..SimStatus::default()
         };
+        let filter = Self::robot_filter(&sim, LinkSecurity::Locked);
         Ok(Self {
             sim,
             socket,
-            filter: CommandFilter::default(),
+            filter,
             pacing,
             pacer: Pacer::default(),
             commanded: HashSet::new(),
@@ -126,6 +137,39 @@ impl SimSource {
         Self::new(sim, name, command_bind, pacing)
     }
 
+    /// The robots' check of incoming frames under `security`.
+    fn robot_filter(sim: &Simulation, security: LinkSecurity) -> CommandFilter {
+        CommandFilter::new(security)
+            .for_robots(sim.world().robots().iter().map(|r| r.id))
+            .with_session_floor(session_floor_now())
+    }
+
+    /// How the robots authenticate commands (default: [`LinkSecurity::Locked`],
+    /// they obey nothing). Resets what they remember of the link.
+    pub fn with_link_security(mut self, security: LinkSecurity) -> Self {
+        match &security {
+            LinkSecurity::Authenticated(key) => tracing::info!(
+                "sim robots obey authenticated commands only (key id {})",
+                key.id()
+            ),
+            LinkSecurity::Insecure => tracing::warn!(
+                "sim robots obey UNAUTHENTICATED commands (--insecure-link): anyone who can reach udp://{} can drive them",
+                self.command_addr()
+                    .map_or_else(|_| "?".to_owned(), |a| a.to_string())
+            ),
+            LinkSecurity::Locked => tracing::warn!(
+                "sim robots obey no command: no link key (give --link-key FILE, made by `padtrack keygen`, or --insecure-link)"
+            ),
+        }
+        self.filter = Self::robot_filter(&self.sim, security);
+        self
+    }
+
+    /// What the robots counted so far.
+    pub fn link_counters(&self) -> LinkCounters {
+        self.filter.counters
+    }
+
     /// The UDP address the robots listen on.
     pub fn command_addr(&self) -> Result<SocketAddr> {
         self.socket
@@ -146,20 +190,44 @@ impl SimSource {
     fn drain_commands(&mut self) -> usize {
         let mut applied = 0;
         loop {
-            match self.socket.recv(&mut self.buffer) {
-                Ok(n) => {
-                    if let Some(command) = self.filter.accept_datagram(&self.buffer[..n]) {
+            match self.socket.recv_from(&mut self.buffer) {
+                Ok((n, from)) => match self.filter.receive(&self.buffer[..n]) {
+                    Ok(accepted) => {
+                        let robot = accepted.command.robot;
+                        if accepted.new_session {
+                            tracing::info!("sim robot {robot}: new command session from {from}");
+                            // The filter only admits robots of this world.
+                            let _ = self.sim.begin_session(robot);
+                        }
                         // Unknown robots and stale commands are the world's to refuse.
-                        if self.sim.apply(&command).is_ok() {
-                            self.commanded.insert(command.robot);
+                        if self.sim.apply(&accepted.command).is_ok() {
+                            self.commanded.insert(robot);
                             applied += 1;
                         }
                     }
-                }
+                    Err(rejection) => self.log_rejection(&rejection, from),
+                },
                 Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => return applied,
                 // ICMP errors from earlier sends and the like: nothing to apply.
                 Err(_) => return applied,
             }
+        }
+    }
+
+    /// Logs the 1st, 2nd, 4th, 8th … rejection of each kind: an attacker's
+    /// flood costs a logarithmic number of lines; the counts are in health.
+    fn log_rejection(&self, rejection: &Rejection, from: SocketAddr) {
+        let c = &self.filter.counters;
+        let count = match rejection {
+            Rejection::Malformed(_) => c.malformed,
+            Rejection::Forged(_) => c.forged,
+            Rejection::Stale { .. } => c.stale,
+            Rejection::UnknownRobot(_) => c.unknown_robot,
+        };
+        if count.is_power_of_two() {
+            tracing::warn!(
+                "sim robots ignored a command frame from {from} ({rejection}); {count} so far"
+            );
         }
     }
 
@@ -225,9 +293,7 @@ impl FrameSource for SimSource {
             s.robots = self.sim.world().robots().to_vec();
             s.truth = Some(truth);
             s.events.extend(events);
-            s.commands_accepted = self.filter.accepted;
-            s.commands_malformed = self.filter.malformed;
-            s.commands_stale = self.filter.stale;
+            s.link = self.filter.counters;
         }
         Ok(Some(Frame { meta, image }))
     }
@@ -239,14 +305,25 @@ impl FrameSource for SimSource {
     fn frame_rate_hz(&self) -> Option<f64> {
         Some(self.sim.frame_rate_hz())
     }
+
+    fn link_counters(&self) -> Option<LinkCounters> {
+        Some(self.filter.counters)
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::link::{RobotLink, UdpRobotLink};
+    use crate::key::LinkKey;
+    use crate::link::{
+        CommandSigner, RobotLink, UdpRobotLink, encode_command, new_session_number, session_number,
+    };
     use padtrack_sim::{Profile, RenderConfig};
     use padtrack_types::{BedPose, StepperCommand, WheelCommand, WheelDirection};
+
+    fn key() -> LinkKey {
+        LinkKey::from_bytes([0x42; 32])
+    }
 
     fn source(pacing: SimPacing) -> SimSource {
         let config = SimConfig {
@@ -261,6 +338,7 @@ mod tests {
             pacing,
         )
         .unwrap()
+        .with_link_security(LinkSecurity::Authenticated(key()))
     }
 
     fn forward(seq: u32) -> WheelCommand {
@@ -276,15 +354,29 @@ mod tests {
         }
     }
 
+    /// Sends raw frames and lets the source take them in with a frame.
+    fn inject(src: &mut SimSource, frames: &[Vec<u8>]) {
+        let sender = UdpSocket::bind("127.0.0.1:0").unwrap();
+        for f in frames {
+            sender.send_to(f, src.command_addr().unwrap()).unwrap();
+        }
+        std::thread::sleep(Duration::from_millis(5));
+        src.next_frame().unwrap();
+    }
+
+    fn x_mm(src: &SimSource) -> f64 {
+        src.simulation().world().robots()[0].pose.x_mm
+    }
+
     #[test]
     fn commands_over_udp_move_the_robot_and_garbage_is_counted() {
         let mut src = source(SimPacing::FlatOut);
-        let mut link = UdpRobotLink::new(src.command_addr().unwrap()).unwrap();
-        let sender = UdpSocket::bind("127.0.0.1:0").unwrap();
-        sender
-            .send_to(b"not a frame", src.command_addr().unwrap())
-            .unwrap();
-        src.next_frame().unwrap();
+        let mut link = UdpRobotLink::new(
+            src.command_addr().unwrap(),
+            LinkSecurity::Authenticated(key()),
+        )
+        .unwrap();
+        inject(&mut src, &[b"not a frame".to_vec()]);
         for seq in 1..=10 {
             link.send(&forward(seq)).unwrap();
             std::thread::sleep(Duration::from_millis(2));
@@ -293,8 +385,10 @@ mod tests {
         let status = src.status();
         let s = status.lock().unwrap();
         assert!(s.robots[0].pose.x_mm > 1000.0, "{:?}", s.robots[0].pose);
-        assert_eq!(s.commands_malformed, 1);
-        assert!(s.commands_accepted >= 9);
+        assert_eq!(s.link.malformed, 1);
+        assert!(s.link.accepted >= 9);
+        assert_eq!(s.link.sessions, 1);
+        assert_eq!(src.link_counters(), s.link);
     }
 
     #[test]
@@ -302,7 +396,11 @@ mod tests {
         let mut src = source(SimPacing::Lockstep {
             timeout: Duration::from_millis(50),
         });
-        let mut link = UdpRobotLink::new(src.command_addr().unwrap()).unwrap();
+        let mut link = UdpRobotLink::new(
+            src.command_addr().unwrap(),
+            LinkSecurity::Authenticated(key()),
+        )
+        .unwrap();
         src.next_frame().unwrap();
         link.send(&forward(1)).unwrap();
         src.next_frame().unwrap();
@@ -314,5 +412,106 @@ mod tests {
         let s = s.lock().unwrap();
         assert_eq!(s.lockstep_timeouts, 1);
         assert_eq!(s.frames, 4);
+    }
+
+    /// Issue 14: forged frames made robots spin, and a forged jump to
+    /// 0x10000000 made every genuine command stale. Now none moves a wheel.
+    #[test]
+    fn forged_frames_move_nothing_and_are_counted() {
+        let mut src = source(SimPacing::FlatOut);
+        let session = new_session_number().unwrap();
+        let mut genuine = CommandSigner::with_session(key(), session);
+        let captured = genuine.frame(&forward(1)).unwrap();
+        let mut attacks: Vec<Vec<u8>> = Vec::new();
+        // Unauthenticated frames, including the seq jump.
+        attacks.push(encode_command(&forward(1)).unwrap().to_vec());
+        attacks.push(encode_command(&forward(0x1000_0000)).unwrap().to_vec());
+        // Frames under a wrong key, and the jump under it.
+        let mut wrong = CommandSigner::with_session(LinkKey::from_bytes([7; 32]), session + 1);
+        attacks.push(
+            wrong
+                .frame(&forward(0x1000_0000))
+                .unwrap()
+                .as_slice()
+                .to_vec(),
+        );
+        // The genuine frame with a bit flipped (and its CRC left as is).
+        let mut flipped = captured.as_slice().to_vec();
+        flipped[18] ^= 0x04;
+        attacks.push(flipped);
+        inject(&mut src, &attacks);
+        src.next_frame().unwrap();
+        assert_eq!(x_mm(&src), 1000.0, "a forged frame moved the robot");
+        let c = src.link_counters();
+        assert_eq!((c.forged, c.malformed, c.accepted), (3, 1, 0), "{c:?}");
+        // The genuine frame still works after all of it.
+        inject(&mut src, &[captured.as_slice().to_vec()]);
+        src.next_frame().unwrap();
+        assert!(x_mm(&src) > 1000.0);
+        // And its replay is stale.
+        inject(&mut src, &[captured.as_slice().to_vec()]);
+        assert_eq!(src.link_counters().stale, 1);
+    }
+
+    #[test]
+    fn a_restarted_controller_takes_over_at_once_and_the_old_session_never_returns() {
+        let mut src = source(SimPacing::FlatOut);
+        let mut first = CommandSigner::with_session(key(), new_session_number().unwrap());
+        let old: Vec<Vec<u8>> = (0..20)
+            .map(|_| first.frame(&forward(0)).unwrap().as_slice().to_vec())
+            .collect();
+        for frame in &old {
+            inject(&mut src, std::slice::from_ref(frame));
+        }
+        let moved = x_mm(&src);
+        assert!(moved > 1000.0);
+        assert!(src.simulation().world().robots()[0].is_commanded_to_run());
+        // The restart: a new session whose first frame (seq 1) stops the robot.
+        let mut second = first.clone();
+        second.begin_new_session().unwrap();
+        let stop = second.frame(&WheelCommand::stop(RobotId(1), 0)).unwrap();
+        inject(&mut src, &[stop.as_slice().to_vec()]);
+        assert!(!src.simulation().world().robots()[0].is_commanded_to_run());
+        // Replaying the whole old session changes nothing.
+        inject(&mut src, &old);
+        assert!(!src.simulation().world().robots()[0].is_commanded_to_run());
+        let c = src.link_counters();
+        assert_eq!((c.sessions, c.stale), (2, 20), "{c:?}");
+    }
+
+    #[test]
+    fn sessions_from_before_the_robots_started_are_stale() {
+        let mut src = source(SimPacing::FlatOut);
+        let an_hour_ago = (session_floor_now() >> 20) - 3_600_000;
+        let mut earlier = CommandSigner::with_session(key(), session_number(an_hour_ago, 1));
+        let frame = earlier.frame(&forward(1)).unwrap();
+        inject(&mut src, &[frame.as_slice().to_vec()]);
+        assert_eq!(src.link_counters().stale, 1);
+        assert_eq!(x_mm(&src), 1000.0);
+    }
+
+    #[test]
+    fn without_a_key_the_robots_obey_nothing_unless_insecure() {
+        let config = SimConfig {
+            render: RenderConfig::profile(Profile::Ideal),
+            ..SimConfig::default()
+        };
+        let robots = [(RobotId(1), BedPose::new(1000.0, 900.0, 0.0))];
+        let bind = "127.0.0.1:0".parse().unwrap();
+        let mut locked =
+            SimSource::from_config(config.clone(), &robots, "ideal", bind, SimPacing::FlatOut)
+                .unwrap();
+        let plain = encode_command(&forward(1)).unwrap().to_vec();
+        inject(&mut locked, std::slice::from_ref(&plain));
+        assert_eq!(locked.link_counters().forged, 1);
+        assert_eq!(x_mm(&locked), 1000.0);
+        let mut insecure =
+            SimSource::from_config(config, &robots, "ideal", bind, SimPacing::FlatOut)
+                .unwrap()
+                .with_link_security(LinkSecurity::Insecure);
+        inject(&mut insecure, &[plain]);
+        insecure.next_frame().unwrap();
+        assert_eq!(insecure.link_counters().accepted, 1);
+        assert!(x_mm(&insecure) > 1000.0);
     }
 }

@@ -105,6 +105,12 @@ pub trait FrameSource: Send {
     fn frame_rate_hz(&self) -> Option<f64> {
         None
     }
+
+    /// For sources whose robots take commands (`sim:`): what they made of
+    /// the command frames so far (reported in the health snapshot).
+    fn link_counters(&self) -> Option<crate::link::LinkCounters> {
+        None
+    }
 }
 
 /// Copies an OpenCV BGR8 (or grey, or BGRA) Mat into an [`ImageBgr8`].

@@ -113,6 +113,11 @@ impl Simulation {
         self.world.add_robot(id, pose)
     }
 
+    /// Starts a new command session for a robot ([`World::begin_session`]).
+    pub fn begin_session(&mut self, id: RobotId) -> Result<()> {
+        self.world.begin_session(id)
+    }
+
     /// Applies a wheel command at the current world time.
     pub fn apply(&mut self, command: &WheelCommand) -> Result<ApplyOutcome> {
         self.world.apply(command)

@@ -401,6 +401,17 @@ impl World {
         Ok(())
     }
 
+    /// Starts a new command session for a robot: its controller restarted
+    /// and numbers its commands afresh, so the last applied sequence number
+    /// is forgotten. Which session is genuine and newer is the robot
+    /// link's decision (padtrack-server checks the frame's tag and session
+    /// number before calling this); the watchdog keeps running.
+    pub fn begin_session(&mut self, id: RobotId) -> Result<()> {
+        let index = self.index_of(id)?;
+        self.robots[index].last_seq = None;
+        Ok(())
+    }
+
     /// Applies a wheel command at the current world time. Commands whose
     /// `seq` is not newer than the last applied one (serial-number
     /// arithmetic, so it wraps) are ignored. A step interval below

@@ -224,6 +224,30 @@ fn stale_commands_are_ignored() {
     assert!(!world.robot(RobotId(2)).unwrap().is_commanded_to_run());
 }
 
+/// A restarted controller numbers its commands from 1 again: after the
+/// link has seen its new session, the world obeys it at once.
+#[test]
+fn a_new_session_restarts_the_sequence_numbers() {
+    let mut world = exact_world();
+    world
+        .add_robot(RobotId(1), BedPose::new(1000.0, 900.0, 0.0))
+        .unwrap();
+    let slow = quantise_speed(0.05).command;
+    world.apply(&command(1, 5000, slow, slow)).unwrap();
+    let stop = command(1, 1, StepperCommand::Stop, StepperCommand::Stop);
+    assert!(matches!(
+        world.apply(&stop).unwrap(),
+        ApplyOutcome::Stale { .. }
+    ));
+    world.begin_session(RobotId(1)).unwrap();
+    assert!(matches!(
+        world.apply(&stop).unwrap(),
+        ApplyOutcome::Applied { .. }
+    ));
+    assert!(!world.robot(RobotId(1)).unwrap().is_commanded_to_run());
+    assert!(world.begin_session(RobotId(9)).is_err());
+}
+
 #[test]
 fn stall_from_rest_and_recovery() {
     let mut world = exact_world();
