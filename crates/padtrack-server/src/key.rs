@@ -69,6 +69,8 @@ impl PartialEq for LinkKey {
     }
 }
 
+impl Eq for LinkKey {}
+
 fn hex(bytes: &[u8]) -> String {
     use std::fmt::Write as _;
     let mut out = String::with_capacity(bytes.len() * 2);

@@ -29,8 +29,9 @@ use padtrack_vision::{Detector, Tracker};
 
 use crate::error::{Error, Result};
 use crate::health::{HealthSnapshot, LatencyWindow};
+use crate::key::LinkKey;
 use crate::link::local_bind_for;
-use crate::protocol::{RobotEntry, encode_frame};
+use crate::protocol::{DatagramEncoder, RobotEntry, new_datagram_session};
 use crate::queue::{DropOldestQueue, Pop};
 use crate::source::FrameSource;
 
@@ -68,6 +69,8 @@ pub struct PipelineConfig {
     /// the frame hand-off then stays on one running CPU instead of waking
     /// another, possibly idle, one.
     pub latency_cpu: Option<usize>,
+    /// Tag every pose datagram under this key (`--publish-key`).
+    pub publish_key: Option<LinkKey>,
 }
 
 impl Default for PipelineConfig {
@@ -82,6 +85,7 @@ impl Default for PipelineConfig {
             health_every: Duration::from_secs(1),
             realtime_priority: None,
             latency_cpu: None,
+            publish_key: None,
         }
     }
 }
@@ -190,6 +194,17 @@ impl Pipeline {
         lock(&shared).health.source = source.describe();
         let frames = Arc::new(DropOldestQueue::new(config.frame_queue));
 
+        let encoder = DatagramEncoder::new(new_datagram_session()?, config.publish_key.clone());
+        if !config.destinations.is_empty() {
+            tracing::info!(
+                "pose datagrams: session {}, {}",
+                encoder.session().unwrap_or(0),
+                config.publish_key.as_ref().map_or_else(
+                    || "not authenticated".to_owned(),
+                    |k| format!("tagged under key id {}", k.id())
+                )
+            );
+        }
         let socket = match config.destinations.first() {
             Some(&first) => {
                 let bind = local_bind_for(first);
@@ -283,7 +298,9 @@ impl Pipeline {
                         config.latency_cpu,
                         "tracking",
                     );
-                    tracking_loop(tracking, socket, &frames, &queues, &shared, &stop, &config)
+                    tracking_loop(
+                        tracking, socket, encoder, &frames, &queues, &shared, &stop, &config,
+                    )
                 })
                 .map_err(|e| Error::io("spawning the tracking thread", e))?
         };
@@ -467,16 +484,17 @@ fn entries(robots: &[RobotPose]) -> Vec<RobotEntry> {
         .collect()
 }
 
+#[allow(clippy::too_many_arguments)]
 fn tracking_loop(
     mut tracking: Tracking,
     socket: Option<UdpSocket>,
+    mut encoder: DatagramEncoder,
     frames: &DropOldestQueue<Handed>,
     sinks: &[(String, Arc<DropOldestQueue<Arc<SinkItem>>>)],
     shared: &Mutex<Shared>,
     stop: &AtomicBool,
     config: &PipelineConfig,
 ) {
-    let mut seq = 0u64;
     let mut last_health = Instant::now();
     let expected = (
         tracking.detector.camera().width,
@@ -527,13 +545,7 @@ fn tracking_loop(
         let mut sent = 0u64;
         let mut send_errors = 0u64;
         if let Some(socket) = &socket {
-            match encode_frame(
-                &mut seq,
-                frame.meta.seq,
-                capture_ns,
-                publish_ns,
-                &entries(&robots),
-            ) {
+            match encoder.encode(frame.meta.seq, capture_ns, publish_ns, &entries(&robots)) {
                 Ok(datagrams) => {
                     for datagram in &datagrams {
                         for destination in &config.destinations {

@@ -7,14 +7,33 @@
 //!              "u_px": 3.0, "v_px": 4.0, "quality": 0.98}]}
 //! ```
 //!
-//! `seq` increases by one per datagram. A frame whose robots do not fit in
-//! [`MAX_DATAGRAM_BYTES`] is split into several datagrams, each with
+//! `session` is a random number the daemon draws when it starts and `seq`
+//! increases by one per datagram within it. A frame whose robots do not fit
+//! in [`MAX_DATAGRAM_BYTES`] is split into several datagrams, each with
 //! consecutive `seq`, the same `frame_seq`, and `part`/`parts` set, so a
 //! receiver can tell a split frame from a lost one.
+//!
+//! Authenticated datagrams (`--publish-key`) end with a tag member: with
+//! `P` the JSON text of the datagram without its closing `}`,
+//!
+//! ```text
+//! datagram = P ‖ ,"mac":" ‖ hex(HMAC-SHA-256(key, "padtrack/pose/1" ‖ P)[0..8]) ‖ "}
+//! ```
+//!
+//! so the datagram is still one JSON object that clients without the key
+//! read as before (they ignore the member), and a receiver with the key
+//! checks the last [`MAC_SUFFIX_BYTES`] bytes without re-serialising.
+//!
+//! [`SequenceTracker`] is the receiving side's bookkeeping: it follows a
+//! new session at once (a restarted daemon) and, for datagrams nobody
+//! authenticated, ignores sequence numbers more than [`SEQ_WINDOW`] away
+//! from the last one, so one forged datagram cannot make every genuine one
+//! look old.
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::key::{LinkKey, TAG_BYTES, os_random_u64};
 
 /// Protocol version carried in `v`.
 pub const PROTOCOL_VERSION: u32 = 1;
@@ -23,6 +42,27 @@ pub const PROTOCOL_VERSION: u32 = 1;
 pub const MAX_DATAGRAM_BYTES: usize = 1200;
 /// Most robots a single frame may carry once split; more is refused.
 pub const MAX_ROBOTS_PER_FRAME: usize = 256;
+/// Label the tag of an authenticated datagram starts with.
+pub const POSE_TAG_LABEL: &[u8] = b"padtrack/pose/1";
+/// The tag member's opening: `,"mac":"`.
+const MAC_OPENING: &[u8] = b",\"mac\":\"";
+/// The closing of an authenticated datagram after the tag's hex: `"}`.
+const MAC_CLOSING: &[u8] = b"\"}";
+/// Bytes an authenticated datagram ends with: `,"mac":"` + 16 hex digits + `"}`.
+pub const MAC_SUFFIX_BYTES: usize = MAC_OPENING.len() + 2 * TAG_BYTES + MAC_CLOSING.len();
+/// Sequence numbers further than this from the last one (either way)
+/// within an unauthenticated session are out of the window: ignored,
+/// unless two in a row agree (then the stream really jumped). 1024
+/// datagrams are 20 s at 50 frames per second.
+pub const SEQ_WINDOW: u64 = 1024;
+/// Session numbers are below 2⁵³, so every JSON reader (JavaScript's
+/// doubles included) reads them exactly.
+pub const SESSION_BITS: u32 = 53;
+
+/// A random session number for a daemon starting now: in 1 … 2⁵³ − 1.
+pub fn new_datagram_session() -> Result<u64> {
+    Ok((os_random_u64()? >> (64 - SESSION_BITS)).max(1))
+}
 
 /// One robot in a pose datagram.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -43,6 +83,9 @@ pub struct RobotEntry {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PoseDatagram {
     pub v: u32,
+    /// Random per daemon start (absent from daemons before it existed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub session: Option<u64>,
     pub seq: u64,
     /// Capture time of the frame (source clock), ns.
     pub capture_ns: u64,
@@ -62,6 +105,9 @@ pub struct PoseDatagram {
     #[serde(default = "one")]
     pub parts: u32,
     pub robots: Vec<RobotEntry>,
+    /// The tag of an authenticated datagram, hex (module docs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mac: Option<String>,
 }
 
 fn one() -> u32 {
@@ -73,6 +119,8 @@ fn one() -> u32 {
 #[derive(Serialize)]
 struct DatagramView<'a> {
     v: u32,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    session: Option<u64>,
     seq: u64,
     capture_ns: u64,
     publish_ns: u64,
@@ -108,11 +156,106 @@ impl PoseDatagram {
         }
         Ok(datagram)
     }
+
+    /// Whether `bytes` end with a tag member that holds under `key`.
+    pub fn verify(bytes: &[u8], key: &LinkKey) -> bool {
+        let Some(split) = bytes.len().checked_sub(MAC_SUFFIX_BYTES) else {
+            return false;
+        };
+        let (signed, suffix) = bytes.split_at(split);
+        if !suffix.starts_with(MAC_OPENING) || !suffix.ends_with(MAC_CLOSING) {
+            return false;
+        }
+        let hex = &suffix[MAC_OPENING.len()..MAC_OPENING.len() + 2 * TAG_BYTES];
+        let mut tag = [0u8; TAG_BYTES];
+        for (i, byte) in tag.iter_mut().enumerate() {
+            let digit = |c: u8| (c as char).to_digit(16);
+            match (digit(hex[2 * i]), digit(hex[2 * i + 1])) {
+                (Some(hi), Some(lo)) => *byte = (hi * 16 + lo) as u8,
+                _ => return false,
+            }
+        }
+        key.verify(POSE_TAG_LABEL, &[signed], &tag)
+    }
 }
 
-/// Encodes one frame's robots as one or more datagrams (see module docs).
-/// `next_seq` is the sequence counter, advanced by one per datagram.
+/// Appends the tag member to a datagram's JSON (module docs).
+fn seal(mut json: Vec<u8>, key: &LinkKey) -> Vec<u8> {
+    // serde_json writes an object: it ends with `}`.
+    json.pop();
+    let tag = key.tag(POSE_TAG_LABEL, &[&json]);
+    json.extend_from_slice(MAC_OPENING);
+    for b in tag {
+        json.extend_from_slice(format!("{b:02x}").as_bytes());
+    }
+    json.extend_from_slice(MAC_CLOSING);
+    json
+}
+
+/// The sending side: one session, its sequence counter and an optional key.
+#[derive(Debug, Clone)]
+pub struct DatagramEncoder {
+    session: Option<u64>,
+    next_seq: u64,
+    key: Option<LinkKey>,
+}
+
+impl DatagramEncoder {
+    /// Datagrams of `session`, tagged under `key` when given.
+    pub fn new(session: u64, key: Option<LinkKey>) -> Self {
+        Self {
+            session: Some(session),
+            next_seq: 0,
+            key,
+        }
+    }
+
+    pub fn session(&self) -> Option<u64> {
+        self.session
+    }
+
+    /// The `seq` of the next datagram.
+    pub fn next_seq(&self) -> u64 {
+        self.next_seq
+    }
+
+    /// One frame's robots as one or more datagrams (module docs).
+    pub fn encode(
+        &mut self,
+        frame: u64,
+        capture_ns: u64,
+        publish_ns: u64,
+        robots: &[RobotEntry],
+    ) -> Result<Vec<Vec<u8>>> {
+        encode_datagrams(
+            self.session,
+            self.key.as_ref(),
+            &mut self.next_seq,
+            frame,
+            capture_ns,
+            publish_ns,
+            robots,
+        )
+    }
+}
+
+/// Encodes one frame's robots as one or more datagrams without a session
+/// or a tag (as daemons did before either existed); `next_seq` is the
+/// sequence counter, advanced by one per datagram. The daemon uses a
+/// [`DatagramEncoder`].
 pub fn encode_frame(
+    next_seq: &mut u64,
+    frame: u64,
+    capture_ns: u64,
+    publish_ns: u64,
+    robots: &[RobotEntry],
+) -> Result<Vec<Vec<u8>>> {
+    encode_datagrams(None, None, next_seq, frame, capture_ns, publish_ns, robots)
+}
+
+fn encode_datagrams(
+    session: Option<u64>,
+    key: Option<&LinkKey>,
     next_seq: &mut u64,
     frame: u64,
     capture_ns: u64,
@@ -125,6 +268,11 @@ pub fn encode_frame(
             robots.len()
         )));
     }
+    let limit = if key.is_some() {
+        MAX_DATAGRAM_BYTES - MAC_SUFFIX_BYTES
+    } else {
+        MAX_DATAGRAM_BYTES
+    };
     let frame_seq = *next_seq;
     // Try one datagram first; split evenly when it does not fit.
     for parts in 1..=robots.len().max(1) {
@@ -140,7 +288,8 @@ pub fn encode_frame(
         for (i, chunk) in chunks.iter().enumerate() {
             let datagram = DatagramView {
                 v: PROTOCOL_VERSION,
-                seq: frame_seq + i as u64,
+                session,
+                seq: frame_seq.wrapping_add(i as u64),
                 capture_ns,
                 publish_ns,
                 frame_seq,
@@ -151,33 +300,56 @@ pub fn encode_frame(
             };
             let bytes = serde_json::to_vec(&datagram)
                 .map_err(|e| Error::Datagram(format!("cannot encode: {e}")))?;
-            if bytes.len() > MAX_DATAGRAM_BYTES {
+            if bytes.len() > limit {
                 fits = false;
                 break;
             }
-            out.push(bytes);
+            out.push(match key {
+                Some(key) => seal(bytes, key),
+                None => bytes,
+            });
         }
         if fits {
-            *next_seq = frame_seq + out.len() as u64;
+            *next_seq = frame_seq.wrapping_add(out.len() as u64);
             return Ok(out);
         }
     }
     Err(Error::Datagram(format!(
-        "a single robot entry exceeds {MAX_DATAGRAM_BYTES} bytes (is a name too long?)"
+        "a single robot entry exceeds {limit} bytes (is a name too long?)"
     )))
 }
 
-/// Sequence bookkeeping on the receiving side: counts lost, reordered and
-/// duplicate datagrams from `seq`.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
+/// Sequence bookkeeping on the receiving side: follows sessions, counts
+/// lost, reordered and duplicate datagrams from `seq`, and (for datagrams
+/// nobody authenticated) keeps out of the window what is too far away.
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct SequenceTracker {
+    /// `Some(w)`: sequence numbers more than `w` from the last are out of
+    /// the window; `None`: every jump ahead is followed (authenticated).
+    window: Option<u64>,
+    session: Option<u64>,
     last_seq: Option<u64>,
+    /// The last out-of-window seq: a next one at most a window above it
+    /// confirms that the stream jumped (resynchronise).
+    candidate: Option<u64>,
     pub received: u64,
     /// Datagrams never seen (gaps), net of late arrivals.
     pub lost: u64,
     /// Datagrams that arrived after a later one (dropped by `accept`).
     pub reordered: u64,
     pub duplicates: u64,
+    /// Datagrams whose seq was out of the window (ignored).
+    pub out_of_window: u64,
+    /// Times two agreeing out-of-window datagrams moved the window.
+    pub resyncs: u64,
+    /// Sessions followed (1 for a daemon that never restarted).
+    pub sessions: u64,
+}
+
+impl Default for SequenceTracker {
+    fn default() -> Self {
+        Self::with_window(Some(SEQ_WINDOW))
+    }
 }
 
 /// What the tracker made of one datagram.
@@ -185,42 +357,97 @@ pub struct SequenceTracker {
 pub enum SequenceVerdict {
     /// Newer than everything seen; `gap` datagrams were skipped before it.
     InOrder { gap: u64 },
+    /// The first datagram of a session (a daemon started or restarted).
+    NewSession,
+    /// The second of two agreeing out-of-window datagrams: the stream
+    /// jumped (a long outage) and the window follows it.
+    Resync,
     /// Older than the newest seen: stale, do not act on it.
     Late,
     /// Same seq as the newest seen.
     Duplicate,
+    /// Too far from the newest seen to be believed on its own.
+    OutOfWindow,
+}
+
+impl SequenceVerdict {
+    /// Whether the datagram should be acted on.
+    pub fn is_fresh(self) -> bool {
+        matches!(self, Self::InOrder { .. } | Self::NewSession | Self::Resync)
+    }
 }
 
 impl SequenceTracker {
-    /// Records a datagram's seq and says whether it is fresh.
+    /// A tracker with a window (`None`: follow any jump ahead).
+    pub fn with_window(window: Option<u64>) -> Self {
+        Self {
+            window,
+            session: None,
+            last_seq: None,
+            candidate: None,
+            received: 0,
+            lost: 0,
+            reordered: 0,
+            duplicates: 0,
+            out_of_window: 0,
+            resyncs: 0,
+            sessions: 0,
+        }
+    }
+
+    /// Records a session-less datagram's seq and says whether it is fresh.
     pub fn observe(&mut self, seq: u64) -> SequenceVerdict {
+        self.observe_in(None, seq)
+    }
+
+    /// Records a datagram's session and seq and says whether it is fresh.
+    pub fn observe_in(&mut self, session: Option<u64>, seq: u64) -> SequenceVerdict {
         self.received += 1;
-        match self.last_seq {
-            None => {
-                self.last_seq = Some(seq);
-                SequenceVerdict::InOrder { gap: 0 }
-            }
-            Some(last) if seq > last => {
-                let gap = seq - last - 1;
-                self.lost += gap;
-                self.last_seq = Some(seq);
-                SequenceVerdict::InOrder { gap }
-            }
-            Some(last) if seq == last => {
-                self.duplicates += 1;
-                SequenceVerdict::Duplicate
-            }
-            Some(_) => {
-                self.reordered += 1;
-                // A late datagram was counted lost when the gap opened.
-                self.lost = self.lost.saturating_sub(1);
-                SequenceVerdict::Late
-            }
+        let Some(last) = self.last_seq.filter(|_| self.session == session) else {
+            self.session = session;
+            self.last_seq = Some(seq);
+            self.candidate = None;
+            self.sessions += 1;
+            return SequenceVerdict::NewSession;
+        };
+        let within = |distance: u64| self.window.is_none_or(|w| distance <= w);
+        if seq > last && within(seq - last) {
+            let gap = seq - last - 1;
+            self.lost += gap;
+            self.last_seq = Some(seq);
+            self.candidate = None;
+            return SequenceVerdict::InOrder { gap };
+        }
+        if seq == last {
+            self.duplicates += 1;
+            return SequenceVerdict::Duplicate;
+        }
+        if seq < last && (self.window.is_none() || within(last - seq)) {
+            self.reordered += 1;
+            // A late datagram was counted lost when the gap opened.
+            self.lost = self.lost.saturating_sub(1);
+            return SequenceVerdict::Late;
+        }
+        self.out_of_window += 1;
+        let agrees = self.candidate.is_some_and(|c| seq > c && within(seq - c));
+        if agrees {
+            self.last_seq = Some(seq);
+            self.candidate = None;
+            self.resyncs += 1;
+            SequenceVerdict::Resync
+        } else {
+            self.candidate = Some(seq);
+            SequenceVerdict::OutOfWindow
         }
     }
 
     pub fn last_seq(&self) -> Option<u64> {
         self.last_seq
+    }
+
+    /// The session followed now.
+    pub fn session(&self) -> Option<u64> {
+        self.session
     }
 }
 
@@ -295,7 +522,7 @@ mod tests {
     #[test]
     fn sequence_tracker_counts_loss_reorder_duplicates() {
         let mut t = SequenceTracker::default();
-        assert_eq!(t.observe(1), SequenceVerdict::InOrder { gap: 0 });
+        assert_eq!(t.observe(1), SequenceVerdict::NewSession);
         assert_eq!(t.observe(2), SequenceVerdict::InOrder { gap: 0 });
         assert_eq!(t.observe(5), SequenceVerdict::InOrder { gap: 2 });
         assert_eq!(t.lost, 2);
@@ -303,5 +530,140 @@ mod tests {
         assert_eq!((t.lost, t.reordered), (1, 1));
         assert_eq!(t.observe(5), SequenceVerdict::Duplicate);
         assert_eq!(t.duplicates, 1);
+    }
+
+    fn key() -> LinkKey {
+        LinkKey::from_bytes([0x33; crate::key::KEY_BYTES])
+    }
+
+    /// Issue 14: one forged datagram with seq = 2^64 − 1 left the demo's
+    /// controller accepting almost nothing (and summary.json reported
+    /// 18446744073709551115 datagrams lost).
+    #[test]
+    fn one_forged_huge_seq_blinds_nothing() {
+        let mut t = SequenceTracker::default();
+        let s = Some(77);
+        for seq in 0..500 {
+            assert!(t.observe_in(s, seq).is_fresh());
+        }
+        assert_eq!(t.observe_in(s, u64::MAX), SequenceVerdict::OutOfWindow);
+        for seq in 500..1000 {
+            assert_eq!(
+                t.observe_in(s, seq),
+                SequenceVerdict::InOrder { gap: 0 },
+                "seq {seq}"
+            );
+        }
+        assert_eq!((t.lost, t.out_of_window, t.resyncs), (0, 1, 0));
+        // Forged ones between genuine ones never agree with each other.
+        for seq in 1000..1100 {
+            assert!(!t.observe_in(s, u64::MAX - seq).is_fresh());
+            assert!(t.observe_in(s, seq).is_fresh());
+        }
+        assert_eq!(t.lost, 0);
+    }
+
+    #[test]
+    fn a_real_jump_is_followed_after_two_agreeing_datagrams() {
+        let mut t = SequenceTracker::default();
+        let s = Some(1);
+        t.observe_in(s, 10);
+        let far = 10 + SEQ_WINDOW + 1;
+        assert_eq!(t.observe_in(s, far), SequenceVerdict::OutOfWindow);
+        assert_eq!(t.observe_in(s, far + 1), SequenceVerdict::Resync);
+        assert_eq!(
+            t.observe_in(s, far + 2),
+            SequenceVerdict::InOrder { gap: 0 }
+        );
+        // Two forged agreeing datagrams move the window; two genuine ones
+        // bring it back: a burst costs two datagrams, nothing more.
+        assert!(!t.observe_in(s, u64::MAX - 1).is_fresh());
+        assert!(t.observe_in(s, u64::MAX).is_fresh());
+        assert!(!t.observe_in(s, far + 3).is_fresh());
+        assert!(t.observe_in(s, far + 4).is_fresh());
+        assert!(t.observe_in(s, far + 5).is_fresh());
+        assert_eq!(t.lost, 0);
+    }
+
+    #[test]
+    fn a_restarted_daemon_is_followed_at_once() {
+        let mut t = SequenceTracker::default();
+        for seq in 0..100 {
+            t.observe_in(Some(5), seq);
+        }
+        // Restarted: a new session from seq 0.
+        assert_eq!(t.observe_in(Some(9), 0), SequenceVerdict::NewSession);
+        assert_eq!(
+            t.observe_in(Some(9), 1),
+            SequenceVerdict::InOrder { gap: 0 }
+        );
+        assert_eq!(t.sessions, 2);
+        assert_eq!(t.session(), Some(9));
+        // An old daemon without sessions, then one with: both followed.
+        let mut u = SequenceTracker::default();
+        u.observe(40);
+        assert_eq!(u.observe_in(Some(3), 0), SequenceVerdict::NewSession);
+    }
+
+    #[test]
+    fn authenticated_trackers_follow_any_jump_ahead_and_refuse_going_back() {
+        let mut t = SequenceTracker::with_window(None);
+        t.observe_in(Some(1), 0);
+        assert!(t.observe_in(Some(1), 1_000_000).is_fresh());
+        assert_eq!(t.observe_in(Some(1), 3), SequenceVerdict::Late);
+    }
+
+    #[test]
+    fn authenticated_datagrams_verify_and_stay_readable_without_the_key() {
+        let mut encoder = DatagramEncoder::new(12345, Some(key()));
+        let robots: Vec<_> = (0..3).map(robot).collect();
+        let out = encoder.encode(7, 5, 6, &robots).unwrap();
+        assert_eq!(out.len(), 1);
+        let bytes = &out[0];
+        assert!(PoseDatagram::verify(bytes, &key()));
+        assert!(!PoseDatagram::verify(bytes, &LinkKey::from_bytes([1; 32])));
+        let d = PoseDatagram::decode(bytes).unwrap();
+        assert_eq!(
+            (d.v, d.session, d.seq, d.robots.len()),
+            (1, Some(12345), 0, 3)
+        );
+        assert_eq!(d.mac.as_deref().map(str::len), Some(16));
+        // Any change anywhere breaks the tag.
+        for i in 0..bytes.len() {
+            let mut bad = bytes.clone();
+            bad[i] ^= 0x01;
+            assert!(!PoseDatagram::verify(&bad, &key()), "byte {i}");
+        }
+        assert!(!PoseDatagram::verify(b"{}", &key()));
+        let mut plain = DatagramEncoder::new(1, None);
+        let unsigned = plain.encode(0, 0, 0, &robots).unwrap();
+        assert!(!PoseDatagram::verify(&unsigned[0], &key()));
+        assert!(!String::from_utf8_lossy(&unsigned[0]).contains("mac"));
+    }
+
+    #[test]
+    fn tagged_datagrams_still_fit_and_split_under_the_limit() {
+        let mut encoder = DatagramEncoder::new(1, Some(key()));
+        let robots: Vec<_> = (0..40).map(robot).collect();
+        let out = encoder.encode(0, 5, 6, &robots).unwrap();
+        let mut all = Vec::new();
+        for bytes in &out {
+            assert!(bytes.len() <= MAX_DATAGRAM_BYTES);
+            assert!(PoseDatagram::verify(bytes, &key()));
+            all.extend(PoseDatagram::decode(bytes).unwrap().robots);
+        }
+        assert_eq!(all, robots);
+        assert_eq!(encoder.next_seq(), out.len() as u64);
+    }
+
+    #[test]
+    fn daemon_sessions_are_random_and_exact_in_json() {
+        let a = new_datagram_session().unwrap();
+        let b = new_datagram_session().unwrap();
+        assert_ne!(a, b);
+        for s in [a, b] {
+            assert!(s > 0 && s < 1 << SESSION_BITS);
+            assert_eq!((s as f64) as u64, s, "a JSON double holds it");
+        }
     }
 }

@@ -59,7 +59,10 @@ fn authenticated_frames_match_the_python_reference_byte_for_byte() {
         let key: [u8; KEY_BYTES] = unhex(v["key"].as_str().unwrap()).try_into().unwrap();
         let key = LinkKey::from_bytes(key);
         let session: u64 = v["session"].as_str().unwrap().parse().unwrap();
-        assert_eq!(format!("{session:016x}"), v["session_hex"].as_str().unwrap());
+        assert_eq!(
+            format!("{session:016x}"),
+            v["session_hex"].as_str().unwrap()
+        );
         let expected = unhex(v["frame"].as_str().unwrap());
         let c = command(v);
         let ours = encode_authenticated(&key, session, &c).unwrap();
@@ -87,10 +90,7 @@ fn the_session_number_of_the_first_vector_is_its_start_time_and_random_bits() {
 
 #[test]
 fn the_unauthenticated_frame_matches_the_python_reference() {
-    let v = vectors()
-        .into_iter()
-        .find(|v| v["version"] == 1)
-        .unwrap();
+    let v = vectors().into_iter().find(|v| v["version"] == 1).unwrap();
     let expected = unhex(v["frame"].as_str().unwrap());
     assert_eq!(encode_command(&command(&v)).unwrap().to_vec(), expected);
     assert_eq!(decode_command(&expected).unwrap(), command(&v));
