@@ -3,6 +3,11 @@
 //! and sends wheel commands through a [`UdpRobotLink`], exactly as a
 //! controller on another machine would.
 //!
+//! Its commands are authenticated under the run's key in a session chosen
+//! when the node starts (docs/protocol.md); when the pose datagrams come
+//! from a new daemon session (the daemon restarted) it starts a new link
+//! session too, so robots that restarted with it take its commands at once.
+//!
 //! Time is the frames' capture time from the datagrams (never the wall
 //! clock), so a run faster than real time computes what a real-time run
 //! would. Each command batch is logged for the report and handed to the
@@ -20,7 +25,8 @@ use foxglove::{Channel, Context, RawChannel, Schema};
 use padtrack_control::controller::{Phase, StopReason};
 use padtrack_control::{Controller, ControllerConfig, Formation, RobotStatus};
 use padtrack_server::client::PoseClient;
-use padtrack_server::link::{RobotLink, UdpRobotLink};
+use padtrack_server::key::LinkKey;
+use padtrack_server::link::{LinkSecurity, RobotLink, UdpRobotLink};
 use padtrack_server::pipeline::unix_now_ns;
 use padtrack_server::protocol::PoseDatagram;
 use padtrack_types::{BedPoint, BedPose, Nanos, PixelPoint, RobotId, RobotPose};
@@ -69,6 +75,16 @@ pub struct ControllerLog {
     pub datagrams_lost: u64,
     pub datagrams_reordered: u64,
     pub datagrams_malformed: u64,
+    /// Datagrams whose tag did not hold (or had none) under the publish key.
+    pub datagrams_forged: u64,
+    /// Datagrams whose seq was too far from the last to be believed.
+    pub datagrams_out_of_window: u64,
+    /// Genuine datagrams of an earlier daemon session (replays).
+    pub datagrams_stale_sessions: u64,
+    /// Daemon sessions followed (1 unless the daemon restarted).
+    pub daemon_sessions: u64,
+    /// Link sessions the node started (1, plus one per daemon restart).
+    pub link_sessions: u64,
     pub send_errors: u64,
     pub record_dropped: u64,
 }
@@ -96,6 +112,10 @@ pub struct ControlNodeConfig {
     pub start_ns: Nanos,
     /// Stop answering (as a crashed controller) from this capture time on.
     pub kill_at_ns: Option<Nanos>,
+    /// How the commands are authenticated.
+    pub link: LinkSecurity,
+    /// Accept only pose datagrams tagged under this key.
+    pub publish_key: Option<LinkKey>,
 }
 
 #[derive(Debug, Serialize)]
@@ -193,6 +213,8 @@ struct Node {
     log: ControllerLog,
     /// Robots of a split frame gathered so far: (frame_seq, parts seen).
     pending: Option<(u64, u32, PoseDatagram)>,
+    /// The daemon session of the last fresh datagram.
+    daemon_session: Option<u64>,
 }
 
 impl ControlNode {
@@ -206,9 +228,13 @@ impl ControlNode {
         record: Option<SyncSender<RecordExtra>>,
         live: Option<Arc<Context>>,
     ) -> Result<Self> {
-        let client = PoseClient::bind(SocketAddr::from(([127, 0, 0, 1], 0)))?;
+        let mut client = PoseClient::bind(SocketAddr::from(([127, 0, 0, 1], 0)))?;
+        if let Some(key) = config.publish_key {
+            client = client.with_key(key);
+        }
         let pose_addr = client.local_addr()?;
-        let link = UdpRobotLink::new(command_addr)?;
+        let link = UdpRobotLink::new(command_addr, config.link)?;
+        let link_sessions = u64::from(link.signer().is_authenticated());
         let controller = Controller::new(config.formation, config.controller, config.start_ns)?;
         let live = live.as_ref().map(LiveExtras::new).transpose()?;
         let node = Node {
@@ -218,8 +244,12 @@ impl ControlNode {
             kill_at_ns: config.kill_at_ns,
             record,
             live,
-            log: ControllerLog::default(),
+            log: ControllerLog {
+                link_sessions,
+                ..ControllerLog::default()
+            },
             pending: None,
+            daemon_session: None,
         };
         let stop = Arc::new(AtomicBool::new(false));
         let thread = {
@@ -269,6 +299,7 @@ impl Node {
             match self.client.recv_timeout(RECEIVE_POLL)? {
                 Some(datagram) => {
                     self.log.datagrams += 1;
+                    self.follow_daemon_session(datagram.session);
                     if let Some(frame) = self.assemble(datagram) {
                         if self.kill_at_ns.is_some_and(|k| frame.capture_ns >= k) {
                             self.log.killed_at_ns = Some(frame.capture_ns);
@@ -286,6 +317,10 @@ impl Node {
         self.log.datagrams_lost = stats.sequence.lost;
         self.log.datagrams_reordered = stats.sequence.reordered;
         self.log.datagrams_malformed = stats.malformed;
+        self.log.datagrams_forged = stats.forged;
+        self.log.datagrams_out_of_window = stats.sequence.out_of_window;
+        self.log.datagrams_stale_sessions = stats.stale_sessions;
+        self.log.daemon_sessions = stats.sequence.sessions;
         self.log.destinations = self
             .controller
             .formation()
@@ -294,6 +329,21 @@ impl Node {
             .filter_map(|id| self.controller.destination(id).map(|p| (id, p)))
             .collect();
         Ok(self.log)
+    }
+
+    /// A datagram from a new daemon session: the daemon (and with it a
+    /// simulator's robots) restarted, so the commands start a new session.
+    fn follow_daemon_session(&mut self, session: Option<u64>) {
+        let previous = self.daemon_session.replace(session.unwrap_or(0));
+        if previous.is_some_and(|p| p != session.unwrap_or(0)) {
+            self.pending = None;
+            if self.link.signer().is_authenticated() {
+                match self.link.begin_new_session() {
+                    Ok(()) => self.log.link_sessions += 1,
+                    Err(e) => tracing::warn!("controller: no new link session: {e}"),
+                }
+            }
+        }
     }
 
     /// A whole frame once all its parts are in (most frames have one).

@@ -13,13 +13,19 @@
 //! (after each frame it waits until every robot has a command), which makes
 //! a run repeatable bit for bit; `realtime` paces it at the camera's rate.
 //!
+//! Both links are authenticated under a key made fresh for each run (or
+//! given): the robots obey only tagged, fresh command frames and the
+//! controller believes only tagged pose datagrams (docs/protocol.md).
+//!
 //! - [`world_log`]: the simulator as the frame source, with its truth logged;
+//! - [`adversary`]: an attacker in the middle of both links (`--attack`);
 //! - [`control_node`]: the formation controller on its own thread;
 //! - [`recorder`]: the MCAP recording with commands and the formation scene;
 //! - [`scene`]: the formation as a Foxglove scene;
 //! - [`summary`]: the final numbers (`summary.json`);
 //! - [`report`]: `report.html` with SVG plots.
 
+pub mod adversary;
 pub mod control_node;
 mod error;
 pub mod recorder;
@@ -40,6 +46,8 @@ use padtrack_geometry::{Calibration, RobotSpec};
 use padtrack_mcap::CompressedFormat;
 use padtrack_mcap::writer::ImageOutput;
 use padtrack_server::foxglove_sink::{DEFAULT_IMAGE_RATE_HZ, FoxgloveSink, bed_outline};
+use padtrack_server::key::LinkKey;
+use padtrack_server::link::LinkSecurity;
 use padtrack_server::pipeline::{FrameSink, Pipeline, PipelineConfig, PipelineReport, Tracking};
 use padtrack_server::record_sink::{RecordSink, Rotation};
 use padtrack_server::sim_source::{SimPacing, SimSource, SimStatus};
@@ -49,6 +57,7 @@ use padtrack_vision::{Detector, DetectorConfig, Tracker, TrackerConfig};
 
 pub use error::{Error, Result};
 
+use crate::adversary::{Adversary, AttackConfig, AttackLog};
 use crate::control_node::{ControlNode, ControlNodeConfig, ControllerLog, RECORD_QUEUE};
 use crate::recorder::DemoRecordSink;
 use crate::world_log::{LoggedSimSource, WorldLog};
@@ -111,6 +120,15 @@ pub struct DemoConfig {
     pub kill_controller_at_s: Option<f64>,
     /// Camera images recorded per second of capture time (0: every frame).
     pub record_image_rate_hz: f64,
+    /// The key of both links; `None`: a fresh random key for this run.
+    pub link_key: Option<LinkKey>,
+    /// Unauthenticated command frames (`--insecure-link`): what issue 14
+    /// broke. The pose datagrams are then tagged only under `publish_key`.
+    pub insecure_link: bool,
+    /// Tag the pose datagrams under this key instead of the link key.
+    pub publish_key: Option<LinkKey>,
+    /// An attacker in the middle of both links (`--attack`).
+    pub attack: Option<AttackConfig>,
 }
 
 impl DemoConfig {
@@ -127,6 +145,10 @@ impl DemoConfig {
             record: None,
             kill_controller_at_s: None,
             record_image_rate_hz: DEFAULT_RECORD_IMAGE_RATE_HZ,
+            link_key: None,
+            insecure_link: false,
+            publish_key: None,
+            attack: None,
         }
     }
 
@@ -167,6 +189,12 @@ pub struct DemoOutcome {
     pub wall_time_s: f64,
     /// The run hit its wall-clock bound and was stopped early.
     pub timed_out: bool,
+    /// How the robots authenticated commands.
+    pub link_security: String,
+    /// Whether the pose datagrams were tagged.
+    pub poses_authenticated: bool,
+    /// What the attacker sent, with `--attack`.
+    pub attack: Option<AttackLog>,
 }
 
 fn check(name: &'static str, ok: bool, problem: impl FnOnce() -> String) -> Result<()> {
@@ -231,6 +259,20 @@ pub fn run(config: &DemoConfig) -> Result<DemoOutcome> {
             timeout: LOCKSTEP_TIMEOUT,
         }
     };
+    let link = if config.insecure_link {
+        LinkSecurity::Insecure
+    } else {
+        LinkSecurity::Authenticated(match &config.link_key {
+            Some(key) => key.clone(),
+            None => LinkKey::generate()?,
+        })
+    };
+    let publish_key = match (&config.publish_key, &link) {
+        (Some(key), _) => Some(key.clone()),
+        (None, LinkSecurity::Authenticated(key)) => Some(key.clone()),
+        (None, _) => None,
+    };
+    let link_security = link.describe();
     let sim = SimSource::from_config(
         SimConfig {
             world: world_config,
@@ -242,7 +284,8 @@ pub fn run(config: &DemoConfig) -> Result<DemoOutcome> {
         Profile::Realistic.name(),
         SocketAddr::from(([127, 0, 0, 1], 0)),
         pacing,
-    )?;
+    )?
+    .with_link_security(link.clone());
     let command_addr = sim.command_addr()?;
     let end_ns = (duration_s * NS_PER_S).round() as Nanos;
     let mut source = LoggedSimSource::new(sim, end_ns);
@@ -309,6 +352,10 @@ pub fn run(config: &DemoConfig) -> Result<DemoOutcome> {
         record = Some(sender);
     }
 
+    let mut adversary = config
+        .attack
+        .map(|attack| Adversary::start(attack, command_addr))
+        .transpose()?;
     let node = ControlNode::start(
         ControlNodeConfig {
             formation: formation.clone(),
@@ -317,19 +364,31 @@ pub fn run(config: &DemoConfig) -> Result<DemoOutcome> {
             kill_at_ns: config
                 .kill_controller_at_s
                 .map(|k| (k * NS_PER_S).round() as Nanos),
+            link,
+            publish_key: publish_key.clone(),
         },
-        command_addr,
+        adversary
+            .as_ref()
+            .map_or(command_addr, Adversary::command_addr),
         record,
         live,
     )?;
+    let pose_destination = match &mut adversary {
+        Some(adversary) => {
+            adversary.relay_poses_to(node.pose_addr())?;
+            adversary.pose_addr()
+        }
+        None => node.pose_addr(),
+    };
     let pipeline = Pipeline::start(
         Box::new(source),
         Tracking { detector, tracker },
         sinks,
         PipelineConfig {
-            destinations: vec![node.pose_addr()],
+            destinations: vec![pose_destination],
             // A simulated camera does not come back after an error.
             retry_source: false,
+            publish_key: publish_key.clone(),
             ..PipelineConfig::default()
         },
     )?;
@@ -347,6 +406,7 @@ pub fn run(config: &DemoConfig) -> Result<DemoOutcome> {
     // finish the sinks (the recorder writes the controller's last messages).
     let controller = node.finish()?;
     let report = pipeline.join();
+    let attack = adversary.map(Adversary::finish);
     let world = lock(&world_log).clone();
     let final_status = lock(&status).clone();
     Ok(DemoOutcome {
@@ -364,6 +424,9 @@ pub fn run(config: &DemoConfig) -> Result<DemoOutcome> {
         ws_port,
         wall_time_s: started.elapsed().as_secs_f64(),
         timed_out,
+        link_security,
+        poses_authenticated: publish_key.is_some(),
+        attack,
     })
 }
 

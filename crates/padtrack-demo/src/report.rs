@@ -437,6 +437,30 @@ pub fn render_html(outcome: &DemoOutcome, summary: &Summary) -> Result<String> {
         ),
     );
     row(
+        "robot link",
+        format!(
+            "{}; refused: {} forged, {} stale, {} malformed",
+            summary.link_security,
+            summary.commands_forged,
+            summary.commands_stale,
+            summary.commands_malformed
+        ),
+    );
+    row(
+        "pose datagrams refused",
+        format!(
+            "{} forged, {} out of window, {} of an earlier session ({})",
+            summary.datagrams_forged,
+            summary.datagrams_out_of_window,
+            summary.datagrams_stale_sessions,
+            if summary.poses_authenticated {
+                "tagged"
+            } else {
+                "not tagged"
+            }
+        ),
+    );
+    row(
         "tracker latency p50 / p99 / max",
         format!(
             "{:.3} / {:.3} / {:.3} ms",

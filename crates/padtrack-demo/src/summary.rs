@@ -109,6 +109,25 @@ pub struct Summary {
     pub command_batches: u64,
     pub commands_accepted: u64,
     pub commands_malformed: u64,
+    /// Command frames the robots refused as forged: no valid tag under the
+    /// key, unauthenticated where a key is required (docs/protocol.md).
+    pub commands_forged: u64,
+    /// Genuine command frames not newer than the last obeyed (replays).
+    pub commands_stale: u64,
+    /// Command sessions the robots took over (one per controller start).
+    pub link_sessions: u64,
+    /// How the robots authenticated commands.
+    pub link_security: String,
+    /// Whether pose datagrams were tagged and checked.
+    pub poses_authenticated: bool,
+    /// Pose datagrams the controller refused: bad or missing tag.
+    pub datagrams_forged: u64,
+    /// Pose datagrams whose seq was too far from the last to be believed.
+    pub datagrams_out_of_window: u64,
+    /// Genuine pose datagrams of an earlier daemon session (replays).
+    pub datagrams_stale_sessions: u64,
+    /// What the attacker sent (`--attack`), else null.
+    pub attack: Option<crate::adversary::AttackLog>,
     pub id_mismatches: u64,
     pub frames_with_all_robots: u64,
     pub stalls: u64,
@@ -368,8 +387,17 @@ impl Summary {
             datagrams_received: outcome.controller.datagrams,
             datagrams_lost: outcome.controller.datagrams_lost,
             command_batches: outcome.controller.steps.len() as u64,
-            commands_accepted: outcome.world.commands_accepted,
-            commands_malformed: outcome.world.commands_malformed,
+            commands_accepted: outcome.world.link.accepted,
+            commands_malformed: outcome.world.link.malformed,
+            commands_forged: outcome.world.link.forged,
+            commands_stale: outcome.world.link.stale,
+            link_sessions: outcome.world.link.sessions,
+            link_security: outcome.link_security.clone(),
+            poses_authenticated: outcome.poses_authenticated,
+            datagrams_forged: outcome.controller.datagrams_forged,
+            datagrams_out_of_window: outcome.controller.datagrams_out_of_window,
+            datagrams_stale_sessions: outcome.controller.datagrams_stale_sessions,
+            attack: outcome.attack.clone(),
             id_mismatches,
             frames_with_all_robots,
             stalls,

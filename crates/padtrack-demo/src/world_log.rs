@@ -11,6 +11,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use padtrack_server::Result as ServerResult;
+use padtrack_server::link::LinkCounters;
 use padtrack_server::sim_source::{SimSource, SimStatus};
 use padtrack_server::source::FrameSource;
 use padtrack_sim::{Stopped, WorldEvent};
@@ -44,9 +45,8 @@ pub struct WorldLog {
     pub samples: Vec<WorldSample>,
     pub events: Vec<WorldEvent>,
     pub lockstep_timeouts: u64,
-    pub commands_accepted: u64,
-    pub commands_malformed: u64,
-    pub commands_stale: u64,
+    /// What the robots made of the command frames (forged, stale, …).
+    pub link: LinkCounters,
 }
 
 /// Frames the recorder may lag behind the simulator when paced by it.
@@ -170,9 +170,7 @@ impl FrameSource for LoggedSimSource {
             log.events.extend_from_slice(&status.events[seen..]);
         }
         log.lockstep_timeouts = status.lockstep_timeouts;
-        log.commands_accepted = status.commands_accepted;
-        log.commands_malformed = status.commands_malformed;
-        log.commands_stale = status.commands_stale;
+        log.link = status.link;
         Ok(Some(frame))
     }
 
@@ -182,5 +180,9 @@ impl FrameSource for LoggedSimSource {
 
     fn frame_rate_hz(&self) -> Option<f64> {
         self.inner.frame_rate_hz()
+    }
+
+    fn link_counters(&self) -> Option<LinkCounters> {
+        Some(self.inner.link_counters())
     }
 }

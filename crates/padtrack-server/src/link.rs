@@ -262,6 +262,20 @@ pub fn encode_authenticated(
     Ok(frame)
 }
 
+/// Recomputes the CRC of a frame of either version in place. Anyone can:
+/// the CRC only detects noise, which is why version 2 carries a tag (the
+/// demo's attacker uses this to make forgeries that get past the CRC).
+pub fn recompute_crc(frame: &mut [u8]) -> Result<()> {
+    let len = frame
+        .get(2)
+        .and_then(|&v| frame_len(v))
+        .filter(|&len| len == frame.len())
+        .ok_or_else(|| Error::CommandFrame(format!("{} bytes: not a frame", frame.len())))?;
+    let crc = CRC16.checksum(&frame[2..len - 2]);
+    frame[len - 2..].copy_from_slice(&crc.to_le_bytes());
+    Ok(())
+}
+
 /// A version-2 frame whose framing and CRC hold; its tag is not checked
 /// yet and its wheel fields are not decoded until it is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
