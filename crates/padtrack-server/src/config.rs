@@ -2,6 +2,9 @@
 //! flags override it. A documented example is `calibration/track.toml`.
 //!
 //! ```toml
+//! link_key = "link.key"      # sim: robots obey commands tagged under it (padtrack keygen)
+//! insecure_link = false      # true: sim: robots obey unauthenticated frames (no key)
+//!
 //! [source]
 //! uri = "sim:realistic"      # v4l2:/dev/video0, file:PATH, gst:PIPELINE, dir:PATH, mcap:FILE, sim:PROFILE
 //! fps = 50.0                 # dir: image sequences; sim: camera rate
@@ -20,11 +23,13 @@
 //!
 //! [publish]
 //! udp = ["udp://127.0.0.1:9870"]
+//! key = "publish.key"        # tag every pose datagram under this key
 //!
 //! [ws]
 //! enabled = true
 //! addr = "127.0.0.1:8765"
 //! image_rate_hz = 10.0
+//! allowed_origins = ["https://app.foxglove.dev"]  # browser origins besides localhost
 //!
 //! [record]
 //! file = "recordings/live.mcap"
@@ -60,6 +65,10 @@ pub const DEFAULT_SIM_COMMAND_ADDR: &str = "127.0.0.1:9871";
 #[derive(Debug, Clone, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct TrackConfig {
+    /// Key file of the robot link (`--link-key`).
+    pub link_key: Option<PathBuf>,
+    /// Unauthenticated robot link (`--insecure-link`).
+    pub insecure_link: Option<bool>,
     #[serde(default)]
     pub source: SourceSection,
     #[serde(default)]
@@ -101,6 +110,8 @@ pub struct CalibrationSection {
 pub struct PublishSection {
     #[serde(default)]
     pub udp: Vec<String>,
+    /// Key file to tag pose datagrams under (`--publish-key`).
+    pub key: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Default, Deserialize, PartialEq)]
@@ -109,6 +120,9 @@ pub struct WsSection {
     pub enabled: Option<bool>,
     pub addr: Option<String>,
     pub image_rate_hz: Option<f64>,
+    /// Browser origins allowed besides localhost (`--ws-allow-origin`).
+    #[serde(default)]
+    pub allowed_origins: Vec<String>,
 }
 
 #[derive(Debug, Clone, Default, Deserialize, PartialEq)]
@@ -221,6 +235,9 @@ mod tests {
             .join("\n");
         let config = TrackConfig::from_toml(&text, "example").unwrap();
         assert_eq!(config.source.uri.as_deref(), Some("sim:realistic"));
+        assert_eq!(config.link_key, Some(PathBuf::from("link.key")));
+        assert_eq!(config.publish.key, Some(PathBuf::from("publish.key")));
+        assert_eq!(config.ws.allowed_origins, vec!["https://app.foxglove.dev"]);
         assert_eq!(config.publish.udp.len(), 1);
         assert_eq!(config.source.camera.width, Some(768));
     }

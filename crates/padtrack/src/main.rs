@@ -46,6 +46,8 @@ enum Command {
     Demo(cmd::demo::Args),
     /// The live tracking daemon: camera in, poses out over UDP and to Foxglove.
     Track(cmd::track::Args),
+    /// A new pre-shared key for the robot link and pose datagrams (mode 0600).
+    Keygen(cmd::keygen::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -65,6 +67,7 @@ fn main() -> std::process::ExitCode {
         Command::Info(args) => cmd::info::run(args),
         Command::Demo(args) => cmd::demo::run(args),
         Command::Track(args) => cmd::track::run(args),
+        Command::Keygen(args) => cmd::keygen::run(args),
     };
     match result {
         Ok(code) => code,

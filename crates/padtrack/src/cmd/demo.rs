@@ -1,19 +1,23 @@
 //! `padtrack demo [--formation triangle|square] [--gains default|paper]
-//! [--duration S] [--seed N] [--out DIR] [--realtime] [--ws ADDR]`: the
+//! [--duration S] [--seed N] [--out DIR] [--realtime] [--ws ADDR]
+//! [--link-key FILE | --insecure-link] [--publish-key FILE] [--attack]`: the
 //! formation loop closed end to end (padtrack-demo): simulated bed and
 //! camera, tracking daemon, formation controller and robot link over
 //! loopback UDP, a Foxglove live view, and under --out the MCAP recording,
-//! report.html and summary.json.
+//! report.html and summary.json. Both links are authenticated under a key
+//! made fresh for the run unless --link-key gives one.
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
+use padtrack_demo::adversary::AttackConfig;
 use padtrack_demo::{
     DEFAULT_FRAME_RATE_HZ, DEFAULT_RECORD_IMAGE_RATE_HZ, DemoConfig, MCAP_NAME, REPORT_NAME,
     SUMMARY_NAME,
 };
+use padtrack_server::link::LinkSecurity;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -57,6 +61,20 @@ pub struct Args {
     /// must stop them (the run reports how fast).
     #[arg(long, value_name = "S")]
     kill_controller_at: Option<f64>,
+    /// Key file (padtrack keygen) of the robot link and the pose datagrams;
+    /// default: a fresh random key for this run.
+    #[arg(long, value_name = "FILE")]
+    link_key: Option<PathBuf>,
+    /// Unauthenticated command frames, as before issue 14 (try it with --attack).
+    #[arg(long)]
+    insecure_link: bool,
+    /// Tag the pose datagrams under this key file instead of the link key.
+    #[arg(long, value_name = "FILE")]
+    publish_key: Option<PathBuf>,
+    /// Put an attacker between the nodes: forged, bit-flipped, replayed and
+    /// seq-jumped command frames and pose datagrams (counted in summary.json).
+    #[arg(long)]
+    attack: bool,
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
@@ -93,8 +111,31 @@ pub fn run(args: Args) -> Result<ExitCode> {
     });
     std::fs::create_dir_all(&out)
         .with_context(|| format!("--out {}: cannot create the directory", out.display()))?;
+    let link_key = match super::common::link_security(
+        args.link_key.as_deref(),
+        args.insecure_link,
+        "--link-key",
+        "--insecure-link",
+    )? {
+        LinkSecurity::Authenticated(key) => Some(key),
+        LinkSecurity::Insecure | LinkSecurity::Locked => None,
+    };
+    if args.insecure_link {
+        eprintln!(
+            "padtrack demo: warning: --insecure-link: the robots obey unauthenticated command frames"
+        );
+    }
+    let publish_key = args
+        .publish_key
+        .as_deref()
+        .map(|p| super::common::load_key(p, "--publish-key"))
+        .transpose()?;
     let mcap = out.join(MCAP_NAME);
     let config = DemoConfig {
+        link_key,
+        insecure_link: args.insecure_link,
+        publish_key,
+        attack: args.attack.then(|| AttackConfig::new(args.seed)),
         duration_s: args.duration,
         realtime: args.realtime,
         frame_rate_hz: args.fps,
@@ -166,6 +207,29 @@ pub fn run(args: Args) -> Result<ExitCode> {
         summary.edge_stops,
         summary.timing.wall_time_s
     );
+    println!(
+        "  robot link {}; refused {} forged, {} stale, {} malformed command frames; pose datagrams {}, refused {} forged, {} out of window",
+        summary.link_security,
+        summary.commands_forged,
+        summary.commands_stale,
+        summary.commands_malformed,
+        if summary.poses_authenticated {
+            "tagged"
+        } else {
+            "not tagged"
+        },
+        summary.datagrams_forged,
+        summary.datagrams_out_of_window,
+    );
+    if let Some(attack) = &summary.attack {
+        println!(
+            "  attacker: {} forged and {} replayed frames, {} forged and {} replayed datagrams sent",
+            attack.forged_frames(),
+            attack.replays,
+            attack.huge_seq_datagrams + attack.fake_session_datagrams,
+            attack.replayed_datagrams
+        );
+    }
     if let Some(kill) = &summary.controller_kill {
         println!(
             "  controller killed at {:.2} s: robots {:?} stopped by their watchdog, slowest {} s after its last command (watchdog {} s): {}",

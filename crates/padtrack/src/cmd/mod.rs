@@ -8,6 +8,7 @@ pub mod demo;
 pub mod detect;
 pub mod gains;
 pub mod info;
+pub mod keygen;
 pub mod noise;
 pub mod noise_input;
 pub mod noise_live;

@@ -1,5 +1,6 @@
 //! `padtrack track --source URI [--config FILE] [--publish udp://HOST:PORT]…
-//! [--ws ADDR] [--record FILE]`: the live tracking daemon (docs/daemon.md).
+//! [--ws ADDR] [--record FILE] [--link-key FILE | --insecure-link]
+//! [--publish-key FILE]`: the live tracking daemon (docs/daemon.md).
 
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
@@ -16,6 +17,7 @@ use padtrack_mcap::writer::ImageOutput;
 use padtrack_server::client::parse_udp_address;
 use padtrack_server::config::{DEFAULT_SIM_COMMAND_ADDR, TrackConfig};
 use padtrack_server::foxglove_sink::{DEFAULT_IMAGE_RATE_HZ, DEFAULT_WS_ADDR, FoxgloveSink};
+use padtrack_server::link::LinkSecurity;
 use padtrack_server::mcap_source::McapSource;
 use padtrack_server::pipeline::{FrameSink, Pipeline, PipelineConfig, Tracking};
 use padtrack_server::record_sink::{RecordSink, Rotation};
@@ -96,6 +98,18 @@ pub struct Args {
     /// Keep capture and tracking on this CPU and the sinks off it.
     #[arg(long, value_name = "CPU")]
     latency_cpu: Option<usize>,
+    /// sim: the key file (padtrack keygen) under which the simulated robots
+    /// take wheel commands; with neither it nor --insecure-link they obey none.
+    #[arg(long, value_name = "FILE")]
+    link_key: Option<PathBuf>,
+    /// sim: the robots obey unauthenticated (version-1) command frames:
+    /// anyone who reaches the command port can drive them.
+    #[arg(long)]
+    insecure_link: bool,
+    /// Tag every pose datagram under this key file (clients holding it then
+    /// believe only tagged datagrams).
+    #[arg(long, value_name = "FILE")]
+    publish_key: Option<PathBuf>,
 }
 
 fn parse_addr(text: &str, what: &str) -> Result<SocketAddr> {
@@ -107,13 +121,50 @@ fn parse_addr(text: &str, what: &str) -> Result<SocketAddr> {
 struct Plan {
     source: SourceUri,
     config: TrackConfig,
+    /// The config file's name, for errors about its keys.
+    config_name: String,
     destinations: Vec<SocketAddr>,
     ws: Option<SocketAddr>,
     record: Option<PathBuf>,
     flat_out: bool,
 }
 
+/// The robot link of `sim:` robots: flags over config.
+fn link_security(args: &Args, plan: &Plan) -> Result<LinkSecurity> {
+    if args.link_key.is_some() || args.insecure_link {
+        return super::common::link_security(
+            args.link_key.as_deref(),
+            args.insecure_link,
+            "--link-key",
+            "--insecure-link",
+        );
+    }
+    let name = &plan.config_name;
+    super::common::link_security(
+        plan.config.link_key.as_deref(),
+        plan.config.insecure_link == Some(true),
+        &format!("{name}: key `link_key`"),
+        &format!("{name}: key `insecure_link`"),
+    )
+}
+
+/// The pose datagrams' key: flag over config.
+fn publish_key(args: &Args, plan: &Plan) -> Result<Option<padtrack_server::key::LinkKey>> {
+    match (&args.publish_key, &plan.config.publish.key) {
+        (Some(path), _) => super::common::load_key(path, "--publish-key").map(Some),
+        (None, Some(path)) => {
+            super::common::load_key(path, &format!("{}: key `publish.key`", plan.config_name))
+                .map(Some)
+        }
+        (None, None) => Ok(None),
+    }
+}
+
 fn plan(args: &Args) -> Result<Plan> {
+    let config_name = args
+        .config
+        .as_ref()
+        .map_or_else(|| "the config".to_owned(), |p| p.display().to_string());
     let config = match &args.config {
         Some(path) => {
             let name = path.display().to_string();
@@ -154,6 +205,7 @@ fn plan(args: &Args) -> Result<Plan> {
     Ok(Plan {
         source,
         config,
+        config_name,
         destinations,
         ws,
         record,
@@ -234,7 +286,9 @@ fn sim_source(profile: &str, args: &Args, plan: &Plan) -> Result<(SimSource, Cam
     } else {
         SimPacing::RealTime
     };
-    let source = SimSource::from_config(config, &placed, profile.name(), command_addr, pacing)?;
+    let security = link_security(args, plan)?;
+    let source = SimSource::from_config(config, &placed, profile.name(), command_addr, pacing)?
+        .with_link_security(security);
     eprintln!(
         "padtrack: sim robots take wheel commands on udp://{}",
         source.command_addr()?
@@ -294,13 +348,21 @@ pub fn run(args: Args) -> Result<ExitCode> {
             }
             (Box::new(source), false)
         }
-        other => open_camera_source(
-            other,
-            args.fps.or(plan.config.source.fps),
-            plan.flat_out,
-            args.topic.as_deref(),
-            &plan.config.source.camera,
-        )?,
+        other => {
+            if args.link_key.is_some() || args.insecure_link {
+                tracing::warn!(
+                    "--link-key and --insecure-link concern sim: robots only; {} has none",
+                    args.source.as_deref().unwrap_or("this source")
+                );
+            }
+            open_camera_source(
+                other,
+                args.fps.or(plan.config.source.fps),
+                plan.flat_out,
+                args.topic.as_deref(),
+                &plan.config.source.camera,
+            )?
+        }
     };
 
     let mut keep_lost = TrackerConfig::default();
@@ -381,6 +443,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
             .realtime_priority
             .or(plan.config.tracking.realtime_priority),
         latency_cpu: args.latency_cpu.or(plan.config.tracking.latency_cpu),
+        publish_key: publish_key(&args, &plan)?,
         ..PipelineConfig::default()
     };
     let pipeline = Pipeline::start(source, tracking, sinks, config)?;
