@@ -48,6 +48,7 @@ use padtrack_mcap::writer::ImageOutput;
 use padtrack_server::foxglove_sink::{DEFAULT_IMAGE_RATE_HZ, FoxgloveSink, bed_outline};
 use padtrack_server::key::LinkKey;
 use padtrack_server::link::LinkSecurity;
+use padtrack_server::live_server::OriginPolicy;
 use padtrack_server::pipeline::{FrameSink, Pipeline, PipelineConfig, PipelineReport, Tracking};
 use padtrack_server::record_sink::{RecordSink, Rotation};
 use padtrack_server::sim_source::{SimPacing, SimSource, SimStatus};
@@ -129,6 +130,8 @@ pub struct DemoConfig {
     pub publish_key: Option<LinkKey>,
     /// An attacker in the middle of both links (`--attack`).
     pub attack: Option<AttackConfig>,
+    /// Browser origins allowed on the live view besides localhost pages.
+    pub ws_allowed_origins: Vec<String>,
 }
 
 impl DemoConfig {
@@ -149,6 +152,7 @@ impl DemoConfig {
             insecure_link: false,
             publish_key: None,
             attack: None,
+            ws_allowed_origins: Vec::new(),
         }
     }
 
@@ -189,7 +193,7 @@ pub struct DemoOutcome {
     pub wall_time_s: f64,
     /// The run hit its wall-clock bound and was stopped early.
     pub timed_out: bool,
-    /// How the robots authenticated commands.
+    /// How the robots authenticated commands: `authenticated` or `insecure`.
     pub link_security: String,
     /// Whether the pose datagrams were tagged.
     pub poses_authenticated: bool,
@@ -272,7 +276,7 @@ pub fn run(config: &DemoConfig) -> Result<DemoOutcome> {
         (None, LinkSecurity::Authenticated(key)) => Some(key.clone()),
         (None, _) => None,
     };
-    let link_security = link.describe();
+    let link_security = link.kind().to_owned();
     let sim = SimSource::from_config(
         SimConfig {
             world: world_config,
@@ -308,7 +312,8 @@ pub fn run(config: &DemoConfig) -> Result<DemoOutcome> {
     let mut live = None;
     let mut ws_port = None;
     if let Some(addr) = config.ws {
-        let sink = FoxgloveSink::start(addr, camera, DEFAULT_IMAGE_RATE_HZ)?;
+        let origins = OriginPolicy::new(&config.ws_allowed_origins)?;
+        let sink = FoxgloveSink::start_with_origins(addr, camera, DEFAULT_IMAGE_RATE_HZ, origins)?;
         live = Some(sink.context());
         ws_port = sink.port();
         sinks.push(Box::new(sink));

@@ -116,7 +116,8 @@ pub struct Summary {
     pub commands_stale: u64,
     /// Command sessions the robots took over (one per controller start).
     pub link_sessions: u64,
-    /// How the robots authenticated commands.
+    /// How the robots authenticated commands: `authenticated` (the default)
+    /// or `insecure` (`--insecure-link`).
     pub link_security: String,
     /// Whether pose datagrams were tagged and checked.
     pub poses_authenticated: bool,

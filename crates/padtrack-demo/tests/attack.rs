@@ -103,7 +103,7 @@ fn the_same_attack_blinds_an_insecure_link() {
     };
     let (outcome, summary) = run(&config);
     let attack = outcome.attack.unwrap();
-    assert!(summary.link_security.contains("INSECURE"));
+    assert_eq!(summary.link_security, "insecure");
     assert!(!summary.poses_authenticated);
     // After the first forged jump to 0x10000000 every genuine command is
     // stale: the robots no longer obey their controller.

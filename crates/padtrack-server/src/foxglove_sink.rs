@@ -1,5 +1,5 @@
-//! The live view: a Foxglove WebSocket server (the foxglove crate) fed by
-//! the pipeline, and an MCAP recording of the same channels.
+//! The live view: a Foxglove WebSocket server ([`crate::live_server`], on
+//! the foxglove crate's channels and messages) fed by the pipeline.
 //!
 //! Channels: `/camera/image/compressed` (JPEG, rate-limited),
 //! `/padtrack/annotations` (pad circles over the image), `/padtrack/poses`,
@@ -7,9 +7,11 @@
 //! (the bed outline, re-sent every second for clients that join late) and
 //! `/padtrack/health` (JSON).
 //!
-//! What is dropped when a client is slow: the foxglove server queues
-//! messages per client (backlog [`WS_MESSAGE_BACKLOG`]) and drops that
-//! client's oldest messages when its queue is full; tracking never waits.
+//! What is dropped when a client is slow: the server queues messages per
+//! client (backlog [`WS_MESSAGE_BACKLOG`]) and drops that client's oldest
+//! messages when its queue is full (counted); tracking never waits.
+//! Browsers may connect only from localhost pages and the allowed origins
+//! ([`OriginPolicy`]).
 //! Before that, the sink's own pipeline queue drops its oldest frames when
 //! this thread falls behind (counted in `sink_dropped`). Images are the
 //! bulk: they are sent at most [`DEFAULT_IMAGE_RATE_HZ`] times a second.
@@ -23,7 +25,7 @@ use foxglove::messages::{
     Color, CompressedImage, FrameTransforms, LinePrimitive, Point3, PoseInFrame, PosesInFrame,
     SceneEntity, SceneUpdate, line_primitive,
 };
-use foxglove::{Channel, Context, RawChannel, Schema, WebSocketServer, WebSocketServerHandle};
+use foxglove::{Channel, Context, RawChannel, Schema};
 use padtrack_geometry::Camera;
 use padtrack_mcap::codec::{CompressedFormat, ImageCodec, OpenCvCodec};
 use padtrack_mcap::writer::{
@@ -33,6 +35,7 @@ use padtrack_mcap::writer::{
 use padtrack_types::{BedPoint, RobotId};
 
 use crate::error::{Error, Result};
+use crate::live_server::{LiveServer, LiveServerConfig, LiveStats, OriginPolicy};
 use crate::pipeline::{FrameSink, SinkItem};
 
 /// Default address of the WebSocket server.
@@ -148,7 +151,7 @@ impl LiveChannels {
 /// A [`FrameSink`] that serves the live view over WebSocket.
 pub struct FoxgloveSink {
     channels: LiveChannels,
-    server: Option<WebSocketServerHandle>,
+    server: Option<LiveServer>,
     camera: Camera,
     codec: OpenCvCodec,
     jpeg: Vec<u8>,
@@ -164,17 +167,30 @@ impl std::fmt::Debug for FoxgloveSink {
 }
 
 impl FoxgloveSink {
-    /// Starts a WebSocket server on `addr` (port 0: any free port).
+    /// Starts a WebSocket server on `addr` (port 0: any free port) that
+    /// browsers may reach from localhost pages only.
     pub fn start(addr: SocketAddr, camera: Camera, image_rate_hz: f64) -> Result<Self> {
+        Self::start_with_origins(addr, camera, image_rate_hz, OriginPolicy::default())
+    }
+
+    /// [`Self::start`], also allowing browsers on `origins`' pages.
+    pub fn start_with_origins(
+        addr: SocketAddr,
+        camera: Camera,
+        image_rate_hz: f64,
+        origins: OriginPolicy,
+    ) -> Result<Self> {
         let context = Context::new();
         let channels = LiveChannels::new(&context)?;
-        let server = WebSocketServer::new()
-            .context(&context)
-            .name("padtrack")
-            .bind(addr.ip().to_string(), addr.port())
-            .message_backlog_size(WS_MESSAGE_BACKLOG)
-            .start_blocking()
-            .map_err(|e| Error::Live(format!("starting the WebSocket server on {addr}: {e}")))?;
+        let server = LiveServer::start(
+            addr,
+            &context,
+            LiveServerConfig {
+                origins,
+                backlog: WS_MESSAGE_BACKLOG,
+            },
+        )
+        .map_err(|e| Error::Live(format!("starting the WebSocket server on {addr}: {e}")))?;
         let image_period = if image_rate_hz > 0.0 && image_rate_hz.is_finite() {
             Duration::from_secs_f64(1.0 / image_rate_hz)
         } else {
@@ -192,6 +208,14 @@ impl FoxgloveSink {
         })
     }
 
+    /// Clients, refused origins and drops of the server so far.
+    pub fn stats(&self) -> LiveStats {
+        self.server
+            .as_ref()
+            .map(LiveServer::stats)
+            .unwrap_or_default()
+    }
+
     /// The foxglove context the server serves, for further channels (the
     /// demo's commands and formation scene).
     pub fn context(&self) -> Arc<Context> {
@@ -200,7 +224,7 @@ impl FoxgloveSink {
 
     /// The port the server listens on.
     pub fn port(&self) -> Option<u16> {
-        self.server.as_ref().map(WebSocketServerHandle::port)
+        self.server.as_ref().map(LiveServer::port)
     }
 
     fn due(last: &mut Option<Instant>, period: Duration) -> bool {
@@ -267,8 +291,14 @@ impl FrameSink for FoxgloveSink {
 
     fn finish(mut self: Box<Self>) -> Result<()> {
         if let Some(server) = self.server.take() {
-            // Stopping is asynchronous; the handle ends the server's tasks.
-            let _ = server.stop();
+            let stats = server.stats();
+            if stats.refused_origins > 0 {
+                tracing::warn!(
+                    "live view: refused {} connections from disallowed origins",
+                    stats.refused_origins
+                );
+            }
+            server.stop();
         }
         Ok(())
     }

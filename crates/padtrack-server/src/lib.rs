@@ -5,6 +5,8 @@
 //! - [`client`]: receiving pose datagrams, blocking and async;
 //! - [`link`]: wheel commands to robots over UDP or a serial line, and
 //!   how robots decide to obey them (authenticated under a [`key`]);
+//! - [`live_server`]: the Foxglove WebSocket live view, with an Origin
+//!   check;
 //! - [`source`]: frame sources chosen by URI;
 //! - [`sim_source`]: the simulator as a frame source and robot endpoint;
 //! - [`pipeline`]: capture → tracking → broadcast and sinks, on threads
@@ -17,6 +19,7 @@ pub mod foxglove_sink;
 pub mod health;
 pub mod key;
 pub mod link;
+pub mod live_server;
 pub mod mcap_source;
 pub mod pipeline;
 pub mod protocol;

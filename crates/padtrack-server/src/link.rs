@@ -88,7 +88,16 @@ pub enum LinkSecurity {
 }
 
 impl LinkSecurity {
-    /// A word for logs.
+    /// `authenticated`, `insecure` or `locked` (for reports).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Self::Authenticated(_) => "authenticated",
+            Self::Insecure => "insecure",
+            Self::Locked => "locked",
+        }
+    }
+
+    /// A phrase for logs.
     pub fn describe(&self) -> String {
         match self {
             Self::Authenticated(key) => format!("authenticated (key id {})", key.id()),

@@ -47,6 +47,10 @@ pub struct Args {
     /// No Foxglove WebSocket server.
     #[arg(long)]
     no_ws: bool,
+    /// A browser origin allowed on the live view besides localhost pages
+    /// (repeatable), e.g. https://app.foxglove.dev for Foxglove's web app.
+    #[arg(long, value_name = "ORIGIN")]
+    ws_allow_origin: Vec<String>,
     /// No MCAP recording (report and summary only).
     #[arg(long)]
     no_record: bool,
@@ -106,11 +110,6 @@ pub fn run(args: Args) -> Result<ExitCode> {
     {
         bail!("--kill-controller-at {k}: expected a time ≥ 0 s");
     }
-    let out = args.out.clone().unwrap_or_else(|| {
-        PathBuf::from(format!("recordings/demo-{}-{}", args.formation, args.seed))
-    });
-    std::fs::create_dir_all(&out)
-        .with_context(|| format!("--out {}: cannot create the directory", out.display()))?;
     let link_key = match super::common::link_security(
         args.link_key.as_deref(),
         args.insecure_link,
@@ -130,8 +129,16 @@ pub fn run(args: Args) -> Result<ExitCode> {
         .as_deref()
         .map(|p| super::common::load_key(p, "--publish-key"))
         .transpose()?;
+    padtrack_server::live_server::OriginPolicy::new(&args.ws_allow_origin)
+        .context("--ws-allow-origin")?;
+    let out = args.out.clone().unwrap_or_else(|| {
+        PathBuf::from(format!("recordings/demo-{}-{}", args.formation, args.seed))
+    });
+    std::fs::create_dir_all(&out)
+        .with_context(|| format!("--out {}: cannot create the directory", out.display()))?;
     let mcap = out.join(MCAP_NAME);
     let config = DemoConfig {
+        ws_allowed_origins: args.ws_allow_origin.clone(),
         link_key,
         insecure_link: args.insecure_link,
         publish_key,

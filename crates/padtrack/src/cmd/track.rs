@@ -18,6 +18,7 @@ use padtrack_server::client::parse_udp_address;
 use padtrack_server::config::{DEFAULT_SIM_COMMAND_ADDR, TrackConfig};
 use padtrack_server::foxglove_sink::{DEFAULT_IMAGE_RATE_HZ, DEFAULT_WS_ADDR, FoxgloveSink};
 use padtrack_server::link::LinkSecurity;
+use padtrack_server::live_server::OriginPolicy;
 use padtrack_server::mcap_source::McapSource;
 use padtrack_server::pipeline::{FrameSink, Pipeline, PipelineConfig, Tracking};
 use padtrack_server::record_sink::{RecordSink, Rotation};
@@ -56,6 +57,10 @@ pub struct Args {
     /// Do not start the Foxglove WebSocket server.
     #[arg(long)]
     no_ws: bool,
+    /// A browser origin allowed on the WebSocket besides localhost pages
+    /// (repeatable), e.g. https://app.foxglove.dev for Foxglove's web app.
+    #[arg(long, value_name = "ORIGIN")]
+    ws_allow_origin: Vec<String>,
     /// Record the live channels to this MCAP file.
     #[arg(long, value_name = "FILE")]
     record: Option<PathBuf>,
@@ -388,7 +393,16 @@ pub fn run(args: Args) -> Result<ExitCode> {
             .ws
             .image_rate_hz
             .unwrap_or(DEFAULT_IMAGE_RATE_HZ);
-        let sink = FoxgloveSink::start(addr, camera, rate)?;
+        let (origins, what) = if args.ws_allow_origin.is_empty() {
+            (
+                plan.config.ws.allowed_origins.clone(),
+                format!("{}: key `ws.allowed_origins`", plan.config_name),
+            )
+        } else {
+            (args.ws_allow_origin.clone(), "--ws-allow-origin".to_owned())
+        };
+        let origins = OriginPolicy::new(&origins).context(what)?;
+        let sink = FoxgloveSink::start_with_origins(addr, camera, rate, origins)?;
         eprintln!(
             "padtrack: Foxglove WebSocket on ws://{}:{} (Foxglove: Open connection…)",
             addr.ip(),
