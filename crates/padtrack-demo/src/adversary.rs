@@ -239,6 +239,9 @@ fn layout(frame: &[u8]) -> Option<Layout> {
     }
 }
 
+/// Forged bytes, and the counter of the attack that made them.
+type Forgery = (Vec<u8>, fn(&mut AttackLog));
+
 /// The command-link attacks, in the order they are sent.
 #[derive(Debug, Clone, Copy)]
 enum FrameAttack {
@@ -263,7 +266,7 @@ fn forge_frame(
     attack: FrameAttack,
     captured: &VecDeque<Vec<u8>>,
     rng: &mut ChaCha8Rng,
-) -> Option<(Vec<u8>, fn(&mut AttackLog))> {
+) -> Option<Forgery> {
     let latest = captured.back()?;
     let layout = layout(latest)?;
     let mut frame = latest.clone();
@@ -336,7 +339,7 @@ fn relay_commands(
                 captured.push_back(buffer[..n].to_vec());
                 genuine += 1;
                 lock(log).frames_forwarded += 1;
-                genuine % u64::from(config.every) == 0
+                genuine.is_multiple_of(u64::from(config.every))
             }
             // Silence: the controller is dead or between frames; attack anyway.
             Err(_) => true,
@@ -374,7 +377,7 @@ const DATAGRAM_ATTACKS: [DatagramAttack; 3] = [
 fn forge_datagram(
     attack: DatagramAttack,
     captured: &VecDeque<Vec<u8>>,
-) -> Option<(Vec<u8>, fn(&mut AttackLog))> {
+) -> Option<Forgery> {
     let latest = captured.back()?;
     // The attacker reads the genuine datagram (it is plain JSON) …
     let mut forged = PoseDatagram::decode(latest).ok()?;
@@ -428,7 +431,7 @@ fn relay_poses(
         captured.push_back(buffer[..n].to_vec());
         genuine += 1;
         lock(log).datagrams_forwarded += 1;
-        if genuine % u64::from(config.every) != 0 {
+        if !genuine.is_multiple_of(u64::from(config.every)) {
             continue;
         }
         let attack = DATAGRAM_ATTACKS[turn % DATAGRAM_ATTACKS.len()];
