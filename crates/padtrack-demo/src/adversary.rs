@@ -374,10 +374,7 @@ const DATAGRAM_ATTACKS: [DatagramAttack; 3] = [
     DatagramAttack::FakeSession,
 ];
 
-fn forge_datagram(
-    attack: DatagramAttack,
-    captured: &VecDeque<Vec<u8>>,
-) -> Option<Forgery> {
+fn forge_datagram(attack: DatagramAttack, captured: &VecDeque<Vec<u8>>) -> Option<Forgery> {
     let latest = captured.back()?;
     // The attacker reads the genuine datagram (it is plain JSON) …
     let mut forged = PoseDatagram::decode(latest).ok()?;
