@@ -3,10 +3,10 @@
 //! and sends wheel commands through a [`UdpRobotLink`], exactly as a
 //! controller on another machine would.
 //!
-//! Its commands are authenticated under the run's key in a session chosen
-//! when the node starts (docs/protocol.md); when the pose datagrams come
-//! from a new daemon session (the daemon restarted) it starts a new link
-//! session too, so robots that restarted with it take its commands at once.
+//! Its commands are authenticated under the run's key (docs/protocol.md), in
+//! a link session it starts at the first datagram of each daemon session:
+//! when the daemon restarts (and a simulator's robots with it), robots that
+//! restarted take its commands at once, however long the node has run.
 //!
 //! Time is the frames' capture time from the datagrams (never the wall
 //! clock), so a run faster than real time computes what a real-time run
@@ -83,7 +83,7 @@ pub struct ControllerLog {
     pub datagrams_stale_sessions: u64,
     /// Daemon sessions followed (1 unless the daemon restarted).
     pub daemon_sessions: u64,
-    /// Link sessions the node started (1, plus one per daemon restart).
+    /// Link sessions the node used (one per daemon session it heard).
     pub link_sessions: u64,
     pub send_errors: u64,
     pub record_dropped: u64,
@@ -234,7 +234,6 @@ impl ControlNode {
         }
         let pose_addr = client.local_addr()?;
         let link = UdpRobotLink::new(command_addr, config.link)?;
-        let link_sessions = u64::from(link.signer().is_authenticated());
         let controller = Controller::new(config.formation, config.controller, config.start_ns)?;
         let live = live.as_ref().map(LiveExtras::new).transpose()?;
         let node = Node {
@@ -244,10 +243,7 @@ impl ControlNode {
             kill_at_ns: config.kill_at_ns,
             record,
             live,
-            log: ControllerLog {
-                link_sessions,
-                ..ControllerLog::default()
-            },
+            log: ControllerLog::default(),
             pending: None,
             daemon_session: None,
         };
@@ -331,17 +327,20 @@ impl Node {
         Ok(self.log)
     }
 
-    /// A datagram from a new daemon session: the daemon (and with it a
-    /// simulator's robots) restarted, so the commands start a new session.
+    /// The first datagram of a daemon session (the first one heard, or a
+    /// restarted daemon's): the commands start a new link session, numbered
+    /// after the daemon (and a simulator's robots with it) started, so
+    /// robots that started with it take it even if this node is older.
     fn follow_daemon_session(&mut self, session: Option<u64>) {
-        let previous = self.daemon_session.replace(session.unwrap_or(0));
-        if previous.is_some_and(|p| p != session.unwrap_or(0)) {
-            self.pending = None;
-            if self.link.signer().is_authenticated() {
-                match self.link.begin_new_session() {
-                    Ok(()) => self.log.link_sessions += 1,
-                    Err(e) => tracing::warn!("controller: no new link session: {e}"),
-                }
+        let session = session.unwrap_or(0);
+        if self.daemon_session.replace(session) == Some(session) {
+            return;
+        }
+        self.pending = None;
+        if self.link.signer().is_authenticated() {
+            match self.link.begin_new_session() {
+                Ok(()) => self.log.link_sessions += 1,
+                Err(e) => tracing::warn!("controller: no new link session: {e}"),
             }
         }
     }

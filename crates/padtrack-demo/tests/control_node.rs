@@ -1,7 +1,8 @@
 //! The controller node on its own: its commands are authenticated in a
 //! session of their own, and when the pose datagrams come from a new daemon
 //! session (the daemon, and with it a simulator's robots, restarted) it
-//! starts a new, higher link session, which restarted robots take at once.
+//! starts a new, higher link session, which restarted robots take at once;
+//! a node started before the daemon is taken by its fresh robots too.
 
 // Test code: a failed precondition should abort the test loudly.
 #![allow(clippy::expect_used, clippy::unwrap_used)]
@@ -12,7 +13,9 @@ use std::time::Duration;
 use padtrack_control::{ControllerConfig, Formation};
 use padtrack_demo::control_node::{ControlNode, ControlNodeConfig};
 use padtrack_server::key::LinkKey;
-use padtrack_server::link::{CommandFilter, LinkSecurity, WireFrame, parse_frame};
+use padtrack_server::link::{
+    CommandFilter, LinkSecurity, WireFrame, parse_frame, session_floor_now,
+};
 use padtrack_server::protocol::{DatagramEncoder, RobotEntry};
 
 const PERIOD_NS: u64 = 40_000_000;
@@ -87,7 +90,11 @@ fn a_restarted_daemon_starts_a_new_link_session() {
     )
     .unwrap();
     let entries = robots(&ids);
-    let mut robots = CommandFilter::new(LinkSecurity::Authenticated(key)).for_robots(ids.clone());
+    // The node was started before these robots (and their daemon).
+    std::thread::sleep(Duration::from_millis(5));
+    let mut robots = CommandFilter::new(LinkSecurity::Authenticated(key))
+        .for_robots(ids.clone())
+        .with_session_floor(session_floor_now());
     let session_of = |frame: &[u8]| match parse_frame(frame).unwrap() {
         WireFrame::Sealed(s) => s.session(),
         WireFrame::Plain(_) => panic!("an unauthenticated frame"),
