@@ -470,7 +470,6 @@ impl LiveServer {
             state: Mutex::new(HubState::default()),
             counters: Counters::default(),
         });
-        context.add_sink(Arc::clone(&hub) as Arc<dyn Sink>);
         let shutdown = Arc::new(Notify::new());
         let thread = {
             let hub = Arc::clone(&hub);
@@ -488,6 +487,8 @@ impl LiveServer {
                 })
                 .map_err(|e| Error::io("spawning the WebSocket server thread", e))?
         };
+        // Registering advertises the context's channels to the hub.
+        context.add_sink(Arc::clone(&hub) as Arc<dyn Sink>);
         Ok(Self {
             hub,
             context: Arc::clone(context),
