@@ -23,8 +23,9 @@ use padtrack_mcap::writer::{
     RecordingWriter, TrackingMessages, calibration_document, robot_pose_topic, timestamp,
 };
 use padtrack_mcap::{CompressedFormat, ImageCodec, OpenCvCodec};
-use padtrack_server::link::encode_command;
-use padtrack_server::protocol::{RobotEntry, encode_frame};
+use padtrack_server::key::{KEY_BYTES, LinkKey};
+use padtrack_server::link::{encode_authenticated, encode_command};
+use padtrack_server::protocol::{DatagramEncoder, RobotEntry, encode_frame};
 use padtrack_sim::{Profile, RenderConfig, Renderer};
 use padtrack_types::{
     BedPoint, BedPose, ImageBgr8, RobotId, RobotPose, StepperCommand, WheelCommand, WheelDirection,
@@ -724,18 +725,50 @@ fn robot_entry(id: u32, named: bool) -> RobotEntry {
 /// Pose datagrams as the daemon sends them (one frame may be split).
 pub fn pose_datagram_seeds() -> Vec<Seed> {
     let mut seeds = Vec::new();
-    let mut seq = 41u64;
+    // Three kinds of sender: a daemon from before sessions existed, one
+    // with a session, and one tagging under the mutation key.
+    let mut legacy_seq = 41u64;
+    let mut with_session = DatagramEncoder::new(MUTATION_DATAGRAM_SESSION, None);
+    let mut tagged = DatagramEncoder::new(MUTATION_DATAGRAM_SESSION + 1, Some(mutation_key()));
     for (robots, named) in [(0u32, false), (1, false), (3, true), (24, true)] {
         let entries: Vec<RobotEntry> = (0..robots).map(|id| robot_entry(id, named)).collect();
-        let Ok(datagrams) = encode_frame(&mut seq, 7, 1_000_000, 1_200_000, &entries) else {
-            continue;
-        };
-        for (part, d) in datagrams.into_iter().enumerate() {
-            seeds.push(Seed::new(format!("{robots} robots, part {part}"), d));
+        let kinds = [
+            (
+                "legacy",
+                encode_frame(&mut legacy_seq, 7, 1_000_000, 1_200_000, &entries),
+            ),
+            (
+                "session",
+                with_session.encode(7, 1_000_000, 1_200_000, &entries),
+            ),
+            ("tagged", tagged.encode(7, 1_000_000, 1_200_000, &entries)),
+        ];
+        for (kind, datagrams) in kinds {
+            let Ok(datagrams) = datagrams else {
+                continue;
+            };
+            for (part, d) in datagrams.into_iter().enumerate() {
+                seeds.push(Seed::new(
+                    format!("{kind}, {robots} robots, part {part}"),
+                    d,
+                ));
+            }
         }
     }
     seeds
 }
+
+/// The pre-shared key of the authenticated seeds (command frames and
+/// tagged datagrams), so mutants of tagged input reach the checks behind
+/// the tag when a mutation happens to keep it valid.
+pub fn mutation_key() -> LinkKey {
+    LinkKey::from_bytes([0x5A; KEY_BYTES])
+}
+
+/// The session of the datagram seeds.
+pub const MUTATION_DATAGRAM_SESSION: u64 = 0x0012_3456_789A;
+/// The link session of the authenticated command-frame seeds.
+pub const MUTATION_LINK_SESSION: u64 = 0x0190_0000_0000_0001;
 
 fn run(forward: bool, interval_t: u16) -> StepperCommand {
     StepperCommand::Run {
@@ -772,30 +805,38 @@ fn seed_commands() -> Vec<WheelCommand> {
     ]
 }
 
-/// Robot-link command frames as the controller sends them.
+/// Robot-link command frames as the controller sends them: version-1
+/// frames (`--insecure-link`) and version-2 frames under [`mutation_key`].
 pub fn command_frame_seeds() -> Vec<Seed> {
-    seed_commands()
-        .iter()
-        .filter_map(|c| {
-            let frame = encode_command(c).ok()?;
-            Some(Seed::new(format!("robot {} seq {}", c.robot, c.seq), frame))
-        })
-        .collect()
+    let mut seeds = Vec::new();
+    for c in seed_commands() {
+        if let Ok(frame) = encode_command(&c) {
+            seeds.push(Seed::new(
+                format!("v1 robot {} seq {}", c.robot, c.seq),
+                frame,
+            ));
+        }
+        if let Ok(frame) = encode_authenticated(&mutation_key(), MUTATION_LINK_SESSION, &c) {
+            seeds.push(Seed::new(
+                format!("v2 robot {} seq {}", c.robot, c.seq),
+                frame,
+            ));
+        }
+    }
+    seeds
 }
 
-/// A serial byte stream: frames with line noise between them.
+/// A serial byte stream: frames of both versions with line noise between
+/// them.
 pub fn command_stream_seeds() -> Vec<Seed> {
-    let frames: Vec<Vec<u8>> = seed_commands()
-        .iter()
-        .filter_map(|c| encode_command(c).ok().map(|f| f.to_vec()))
-        .collect();
+    let frames: Vec<Vec<u8>> = command_frame_seeds().into_iter().map(|s| s.bytes).collect();
     let mut noisy = Vec::new();
     for (i, f) in frames.iter().enumerate() {
-        noisy.extend_from_slice(&[0x00, 0xA5, 0x13, 0x5A][..i + 1]);
+        noisy.extend_from_slice(&[0x00, 0xA5, 0x13, 0x5A][..i % 4 + 1]);
         noisy.extend_from_slice(f);
     }
     vec![
-        Seed::new("three frames back to back", frames.concat()),
+        Seed::new("frames back to back", frames.concat()),
         Seed::new("frames with line noise", noisy),
     ]
 }
@@ -804,11 +845,5 @@ pub fn command_stream_seeds() -> Vec<Seed> {
 /// reaches the field checks behind the CRC (what a sender that forges
 /// well-formed frames produces).
 pub fn reseal_command_frame(frame: &mut [u8]) -> bool {
-    const CRC16: crc::Crc<u16> = crc::Crc::<u16>::new(&crc::CRC_16_IBM_3740);
-    if frame.len() != padtrack_server::link::COMMAND_FRAME_BYTES {
-        return false;
-    }
-    let crc = CRC16.checksum(&frame[2..15]);
-    frame[15..17].copy_from_slice(&crc.to_le_bytes());
-    true
+    padtrack_server::link::recompute_crc(frame).is_ok()
 }

@@ -4,8 +4,10 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use padtrack_geometry::{Calibration, Camera, resolve_camera};
+use padtrack_server::key::LinkKey;
+use padtrack_server::link::LinkSecurity;
 
 /// Longest `--duration` of a recording or a daemon run, s (a year).
 pub const MAX_RUN_DURATION_S: f64 = 31_536_000.0;
@@ -66,6 +68,28 @@ pub fn check_count(flag: &str, value: usize, min: usize, max: usize) -> Result<u
         Ok(value)
     } else {
         bail!("{flag} {value}: expected {min} to {max}")
+    }
+}
+
+/// Reads the key file given to `flag` (the error names both).
+pub fn load_key(path: &Path, flag: &str) -> Result<LinkKey> {
+    LinkKey::load(path).with_context(|| flag.to_owned())
+}
+
+/// The robot link's security from `--link-key FILE` and `--insecure-link`
+/// (named by `key_flag` and `insecure_flag` in errors): authenticated with
+/// a key, unauthenticated only when asked, and locked with neither.
+pub fn link_security(
+    key: Option<&Path>,
+    insecure: bool,
+    key_flag: &str,
+    insecure_flag: &str,
+) -> Result<LinkSecurity> {
+    match (key, insecure) {
+        (Some(_), true) => bail!("{key_flag} and {insecure_flag} contradict each other: give one"),
+        (Some(path), false) => Ok(LinkSecurity::Authenticated(load_key(path, key_flag)?)),
+        (None, true) => Ok(LinkSecurity::Insecure),
+        (None, false) => Ok(LinkSecurity::Locked),
     }
 }
 

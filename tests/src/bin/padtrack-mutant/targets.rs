@@ -346,23 +346,34 @@ fn pose_datagram(bytes: &[u8]) -> Result<String, String> {
     use padtrack_server::client::ClientStats;
     use padtrack_server::protocol::PoseDatagram;
     let decoded = PoseDatagram::decode(bytes).map_err(|e| e.to_string());
-    // A client that has seen the valid stream, then the mutant, then the
-    // stream again: whatever the mutant claims must not break it.
-    let mut client = ClientStats::default();
+    let _ = PoseDatagram::verify(bytes, &seeds::mutation_key());
+    // Clients (without and with the key) that have seen the valid stream,
+    // then the mutant, then the stream again: whatever the mutant claims
+    // must not break them.
     let valid = seeds::pose_datagram_seeds();
-    let mut fresh = 0;
-    for d in valid.iter().chain(std::iter::once(&seeds::Seed {
-        name: String::new(),
-        bytes: bytes.to_vec(),
-    })) {
-        fresh += usize::from(client.classify(&d.bytes).is_some());
+    let mut fresh = [0usize; 2];
+    for (i, key) in [None, Some(seeds::mutation_key())].into_iter().enumerate() {
+        let mut client = ClientStats::with_key(key);
+        let mutant = seeds::Seed {
+            name: String::new(),
+            bytes: bytes.to_vec(),
+        };
+        for d in valid
+            .iter()
+            .chain(std::iter::once(&mutant))
+            .chain(valid.iter())
+        {
+            fresh[i] += usize::from(client.classify(&d.bytes).is_some());
+        }
+        let _ = client.sequence.lost.checked_add(client.sequence.reordered);
     }
-    let _ = client.sequence.lost.checked_add(client.sequence.reordered);
     let d = decoded?;
     Ok(format!(
-        "seq {} with {} robots; {fresh} fresh",
+        "seq {} with {} robots; {} / {} fresh (plain / keyed client)",
         d.seq,
-        d.robots.len()
+        d.robots.len(),
+        fresh[0],
+        fresh[1]
     ))
 }
 
@@ -385,44 +396,68 @@ fn apply_to_world(command: &padtrack_types::WheelCommand) -> String {
     }
 }
 
-fn command_frame(bytes: &[u8]) -> Result<String, String> {
-    use padtrack_server::link::{CommandFilter, decode_command};
-    let mut filter = CommandFilter::default();
-    for seed in seeds::command_frame_seeds() {
-        filter.accept_datagram(&seed.bytes);
+/// The receivers of both link modes: firmware-exact filters that have
+/// obeyed the valid seeds first.
+fn primed_filters() -> [padtrack_server::link::CommandFilter; 2] {
+    use padtrack_server::link::{CommandFilter, LinkSecurity};
+    let mut filters = [
+        CommandFilter::new(LinkSecurity::Authenticated(seeds::mutation_key())),
+        CommandFilter::new(LinkSecurity::Insecure),
+    ];
+    for filter in &mut filters {
+        for seed in seeds::command_frame_seeds() {
+            let _ = filter.receive(&seed.bytes);
+        }
     }
-    let accepted = filter.accept_datagram(bytes);
-    let command = decode_command(bytes).map_err(|e| e.to_string())?;
+    filters
+}
+
+fn command_frame(bytes: &[u8]) -> Result<String, String> {
+    use padtrack_server::link::parse_frame;
+    let mut verdicts = Vec::new();
+    let mut obeyed = None;
+    for mut filter in primed_filters() {
+        match filter.receive(bytes) {
+            Ok(accepted) => {
+                verdicts.push("obeyed".to_string());
+                obeyed = Some(accepted.command);
+            }
+            Err(rejection) => verdicts.push(rejection.to_string()),
+        }
+    }
+    let frame = parse_frame(bytes).map_err(|e| e.to_string())?;
+    let world = obeyed.map_or_else(|| "untouched".into(), |c| apply_to_world(&c));
     Ok(format!(
-        "robot {} seq {} ({}); world {}",
-        command.robot,
-        command.seq,
-        if accepted.is_some() { "fresh" } else { "stale" },
-        apply_to_world(&command)
+        "robot {}: {}; world {world}",
+        frame.robot(),
+        verdicts.join(" / ")
     ))
 }
 
 fn command_stream(bytes: &[u8]) -> Result<String, String> {
-    use padtrack_server::link::{CommandFilter, FrameStreamDecoder};
+    use padtrack_server::link::FrameStreamDecoder;
     // Serial reads arrive in pieces of any size: three different splits.
     let mut summaries = Vec::new();
     for piece in [1usize, 7, 64] {
         let mut decoder = FrameStreamDecoder::default();
-        let mut filter = CommandFilter::default();
-        let mut commands = Vec::new();
+        let mut frames = Vec::new();
         for part in bytes.chunks(piece) {
-            commands.extend(decoder.push(part));
+            frames.extend(decoder.push(part));
         }
-        let fresh = commands
-            .into_iter()
-            .filter_map(|c| filter.accept(c))
-            .collect::<Vec<_>>();
-        if let Some(c) = fresh.first() {
-            apply_to_world(c);
+        let mut obeyed = 0usize;
+        for mut filter in primed_filters() {
+            for frame in &frames {
+                if let Ok(accepted) = filter.receive_frame(frame) {
+                    obeyed += 1;
+                    if obeyed == 1 {
+                        apply_to_world(&accepted.command);
+                    }
+                }
+            }
         }
         summaries.push(format!(
-            "{} frames, {} bad, {} bytes skipped",
-            fresh.len(),
+            "{} frames, {obeyed} obeyed, {} bad, {} bytes skipped",
+            frames.len(),
             decoder.bad_frames,
             decoder.skipped_bytes
         ));
