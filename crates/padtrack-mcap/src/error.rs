@@ -15,15 +15,24 @@ pub enum Error {
     NotMcap { path: PathBuf },
     #[error("{path}: the file is empty")]
     EmptyFile { path: PathBuf },
-    #[error("no image topic in the recording (topics: {topics}); padtrack reads {supported}")]
+    #[error(
+        "no image topic in the recording (topics: {topics}); padtrack reads {supported}{damage}"
+    )]
     NoImageTopic {
         topics: String,
         supported: &'static str,
+        /// What is wrong with the file, when it is damaged ("" if not).
+        damage: String,
     },
     #[error("several image topics ({topics}); choose one with --topic")]
     AmbiguousImageTopic { topics: String },
-    #[error("topic `{topic}` not found (topics: {topics})")]
-    TopicNotFound { topic: String, topics: String },
+    #[error("topic `{topic}` not found (topics: {topics}){damage}")]
+    TopicNotFound {
+        topic: String,
+        topics: String,
+        /// What is wrong with the file, when it is damaged ("" if not).
+        damage: String,
+    },
     #[error("topic `{topic}` is not a video topic padtrack can read: {reason}")]
     UnsupportedTopic { topic: String, reason: String },
     #[error("image message: {0}")]

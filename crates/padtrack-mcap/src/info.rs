@@ -9,7 +9,28 @@ use mcap::records;
 use crate::codec::ImageCodec;
 use crate::container::{Damage, RawMessage, RecordVisitor, Scanner};
 use crate::error::Result;
-use crate::video::{ChannelBook, ImageKind, McapFile, channel_book, decode_image, start_error};
+use crate::container::{AttachmentRef, frame_at};
+use crate::video::{
+    BookRead, ChannelBook, ImageKind, McapFile, channel_book, decode_image, start_error,
+};
+
+/// Most bytes `info` copies out of a file (first image messages and
+/// metadata), so a file of many huge channels cannot fill memory.
+pub const MAX_INFO_COPY_BYTES: u64 = 256 << 20;
+
+/// The Metadata record at `offset`, when one is there.
+fn read_metadata_at(file: &[u8], offset: u64) -> Option<records::Metadata> {
+    let (opcode, body) = frame_at(file, usize::try_from(offset).ok()?).ok()?;
+    if opcode != mcap::records::op::METADATA
+        || body.len() as u64 > crate::container::MAX_DEFINITION_RECORD_BYTES
+    {
+        return None;
+    }
+    match mcap::parse_record(opcode, body).ok()? {
+        mcap::records::Record::Metadata(m) => Some(m),
+        _ => None,
+    }
+}
 
 /// One channel of a recording.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -66,6 +87,22 @@ struct CountVisitor {
     span: Option<(u64, u64)>,
     /// Stop as soon as every image channel has a sample (summary known).
     sample_only: bool,
+    /// Attachments met by the scan: name, media type, bytes.
+    attachments: Vec<(String, String, u64)>,
+    /// Bytes copied so far, against [`MAX_INFO_COPY_BYTES`].
+    kept_bytes: u64,
+}
+
+impl CountVisitor {
+    /// Takes `bytes` from the copy budget.
+    fn keep(&mut self, bytes: usize) -> bool {
+        let total = self.kept_bytes.saturating_add(bytes as u64);
+        if total > MAX_INFO_COPY_BYTES {
+            return false;
+        }
+        self.kept_bytes = total;
+        true
+    }
 }
 
 impl RecordVisitor for CountVisitor {
@@ -83,16 +120,33 @@ impl RecordVisitor for CountVisitor {
     }
 
     fn metadata(&mut self, m: &records::Metadata) {
-        self.metadata.insert(m.name.clone(), m.metadata.clone());
+        if self.keep(m.metadata.iter().map(|(k, v)| k.len() + v.len()).sum()) {
+            self.metadata.insert(m.name.clone(), m.metadata.clone());
+        }
+    }
+
+    fn attachment(&mut self, a: &AttachmentRef<'_>) -> ControlFlow<()> {
+        if self.keep(a.name.len() + a.media_type.len()) {
+            self.attachments.push((
+                a.name.to_owned(),
+                a.media_type.to_owned(),
+                a.data.len() as u64,
+            ));
+        }
+        ControlFlow::Continue(())
     }
 
     fn message(&mut self, m: &RawMessage<'_>) -> ControlFlow<()> {
-        *self.counts.entry(m.channel_id).or_insert(0) += 1;
+        let count = self.counts.entry(m.channel_id).or_insert(0);
+        *count = count.saturating_add(1);
         self.span = Some(match self.span {
             None => (m.log_time, m.log_time),
             Some((a, b)) => (a.min(m.log_time), b.max(m.log_time)),
         });
-        if self.image_channels.contains(&m.channel_id) && !self.first.contains_key(&m.channel_id) {
+        if self.image_channels.contains(&m.channel_id)
+            && !self.first.contains_key(&m.channel_id)
+            && self.keep(m.data.len())
+        {
             self.first.insert(m.channel_id, m.data.to_vec());
         }
         if self.sample_only
@@ -110,7 +164,7 @@ impl RecordVisitor for CountVisitor {
 /// Describes `file`. With `verify`, every chunk is read and checked even
 /// when the file has a summary.
 pub fn inspect(file: &McapFile, codec: &mut dyn ImageCodec, verify: bool) -> Result<FileInfo> {
-    let (book, summary) = channel_book(file)?;
+    let BookRead { book, summary, .. } = channel_book(file)?;
     let mut info = FileInfo {
         file_bytes: file.bytes().len() as u64,
         ..Default::default()
@@ -121,7 +175,7 @@ pub fn inspect(file: &McapFile, codec: &mut dyn ImageCodec, verify: bool) -> Res
         .filter(|c| ImageKind::classify(c.schema_name(), &c.message_encoding).is_some())
         .map(|c| c.id)
         .collect();
-    let use_summary = summary.as_ref().is_some_and(|s| s.stats.is_some()) && !verify;
+    let use_summary = summary.as_ref().is_some_and(|s| s.statistics.is_some()) && !verify;
     let mut visitor = CountVisitor {
         book,
         counts: BTreeMap::new(),
@@ -130,6 +184,8 @@ pub fn inspect(file: &McapFile, codec: &mut dyn ImageCodec, verify: bool) -> Res
         metadata: BTreeMap::new(),
         span: None,
         sample_only: use_summary,
+        attachments: Vec::new(),
+        kept_bytes: 0,
     };
     let outcome = Scanner::new()
         .scan(file.bytes(), &mut visitor)
@@ -138,8 +194,7 @@ pub fn inspect(file: &McapFile, codec: &mut dyn ImageCodec, verify: bool) -> Res
     // A sampling scan stops early; a readable summary means a footer.
     info.finished = outcome.finished || (use_summary && summary.is_some());
     if use_summary {
-        info.damage
-            .retain(|d| !matches!(d, Damage::Unfinished { .. }));
+        info.damage.retain(|d| !d.is_unfinished_only());
     }
     if !use_summary && !outcome.stopped {
         info.chunk_count = Some(outcome.chunks);
@@ -147,7 +202,7 @@ pub fn inspect(file: &McapFile, codec: &mut dyn ImageCodec, verify: bool) -> Res
     let mut counts = visitor.counts.clone();
     if let (true, Some(summary)) = (use_summary, &summary) {
         info.from_summary = true;
-        if let Some(stats) = &summary.stats {
+        if let Some(stats) = &summary.statistics {
             counts = stats.channel_message_counts.clone();
             if stats.message_count > 0 {
                 info.start_ns = Some(stats.message_start_time);
@@ -155,8 +210,10 @@ pub fn inspect(file: &McapFile, codec: &mut dyn ImageCodec, verify: bool) -> Res
             }
             info.chunk_count = Some(u64::from(stats.chunk_count));
         }
-        for index in &summary.metadata_indexes {
-            if let Ok(m) = mcap::read::metadata(file.bytes(), index) {
+        for index in &summary.metadata {
+            if let Some(m) = read_metadata_at(file.bytes(), index.offset)
+                && visitor.keep(m.metadata.iter().map(|(k, v)| k.len() + v.len()).sum())
+            {
                 info.metadata.insert(m.name, m.metadata);
             }
         }
@@ -167,15 +224,17 @@ pub fn inspect(file: &McapFile, codec: &mut dyn ImageCodec, verify: bool) -> Res
     }
     if let Some(summary) = &summary {
         info.attachments = summary
-            .attachment_indexes
+            .attachments
             .iter()
             .map(|a| (a.name.clone(), a.media_type.clone(), a.data_size))
             .collect();
+    } else {
+        info.attachments = visitor.attachments.clone();
     }
     let mut image = padtrack_types::ImageBgr8::default();
     for c in visitor.book.channels.values() {
         let count = counts.get(&c.id).copied().unwrap_or(0);
-        info.message_count += count;
+        info.message_count = info.message_count.saturating_add(count);
         let video =
             ImageKind::classify(c.schema_name(), &c.message_encoding).map(|kind| match kind {
                 Err(reason) => VideoCheck::Unreadable { reason },

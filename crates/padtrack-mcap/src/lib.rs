@@ -12,6 +12,8 @@
 //!   transforms and calibration, through foxglove::messages and the mcap
 //!   crate.
 //! - [`info`]: what a file holds and whether padtrack can read its video.
+//! - [`recover`]: a damaged or unfinished file rewritten as a finished one.
+//! - [`summary`]: the summary section, read with every length checked.
 //!
 //! JPEG/PNG go through the [`codec::ImageCodec`] trait; the `opencv`
 //! feature (default) provides [`codec::OpenCvCodec`].
@@ -23,13 +25,15 @@ mod error;
 pub mod info;
 mod lz4_frame;
 pub mod pixels;
+pub mod recover;
+pub mod summary;
 pub mod video;
 pub mod writer;
 
 #[cfg(feature = "opencv")]
 pub use codec::OpenCvCodec;
 pub use codec::{CompressedFormat, ImageCodec, NoCodec};
-pub use container::Damage;
+pub use container::{Damage, Resync, ScanOutcome};
 pub use error::{CodecError, Error, ImageError, Result};
 pub use info::{FileInfo, TopicInfo, VideoCheck, inspect};
 pub use video::{

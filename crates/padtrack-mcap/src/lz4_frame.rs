@@ -53,9 +53,49 @@ pub fn decode_frames(
 ) -> Result<(), String> {
     // Sized to the declared length without clearing: a reused buffer is
     // only zero-filled where it grows, every byte is then overwritten by a
-    // block, and a short frame is an error.
+    // block, and a short frame is an error. The caller has checked the
+    // length against its limits; a failed allocation is an error too.
+    output
+        .try_reserve_exact(expected_len.saturating_sub(output.len()))
+        .map_err(|_| format!("cannot allocate {expected_len} bytes for the decompressed chunk"))?;
     output.resize(expected_len, 0);
     let mut written = 0usize;
+    let frames = decode_into(input, output, &mut written, verify_content_checksum)?;
+    if frames == 0 {
+        return Err("lz4 data holds no frame".into());
+    }
+    if written != expected_len {
+        return Err(format!(
+            "lz4 data holds {written} bytes, the chunk declares {expected_len}"
+        ));
+    }
+    Ok(())
+}
+
+/// Decodes as much of the LZ4 frame(s) at the start of `input` as holds,
+/// at most `max_len` bytes, into `output` (cleared first): the blocks of a
+/// chunk cut short by the end of a file. Returns the bytes decoded.
+pub fn decode_prefix(input: &[u8], max_len: usize, output: &mut Vec<u8>) -> usize {
+    output.clear();
+    if output.try_reserve_exact(max_len).is_err() {
+        return 0;
+    }
+    output.resize(max_len, 0);
+    let mut written = 0usize;
+    // The error only says where the data stops; the blocks before it
+    // stand.
+    let _ = decode_into(input, output, &mut written, false);
+    output.truncate(written);
+    written
+}
+
+/// Decodes frames into `output[written..]`; returns the frames decoded.
+fn decode_into(
+    input: &[u8],
+    output: &mut [u8],
+    written: &mut usize,
+    verify_content_checksum: bool,
+) -> Result<usize, String> {
     let mut pos = 0usize;
     let mut frames = 0usize;
     while pos < input.len() {
@@ -73,25 +113,11 @@ pub fn decode_frames(
                 "lz4 frame {frames} at byte {pos} starts with {magic:#010x}, not the LZ4 magic number"
             ));
         }
-        pos = decode_frame(
-            input,
-            pos + 4,
-            output,
-            &mut written,
-            verify_content_checksum,
-        )
-        .map_err(|e| format!("lz4 frame {frames}: {e}"))?;
+        pos = decode_frame(input, pos + 4, output, written, verify_content_checksum)
+            .map_err(|e| format!("lz4 frame {frames}: {e}"))?;
         frames += 1;
     }
-    if frames == 0 {
-        return Err("lz4 data holds no frame".into());
-    }
-    if written != expected_len {
-        return Err(format!(
-            "lz4 data holds {written} bytes, the chunk declares {expected_len}"
-        ));
-    }
-    Ok(())
+    Ok(frames)
 }
 
 /// Decodes one frame whose descriptor starts at `pos`; returns the position

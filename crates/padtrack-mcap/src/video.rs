@@ -14,6 +14,7 @@ use padtrack_types::ImageBgr8;
 use crate::cdr;
 use crate::codec::{CompressedFormat, ImageCodec};
 use crate::container::{Damage, RawMessage, RecordVisitor, Scanner, StartError};
+use crate::summary::{Summary, read_summary};
 use crate::error::{Error, ImageError, Result, io_error};
 use crate::pixels::{RawView, raw_to_bgr};
 
@@ -239,26 +240,57 @@ impl ChannelRecord {
     }
 }
 
+/// Most bytes of schema and channel definitions a [`ChannelBook`] keeps:
+/// definitions past it are dropped (their messages then count as being on
+/// unknown channels), so a file full of definitions cannot fill memory.
+pub const MAX_DEFINITION_BYTES_TOTAL: u64 = 64 << 20;
+
 /// Collects schemas and channels as a scan meets them.
 #[derive(Debug, Default)]
 pub(crate) struct ChannelBook {
     pub schemas: HashMap<u16, SchemaRecord>,
     pub channels: BTreeMap<u16, ChannelRecord>,
+    /// Bytes of definitions kept, against [`MAX_DEFINITION_BYTES_TOTAL`].
+    definition_bytes: u64,
+    /// Definitions dropped for the limit.
+    pub dropped_definitions: u64,
 }
 
 impl ChannelBook {
+    /// Takes `bytes` from the definitions budget; `false` when it is spent.
+    fn spend(&mut self, bytes: usize) -> bool {
+        let total = self.definition_bytes.saturating_add(bytes as u64);
+        if total > MAX_DEFINITION_BYTES_TOTAL {
+            self.dropped_definitions += 1;
+            return false;
+        }
+        self.definition_bytes = total;
+        true
+    }
+
     pub fn add_schema(&mut self, id: u16, name: &str, encoding: &str, data: &[u8]) {
-        self.schemas.entry(id).or_insert_with(|| SchemaRecord {
+        if self.schemas.contains_key(&id) || !self.spend(name.len() + encoding.len() + data.len())
+        {
+            return;
+        }
+        self.schemas.insert(
             id,
-            name: name.to_owned(),
-            encoding: encoding.to_owned(),
-            data: data.to_vec(),
-        });
+            SchemaRecord {
+                id,
+                name: name.to_owned(),
+                encoding: encoding.to_owned(),
+                data: data.to_vec(),
+            },
+        );
     }
 
     /// Adds a channel; returns it when it is new.
     pub fn add_channel(&mut self, c: &records::Channel) -> Option<&ChannelRecord> {
         if self.channels.contains_key(&c.id) {
+            return None;
+        }
+        let metadata_bytes: usize = c.metadata.iter().map(|(k, v)| k.len() + v.len()).sum();
+        if !self.spend(c.topic.len() + c.message_encoding.len() + metadata_bytes) {
             return None;
         }
         let record = ChannelRecord {
@@ -271,27 +303,13 @@ impl ChannelBook {
         Some(self.channels.entry(c.id).or_insert(record))
     }
 
-    pub fn from_summary(summary: &mcap::Summary) -> Self {
+    pub fn from_summary(summary: &Summary) -> Self {
         let mut book = Self::default();
-        for s in summary.schemas.values() {
+        for s in &summary.schemas {
             book.add_schema(s.id, &s.name, &s.encoding, &s.data);
         }
-        for c in summary.channels.values() {
-            book.channels.insert(
-                c.id,
-                ChannelRecord {
-                    id: c.id,
-                    topic: c.topic.clone(),
-                    message_encoding: c.message_encoding.clone(),
-                    metadata: c.metadata.clone(),
-                    schema: c.schema.as_ref().map(|s| SchemaRecord {
-                        id: s.id,
-                        name: s.name.clone(),
-                        encoding: s.encoding.clone(),
-                        data: s.data.to_vec(),
-                    }),
-                },
-            );
+        for c in &summary.channels {
+            book.add_channel(c);
         }
         book
     }
@@ -309,17 +327,49 @@ impl RecordVisitor for ChannelBook {
     }
 }
 
+/// The channels of a file and where they were found.
+#[derive(Debug)]
+pub(crate) struct BookRead {
+    pub book: ChannelBook,
+    /// The file's summary, when it has a readable one.
+    pub summary: Option<Summary>,
+    /// What a scan for the channels met (empty when the summary had them).
+    pub damage: Vec<Damage>,
+}
+
 /// The file's channels: from its summary when it has a readable one, from
 /// a scan otherwise (an unfinished or damaged recording).
-pub(crate) fn channel_book(file: &McapFile) -> Result<(ChannelBook, Option<mcap::Summary>)> {
-    if let Ok(Some(summary)) = mcap::Summary::read(file.bytes()) {
-        return Ok((ChannelBook::from_summary(&summary), Some(summary)));
+pub(crate) fn channel_book(file: &McapFile) -> Result<BookRead> {
+    if let Some(summary) = read_summary(file.bytes()).into_readable() {
+        return Ok(BookRead {
+            book: ChannelBook::from_summary(&summary),
+            summary: Some(summary),
+            damage: Vec::new(),
+        });
     }
     let mut book = ChannelBook::default();
-    Scanner::new()
+    let outcome = Scanner::new()
         .scan(file.bytes(), &mut book)
         .map_err(|e| start_error(file.path(), e))?;
-    Ok((book, None))
+    Ok(BookRead {
+        book,
+        summary: None,
+        damage: outcome.damage,
+    })
+}
+
+/// What an image-topic error adds about a damaged file.
+fn damage_note(damage: &[Damage]) -> String {
+    let real: Vec<String> = damage
+        .iter()
+        .filter(|d| !d.is_unfinished_only())
+        .map(|d| d.to_string())
+        .collect();
+    if real.is_empty() {
+        String::new()
+    } else {
+        format!("; the file is damaged, so its definitions may be lost: {}", real.join("; "))
+    }
 }
 
 /// The image topic a replay reads.
@@ -349,9 +399,13 @@ fn topic_list(book: &ChannelBook) -> String {
 
 /// Picks the image topic: `wanted` by name, or the only image topic.
 pub fn select_video_topic(file: &McapFile, wanted: Option<&str>) -> Result<VideoTopic> {
-    let (book, summary) = channel_book(file)?;
+    let BookRead {
+        book,
+        summary,
+        damage,
+    } = channel_book(file)?;
     let count_of = |topic: &str| -> Option<u64> {
-        let stats = summary.as_ref()?.stats.as_ref()?;
+        let stats = summary.as_ref()?.statistics.as_ref()?;
         Some(
             book.channels
                 .values()
@@ -363,7 +417,7 @@ pub fn select_video_topic(file: &McapFile, wanted: Option<&str>) -> Result<Video
                         .copied()
                         .unwrap_or(0)
                 })
-                .sum(),
+                .fold(0u64, u64::saturating_add),
         )
     };
     let make = |channel: &ChannelRecord, kind: ImageKind| VideoTopic {
@@ -380,6 +434,7 @@ pub fn select_video_topic(file: &McapFile, wanted: Option<&str>) -> Result<Video
             .ok_or_else(|| Error::TopicNotFound {
                 topic: wanted.to_owned(),
                 topics: topic_list(&book),
+                damage: damage_note(&damage),
             })?;
         return match ImageKind::classify(channel.schema_name(), &channel.message_encoding) {
             Some(Ok(kind)) => Ok(make(channel, kind)),
@@ -414,6 +469,7 @@ pub fn select_video_topic(file: &McapFile, wanted: Option<&str>) -> Result<Video
             None => Err(Error::NoImageTopic {
                 topics: topic_list(&book),
                 supported: SUPPORTED_VIDEO,
+                damage: damage_note(&damage),
             }),
         },
         several => Err(Error::AmbiguousImageTopic {

@@ -3,6 +3,18 @@
 //! foxglove crate and written by the mcap crate (zstd chunks, summary,
 //! indexes).
 //!
+//! Crash safety: the file is only ever appended to. Each chunk is built in
+//! memory and written whole, with its real length, when it closes (the
+//! mcap crate's seeking writer would instead write a placeholder length of
+//! u64::MAX and come back to it, so a file cut by a hard kill ended in a
+//! record no streaming reader can pass). A chunk closes when it holds
+//! [`RecordingOptions::chunk_bytes`] of records or spans
+//! [`RecordingOptions::max_chunk_ns`] of log time, and every closed chunk
+//! is flushed to the output at once: a hard kill or power cut (once the
+//! OS has written its cache) loses at most the chunk in progress. Schema
+//! and channel definitions go in a small chunk of their own, so damage to
+//! a chunk of messages never takes the definitions of later ones with it.
+//!
 //! Conventions (Foxglove and REP 103): positions in metres, orientations as
 //! quaternions, a robot's heading θ is the rotation about the bed's z axis,
 //! q = (0, 0, sin θ/2, cos θ/2). Image annotations put the origin at the
@@ -10,7 +22,9 @@
 //! padtrack's OpenCV convention is drawn at (u + 0.5, v + 0.5).
 
 use std::collections::{BTreeMap, HashMap};
-use std::io::{Seek, Write};
+use std::io::Write;
+
+use mcap::write::NoSeek;
 
 use foxglove::Encode;
 use foxglove::messages::{
@@ -24,6 +38,7 @@ use padtrack_geometry::{
 use padtrack_types::{BedPoint, ImageBgr8, PadColour, PadDetection, RobotId, RobotPose};
 
 use crate::codec::{CompressedFormat, ImageCodec};
+use crate::container::AttachmentRef;
 use crate::error::{Error, Result};
 use crate::video::ChannelRecord;
 
@@ -50,8 +65,17 @@ pub const CAMERA_FRAME: &str = "camera";
 pub const CALIBRATION_ATTACHMENT: &str = "padtrack-calibration.json";
 /// Name of the metadata record with tool version and settings.
 pub const METADATA_NAME: &str = "padtrack";
+/// Largest calibration attachment read, bytes (a calibration is a few kB;
+/// the same limit as calibration files).
+pub const MAX_CALIBRATION_BYTES: u64 = 1 << 20;
 /// Target uncompressed chunk size, bytes: a few raw 768×576 frames.
 pub const DEFAULT_CHUNK_BYTES: u64 = 4 * 1024 * 1024;
+/// Longest log-time span of one chunk, ns: what a hard kill can lose of a
+/// slow stream (poses only, compressed images).
+pub const DEFAULT_MAX_CHUNK_NS: u64 = 1_000_000_000;
+/// Bytes a Message record adds to its payload: opcode and length (9),
+/// channel id, sequence, log and publish time (22).
+const MESSAGE_RECORD_OVERHEAD_BYTES: u64 = 31;
 
 /// Millimetres per metre.
 const MM_PER_M: f64 = 1000.0;
@@ -87,7 +111,10 @@ pub struct RecordingOptions {
     pub images: ImageOutput,
     /// Image topic; default [`RAW_IMAGE_TOPIC`] or [`COMPRESSED_IMAGE_TOPIC`].
     pub image_topic: Option<String>,
+    /// A chunk closes once it holds this many bytes of records.
     pub chunk_bytes: u64,
+    /// A chunk closes once its messages span this much log time, ns.
+    pub max_chunk_ns: u64,
     /// Chunk compression: zstd by default (smallest files); lz4 or none
     /// replay several times faster when frames are noisy (see
     /// docs/benchmarks.md).
@@ -102,6 +129,7 @@ impl Default for RecordingOptions {
             images: ImageOutput::Raw,
             image_topic: None,
             chunk_bytes: DEFAULT_CHUNK_BYTES,
+            max_chunk_ns: DEFAULT_MAX_CHUNK_NS,
             compression: Some(mcap::Compression::Zstd),
             compression_threads: 0,
         }
@@ -320,32 +348,38 @@ pub fn calibration_from_document(doc: &serde_json::Value) -> Result<(Calibration
 /// [`CALIBRATION_ATTACHMENT`], found through the summary or, in an
 /// unfinished file, by a walk over the top-level records.
 pub fn read_calibration(file: &crate::video::McapFile) -> Option<Result<(Calibration, Camera)>> {
-    use crate::container::{AttachmentRef, RawMessage, RecordVisitor, Scanner};
+    use crate::container::{RawMessage, RecordVisitor, Scanner};
     struct Find(Option<Vec<u8>>);
     impl RecordVisitor for Find {
         fn message(&mut self, _: &RawMessage<'_>) -> std::ops::ControlFlow<()> {
             std::ops::ControlFlow::Continue(())
         }
         fn attachment(&mut self, a: &AttachmentRef<'_>) -> std::ops::ControlFlow<()> {
-            if a.name == CALIBRATION_ATTACHMENT {
+            if a.name == CALIBRATION_ATTACHMENT && a.data.len() as u64 <= MAX_CALIBRATION_BYTES {
                 self.0 = Some(a.data.to_vec());
                 return std::ops::ControlFlow::Break(());
             }
             std::ops::ControlFlow::Continue(())
         }
     }
-    let data = match mcap::Summary::read(file.bytes()) {
-        Ok(Some(summary)) => {
+    let summary = crate::summary::read_summary(file.bytes());
+    let data = match summary.readable() {
+        Some(summary) => {
             let index = summary
-                .attachment_indexes
+                .attachments
                 .iter()
                 .find(|a| a.name == CALIBRATION_ATTACHMENT)?;
-            match mcap::read::attachment(file.bytes(), index) {
-                Ok(a) => a.data.into_owned(),
-                Err(e) => return Some(Err(doc_error(e.to_string()))),
+            match attachment_at(file.bytes(), index.offset) {
+                Ok(a) => a.data.to_vec(),
+                Err(reason) => {
+                    return Some(Err(doc_error(format!(
+                        "the attachment at byte {}: {reason}",
+                        index.offset
+                    ))));
+                }
             }
         }
-        _ => {
+        None => {
             let mut find = Find(None);
             let mut scanner = Scanner::new();
             scanner.skip_chunks = true;
@@ -358,6 +392,24 @@ pub fn read_calibration(file: &crate::video::McapFile) -> Option<Result<(Calibra
             .map_err(|e| doc_error(e.to_string()))
             .and_then(|doc| calibration_from_document(&doc)),
     )
+}
+
+/// The Attachment record at `offset` of `file`, its lengths and CRC checked.
+fn attachment_at(file: &[u8], offset: u64) -> std::result::Result<AttachmentRef<'_>, String> {
+    let at = usize::try_from(offset).map_err(|_| "outside the file".to_owned())?;
+    let (opcode, body) =
+        crate::container::frame_at(file, at).map_err(|_| "runs past the end of the file")?;
+    if opcode != mcap::records::op::ATTACHMENT {
+        return Err(format!("opcode {opcode:#04x} is not an attachment"));
+    }
+    let a = crate::container::parse_attachment(body)?;
+    if a.data.len() as u64 > MAX_CALIBRATION_BYTES {
+        return Err(format!(
+            "{} bytes (a calibration is at most MAX_CALIBRATION_BYTES = {MAX_CALIBRATION_BYTES})",
+            a.data.len()
+        ));
+    }
+    Ok(a)
 }
 
 fn encode_into<T: Encode>(message: &T, buf: &mut Vec<u8>, name: &'static str) -> Result<()>
@@ -398,17 +450,21 @@ fn overlay_point(p: padtrack_types::PixelPoint) -> Point2 {
     }
 }
 
-/// Writes one recording.
-pub struct RecordingWriter<W: Write + Seek> {
-    mcap: mcap::Writer<W>,
+/// Writes one recording, appending only (see the module docs).
+pub struct RecordingWriter<W: Write> {
+    mcap: mcap::Writer<NoSeek<W>>,
     options: RecordingOptions,
     channels: HashMap<String, ChannelSlot>,
     copied: HashMap<u16, u16>,
     buf: Vec<u8>,
     image_bytes: Vec<u8>,
+    /// Bytes of records in the chunk in progress.
+    chunk_fill_bytes: u64,
+    /// Log time of the chunk's first message.
+    chunk_start_ns: Option<u64>,
 }
 
-impl<W: Write + Seek> std::fmt::Debug for RecordingWriter<W> {
+impl<W: Write> std::fmt::Debug for RecordingWriter<W> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("RecordingWriter")
             .field("options", &self.options)
@@ -416,18 +472,25 @@ impl<W: Write + Seek> std::fmt::Debug for RecordingWriter<W> {
     }
 }
 
-impl<W: Write + Seek> RecordingWriter<W> {
+/// The mcap crate's options for an append-only recording: chunks buffered
+/// in memory and written whole, closed by [`RecordingWriter`] itself.
+pub(crate) fn append_only_options(compression: Option<mcap::Compression>) -> mcap::WriteOptions {
+    mcap::WriteOptions::new()
+        .compression(compression)
+        .disable_seeking(true)
+        .chunk_size(None)
+        .library(format!(
+            "padtrack-mcap/{} ({})",
+            env!("CARGO_PKG_VERSION"),
+            mcap::LIBRARY_IDENTIFIER
+        ))
+}
+
+impl<W: Write> RecordingWriter<W> {
     pub fn new(w: W, options: RecordingOptions) -> Result<Self> {
-        let mcap = mcap::WriteOptions::new()
-            .compression(options.compression)
-            .chunk_size(Some(options.chunk_bytes))
+        let mcap = append_only_options(options.compression)
             .compression_threads(options.compression_threads)
-            .library(format!(
-                "padtrack-mcap/{} ({})",
-                env!("CARGO_PKG_VERSION"),
-                mcap::LIBRARY_IDENTIFIER
-            ))
-            .create(w)?;
+            .create(NoSeek::new(w))?;
         Ok(Self {
             mcap,
             options,
@@ -435,7 +498,45 @@ impl<W: Write + Seek> RecordingWriter<W> {
             copied: HashMap::new(),
             buf: Vec::new(),
             image_bytes: Vec::new(),
+            chunk_fill_bytes: 0,
+            chunk_start_ns: None,
         })
+    }
+
+    /// Counts a message written into the chunk in progress and closes the
+    /// chunk when it is full or spans [`RecordingOptions::max_chunk_ns`].
+    fn after_message(&mut self, payload_bytes: usize, log_time_ns: u64) -> Result<()> {
+        self.chunk_fill_bytes = self
+            .chunk_fill_bytes
+            .saturating_add(payload_bytes as u64 + MESSAGE_RECORD_OVERHEAD_BYTES);
+        let start = *self.chunk_start_ns.get_or_insert(log_time_ns);
+        if self.chunk_fill_bytes >= self.options.chunk_bytes
+            || log_time_ns.saturating_sub(start) >= self.options.max_chunk_ns
+        {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Adds a schema and a channel in a chunk of their own (see the module
+    /// docs); returns the channel id.
+    fn add_definitions(
+        &mut self,
+        schema: Option<(&str, &str, &[u8])>,
+        topic: &str,
+        message_encoding: &str,
+        metadata: &BTreeMap<String, String>,
+    ) -> Result<u16> {
+        self.flush()?;
+        let schema_id = match schema {
+            Some((name, encoding, data)) => self.mcap.add_schema(name, encoding, data)?,
+            None => 0,
+        };
+        let id = self
+            .mcap
+            .add_channel(schema_id, topic, message_encoding, metadata)?;
+        self.flush()?;
+        Ok(id)
     }
 
     pub fn options(&self) -> &RecordingOptions {
@@ -449,11 +550,8 @@ impl<W: Write + Seek> RecordingWriter<W> {
                 message: "schema",
                 reason: format!("no schema for topic {topic}"),
             })?;
-            let schema_id = self
-                .mcap
-                .add_schema(&schema.name, &schema.encoding, &schema.data)?;
-            let id = self.mcap.add_channel(
-                schema_id,
+            let id = self.add_definitions(
+                Some((&schema.name, &schema.encoding, &schema.data)),
                 topic,
                 &T::get_message_encoding(),
                 &BTreeMap::new(),
@@ -488,7 +586,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
             };
             slot.sequence = slot.sequence.wrapping_add(1);
             self.mcap.write_to_known_channel(&header, &buf)?;
-            Ok(())
+            self.after_message(buf.len(), log_time_ns)
         });
         self.buf = buf;
         result
@@ -496,11 +594,12 @@ impl<W: Write + Seek> RecordingWriter<W> {
 
     /// A metadata record (tool version, settings, ...).
     pub fn write_metadata(&mut self, name: &str, entries: BTreeMap<String, String>) -> Result<()> {
+        self.flush()?;
         self.mcap.write_metadata(&mcap::records::Metadata {
             name: name.to_owned(),
             metadata: entries,
         })?;
-        Ok(())
+        self.flush()
     }
 
     /// An attachment (a calibration file, ...).
@@ -511,6 +610,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
         data: &[u8],
         log_time_ns: u64,
     ) -> Result<()> {
+        self.flush()?;
         self.mcap.attach(&mcap::Attachment {
             log_time: log_time_ns,
             create_time: log_time_ns,
@@ -518,7 +618,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
             media_type: media_type.to_owned(),
             data: std::borrow::Cow::Borrowed(data),
         })?;
-        Ok(())
+        self.flush()
     }
 
     /// The calibration as a CameraCalibration message and as the
@@ -606,12 +706,12 @@ impl<W: Write + Seek> RecordingWriter<W> {
         let id = match self.copied.get(&channel.id) {
             Some(&id) => id,
             None => {
-                let schema_id = match &channel.schema {
-                    Some(s) => self.mcap.add_schema(&s.name, &s.encoding, &s.data)?,
-                    None => 0,
-                };
-                let id = self.mcap.add_channel(
-                    schema_id,
+                let schema = channel
+                    .schema
+                    .as_ref()
+                    .map(|s| (s.name.as_str(), s.encoding.as_str(), s.data.as_slice()));
+                let id = self.add_definitions(
+                    schema,
                     &channel.topic,
                     &channel.message_encoding,
                     &channel.metadata,
@@ -629,7 +729,7 @@ impl<W: Write + Seek> RecordingWriter<W> {
             },
             data,
         )?;
-        Ok(())
+        self.after_message(data.len(), log_time_ns)
     }
 
     /// One frame's tracking: all robots as PosesInFrame, each identified
@@ -692,12 +792,12 @@ impl<W: Write + Seek> RecordingWriter<W> {
         log_time_ns: u64,
     ) -> Result<()> {
         if !self.channels.contains_key(topic) {
-            let schema_id = self
-                .mcap
-                .add_schema(schema_name, "jsonschema", json_schema)?;
-            let id = self
-                .mcap
-                .add_channel(schema_id, topic, "json", &BTreeMap::new())?;
+            let id = self.add_definitions(
+                Some((schema_name, "jsonschema", json_schema)),
+                topic,
+                "json",
+                &BTreeMap::new(),
+            )?;
             self.channels
                 .insert(topic.to_owned(), ChannelSlot { id, sequence: 0 });
         }
@@ -715,20 +815,24 @@ impl<W: Write + Seek> RecordingWriter<W> {
         };
         slot.sequence = slot.sequence.wrapping_add(1);
         self.mcap.write_to_known_channel(&header, json)?;
-        Ok(())
+        self.after_message(json.len(), log_time_ns)
     }
 
-    /// Ends the current chunk and flushes it to the file, so a crash
+    /// Ends the current chunk and flushes it to the output, so a crash
     /// after this point loses nothing written before it.
     pub fn flush(&mut self) -> Result<()> {
         self.mcap.flush()?;
+        self.chunk_fill_bytes = 0;
+        self.chunk_start_ns = None;
         Ok(())
     }
 
     /// Writes the summary, indexes and footer; returns the output.
     pub fn finish(mut self) -> Result<W> {
         self.mcap.finish()?;
-        Ok(self.mcap.into_inner())
+        let mut out = self.mcap.into_inner().into_inner();
+        out.flush().map_err(|e| Error::Write(e.into()))?;
+        Ok(out)
     }
 }
 

@@ -115,12 +115,28 @@ fn recording_has_summary_zstd_chunks_and_foxglove_messages() {
             .iter()
             .all(|c| c.compression == "zstd")
     );
-    assert!(
-        summary
-            .chunk_indexes
-            .iter()
-            .all(|c| !c.message_index_offsets.is_empty())
-    );
+    // Definitions sit in small chunks of their own (no messages, so no
+    // message indexes); every chunk of messages is indexed.
+    let indexed = summary
+        .chunk_indexes
+        .iter()
+        .filter(|c| !c.message_index_offsets.is_empty())
+        .count();
+    assert!(indexed > 0 && indexed < summary.chunk_indexes.len());
+    let per_chunk: u64 = summary
+        .chunk_indexes
+        .iter()
+        .filter(|c| !c.message_index_offsets.is_empty())
+        .map(|c| {
+            summary
+                .read_message_indexes(&bytes, c)
+                .unwrap()
+                .values()
+                .map(|entries| entries.len() as u64)
+                .sum::<u64>()
+        })
+        .sum();
+    assert_eq!(per_chunk, summary.stats.as_ref().unwrap().message_count);
     assert_eq!(
         summary.attachment_indexes[0].name,
         writer::CALIBRATION_ATTACHMENT

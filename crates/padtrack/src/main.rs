@@ -42,6 +42,8 @@ enum Command {
     Replay(cmd::replay::Args),
     /// Topics, schemas, counts, time span and image sizes of an MCAP file.
     Info(cmd::info::Args),
+    /// Rewrite a damaged or unfinished MCAP file as a finished one, keeping every readable record.
+    Recover(cmd::recover::Args),
     /// The formation loop closed end to end: sim, tracking, controller, report.
     Demo(cmd::demo::Args),
     /// The live tracking daemon: camera in, poses out over UDP and to Foxglove.
@@ -63,6 +65,7 @@ fn main() -> std::process::ExitCode {
         Command::Record(args) => cmd::record::run(args),
         Command::Replay(args) => cmd::replay::run(args),
         Command::Info(args) => cmd::info::run(args),
+        Command::Recover(args) => cmd::recover::run(args),
         Command::Demo(args) => cmd::demo::run(args),
         Command::Track(args) => cmd::track::run(args),
     };

@@ -2,13 +2,66 @@
 //! counts, time span, image sizes, and whether padtrack can read the video.
 //!
 //! Counts come from the file's summary when it has one; `--verify` (and any
-//! file without a summary) reads every chunk and reports damage.
+//! file without a summary) reads every chunk and reports damage: what and
+//! where (byte offsets), and the messages each damaged chunk cost.
+//!
+//! Exit status (docs/recordings.md): 0 finished and intact; 2 damaged
+//! (something could not be read: it is listed); 3 not finished but every
+//! record intact (a recording cut on a record boundary: `padtrack recover`
+//! finishes it); 1 when the file cannot be read at all.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Result;
-use padtrack_mcap::{FileInfo, McapFile, OpenCvCodec, VideoCheck, inspect};
+use padtrack_mcap::{Damage, FileInfo, McapFile, OpenCvCodec, VideoCheck, inspect};
+
+/// Exit status of a damaged file (records lost or not trusted).
+pub const EXIT_DAMAGED: u8 = 2;
+/// Exit status of a file that is not finished but has lost nothing.
+pub const EXIT_UNFINISHED: u8 = 3;
+
+/// The exit status `info` gives `info`.
+fn status_code(info: &FileInfo) -> ExitCode {
+    if info.damage.iter().any(|d| !d.is_unfinished_only()) {
+        ExitCode::from(EXIT_DAMAGED)
+    } else if !info.finished {
+        ExitCode::from(EXIT_UNFINISHED)
+    } else {
+        ExitCode::SUCCESS
+    }
+}
+
+/// One damage as JSON: its kind, where, and the messages it cost.
+fn damage_json(d: &Damage) -> serde_json::Value {
+    let (kind, offset) = match d {
+        Damage::Truncated { record_offset, .. } => ("truncated", Some(*record_offset)),
+        Damage::Unfinished { file_len } => ("unfinished", Some(*file_len)),
+        Damage::BadChunk { offset, .. } => ("bad_chunk", Some(*offset)),
+        Damage::BadRecord { offset, .. } => ("bad_record", Some(*offset)),
+        Damage::BadLength { offset, .. } => ("bad_length", Some(*offset)),
+        Damage::BadEndMagic { offset } => ("bad_end_magic", Some(*offset)),
+        Damage::BadSummary { .. } => ("bad_summary", None),
+    };
+    let resumed_at = match d {
+        Damage::BadLength { resumed_at, .. } => *resumed_at,
+        _ => None,
+    };
+    let salvaged = match d {
+        Damage::Truncated {
+            salvaged_messages, ..
+        } => Some(*salvaged_messages),
+        _ => None,
+    };
+    json!({
+        "kind": kind,
+        "offset": offset,
+        "resumed_at": resumed_at,
+        "messages_lost": d.messages_lost(),
+        "messages_salvaged": salvaged,
+        "text": d.to_string(),
+    })
+}
 use serde_json::json;
 
 #[derive(Debug, clap::Args)]
@@ -91,6 +144,9 @@ fn to_json(info: &FileInfo) -> serde_json::Value {
         "attachments": info.attachments.iter().map(|(n, m, s)| json!({"name": n, "media_type": m, "bytes": s})).collect::<Vec<_>>(),
         "metadata": info.metadata,
         "damage": info.damage.iter().map(|d| d.to_string()).collect::<Vec<_>>(),
+        "damage_details": info.damage.iter().map(damage_json).collect::<Vec<_>>(),
+        "damaged": info.damage.iter().any(|d| !d.is_unfinished_only()),
+        "messages_lost_known": info.damage.iter().filter_map(|d| d.messages_lost()).sum::<u64>(),
         "video_readable": readable,
         "video": summary,
     })
@@ -99,8 +155,9 @@ fn to_json(info: &FileInfo) -> serde_json::Value {
 pub fn run(args: Args) -> Result<ExitCode> {
     let file = McapFile::open(&args.file)?;
     let info = inspect(&file, &mut OpenCvCodec::new(), args.verify)?;
+    let code = status_code(&info);
     if args.json {
-        return print(serde_json::to_string_pretty(&to_json(&info))? + "\n");
+        return print(serde_json::to_string_pretty(&to_json(&info))? + "\n", code);
     }
     let mut o = String::new();
     macro_rules! println {
@@ -116,10 +173,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
     );
     println!(
         "status:    {}",
-        if info.finished {
-            "finished (summary and indexes)"
-        } else {
-            "not finished (no footer)"
+        match (info.finished, info.damage.iter().any(|d| !d.is_unfinished_only())) {
+            (true, false) => "finished (summary and indexes)",
+            (true, true) => "finished, but DAMAGED (see below)",
+            (false, false) => "not finished (no footer): `padtrack recover` finishes it",
+            (false, true) => "not finished and DAMAGED: `padtrack recover` keeps what is readable",
         }
     );
     match (info.start_ns, info.end_ns) {
@@ -162,15 +220,22 @@ pub fn run(args: Args) -> Result<ExitCode> {
     for d in &info.damage {
         println!("damage:    {d}");
     }
+    let lost: u64 = info.damage.iter().filter_map(|d| d.messages_lost()).sum();
+    if lost > 0 {
+        println!("lost:      at least {lost} messages in damaged chunks");
+    }
+    if info.from_summary && !args.verify {
+        println!("checked:   summary only (`--verify` reads and checks every chunk)");
+    }
     println!("video:     {}", verdict(&info).1);
-    print(o)
+    print(o, code)
 }
 
 /// Writes to standard output; a closed pipe (`| head`) is not an error.
-fn print(text: String) -> Result<ExitCode> {
+fn print(text: String, code: ExitCode) -> Result<ExitCode> {
     use std::io::Write;
     match std::io::stdout().lock().write_all(text.as_bytes()) {
         Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
-        _ => Ok(ExitCode::SUCCESS),
+        _ => Ok(code),
     }
 }

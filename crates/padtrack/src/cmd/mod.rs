@@ -13,6 +13,7 @@ pub mod noise_input;
 pub mod noise_live;
 pub mod pose;
 pub mod record;
+pub mod recover;
 pub mod render_chessboards;
 pub mod replay;
 pub mod sim;

@@ -90,6 +90,9 @@ pub fn read_series(path: &Path, robot: Option<u32>) -> Result<(PoseSeries, Strin
         .map(str::to_ascii_lowercase);
     if extension.as_deref() == Some("mcap") {
         let poses = super::noise_input::read_mcap_poses(path, robot.map(RobotId))?;
+        for line in &poses.problems {
+            eprintln!("padtrack noise: {}: {line}", path.display());
+        }
         let label = format!("{} ({})", path.display(), poses.topic);
         return Ok((poses.series, label));
     }
