@@ -237,7 +237,9 @@ impl fmt::Display for Damage {
                         f,
                         "bytes {offset}..{at} skipped, reading resumed at the next valid record (byte {at})"
                     )?,
-                    (None, _) => write!(f, "no valid record after it, the rest of the file skipped")?,
+                    (None, _) => {
+                        write!(f, "no valid record after it, the rest of the file skipped")?
+                    }
                 }
                 if let Some(n) = messages_lost {
                     write!(f, " ({n} messages lost)")?;
@@ -500,9 +502,10 @@ fn check_structure(opcode: u8, body: &[u8]) -> Result<(), String> {
         op::FOOTER if body.len() == FOOTER_BODY_BYTES => Ok(()),
         op::DATA_END if body.len() == DATA_END_BODY_BYTES => Ok(()),
         op::SUMMARY_OFFSET if body.len() == SUMMARY_OFFSET_BODY_BYTES => Ok(()),
-        op::FOOTER | op::DATA_END | op::SUMMARY_OFFSET => {
-            Err(format!("{} bytes is not the length of this record", body.len()))
-        }
+        op::FOOTER | op::DATA_END | op::SUMMARY_OFFSET => Err(format!(
+            "{} bytes is not the length of this record",
+            body.len()
+        )),
         op::SCHEMA => {
             bounded(MAX_DEFINITION_RECORD_BYTES)?;
             f.u16().ok_or_else(short)?;
@@ -662,7 +665,8 @@ fn zstd_content_bound(data: &[u8]) -> Result<u64, String> {
         loop {
             let header = data.get(pos..pos + 3).ok_or_else(|| cut("block header"))?;
             pos += 3;
-            let header = u32::from(header[0]) | u32::from(header[1]) << 8 | u32::from(header[2]) << 16;
+            let header =
+                u32::from(header[0]) | u32::from(header[1]) << 8 | u32::from(header[2]) << 16;
             let last = header & 1 != 0;
             let size = u64::from(header >> 3);
             let (stored, content) = match (header >> 1) & 3 {
@@ -861,8 +865,7 @@ impl Scanner {
             return false;
         };
         // Cheap tests first: this runs at every byte of a damaged stretch.
-        if !is_known_opcode(opcode) || opcode == op::HEADER || (chunked && opcode == op::MESSAGE)
-        {
+        if !is_known_opcode(opcode) || opcode == op::HEADER || (chunked && opcode == op::MESSAGE) {
             return false;
         }
         let Ok((_, body)) = frame_at(file, pos) else {
@@ -921,7 +924,11 @@ impl Scanner {
         let summary = summary?;
         let mut total = 0u64;
         let mut any = false;
-        for chunk in summary.chunks.iter().filter(|c| c.start >= start && c.start < end) {
+        for chunk in summary
+            .chunks
+            .iter()
+            .filter(|c| c.start >= start && c.start < end)
+        {
             total = total.checked_add(indexed_message_count(file, chunk)?)?;
             any = true;
         }
@@ -1260,9 +1267,7 @@ impl Scanner {
                     return 0;
                 }
                 // Reads until the data runs out; what came before stays.
-                let _ = decoder
-                    .take(cap as u64)
-                    .read_to_end(&mut self.decompressed);
+                let _ = decoder.take(cap as u64).read_to_end(&mut self.decompressed);
                 &self.decompressed
             }
             _ => return 0,
@@ -1345,7 +1350,9 @@ mod tests {
         let data = vec![7u8; 300_000];
         let mut compressed = Vec::new();
         let mut encoder = zstd::stream::write::Encoder::new(&mut compressed, 3).unwrap();
-        encoder.set_pledged_src_size(Some(data.len() as u64)).unwrap();
+        encoder
+            .set_pledged_src_size(Some(data.len() as u64))
+            .unwrap();
         encoder.include_contentsize(true).unwrap();
         encoder.write_all(&data).unwrap();
         encoder.finish().unwrap();

@@ -7,9 +7,9 @@ use std::ops::ControlFlow;
 use mcap::records;
 
 use crate::codec::ImageCodec;
+use crate::container::{AttachmentRef, frame_at};
 use crate::container::{Damage, RawMessage, RecordVisitor, Scanner};
 use crate::error::Result;
-use crate::container::{AttachmentRef, frame_at};
 use crate::video::{
     BookRead, ChannelBook, ImageKind, McapFile, channel_book, decode_image, start_error,
 };

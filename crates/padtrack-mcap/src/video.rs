@@ -14,9 +14,9 @@ use padtrack_types::ImageBgr8;
 use crate::cdr;
 use crate::codec::{CompressedFormat, ImageCodec};
 use crate::container::{Damage, RawMessage, RecordVisitor, Scanner, StartError};
-use crate::summary::{Summary, read_summary};
 use crate::error::{Error, ImageError, Result, io_error};
 use crate::pixels::{RawView, raw_to_bgr};
+use crate::summary::{Summary, read_summary};
 
 /// What padtrack reads, for error messages.
 pub const SUPPORTED_VIDEO: &str = "foxglove.RawImage / foxglove.CompressedImage (protobuf) and sensor_msgs/msg/Image / sensor_msgs/msg/CompressedImage (cdr)";
@@ -269,8 +269,7 @@ impl ChannelBook {
     }
 
     pub fn add_schema(&mut self, id: u16, name: &str, encoding: &str, data: &[u8]) {
-        if self.schemas.contains_key(&id) || !self.spend(name.len() + encoding.len() + data.len())
-        {
+        if self.schemas.contains_key(&id) || !self.spend(name.len() + encoding.len() + data.len()) {
             return;
         }
         self.schemas.insert(
@@ -368,7 +367,10 @@ fn damage_note(damage: &[Damage]) -> String {
     if real.is_empty() {
         String::new()
     } else {
-        format!("; the file is damaged, so its definitions may be lost: {}", real.join("; "))
+        format!(
+            "; the file is damaged, so its definitions may be lost: {}",
+            real.join("; ")
+        )
     }
 }
 

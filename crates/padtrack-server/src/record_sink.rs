@@ -3,8 +3,10 @@
 //!
 //! Rotated files are named `STEM-0001.mcap`, `STEM-0002.mcap`, … beside
 //! the first; each is a complete recording (calibration, metadata,
-//! summary). Every chunk is flushed as it fills, so a hard kill loses at
-//! most the chunk being written.
+//! summary). Every chunk is written whole and flushed as it closes, so a
+//! hard kill loses at most the chunk being written; an unfinished
+//! recording found where a file is about to be written is set aside, not
+//! overwritten.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -106,6 +108,13 @@ impl RecordSink {
 
     fn open_next(&mut self, log_time_ns: u64) -> Result<()> {
         let path = part_path(&self.base, self.part);
+        // An unfinished recording of an earlier run is moved aside, never
+        // overwritten (docs/recordings.md).
+        if let Some(aside) = padtrack_mcap::writer::set_aside_unfinished(&path)
+            .map_err(|e| Error::Recording(e.to_string()))?
+        {
+            tracing::warn!("{aside}");
+        }
         let file = File::create(&path)
             .map_err(|e| Error::io(format!("creating recording {}", path.display()), e))?;
         let rec = |e: padtrack_mcap::Error| Error::Recording(format!("{}: {e}", path.display()));
@@ -236,10 +245,10 @@ mod tests {
         assert_eq!(files[1], dir.path().join("live-0001.mcap"));
         for f in &files {
             let bytes = std::fs::read(f).unwrap();
-            let summary = mcap::Summary::read(&bytes)
-                .unwrap()
+            let summary = padtrack_mcap::summary::read_summary(&bytes)
+                .into_readable()
                 .expect("summary written");
-            assert!(summary.stats.unwrap().message_count > 0);
+            assert!(summary.statistics.unwrap().message_count > 0);
         }
     }
 

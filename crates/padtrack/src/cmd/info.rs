@@ -173,7 +173,10 @@ pub fn run(args: Args) -> Result<ExitCode> {
     );
     println!(
         "status:    {}",
-        match (info.finished, info.damage.iter().any(|d| !d.is_unfinished_only())) {
+        match (
+            info.finished,
+            info.damage.iter().any(|d| !d.is_unfinished_only())
+        ) {
             (true, false) => "finished (summary and indexes)",
             (true, true) => "finished, but DAMAGED (see below)",
             (false, false) => "not finished (no footer): `padtrack recover` finishes it",
