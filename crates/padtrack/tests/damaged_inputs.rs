@@ -85,9 +85,9 @@ impl Flips {
         self.0
     }
 
-    fn damage(&mut self, bytes: &[u8]) -> Vec<u8> {
+    fn damage(&mut self, bytes: &[u8], flips: usize) -> Vec<u8> {
         let mut bad = bytes.to_vec();
-        for _ in 0..FLIPS {
+        for _ in 0..flips {
             let at = (self.next() % bad.len() as u64) as usize;
             bad[at] ^= 1 << (self.next() % 8);
         }
@@ -244,21 +244,39 @@ fn noise_reads_what_replay_reads() {
     assert_eq!(o.stdout, reference.stdout, "same poses, same analysis");
     assert!(text(&o.stderr).contains("bad record length"));
     // Random bit flips: a result or a clear error, within the memory limit.
+    // 32 flips hit most chunks of this small file (a chunk failing its CRC
+    // is skipped whole); one flip costs at most one chunk, so noise still
+    // has its series.
     let bytes = std::fs::read(&intact).unwrap();
     let mut flips = Flips(0x5EED_0000_0014);
-    let mut analysed = 0;
     for i in 0..copies() {
         let damaged = dir.path().join(format!("flipped-{i}.mcap"));
-        std::fs::write(&damaged, flips.damage(&bytes)).unwrap();
+        std::fs::write(&damaged, flips.damage(&bytes, FLIPS)).unwrap();
         let o = limited(&["noise", p(&damaged), "--json", "-"]);
         assert_clean_end(&o, &damaged, &format!("noise on copy {i}"));
-        analysed += u64::from(o.status.success());
         let out = dir.path().join("out.mcap");
         let o = limited(&["replay", p(&damaged), "--out", p(&out)]);
         assert_clean_end(&o, &damaged, &format!("replay on copy {i}"));
     }
-    eprintln!("noise analysed {analysed} of {} damaged copies", copies());
-    assert!(analysed > 0, "noise refused every damaged copy");
+    // One flipped byte costs at most its chunk: in the last chunk of
+    // messages it shortens the series, which noise still analyses.
+    let mut one = bytes.clone();
+    let last_chunk = records(&bytes)
+        .into_iter()
+        .filter(|r| r.1 == 0x06)
+        .last()
+        .unwrap();
+    one[last_chunk.0 + 9 + last_chunk.2 / 2] ^= 0x04;
+    let damaged = dir.path().join("one-flip.mcap");
+    std::fs::write(&damaged, &one).unwrap();
+    let o = limited(&["noise", p(&damaged), "--json", "-"]);
+    let err = text(&o.stderr);
+    assert!(o.status.success(), "noise on one flipped byte: {err}");
+    assert!(
+        err.contains(&format!("corrupt chunk at byte {}", last_chunk.0)),
+        "{err}"
+    );
+    assert_ne!(o.stdout, reference.stdout, "a shorter series");
 }
 
 #[test]

@@ -264,8 +264,12 @@ fn a_hard_kill_leaves_the_completed_chunks_readable() {
     let mut child = start_recording(&out);
     child.kill().unwrap();
     child.wait().unwrap();
-    let i = info(&out);
+    // Not finished, but nothing cut: chunks are written whole (exit 3).
+    let o = run(&["info", "--json", p(&out)]);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o.stderr));
+    let i: Value = serde_json::from_slice(&o.stdout).expect("info prints JSON");
     assert_eq!(i["finished"], false, "{i}");
+    assert_eq!(i["damaged"], false, "{i}");
     assert!(!i["damage"].as_array().unwrap().is_empty());
     assert_eq!(i["video_readable"], true, "{i}");
     let jsonl = dir.path().join("k.jsonl");
