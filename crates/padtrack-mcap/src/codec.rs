@@ -70,6 +70,56 @@ pub trait ImageCodec {
     ) -> Result<(), CodecError>;
 }
 
+/// Most pixels a compressed image may declare (2^25 ≈ 33.5 Mpx: an 8K
+/// frame); a few-byte JPEG or PNG header can declare 4 Gpx, and the codec
+/// would allocate them before finding the data missing.
+pub const MAX_COMPRESSED_IMAGE_PIXELS: u64 = 1 << 25;
+
+/// The width and height a JPEG (its first SOF marker) or PNG (IHDR) header
+/// declares, read without decoding; `None` when the header cannot be
+/// found (the codec then decides).
+pub fn declared_size(format: CompressedFormat, data: &[u8]) -> Option<(u32, u32)> {
+    /// PNG signature (8) + IHDR length (4) + "IHDR" (4).
+    const PNG_IHDR_DATA_AT: usize = 16;
+    let be16 = |at: usize| -> Option<u32> {
+        Some(u32::from(u16::from_be_bytes(
+            data.get(at..at + 2)?.try_into().ok()?,
+        )))
+    };
+    let be32 = |at: usize| -> Option<u32> {
+        Some(u32::from_be_bytes(data.get(at..at + 4)?.try_into().ok()?))
+    };
+    match format {
+        CompressedFormat::Png => {
+            if data.get(12..16) != Some(b"IHDR") {
+                return None;
+            }
+            Some((be32(PNG_IHDR_DATA_AT)?, be32(PNG_IHDR_DATA_AT + 4)?))
+        }
+        CompressedFormat::Jpeg => {
+            if data.get(..2) != Some(&[0xFF, 0xD8]) {
+                return None;
+            }
+            let mut pos = 2;
+            // Each segment: 0xFF, marker, 2-byte length (counting itself).
+            while data.get(pos) == Some(&0xFF) {
+                let marker = *data.get(pos + 1)?;
+                match marker {
+                    // Fill bytes and markers without a length.
+                    0xFF => pos += 1,
+                    0x01 | 0xD0..=0xD7 => pos += 2,
+                    // Start of frame (not DHT, JPG, DAC): P, height, width.
+                    0xC0..=0xCF if !matches!(marker, 0xC4 | 0xC8 | 0xCC) => {
+                        return Some((be16(pos + 7)?, be16(pos + 5)?));
+                    }
+                    _ => pos += 2 + be16(pos + 2)? as usize,
+                }
+            }
+            None
+        }
+    }
+}
+
 /// A codec that has none: every call fails with [`CodecError::Unavailable`].
 #[derive(Debug, Clone, Copy, Default)]
 pub struct NoCodec;

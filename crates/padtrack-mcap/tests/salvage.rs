@@ -648,3 +648,46 @@ fn an_unfinished_recording_is_set_aside_and_a_finished_one_left_alone() {
     std::fs::write(&path, b"notes").unwrap();
     assert_eq!(set_aside_unfinished(&path).unwrap(), None);
 }
+
+#[test]
+fn a_compressed_image_declaring_a_huge_size_is_refused_before_decoding() {
+    use padtrack_mcap::codec::declared_size;
+    use padtrack_mcap::video::decode_image;
+    use padtrack_mcap::{CompressedFormat, ImageCodec, ImageKind, OpenCvCodec};
+    let mut codec = OpenCvCodec::new();
+    let image = picture(W, H, 3);
+    for format in [CompressedFormat::Jpeg, CompressedFormat::Png] {
+        let mut bytes = Vec::new();
+        codec.encode(format, &image, &mut bytes).unwrap();
+        // What OpenCV wrote, read back from the header alone.
+        assert_eq!(declared_size(format, &bytes), Some((W, H)), "{format:?}");
+        // The same header claiming 60000 × 60000 (3.6 Gpx).
+        let mut bomb = bytes.clone();
+        match format {
+            CompressedFormat::Png => {
+                bomb[16..20].copy_from_slice(&60_000u32.to_be_bytes());
+                bomb[20..24].copy_from_slice(&60_000u32.to_be_bytes());
+            }
+            CompressedFormat::Jpeg => {
+                let sof = (2..bomb.len() - 1)
+                    .find(|&i| bomb[i] == 0xFF && bomb[i + 1] == 0xC0)
+                    .unwrap();
+                bomb[sof + 5..sof + 7].copy_from_slice(&60_000u16.to_be_bytes());
+                bomb[sof + 7..sof + 9].copy_from_slice(&60_000u16.to_be_bytes());
+            }
+        }
+        assert_eq!(declared_size(format, &bomb), Some((60_000, 60_000)));
+        let message = foxglove_compressed(format.name(), bomb, 5);
+        let mut out = padtrack_types::ImageBgr8::default();
+        let err = decode_image(
+            ImageKind::FoxgloveCompressed,
+            &message,
+            &mut codec,
+            &mut out,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("60000x60000"), "{err}");
+    }
+    assert_eq!(declared_size(CompressedFormat::Jpeg, b"\xFF\xD8\xFF"), None);
+}

@@ -261,11 +261,7 @@ fn noise_reads_what_replay_reads() {
     // One flipped byte costs at most its chunk: in the last chunk of
     // messages it shortens the series, which noise still analyses.
     let mut one = bytes.clone();
-    let last_chunk = records(&bytes)
-        .into_iter()
-        .filter(|r| r.1 == 0x06)
-        .last()
-        .unwrap();
+    let last_chunk = records(&bytes).into_iter().rfind(|r| r.1 == 0x06).unwrap();
     one[last_chunk.0 + 9 + last_chunk.2 / 2] ^= 0x04;
     let damaged = dir.path().join("one-flip.mcap");
     std::fs::write(&damaged, &one).unwrap();
