@@ -269,8 +269,9 @@ pub struct AttachmentRef<'a> {
 
 /// Parses an Attachment record body (log time, create time, name, media
 /// type, `u64` data length, data, CRC-32 of everything before it), which
-/// must end exactly at the CRC; a non-zero CRC must hold.
-pub(crate) fn parse_attachment(body: &[u8]) -> Result<AttachmentRef<'_>, String> {
+/// must end exactly at the CRC; with `verify_crc`, a non-zero CRC must
+/// hold.
+pub(crate) fn parse_attachment(body: &[u8], verify_crc: bool) -> Result<AttachmentRef<'_>, String> {
     let mut f = Fields::new(body);
     let short = || "attachment lengths run past the record".to_owned();
     let log_time = f.u64().ok_or_else(short)?;
@@ -292,7 +293,7 @@ pub(crate) fn parse_attachment(body: &[u8]) -> Result<AttachmentRef<'_>, String>
             f.rest().len()
         ));
     }
-    if crc != 0 {
+    if verify_crc && crc != 0 {
         let computed = crc32fast::hash(&body[..crc_at]);
         if computed != crc {
             return Err(format!(
@@ -339,13 +340,28 @@ pub struct ScanOutcome {
     pub stopped: bool,
     pub chunks: u64,
     pub messages: u64,
+    /// Damages past [`MAX_DAMAGE_LISTED`], counted only.
+    pub damage_not_listed: u64,
 }
+
+/// Most damages listed one by one; past it they are only counted, so a
+/// file of nothing but broken records cannot fill memory with reports.
+pub const MAX_DAMAGE_LISTED: usize = 1000;
 
 impl ScanOutcome {
     /// Whether anything was lost or could not be trusted (an unfinished
     /// but otherwise complete file is not damaged).
     pub fn is_damaged(&self) -> bool {
-        self.damage.iter().any(|d| !d.is_unfinished_only())
+        self.damage.iter().any(|d| !d.is_unfinished_only()) || self.damage_not_listed > 0
+    }
+
+    /// Lists a damage, or counts it past [`MAX_DAMAGE_LISTED`].
+    fn note(&mut self, damage: Damage) {
+        if self.damage.len() < MAX_DAMAGE_LISTED {
+            self.damage.push(damage);
+        } else {
+            self.damage_not_listed += 1;
+        }
     }
 }
 
@@ -547,7 +563,7 @@ fn check_structure(opcode: u8, body: &[u8]) -> Result<(), String> {
             f.take(len).ok_or_else(short)?;
             exact(&f)
         }
-        op::ATTACHMENT => parse_attachment(body).map(|_| ()),
+        op::ATTACHMENT => parse_attachment(body, false).map(|_| ()),
         op::CHUNK_INDEX | op::ATTACHMENT_INDEX | op::STATISTICS | op::METADATA_INDEX => Ok(()),
         o if o >= FIRST_PRIVATE_OPCODE => Ok(()),
         o => Err(format!("{o:#04x} is not an MCAP record opcode")),
@@ -727,14 +743,14 @@ fn visit_record(
                 outcome.messages += 1;
                 return visitor.message(&message);
             }
-            None => outcome.damage.push(bad(format!(
+            None => outcome.note(bad(format!(
                 "message record of {} bytes is too short",
                 body.len()
             ))),
         },
         op::SCHEMA | op::CHANNEL => {
             if let Err(reason) = check_structure(opcode, body) {
-                outcome.damage.push(bad(reason));
+                outcome.note(bad(reason));
                 return ControlFlow::Continue(());
             }
             match mcap::parse_record(opcode, body) {
@@ -743,7 +759,7 @@ fn visit_record(
                 }
                 Ok(Record::Channel(channel)) => visitor.channel(&channel),
                 Ok(_) => {}
-                Err(e) => outcome.damage.push(bad(e.to_string())),
+                Err(e) => outcome.note(bad(e.to_string())),
             }
         }
         _ => {}
@@ -880,6 +896,9 @@ impl Scanner {
             let end = pos + RECORD_PREFIX_BYTES + body.len();
             return file.get(end..) == Some(mcap::MAGIC);
         }
+        if opcode == op::ATTACHMENT {
+            return parse_attachment(body, true).is_ok();
+        }
         if opcode == op::CHUNK {
             let verify = std::mem::replace(&mut self.verify_chunk_crcs, true);
             let ok = match parse_chunk(body) {
@@ -983,7 +1002,7 @@ impl Scanner {
         let mut outcome = ScanOutcome::default();
         let summary_read = read_summary(file);
         if let SummaryRead::Damaged(reason) = &summary_read {
-            outcome.damage.push(Damage::BadSummary {
+            outcome.note(Damage::BadSummary {
                 reason: reason.clone(),
             });
         }
@@ -1045,7 +1064,7 @@ impl Scanner {
                         outcome.finished = true;
                         return Ok(outcome);
                     }
-                    outcome.damage.push(Damage::BadEndMagic { offset });
+                    outcome.note(Damage::BadEndMagic { offset });
                 }
                 op::DATA_END => in_summary = true,
                 // The summary repeats schemas and channels already seen.
@@ -1064,14 +1083,14 @@ impl Scanner {
                     outcome.chunks += 1;
                     chunked = true;
                 }
-                op::ATTACHMENT => match parse_attachment(body) {
+                op::ATTACHMENT => match parse_attachment(body, true) {
                     Ok(a) => {
                         if visitor.attachment(&a).is_break() {
                             outcome.stopped = true;
                             return Ok(outcome);
                         }
                     }
-                    Err(reason) => outcome.damage.push(Damage::BadRecord {
+                    Err(reason) => outcome.note(Damage::BadRecord {
                         offset,
                         opcode,
                         reason,
@@ -1101,7 +1120,7 @@ impl Scanner {
                 op::METADATA => match mcap::parse_record(opcode, body) {
                     Ok(Record::Metadata(m)) => visitor.metadata(&m),
                     Ok(_) => {}
-                    Err(e) => outcome.damage.push(Damage::BadRecord {
+                    Err(e) => outcome.note(Damage::BadRecord {
                         offset,
                         opcode,
                         reason: e.to_string(),
@@ -1115,7 +1134,7 @@ impl Scanner {
                 }
             }
         }
-        outcome.damage.push(Damage::Unfinished {
+        outcome.note(Damage::Unfinished {
             file_len: file.len() as u64,
         });
         Ok(outcome)
@@ -1149,7 +1168,7 @@ impl Scanner {
             let placeholder = rejected.length == u64::MAX && header.compressed_size == u64::MAX;
             if rejected.past_end && (placeholder || implied == rejected.length) {
                 let salvaged = self.salvage_cut_chunk(&header, data, offset, visitor, outcome);
-                outcome.damage.push(Damage::Truncated {
+                outcome.note(Damage::Truncated {
                     record_offset: offset,
                     record_bytes: rejected.length.saturating_add(RECORD_PREFIX_BYTES as u64),
                     file_len: file.len() as u64,
@@ -1169,7 +1188,7 @@ impl Scanner {
                     .is_ok_and(|(header, data)| self.open_chunk(&header, data).is_ok());
                 self.verify_chunk_crcs = verify;
                 if holds {
-                    outcome.damage.push(Damage::BadRecord {
+                    outcome.note(Damage::BadRecord {
                         offset,
                         opcode: op::CHUNK,
                         reason: format!(
@@ -1188,7 +1207,7 @@ impl Scanner {
         }
         match self.resync(file, pos, summary, chunked) {
             Some((resume, via)) => {
-                outcome.damage.push(Damage::BadLength {
+                outcome.note(Damage::BadLength {
                     offset,
                     opcode: rejected.opcode,
                     length: rejected.length,
@@ -1200,7 +1219,7 @@ impl Scanner {
                 Some(resume)
             }
             None if rejected.past_end => {
-                outcome.damage.push(Damage::Truncated {
+                outcome.note(Damage::Truncated {
                     record_offset: offset,
                     record_bytes: rejected.length.saturating_add(RECORD_PREFIX_BYTES as u64),
                     file_len: file.len() as u64,
@@ -1209,7 +1228,7 @@ impl Scanner {
                 None
             }
             None => {
-                outcome.damage.push(Damage::BadLength {
+                outcome.note(Damage::BadLength {
                     offset,
                     opcode: rejected.opcode,
                     length: rejected.length,
@@ -1294,7 +1313,7 @@ impl Scanner {
         let (header, data) = match parse_chunk(body) {
             Ok(chunk) => chunk,
             Err(reason) => {
-                outcome.damage.push(Damage::BadChunk {
+                outcome.note(Damage::BadChunk {
                     offset,
                     reason: format!("unreadable chunk header: {reason}"),
                     messages_lost: None,
@@ -1307,7 +1326,7 @@ impl Scanner {
         let records = match self.open_chunk(&header, data) {
             Ok(records) => records,
             Err((reason, messages_lost)) => {
-                outcome.damage.push(Damage::BadChunk {
+                outcome.note(Damage::BadChunk {
                     offset,
                     reason,
                     messages_lost,
@@ -1320,7 +1339,7 @@ impl Scanner {
             let (opcode, body) = match frame_at(records, pos) {
                 Ok(frame) => frame,
                 Err(needed) => {
-                    outcome.damage.push(Damage::BadChunk {
+                    outcome.note(Damage::BadChunk {
                         offset,
                         reason: format!(
                             "a record at byte {pos} of the chunk needs {needed} bytes, {} remain",

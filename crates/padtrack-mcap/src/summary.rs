@@ -17,7 +17,8 @@ use std::collections::BTreeMap;
 
 use mcap::records::{self, Record, op};
 
-use crate::container::{RECORD_PREFIX_BYTES, read_u64};
+use crate::container::{MAX_DEFINITION_RECORD_BYTES, RECORD_PREFIX_BYTES, read_u64};
+use crate::video::MAX_DEFINITION_BYTES_TOTAL;
 
 /// Most entries of one kind (chunk indexes, attachment indexes, …) taken
 /// from a summary: about 12 days of one chunk a second. A summary with
@@ -319,6 +320,8 @@ pub fn read_summary(file: &[u8]) -> SummaryRead {
 fn parse_section(section: &[u8], base: usize) -> Result<Summary, String> {
     let mut summary = Summary::default();
     let mut pos = 0usize;
+    // Schemas and channels are copied: bounded like every reader's.
+    let mut definition_bytes = 0u64;
     while pos < section.len() {
         let at = base + pos;
         let (opcode, body) = crate::container::frame_at(section, pos)
@@ -341,22 +344,32 @@ fn parse_section(section: &[u8], base: usize) -> Result<Summary, String> {
             op::STATISTICS => {
                 summary.statistics = Some(parse_statistics(body).ok_or_else(|| bad("statistics"))?);
             }
-            op::SCHEMA | op::CHANNEL => match mcap::parse_record(opcode, body) {
-                Ok(Record::Schema { header, data }) => push_capped(
-                    &mut summary.schemas,
-                    SummarySchema {
-                        id: header.id,
-                        name: header.name,
-                        encoding: header.encoding,
-                        data: data.into_owned(),
-                    },
-                    "schema",
-                )?,
-                Ok(Record::Channel(channel)) => {
-                    push_capped(&mut summary.channels, channel, "channel")?
+            op::SCHEMA | op::CHANNEL => {
+                definition_bytes = definition_bytes.saturating_add(body.len() as u64);
+                if body.len() as u64 > MAX_DEFINITION_RECORD_BYTES
+                    || definition_bytes > MAX_DEFINITION_BYTES_TOTAL
+                {
+                    return Err(format!(
+                        "definitions past MAX_DEFINITION_RECORD_BYTES / MAX_DEFINITION_BYTES_TOTAL at byte {at}"
+                    ));
                 }
-                _ => return Err(bad("schema or channel")),
-            },
+                match mcap::parse_record(opcode, body) {
+                    Ok(Record::Schema { header, data }) => push_capped(
+                        &mut summary.schemas,
+                        SummarySchema {
+                            id: header.id,
+                            name: header.name,
+                            encoding: header.encoding,
+                            data: data.into_owned(),
+                        },
+                        "schema",
+                    )?,
+                    Ok(Record::Channel(channel)) => {
+                        push_capped(&mut summary.channels, channel, "channel")?
+                    }
+                    _ => return Err(bad("schema or channel")),
+                }
+            }
             // Summary offsets and anything newer: not needed.
             _ => {}
         }

@@ -538,6 +538,8 @@ pub struct ReadReport {
     pub stopped: bool,
     /// Frames whose log time is earlier than the frame before.
     pub out_of_order: u64,
+    /// Damages past the scanner's list, counted only.
+    pub damage_not_listed: u64,
 }
 
 impl ReadReport {
@@ -547,7 +549,7 @@ impl ReadReport {
 
     /// Whether anything was left out or wrong.
     pub fn is_clean(&self) -> bool {
-        self.skipped.is_empty() && self.damage.is_empty()
+        self.skipped.is_empty() && self.damage.is_empty() && self.damage_not_listed == 0
     }
 
     /// Human-readable lines: one per skip reason and per damage.
@@ -563,6 +565,12 @@ impl ReadReport {
             })
             .collect();
         lines.extend(self.damage.iter().map(|d| d.to_string()));
+        if self.damage_not_listed > 0 {
+            lines.push(format!(
+                "{} more damaged records (not listed one by one)",
+                self.damage_not_listed
+            ));
+        }
         if self.out_of_order > 0 {
             lines.push(format!(
                 "{} frame(s) are earlier than the frame before them (processed in file order)",
@@ -595,8 +603,21 @@ struct FrameVisitor<'c, F> {
     on_frame: F,
 }
 
+/// Most distinct skip reasons listed; later ones are counted together, so
+/// a file of ever-different broken frames cannot fill memory with reasons.
+pub const MAX_SKIP_REASONS: usize = 100;
+/// The reason frames past [`MAX_SKIP_REASONS`] are counted under.
+const OTHER_SKIP_REASONS: &str = "other reasons (too many kinds to list)";
+
 impl<F> FrameVisitor<'_, F> {
     fn skip(&mut self, reason: String, log_time: u64) {
+        let reason = if self.report.skipped.len() >= MAX_SKIP_REASONS
+            && !self.report.skipped.contains_key(&reason)
+        {
+            OTHER_SKIP_REASONS.to_owned()
+        } else {
+            reason
+        };
         self.report
             .skipped
             .entry(reason)
@@ -696,6 +717,7 @@ pub fn read_video(
         .map_err(|e| start_error(file.path(), e))?;
     let mut report = visitor.report;
     report.damage = outcome.damage;
+    report.damage_not_listed = outcome.damage_not_listed;
     report.finished = outcome.finished;
     report.stopped = outcome.stopped;
     Ok(report)

@@ -495,7 +495,7 @@ fn attachment_at(file: &[u8], offset: u64) -> std::result::Result<AttachmentRef<
     if opcode != mcap::records::op::ATTACHMENT {
         return Err(format!("opcode {opcode:#04x} is not an attachment"));
     }
-    let a = crate::container::parse_attachment(body)?;
+    let a = crate::container::parse_attachment(body, true)?;
     if a.data.len() as u64 > MAX_CALIBRATION_BYTES {
         return Err(format!(
             "{} bytes (a calibration is at most MAX_CALIBRATION_BYTES = {MAX_CALIBRATION_BYTES})",

@@ -691,3 +691,35 @@ fn a_compressed_image_declaring_a_huge_size_is_refused_before_decoding() {
     }
     assert_eq!(declared_size(CompressedFormat::Jpeg, b"\xFF\xD8\xFF"), None);
 }
+
+#[test]
+fn a_file_of_broken_records_lists_a_bounded_number_of_them() {
+    use padtrack_mcap::container::MAX_DAMAGE_LISTED;
+    // Attachments whose CRC fails, one after the other: each is damage.
+    let mut f = mcap::MAGIC.to_vec();
+    let mut body = Vec::new();
+    body.extend([0u8; 16]); // log and create time
+    body.extend(1u32.to_le_bytes());
+    body.extend(b"a");
+    body.extend(0u32.to_le_bytes()); // media type
+    body.extend(1u64.to_le_bytes());
+    body.push(7);
+    body.extend(0xDEAD_BEEFu32.to_le_bytes()); // a CRC that fails
+    let records = 3 * MAX_DAMAGE_LISTED;
+    for _ in 0..records {
+        f.push(mcap::records::op::ATTACHMENT);
+        f.extend((body.len() as u64).to_le_bytes());
+        f.extend(&body);
+    }
+    let (_, outcome) = scan(&f);
+    assert_eq!(outcome.damage.len(), MAX_DAMAGE_LISTED);
+    assert!(
+        matches!(&outcome.damage[0], Damage::BadRecord { reason, .. } if reason.contains("CRC mismatch"))
+    );
+    // Every attachment and the missing footer are accounted for.
+    assert_eq!(
+        outcome.damage.len() as u64 + outcome.damage_not_listed,
+        records as u64 + 1
+    );
+    assert!(outcome.is_damaged());
+}
