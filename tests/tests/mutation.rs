@@ -27,35 +27,12 @@ use std::time::{Duration, Instant};
 use padtrack_tests::mutation::cases::crafted_cases;
 use padtrack_tests::mutation::{Format, backtrace_site};
 
-/// TEMPORARY allow list, to be emptied by the merge of the parser fixes
-/// (issue 14): formats whose mutants fail on today's code. A failure in
-/// any other format fails the test; failures in these are reported (see
-/// the test output) but do not.
-const KNOWN_FAILING_FORMATS: &[&str] = &["mcap-none", "mcap-lz4", "mcap-zstd", "mcap-unchunked"];
-
-/// TEMPORARY allow list of crafted cases failing on today's code (issue
-/// 14's reproductions), to be emptied by the same merge.
-const KNOWN_FAILING_CRAFTED: &[&str] = &[
-    "calibration-image-u32max",
-    "calibration-image-100000",
-    "recording-calibration-u32max",
-    "recording-calibration-100000",
-    "message-index-length-max",
-    "lz4-chunk-claiming-2^31",
-    "sample-first-message-index-length-max",
-    "colours-dev-zero",
-    "calibration-dev-urandom",
-    "camera-info-dev-urandom",
-    "daemon-config-dev-zero",
-    "noise-csv-dev-zero",
-];
-
 /// Mutants per format when `PADTRACK_MUTANTS` is not set: text and
 /// datagram formats take about 3 ms a mutant.
-const DEFAULT_MUTANTS_PER_FORMAT: u64 = 2000;
+const DEFAULT_MUTANTS_PER_FORMAT: u64 = 5000;
 /// Mutants per MCAP format when `PADTRACK_MUTANTS` is not set: every
 /// recording mutant goes through five readers (about 20 ms).
-const DEFAULT_MCAP_MUTANTS_PER_FORMAT: u64 = 1000;
+const DEFAULT_MCAP_MUTANTS_PER_FORMAT: u64 = 3000;
 /// Run seed when `PADTRACK_MUTATION_SEED` is not set.
 const DEFAULT_RUN_SEED: u64 = 1;
 /// Mutants one child runs before it is replaced (a few hundred keeps the
@@ -67,7 +44,7 @@ const BATCH_MUTANTS: u64 = 400;
 const MUTANT_WALL_TIMEOUT_S: u64 = 30;
 /// CPU seconds one mutant may use in the child (RLIMIT_CPU): a mutant of
 /// these small seeds takes milliseconds; seconds means unbounded work.
-const MUTANT_CPU_LIMIT_S: u64 = 2;
+const MUTANT_CPU_LIMIT_S: u64 = 3;
 /// Address-space limit of the child, MiB (RLIMIT_AS).
 const MUTANT_MEMORY_LIMIT_MB: u64 = 1024;
 /// Most a mutant may raise the child's RSS, MiB. Inputs are at most a
@@ -492,16 +469,6 @@ fn check_format(format: Format) {
     write_report(name, &text);
     assert_eq!(report.mutants, count, "{name}: not every mutant ran");
     if report.failures.is_empty() {
-        if KNOWN_FAILING_FORMATS.contains(&name) {
-            println!("{name}: no failures any more: remove it from KNOWN_FAILING_FORMATS");
-        }
-        return;
-    }
-    if KNOWN_FAILING_FORMATS.contains(&name) {
-        println!(
-            "{name}: {} failures, allowed for now (KNOWN_FAILING_FORMATS, issue 14)",
-            report.failures.len()
-        );
         return;
     }
     panic!("{name}: {} mutants failed\n{text}", report.failures.len());
@@ -592,7 +559,7 @@ fn crafted_cases_end_in_a_result_or_a_clean_error() {
             ),
         };
         text.push_str(&line);
-        if outcome.is_err() && !KNOWN_FAILING_CRAFTED.contains(&case.name) {
+        if outcome.is_err() {
             unexpected.push(case.name);
         }
     }

@@ -486,7 +486,7 @@ fn is_known_opcode(opcode: u8) -> bool {
 
 /// Checks that a record body has exactly the structure its opcode says;
 /// `Err` names what is wrong. Private records (0x80 and up) pass.
-fn check_structure(opcode: u8, body: &[u8]) -> Result<(), String> {
+pub(crate) fn check_structure(opcode: u8, body: &[u8]) -> Result<(), String> {
     let exact = |f: &Fields<'_>| {
         if f.at_end() {
             Ok(())
@@ -537,15 +537,13 @@ fn check_structure(opcode: u8, body: &[u8]) -> Result<(), String> {
             f.u16().ok_or_else(short)?;
             f.string().ok_or_else(short)?;
             f.string().ok_or_else(short)?;
-            let len = f.u32().ok_or_else(short)? as usize;
-            f.take(len).ok_or_else(short)?;
+            f.string_map().ok_or_else(short)?;
             exact(&f)
         }
         op::METADATA => {
             bounded(MAX_DEFINITION_RECORD_BYTES)?;
             f.string().ok_or_else(short)?;
-            let len = f.u32().ok_or_else(short)? as usize;
-            f.take(len).ok_or_else(short)?;
+            f.string_map().ok_or_else(short)?;
             exact(&f)
         }
         op::MESSAGE if body.len() >= MESSAGE_HEADER_BYTES => Ok(()),

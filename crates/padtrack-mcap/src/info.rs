@@ -22,7 +22,7 @@ pub const MAX_INFO_COPY_BYTES: u64 = 256 << 20;
 fn read_metadata_at(file: &[u8], offset: u64) -> Option<records::Metadata> {
     let (opcode, body) = frame_at(file, usize::try_from(offset).ok()?).ok()?;
     if opcode != mcap::records::op::METADATA
-        || body.len() as u64 > crate::container::MAX_DEFINITION_RECORD_BYTES
+        || crate::container::check_structure(opcode, body).is_err()
     {
         return None;
     }

@@ -177,6 +177,19 @@ impl<'a> Fields<'a> {
         Some(entries)
     }
 
+    /// A `u32`-byte-length-prefixed map of string pairs, walked whole so
+    /// that every string length inside it is known to fit (the mcap
+    /// crate's parser allocates what a length claims before reading).
+    pub(crate) fn string_map(&mut self) -> Option<()> {
+        let len = self.u32()? as usize;
+        let mut map = Fields::new(self.take(len)?);
+        while !map.at_end() {
+            map.string()?;
+            map.string()?;
+        }
+        Some(())
+    }
+
     pub(crate) fn rest(&self) -> &'a [u8] {
         &self.bytes[self.pos.min(self.bytes.len())..]
     }
@@ -353,6 +366,8 @@ fn parse_section(section: &[u8], base: usize) -> Result<Summary, String> {
                         "definitions past MAX_DEFINITION_RECORD_BYTES / MAX_DEFINITION_BYTES_TOTAL at byte {at}"
                     ));
                 }
+                crate::container::check_structure(opcode, body)
+                    .map_err(|reason| format!("{reason} at byte {at}"))?;
                 match mcap::parse_record(opcode, body) {
                     Ok(Record::Schema { header, data }) => push_capped(
                         &mut summary.schemas,

@@ -69,11 +69,16 @@ fn limit_memory() -> Result<()> {
     Ok(())
 }
 
-/// CPU seconds used by this process so far.
+/// CPU seconds used by this process so far, rounded up (RLIMIT_CPU counts
+/// whole seconds: rounding down would leave the next mutant up to a second
+/// short of its allowance).
 fn cpu_seconds() -> u64 {
     use nix::sys::resource::{UsageWho, getrusage};
     getrusage(UsageWho::RUSAGE_SELF).map_or(0, |u| {
-        (u.user_time().tv_sec() + u.system_time().tv_sec()).max(0) as u64
+        let (user, system) = (u.user_time(), u.system_time());
+        let micros =
+            (user.tv_sec() + system.tv_sec()) * 1_000_000 + user.tv_usec() + system.tv_usec();
+        (micros.max(0) as u64).div_ceil(1_000_000)
     })
 }
 

@@ -71,8 +71,16 @@ pub fn run_path(format: Format, path: &Path, dir: &Path) -> Result<String, Strin
 }
 
 fn read_text(path: &Path) -> Result<String, String> {
-    // As the commands read config files today (std::fs::read_to_string).
-    std::fs::read_to_string(path).map_err(|e| format!("{}: cannot be read: {e}", path.display()))
+    // As the commands read config files: regular files of at most 1 MiB.
+    padtrack_files::read_config(path).map_err(|e| e.to_string())
+}
+
+/// Largest pose CSV `padtrack noise` reads, bytes (its MAX_POSE_CSV_BYTES).
+const MAX_POSE_CSV_BYTES: u64 = 512 << 20;
+
+/// What the calibration flags' loader hands the geometry for a file.
+fn read_for_geometry(path: &Path) -> Result<String, padtrack_files::Problem> {
+    padtrack_files::read_config(path).map_err(|e| e.problem)
 }
 
 /// Image size the detector of an unchanged-size config mutant is built at.
@@ -127,8 +135,8 @@ fn build_tracking(
 
 fn camera_info(path: &Path) -> Result<String, String> {
     // `--camera-info FILE` alone, through the calibration flags' loader.
-    let (calibration, camera) = resolve_camera(None, Some(path), |p| std::fs::read_to_string(p))
-        .map_err(|e| e.to_string())?;
+    let (calibration, camera) =
+        resolve_camera(None, Some(path), read_for_geometry).map_err(|e| e.to_string())?;
     build_tracking_once(&calibration, camera)?;
     Ok(format!("camera {}x{}", camera.width, camera.height))
 }
@@ -141,8 +149,8 @@ fn calibration(path: &Path, dir: &Path) -> Result<String, String> {
     for name in [CAMERA_INFO_BESIDE, "example-camera_info.yaml"] {
         std::fs::write(dir.join(name), &info).map_err(|e| format!("harness: {e}"))?;
     }
-    let (calibration, camera) = resolve_camera(Some(path), None, |p| std::fs::read_to_string(p))
-        .map_err(|e| e.to_string())?;
+    let (calibration, camera) =
+        resolve_camera(Some(path), None, read_for_geometry).map_err(|e| e.to_string())?;
     build_tracking_once(&calibration, camera)?;
     Ok(format!(
         "camera {}x{}, {} robots",
@@ -213,8 +221,10 @@ fn daemon(path: &Path) -> Result<String, String> {
 }
 
 fn noise_csv(path: &Path) -> Result<String, String> {
-    let series =
-        padtrack_noise::PoseSeries::from_csv(&read_text(path)?).map_err(|e| e.to_string())?;
+    let series = padtrack_noise::PoseSeries::from_csv(
+        &padtrack_files::read_text(path, MAX_POSE_CSV_BYTES).map_err(|e| e.to_string())?,
+    )
+    .map_err(|e| e.to_string())?;
     let analysis = analyse(&series, &NoiseOptions::default()).map_err(|e| e.to_string())?;
     analysis.to_json().map_err(|e| e.to_string())?;
     Ok(format!("{} samples analysed", analysis.n))
