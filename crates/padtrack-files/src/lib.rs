@@ -30,6 +30,9 @@ use std::path::{Path, PathBuf};
 /// formation, daemon config), bytes: 1 MiB, about a hundred times the
 /// largest real one.
 pub const MAX_CONFIG_FILE_BYTES: u64 = 1 << 20;
+/// Size limit of one image file (`detect`, `dir:` sources), bytes: 256 MiB,
+/// far above any 8K PNG.
+pub const MAX_IMAGE_FILE_BYTES: u64 = 256 << 20;
 
 /// A file that could not be read, and why.
 #[derive(Debug, thiserror::Error)]

@@ -17,9 +17,35 @@ use serde_yaml_ng::Value;
 use crate::error::{Error, FileFormat, Result, key_error};
 use crate::lens::{Distortion, LensModel};
 use crate::limits::{
-    MAX_ABS_DISTORTION_COEFFICIENT, MAX_CAMERA_INFO_DATA_LEN, MAX_CAMERA_NAME_CHARS, fmt_number,
-    quoted,
+    MAX_ABS_DISTORTION_COEFFICIENT, MAX_CAMERA_INFO_BYTES, MAX_CAMERA_INFO_DATA_LEN,
+    MAX_CAMERA_INFO_FLOW_DEPTH, MAX_CAMERA_NAME_CHARS, fmt_number, quoted,
 };
+
+/// The deepest flow nesting (`[`, `{`) of YAML text, outside quoted
+/// scalars and comments. A conservative scan: it only decides whether the
+/// text is handed to the parser at all.
+fn flow_depth(text: &str) -> usize {
+    let (mut depth, mut deepest) = (0usize, 0usize);
+    let mut quote: Option<char> = None;
+    let mut comment = false;
+    for c in text.chars() {
+        match (quote, comment, c) {
+            (_, true, '\n') => comment = false,
+            (_, true, _) => {}
+            (Some(q), _, c) if c == q => quote = None,
+            (Some(_), _, _) => {}
+            (None, _, '\'' | '"') => quote = Some(c),
+            (None, _, '#') => comment = true,
+            (None, _, '[' | '{') => {
+                depth += 1;
+                deepest = deepest.max(depth);
+            }
+            (None, _, ']' | '}') => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+    }
+    deepest
+}
 
 /// A parsed ROS camera_info.
 #[derive(Debug, Clone, PartialEq)]
@@ -34,6 +60,23 @@ impl CameraInfo {
     /// Parses camera_info YAML text; `source_name` (usually the path) is
     /// named in every error.
     pub fn from_yaml(text: &str, source_name: &str) -> Result<Self> {
+        let syntax = |message: String| Error::Syntax {
+            source_name: source_name.to_owned(),
+            format: FileFormat::Yaml,
+            message,
+        };
+        if text.len() > MAX_CAMERA_INFO_BYTES {
+            return Err(syntax(format!(
+                "{} bytes, more than a camera_info holds (limit {MAX_CAMERA_INFO_BYTES})",
+                text.len()
+            )));
+        }
+        let depth = flow_depth(text);
+        if depth > MAX_CAMERA_INFO_FLOW_DEPTH {
+            return Err(syntax(format!(
+                "collections nested {depth} deep (a camera_info needs 2; limit {MAX_CAMERA_INFO_FLOW_DEPTH})"
+            )));
+        }
         let doc: Value = serde_yaml_ng::from_str(text).map_err(|e| Error::Syntax {
             source_name: source_name.to_owned(),
             format: FileFormat::Yaml,
@@ -334,17 +377,24 @@ fn read_vector(doc: &Value, source_name: &str, key: &str) -> Result<Vec<f64>> {
         .get(key)
         .ok_or_else(|| key_error(source_name, key, "missing"))?;
     let data = read_numbers(value, source_name, key)?;
-    let declared = value.get("rows").and_then(Value::as_u64).unwrap_or(1)
-        * value
-            .get("cols")
-            .and_then(Value::as_u64)
-            .unwrap_or(data.len() as u64);
-    if declared != data.len() as u64 {
+    // Checked: a mutated file may declare rows and cols near u64::MAX.
+    let declared = value
+        .get("rows")
+        .and_then(Value::as_u64)
+        .unwrap_or(1)
+        .checked_mul(
+            value
+                .get("cols")
+                .and_then(Value::as_u64)
+                .unwrap_or(data.len() as u64),
+        );
+    if declared != Some(data.len() as u64) {
         return Err(key_error(
             source_name,
             key,
             format!(
-                "rows x cols = {declared} but `data` has {} numbers",
+                "rows x cols = {} but `data` has {} numbers",
+                declared.map_or_else(|| "more than 2^64".to_owned(), |d| d.to_string()),
                 data.len()
             ),
         ));
@@ -436,6 +486,36 @@ distortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [-0.3, 0.1, 0.0, 0.0, 0.
         CameraInfo::from_yaml(text, "cam.yaml")
             .unwrap_err()
             .to_string()
+    }
+
+    #[test]
+    fn rows_and_cols_whose_product_overflows_are_an_error() {
+        // Regression (mutation harness, camera-info seed 7 mutant 201):
+        // rows of u64::MAX overflowed the product.
+        let text = SAMPLE.replace(
+            "distortion_coefficients:\n  rows: 1",
+            "distortion_coefficients:\n  rows: 18446744073709551615",
+        );
+        assert_ne!(text, SAMPLE, "the sample has the block form");
+        let msg = error_of(&text);
+        assert!(msg.contains("more than 2^64"), "{msg}");
+    }
+
+    #[test]
+    fn deep_nesting_and_huge_texts_are_refused_before_parsing() {
+        // Regression (mutation harness, camera-info seed 7 mutant 3639):
+        // 223 216 unclosed `[` took the YAML parser 21 s to refuse.
+        let deep = format!("deep: {}\n{SAMPLE}", "[".repeat(20_000));
+        let msg = error_of(&deep);
+        assert!(
+            msg.contains("nested 20001 deep") && msg.contains("limit 8"),
+            "{msg}"
+        );
+        // Brackets inside quotes and comments do not count.
+        let quoted = SAMPLE.replace("camera_name: ", "# [[[[[[[[[[[[\ncamera_name: ");
+        assert!(CameraInfo::from_yaml(&quoted, "t").is_ok());
+        let huge = format!("{SAMPLE}\n# {}\n", "x".repeat(MAX_CAMERA_INFO_BYTES));
+        assert!(error_of(&huge).contains("more than a camera_info holds"));
     }
 
     #[test]

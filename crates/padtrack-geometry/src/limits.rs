@@ -41,6 +41,13 @@ pub const MAX_CAMERA_NAME_CHARS: usize = 256;
 /// Most numbers in one camera_info matrix or vector (`data`): the largest,
 /// the 3×4 projection matrix, has 12.
 pub const MAX_CAMERA_INFO_DATA_LEN: usize = 64;
+/// Largest camera_info text accepted, bytes: real files are under 2 KiB.
+pub const MAX_CAMERA_INFO_BYTES: usize = 64 << 10;
+/// Deepest flow nesting (`[`, `{`) a camera_info may have: the format
+/// needs two (`{rows: 3, data: [...]}`). The YAML parser scans deeply
+/// nested flow collections in quadratic time before refusing them, so the
+/// depth is checked first.
+pub const MAX_CAMERA_INFO_FLOW_DEPTH: usize = 8;
 /// Characters of a user's text quoted back in an error message.
 pub(crate) const QUOTED_TEXT_CHARS: usize = 40;
 

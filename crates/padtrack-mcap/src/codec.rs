@@ -4,7 +4,7 @@
 
 use padtrack_types::ImageBgr8;
 
-use crate::error::CodecError;
+use crate::error::{CodecError, ImageError};
 
 /// A compressed image format padtrack reads and writes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -70,10 +70,33 @@ pub trait ImageCodec {
     ) -> Result<(), CodecError>;
 }
 
-/// Most pixels a compressed image may declare (2^25 ≈ 33.5 Mpx: an 8K
-/// frame); a few-byte JPEG or PNG header can declare 4 Gpx, and the codec
-/// would allocate them before finding the data missing.
-pub const MAX_COMPRESSED_IMAGE_PIXELS: u64 = 1 << 25;
+/// PNG files start with these bytes.
+const PNG_SIGNATURE: &[u8] = b"\x89PNG\r\n\x1a\n";
+/// JPEG files start with a start-of-image marker.
+const JPEG_SIGNATURE: &[u8] = &[0xFF, 0xD8];
+
+/// The compressed format a file's first bytes announce, if PNG or JPEG.
+pub fn sniff_format(data: &[u8]) -> Option<CompressedFormat> {
+    if data.starts_with(PNG_SIGNATURE) {
+        Some(CompressedFormat::Png)
+    } else if data.starts_with(JPEG_SIGNATURE) {
+        Some(CompressedFormat::Jpeg)
+    } else {
+        None
+    }
+}
+
+/// Refuses a compressed image whose header declares a size beyond the
+/// workspace's image limits ([`padtrack_types::check_image_size`]) before
+/// any codec sees it: a few-byte JPEG or PNG header can declare 4 Gpx,
+/// which a codec would allocate before finding the data missing. A header
+/// that cannot be read is left to the codec.
+pub fn check_declared_size(format: CompressedFormat, data: &[u8]) -> Result<(), ImageError> {
+    match declared_size(format, data) {
+        Some((width, height)) => crate::pixels::check_size(width, height),
+        None => Ok(()),
+    }
+}
 
 /// The width and height a JPEG (its first SOF marker) or PNG (IHDR) header
 /// declares, read without decoding; `None` when the header cannot be

@@ -83,10 +83,8 @@ pub enum ImageError {
         step: u32,
         row: u64,
     },
-    #[error(
-        "image size {width}x{height} is not usable (zero, larger than {max} pixels a side, or more than MAX_COMPRESSED_IMAGE_PIXELS in a compressed image)"
-    )]
-    BadSize { width: u32, height: u32, max: u32 },
+    #[error("{0}")]
+    BadSize(padtrack_types::ImageLimitError),
     #[error("bayer images need an even width and height, got {width}x{height}")]
     OddBayerSize { width: u32, height: u32 },
     #[error("{0}")]

@@ -4,10 +4,6 @@ use padtrack_types::ImageBgr8;
 
 use crate::error::ImageError;
 
-/// Largest image side accepted, in pixels (guards allocations against
-/// corrupt headers).
-pub const MAX_IMAGE_SIDE_PX: u32 = 16_384;
-
 /// The order of the 2×2 colour filter tile, top-left first, row-major.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BayerPattern {
@@ -60,15 +56,12 @@ pub struct RawView<'a> {
     pub data: &'a [u8],
 }
 
+/// Refuses a size beyond the workspace's image limits
+/// ([`padtrack_types::check_image_size`]) before anything is allocated.
 pub(crate) fn check_size(width: u32, height: u32) -> Result<(), ImageError> {
-    if width == 0 || height == 0 || width > MAX_IMAGE_SIDE_PX || height > MAX_IMAGE_SIDE_PX {
-        return Err(ImageError::BadSize {
-            width,
-            height,
-            max: MAX_IMAGE_SIDE_PX,
-        });
-    }
-    Ok(())
+    padtrack_types::check_image_size(width, height)
+        .map(|_| ())
+        .map_err(ImageError::BadSize)
 }
 
 /// Converts a raw image into `out` (resized as needed, its buffer reused).

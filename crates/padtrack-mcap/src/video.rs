@@ -150,17 +150,7 @@ fn decode_compressed(
 ) -> std::result::Result<(), ImageError> {
     let parsed = CompressedFormat::parse(format)
         .ok_or_else(|| ImageError::UnknownFormat(format.to_owned()))?;
-    if let Some((width, height)) = crate::codec::declared_size(parsed, data) {
-        let max = crate::pixels::MAX_IMAGE_SIDE_PX;
-        if width == 0
-            || height == 0
-            || width > max
-            || height > max
-            || u64::from(width) * u64::from(height) > crate::codec::MAX_COMPRESSED_IMAGE_PIXELS
-        {
-            return Err(ImageError::BadSize { width, height, max });
-        }
-    }
+    crate::codec::check_declared_size(parsed, data)?;
     codec.decode(parsed, data, out)?;
     Ok(())
 }

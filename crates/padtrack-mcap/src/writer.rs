@@ -480,10 +480,20 @@ pub fn read_calibration(file: &crate::video::McapFile) -> Option<Result<(Calibra
             find.0?
         }
     };
+    // What a recording says is input like any file: its sizes and numbers
+    // are checked before anything is sized from them.
+    let name = format!("{} (calibration attachment)", file.path().display());
     Some(
         serde_json::from_slice(&data)
             .map_err(|e| doc_error(e.to_string()))
-            .and_then(|doc| calibration_from_document(&doc)),
+            .and_then(|doc| calibration_from_document(&doc))
+            .and_then(|(calibration, camera)| {
+                calibration
+                    .validate(&name)
+                    .and_then(|()| camera.validate(&name))
+                    .map_err(|e| crate::Error::Calibration(e.to_string()))?;
+                Ok((calibration, camera))
+            }),
     )
 }
 

@@ -166,6 +166,10 @@ pub struct HealthSnapshot {
     /// (forged, stale, malformed; docs/protocol.md).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub robot_link: Option<crate::link::LinkCounters>,
+    /// The latest problem (a source error, a frame that failed, a datagram
+    /// not sent), so a count in this snapshot comes with its reason.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub last_problem: Option<String>,
 }
 
 impl HealthSnapshot {
@@ -203,6 +207,11 @@ impl HealthSnapshot {
         for sink in &self.sinks {
             line.push_str("; ");
             line.push_str(&sink.to_string());
+        }
+        let troubled = self.frames_failed > 0 || self.source_errors > 0 || self.send_errors > 0;
+        if let Some(problem) = self.last_problem.as_deref().filter(|_| troubled) {
+            line.push_str("; last problem: ");
+            line.push_str(problem);
         }
         line
     }

@@ -253,7 +253,18 @@ struct Shared {
     track_latency: LatencyWindow,
     total_latency: LatencyWindow,
     capture_done: bool,
-    last_error: Option<String>,
+}
+
+impl Shared {
+    /// Records a problem for the health snapshot; a problem unlike the last
+    /// one is also logged, so a stream of identical failures (every frame
+    /// the wrong size) logs once and is counted in every health line.
+    fn problem(&mut self, problem: String) {
+        if self.health.last_problem.as_deref() != Some(problem.as_str()) {
+            tracing::warn!("{problem}");
+        }
+        self.health.last_problem = Some(problem);
+    }
 }
 
 impl Shared {
@@ -585,7 +596,7 @@ fn capture_loop(
                 {
                     let mut s = lock(shared);
                     s.health.source_errors += 1;
-                    s.last_error = Some(error_chain(&e));
+                    s.health.last_problem = Some(error_chain(&e));
                     if config.retry_source {
                         s.health.source_ok = false;
                     }
@@ -686,9 +697,9 @@ fn tracking_loop(
         if (frame.image.width, frame.image.height) != expected {
             let mut s = lock(shared);
             s.health.frames_failed += 1;
-            s.last_error = Some(format!(
-                "frame {} is {}x{}, the calibration is for {}x{}",
-                frame.meta.seq, frame.image.width, frame.image.height, expected.0, expected.1
+            s.problem(format!(
+                "frames are {}x{}, the calibration is for {}x{}: frames skipped",
+                frame.image.width, frame.image.height, expected.0, expected.1
             ));
             continue;
         }
@@ -700,7 +711,11 @@ fn tracking_loop(
             Err(e) => {
                 let mut s = lock(shared);
                 s.health.frames_failed += 1;
-                s.last_error = Some(e.to_string());
+                s.problem(format!(
+                    "frame {} failed: {}",
+                    frame.meta.seq,
+                    error_chain(&e)
+                ));
                 continue;
             }
         };
@@ -727,7 +742,7 @@ fn tracking_loop(
                 }
                 Err(e) => {
                     send_errors += 1;
-                    lock(shared).last_error = Some(e.to_string());
+                    lock(shared).problem(format!("pose datagram not sent: {}", error_chain(&e)));
                 }
             }
         }

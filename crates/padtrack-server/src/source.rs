@@ -321,6 +321,9 @@ impl DirSource {
             .map_err(|e| Error::io(format!("reading image folder {}", dir.display()), e))?;
         let mut files: Vec<PathBuf> = entries
             .filter_map(|e| e.ok().map(|e| e.path()))
+            // Regular files only (symlinks followed): a FIFO or device
+            // named like an image would block or never end.
+            .filter(|p| std::fs::metadata(p).is_ok_and(|m| m.is_file()))
             .filter(|p| {
                 p.extension()
                     .and_then(|x| x.to_str())
@@ -358,8 +361,19 @@ impl FrameSource for DirSource {
         };
         let seq = self.next as u64;
         self.next += 1;
-        let mat = opencv::imgcodecs::imread(&path, opencv::imgcodecs::IMREAD_COLOR)
-            .map_err(|e| Error::Source(format!("{}: {e}", path.display())))?;
+        // Read bounded (a regular file, not a FIFO or device that would
+        // block or never end), its declared size checked before decoding.
+        let bytes = padtrack_files::read_bytes(&path, padtrack_files::MAX_IMAGE_FILE_BYTES)
+            .map_err(|e| Error::Source(e.to_string()))?;
+        if let Some(format) = padtrack_mcap::codec::sniff_format(&bytes) {
+            padtrack_mcap::codec::check_declared_size(format, &bytes)
+                .map_err(|e| Error::Source(format!("{}: {e}", path.display())))?;
+        }
+        let mat = opencv::imgcodecs::imdecode(
+            &opencv::core::Vector::<u8>::from_iter(bytes),
+            opencv::imgcodecs::IMREAD_COLOR,
+        )
+        .map_err(|e| Error::Source(format!("{}: {e}", path.display())))?;
         if mat.empty() {
             return Err(Error::Source(format!(
                 "{}: not a readable image",
@@ -440,6 +454,57 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         assert!(DirSource::open(dir.path(), 50.0).is_err());
         assert!(DirSource::open(&dir.path().join("missing"), 50.0).is_err());
+    }
+
+    /// A 4x2 PNG with the given pixel bytes, encoded by OpenCV.
+    fn png(dir: &Path, name: &str) -> PathBuf {
+        let mat = opencv::core::Mat::new_rows_cols_with_default(
+            2,
+            4,
+            opencv::core::CV_8UC3,
+            opencv::core::Scalar::all(90.0),
+        )
+        .unwrap();
+        let mut bytes = opencv::core::Vector::<u8>::new();
+        opencv::imgcodecs::imencode(".png", &mat, &mut bytes, &opencv::core::Vector::new())
+            .unwrap();
+        let path = dir.join(name);
+        std::fs::write(&path, bytes.as_slice()).unwrap();
+        path
+    }
+
+    #[test]
+    fn a_fifo_named_like_an_image_is_skipped_not_waited_on() {
+        let dir = tempfile::tempdir().unwrap();
+        png(dir.path(), "a.png");
+        rustix::fs::mkfifoat(
+            rustix::fs::CWD,
+            dir.path().join("b.png"),
+            rustix::fs::Mode::RUSR | rustix::fs::Mode::WUSR,
+        )
+        .unwrap();
+        let mut source = DirSource::open(dir.path(), 50.0).unwrap();
+        assert_eq!(source.len(), 1, "only the regular file");
+        let frame = source.next_frame().unwrap().expect("a frame");
+        assert_eq!((frame.image.width, frame.image.height), (4, 2));
+        assert!(source.next_frame().unwrap().is_none());
+    }
+
+    #[test]
+    fn an_image_declaring_a_huge_size_is_refused_before_decoding() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = png(dir.path(), "huge.png");
+        let mut bytes = std::fs::read(&path).unwrap();
+        // IHDR width and height (big-endian) at bytes 16 and 20.
+        bytes[16..20].copy_from_slice(&60_000u32.to_be_bytes());
+        bytes[20..24].copy_from_slice(&60_000u32.to_be_bytes());
+        std::fs::write(&path, bytes).unwrap();
+        let mut source = DirSource::open(dir.path(), 50.0).unwrap();
+        let msg = source.next_frame().unwrap_err().to_string();
+        assert!(
+            msg.contains("huge.png") && msg.contains("60000x60000"),
+            "{msg}"
+        );
     }
 
     #[test]

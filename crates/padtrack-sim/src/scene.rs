@@ -50,6 +50,12 @@ pub fn random_poses(
             })
         })
     };
+    if count > padtrack_types::MAX_ROBOTS_PER_FRAME {
+        return Err(Error::SceneTooCrowded {
+            wanted: count,
+            placed: 0,
+        });
+    }
     let mut poses: Vec<BedPose> = Vec::with_capacity(count);
     for _ in 0..count {
         let mut placed = false;

@@ -468,3 +468,13 @@ fn paper_profile_effects_are_valid_and_bad_values_are_named() {
         assert!(e.contains(name), "{name}: {e}");
     }
 }
+
+#[test]
+fn a_scene_of_absurdly_many_robots_is_refused_before_allocating() {
+    let config = RenderConfig::profile(Profile::Paper);
+    let err = random_poses(usize::MAX, 1, &WorldConfig::default(), &config, 30.0, 3.0).unwrap_err();
+    assert!(
+        matches!(err, Error::SceneTooCrowded { placed: 0, .. }),
+        "{err}"
+    );
+}

@@ -542,6 +542,35 @@ fn frames_of_another_size_than_the_calibration_name_both_sizes() {
 }
 
 #[test]
+fn the_daemon_says_why_frames_of_another_size_fail() {
+    let dir = tempfile::tempdir().unwrap();
+    let cal = write(
+        dir.path(),
+        "vga.toml",
+        "[image]\nwidth = 640\nheight = 480\n",
+    );
+    let sample = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../recordings/sample.mcap");
+    let source = format!("mcap:{}", sample.display());
+    let o = run(&[
+        "track",
+        "--source",
+        &source,
+        "--flat-out",
+        "--no-ws",
+        "--calibration",
+        p(&cal),
+    ]);
+    let said = String::from_utf8_lossy(&o.stderr);
+    // Counted on the exit line, with the reason beside the count.
+    assert!(said.contains("40 frames in, 0 processed"), "{said}");
+    assert!(!said.contains(" 0 failed"), "{said}");
+    assert!(
+        said.contains("last problem: frames are 768x576, the calibration is for 640x480"),
+        "{said}"
+    );
+}
+
+#[test]
 fn a_noise_csv_names_the_line_of_a_bad_value() {
     let dir = tempfile::tempdir().unwrap();
     let csv = write(

@@ -306,3 +306,35 @@ fn the_daemon_keeps_an_unfinished_recording_it_finds_and_says_how_to_recover_it(
     assert!(!text(&o.stderr).contains("unfinished recording"));
     assert!(!dir.path().join("live.unfinished-2.mcap").exists());
 }
+
+#[test]
+fn record_keeps_an_unfinished_recording_at_its_out_path() {
+    let sample = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../recordings/sample.mcap");
+    let bytes = std::fs::read(&sample).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run.mcap");
+    let unfinished = &bytes[..bytes.len() / 2];
+    std::fs::write(&out, unfinished).unwrap();
+    let o = run(&[
+        "record",
+        "--source",
+        "sim:ideal",
+        "--robots",
+        "1",
+        "--duration",
+        "0.2",
+        "--out",
+        p(&out),
+    ]);
+    let said = text(&o.stderr);
+    assert!(o.status.success(), "{said}");
+    let kept = dir.path().join("run.unfinished-1.mcap");
+    assert!(
+        said.contains("unfinished recording")
+            && said.contains(&format!("padtrack recover {}", kept.display())),
+        "{said}"
+    );
+    assert_eq!(std::fs::read(&kept).unwrap(), unfinished, "kept untouched");
+    let (_, code) = info(&out);
+    assert_eq!(code, Some(0), "the new recording is finished");
+}

@@ -11,9 +11,8 @@ use padtrack_server::link::LinkSecurity;
 
 /// Longest `--duration` of a recording or a daemon run, s (a year).
 pub const MAX_RUN_DURATION_S: f64 = 31_536_000.0;
-/// Largest image file `detect` and `calibrate-colours` read, bytes
-/// (256 MiB: far above any 8K PNG).
-pub const MAX_IMAGE_FILE_BYTES: u64 = 256 << 20;
+/// Largest image file `detect` and `calibrate-colours` read, bytes.
+pub use padtrack_files::MAX_IMAGE_FILE_BYTES;
 
 /// `--calibration FILE` and `--camera-info FILE`, accepted by every
 /// subcommand that maps pixels to the bed.

@@ -79,6 +79,9 @@ impl ColoursArg {
 pub fn load_image(path: &Path) -> Result<ImageBgr8, String> {
     let bytes = padtrack_files::read_bytes(path, MAX_IMAGE_FILE_BYTES)
         .map_err(|e| format!("cannot read the file: {}", e.problem))?;
+    if let Some(format) = padtrack_mcap::codec::sniff_format(&bytes) {
+        padtrack_mcap::codec::check_declared_size(format, &bytes).map_err(|e| e.to_string())?;
+    }
     let buffer = Vector::<u8>::from_iter(bytes);
     let mat = imgcodecs::imdecode(&buffer, imgcodecs::IMREAD_COLOR)
         .map_err(|e| format!("cannot decode: {e}"))?;

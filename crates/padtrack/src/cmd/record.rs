@@ -374,6 +374,13 @@ pub fn run(args: Args) -> Result<ExitCode> {
         Some(format) => ImageOutput::Compressed(format),
         None => ImageOutput::Raw,
     };
+    // An unfinished recording of an earlier run is moved aside, never
+    // overwritten (docs/recordings.md).
+    if let Some(aside) = padtrack_mcap::writer::set_aside_unfinished(&args.out)
+        .with_context(|| format!("{}: cannot be checked", args.out.display()))?
+    {
+        eprintln!("padtrack record: {aside}");
+    }
     let file = File::create(&args.out)
         .with_context(|| format!("{}: cannot be created", args.out.display()))?;
     let mut settings: BTreeMap<String, String> = args.tracking.settings();

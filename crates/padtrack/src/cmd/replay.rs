@@ -189,12 +189,8 @@ fn resolve_calibration(
     }
     match writer::read_calibration(file) {
         Some(found) => {
+            // read_calibration checks the attachment's sizes and numbers.
             let (cal, camera) = found.with_context(|| format!("{}", file.path().display()))?;
-            // What a recording says is input like any file: its sizes and
-            // numbers are checked before anything is sized from them.
-            let name = format!("{} (calibration attachment)", file.path().display());
-            cal.validate(&name)?;
-            camera.validate(&name)?;
             Ok((cal, camera, "recording"))
         }
         None => Ok((Calibration::default(), Camera::default(), "paper default")),

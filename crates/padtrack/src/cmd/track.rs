@@ -367,6 +367,8 @@ pub fn run(args: Args) -> Result<ExitCode> {
                 .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
         )
         .with_writer(std::io::stderr)
+        // Colour codes only for a terminal, not in log files.
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .try_init();
     let plan = plan(&args)?;
     let (calibration, mut camera) = load_calibration(&args, &plan.config)?;
