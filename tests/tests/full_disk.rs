@@ -18,7 +18,7 @@ use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use padtrack_server::client::PoseClient;
+use padtrack_protocol::client::PoseClient;
 use padtrack_tests::{padtrack_bin, require_binary, workspace_root};
 
 /// The mcap crate's words around an I/O error: printed once at most.

@@ -11,9 +11,9 @@ use std::os::unix::fs::PermissionsExt;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use padtrack_server::client::PoseClient;
-use padtrack_server::key::LinkKey;
-use padtrack_server::link::{CommandSigner, encode_command, new_session_number};
+use padtrack_protocol::client::PoseClient;
+use padtrack_protocol::key::LinkKey;
+use padtrack_protocol::link::{CommandSigner, encode_command, new_session_number};
 use padtrack_tests::{
     assert_clean_failure, padtrack_bin, require_binary, run_padtrack, workspace_root,
 };

@@ -7,7 +7,7 @@
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use padtrack_server::client::PoseClient;
+use padtrack_protocol::client::PoseClient;
 use padtrack_tests::{padtrack_bin, require_binary, run_padtrack, workspace_root};
 
 /// Longest a test waits for the daemon.
@@ -183,7 +183,7 @@ fn run_and_collect(
     wanted: usize,
 ) -> (
     std::process::ExitStatus,
-    Vec<padtrack_server::protocol::PoseDatagram>,
+    Vec<padtrack_protocol::datagram::PoseDatagram>,
 ) {
     let mut client = PoseClient::bind("127.0.0.1:0".parse().unwrap()).unwrap();
     let addr = client.local_addr().unwrap();

@@ -34,11 +34,11 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use padtrack_server::link::{
+use padtrack_protocol::datagram::{MAX_DATAGRAM_BYTES, PoseDatagram};
+use padtrack_protocol::link::{
     AUTHENTICATED_FRAME_BYTES, AUTHENTICATED_FRAME_VERSION, COMMAND_FRAME_BYTES, encode_command,
     recompute_crc,
 };
-use padtrack_server::protocol::{MAX_DATAGRAM_BYTES, PoseDatagram};
 use padtrack_types::{RobotId, StepperCommand, WheelCommand, WheelDirection};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -444,8 +444,8 @@ fn relay_poses(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use padtrack_server::key::LinkKey;
-    use padtrack_server::link::{CommandFilter, CommandSigner, LinkSecurity, Rejection};
+    use padtrack_protocol::key::LinkKey;
+    use padtrack_protocol::link::{CommandFilter, CommandSigner, LinkSecurity, Rejection};
 
     #[test]
     fn every_forgery_is_refused_by_an_authenticated_robot() {
@@ -490,7 +490,7 @@ mod tests {
     #[test]
     fn forged_datagrams_carry_no_tag() {
         let key = LinkKey::from_bytes([4; 32]);
-        let mut daemon = padtrack_server::protocol::DatagramEncoder::new(8, Some(key.clone()));
+        let mut daemon = padtrack_protocol::datagram::DatagramEncoder::new(8, Some(key.clone()));
         let genuine = daemon.encode(0, 1, 2, &[]).unwrap().remove(0);
         let captured = VecDeque::from([genuine]);
         for attack in DATAGRAM_ATTACKS {

@@ -24,11 +24,11 @@ use foxglove::messages::SceneUpdate;
 use foxglove::{Channel, Context, RawChannel, Schema};
 use padtrack_control::controller::{Phase, StopReason};
 use padtrack_control::{Controller, ControllerConfig, Formation, RobotStatus};
-use padtrack_server::client::PoseClient;
-use padtrack_server::key::LinkKey;
-use padtrack_server::link::{LinkSecurity, RobotLink, UdpRobotLink};
+use padtrack_protocol::client::PoseClient;
+use padtrack_protocol::datagram::PoseDatagram;
+use padtrack_protocol::key::LinkKey;
+use padtrack_protocol::link::{LinkSecurity, RobotLink, UdpRobotLink};
 use padtrack_server::pipeline::unix_now_ns;
-use padtrack_server::protocol::PoseDatagram;
 use padtrack_types::{BedPoint, BedPose, Nanos, PixelPoint, RobotId, RobotPose};
 use serde::Serialize;
 

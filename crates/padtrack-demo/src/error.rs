@@ -16,6 +16,9 @@ pub enum Error {
     #[error("daemon: {0}")]
     Server(#[from] padtrack_server::Error),
 
+    #[error("robot link: {0}")]
+    Protocol(#[from] padtrack_protocol::Error),
+
     #[error("recording: {0}")]
     Recording(String),
 

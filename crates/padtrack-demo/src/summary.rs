@@ -505,7 +505,7 @@ mod tests {
     /// the daemon sent.
     #[test]
     fn a_sequence_jump_cannot_make_the_loss_exceed_what_was_sent() {
-        let mut sequence = padtrack_server::protocol::SequenceTracker::default();
+        let mut sequence = padtrack_protocol::datagram::SequenceTracker::default();
         for seq in 0..500 {
             sequence.observe(seq);
         }

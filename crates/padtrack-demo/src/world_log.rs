@@ -10,8 +10,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use padtrack_protocol::link::LinkCounters;
 use padtrack_server::Result as ServerResult;
-use padtrack_server::link::LinkCounters;
 use padtrack_server::sim_source::{SimSource, SimStatus};
 use padtrack_server::source::FrameSource;
 use padtrack_sim::{Stopped, WorldEvent};

@@ -12,11 +12,11 @@ use std::time::Duration;
 
 use padtrack_control::{ControllerConfig, Formation};
 use padtrack_demo::control_node::{ControlNode, ControlNodeConfig};
-use padtrack_server::key::LinkKey;
-use padtrack_server::link::{
+use padtrack_protocol::datagram::{DatagramEncoder, RobotEntry};
+use padtrack_protocol::key::LinkKey;
+use padtrack_protocol::link::{
     CommandFilter, LinkSecurity, WireFrame, parse_frame, session_floor_now,
 };
-use padtrack_server::protocol::{DatagramEncoder, RobotEntry};
 
 const PERIOD_NS: u64 = 40_000_000;
 

@@ -18,7 +18,7 @@ use std::time::{Duration, Instant};
 use futures_util::{SinkExt, StreamExt};
 use padtrack_geometry::PadGeometry;
 use padtrack_mcap::writer::ImageOutput;
-use padtrack_server::client::PoseClient;
+use padtrack_protocol::client::PoseClient;
 use padtrack_server::foxglove_sink::FoxgloveSink;
 use padtrack_server::pipeline::{FrameSink, Pipeline, PipelineConfig, Tracking};
 use padtrack_server::record_sink::{RecordSink, Rotation};

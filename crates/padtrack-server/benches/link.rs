@@ -10,8 +10,8 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use padtrack_control::{Controller, ControllerConfig, Formation};
-use padtrack_server::key::LinkKey;
-use padtrack_server::link::{
+use padtrack_protocol::key::LinkKey;
+use padtrack_protocol::link::{
     CommandFilter, CommandSigner, LinkSecurity, encode_authenticated, encode_command,
     session_number,
 };

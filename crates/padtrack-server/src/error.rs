@@ -7,14 +7,9 @@ use std::path::PathBuf;
 /// anyhow's `{:#}`) to see the whole chain once.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("pose datagram: {0}")]
-    Datagram(String),
-
-    #[error("robot command frame: {0}")]
-    CommandFrame(String),
-
-    #[error("key: {0}")]
-    Key(String),
+    /// A wire format, key or pose client error (padtrack-protocol).
+    #[error(transparent)]
+    Protocol(#[from] padtrack_protocol::Error),
 
     #[error("{context}")]
     Io {
@@ -23,8 +18,12 @@ pub enum Error {
         source: std::io::Error,
     },
 
-    #[error("serial port {port}: {message}")]
-    Serial { port: String, message: String },
+    #[error("serial port {port}")]
+    Serial {
+        port: String,
+        #[source]
+        source: serialport::Error,
+    },
 
     #[error("frame source {0}")]
     Source(String),
@@ -47,9 +46,6 @@ pub enum Error {
 
     #[error("config {0}")]
     Config(String),
-
-    #[error("invalid address `{0}`: expected udp://HOST:PORT")]
-    Address(String),
 }
 
 impl Error {
@@ -63,24 +59,8 @@ impl Error {
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
-/// An error and its causes on one line, `outer: cause: root cause`, each
-/// message once: a cause whose text its wrapper already printed (a
-/// `"…: {0}"` message over a `#[source]`) is not repeated.
-pub fn error_chain(error: &(dyn std::error::Error + 'static)) -> String {
-    let mut line = error.to_string();
-    let mut parent = line.clone();
-    let mut cause = error.source();
-    while let Some(e) = cause {
-        let text = e.to_string();
-        if !text.is_empty() && !parent.contains(&text) {
-            line.push_str(": ");
-            line.push_str(&text);
-        }
-        parent = text;
-        cause = e.source();
-    }
-    line
-}
+/// The one chain printer, shared with the wire-format crate.
+pub use padtrack_protocol::error_chain;
 
 #[cfg(test)]
 mod tests {

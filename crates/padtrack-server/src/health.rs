@@ -165,7 +165,7 @@ pub struct HealthSnapshot {
     /// `sim:` sources: command frames the robots obeyed and ignored
     /// (forged, stale, malformed; docs/protocol.md).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub robot_link: Option<crate::link::LinkCounters>,
+    pub robot_link: Option<padtrack_protocol::link::LinkCounters>,
     /// The latest problem (a source error, a frame that failed, a datagram
     /// not sent), so a count in this snapshot comes with its reason.
     #[serde(skip_serializing_if = "Option::is_none")]

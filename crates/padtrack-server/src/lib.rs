@@ -1,10 +1,10 @@
 //! padtrack's live side.
 //!
-//! - [`protocol`]: the pose datagram (docs/protocol.md) and sequence
-//!   bookkeeping;
-//! - [`client`]: receiving pose datagrams, blocking and async;
-//! - [`link`]: wheel commands to robots over UDP or a serial line, and
-//!   how robots decide to obey them (authenticated under a [`key`]);
+//! The wire formats (pose datagrams and their client, robot command
+//! frames, the link key) are in padtrack-protocol, which a controller or a
+//! robot uses alone; this crate adds:
+//!
+//! - [`link`]: wheel commands to robots over a serial line;
 //! - [`live_server`]: the Foxglove WebSocket live view, with an Origin
 //!   check;
 //! - [`source`]: frame sources chosen by URI;
@@ -12,17 +12,14 @@
 //! - [`pipeline`]: capture → tracking → broadcast and sinks, on threads
 //!   whose scheduling [`sched`] sets.
 
-pub mod client;
 pub mod config;
 mod error;
 pub mod foxglove_sink;
 pub mod health;
-pub mod key;
 pub mod link;
 pub mod live_server;
 pub mod mcap_source;
 pub mod pipeline;
-pub mod protocol;
 pub mod queue;
 pub mod record_sink;
 pub mod sched;

@@ -29,14 +29,14 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
+use padtrack_protocol::datagram::{DatagramEncoder, RobotEntry, new_datagram_session};
+use padtrack_protocol::key::LinkKey;
+use padtrack_protocol::link::local_bind_for;
 use padtrack_types::{Frame, PadDetection, RobotPose};
 use padtrack_vision::{Detector, Tracker};
 
 use crate::error::{Error, Result, error_chain};
 use crate::health::{HealthSnapshot, LatencyWindow, SinkHealth};
-use crate::key::LinkKey;
-use crate::link::local_bind_for;
-use crate::protocol::{DatagramEncoder, RobotEntry, new_datagram_session};
 use crate::queue::{DropOldestQueue, Pop};
 use crate::source::FrameSource;
 

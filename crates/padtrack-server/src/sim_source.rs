@@ -1,6 +1,6 @@
 //! `sim:PROFILE`: padtrack-sim's world and camera as a frame source whose
 //! robots listen for wheel commands on a UDP port (the robot-link frames of
-//! [`crate::link`]), as real robots listen on their radio.
+//! [`padtrack_protocol::link`]), as real robots listen on their radio.
 //!
 //! The robots check every frame as firmware would ([`CommandFilter`]): with
 //! a key ([`SimSource::with_link_security`]) only authenticated, fresh
@@ -9,7 +9,7 @@
 //! malformed frames change nothing and are counted ([`SimStatus::link`],
 //! and the daemon's health snapshot). Like firmware that remembers the
 //! highest session it obeyed, the robots refuse sessions that started
-//! before the source did ([`crate::link::session_floor_now`]).
+//! before the source did ([`padtrack_protocol::link::session_floor_now`]).
 //!
 //! Pacing:
 //! - [`SimPacing::RealTime`]: frames are released at the simulated frame
@@ -27,13 +27,13 @@ use std::net::{SocketAddr, UdpSocket};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use padtrack_protocol::link::{
+    CommandFilter, LinkCounters, LinkSecurity, MAX_FRAME_BYTES, Rejection, session_floor_now,
+};
 use padtrack_sim::{FrameTruth, RobotState, SimConfig, Simulation, WorldEvent};
 use padtrack_types::{Frame, ImageBgr8, RobotId};
 
 use crate::error::{Error, Result};
-use crate::link::{
-    CommandFilter, LinkCounters, LinkSecurity, MAX_FRAME_BYTES, Rejection, session_floor_now,
-};
 use crate::source::{FrameSource, Pacer};
 
 /// Receive buffer for command datagrams; larger than a frame so oversize
@@ -314,8 +314,8 @@ impl FrameSource for SimSource {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::key::LinkKey;
-    use crate::link::{
+    use padtrack_protocol::key::LinkKey;
+    use padtrack_protocol::link::{
         CommandSigner, RobotLink, UdpRobotLink, encode_command, new_session_number, session_number,
     };
     use padtrack_sim::{Profile, RenderConfig};

@@ -108,7 +108,7 @@ pub trait FrameSource: Send {
 
     /// For sources whose robots take commands (`sim:`): what they made of
     /// the command frames so far (reported in the health snapshot).
-    fn link_counters(&self) -> Option<crate::link::LinkCounters> {
+    fn link_counters(&self) -> Option<padtrack_protocol::link::LinkCounters> {
         None
     }
 }

@@ -6,7 +6,7 @@
 
 use std::time::Duration;
 
-use padtrack_server::protocol::SequenceTracker;
+use padtrack_protocol::datagram::SequenceTracker;
 use padtrack_server::queue::{DropOldestQueue, Pop};
 
 /// A datagram that arrives late before any gap was counted (the client

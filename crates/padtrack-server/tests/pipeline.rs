@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::Duration;
 
 use padtrack_geometry::PadGeometry;
-use padtrack_server::client::PoseClient;
+use padtrack_protocol::client::PoseClient;
 use padtrack_server::pipeline::{FrameSink, Pipeline, PipelineConfig, SinkItem, Tracking};
 use padtrack_server::sim_source::{SimPacing, SimSource};
 use padtrack_server::source::FrameSource;

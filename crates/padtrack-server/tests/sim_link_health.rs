@@ -8,8 +8,8 @@ use std::net::UdpSocket;
 use std::time::Duration;
 
 use padtrack_geometry::PadGeometry;
-use padtrack_server::key::LinkKey;
-use padtrack_server::link::{CommandSigner, LinkSecurity, encode_command, new_session_number};
+use padtrack_protocol::key::LinkKey;
+use padtrack_protocol::link::{CommandSigner, LinkSecurity, encode_command, new_session_number};
 use padtrack_server::pipeline::{Pipeline, PipelineConfig, Tracking};
 use padtrack_server::sim_source::{SimPacing, SimSource};
 use padtrack_sim::{Profile, RenderConfig, SimConfig};

@@ -23,9 +23,9 @@ use padtrack_mcap::writer::{
     RecordingWriter, TrackingMessages, calibration_document, robot_pose_topic, timestamp,
 };
 use padtrack_mcap::{CompressedFormat, ImageCodec, OpenCvCodec};
-use padtrack_server::key::{KEY_BYTES, LinkKey};
-use padtrack_server::link::{encode_authenticated, encode_command};
-use padtrack_server::protocol::{DatagramEncoder, RobotEntry, encode_frame};
+use padtrack_protocol::datagram::{DatagramEncoder, RobotEntry, encode_frame};
+use padtrack_protocol::key::{KEY_BYTES, LinkKey};
+use padtrack_protocol::link::{encode_authenticated, encode_command};
 use padtrack_sim::{Profile, RenderConfig, Renderer};
 use padtrack_types::{
     BedPoint, BedPose, ImageBgr8, RobotId, RobotPose, StepperCommand, WheelCommand, WheelDirection,
@@ -845,5 +845,5 @@ pub fn command_stream_seeds() -> Vec<Seed> {
 /// reaches the field checks behind the CRC (what a sender that forges
 /// well-formed frames produces).
 pub fn reseal_command_frame(frame: &mut [u8]) -> bool {
-    padtrack_server::link::recompute_crc(frame).is_ok()
+    padtrack_protocol::link::recompute_crc(frame).is_ok()
 }

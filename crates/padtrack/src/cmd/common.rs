@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use padtrack_geometry::{Calibration, Camera, resolve_camera};
-use padtrack_server::key::LinkKey;
-use padtrack_server::link::LinkSecurity;
+use padtrack_protocol::key::LinkKey;
+use padtrack_protocol::link::LinkSecurity;
 
 /// Longest `--duration` of a recording or a daemon run, s (a year).
 pub const MAX_RUN_DURATION_S: f64 = 31_536_000.0;

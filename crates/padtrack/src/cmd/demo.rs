@@ -20,7 +20,7 @@ use padtrack_demo::{
     DEFAULT_FRAME_RATE_HZ, DEFAULT_RECORD_IMAGE_RATE_HZ, DemoConfig, MCAP_NAME, REPORT_NAME,
     SUMMARY_NAME,
 };
-use padtrack_server::link::LinkSecurity;
+use padtrack_protocol::link::LinkSecurity;
 
 /// Longest simulated `--duration` of a demo, s (a day).
 const MAX_DEMO_DURATION_S: f64 = 86_400.0;

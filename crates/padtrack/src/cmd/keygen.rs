@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
-use padtrack_server::key::LinkKey;
+use padtrack_protocol::key::LinkKey;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {

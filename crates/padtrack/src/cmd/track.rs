@@ -14,10 +14,10 @@ use anyhow::{Context, Result, bail};
 use padtrack_geometry::{Calibration, Camera};
 use padtrack_mcap::codec::CompressedFormat;
 use padtrack_mcap::writer::ImageOutput;
-use padtrack_server::client::parse_udp_address;
+use padtrack_protocol::client::parse_udp_address;
+use padtrack_protocol::link::LinkSecurity;
 use padtrack_server::config::{self, DEFAULT_SIM_COMMAND_ADDR, TrackConfig};
 use padtrack_server::foxglove_sink::{DEFAULT_IMAGE_RATE_HZ, DEFAULT_WS_ADDR, FoxgloveSink};
-use padtrack_server::link::LinkSecurity;
 use padtrack_server::live_server::OriginPolicy;
 use padtrack_server::mcap_source::McapSource;
 use padtrack_server::pipeline::{FrameSink, Pipeline, PipelineConfig, Tracking};
@@ -156,7 +156,7 @@ fn link_security(args: &Args, plan: &Plan) -> Result<LinkSecurity> {
 }
 
 /// The pose datagrams' key: flag over config.
-fn publish_key(args: &Args, plan: &Plan) -> Result<Option<padtrack_server::key::LinkKey>> {
+fn publish_key(args: &Args, plan: &Plan) -> Result<Option<padtrack_protocol::key::LinkKey>> {
     match (&args.publish_key, &plan.config.publish.key) {
         (Some(path), _) => super::common::load_key(path, "--publish-key").map(Some),
         (None, Some(path)) => {

@@ -204,7 +204,7 @@ fn daemon(path: &Path) -> Result<String, String> {
         ));
     }
     for udp in &config.publish.udp {
-        let parsed = padtrack_server::client::parse_udp_address(udp);
+        let parsed = padtrack_protocol::client::parse_udp_address(udp);
         notes.push(format!("udp {}", if parsed.is_ok() { "ok" } else { "bad" }));
     }
     for addr in [&config.ws.addr, &config.sim.command_addr]
@@ -353,8 +353,8 @@ fn replay(file: &McapFile) -> String {
 }
 
 fn pose_datagram(bytes: &[u8]) -> Result<String, String> {
-    use padtrack_server::client::ClientStats;
-    use padtrack_server::protocol::PoseDatagram;
+    use padtrack_protocol::client::ClientStats;
+    use padtrack_protocol::datagram::PoseDatagram;
     let decoded = PoseDatagram::decode(bytes).map_err(|e| e.to_string());
     let _ = PoseDatagram::verify(bytes, &seeds::mutation_key());
     // Clients (without and with the key) that have seen the valid stream,
@@ -408,8 +408,8 @@ fn apply_to_world(command: &padtrack_types::WheelCommand) -> String {
 
 /// The receivers of both link modes: firmware-exact filters that have
 /// obeyed the valid seeds first.
-fn primed_filters() -> [padtrack_server::link::CommandFilter; 2] {
-    use padtrack_server::link::{CommandFilter, LinkSecurity};
+fn primed_filters() -> [padtrack_protocol::link::CommandFilter; 2] {
+    use padtrack_protocol::link::{CommandFilter, LinkSecurity};
     let mut filters = [
         CommandFilter::new(LinkSecurity::Authenticated(seeds::mutation_key())),
         CommandFilter::new(LinkSecurity::Insecure),
@@ -423,7 +423,7 @@ fn primed_filters() -> [padtrack_server::link::CommandFilter; 2] {
 }
 
 fn command_frame(bytes: &[u8]) -> Result<String, String> {
-    use padtrack_server::link::parse_frame;
+    use padtrack_protocol::link::parse_frame;
     let mut verdicts = Vec::new();
     let mut obeyed = None;
     for mut filter in primed_filters() {
@@ -445,7 +445,7 @@ fn command_frame(bytes: &[u8]) -> Result<String, String> {
 }
 
 fn command_stream(bytes: &[u8]) -> Result<String, String> {
-    use padtrack_server::link::FrameStreamDecoder;
+    use padtrack_protocol::link::FrameStreamDecoder;
     // Serial reads arrive in pieces of any size: three different splits.
     let mut summaries = Vec::new();
     for piece in [1usize, 7, 64] {

@@ -1,5 +1,5 @@
 //! Pre-shared keys: the secret that authenticates robot command frames
-//! ([`crate::link`]) and, optionally, pose datagrams ([`crate::protocol`]).
+//! ([`crate::link`]) and, optionally, pose datagrams ([`crate::datagram`]).
 //!
 //! A key is 32 random bytes used as an HMAC-SHA-256 key (RFC 2104,
 //! FIPS 198-1). Every authenticated message carries the first 8 bytes of

@@ -4,8 +4,8 @@ but Python's standard library (struct, binascii.crc_hqx, hmac, hashlib),
 independently of the Rust code they check (tests/link_vectors.rs) and
 quoted in docs/protocol.md for firmware authors.
 
-    python3 crates/padtrack-server/tests/data/make_link_vectors.py \
-        > crates/padtrack-server/tests/data/link_vectors.json
+    python3 crates/padtrack-protocol/tests/data/make_link_vectors.py \
+        > crates/padtrack-protocol/tests/data/link_vectors.json
 """
 import binascii
 import hashlib

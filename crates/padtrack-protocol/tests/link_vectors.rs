@@ -7,8 +7,8 @@
 // Test code: a failed expectation is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use padtrack_server::key::{KEY_BYTES, LinkKey};
-use padtrack_server::link::{
+use padtrack_protocol::key::{KEY_BYTES, LinkKey};
+use padtrack_protocol::link::{
     CommandFilter, LinkSecurity, WireFrame, decode_command, encode_authenticated, encode_command,
     parse_frame, session_number,
 };

@@ -1,13 +1,14 @@
 //! Receiving pose datagrams: the small client library controllers use.
 //!
-//! Both clients decode each datagram, run it through a
+//! Both clients ([`PoseClient`], and `AsyncPoseClient` with the `async`
+//! feature) decode each datagram, run it through a
 //! [`SequenceTracker`] and hand back only fresh datagrams: late (reordered)
 //! and duplicate ones are counted and dropped, gaps are counted as loss.
 //! Malformed datagrams are counted, never fatal.
 //!
 //! Sessions: a datagram of another session (a restarted daemon) is
 //! followed at once. Without a key, a sequence number more than
-//! [`crate::protocol::SEQ_WINDOW`] away from the last is ignored unless the
+//! [`crate::datagram::SEQ_WINDOW`] away from the last is ignored unless the
 //! next one agrees with it, so one forged datagram cannot make the genuine
 //! ones look old. With a key ([`PoseClient::with_key`], `--publish-key`)
 //! only datagrams whose tag holds count at all, any jump ahead is
@@ -17,9 +18,9 @@
 use std::net::{IpAddr, SocketAddr, UdpSocket};
 use std::time::Duration;
 
+use crate::datagram::{MAX_DATAGRAM_BYTES, PoseDatagram, SEQ_WINDOW, SequenceTracker};
 use crate::error::{Error, Result};
 use crate::key::LinkKey;
-use crate::protocol::{MAX_DATAGRAM_BYTES, PoseDatagram, SEQ_WINDOW, SequenceTracker};
 
 /// Receive buffer: larger than any valid datagram so oversize ones are seen
 /// (and rejected) instead of silently truncated.
@@ -203,7 +204,8 @@ impl PoseClient {
     }
 }
 
-/// Async (tokio) pose client.
+/// Async (tokio) pose client (feature `async`).
+#[cfg(feature = "async")]
 #[derive(Debug)]
 pub struct AsyncPoseClient {
     socket: tokio::net::UdpSocket,
@@ -211,6 +213,7 @@ pub struct AsyncPoseClient {
     pub stats: ClientStats,
 }
 
+#[cfg(feature = "async")]
 impl AsyncPoseClient {
     /// Listens on `address` (unicast bind or multicast group).
     pub async fn bind(address: SocketAddr) -> Result<Self> {
@@ -258,7 +261,7 @@ impl AsyncPoseClient {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::protocol::{DatagramEncoder, RobotEntry, encode_frame};
+    use crate::datagram::{DatagramEncoder, RobotEntry, encode_frame};
 
     fn robot() -> RobotEntry {
         RobotEntry {
@@ -377,6 +380,7 @@ mod tests {
         assert_eq!((client.stats.forged, client.stats.stale_sessions), (2, 1));
     }
 
+    #[cfg(feature = "async")]
     #[test]
     fn async_client_receives() {
         let rt = tokio::runtime::Builder::new_current_thread()
