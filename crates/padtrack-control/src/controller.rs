@@ -16,11 +16,12 @@
 
 use std::collections::BTreeMap;
 
+use padtrack_geometry::PixelScale;
 use padtrack_types::{BedPoint, BedPose, Nanos, RobotId, RobotPose, WheelCommand};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result, positive};
-use crate::formation::{Formation, PixelScale, TravelSpeed};
+use crate::formation::{Formation, TravelSpeed};
 use crate::law::{ControlLaw, Velocity};
 use crate::polar::{PolarError, polar_error};
 use crate::stable_zone;

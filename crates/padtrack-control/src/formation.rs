@@ -36,6 +36,7 @@
 
 use std::f64::consts::TAU;
 
+use padtrack_geometry::PixelScale;
 use padtrack_geometry::limits::MAX_ABS_BED_COORDINATE_MM;
 use padtrack_types::{BedPoint, MAX_ROBOTS_PER_FRAME, RobotId};
 use serde::{Deserialize, Serialize};
@@ -59,37 +60,6 @@ pub const PRESET_NAMES: &str = "triangle, square";
 
 const TRIANGLE_TOML: &str = include_str!("../../../calibration/formations/triangle.toml");
 const SQUARE_TOML: &str = include_str!("../../../calibration/formations/square.toml");
-
-/// Local scale of the bed mapping (mm per pixel along u and v), used to
-/// turn a speed in px/s into mm/s along a direction.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct PixelScale {
-    pub mm_per_px_x: f64,
-    pub mm_per_px_y: f64,
-}
-
-impl Default for PixelScale {
-    /// The paper's 3.229 × 3.177 mm per pixel.
-    fn default() -> Self {
-        Self {
-            mm_per_px_x: padtrack_geometry::PAPER_MM_PER_PX_X,
-            mm_per_px_y: padtrack_geometry::PAPER_MM_PER_PX_Y,
-        }
-    }
-}
-
-impl PixelScale {
-    /// mm/s along the unit direction (tx, ty) of a speed in px/s: a unit
-    /// move in mm covers sqrt((tx/sx)² + (ty/sy)²) pixels.
-    pub fn mm_per_s(&self, px_per_s: f64, tangent: (f64, f64)) -> f64 {
-        let pixels_per_mm = (tangent.0 / self.mm_per_px_x).hypot(tangent.1 / self.mm_per_px_y);
-        if pixels_per_mm > 0.0 {
-            px_per_s / pixels_per_mm
-        } else {
-            px_per_s * self.mm_per_px_x
-        }
-    }
-}
 
 /// Speed of the virtual points.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

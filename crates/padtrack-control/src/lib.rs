@@ -35,7 +35,7 @@ pub mod wheels;
 pub use controller::{Controller, ControllerConfig, GainSet, RobotStatus, StepOutput};
 pub use dynamics::{ClosedLoop, Sample, Trajectory, simulate_error_dynamics};
 pub use error::{Error, Result};
-pub use formation::{Formation, PixelScale};
+pub use formation::Formation;
 pub use law::{ControlLaw, Velocity};
 pub use polar::{PolarError, polar_error};
 pub use stable_zone::{K3Range, StableZoneConstants, stable_zone_constants};

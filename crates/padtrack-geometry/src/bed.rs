@@ -5,6 +5,7 @@
 //! replaces it by a homography (see [`crate::homography`]).
 
 use padtrack_types::{BedPoint, FRAME_HEIGHT_PX, PixelPoint};
+use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::homography::Homography;
@@ -15,6 +16,49 @@ pub const PAPER_MM_PER_PX_X: f64 = 3.229;
 pub const PAPER_MM_PER_PX_Y: f64 = 3.177;
 /// Step used to differentiate a mapping numerically, in pixels.
 const JACOBIAN_STEP_PX: f64 = 0.5;
+
+/// A pixel-to-millimetre scale along the two image axes: the paper's
+/// resolution by default, or a mapping's local scale. It shows pixel
+/// figures in millimetres (noise analysis) and turns speeds given in px/s
+/// into mm/s (formations).
+///
+/// Serialised as `x_mm_per_px` and `y_mm_per_px`, the names the noise
+/// analysis JSON has always carried.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PixelScale {
+    /// Millimetres per pixel along u (bed x, the 768-pixel axis).
+    #[serde(rename = "x_mm_per_px")]
+    pub mm_per_px_x: f64,
+    /// Millimetres per pixel along v (bed y, the 576-pixel axis).
+    #[serde(rename = "y_mm_per_px")]
+    pub mm_per_px_y: f64,
+}
+
+impl Default for PixelScale {
+    /// The paper's [`PAPER_MM_PER_PX_X`] × [`PAPER_MM_PER_PX_Y`]
+    /// (3.229 × 3.177 mm per pixel).
+    fn default() -> Self {
+        Self {
+            mm_per_px_x: PAPER_MM_PER_PX_X,
+            mm_per_px_y: PAPER_MM_PER_PX_Y,
+        }
+    }
+}
+
+impl PixelScale {
+    /// mm/s along the unit direction (tx, ty) (in bed millimetres) of a
+    /// speed in px/s: a unit move in mm covers
+    /// sqrt((tx/sx)² + (ty/sy)²) pixels, with sx, sy the mm per pixel.
+    /// A zero direction falls back to the x scale.
+    pub fn mm_per_s(&self, px_per_s: f64, tangent: (f64, f64)) -> f64 {
+        let pixels_per_mm = (tangent.0 / self.mm_per_px_x).hypot(tangent.1 / self.mm_per_px_y);
+        if pixels_per_mm > 0.0 {
+            px_per_s / pixels_per_mm
+        } else {
+            px_per_s * self.mm_per_px_x
+        }
+    }
+}
 
 /// An axis-aligned scale mapping with the bed y axis pointing up the image.
 #[derive(Debug, Clone, Copy, PartialEq)]

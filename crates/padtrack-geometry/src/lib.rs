@@ -20,7 +20,7 @@ pub mod lens;
 pub mod limits;
 pub mod pose;
 
-pub use bed::{BedMapping, PAPER_MM_PER_PX_X, PAPER_MM_PER_PX_Y, ScaleMapping};
+pub use bed::{BedMapping, PAPER_MM_PER_PX_X, PAPER_MM_PER_PX_Y, PixelScale, ScaleMapping};
 pub use calibration::{Calibration, PadGeometry, RobotSpec, resolve_camera};
 pub use camera::Camera;
 pub use camera_info::CameraInfo;

@@ -13,30 +13,7 @@ use crate::series::{HoldRuns, PoseSeries, TimingStats, resample_linear};
 use crate::stats::{DriftLine, Moments, autocorrelations, min_max};
 use crate::welch::{DEFAULT_NPERSEG, MIN_NPERSEG, Welch, noise_density, spectral_flatness};
 use crate::{Error, Result};
-
-/// The paper's resolution along x (the 768-pixel axis), mm per pixel.
-pub const PAPER_X_MM_PER_PX: f64 = 3.229;
-/// The paper's resolution along y (the 576-pixel axis), mm per pixel.
-pub const PAPER_Y_MM_PER_PX: f64 = 3.177;
-
-/// Pixel-to-millimetre scale used to show x and y in mm beside pixels.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct PixelScale {
-    /// Millimetres per pixel along x.
-    pub x_mm_per_px: f64,
-    /// Millimetres per pixel along y.
-    pub y_mm_per_px: f64,
-}
-
-impl Default for PixelScale {
-    /// The paper's 3.229 mm/px (x) and 3.177 mm/px (y).
-    fn default() -> Self {
-        Self {
-            x_mm_per_px: PAPER_X_MM_PER_PX,
-            y_mm_per_px: PAPER_Y_MM_PER_PX,
-        }
-    }
-}
+use padtrack_geometry::PixelScale;
 
 /// Default limit on the RMS timing jitter that is still resampled, as a
 /// fraction of the median sample period.
@@ -127,8 +104,8 @@ impl NoiseOptions {
             return bad("ljung_box_lags", "must be at least 1".to_string());
         }
         for (name, v) in [
-            ("mm_per_px_x", self.pixel_scale.x_mm_per_px),
-            ("mm_per_px_y", self.pixel_scale.y_mm_per_px),
+            ("mm_per_px_x", self.pixel_scale.mm_per_px_x),
+            ("mm_per_px_y", self.pixel_scale.mm_per_px_y),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(
@@ -486,7 +463,7 @@ pub fn analyse(input: &PoseSeries, options: &NoiseOptions) -> Result<NoiseAnalys
         rate_hz,
         &mut welch,
         options,
-        Some(scale.x_mm_per_px),
+        Some(scale.mm_per_px_x),
     )?;
     let ay = analyse_axis(
         Axis::Y,
@@ -495,7 +472,7 @@ pub fn analyse(input: &PoseSeries, options: &NoiseOptions) -> Result<NoiseAnalys
         rate_hz,
         &mut welch,
         options,
-        Some(scale.y_mm_per_px),
+        Some(scale.mm_per_px_y),
     )?;
     let at = analyse_axis(Axis::Theta, &t, theta, rate_hz, &mut welch, options, None)?;
     let welch_settings = WelchSettings {

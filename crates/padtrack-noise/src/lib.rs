@@ -30,10 +30,7 @@ pub mod series;
 pub mod stats;
 pub mod welch;
 
-pub use analysis::{
-    Axis, AxisAnalysis, NoiseAnalysis, NoiseOptions, PAPER_X_MM_PER_PX, PAPER_Y_MM_PER_PX,
-    PixelScale, analyse,
-};
+pub use analysis::{Axis, AxisAnalysis, NoiseAnalysis, NoiseOptions, analyse};
 pub use error::{Error, Result};
 pub use report::render_html;
 pub use series::{MAX_SERIES_SAMPLES, PoseSeries, TimingStats, unwrap_angle};

@@ -13,15 +13,13 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
+use padtrack_geometry::{PAPER_MM_PER_PX_X, PAPER_MM_PER_PX_Y, PixelScale};
 use padtrack_noise::analysis::{
     DEFAULT_MAX_GAP_PERIODS, DEFAULT_MAX_JITTER_FRACTION, DEFAULT_SIGNIFICANCE,
 };
 use padtrack_noise::report::fmt_sig;
 use padtrack_noise::welch::DEFAULT_NPERSEG;
-use padtrack_noise::{
-    Axis, NoiseAnalysis, NoiseOptions, PAPER_X_MM_PER_PX, PAPER_Y_MM_PER_PX, PixelScale,
-    PoseSeries, analyse, render_html,
-};
+use padtrack_noise::{Axis, NoiseAnalysis, NoiseOptions, PoseSeries, analyse, render_html};
 use padtrack_types::RobotId;
 
 /// Largest pose CSV read, bytes (512 MiB: [`padtrack_noise::MAX_SERIES_SAMPLES`]
@@ -79,10 +77,10 @@ pub struct Args {
     #[arg(long, value_name = "ALPHA", default_value_t = DEFAULT_SIGNIFICANCE)]
     significance: f64,
     /// Millimetres per pixel along x, for the mm columns.
-    #[arg(long = "mm-per-px-x", value_name = "MM", default_value_t = PAPER_X_MM_PER_PX)]
+    #[arg(long = "mm-per-px-x", value_name = "MM", default_value_t = PAPER_MM_PER_PX_X)]
     mm_per_px_x: f64,
     /// Millimetres per pixel along y, for the mm columns.
-    #[arg(long = "mm-per-px-y", value_name = "MM", default_value_t = PAPER_Y_MM_PER_PX)]
+    #[arg(long = "mm-per-px-y", value_name = "MM", default_value_t = PAPER_MM_PER_PX_Y)]
     mm_per_px_y: f64,
 }
 
@@ -139,8 +137,8 @@ pub fn run(args: Args) -> Result<ExitCode> {
         decimate_held: !args.keep_held,
         significance: args.significance,
         pixel_scale: PixelScale {
-            x_mm_per_px: args.mm_per_px_x,
-            y_mm_per_px: args.mm_per_px_y,
+            mm_per_px_x: args.mm_per_px_x,
+            mm_per_px_y: args.mm_per_px_y,
         },
         ..NoiseOptions::default()
     };
