@@ -20,7 +20,7 @@ pub enum Error {
     #[error("formation `{formation}`: {reason}")]
     Formation { formation: String, reason: String },
     /// A formation TOML file does not parse.
-    #[error("formation TOML: {0}")]
+    #[error(transparent)]
     FormationToml(#[from] toml::de::Error),
     /// An unknown preset name.
     #[error("unknown {kind} `{name}` (known: {known})")]

@@ -190,7 +190,10 @@ impl LiveExtras {
                 COMMANDS_SCHEMA.as_bytes().to_vec(),
             ))
             .build_raw()
-            .map_err(|e| Error::Recording(format!("creating {COMMANDS_TOPIC}: {e}")))?;
+            .map_err(|source| Error::Recording {
+                context: format!("creating {COMMANDS_TOPIC}"),
+                source,
+            })?;
         Ok(Self {
             commands,
             scene: context.channel_builder(FORMATION_TOPIC).build(),
@@ -344,7 +347,10 @@ impl Node {
         if self.link.signer().is_authenticated() {
             match self.link.begin_new_session() {
                 Ok(()) => self.log.link_sessions += 1,
-                Err(e) => tracing::warn!("controller: no new link session: {e}"),
+                Err(e) => tracing::warn!(
+                    "controller: no new link session: {}",
+                    padtrack_server::error_chain(&e)
+                ),
             }
         }
     }

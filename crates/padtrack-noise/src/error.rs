@@ -89,7 +89,7 @@ pub enum Error {
     #[error("could not draw the {plot} plot: {message}")]
     Plot { plot: String, message: String },
     /// Serialising the analysis to JSON failed.
-    #[error("could not serialise the analysis to JSON: {0}")]
+    #[error("could not serialise the analysis to JSON")]
     Json(#[from] serde_json::Error),
 }
 

@@ -25,14 +25,16 @@ pub enum Error {
         source: serialport::Error,
     },
 
-    #[error("frame source {0}")]
-    Source(String),
+    /// A frame source could not be opened or failed.
+    #[error(transparent)]
+    Source(#[from] SourceError),
 
     #[error("live view: {0}")]
     Live(String),
 
-    #[error("recording: {0}")]
-    Recording(String),
+    /// A recording could not be looked at, set aside or written.
+    #[error(transparent)]
+    Recording(#[from] RecordingError),
 
     /// Writing a recording file failed; `doing` says what was being done
     /// and what became of the file.
@@ -46,6 +48,69 @@ pub enum Error {
 
     #[error("config {0}")]
     Config(String),
+}
+
+/// Why a frame source could not be opened or delivered a frame. Each
+/// message starts with `frame source`; the cause, when there is one, is
+/// the `source` (print with [`error_chain`]).
+#[derive(Debug, thiserror::Error)]
+pub enum SourceError {
+    /// A URI, setting, file or frame that is not usable, and why.
+    #[error("frame source {0}")]
+    Invalid(String),
+
+    /// OpenCV failed; `context` says where.
+    #[error("frame source {context}")]
+    OpenCv {
+        context: String,
+        #[source]
+        source: opencv::Error,
+    },
+
+    /// An image file that could not be read (the cause names the file).
+    #[error("frame source image")]
+    Image(#[source] padtrack_files::Error),
+
+    /// An image whose declared size is refused before decoding.
+    #[error("frame source {}", path.display())]
+    ImageSize {
+        path: PathBuf,
+        #[source]
+        source: padtrack_mcap::ImageError,
+    },
+
+    /// A recording that cannot be read; `name` says which.
+    #[error("frame source {name}")]
+    Recording {
+        name: String,
+        #[source]
+        source: padtrack_mcap::Error,
+    },
+
+    /// The simulator refused its world; `context` says what was asked.
+    #[error("frame source {context}")]
+    Sim {
+        context: String,
+        #[source]
+        source: padtrack_sim::Error,
+    },
+}
+
+/// Why a recording could not be looked at or written (besides a write
+/// failure of the file itself, [`Error::RecordingFile`]).
+#[derive(Debug, thiserror::Error)]
+pub enum RecordingError {
+    /// What is wrong, in words, when nothing underneath failed.
+    #[error("recording: {0}")]
+    Refused(String),
+
+    /// padtrack-mcap failed; `context` says doing what.
+    #[error("recording: {context}")]
+    Mcap {
+        context: String,
+        #[source]
+        source: padtrack_mcap::Error,
+    },
 }
 
 impl Error {
@@ -94,6 +159,51 @@ mod tests {
             source: padtrack_mcap::Error::Write(mcap::McapError::Io(root)),
         };
         assert!(error_chain(&error).ends_with("compression stream: File too large"));
+    }
+
+    /// Each typed source error keeps its cause as the source and says it
+    /// once: not in its own message, once in the chain.
+    #[test]
+    fn source_and_recording_causes_print_once() {
+        let fifo = padtrack_files::Error {
+            path: "frames/0001.png".into(),
+            problem: padtrack_files::Problem::NotRegular { kind: "a FIFO" },
+        };
+        let cases: Vec<(Error, &str)> = vec![
+            (
+                SourceError::OpenCv {
+                    context: "\"file:clip.avi\": OpenCV".into(),
+                    source: opencv::Error::new(-2, "could not open the codec"),
+                }
+                .into(),
+                "could not open the codec",
+            ),
+            (SourceError::Image(fifo).into(), "frames/0001.png"),
+            (
+                SourceError::Sim {
+                    context: "sim: robot 9".into(),
+                    source: padtrack_sim::Error::UnknownRobot(padtrack_types::RobotId(9)),
+                }
+                .into(),
+                "not in the world",
+            ),
+            (
+                RecordingError::Mcap {
+                    context: "setting live.mcap aside".into(),
+                    source: padtrack_mcap::Error::Write(mcap::McapError::Io(
+                        std::io::Error::other("Read-only file system"),
+                    )),
+                }
+                .into(),
+                "Read-only file system",
+            ),
+        ];
+        for (error, cause) in cases {
+            assert!(!error.to_string().contains(cause), "{error}");
+            let line = error_chain(&error);
+            assert_eq!(line.matches(cause).count(), 1, "{line}");
+            assert!(line.starts_with("frame source ") || line.starts_with("recording: "));
+        }
     }
 
     #[test]

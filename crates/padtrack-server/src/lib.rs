@@ -26,4 +26,4 @@ pub mod sched;
 pub mod sim_source;
 pub mod source;
 
-pub use error::{Error, Result, error_chain};
+pub use error::{Error, RecordingError, Result, SourceError, error_chain};

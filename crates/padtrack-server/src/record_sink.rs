@@ -30,7 +30,7 @@ use padtrack_geometry::{Calibration, Camera};
 use padtrack_mcap::codec::OpenCvCodec;
 use padtrack_mcap::writer::{ImageOutput, POSES_TOPIC, RecordingOptions, RecordingWriter};
 
-use crate::error::{Error, Result, error_chain};
+use crate::error::{Error, RecordingError, Result, error_chain};
 use crate::foxglove_sink::HEALTH_TOPIC;
 use crate::health::{HealthSnapshot, SinkHealth};
 use crate::pipeline::{FrameSink, HealthSource, SinkItem, SinkStatus};
@@ -334,8 +334,13 @@ impl RecordSink {
         let path = part_path(&self.base, self.part);
         // An unfinished recording of an earlier run is moved aside, never
         // overwritten (docs/recordings.md).
-        if let Some(aside) = padtrack_mcap::writer::set_aside_unfinished(&path)
-            .map_err(|e| Error::Recording(e.to_string()))?
+        if let Some(aside) =
+            padtrack_mcap::writer::set_aside_unfinished(&path).map_err(|source| {
+                RecordingError::Mcap {
+                    context: format!("setting {} aside", path.display()),
+                    source,
+                }
+            })?
         {
             tracing::warn!("{aside}");
         }
@@ -698,10 +703,11 @@ impl CutPlan {
         let metadata = std::fs::metadata(path)
             .map_err(|e| Error::io(format!("reading the size of {}", path.display()), e))?;
         if !metadata.is_file() {
-            return Err(Error::Recording(format!(
+            return Err(RecordingError::Refused(format!(
                 "{} is not a regular file: there is no recording to finish",
                 path.display()
-            )));
+            ))
+            .into());
         }
         let len = metadata.len();
         let mut plan = Self {

@@ -33,7 +33,7 @@ use padtrack_protocol::link::{
 use padtrack_sim::{FrameTruth, RobotState, SimConfig, Simulation, WorldEvent};
 use padtrack_types::{Frame, ImageBgr8, RobotId};
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, SourceError};
 use crate::source::{FrameSource, Pacer};
 
 /// Receive buffer for command datagrams; larger than a frame so oversize
@@ -129,10 +129,15 @@ impl SimSource {
         command_bind: SocketAddr,
         pacing: SimPacing,
     ) -> Result<Self> {
-        let mut sim = Simulation::new(config).map_err(|e| Error::Source(format!("sim: {e}")))?;
+        let mut sim = Simulation::new(config).map_err(|source| SourceError::Sim {
+            context: "sim".into(),
+            source,
+        })?;
         for &(id, pose) in robots {
-            sim.add_robot(id, pose)
-                .map_err(|e| Error::Source(format!("sim: robot {id}: {e}")))?;
+            sim.add_robot(id, pose).map_err(|source| SourceError::Sim {
+                context: format!("sim: robot {id}"),
+                source,
+            })?;
         }
         Self::new(sim, name, command_bind, pacing)
     }
@@ -284,7 +289,10 @@ impl FrameSource for SimSource {
         let truth = self
             .sim
             .next_frame(&mut image.data)
-            .map_err(|e| Error::Source(format!("sim: {e}")))?;
+            .map_err(|source| SourceError::Sim {
+                context: "sim".into(),
+                source,
+            })?;
         let meta = truth.meta;
         let events: Vec<WorldEvent> = self.sim.world_mut().drain_events().collect();
         if let Ok(mut s) = self.status.lock() {

@@ -22,7 +22,7 @@ use opencv::prelude::{VideoCaptureTrait, VideoCaptureTraitConst};
 use opencv::videoio;
 use padtrack_types::{Frame, FrameMeta, ImageBgr8};
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, SourceError};
 
 /// Default frame rate assumed for image sequences, Hz.
 pub const DEFAULT_SEQUENCE_FPS: f64 = 50.0;
@@ -44,7 +44,7 @@ impl FromStr for SourceUri {
     type Err = Error;
 
     fn from_str(text: &str) -> Result<Self> {
-        let bad = |why: &str| Error::Source(format!("`{text}`: {why}"));
+        let bad = |why: &str| Error::from(SourceError::Invalid(format!("`{text}`: {why}")));
         if let Ok(index) = text.parse::<u32>() {
             return Ok(SourceUri::V4l2(index.to_string()));
         }
@@ -95,10 +95,7 @@ pub trait FrameSource: Send {
 
     /// Tries to reopen after a failure; sources that cannot recover say so.
     fn reopen(&mut self) -> Result<()> {
-        Err(Error::Source(format!(
-            "{} cannot be reopened",
-            self.describe()
-        )))
+        Err(SourceError::Invalid(format!("{} cannot be reopened", self.describe())).into())
     }
 
     /// Nominal frame rate, Hz, when known.
@@ -115,7 +112,10 @@ pub trait FrameSource: Send {
 
 /// Copies an OpenCV BGR8 (or grey, or BGRA) Mat into an [`ImageBgr8`].
 pub fn mat_to_image(mat: &Mat, out: &mut ImageBgr8) -> Result<()> {
-    let cv = |e: opencv::Error| Error::Source(format!("OpenCV: {e}"));
+    let cv = |source| SourceError::OpenCv {
+        context: "OpenCV".into(),
+        source,
+    };
     let converted;
     let bgr = match mat.channels() {
         3 => mat,
@@ -131,16 +131,19 @@ pub fn mat_to_image(mat: &Mat, out: &mut ImageBgr8) -> Result<()> {
             &converted
         }
         n => {
-            return Err(Error::Source(format!(
+            return Err(SourceError::Invalid(format!(
                 "frames with {n} channels are not supported"
-            )));
+            ))
+            .into());
         }
     };
     if bgr.depth() != opencv::core::CV_8U {
-        return Err(Error::Source("frames must have 8-bit channels".into()));
+        return Err(SourceError::Invalid("frames must have 8-bit channels".into()).into());
     }
-    let width = u32::try_from(bgr.cols()).map_err(|_| Error::Source("negative width".into()))?;
-    let height = u32::try_from(bgr.rows()).map_err(|_| Error::Source("negative height".into()))?;
+    let width =
+        u32::try_from(bgr.cols()).map_err(|_| SourceError::Invalid("negative width".into()))?;
+    let height =
+        u32::try_from(bgr.rows()).map_err(|_| SourceError::Invalid("negative height".into()))?;
     let owned;
     let continuous = if bgr.is_continuous() {
         bgr
@@ -182,7 +185,10 @@ impl std::fmt::Debug for CaptureSource {
 }
 
 fn open_capture(uri: &SourceUri, settings: &CameraSettings) -> Result<videoio::VideoCapture> {
-    let cv = |e: opencv::Error| Error::Source(format!("{uri:?}: OpenCV: {e}"));
+    let cv = |source| SourceError::OpenCv {
+        context: format!("{uri:?}: OpenCV"),
+        source,
+    };
     let capture = match uri {
         SourceUri::V4l2(device) => match device.parse::<i32>() {
             Ok(index) => videoio::VideoCapture::new(index, videoio::CAP_V4L2).map_err(cv)?,
@@ -190,17 +196,21 @@ fn open_capture(uri: &SourceUri, settings: &CameraSettings) -> Result<videoio::V
         },
         SourceUri::File(path) => {
             if !path.exists() {
-                return Err(Error::Source(format!("{}: no such file", path.display())));
+                return Err(
+                    SourceError::Invalid(format!("{}: no such file", path.display())).into(),
+                );
             }
             videoio::VideoCapture::from_file(path, videoio::CAP_ANY).map_err(cv)?
         }
         SourceUri::Gst(pipeline) => {
             videoio::VideoCapture::from_file(pipeline, videoio::CAP_GSTREAMER).map_err(cv)?
         }
-        other => return Err(Error::Source(format!("{other:?} is not an OpenCV source"))),
+        other => {
+            return Err(SourceError::Invalid(format!("{other:?} is not an OpenCV source")).into());
+        }
     };
     if !capture.is_opened().map_err(cv)? {
-        return Err(Error::Source(format!("{uri:?}: OpenCV could not open it")));
+        return Err(SourceError::Invalid(format!("{uri:?}: OpenCV could not open it")).into());
     }
     let mut capture = capture;
     let props = [
@@ -247,15 +257,19 @@ impl CaptureSource {
 
 impl FrameSource for CaptureSource {
     fn next_frame(&mut self) -> Result<Option<Frame>> {
-        let cv = |e: opencv::Error| Error::Source(format!("OpenCV: {e}"));
+        let cv = |source| SourceError::OpenCv {
+            context: "OpenCV".into(),
+            source,
+        };
         let got = self.capture.read(&mut self.mat).map_err(cv)?;
         if !got || self.mat.empty() {
             return match self.uri {
                 SourceUri::File(_) => Ok(None),
-                _ => Err(Error::Source(format!(
+                _ => Err(SourceError::Invalid(format!(
                     "{} stopped delivering frames",
                     self.describe()
-                ))),
+                ))
+                .into()),
             };
         }
         let capture_ns = if self.stamps_from_position {
@@ -332,10 +346,10 @@ impl DirSource {
             .collect();
         files.sort();
         if files.is_empty() {
-            return Err(Error::Source(format!("{}: no images in it", dir.display())));
+            return Err(SourceError::Invalid(format!("{}: no images in it", dir.display())).into());
         }
         if !(fps.is_finite() && fps > 0.0) {
-            return Err(Error::Source(format!("frame rate {fps} is not positive")));
+            return Err(SourceError::Invalid(format!("frame rate {fps} is not positive")).into());
         }
         Ok(Self {
             dir: dir.to_path_buf(),
@@ -364,21 +378,27 @@ impl FrameSource for DirSource {
         // Read bounded (a regular file, not a FIFO or device that would
         // block or never end), its declared size checked before decoding.
         let bytes = padtrack_files::read_bytes(&path, padtrack_files::MAX_IMAGE_FILE_BYTES)
-            .map_err(|e| Error::Source(e.to_string()))?;
+            .map_err(SourceError::Image)?;
         if let Some(format) = padtrack_mcap::codec::sniff_format(&bytes) {
-            padtrack_mcap::codec::check_declared_size(format, &bytes)
-                .map_err(|e| Error::Source(format!("{}: {e}", path.display())))?;
+            padtrack_mcap::codec::check_declared_size(format, &bytes).map_err(|source| {
+                SourceError::ImageSize {
+                    path: path.clone(),
+                    source,
+                }
+            })?;
         }
         let mat = opencv::imgcodecs::imdecode(
             &opencv::core::Vector::<u8>::from_iter(bytes),
             opencv::imgcodecs::IMREAD_COLOR,
         )
-        .map_err(|e| Error::Source(format!("{}: {e}", path.display())))?;
+        .map_err(|source| SourceError::OpenCv {
+            context: path.display().to_string(),
+            source,
+        })?;
         if mat.empty() {
-            return Err(Error::Source(format!(
-                "{}: not a readable image",
-                path.display()
-            )));
+            return Err(
+                SourceError::Invalid(format!("{}: not a readable image", path.display())).into(),
+            );
         }
         let mut image = ImageBgr8::default();
         mat_to_image(&mat, &mut image)?;
@@ -500,7 +520,8 @@ mod tests {
         bytes[20..24].copy_from_slice(&60_000u32.to_be_bytes());
         std::fs::write(&path, bytes).unwrap();
         let mut source = DirSource::open(dir.path(), 50.0).unwrap();
-        let msg = source.next_frame().unwrap_err().to_string();
+        // The cause is the error's source: the chain says it.
+        let msg = crate::error_chain(&source.next_frame().unwrap_err());
         assert!(
             msg.contains("huge.png") && msg.contains("60000x60000"),
             "{msg}"

@@ -21,7 +21,7 @@ use padtrack_server::pipeline::{
 use padtrack_server::record_sink::{DROPS_METADATA, RecordSink, Rotation};
 use padtrack_server::sim_source::{SimPacing, SimSource};
 use padtrack_server::source::FrameSource;
-use padtrack_server::{Error, Result};
+use padtrack_server::{RecordingError, Result};
 use padtrack_sim::{Profile, RenderConfig, SimConfig};
 use padtrack_types::{BedPose, Frame, RobotId};
 use padtrack_vision::{Detector, DetectorConfig, Tracker, TrackerConfig};
@@ -287,10 +287,10 @@ impl FrameSink for Failing {
         self.taken += 1;
         if self.taken == self.stop_after {
             self.status.stop("the disk went away");
-            return Err(Error::Recording("the disk went away".into()));
+            return Err(RecordingError::Refused("the disk went away".into()).into());
         }
         if self.taken.is_multiple_of(2) {
-            return Err(Error::Recording(format!("frame {} refused", self.taken)));
+            return Err(RecordingError::Refused(format!("frame {} refused", self.taken)).into());
         }
         Ok(())
     }

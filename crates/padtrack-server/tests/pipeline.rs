@@ -13,7 +13,7 @@ use padtrack_protocol::client::PoseClient;
 use padtrack_server::pipeline::{FrameSink, Pipeline, PipelineConfig, SinkItem, Tracking};
 use padtrack_server::sim_source::{SimPacing, SimSource};
 use padtrack_server::source::FrameSource;
-use padtrack_server::{Error, Result};
+use padtrack_server::{Result, SourceError};
 use padtrack_sim::{Profile, RenderConfig, SimConfig};
 use padtrack_types::{BedPose, Frame, RobotId};
 use padtrack_vision::{Detector, DetectorConfig, Tracker, TrackerConfig};
@@ -81,7 +81,7 @@ impl FrameSource for FlakySource {
         }
         if self.produced == self.fail_after && self.failures_left > 0 {
             self.failures_left -= 1;
-            return Err(Error::Source("camera unplugged".into()));
+            return Err(SourceError::Invalid("camera unplugged".into()).into());
         }
         self.produced += 1;
         self.inner.next_frame()

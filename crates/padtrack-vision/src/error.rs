@@ -14,7 +14,8 @@ pub enum Error {
         expected_height: u32,
     },
 
-    #[error("camera model: {0}")]
+    /// An image size beyond the workspace's limit (the cause says which).
+    #[error(transparent)]
     ImageLimit(#[from] padtrack_types::ImageLimitError),
 
     #[error("image buffer has {bytes} bytes but a {width}x{height} BGR8 image needs {needed}")]
@@ -41,7 +42,8 @@ pub enum Error {
     #[error("invalid setting `{key}`: {problem}")]
     Config { key: String, problem: String },
 
-    #[error("camera model: {0}")]
+    /// The camera model or calibration refused (the cause says why).
+    #[error(transparent)]
     Geometry(#[from] padtrack_geometry::Error),
 
     #[error("colour calibration: {0}")]
