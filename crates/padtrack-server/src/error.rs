@@ -7,14 +7,9 @@ use std::path::PathBuf;
 /// anyhow's `{:#}`) to see the whole chain once.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("pose datagram: {0}")]
-    Datagram(String),
-
-    #[error("robot command frame: {0}")]
-    CommandFrame(String),
-
-    #[error("key: {0}")]
-    Key(String),
+    /// A wire format, key or pose client error (padtrack-protocol).
+    #[error(transparent)]
+    Protocol(#[from] padtrack_protocol::Error),
 
     #[error("{context}")]
     Io {
@@ -23,17 +18,23 @@ pub enum Error {
         source: std::io::Error,
     },
 
-    #[error("serial port {port}: {message}")]
-    Serial { port: String, message: String },
+    #[error("serial port {port}")]
+    Serial {
+        port: String,
+        #[source]
+        source: serialport::Error,
+    },
 
-    #[error("frame source {0}")]
-    Source(String),
+    /// A frame source could not be opened or failed.
+    #[error(transparent)]
+    Source(#[from] SourceError),
 
     #[error("live view: {0}")]
     Live(String),
 
-    #[error("recording: {0}")]
-    Recording(String),
+    /// A recording could not be looked at, set aside or written.
+    #[error(transparent)]
+    Recording(#[from] RecordingError),
 
     /// Writing a recording file failed; `doing` says what was being done
     /// and what became of the file.
@@ -47,9 +48,69 @@ pub enum Error {
 
     #[error("config {0}")]
     Config(String),
+}
 
-    #[error("invalid address `{0}`: expected udp://HOST:PORT")]
-    Address(String),
+/// Why a frame source could not be opened or delivered a frame. Each
+/// message starts with `frame source`; the cause, when there is one, is
+/// the `source` (print with [`error_chain`]).
+#[derive(Debug, thiserror::Error)]
+pub enum SourceError {
+    /// A URI, setting, file or frame that is not usable, and why.
+    #[error("frame source {0}")]
+    Invalid(String),
+
+    /// OpenCV failed; `context` says where.
+    #[error("frame source {context}")]
+    OpenCv {
+        context: String,
+        #[source]
+        source: opencv::Error,
+    },
+
+    /// An image file that could not be read (the cause names the file).
+    #[error("frame source image")]
+    Image(#[source] padtrack_files::Error),
+
+    /// An image whose declared size is refused before decoding.
+    #[error("frame source {}", path.display())]
+    ImageSize {
+        path: PathBuf,
+        #[source]
+        source: padtrack_mcap::ImageError,
+    },
+
+    /// A recording that cannot be read; `name` says which.
+    #[error("frame source {name}")]
+    Recording {
+        name: String,
+        #[source]
+        source: padtrack_mcap::Error,
+    },
+
+    /// The simulator refused its world; `context` says what was asked.
+    #[error("frame source {context}")]
+    Sim {
+        context: String,
+        #[source]
+        source: padtrack_sim::Error,
+    },
+}
+
+/// Why a recording could not be looked at or written (besides a write
+/// failure of the file itself, [`Error::RecordingFile`]).
+#[derive(Debug, thiserror::Error)]
+pub enum RecordingError {
+    /// What is wrong, in words, when nothing underneath failed.
+    #[error("recording: {0}")]
+    Refused(String),
+
+    /// padtrack-mcap failed; `context` says doing what.
+    #[error("recording: {context}")]
+    Mcap {
+        context: String,
+        #[source]
+        source: padtrack_mcap::Error,
+    },
 }
 
 impl Error {
@@ -63,24 +124,8 @@ impl Error {
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
-/// An error and its causes on one line, `outer: cause: root cause`, each
-/// message once: a cause whose text its wrapper already printed (a
-/// `"…: {0}"` message over a `#[source]`) is not repeated.
-pub fn error_chain(error: &(dyn std::error::Error + 'static)) -> String {
-    let mut line = error.to_string();
-    let mut parent = line.clone();
-    let mut cause = error.source();
-    while let Some(e) = cause {
-        let text = e.to_string();
-        if !text.is_empty() && !parent.contains(&text) {
-            line.push_str(": ");
-            line.push_str(&text);
-        }
-        parent = text;
-        cause = e.source();
-    }
-    line
-}
+/// The one chain printer, shared with the wire-format crate.
+pub use padtrack_protocol::error_chain;
 
 #[cfg(test)]
 mod tests {
@@ -114,6 +159,51 @@ mod tests {
             source: padtrack_mcap::Error::Write(mcap::McapError::Io(root)),
         };
         assert!(error_chain(&error).ends_with("compression stream: File too large"));
+    }
+
+    /// Each typed source error keeps its cause as the source and says it
+    /// once: not in its own message, once in the chain.
+    #[test]
+    fn source_and_recording_causes_print_once() {
+        let fifo = padtrack_files::Error {
+            path: "frames/0001.png".into(),
+            problem: padtrack_files::Problem::NotRegular { kind: "a FIFO" },
+        };
+        let cases: Vec<(Error, &str)> = vec![
+            (
+                SourceError::OpenCv {
+                    context: "\"file:clip.avi\": OpenCV".into(),
+                    source: opencv::Error::new(-2, "could not open the codec"),
+                }
+                .into(),
+                "could not open the codec",
+            ),
+            (SourceError::Image(fifo).into(), "frames/0001.png"),
+            (
+                SourceError::Sim {
+                    context: "sim: robot 9".into(),
+                    source: padtrack_sim::Error::UnknownRobot(padtrack_types::RobotId(9)),
+                }
+                .into(),
+                "not in the world",
+            ),
+            (
+                RecordingError::Mcap {
+                    context: "setting live.mcap aside".into(),
+                    source: padtrack_mcap::Error::Write(mcap::McapError::Io(
+                        std::io::Error::other("Read-only file system"),
+                    )),
+                }
+                .into(),
+                "Read-only file system",
+            ),
+        ];
+        for (error, cause) in cases {
+            assert!(!error.to_string().contains(cause), "{error}");
+            let line = error_chain(&error);
+            assert_eq!(line.matches(cause).count(), 1, "{line}");
+            assert!(line.starts_with("frame source ") || line.starts_with("recording: "));
+        }
     }
 
     #[test]
