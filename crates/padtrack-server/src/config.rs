@@ -61,6 +61,8 @@ use crate::source::CameraSettings;
 
 /// Default robot-command address of `sim:` sources.
 pub const DEFAULT_SIM_COMMAND_ADDR: &str = "127.0.0.1:9871";
+/// The port of [`DEFAULT_SIM_COMMAND_ADDR`].
+pub const DEFAULT_SIM_COMMAND_PORT: u16 = 9871;
 
 /// Slowest frame rate a config or flag may give (dir: sequences, the sim
 /// camera, camera settings), Hz: one frame per 100 s.

@@ -9,6 +9,7 @@
 //!   check;
 //! - [`source`]: frame sources chosen by URI;
 //! - [`sim_source`]: the simulator as a frame source and robot endpoint;
+//! - [`tracking`]: the detector and tracker built from a calibration;
 //! - [`pipeline`]: capture → tracking → broadcast and sinks, on threads
 //!   whose scheduling [`sched`] sets.
 
@@ -28,5 +29,6 @@ pub mod record_sink;
 pub mod sched;
 pub mod sim_source;
 pub mod source;
+pub mod tracking;
 
 pub use error::{Error, Result, error_chain};

@@ -29,8 +29,8 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
+pub use crate::tracking::Tracking;
 use padtrack_types::{Frame, PadDetection, RobotPose};
-use padtrack_vision::{Detector, Tracker};
 
 use crate::error::{Error, Result, error_chain};
 use crate::health::{HealthSnapshot, LatencyWindow, SinkHealth};
@@ -231,13 +231,6 @@ fn snapshot_with_sinks(shared: &Mutex<Shared>, sinks: &[SinkSlot]) -> HealthSnap
         .map(|s| (s.name.clone(), s.queue_dropped))
         .collect();
     h
-}
-
-/// The vision stage: a detector and a tracker for one camera.
-#[derive(Debug)]
-pub struct Tracking {
-    pub detector: Detector,
-    pub tracker: Tracker,
 }
 
 #[derive(Debug)]

@@ -27,7 +27,7 @@ use std::net::{SocketAddr, UdpSocket};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use padtrack_sim::{FrameTruth, RobotState, SimConfig, Simulation, WorldEvent};
+use padtrack_sim::{FrameTruth, RobotState, Script, SimConfig, Simulation, WorldEvent};
 use padtrack_types::{Frame, ImageBgr8, RobotId};
 
 use crate::error::{Error, Result};
@@ -67,7 +67,10 @@ pub struct SimStatus {
 /// The simulator as a frame source and robot endpoint.
 pub struct SimSource {
     sim: Simulation,
-    socket: UdpSocket,
+    /// Where the robots take wheel commands; `None` for scripted robots.
+    socket: Option<UdpSocket>,
+    /// Wheel commands applied before each frame (scripted robots).
+    script: Option<Script>,
     filter: CommandFilter,
     pacing: SimPacing,
     pacer: Pacer,
@@ -102,14 +105,31 @@ impl SimSource {
         socket
             .set_nonblocking(true)
             .map_err(|e| Error::io("making the command socket non-blocking", e))?;
+        Ok(Self::build(sim, name, Some(socket), None, pacing))
+    }
+
+    /// A simulation whose robots follow `script` and listen to no one
+    /// (`padtrack record`'s `sim:` robots driving arcs).
+    pub fn scripted(sim: Simulation, name: &str, script: Script, pacing: SimPacing) -> Self {
+        Self::build(sim, name, None, Some(script), pacing)
+    }
+
+    fn build(
+        sim: Simulation,
+        name: &str,
+        socket: Option<UdpSocket>,
+        script: Option<Script>,
+        pacing: SimPacing,
+    ) -> Self {
         let status = SimStatus {
             robots: sim.world().robots().to_vec(),
             ..SimStatus::default()
         };
         let filter = Self::robot_filter(&sim, LinkSecurity::Locked);
-        Ok(Self {
+        Self {
             sim,
             socket,
+            script,
             filter,
             pacing,
             pacer: Pacer::default(),
@@ -118,7 +138,7 @@ impl SimSource {
             buffer: vec![0; COMMAND_BUFFER_BYTES],
             status: Arc::new(Mutex::new(status)),
             name: name.to_owned(),
-        })
+        }
     }
 
     /// Builds the simulation from a config and robot poses.
@@ -170,9 +190,16 @@ impl SimSource {
         self.filter.counters
     }
 
-    /// The UDP address the robots listen on.
+    /// The UDP address the robots listen on (an error for scripted robots,
+    /// which listen on none).
     pub fn command_addr(&self) -> Result<SocketAddr> {
-        self.socket
+        let socket = self.socket.as_ref().ok_or_else(|| {
+            Error::Source(format!(
+                "sim:{}: scripted robots take no commands",
+                self.name
+            ))
+        })?;
+        socket
             .local_addr()
             .map_err(|e| Error::io("reading the command port", e))
     }
@@ -189,8 +216,11 @@ impl SimSource {
     /// Applies every command waiting on the socket; returns how many.
     fn drain_commands(&mut self) -> usize {
         let mut applied = 0;
+        let Some(socket) = &self.socket else {
+            return 0;
+        };
         loop {
-            match self.socket.recv_from(&mut self.buffer) {
+            match socket.recv_from(&mut self.buffer) {
                 Ok((n, from)) => match self.filter.receive(&self.buffer[..n]) {
                     Ok(accepted) => {
                         let robot = accepted.command.robot;
@@ -276,6 +306,11 @@ impl FrameSource for SimSource {
             let due = self.sim.capture_ns(self.sim.next_seq());
             self.pacer.wait_for(due);
             self.drain_commands();
+        }
+        if let Some(script) = &mut self.script {
+            script
+                .drive(&mut self.sim)
+                .map_err(|e| Error::Source(format!("sim: {e}")))?;
         }
         let mut image = ImageBgr8::new(
             self.sim.renderer().config().camera.width,

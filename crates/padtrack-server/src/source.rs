@@ -9,10 +9,15 @@
 //! | `mcap:FILE`              | a recording (see [`crate::mcap_source`])         |
 //! | `sim:PROFILE`            | padtrack-sim's world and camera (see [`crate::sim_source`]) |
 //!
+//! [`open`] opens any of them from a URI and [`SourceOptions`]; a new kind
+//! of source is a new [`SourceUri`] variant, a [`FrameSource`] and one arm
+//! there.
+//!
 //! Sources stamp each frame with its capture time: the source's own clock
 //! where it has one (simulated time, a recording's stamps, a video file's
 //! position), the host's monotonic clock at capture otherwise.
 
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 use std::time::{Duration, Instant};
@@ -20,12 +25,204 @@ use std::time::{Duration, Instant};
 use opencv::core::{Mat, MatTraitConst, MatTraitConstManual};
 use opencv::prelude::{VideoCaptureTrait, VideoCaptureTraitConst};
 use opencv::videoio;
+use padtrack_geometry::Camera;
+use padtrack_sim::{
+    Motion, Placement, Profile, RenderConfig, Script, SimConfig, Simulation, WorldConfig,
+};
 use padtrack_types::{Frame, FrameMeta, ImageBgr8};
 
 use crate::error::{Error, Result};
+use crate::link::LinkSecurity;
+use crate::mcap_source::McapSource;
+use crate::sim_source::{SimPacing, SimSource};
 
 /// Default frame rate assumed for image sequences, Hz.
 pub const DEFAULT_SEQUENCE_FPS: f64 = 50.0;
+/// Robots a `sim:` source places unless told otherwise.
+pub const DEFAULT_SIM_ROBOTS: usize = 3;
+/// Where commanded `sim:` robots start: bodies this far apart, mm, and
+/// pads this far inside the image, px.
+const COMMANDED_SIM_PLACEMENT: Placement = Placement {
+    clearance_mm: 120.0,
+    margin_px: 40.0,
+};
+/// Where scripted `sim:` robots start (closer: they follow arcs, not a
+/// controller that keeps them apart).
+const SCRIPTED_SIM_PLACEMENT: Placement = Placement {
+    clearance_mm: 60.0,
+    margin_px: 40.0,
+};
+/// Ids of the first commanded and the first scripted `sim:` robot (the
+/// daemon's robots are numbered from 1 like a lab's; scripted ones from 0,
+/// as `padtrack record` always numbered them).
+const FIRST_COMMANDED_SIM_ID: u32 = 1;
+const FIRST_SCRIPTED_SIM_ID: u32 = 0;
+
+/// How `sim:` robots move.
+#[derive(Debug, Clone)]
+pub enum SimRobots {
+    /// As commanded over the robot link, listening on `addr` and obeying
+    /// what `security` allows.
+    Commanded {
+        addr: SocketAddr,
+        security: LinkSecurity,
+    },
+    /// As a script says, listening to no one.
+    Scripted(Motion),
+}
+
+/// The world of a `sim:` source.
+#[derive(Debug, Clone)]
+pub struct SimOptions {
+    pub robots: usize,
+    /// Seed of the start poses and of every random draw of the world and
+    /// camera.
+    pub seed: u64,
+    pub motion: SimRobots,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        Self {
+            robots: DEFAULT_SIM_ROBOTS,
+            seed: 0,
+            motion: SimRobots::Commanded {
+                addr: SocketAddr::from(([127, 0, 0, 1], crate::config::DEFAULT_SIM_COMMAND_PORT)),
+                security: LinkSecurity::Locked,
+            },
+        }
+    }
+}
+
+/// What [`open`] needs besides the URI; each field concerns some sources
+/// only and is ignored by the others.
+#[derive(Debug, Clone, Default)]
+pub struct SourceOptions {
+    /// `dir:` and `sim:`: the frame rate, Hz (default
+    /// [`DEFAULT_SEQUENCE_FPS`], and padtrack-sim's default for `sim:`).
+    pub fps: Option<f64>,
+    /// `mcap:` and `sim:`: release frames at the recorded or simulated
+    /// rate, like a camera; otherwise as fast as they are read or rendered.
+    pub realtime: bool,
+    /// `mcap:`: the image topic (default: the recording's only one).
+    pub topic: Option<String>,
+    /// `v4l2:`, `file:` and `gst:`: what to set on the device.
+    pub camera: CameraSettings,
+    /// `sim:`: the world.
+    pub sim: SimOptions,
+}
+
+/// A source [`open`] opened, and what the caller needs to know about it.
+pub struct OpenedSource {
+    pub source: Box<dyn FrameSource>,
+    /// Failures are worth retrying (live cameras) rather than the end.
+    pub retry: bool,
+    /// `sim:`: the camera the simulator films through, the calibration's
+    /// camera unless one is given.
+    pub sim_camera: Option<Camera>,
+    /// `sim:` commanded robots: the address they take wheel commands on.
+    pub command_addr: Option<SocketAddr>,
+}
+
+impl std::fmt::Debug for OpenedSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("OpenedSource")
+            .field("source", &self.source.describe())
+            .field("retry", &self.retry)
+            .finish()
+    }
+}
+
+/// Opens the source `uri` names: the one place every command (and a new
+/// kind of source) goes through.
+pub fn open(uri: &SourceUri, options: &SourceOptions) -> Result<OpenedSource> {
+    let plain = |source: Box<dyn FrameSource>, retry: bool| OpenedSource {
+        source,
+        retry,
+        sim_camera: None,
+        command_addr: None,
+    };
+    Ok(match uri {
+        SourceUri::Dir(path) => plain(
+            Box::new(DirSource::open(
+                path,
+                options.fps.unwrap_or(DEFAULT_SEQUENCE_FPS),
+            )?),
+            false,
+        ),
+        SourceUri::Mcap(path) => plain(
+            Box::new(McapSource::open(
+                path,
+                options.topic.as_deref(),
+                options.realtime,
+            )?),
+            false,
+        ),
+        SourceUri::V4l2(_) | SourceUri::Gst(_) => plain(
+            Box::new(CaptureSource::open(uri.clone(), options.camera.clone())?),
+            true,
+        ),
+        SourceUri::File(_) => plain(
+            Box::new(CaptureSource::open(uri.clone(), options.camera.clone())?),
+            false,
+        ),
+        SourceUri::Sim(profile) => open_sim(profile, options)?,
+    })
+}
+
+fn open_sim(profile: &str, options: &SourceOptions) -> Result<OpenedSource> {
+    let sim_error = |e: padtrack_sim::Error| Error::Source(format!("sim:{profile}: {e}"));
+    let profile: Profile = profile.parse().map_err(sim_error)?;
+    let render = RenderConfig::profile(profile);
+    let camera = render.camera;
+    let world = WorldConfig::default();
+    let sim = &options.sim;
+    let (placement, first_id) = match sim.motion {
+        SimRobots::Commanded { .. } => (COMMANDED_SIM_PLACEMENT, FIRST_COMMANDED_SIM_ID),
+        SimRobots::Scripted(_) => (SCRIPTED_SIM_PLACEMENT, FIRST_SCRIPTED_SIM_ID),
+    };
+    let robots = placement
+        .place(sim.robots, sim.seed, first_id, &world, &render)
+        .map_err(sim_error)?;
+    let config = SimConfig {
+        world,
+        render,
+        frame_rate_hz: options
+            .fps
+            .unwrap_or(padtrack_sim::sim::DEFAULT_FRAME_RATE_HZ),
+        seed: sim.seed,
+    };
+    let pacing = if options.realtime {
+        SimPacing::RealTime
+    } else {
+        SimPacing::FlatOut
+    };
+    let (source, command_addr) = match &sim.motion {
+        SimRobots::Commanded { addr, security } => {
+            let source = SimSource::from_config(config, &robots, profile.name(), *addr, pacing)?
+                .with_link_security(security.clone());
+            let bound = source.command_addr()?;
+            (source, Some(bound))
+        }
+        SimRobots::Scripted(motion) => {
+            let mut simulation = Simulation::new(config).map_err(sim_error)?;
+            for &(id, pose) in &robots {
+                simulation.add_robot(id, pose).map_err(sim_error)?;
+            }
+            let script = Script::new(*motion);
+            (
+                SimSource::scripted(simulation, profile.name(), script, pacing),
+                None,
+            )
+        }
+    };
+    Ok(OpenedSource {
+        source: Box::new(source),
+        retry: false,
+        sim_camera: Some(camera),
+        command_addr,
+    })
+}
 
 /// A parsed `--source` URI.
 #[derive(Debug, Clone, PartialEq)]

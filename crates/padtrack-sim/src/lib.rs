@@ -7,7 +7,9 @@
 //!   distortion, vignetting, light, noise, jitter, motion blur and clutter;
 //! - [`sim`]: both together on a frame clock, the frame source and robot
 //!   endpoint the demo and the daemon use;
-//! - [`scene`]: random placements of robots that the camera sees whole.
+//! - [`scene`]: random placements of robots that the camera sees whole;
+//! - [`scenario`]: scripted scenes: start placements, robots standing,
+//!   driving arcs or random speeds, frame sequences for `sim render`.
 //!
 //! No OpenCV, no file system, no clock: time is passed in as simulated
 //! nanoseconds and every random draw comes from the seed, so the same seed
@@ -15,6 +17,7 @@
 
 mod error;
 pub mod render;
+pub mod scenario;
 pub mod scene;
 pub mod sim;
 pub mod stepper;
@@ -25,6 +28,7 @@ pub use render::{
     ClutterItem, ClutterKind, FrameTruth, Palette, PixelMap, Profile, RenderConfig, Renderer,
     RobotTruth, frame_len_bytes, pad_centres,
 };
+pub use scenario::{Motion, Placement, SceneChange, SceneSettings, Scenes, Script};
 pub use scene::random_poses;
 pub use sim::{SimConfig, Simulation};
 pub use stepper::{

@@ -11,6 +11,8 @@
 
 use serde::{Deserialize, Serialize};
 
+pub mod output;
+
 /// Width of a camera frame in pixels (the paper's 768-pixel axis).
 pub const FRAME_WIDTH_PX: u32 = 768;
 /// Height of a camera frame in pixels (the paper's 576-pixel axis).
@@ -77,6 +79,16 @@ pub fn bgr8_len(width: u32, height: u32) -> Option<usize> {
 
 /// A time stamp in nanoseconds.
 pub type Nanos = u64;
+
+/// Nanoseconds per second.
+pub const NS_PER_S: f64 = 1e9;
+
+/// A duration in seconds as whole nanoseconds, rounded to the nearest (the
+/// one conversion every flag and config key in seconds goes through).
+/// Negative and NaN durations give 0; durations past `u64::MAX` ns saturate.
+pub fn seconds_to_ns(seconds: f64) -> Nanos {
+    (seconds * NS_PER_S).round() as Nanos
+}
 
 /// A point in the pixel frame (OpenCV convention).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]

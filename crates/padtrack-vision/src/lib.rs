@@ -19,6 +19,7 @@ pub mod detector;
 mod error;
 mod lanes;
 pub mod map;
+pub mod output;
 pub mod tracker;
 
 #[cfg(test)]

@@ -3,6 +3,13 @@
 use clap::{Parser, Subcommand};
 
 mod cmd;
+mod progress;
+
+/// Log level of every command but `track` unless RUST_LOG says otherwise:
+/// warnings reach the user, chatter does not.
+const DEFAULT_LOG_LEVEL: &str = "warn";
+/// Log level of the daemon, whose log is its record of what happened.
+const DAEMON_LOG_LEVEL: &str = "info";
 
 #[derive(Debug, Parser)]
 #[command(
@@ -11,6 +18,9 @@ mod cmd;
     about = "Overhead-camera tracking server for multi-robot test beds"
 )]
 struct Cli {
+    /// No progress bars (they are shown only when stderr is a terminal).
+    #[arg(long, global = true)]
+    quiet: bool,
     #[command(subcommand)]
     command: Command,
 }
@@ -52,8 +62,35 @@ enum Command {
     Keygen(cmd::keygen::Args),
 }
 
+/// Logs go to stderr, at RUST_LOG's level when set, with colours only on
+/// a terminal (not in log files).
+fn install_logging(default_level: &str) {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default_level));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .try_init();
+}
+
+/// Whether `error` comes from writing to a closed pipe (`padtrack … | head`).
+fn is_broken_pipe(error: &anyhow::Error) -> bool {
+    error.chain().any(|cause| {
+        cause
+            .downcast_ref::<std::io::Error>()
+            .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
+    })
+}
+
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
+    install_logging(if matches!(cli.command, Command::Track(_)) {
+        DAEMON_LOG_LEVEL
+    } else {
+        DEFAULT_LOG_LEVEL
+    });
+    progress::set_quiet(cli.quiet);
     let result = match cli.command {
         Command::Pose(args) => cmd::pose::run(args),
         Command::Calibrate(args) => cmd::calibrate::run(args),
@@ -74,6 +111,8 @@ fn main() -> std::process::ExitCode {
     };
     match result {
         Ok(code) => code,
+        // Whoever read the output has stopped: done, as Unix tools are.
+        Err(error) if is_broken_pipe(&error) => std::process::ExitCode::SUCCESS,
         Err(error) => {
             // Each cause once, even where a wrapper printed its source
             // into its own message.

@@ -394,7 +394,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         lens,
     };
 
-    println!(
+    outln!(
         "calibrate: {} board ({} mm squares) found in {} of {} images ({}x{} px)",
         args.board,
         args.square_mm,
@@ -412,16 +412,16 @@ pub fn run(args: Args) -> Result<ExitCode> {
             &camera_matrix,
             &dist_coeffs,
         )?;
-        println!("  {:<32} {error:.4} px", view.name);
+        outln!("  {:<32} {error:.4} px", view.name);
     }
     for name in &no_board {
-        println!("  {name:<32} no board");
+        outln!("  {name:<32} no board");
     }
-    println!(
+    outln!(
         "RMS reprojection error: {rms:.4} px over {} views",
         views.len()
     );
-    println!(
+    outln!(
         "fx {:.3}  fy {:.3}  cx {:.3}  cy {:.3}  {} {:?}",
         lens.fx,
         lens.fy,
@@ -432,7 +432,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     );
     std::fs::write(&args.out, info.to_yaml())
         .with_context(|| format!("--out {}: cannot write", args.out.display()))?;
-    println!("wrote {}", args.out.display());
+    outln!("wrote {}", args.out.display());
     Ok(ExitCode::SUCCESS)
 }
 

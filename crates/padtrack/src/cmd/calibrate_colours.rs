@@ -79,6 +79,6 @@ pub fn run(args: Args) -> Result<ExitCode> {
         "blue": margin_json(&fit.blue, &fit.model.blue),
         "margin": fit.yellow.chroma_margin.min(fit.blue.chroma_margin),
     });
-    println!("{report}");
+    outln!("{report}");
     Ok(ExitCode::SUCCESS)
 }

@@ -173,7 +173,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         record_image_rate_hz: args.image_rate,
         ..DemoConfig::new(&args.formation, &args.gains, args.seed)
     };
-    println!(
+    outln!(
         "padtrack demo: {} formation, {} gains, seed {}, {} s simulated {}",
         config.formation,
         config.gains,
@@ -187,7 +187,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     );
     let outcome = padtrack_demo::run(&config).context("the demo failed")?;
     if let Some(port) = outcome.ws_port {
-        println!(
+        outln!(
             "  live view was on ws://{}:{port} (Foxglove: Open connection → Foxglove WebSocket)",
             args.ws.ip()
         );
@@ -204,12 +204,12 @@ pub fn run(args: Args) -> Result<ExitCode> {
         })
         .collect();
     if summary.robots.iter().any(|r| r.final_error_mm.is_none()) {
-        println!(
+        outln!(
             "  the run ended before the travel phase ({} s): no vertices assigned yet",
             outcome.formation.approach_s
         );
     }
-    println!(
+    outln!(
         "  formation {}: RMS error {} mm (robots {}), bound {:.1} mm; settled {}",
         if summary.formed {
             "formed"
@@ -225,7 +225,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
             .settle_time_s
             .map_or_else(|| "never".to_owned(), |t| format!("at {t:.1} s")),
     );
-    println!(
+    outln!(
         "  {} frames, {} dropped, tracker latency p99 {:.2} ms, {} stalls, {} contacts, {} edge stops, wall time {:.1} s",
         summary.frames,
         summary.dropped_frames,
@@ -235,7 +235,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         summary.edge_stops,
         summary.timing.wall_time_s
     );
-    println!(
+    outln!(
         "  robot link {}; refused {} forged, {} stale, {} malformed command frames; pose datagrams {}, refused {} forged, {} out of window",
         summary.link_security,
         summary.commands_forged,
@@ -250,7 +250,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         summary.datagrams_out_of_window,
     );
     if let Some(attack) = &summary.attack {
-        println!(
+        outln!(
             "  attacker: {} forged and {} replayed frames, {} forged and {} replayed datagrams sent",
             attack.forged_frames(),
             attack.replays,
@@ -259,7 +259,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         );
     }
     if let Some(kill) = &summary.controller_kill {
-        println!(
+        outln!(
             "  controller killed at {:.2} s: robots {:?} stopped by their watchdog, slowest {} s after its last command (watchdog {} s): {}",
             kill.killed_at_s,
             kill.robots_stopped_by_watchdog,
@@ -273,17 +273,17 @@ pub fn run(args: Args) -> Result<ExitCode> {
             }
         );
     }
-    println!("  files in {}:", out.display());
+    outln!("  files in {}:", out.display());
     if config.record.is_some() {
-        println!(
+        outln!(
             "    {}  (open in Foxglove: File → Open local file)",
             mcap.display()
         );
     }
-    println!(
+    outln!(
         "    {}  (open in a browser)",
         out.join(REPORT_NAME).display()
     );
-    println!("    {}", out.join(SUMMARY_NAME).display());
+    outln!("    {}", out.join(SUMMARY_NAME).display());
     Ok(ExitCode::SUCCESS)
 }

@@ -18,11 +18,10 @@ use anyhow::{Result, bail};
 use opencv::core::{Mat, Vector};
 use opencv::imgcodecs;
 use opencv::prelude::*;
-use padtrack_types::ImageBgr8;
-use padtrack_vision::{
-    ColourModel, Detector, DetectorConfig, RobotDetection, Tracker, TrackerConfig,
-};
-use serde_json::{Value, json};
+use padtrack_server::tracking::{Tracking, TrackingSettings};
+use padtrack_types::{ImageBgr8, Nanos, seconds_to_ns};
+use padtrack_vision::ColourModel;
+use padtrack_vision::output::{DetectLine, DetectionJson};
 
 use super::common::{CalibrationArgs, MAX_IMAGE_FILE_BYTES, check_flag};
 
@@ -50,6 +49,8 @@ pub struct Args {
     full_frame_every: u32,
 }
 
+/// Nanoseconds per millisecond.
+const NS_PER_MS: f64 = 1e6;
 /// Longest `--frame-interval-ms`, ms (an hour between images).
 const MAX_FRAME_INTERVAL_MS: f64 = 3_600_000.0;
 
@@ -112,29 +113,6 @@ fn mat_to_image(mat: &Mat) -> Result<ImageBgr8, String> {
     ImageBgr8::from_bytes(w as u32, h as u32, data).map_err(|e| e.to_string())
 }
 
-/// The JSON of one robot (the contract's five fields first, extras after).
-pub fn robot_json(r: &RobotDetection) -> serde_json::Map<String, Value> {
-    let mid = r.pixel();
-    let mut m = serde_json::Map::new();
-    m.insert("x_mm".into(), json!(r.pose.x_mm));
-    m.insert("y_mm".into(), json!(r.pose.y_mm));
-    m.insert("theta_rad".into(), json!(r.pose.theta_rad));
-    m.insert("u_px".into(), json!(mid.u));
-    m.insert("v_px".into(), json!(mid.v));
-    m.insert("position_sigma_mm".into(), json!(r.position_sigma_mm));
-    m.insert("heading_sigma_rad".into(), json!(r.heading_sigma_rad));
-    m.insert("quality".into(), json!(r.quality));
-    m.insert(
-        "yellow_px".into(),
-        json!([r.pad.yellow.centre.u, r.pad.yellow.centre.v]),
-    );
-    m.insert(
-        "blue_px".into(),
-        json!([r.pad.blue.centre.u, r.pad.blue.centre.v]),
-    );
-    m
-}
-
 pub fn run(args: Args) -> Result<ExitCode> {
     let (calibration, camera) = args.calibration.load()?;
     let colours = args.colours.load()?;
@@ -161,70 +139,41 @@ pub fn run(args: Args) -> Result<ExitCode> {
     if args.full_frame_every == 0 {
         bail!("--full-frame-every 0: expected at least 1 frame");
     }
-    let detector = Detector::new(
-        camera,
-        calibration.pad,
-        DetectorConfig {
-            colours,
-            ..DetectorConfig::default()
-        },
-    )?;
-    let mut tracker = if args.sequence {
-        let config = TrackerConfig {
-            keep_lost_ns: (args.keep_lost_s * 1e9).round() as u64,
-            full_frame_every: args.full_frame_every,
-            ..TrackerConfig::default()
-        };
-        Some(Tracker::new(config, &calibration.robots)?)
-    } else {
-        None
+    let tracking = TrackingSettings {
+        colours,
+        keep_lost_ns: seconds_to_ns(args.keep_lost_s),
+        full_frame_every: args.full_frame_every,
     };
-    let frame_ns = (args.frame_interval_ms * 1e6).round() as u64;
+    let Tracking {
+        detector,
+        mut tracker,
+    } = Tracking::new(&calibration, camera, &tracking)?;
+    let frame_ns = (args.frame_interval_ms * NS_PER_MS).round() as Nanos;
     let mut failures = 0usize;
     let mut frame_index = 0u64;
     for path in &args.images {
-        let name = path.display().to_string();
         let result = load_image(path).and_then(|image| {
-            let robots = match tracker.as_mut() {
-                Some(tracker) => {
-                    let step = tracker
-                        .process(&detector, &image, frame_index.saturating_mul(frame_ns))
-                        .map_err(|e| e.to_string())?;
-                    frame_index += 1;
-                    step.robots
-                        .iter()
-                        .map(|t| {
-                            let mut m = robot_json(&t.detection);
-                            m.insert("id".into(), json!(t.id.0));
-                            if let Some(n) = &t.name {
-                                m.insert("name".into(), json!(n));
-                            }
-                            Value::Object(m)
-                        })
-                        .collect::<Vec<_>>()
-                }
-                None => detector
-                    .detect(&image)
-                    .map_err(|e| e.to_string())?
-                    .robots
-                    .iter()
-                    .map(|r| Value::Object(robot_json(r)))
-                    .collect(),
-            };
-            Ok(robots)
-        });
-        let line = match result {
-            Ok(robots) => json!({"image": name, "robots": robots}),
-            Err(error) => {
-                failures += 1;
-                // A sequence goes on: the missing frame still takes its time.
-                if tracker.is_some() {
-                    frame_index += 1;
-                }
-                json!({"image": name, "error": error})
+            if args.sequence {
+                let capture_ns = frame_index.saturating_mul(frame_ns);
+                let step = tracker
+                    .process(&detector, &image, capture_ns)
+                    .map_err(|e| e.to_string())?;
+                frame_index += 1;
+                Ok(step.robots.iter().map(DetectionJson::from).collect())
+            } else {
+                let found = detector.detect(&image).map_err(|e| e.to_string())?;
+                Ok(found.robots.iter().map(DetectionJson::from).collect())
             }
-        };
-        println!("{line}");
+        });
+        if result.is_err() {
+            failures += 1;
+            // A sequence goes on: the missing frame still takes its time.
+            if args.sequence {
+                frame_index += 1;
+            }
+        }
+        let line = DetectLine::new(path.display().to_string(), result);
+        outln!("{}", serde_json::to_string(&line)?);
     }
     if failures > 0 {
         eprintln!(

@@ -87,38 +87,42 @@ pub fn run(args: Args) -> Result<ExitCode> {
         if let Some(note) = note {
             out["note"] = serde_json::json!(note);
         }
-        println!("{out}");
+        outln!("{out}");
         return Ok(ExitCode::SUCCESS);
     }
 
-    println!(
+    outln!(
         "c1 = {:.12}   c2 = {:.12}   (computed, paper section 4)",
-        c.c1, c.c2
+        c.c1,
+        c.c2
     );
     match range {
         Some(r) => {
-            println!(
+            outln!(
                 "stable K3 range (21): {:.6} < K3 < {:.6}   (K1 = {}, K2 = {})",
-                r.min, r.max, args.k1, args.k2
+                r.min,
+                r.max,
+                args.k1,
+                args.k2
             );
             if let (Some(centred), Some(fast)) = (centred, fast) {
-                println!("guideline K3 = K1 + (c1 + c2) K2 (centred): {centred:.6}");
-                println!("guideline K3 = K1 + c1 K2 (fast):           {fast:.6}");
+                outln!("guideline K3 = K1 + (c1 + c2) K2 (centred): {centred:.6}");
+                outln!("guideline K3 = K1 + c1 K2 (fast):           {fast:.6}");
             }
         }
-        None => println!("stable K3 range (21): none"),
+        None => outln!("stable K3 range (21): none"),
     }
     if let Some(note) = note {
-        println!("note: {note}");
+        outln!("note: {note}");
     }
     if let (Some(k3), Some(stable)) = (args.k3, stable) {
-        println!(
+        outln!(
             "K3 = {k3}: {}",
             if stable { "stable" } else { "NOT stable" }
         );
     }
     if let Some(r) = dead_zone {
-        println!(
+        outln!(
             "dead zone V_min / K1 = {r:.3} mm (V_min = {V_MIN_MM_S} mm/s; r in mm, v in mm/s, K1 in 1/s)"
         );
     }

@@ -22,7 +22,7 @@ pub struct Args {
 pub fn run(args: Args) -> Result<ExitCode> {
     let key = LinkKey::generate()?;
     key.write_new(&args.out, args.force).context("--out")?;
-    println!(
+    outln!(
         "padtrack keygen: new key in {} (mode 0600, key id {}); give it to the robots, the daemon (--link-key) and the controller",
         args.out.display(),
         key.id()

@@ -1,5 +1,14 @@
 //! One module per subcommand; shared flag groups in [`common`].
 
+/// `println!` that hands a failed write back (`?`) instead of panicking:
+/// output into a closed pipe then ends the command quietly (see main).
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout(), $($arg)*)?
+    }};
+}
+
 pub mod calibrate;
 pub mod calibrate_colours;
 pub mod common;

@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use padtrack_geometry::limits::MAX_ABS_PIXEL_COORDINATE_PX;
 use padtrack_types::PixelPoint;
+use padtrack_types::output::PixelPoseJson;
 
 use super::common::CalibrationArgs;
 
@@ -51,13 +52,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         .pose_from_raw_centres(args.yellow, args.blue)
         .context("cannot compute the pose")?;
     let midpoint = args.yellow.midpoint(&args.blue);
-    let out = serde_json::json!({
-        "x_mm": pose.x_mm,
-        "y_mm": pose.y_mm,
-        "theta_rad": pose.theta_rad,
-        "u_px": midpoint.u,
-        "v_px": midpoint.v,
-    });
-    println!("{out}");
+    let out = PixelPoseJson::new(pose, midpoint);
+    outln!("{}", serde_json::to_string(&out)?);
     Ok(ExitCode::SUCCESS)
 }

@@ -21,34 +21,28 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use padtrack_geometry::{Calibration, Camera};
+use padtrack_geometry::Calibration;
 use padtrack_mcap::writer::{self, Compression, ImageOutput, RecordingOptions, RecordingWriter};
 use padtrack_mcap::{CompressedFormat, OpenCvCodec};
-use padtrack_server::record_sink;
-use padtrack_sim::world::WorldConfig;
-use padtrack_sim::{Profile, RenderConfig, SimConfig, Simulation, quantise_speed, random_poses};
-use padtrack_types::{ImageBgr8, RobotId, WheelCommand};
-
 use padtrack_server::config;
+use padtrack_server::record_sink;
+use padtrack_server::source::{self, SimOptions, SimRobots, SourceOptions, SourceUri};
+use padtrack_server::tracking::{Tracking, TrackingSettings};
+use padtrack_sim::Motion;
+use padtrack_types::{Frame, Nanos, seconds_to_ns};
 
 use super::common::{CalibrationArgs, MAX_RUN_DURATION_S, check_count, check_flag};
-use super::replay::{Pipeline, TrackingArgs, jsonl_line, open_jsonl};
+use super::replay::{TrackingArgs, jsonl_line, open_jsonl};
 
+/// Nanoseconds per millisecond (the progress bar's unit with `--duration`).
+const NS_PER_MS: u64 = 1_000_000;
 /// Finish the current chunk at least this often (simulated or capture
 /// time), ns: bounds what a hard kill can lose.
 pub const FLUSH_EVERY_NS: u64 = 1_000_000_000;
 /// Most frames one recording takes.
 const MAX_FRAMES: u64 = 100_000_000;
-/// Edge-to-edge clearance of the simulated robots' start poses, mm.
-const SIM_CLEARANCE_MM: f64 = 60.0;
-/// Start poses keep the pads this far inside the image, px.
-const SIM_MARGIN_PX: f64 = 40.0;
-/// Wheel speeds of the simulated robots' arcs, m/s (left, right; the
-/// second robot turns the other way, and so on).
-const SIM_ARC_SPEEDS_M_S: (f64, f64) = (0.045, 0.06);
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -103,77 +97,6 @@ fn parse_chunk_compression(text: &str) -> Result<ChunkCompression, String> {
         "lz4" => Ok(ChunkCompression(Some(Compression::Lz4))),
         "none" => Ok(ChunkCompression(None)),
         other => Err(format!("`{other}`: expected zstd, lz4 or none")),
-    }
-}
-
-/// A simulated bed with robots driving arcs.
-struct SimSource {
-    sim: Simulation,
-    robots: usize,
-    seq: u32,
-    buffer: Vec<u8>,
-}
-
-impl SimSource {
-    fn new(profile: Profile, robots: usize, seed: u64, fps: f64) -> Result<(Self, Camera)> {
-        let render = RenderConfig::profile(profile);
-        let world = WorldConfig::default();
-        let camera = render.camera;
-        let poses = random_poses(
-            robots,
-            seed,
-            &world,
-            &render,
-            SIM_CLEARANCE_MM,
-            SIM_MARGIN_PX,
-        )?;
-        let mut sim = Simulation::new(SimConfig {
-            world,
-            render,
-            frame_rate_hz: fps,
-            seed,
-        })?;
-        for (i, pose) in poses.iter().enumerate() {
-            sim.add_robot(RobotId(i as u32), *pose)?;
-        }
-        let buffer = vec![0; sim.frame_len()];
-        Ok((
-            Self {
-                sim,
-                robots,
-                seq: 0,
-                buffer,
-            },
-            camera,
-        ))
-    }
-
-    /// The next frame and its capture time.
-    fn next(&mut self, image: &mut ImageBgr8) -> Result<u64> {
-        let (slow, fast) = SIM_ARC_SPEEDS_M_S;
-        for i in 0..self.robots {
-            let (left, right) = if i % 2 == 0 {
-                (slow, fast)
-            } else {
-                (fast, slow)
-            };
-            self.sim.apply(&WheelCommand {
-                robot: RobotId(i as u32),
-                seq: self.seq,
-                left: quantise_speed(left).command,
-                right: quantise_speed(right).command,
-            })?;
-        }
-        self.seq = self.seq.wrapping_add(1);
-        let seq = self.sim.next_seq();
-        self.sim.next_frame(&mut self.buffer)?;
-        let width = self.sim.renderer().config().camera.width;
-        let height = self.sim.renderer().config().camera.height;
-        image.width = width;
-        image.height = height;
-        image.data.clear();
-        image.data.extend_from_slice(&self.buffer);
-        Ok(self.sim.capture_ns(seq))
     }
 }
 
@@ -276,79 +199,67 @@ fn stopped(
     ))
 }
 
-/// Where `record` takes its frames from.
-enum Frames {
-    Sim(Box<SimSource>),
-    /// Any other source of the daemon (cameras, files, image sequences, MCAP).
-    Source(Box<dyn padtrack_server::source::FrameSource>),
+/// What `record` runs with, checked once.
+struct RecordSettings {
+    source: SourceUri,
+    options: SourceOptions,
+    /// Stop after this much capture time.
+    duration_ns: Option<Nanos>,
+    max_frames: u64,
+    tracking: TrackingSettings,
 }
 
-impl Frames {
-    /// The next frame into `image` and its capture time; `None` at the end.
-    fn next(&mut self, image: &mut ImageBgr8) -> Result<Option<u64>> {
-        match self {
-            Frames::Sim(sim) => sim.next(image).map(Some),
-            Frames::Source(source) => match source.next_frame()? {
-                Some(frame) => {
-                    *image = frame.image;
-                    Ok(Some(frame.meta.capture_ns))
-                }
-                None => Ok(None),
-            },
+impl RecordSettings {
+    fn resolve(args: &Args) -> Result<Self> {
+        let source: SourceUri = args
+            .source
+            .parse()
+            .with_context(|| format!("--source {}", args.source))?;
+        if let Some(d) = args.duration
+            && !(d.is_finite() && d > 0.0)
+        {
+            bail!("--duration {d}: expected a positive number of seconds");
         }
+        if let Some(d) = args.duration {
+            check_flag("--duration", d, 0.0, MAX_RUN_DURATION_S, "s")?;
+        }
+        if args.frames == Some(0) {
+            bail!("--frames 0: expected at least one frame");
+        }
+        check_flag(
+            "--fps",
+            args.fps,
+            config::MIN_FRAME_RATE_HZ,
+            config::MAX_FRAME_RATE_HZ,
+            "Hz",
+        )?;
+        check_count("--robots", args.robots, 0, config::MAX_SIM_ROBOTS)?;
+        Ok(Self {
+            source,
+            options: SourceOptions {
+                fps: Some(args.fps),
+                realtime: args.realtime,
+                sim: SimOptions {
+                    robots: args.robots,
+                    seed: args.seed,
+                    motion: SimRobots::Scripted(Motion::Arcs),
+                },
+                ..SourceOptions::default()
+            },
+            duration_ns: args.duration.map(seconds_to_ns),
+            max_frames: args.frames.unwrap_or(MAX_FRAMES).min(MAX_FRAMES),
+            tracking: args.tracking.resolve()?,
+        })
     }
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
-    let uri: padtrack_server::source::SourceUri = args
-        .source
-        .parse()
+    let settings = RecordSettings::resolve(&args)?;
+    let opened = source::open(&settings.source, &settings.options)
         .with_context(|| format!("--source {}", args.source))?;
-    let profile: Option<Profile> = match &uri {
-        padtrack_server::source::SourceUri::Sim(name) => Some(
-            name.parse()
-                .with_context(|| format!("--source {}", args.source))?,
-        ),
-        _ => None,
-    };
-    if let Some(d) = args.duration
-        && !(d.is_finite() && d > 0.0)
-    {
-        bail!("--duration {d}: expected a positive number of seconds");
-    }
-    if let Some(d) = args.duration {
-        check_flag("--duration", d, 0.0, MAX_RUN_DURATION_S, "s")?;
-    }
-    if args.frames == Some(0) {
-        bail!("--frames 0: expected at least one frame");
-    }
-    check_flag(
-        "--fps",
-        args.fps,
-        config::MIN_FRAME_RATE_HZ,
-        config::MAX_FRAME_RATE_HZ,
-        "Hz",
-    )?;
-    check_count("--robots", args.robots, 0, config::MAX_SIM_ROBOTS)?;
-    let max_frames = args.frames.unwrap_or(MAX_FRAMES).min(MAX_FRAMES);
-    let (mut source, camera_override) = match profile {
-        Some(profile) => {
-            let (sim, camera) = SimSource::new(profile, args.robots, args.seed, args.fps)?;
-            (Frames::Sim(Box::new(sim)), Some(camera))
-        }
-        None => {
-            let (source, _) = super::track::open_camera_source(
-                &uri,
-                Some(args.fps),
-                !args.realtime,
-                None,
-                &padtrack_server::source::CameraSettings::default(),
-            )?;
-            (Frames::Source(source), None)
-        }
-    };
+    let mut source = opened.source;
     // The simulator's camera is the truth; flags override it.
-    let (calibration, camera) = match camera_override {
+    let (calibration, camera) = match opened.sim_camera {
         Some(sim_camera)
             if args.calibration.calibration.is_none() && args.calibration.camera_info.is_none() =>
         {
@@ -358,10 +269,10 @@ pub fn run(args: Args) -> Result<ExitCode> {
     };
     let calibration_name = match (&args.calibration.calibration, &args.calibration.camera_info) {
         (Some(path), _) | (None, Some(path)) => path.display().to_string(),
-        (None, None) if camera_override.is_some() => "the simulated camera".to_owned(),
+        (None, None) if opened.sim_camera.is_some() => "the simulated camera".to_owned(),
         (None, None) => "the paper's default".to_owned(),
     };
-    let mut pipeline = Pipeline::new(&calibration, camera, &args.tracking)?;
+    let mut pipeline = Tracking::new(&calibration, camera, &settings.tracking)?;
     let mut jsonl = args.jsonl.as_deref().map(open_jsonl).transpose()?;
 
     let stop = Arc::new(AtomicBool::new(false));
@@ -383,19 +294,19 @@ pub fn run(args: Args) -> Result<ExitCode> {
     }
     let file = File::create(&args.out)
         .with_context(|| format!("{}: cannot be created", args.out.display()))?;
-    let mut settings: BTreeMap<String, String> = args.tracking.settings();
-    settings.insert("tool".into(), "padtrack record".into());
-    settings.insert("version".into(), env!("CARGO_PKG_VERSION").into());
-    settings.insert("source".into(), args.source.clone());
-    settings.insert("robots".into(), args.robots.to_string());
-    settings.insert("seed".into(), args.seed.to_string());
-    settings.insert("fps".into(), args.fps.to_string());
-    settings.insert(
+    let mut metadata: BTreeMap<String, String> = args.tracking.metadata();
+    metadata.insert("tool".into(), "padtrack record".into());
+    metadata.insert("version".into(), env!("CARGO_PKG_VERSION").into());
+    metadata.insert("source".into(), args.source.clone());
+    metadata.insert("robots".into(), args.robots.to_string());
+    metadata.insert("seed".into(), args.seed.to_string());
+    metadata.insert("fps".into(), args.fps.to_string());
+    metadata.insert(
         "images".into(),
         args.compress
             .map_or("raw bgr8".into(), |f| f.name().to_owned()),
     );
-    let mut out = match start_recording(file, images, args.chunk_compression.0, settings, {
+    let mut out = match start_recording(file, images, args.chunk_compression.0, metadata, {
         let (camera, calibration) = (&camera, &calibration);
         move |out: &mut Recording| out.write_calibration(camera, calibration, 0)
     }) {
@@ -404,26 +315,28 @@ pub fn run(args: Args) -> Result<ExitCode> {
     };
 
     let mut codec = OpenCvCodec::new();
-    let mut image = ImageBgr8::default();
-    let started = Instant::now();
-    let period = Duration::from_secs_f64(1.0 / args.fps);
+    let progress = match (args.frames, settings.duration_ns) {
+        (Some(n), _) => crate::progress::bar(Some(n), "frames"),
+        (None, Some(ns)) => crate::progress::bar(Some(ns.div_ceil(NS_PER_MS)), "ms"),
+        (None, None) => crate::progress::bar(None, "frames"),
+    };
     let mut first_ns = None;
     let mut last_flush_ns = 0;
     let mut frames = 0u64;
     let mut interrupted = false;
-    while frames < max_frames {
+    while frames < settings.max_frames {
         if stop.load(Ordering::Relaxed) {
             interrupted = true;
             break;
         }
-        let Some(capture_ns) = source.next(&mut image)? else {
+        let Some(Frame { meta, image }) = source.next_frame()? else {
             break;
         };
+        let capture_ns = meta.capture_ns;
         let start = *first_ns.get_or_insert(capture_ns);
         // A source's clock may step back (a recording's out-of-order stamps).
-        if let Some(d) = args.duration
-            && capture_ns.saturating_sub(start) as f64 * 1e-9 >= d
-        {
+        let elapsed_ns = capture_ns.saturating_sub(start);
+        if settings.duration_ns.is_some_and(|d| elapsed_ns >= d) {
             break;
         }
         if (image.width, image.height) != (camera.width, camera.height) {
@@ -452,17 +365,17 @@ pub fn run(args: Args) -> Result<ExitCode> {
             return Err(stopped(Some(out), &args.out, frames, e));
         }
         if let Some(w) = jsonl.as_mut() {
-            writeln!(w, "{}", jsonl_line(capture_ns, &robots))
+            writeln!(w, "{}", jsonl_line(capture_ns, &robots)?)
                 .with_context(|| jsonl_failed(&args))?;
         }
         frames += 1;
-        if args.realtime && matches!(source, Frames::Sim(_)) {
-            let due = period * u32::try_from(frames).unwrap_or(u32::MAX);
-            if let Some(wait) = due.checked_sub(started.elapsed()) {
-                std::thread::sleep(wait);
-            }
+        if args.frames.is_some() || settings.duration_ns.is_none() {
+            progress.inc(1);
+        } else {
+            progress.set_position(elapsed_ns / NS_PER_MS);
         }
     }
+    progress.finish_and_clear();
     if let Some(mut w) = jsonl {
         w.flush().with_context(|| jsonl_failed(&args))?;
     }

@@ -423,7 +423,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         if !imgcodecs::imwrite(file_text, &blurred, &params)? {
             bail!("{}: cannot write", file.display());
         }
-        println!("wrote {}", file.display());
+        outln!("wrote {}", file.display());
     }
     if let Some(path) = &args.truth_corners {
         let json = serde_json::to_string(&truth)?;

@@ -20,7 +20,7 @@
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufWriter, IsTerminal, Write};
+use std::io::{BufWriter, Write};
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -29,9 +29,9 @@ use anyhow::{Context, Result};
 use padtrack_geometry::{Calibration, Camera};
 use padtrack_mcap::writer::{self, ImageOutput, RecordingOptions, RecordingWriter};
 use padtrack_mcap::{McapFile, OpenCvCodec, VideoOptions, read_video, select_video_topic};
-use padtrack_types::{ImageBgr8, Nanos, PadDetection, RobotPose};
-use padtrack_vision::{ColourModel, Detector, DetectorConfig, Tracker, TrackerConfig};
-use serde_json::json;
+use padtrack_server::tracking::{Tracking, TrackingSettings};
+use padtrack_types::output::PoseLine;
+use padtrack_types::{RobotPose, seconds_to_ns};
 
 use super::common::CalibrationArgs;
 use super::detect::ColoursArg;
@@ -54,7 +54,8 @@ pub struct TrackingArgs {
 }
 
 impl TrackingArgs {
-    pub fn settings(&self) -> BTreeMap<String, String> {
+    /// What a recording stores of the settings, for a replay to re-run them.
+    pub fn metadata(&self) -> BTreeMap<String, String> {
         BTreeMap::from([
             (
                 "colours".into(),
@@ -67,83 +68,33 @@ impl TrackingArgs {
             ("full_frame_every".into(), self.full_frame_every.to_string()),
         ])
     }
-}
 
-/// Detector and tracker of one video.
-#[derive(Debug)]
-pub struct Pipeline {
-    detector: Detector,
-    tracker: Tracker,
-}
-
-impl Pipeline {
-    pub fn new(calibration: &Calibration, camera: Camera, args: &TrackingArgs) -> Result<Self> {
-        if !(args.keep_lost_s.is_finite() && args.keep_lost_s >= 0.0) {
+    /// The checked settings, colours file read.
+    pub fn resolve(&self) -> Result<TrackingSettings> {
+        if !(self.keep_lost_s.is_finite() && self.keep_lost_s >= 0.0) {
             anyhow::bail!(
                 "--keep-lost-s {}: expected a non-negative number",
-                args.keep_lost_s
+                self.keep_lost_s
             );
         }
         super::common::check_flag(
             "--keep-lost-s",
-            args.keep_lost_s,
+            self.keep_lost_s,
             0.0,
             padtrack_server::config::MAX_KEEP_LOST_S,
             "s",
         )?;
-        let colours: ColourModel = args.colours.load()?;
-        let detector = Detector::new(
-            camera,
-            calibration.pad,
-            DetectorConfig {
-                colours,
-                ..DetectorConfig::default()
-            },
-        )?;
-        let tracker = Tracker::new(
-            TrackerConfig {
-                keep_lost_ns: (args.keep_lost_s * 1e9) as Nanos,
-                full_frame_every: args.full_frame_every.max(1),
-                ..TrackerConfig::default()
-            },
-            &calibration.robots,
-        )?;
-        Ok(Self { detector, tracker })
-    }
-
-    /// Robots (by id) and their pads in one frame.
-    pub fn process(
-        &mut self,
-        image: &ImageBgr8,
-        capture_ns: Nanos,
-    ) -> Result<(Vec<RobotPose>, Vec<PadDetection>)> {
-        let step = self.tracker.process(&self.detector, image, capture_ns)?;
-        let poses = step
-            .robots
-            .iter()
-            .map(|r| r.to_robot_pose(capture_ns))
-            .collect();
-        let pads = step.robots.iter().map(|r| r.detection.pad).collect();
-        Ok((poses, pads))
+        Ok(TrackingSettings {
+            colours: self.colours.load()?,
+            keep_lost_ns: seconds_to_ns(self.keep_lost_s),
+            full_frame_every: self.full_frame_every,
+        })
     }
 }
 
 /// One `--jsonl` line.
-pub fn jsonl_line(log_time_ns: u64, robots: &[RobotPose]) -> String {
-    let robots: Vec<_> = robots
-        .iter()
-        .map(|r| {
-            json!({
-                "id": r.id.map(|id| id.0),
-                "x_mm": r.pose.x_mm,
-                "y_mm": r.pose.y_mm,
-                "theta_rad": r.pose.theta_rad,
-                "u_px": r.pixel.u,
-                "v_px": r.pixel.v,
-            })
-        })
-        .collect();
-    json!({ "log_time_ns": log_time_ns, "robots": robots }).to_string()
+pub fn jsonl_line(log_time_ns: u64, robots: &[RobotPose]) -> Result<String> {
+    Ok(serde_json::to_string(&PoseLine::new(log_time_ns, robots))?)
 }
 
 /// A `--jsonl` file (or `-` for standard output).
@@ -202,7 +153,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let topic = select_video_topic(&file, args.topic.as_deref())
         .with_context(|| format!("{}", args.input.display()))?;
     let (calibration, camera, calibration_source) = resolve_calibration(&args.calibration, &file)?;
-    let mut pipeline = Pipeline::new(&calibration, camera, &args.tracking)?;
+    let mut pipeline = Tracking::new(&calibration, camera, &args.tracking.resolve()?)?;
     let mut jsonl = args.jsonl.as_deref().map(open_jsonl).transpose()?;
 
     let out_file = File::create(&args.out)
@@ -214,7 +165,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
             ..RecordingOptions::default()
         },
     )?;
-    let mut settings = args.tracking.settings();
+    let mut settings = args.tracking.metadata();
     settings.insert("tool".into(), "padtrack replay".into());
     settings.insert("version".into(), env!("CARGO_PKG_VERSION").into());
     settings.insert("input".into(), args.input.display().to_string());
@@ -223,19 +174,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     out.write_metadata(writer::METADATA_NAME, settings)?;
     out.write_calibration(&camera, &calibration, 0)?;
 
-    let progress = if std::io::stderr().is_terminal() {
-        let bar = match topic.message_count {
-            Some(n) => indicatif::ProgressBar::new(n),
-            None => indicatif::ProgressBar::new_spinner(),
-        };
-        bar.set_style(
-            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames {per_sec} {eta}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        Some(bar)
-    } else {
-        None
-    };
+    let progress = crate::progress::bar(topic.message_count, "frames");
 
     let options = VideoOptions {
         expected_size: Some((camera.width, camera.height)),
@@ -258,14 +197,12 @@ pub fn run(args: Args) -> Result<ExitCode> {
             }
             out.write_tracking(frame.log_time_ns, capture, &robots, &pads)?;
             if let Some(w) = jsonl.as_mut() {
-                writeln!(w, "{}", jsonl_line(frame.log_time_ns, &robots))
+                writeln!(w, "{}", jsonl_line(frame.log_time_ns, &robots)?)
                     .context("--jsonl write failed")?;
             }
             Ok(())
         })();
-        if let Some(bar) = &progress {
-            bar.inc(1);
-        }
+        progress.inc(1);
         match step {
             Ok(()) => ControlFlow::Continue(()),
             Err(e) => {
@@ -274,9 +211,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
             }
         }
     })?;
-    if let Some(bar) = &progress {
-        bar.finish_and_clear();
-    }
+    progress.finish_and_clear();
     if let Some(mut w) = jsonl {
         w.flush().context("--jsonl write failed")?;
     }

@@ -18,24 +18,23 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, bail};
 use opencv::core::{Mat, Vec3b, Vector};
 use opencv::imgcodecs;
+use padtrack_sim::scenario::TruthJson;
 use padtrack_sim::world::WorldConfig;
 use padtrack_sim::{
-    ClutterItem, FrameTruth, Profile, RenderConfig, Renderer, SimConfig, Simulation,
-    quantise_speed, random_poses,
+    FrameTruth, Motion, Placement, Profile, RenderConfig, SceneChange, SceneSettings, Scenes,
 };
-use padtrack_types::{RobotId, WheelCommand};
 use serde_json::json;
 
-/// Edge-to-edge clearance between random robots, mm.
-const ROBOT_CLEARANCE_MM: f64 = 30.0;
-/// Random pads stay this far inside the image, px.
-const IMAGE_MARGIN_PX: f64 = 3.0;
+/// Random robots: bodies at least 30 mm apart (edge to edge), pads 3 px
+/// inside the image.
+const PLACEMENT: Placement = Placement {
+    clearance_mm: 30.0,
+    margin_px: 3.0,
+};
 /// Random clutter keeps this clear of robot centres, mm (body radius + 65).
 const CLUTTER_CLEARANCE_MM: f64 = 150.0;
-/// `--scene drive`: a new random wheel speed pair this often, ns.
-const DRIVE_CHANGE_NS: u64 = 500_000_000;
-/// `--scene drive`: largest random wheel speed, m/s (below pull-in).
-const DRIVE_MAX_SPEED_M_S: f64 = 0.1;
+/// Fastest frame rate of random scenes, Hz.
+const MAX_RANDOM_SCENE_FPS: f64 = 10_000.0;
 /// Most frames one run writes.
 const MAX_FRAMES: usize = 1_000_000;
 /// Most clutter items one scene gets.
@@ -119,100 +118,45 @@ fn render(args: RenderArgs) -> Result<ExitCode> {
         std::fs::write(&path, info.to_yaml())
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
-    let clutter = |poses: &[padtrack_types::BedPose], seed: u64| {
-        let avoid: Vec<_> = poses.iter().map(|p| p.position()).collect();
-        ClutterItem::random_set(
-            args.clutter,
-            seed,
-            [world_config.bed_width_mm, world_config.bed_height_mm],
-            render_config.pad.circle_diameter_mm,
-            &render_config.palette,
-            &avoid,
-            CLUTTER_CLEARANCE_MM,
-        )
-    };
-    let place = |seed: u64| {
-        random_poses(
-            args.robots,
-            seed,
-            &world_config,
-            &render_config,
-            ROBOT_CLEARANCE_MM,
-            IMAGE_MARGIN_PX,
-        )
-        .with_context(|| format!("--robots {}", args.robots))
-    };
-
-    let mut truths = Vec::with_capacity(args.frames);
-    let mut buffer = Vec::new();
-    match args.scene {
+    let change = match args.scene {
         Scene::Random => {
-            let mut renderer = Renderer::new(render_config.clone(), args.seed)?;
-            buffer.resize(renderer.frame_len(), 0);
-            let period_ns = frame_period_ns(args.fps)?;
-            for frame in 0..args.frames {
-                let scene_seed = args.seed.wrapping_add(frame as u64);
-                let poses = place(scene_seed)?;
-                renderer.set_clutter(clutter(&poses, scene_seed));
-                let robots: Vec<_> = poses
-                    .iter()
-                    .enumerate()
-                    .map(|(i, p)| (RobotId(i as u32), *p))
-                    .collect();
-                let truth = renderer.render_poses(
-                    &robots,
-                    frame as u64 * period_ns,
-                    frame as u64,
-                    &mut buffer,
-                )?;
-                truths.push(write_frame(&args.out, frame, &buffer, &truth)?);
-            }
+            check_fps(args.fps)?;
+            SceneChange::Random
         }
-        Scene::Static | Scene::Drive => {
-            let mut sim = Simulation::new(SimConfig {
-                world: world_config,
-                render: render_config.clone(),
-                frame_rate_hz: args.fps,
-                seed: args.seed,
-            })?;
-            let poses = place(args.seed)?;
-            sim.renderer_mut().set_clutter(clutter(&poses, args.seed));
-            for (i, pose) in poses.iter().enumerate() {
-                sim.add_robot(RobotId(i as u32), *pose)?;
-            }
-            buffer.resize(sim.frame_len(), 0);
-            let mut seq = 0u32;
-            let mut next_change = 0u64;
-            let mut speeds = vec![(0.0, 0.0); args.robots];
-            let mut rng_state = args.seed ^ 0xD21E;
-            for frame in 0..args.frames {
-                if args.scene == Scene::Drive {
-                    if sim.world().time_ns() >= next_change {
-                        for s in &mut speeds {
-                            *s = (random_speed(&mut rng_state), random_speed(&mut rng_state));
-                        }
-                        next_change += DRIVE_CHANGE_NS;
-                    }
-                    for (i, &(left, right)) in speeds.iter().enumerate() {
-                        sim.apply(&WheelCommand {
-                            robot: RobotId(i as u32),
-                            seq,
-                            left: quantise_speed(left).command,
-                            right: quantise_speed(right).command,
-                        })?;
-                    }
-                    seq = seq.wrapping_add(1);
-                }
-                let truth = sim.next_frame(&mut buffer)?;
-                truths.push(write_frame(&args.out, frame, &buffer, &truth)?);
-            }
-        }
+        Scene::Static => SceneChange::Scripted(Motion::Static),
+        Scene::Drive => SceneChange::Scripted(Motion::RandomDrive { seed: args.seed }),
+    };
+    let robots_context = || format!("--robots {}", args.robots);
+    let mut scenes = Scenes::new(
+        world_config,
+        render_config.clone(),
+        SceneSettings {
+            change,
+            robots: args.robots,
+            clutter: args.clutter,
+            seed: args.seed,
+            frame_rate_hz: args.fps,
+            placement: PLACEMENT,
+            clutter_clearance_mm: CLUTTER_CLEARANCE_MM,
+        },
+    )
+    .with_context(robots_context)?;
+    let mut truths = Vec::with_capacity(args.frames);
+    let mut buffer = vec![0; scenes.frame_len()];
+    let progress = crate::progress::bar(Some(args.frames as u64), "frames");
+    for frame in 0..args.frames {
+        let truth = scenes
+            .next_frame(&mut buffer)
+            .with_context(robots_context)?;
+        truths.push(write_frame(&args.out, frame, &buffer, &truth)?);
+        progress.inc(1);
     }
+    progress.finish_and_clear();
     let path = args.out.join("truth.json");
     let text = serde_json::to_string_pretty(&truths)?;
     std::fs::write(&path, text + "\n")
         .with_context(|| format!("cannot write {}", path.display()))?;
-    println!(
+    outln!(
         "{}",
         json!({
             "out": args.out.display().to_string(),
@@ -225,31 +169,16 @@ fn render(args: RenderArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn frame_period_ns(fps: f64) -> Result<u64> {
-    if !(fps.is_finite() && fps > 0.0 && fps <= 10_000.0) {
-        bail!("--fps {fps}: expected a rate in (0, 10000] Hz");
+/// `--fps` of random scenes (the others are checked by the simulation).
+fn check_fps(fps: f64) -> Result<()> {
+    if !(fps.is_finite() && fps > 0.0 && fps <= MAX_RANDOM_SCENE_FPS) {
+        bail!("--fps {fps}: expected a rate in (0, {MAX_RANDOM_SCENE_FPS}] Hz");
     }
-    Ok((1e9 / fps).round() as u64)
-}
-
-/// A wheel speed in ±[`DRIVE_MAX_SPEED_M_S`] from a SplitMix64 state.
-fn random_speed(state: &mut u64) -> f64 {
-    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^= z >> 31;
-    let unit = (z >> 11) as f64 / (1u64 << 53) as f64;
-    (2.0 * unit - 1.0) * DRIVE_MAX_SPEED_M_S
+    Ok(())
 }
 
 /// Writes one PNG and returns its truth.json entry.
-fn write_frame(
-    dir: &Path,
-    frame: usize,
-    bgr: &[u8],
-    truth: &FrameTruth,
-) -> Result<serde_json::Value> {
+fn write_frame(dir: &Path, frame: usize, bgr: &[u8], truth: &FrameTruth) -> Result<TruthJson> {
     let name = format!("frame{frame:04}.png");
     let path = dir.join(&name);
     let (width, height) = (truth.meta.width as i32, truth.meta.height as i32);
@@ -261,24 +190,5 @@ fn write_frame(
     if !imgcodecs::imwrite(path_text, &mat, &Vector::new())? {
         bail!("OpenCV could not write {}", path.display());
     }
-    let robots: Vec<_> = truth
-        .robots
-        .iter()
-        .map(|r| {
-            json!({
-                "id": r.id.0,
-                "x_mm": r.pose.x_mm,
-                "y_mm": r.pose.y_mm,
-                "theta_rad": r.pose.theta_rad,
-                "yellow_px": [r.yellow_px.u, r.yellow_px.v],
-                "blue_px": [r.blue_px.u, r.blue_px.v],
-            })
-        })
-        .collect();
-    Ok(json!({
-        "image": name,
-        "seq": truth.meta.seq,
-        "capture_ns": truth.meta.capture_ns,
-        "robots": robots,
-    }))
+    Ok(TruthJson::new(name, truth))
 }

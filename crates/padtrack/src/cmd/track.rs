@@ -11,7 +11,6 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use padtrack_geometry::{Calibration, Camera};
 use padtrack_mcap::codec::CompressedFormat;
 use padtrack_mcap::writer::ImageOutput;
 use padtrack_server::client::parse_udp_address;
@@ -19,25 +18,20 @@ use padtrack_server::config::{self, DEFAULT_SIM_COMMAND_ADDR, TrackConfig};
 use padtrack_server::foxglove_sink::{DEFAULT_IMAGE_RATE_HZ, DEFAULT_WS_ADDR, FoxgloveSink};
 use padtrack_server::link::LinkSecurity;
 use padtrack_server::live_server::OriginPolicy;
-use padtrack_server::mcap_source::McapSource;
-use padtrack_server::pipeline::{FrameSink, Pipeline, PipelineConfig, Tracking};
+use padtrack_server::pipeline::{FrameSink, Pipeline, PipelineConfig};
 use padtrack_server::record_sink::{RecordSink, Rotation};
-use padtrack_server::sim_source::{SimPacing, SimSource};
 use padtrack_server::source::{
-    CameraSettings, CaptureSource, DEFAULT_SEQUENCE_FPS, DirSource, FrameSource, SourceUri,
+    self, DEFAULT_SIM_ROBOTS, SimOptions, SimRobots, SourceOptions, SourceUri,
 };
-use padtrack_sim::{Profile, RenderConfig, SimConfig, WorldConfig, random_poses};
-use padtrack_types::RobotId;
-use padtrack_vision::{ColourModel, Detector, DetectorConfig, Tracker, TrackerConfig};
+use padtrack_server::tracking::{Tracking, TrackingSettings};
+use padtrack_types::seconds_to_ns;
 
 use super::common::{MAX_RUN_DURATION_S, check_count, check_flag};
 
-/// Robots a `sim:` source places when neither flag nor config says.
-const DEFAULT_SIM_ROBOTS: usize = 3;
-/// Clearance kept between simulated robots at start, mm.
-const SIM_START_CLEARANCE_MM: f64 = 120.0;
-/// Margin kept between a simulated pad and the image border at start, px.
-const SIM_START_MARGIN_PX: f64 = 40.0;
+/// Bytes per `--rotate-mb` megabyte.
+const BYTES_PER_MB: f64 = 1e6;
+/// Health snapshots this often unless the config says, s.
+const DEFAULT_HEALTH_EVERY_S: f64 = 1.0;
 /// Grace period for the pipeline to drain after a stop request.
 const STOP_POLL: Duration = Duration::from_millis(10);
 
@@ -124,20 +118,199 @@ fn parse_addr(text: &str, what: &str) -> Result<SocketAddr> {
         .with_context(|| format!("{what} `{text}`: expected HOST:PORT, e.g. 127.0.0.1:8765"))
 }
 
-/// Everything the daemon needs, flags over config.
-struct Plan {
+/// What the daemon records, and how.
+struct RecordSettings {
+    path: PathBuf,
+    images: ImageOutput,
+    rotation: Rotation,
+}
+
+/// Everything the daemon runs with, resolved once: flags over the config
+/// file over defaults, every number checked, every unit converted.
+struct TrackSettings {
     source: SourceUri,
-    config: TrackConfig,
-    /// The config file's name, for errors about its keys.
-    config_name: String,
+    source_options: SourceOptions,
+    calibration: Option<PathBuf>,
+    camera_info: Option<PathBuf>,
+    colours: super::detect::ColoursArg,
+    tracking: TrackingSettings,
     destinations: Vec<SocketAddr>,
-    ws: Option<SocketAddr>,
-    record: Option<PathBuf>,
-    flat_out: bool,
+    ws: Option<(SocketAddr, OriginPolicy)>,
+    image_rate_hz: f64,
+    record: Option<RecordSettings>,
+    pipeline: PipelineConfig,
+    duration: Option<Duration>,
+}
+
+impl TrackSettings {
+    fn resolve(args: &Args) -> Result<Self> {
+        let name = args
+            .config
+            .as_ref()
+            .map_or_else(|| "the config".to_owned(), |p| p.display().to_string());
+        let config = match &args.config {
+            Some(path) => {
+                let text = super::common::read_config(path)?;
+                TrackConfig::from_toml(&text, &path.display().to_string())?
+            }
+            None => TrackConfig::default(),
+        };
+        let key = |k: &str| format!("{name}: key `{k}`");
+        check_flags(args)?;
+        let source_text = args
+            .source
+            .clone()
+            .or_else(|| config.source.uri.clone())
+            .context("no frame source: give --source URI or [source] uri in the config")?;
+        let source: SourceUri = source_text.parse()?;
+        check_count(
+            "--publish",
+            args.publish.len(),
+            0,
+            config::MAX_PUBLISH_DESTINATIONS,
+        )?;
+        let publish = if args.publish.is_empty() {
+            &config.publish.udp
+        } else {
+            &args.publish
+        };
+        let destinations = publish
+            .iter()
+            .map(|p| parse_udp_address(p))
+            .collect::<Result<Vec<_>, _>>()?;
+        let ws = if !args.no_ws && config.ws.enabled.unwrap_or(true) {
+            let text = args
+                .ws
+                .as_deref()
+                .or(config.ws.addr.as_deref())
+                .unwrap_or(DEFAULT_WS_ADDR);
+            let addr = parse_addr(text, "--ws")?;
+            let (origins, what) = if args.ws_allow_origin.is_empty() {
+                (&config.ws.allowed_origins, key("ws.allowed_origins"))
+            } else {
+                (&args.ws_allow_origin, "--ws-allow-origin".to_owned())
+            };
+            Some((addr, OriginPolicy::new(origins).context(what)?))
+        } else {
+            None
+        };
+        let realtime = !(args.flat_out || config.source.realtime == Some(false));
+        let is_sim = matches!(source, SourceUri::Sim(_));
+        let motion = if is_sim {
+            SimRobots::Commanded {
+                addr: parse_addr(
+                    args.sim_command_addr
+                        .as_deref()
+                        .or(config.sim.command_addr.as_deref())
+                        .unwrap_or(DEFAULT_SIM_COMMAND_ADDR),
+                    "--sim-command-addr",
+                )?,
+                security: link_security(args, &config, &key)?,
+            }
+        } else {
+            if args.link_key.is_some() || args.insecure_link {
+                tracing::warn!(
+                    "--link-key and --insecure-link concern sim: robots only; {source_text} has none"
+                );
+            }
+            SimRobots::Commanded {
+                addr: SocketAddr::from(([127, 0, 0, 1], 0)),
+                security: LinkSecurity::Locked,
+            }
+        };
+        let source_options = SourceOptions {
+            fps: args.fps.or(config.source.fps),
+            realtime,
+            topic: args.topic.clone(),
+            camera: config.source.camera.clone(),
+            sim: SimOptions {
+                robots: args
+                    .robots
+                    .or(config.sim.robots)
+                    .unwrap_or(DEFAULT_SIM_ROBOTS),
+                seed: args.seed.or(config.sim.seed).unwrap_or(0),
+                motion,
+            },
+        };
+        let mut tracking = TrackingSettings::default();
+        if let Some(s) = config.tracking.keep_lost_s {
+            tracking.keep_lost_ns = seconds_to_ns(s);
+        }
+        let record = match args.record.clone().or_else(|| config.record.file.clone()) {
+            Some(path) => Some(RecordSettings {
+                path,
+                images: match config.record.compress.as_deref() {
+                    Some(format) => ImageOutput::Compressed(
+                        format
+                            .parse::<CompressedFormat>()
+                            .map_err(anyhow::Error::msg)?,
+                    ),
+                    None => ImageOutput::Raw,
+                },
+                rotation: Rotation {
+                    max_bytes: (args.rotate_mb.or(config.record.rotate_mb).unwrap_or(0.0)
+                        * BYTES_PER_MB) as u64,
+                    max_seconds: args.rotate_s.or(config.record.rotate_s).unwrap_or(0.0),
+                },
+            }),
+            None => None,
+        };
+        let publish_key = match (&args.publish_key, &config.publish.key) {
+            (Some(path), _) => Some(super::common::load_key(path, "--publish-key")?),
+            (None, Some(path)) => Some(super::common::load_key(path, &key("publish.key"))?),
+            (None, None) => None,
+        };
+        let pipeline = PipelineConfig {
+            destinations: destinations.clone(),
+            frame_queue: config
+                .tracking
+                .frame_queue
+                .unwrap_or(padtrack_server::pipeline::DEFAULT_FRAME_QUEUE),
+            health_every: Duration::from_secs_f64(
+                config.health.every_s.unwrap_or(DEFAULT_HEALTH_EVERY_S),
+            ),
+            realtime_priority: args.realtime_priority.or(config.tracking.realtime_priority),
+            latency_cpu: args.latency_cpu.or(config.tracking.latency_cpu),
+            publish_key,
+            ..PipelineConfig::default()
+        };
+        Ok(Self {
+            source,
+            source_options,
+            calibration: args
+                .calibration
+                .calibration
+                .clone()
+                .or_else(|| config.calibration.file.clone()),
+            camera_info: args
+                .calibration
+                .camera_info
+                .clone()
+                .or_else(|| config.calibration.camera_info.clone()),
+            colours: super::detect::ColoursArg {
+                colours: args
+                    .colours
+                    .colours
+                    .clone()
+                    .or_else(|| config.calibration.colours.clone()),
+            },
+            tracking,
+            destinations,
+            ws,
+            image_rate_hz: config.ws.image_rate_hz.unwrap_or(DEFAULT_IMAGE_RATE_HZ),
+            record,
+            pipeline,
+            duration: args.duration.map(Duration::from_secs_f64),
+        })
+    }
 }
 
 /// The robot link of `sim:` robots: flags over config.
-fn link_security(args: &Args, plan: &Plan) -> Result<LinkSecurity> {
+fn link_security(
+    args: &Args,
+    config: &TrackConfig,
+    key: &dyn Fn(&str) -> String,
+) -> Result<LinkSecurity> {
     if args.link_key.is_some() || args.insecure_link {
         return super::common::link_security(
             args.link_key.as_deref(),
@@ -146,83 +319,12 @@ fn link_security(args: &Args, plan: &Plan) -> Result<LinkSecurity> {
             "--insecure-link",
         );
     }
-    let name = &plan.config_name;
     super::common::link_security(
-        plan.config.link_key.as_deref(),
-        plan.config.insecure_link == Some(true),
-        &format!("{name}: key `link_key`"),
-        &format!("{name}: key `insecure_link`"),
+        config.link_key.as_deref(),
+        config.insecure_link == Some(true),
+        &key("link_key"),
+        &key("insecure_link"),
     )
-}
-
-/// The pose datagrams' key: flag over config.
-fn publish_key(args: &Args, plan: &Plan) -> Result<Option<padtrack_server::key::LinkKey>> {
-    match (&args.publish_key, &plan.config.publish.key) {
-        (Some(path), _) => super::common::load_key(path, "--publish-key").map(Some),
-        (None, Some(path)) => {
-            super::common::load_key(path, &format!("{}: key `publish.key`", plan.config_name))
-                .map(Some)
-        }
-        (None, None) => Ok(None),
-    }
-}
-
-fn plan(args: &Args) -> Result<Plan> {
-    let config_name = args
-        .config
-        .as_ref()
-        .map_or_else(|| "the config".to_owned(), |p| p.display().to_string());
-    let config = match &args.config {
-        Some(path) => {
-            let text = super::common::read_config(path)?;
-            TrackConfig::from_toml(&text, &path.display().to_string())?
-        }
-        None => TrackConfig::default(),
-    };
-    check_flags(args)?;
-    let uri = args
-        .source
-        .clone()
-        .or_else(|| config.source.uri.clone())
-        .context("no frame source: give --source URI or [source] uri in the config")?;
-    let source: SourceUri = uri.parse()?;
-    let mut destinations = Vec::new();
-    check_count(
-        "--publish",
-        args.publish.len(),
-        0,
-        config::MAX_PUBLISH_DESTINATIONS,
-    )?;
-    let publish = if args.publish.is_empty() {
-        config.publish.udp.clone()
-    } else {
-        args.publish.clone()
-    };
-    for p in &publish {
-        destinations.push(parse_udp_address(p)?);
-    }
-    let ws_enabled = !args.no_ws && config.ws.enabled.unwrap_or(true);
-    let ws = if ws_enabled {
-        let text = args
-            .ws
-            .clone()
-            .or_else(|| config.ws.addr.clone())
-            .unwrap_or_else(|| DEFAULT_WS_ADDR.to_owned());
-        Some(parse_addr(&text, "--ws")?)
-    } else {
-        None
-    };
-    let record = args.record.clone().or_else(|| config.record.file.clone());
-    let flat_out = args.flat_out || config.source.realtime == Some(false);
-    Ok(Plan {
-        source,
-        config,
-        config_name,
-        destinations,
-        ws,
-        record,
-        flat_out,
-    })
 }
 
 /// The numeric flags against the ranges the config's keys have.
@@ -254,189 +356,32 @@ fn check_flags(args: &Args) -> Result<()> {
     Ok(())
 }
 
-fn load_calibration(args: &Args, config: &TrackConfig) -> Result<(Calibration, Camera)> {
-    let calibration = args
-        .calibration
-        .calibration
-        .clone()
-        .or_else(|| config.calibration.file.clone());
-    let camera_info = args
-        .calibration
-        .camera_info
-        .clone()
-        .or_else(|| config.calibration.camera_info.clone());
-    super::common::load_camera(calibration.as_deref(), camera_info.as_deref())
-}
-
-fn load_colours(args: &Args, config: &TrackConfig) -> Result<ColourModel> {
-    let arg = super::detect::ColoursArg {
-        colours: args
-            .colours
-            .colours
-            .clone()
-            .or_else(|| config.calibration.colours.clone()),
-    };
-    arg.load()
-}
-
-/// Builds the `sim:` source; returns it with the camera it films through.
-fn sim_source(profile: &str, args: &Args, plan: &Plan) -> Result<(SimSource, Camera)> {
-    let profile: Profile = profile.parse()?;
-    let render = RenderConfig::profile(profile);
-    let camera = render.camera;
-    let world = WorldConfig::default();
-    let seed = args.seed.or(plan.config.sim.seed).unwrap_or(0);
-    let robots = args
-        .robots
-        .or(plan.config.sim.robots)
-        .unwrap_or(DEFAULT_SIM_ROBOTS);
-    let poses = random_poses(
-        robots,
-        seed,
-        &world,
-        &render,
-        SIM_START_CLEARANCE_MM,
-        SIM_START_MARGIN_PX,
-    )?;
-    let fps = args.fps.or(plan.config.source.fps);
-    let config = SimConfig {
-        world,
-        render,
-        frame_rate_hz: fps.unwrap_or(padtrack_sim::sim::DEFAULT_FRAME_RATE_HZ),
-        seed,
-    };
-    let placed: Vec<(RobotId, padtrack_types::BedPose)> = poses
-        .into_iter()
-        .enumerate()
-        .map(|(i, p)| (RobotId(i as u32 + 1), p))
-        .collect();
-    let command_addr = parse_addr(
-        &args
-            .sim_command_addr
-            .clone()
-            .or_else(|| plan.config.sim.command_addr.clone())
-            .unwrap_or_else(|| DEFAULT_SIM_COMMAND_ADDR.to_owned()),
-        "--sim-command-addr",
-    )?;
-    let pacing = if plan.flat_out {
-        SimPacing::FlatOut
-    } else {
-        SimPacing::RealTime
-    };
-    let security = link_security(args, plan)?;
-    let source = SimSource::from_config(config, &placed, profile.name(), command_addr, pacing)?
-        .with_link_security(security);
-    eprintln!(
-        "padtrack: sim robots take wheel commands on udp://{}",
-        source.command_addr()?
-    );
-    Ok((source, camera))
-}
-
-/// Opens any source but `sim:` (which needs the world's settings): returns
-/// it and whether failures are retried (live cameras) rather than skipped.
-pub fn open_camera_source(
-    uri: &SourceUri,
-    fps: Option<f64>,
-    flat_out: bool,
-    topic: Option<&str>,
-    settings: &CameraSettings,
-) -> Result<(Box<dyn FrameSource>, bool)> {
-    Ok(match uri {
-        SourceUri::Dir(path) => (
-            Box::new(DirSource::open(path, fps.unwrap_or(DEFAULT_SEQUENCE_FPS))?),
-            false,
-        ),
-        SourceUri::Mcap(path) => (Box::new(McapSource::open(path, topic, !flat_out)?), false),
-        SourceUri::V4l2(_) | SourceUri::Gst(_) => (
-            Box::new(CaptureSource::open(uri.clone(), settings.clone())?),
-            true,
-        ),
-        SourceUri::File(_) => (
-            Box::new(CaptureSource::open(uri.clone(), settings.clone())?),
-            false,
-        ),
-        SourceUri::Sim(_) => bail!("sim: sources are built with their world settings"),
-    })
-}
-
 pub fn run(args: Args) -> Result<ExitCode> {
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-        )
-        .with_writer(std::io::stderr)
-        // Colour codes only for a terminal, not in log files.
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .try_init();
-    let plan = plan(&args)?;
-    let (calibration, mut camera) = load_calibration(&args, &plan.config)?;
-    let colours = load_colours(&args, &plan.config)?;
-
-    let (source, retry_source): (Box<dyn FrameSource>, bool) = match &plan.source {
-        SourceUri::Sim(profile) => {
-            let (source, sim_camera) = sim_source(profile, &args, &plan)?;
-            // The simulated camera is its own calibration unless one is given.
-            if args.calibration.calibration.is_none()
-                && args.calibration.camera_info.is_none()
-                && plan.config.calibration.file.is_none()
-                && plan.config.calibration.camera_info.is_none()
-            {
-                camera = sim_camera;
-            }
-            (Box::new(source), false)
-        }
-        other => {
-            if args.link_key.is_some() || args.insecure_link {
-                tracing::warn!(
-                    "--link-key and --insecure-link concern sim: robots only; {} has none",
-                    args.source.as_deref().unwrap_or("this source")
-                );
-            }
-            open_camera_source(
-                other,
-                args.fps.or(plan.config.source.fps),
-                plan.flat_out,
-                args.topic.as_deref(),
-                &plan.config.source.camera,
-            )?
-        }
+    let settings = TrackSettings::resolve(&args)?;
+    let (calibration, mut camera) = super::common::load_camera(
+        settings.calibration.as_deref(),
+        settings.camera_info.as_deref(),
+    )?;
+    let tracking = TrackingSettings {
+        colours: settings.colours.load()?,
+        ..settings.tracking.clone()
     };
-
-    let mut keep_lost = TrackerConfig::default();
-    if let Some(s) = plan.config.tracking.keep_lost_s {
-        keep_lost.keep_lost_ns = (s * 1e9) as u64;
+    let opened = source::open(&settings.source, &settings.source_options)?;
+    if let Some(addr) = opened.command_addr {
+        eprintln!("padtrack: sim robots take wheel commands on udp://{addr}");
     }
-    let tracking = Tracking {
-        detector: Detector::new(
-            camera,
-            calibration.pad,
-            DetectorConfig {
-                colours,
-                ..DetectorConfig::default()
-            },
-        )?,
-        tracker: Tracker::new(keep_lost, &calibration.robots)?,
-    };
+    // The simulated camera is its own calibration unless one is given.
+    if let Some(sim_camera) = opened.sim_camera
+        && settings.calibration.is_none()
+        && settings.camera_info.is_none()
+    {
+        camera = sim_camera;
+    }
+    let tracking = Tracking::new(&calibration, camera, &tracking)?;
 
     let mut sinks: Vec<Box<dyn FrameSink>> = Vec::new();
-    if let Some(addr) = plan.ws {
-        let rate = plan
-            .config
-            .ws
-            .image_rate_hz
-            .unwrap_or(DEFAULT_IMAGE_RATE_HZ);
-        let (origins, what) = if args.ws_allow_origin.is_empty() {
-            (
-                plan.config.ws.allowed_origins.clone(),
-                format!("{}: key `ws.allowed_origins`", plan.config_name),
-            )
-        } else {
-            (args.ws_allow_origin.clone(), "--ws-allow-origin".to_owned())
-        };
-        let origins = OriginPolicy::new(&origins).context(what)?;
-        let sink = FoxgloveSink::start_with_origins(addr, camera, rate, origins)?;
+    if let Some((addr, origins)) = settings.ws.clone() {
+        let sink = FoxgloveSink::start_with_origins(addr, camera, settings.image_rate_hz, origins)?;
         eprintln!(
             "padtrack: Foxglove WebSocket on ws://{}:{} (Foxglove: Open connection…)",
             addr.ip(),
@@ -444,66 +389,36 @@ pub fn run(args: Args) -> Result<ExitCode> {
         );
         sinks.push(Box::new(sink));
     }
-    if let Some(path) = &plan.record {
-        let images = match plan.config.record.compress.as_deref() {
-            Some(format) => ImageOutput::Compressed(
-                format
-                    .parse::<CompressedFormat>()
-                    .map_err(anyhow::Error::msg)?,
-            ),
-            None => ImageOutput::Raw,
-        };
-        let rotation = Rotation {
-            max_bytes: (args
-                .rotate_mb
-                .or(plan.config.record.rotate_mb)
-                .unwrap_or(0.0)
-                * 1e6) as u64,
-            max_seconds: args.rotate_s.or(plan.config.record.rotate_s).unwrap_or(0.0),
-        };
-        let mut settings = BTreeMap::new();
-        settings.insert("source".into(), args.source.clone().unwrap_or_default());
+    if let Some(record) = &settings.record {
+        let mut stored = BTreeMap::new();
+        stored.insert("source".into(), args.source.clone().unwrap_or_default());
         let sink = RecordSink::create(
-            path,
-            images,
+            &record.path,
+            record.images,
             camera,
             calibration.clone(),
-            settings,
-            rotation,
+            stored,
+            record.rotation,
         )?;
-        eprintln!("padtrack: recording to {}", path.display());
+        eprintln!("padtrack: recording to {}", record.path.display());
         sinks.push(Box::new(sink));
     }
-    for d in &plan.destinations {
+    for d in &settings.destinations {
         eprintln!("padtrack: publishing poses to udp://{d}");
     }
 
     let config = PipelineConfig {
-        destinations: plan.destinations.clone(),
-        frame_queue: plan
-            .config
-            .tracking
-            .frame_queue
-            .unwrap_or(padtrack_server::pipeline::DEFAULT_FRAME_QUEUE),
-        retry_source,
-        health_every: Duration::from_secs_f64(plan.config.health.every_s.unwrap_or(1.0)),
-        realtime_priority: args
-            .realtime_priority
-            .or(plan.config.tracking.realtime_priority),
-        latency_cpu: args.latency_cpu.or(plan.config.tracking.latency_cpu),
-        publish_key: publish_key(&args, &plan)?,
-        ..PipelineConfig::default()
+        retry_source: opened.retry,
+        ..settings.pipeline.clone()
     };
-    let pipeline = Pipeline::start(source, tracking, sinks, config)?;
+    let pipeline = Pipeline::start(opened.source, tracking, sinks, config)?;
 
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(signal, Arc::clone(&stop))
             .context("installing the SIGINT/SIGTERM handler")?;
     }
-    let deadline = args
-        .duration
-        .map(|s| Instant::now() + Duration::from_secs_f64(s.max(0.0)));
+    let deadline = settings.duration.map(|d| Instant::now() + d);
     loop {
         if stop.load(Ordering::SeqCst) || pipeline.is_finished() {
             break;

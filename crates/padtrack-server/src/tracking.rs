@@ -1,0 +1,97 @@
+//! The vision stage of one camera, built in one place: a calibration, the
+//! camera it maps through and [`TrackingSettings`] give the detector and
+//! the tracker that `track`, `record`, `replay`, `detect` and the demo run.
+
+use padtrack_geometry::{Calibration, Camera, PadGeometry, RobotSpec};
+use padtrack_types::{ImageBgr8, Nanos, PadDetection, RobotPose};
+use padtrack_vision::tracker::DEFAULT_FULL_FRAME_EVERY;
+use padtrack_vision::{ColourModel, Detector, DetectorConfig, Tracker, TrackerConfig};
+
+/// What the tracker is told besides the calibration: the colours of the
+/// pads, how long a lost robot keeps its id and how often the whole frame
+/// is searched. A replay given the settings a recording stores re-runs
+/// exactly what the live run did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackingSettings {
+    pub colours: ColourModel,
+    /// How long a lost robot keeps its id, ns.
+    pub keep_lost_ns: Nanos,
+    /// Search the whole frame at least every this many frames (at least 1).
+    pub full_frame_every: u32,
+}
+
+impl Default for TrackingSettings {
+    fn default() -> Self {
+        Self {
+            colours: ColourModel::default(),
+            keep_lost_ns: TrackerConfig::default().keep_lost_ns,
+            full_frame_every: DEFAULT_FULL_FRAME_EVERY,
+        }
+    }
+}
+
+impl TrackingSettings {
+    fn tracker_config(&self) -> TrackerConfig {
+        TrackerConfig {
+            keep_lost_ns: self.keep_lost_ns,
+            full_frame_every: self.full_frame_every.max(1),
+            ..TrackerConfig::default()
+        }
+    }
+}
+
+/// The vision stage: a detector and a tracker for one camera.
+#[derive(Debug)]
+pub struct Tracking {
+    pub detector: Detector,
+    pub tracker: Tracker,
+}
+
+impl Tracking {
+    /// The detector of `camera` for the calibration's pads and the tracker
+    /// of the robots it names.
+    pub fn new(
+        calibration: &Calibration,
+        camera: Camera,
+        settings: &TrackingSettings,
+    ) -> padtrack_vision::Result<Self> {
+        Self::with_robots(camera, calibration.pad, &calibration.robots, settings)
+    }
+
+    /// As [`Tracking::new`] with the pads and robots given directly (the
+    /// demo names its robots after their simulated ids and starts).
+    pub fn with_robots(
+        camera: Camera,
+        pad: PadGeometry,
+        robots: &[RobotSpec],
+        settings: &TrackingSettings,
+    ) -> padtrack_vision::Result<Self> {
+        let detector = Detector::new(
+            camera,
+            pad,
+            DetectorConfig {
+                colours: settings.colours,
+                ..DetectorConfig::default()
+            },
+        )?;
+        let tracker = Tracker::new(settings.tracker_config(), robots)?;
+        Ok(Self { detector, tracker })
+    }
+
+    /// The robots (by id) and their pads in one frame captured at
+    /// `capture_ns`.
+    pub fn process(
+        &mut self,
+        image: &ImageBgr8,
+        capture_ns: Nanos,
+    ) -> padtrack_vision::Result<(Vec<RobotPose>, Vec<PadDetection>)> {
+        let step = self.tracker.process(&self.detector, image, capture_ns)?;
+        let poses = step
+            .robots
+            .iter()
+            .map(|r| r.to_robot_pose(capture_ns))
+            .collect();
+        let pads = step.robots.iter().map(|r| r.detection.pad).collect();
+        Ok((poses, pads))
+    }
+}

@@ -1,0 +1,85 @@
+//! The JSON of `padtrack detect`: one line per image, in argument order,
+//!
+//! ```text
+//! {"image": "<path as given>", "robots": [{"x_mm", "y_mm", "theta_rad", "u_px", "v_px", …}, …]}
+//! {"image": "<path as given>", "error": "…"}
+//! ```
+//!
+//! The field names are a contract outside tests rely on.
+
+use padtrack_types::output::PixelPoseJson;
+use serde::Serialize;
+
+use crate::detector::RobotDetection;
+use crate::tracker::TrackedRobot;
+
+/// One robot found in an image: the five pose fields, the detector's
+/// uncertainties and quality, both circle centres (raw px, `[u, v]`) and,
+/// in a tracked sequence, its tracker `id` and configured `name`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DetectionJson {
+    #[serde(flatten)]
+    pub pose: PixelPoseJson,
+    pub position_sigma_mm: f64,
+    pub heading_sigma_rad: f64,
+    pub quality: f64,
+    pub yellow_px: [f64; 2],
+    pub blue_px: [f64; 2],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub id: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
+}
+
+impl From<&RobotDetection> for DetectionJson {
+    fn from(r: &RobotDetection) -> Self {
+        Self {
+            pose: PixelPoseJson::new(r.pose, r.pixel()),
+            position_sigma_mm: r.position_sigma_mm,
+            heading_sigma_rad: r.heading_sigma_rad,
+            quality: r.quality,
+            yellow_px: [r.pad.yellow.centre.u, r.pad.yellow.centre.v],
+            blue_px: [r.pad.blue.centre.u, r.pad.blue.centre.v],
+            id: None,
+            name: None,
+        }
+    }
+}
+
+impl From<&TrackedRobot> for DetectionJson {
+    fn from(t: &TrackedRobot) -> Self {
+        Self {
+            id: Some(t.id.0),
+            name: t.name.clone(),
+            ..Self::from(&t.detection)
+        }
+    }
+}
+
+/// One line of `detect`: the robots of an image, or why it has none.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DetectLine {
+    pub image: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robots: Option<Vec<DetectionJson>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+}
+
+impl DetectLine {
+    /// The line of an image analysed (`Ok`) or refused (`Err`).
+    pub fn new(image: String, result: Result<Vec<DetectionJson>, String>) -> Self {
+        match result {
+            Ok(robots) => Self {
+                image,
+                robots: Some(robots),
+                error: None,
+            },
+            Err(error) => Self {
+                image,
+                robots: None,
+                error: Some(error),
+            },
+        }
+    }
+}
