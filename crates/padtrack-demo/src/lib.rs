@@ -49,12 +49,12 @@ use padtrack_server::foxglove_sink::{DEFAULT_IMAGE_RATE_HZ, FoxgloveSink, bed_ou
 use padtrack_server::key::LinkKey;
 use padtrack_server::link::LinkSecurity;
 use padtrack_server::live_server::OriginPolicy;
-use padtrack_server::pipeline::{FrameSink, Pipeline, PipelineConfig, PipelineReport, Tracking};
+use padtrack_server::pipeline::{FrameSink, Pipeline, PipelineConfig, PipelineReport};
 use padtrack_server::record_sink::{RecordSink, Rotation};
 use padtrack_server::sim_source::{SimPacing, SimSource, SimStatus};
+use padtrack_server::tracking::{Tracking, TrackingSettings};
 use padtrack_sim::{Profile, RenderConfig, SimConfig, WorldConfig, random_poses};
-use padtrack_types::{BedPoint, BedPose, Nanos, RobotId};
-use padtrack_vision::{Detector, DetectorConfig, Tracker, TrackerConfig};
+use padtrack_types::{BedPoint, BedPose, Nanos, Progress, RobotId};
 
 pub use error::{Error, Result};
 
@@ -98,6 +98,8 @@ const WALL_SLACK: Duration = Duration::from_secs(30);
 /// How often the main thread looks at the pipeline.
 const POLL: Duration = Duration::from_millis(10);
 const NS_PER_S: f64 = 1e9;
+/// Nanoseconds per millisecond (the unit of the reported progress).
+const NS_PER_MS: Nanos = 1_000_000;
 
 /// What to run.
 #[derive(Debug, Clone, PartialEq)]
@@ -218,6 +220,12 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 
 /// Runs the demo to its end and returns what happened.
 pub fn run(config: &DemoConfig) -> Result<DemoOutcome> {
+    run_with_progress(config, &())
+}
+
+/// As [`run`], reporting the simulated milliseconds done of the run's
+/// duration to `progress` while it runs.
+pub fn run_with_progress(config: &DemoConfig, progress: &dyn Progress) -> Result<DemoOutcome> {
     let started = Instant::now();
     let duration_s = config.duration_s();
     check(
@@ -298,7 +306,6 @@ pub fn run(config: &DemoConfig) -> Result<DemoOutcome> {
 
     // The tracking daemon: robots named after their ids, at their starts, so
     // the tracker gives each the id the world and the formation use.
-    let detector = Detector::new(camera, render.pad, DetectorConfig::default())?;
     let specs: Vec<RobotSpec> = starts
         .iter()
         .map(|(id, pose)| RobotSpec {
@@ -306,7 +313,7 @@ pub fn run(config: &DemoConfig) -> Result<DemoOutcome> {
             start: Some(pose.position()),
         })
         .collect();
-    let tracker = Tracker::new(TrackerConfig::default(), &specs)?;
+    let tracking = Tracking::with_robots(camera, render.pad, &specs, &TrackingSettings::default())?;
 
     let mut sinks: Vec<Box<dyn FrameSink>> = Vec::new();
     let mut live = None;
@@ -387,7 +394,7 @@ pub fn run(config: &DemoConfig) -> Result<DemoOutcome> {
     };
     let pipeline = Pipeline::start(
         Box::new(source),
-        Tracking { detector, tracker },
+        tracking,
         sinks,
         PipelineConfig {
             destinations: vec![pose_destination],
@@ -399,7 +406,9 @@ pub fn run(config: &DemoConfig) -> Result<DemoOutcome> {
     )?;
     let wall_bound = Duration::from_secs_f64(duration_s * WALL_FACTOR) + WALL_SLACK;
     let mut timed_out = false;
+    let total_ms = end_ns / NS_PER_MS;
     while !pipeline.is_finished() {
+        progress.report(lock(&status).time_ns / NS_PER_MS, Some(total_ms));
         if started.elapsed() > wall_bound {
             timed_out = true;
             tracing::error!("the demo took longer than {wall_bound:?}; stopping it");

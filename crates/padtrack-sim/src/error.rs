@@ -28,6 +28,9 @@ pub enum Error {
     #[error("parameter `{name}`: {problem}")]
     Parameter { name: &'static str, problem: String },
 
+    #[error("chessboard view {view}: {problem}")]
+    Chessboard { view: usize, problem: &'static str },
+
     #[error(
         "pose of robot {robot} at {time_ns} ns is not available: the world holds \
          {oldest_ns}..={newest_ns} ns (advance the world past the exposure first)"

@@ -9,12 +9,14 @@
 //!   endpoint the demo and the daemon use;
 //! - [`scene`]: random placements of robots that the camera sees whole;
 //! - [`scenario`]: scripted scenes: start placements, robots standing,
-//!   driving arcs or random speeds, frame sequences for `sim render`.
+//!   driving arcs or random speeds, frame sequences for `sim render`;
+//! - [`chessboard`]: chessboard views through a known lens (calibration tests).
 //!
 //! No OpenCV, no file system, no clock: time is passed in as simulated
 //! nanoseconds and every random draw comes from the seed, so the same seed
 //! and inputs give the same trajectories and frames bit for bit.
 
+pub mod chessboard;
 mod error;
 pub mod render;
 pub mod scenario;

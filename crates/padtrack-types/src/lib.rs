@@ -83,6 +83,17 @@ pub type Nanos = u64;
 /// Nanoseconds per second.
 pub const NS_PER_S: f64 = 1e9;
 
+/// How a long job tells whoever watches how far it has got: libraries
+/// call it, the command line draws a bar. `()` watches nothing.
+pub trait Progress: Sync {
+    /// `done` of `total` units so far (`total` is `None` while unknown).
+    fn report(&self, done: u64, total: Option<u64>);
+}
+
+impl Progress for () {
+    fn report(&self, _done: u64, _total: Option<u64>) {}
+}
+
 /// A duration in seconds as whole nanoseconds, rounded to the nearest (the
 /// one conversion every flag and config key in seconds goes through).
 /// Negative and NaN durations give 0; durations past `u64::MAX` ns saturate.

@@ -7,6 +7,7 @@ use std::io::IsTerminal;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use indicatif::{ProgressBar, ProgressStyle};
+use padtrack_types::Progress;
 
 static QUIET: AtomicBool = AtomicBool::new(false);
 
@@ -34,5 +35,35 @@ pub fn bar(len: Option<u64>, unit: &str) -> ProgressBar {
     bar.set_style(
         ProgressStyle::with_template(&template).unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
+    bar
+}
+
+/// A bar as the [`Progress`] a library reports to.
+#[derive(Debug)]
+pub struct BarProgress(pub ProgressBar);
+
+impl Progress for BarProgress {
+    fn report(&self, done: u64, total: Option<u64>) {
+        if let Some(total) = total {
+            self.0.set_length(total);
+        }
+        self.0.set_position(done);
+    }
+}
+
+/// How often a spinner moves.
+const SPINNER_TICK: std::time::Duration = std::time::Duration::from_millis(100);
+
+/// A spinner that moves on its own while a job without steps (`what`)
+/// runs, hidden where nobody watches.
+pub fn spinner(what: &str) -> ProgressBar {
+    let bar = self::bar(None, what);
+    if !bar.is_hidden() {
+        bar.set_style(
+            ProgressStyle::with_template(&format!("{{spinner}} {what} {{elapsed}}"))
+                .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+        );
+        bar.enable_steady_tick(SPINNER_TICK);
+    }
     bar
 }

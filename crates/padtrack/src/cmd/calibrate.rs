@@ -303,16 +303,19 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let mut image_size = None;
     let mut views = Vec::new();
     let mut no_board = Vec::new();
+    let progress = crate::progress::bar(Some(images.len() as u64), "images");
     for path in &images {
         match detect(path, args.board, &mut image_size)? {
             Outcome::Found(view) => views.push(view),
             Outcome::NoBoard(name) => no_board.push(name),
             Outcome::Unreadable(name, why) => {
-                eprintln!("calibrate: skipping {name}: {why}");
+                progress.suspend(|| eprintln!("calibrate: skipping {name}: {why}"));
                 no_board.push(name);
             }
         }
+        progress.inc(1);
     }
+    progress.finish_and_clear();
     let Some((size, _)) = image_size else {
         bail!(
             "--images {}: none of the {} image files could be decoded",
@@ -362,6 +365,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         CALIBRATE_MAX_ITERATIONS,
         f64::EPSILON,
     )?;
+    let solving = crate::progress::spinner("calibrateCamera");
     let rms = calib3d::calibrate_camera(
         &object_points,
         &image_points,
@@ -374,6 +378,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         criteria,
     )
     .context("calibrateCamera failed")?;
+    solving.finish_and_clear();
 
     let k = |r: i32, c: i32| -> Result<f64> { Ok(*camera_matrix.at_2d::<f64>(r, c)?) };
     let mut d = [0.0; 8];

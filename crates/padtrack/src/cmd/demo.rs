@@ -185,7 +185,15 @@ pub fn run(args: Args) -> Result<ExitCode> {
             "faster than real time (lockstep)"
         }
     );
-    let outcome = padtrack_demo::run(&config).context("the demo failed")?;
+    // A lockstep run is a job to wait for; a real-time one is watched live.
+    let progress = crate::progress::BarProgress(if config.realtime {
+        indicatif::ProgressBar::hidden()
+    } else {
+        crate::progress::bar(None, "ms simulated")
+    });
+    let outcome =
+        padtrack_demo::run_with_progress(&config, &progress).context("the demo failed")?;
+    progress.0.finish_and_clear();
     if let Some(port) = outcome.ws_port {
         outln!(
             "  live view was on ws://{}:{port} (Foxglove: Open connection → Foxglove WebSocket)",

@@ -154,7 +154,15 @@ fn to_json(info: &FileInfo) -> serde_json::Value {
 
 pub fn run(args: Args) -> Result<ExitCode> {
     let file = McapFile::open(&args.file)?;
-    let info = inspect(&file, &mut OpenCvCodec::new(), args.verify)?;
+    // Reading every chunk of a large file takes a while: show that it runs.
+    let reading = if args.verify {
+        crate::progress::spinner("checking every chunk")
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let info = inspect(&file, &mut OpenCvCodec::new(), args.verify);
+    reading.finish_and_clear();
+    let info = info?;
     let code = status_code(&info);
     if args.json {
         return print(serde_json::to_string_pretty(&to_json(&info))? + "\n", code);

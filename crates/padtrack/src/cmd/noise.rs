@@ -93,7 +93,10 @@ pub fn read_series(path: &Path, robot: Option<u32>) -> Result<(PoseSeries, Strin
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
     if extension.as_deref() == Some("mcap") {
-        let poses = super::noise_input::read_mcap_poses(path, robot.map(RobotId))?;
+        let reading = crate::progress::spinner("reading the recording's poses");
+        let poses = super::noise_input::read_mcap_poses(path, robot.map(RobotId));
+        reading.finish_and_clear();
+        let poses = poses?;
         for line in &poses.problems {
             eprintln!("padtrack noise: {}: {line}", path.display());
         }

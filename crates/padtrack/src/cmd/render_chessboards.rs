@@ -1,107 +1,24 @@
 //! `padtrack render-chessboards` (hidden): synthetic chessboard views seen
-//! through a known camera_info, for `calibrate`'s tests and the bundled
-//! samples in calibration/samples/.
-//!
-//! Each view is a planar board at a chosen pose. For every raw (distorted)
-//! pixel the renderer finds the ideal pinhole pixel (the lens model's exact
-//! inverse), maps it onto the board plane through H⁻¹ with H = K [r1 r2 t],
-//! and averages 64 sub-samples over the pixel's square (the
-//! sub-samples follow the local Jacobian of that map). A light Gaussian blur
-//! stands in for the optics. Nothing is random: the same flags give the same
-//! bytes.
+//! through a known camera_info (padtrack-sim's chessboard renderer), for
+//! `calibrate`'s tests and the bundled samples in calibration/samples/:
+//! each view blurred by the optics (OpenCV, Gaussian σ
+//! [`BLUR_SIGMA_PX`]) and written as PNG. Nothing is random: the same
+//! flags give the same bytes.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
-use nalgebra::{Matrix3, Rotation3, Vector3};
 use opencv::core::{BORDER_REPLICATE, CV_8UC1, Mat, Scalar, Size, Vector};
 use opencv::prelude::*;
 use opencv::{imgcodecs, imgproc};
-use padtrack_geometry::{CameraInfo, LensModel};
-use padtrack_types::PixelPoint;
+use padtrack_geometry::CameraInfo;
+use padtrack_sim::chessboard::{BLUR_SIGMA_PX, Chessboard, ChessboardRenderer, VIEW_COUNT};
 
 use super::calibrate::BoardSize;
 
-/// Grey levels (8-bit) of the scene.
-const BLACK_LEVEL: f64 = 25.0;
-const WHITE_LEVEL: f64 = 225.0;
-const BACKGROUND_LEVEL: f64 = 110.0;
-/// White border around the squares, in squares (findChessboardCorners needs
-/// a quiet zone).
-const MARGIN_SQUARES: f64 = 0.5;
-/// Sub-samples per pixel, in a Hammersley pattern: its projections on
-/// both axes are all distinct, so even an edge aligned with the pixel grid
-/// is resolved to 1/64 px (a regular n×n grid would quantise it to 1/n).
-const SAMPLES_PER_PIXEL: usize = 64;
-/// Optical blur, Gaussian σ in px.
-const BLUR_SIGMA_PX: f64 = 1.2;
-/// The board (with its margin) must stay this far inside the image, px.
-const IMAGE_BORDER_PX: f64 = 6.0;
-/// How much wider than the image's width the board appears, as a fraction
-/// of the image width, when seen square-on.
-const BOARD_WIDTH_FRACTION: f64 = 0.5;
-/// Each attempt to fit a view inside the image moves its centre this
-/// fraction of the way toward the image centre; each round of attempts
-/// moves the board this fraction farther away.
-const FIT_STEP_FRACTION: f64 = 0.1;
-const FIT_MAX_STEPS: usize = 20;
-/// Largest ideal → raw → ideal round-trip error, px, of a visible point.
-const ROUND_TRIP_TOLERANCE_PX: f64 = 1e-3;
-/// Points checked along each edge of the board's outline.
-const OUTLINE_SAMPLES_PER_EDGE: usize = 16;
-
-/// A view: where the board centre appears (fractions of the half-image from
-/// the centre), how much nearer than the nominal distance it is, and its
-/// tilt about the board's x and y axes and in-plane roll, degrees.
-#[derive(Debug, Clone, Copy)]
-struct ViewPose {
-    centre: (f64, f64),
-    nearness: f64,
-    tilt_x_deg: f64,
-    tilt_y_deg: f64,
-    roll_deg: f64,
-}
-
-const fn pose(
-    centre: (f64, f64),
-    nearness: f64,
-    tilt_x_deg: f64,
-    tilt_y_deg: f64,
-    roll_deg: f64,
-) -> ViewPose {
-    ViewPose {
-        centre,
-        nearness,
-        tilt_x_deg,
-        tilt_y_deg,
-        roll_deg,
-    }
-}
-
-/// Views spread over the image: corners and edges constrain the
-/// distortion, tilts the focal length. Centres of ±1 are pushed into the
-/// corners and edges as far as the board fits.
-#[rustfmt::skip]
-const VIEW_POSES: [ViewPose; 16] = [
-    pose((0.0, 0.0), 1.0, 0.0, 0.0, 0.0),
-    pose((-1.0, -1.0), 1.5, 10.0, -10.0, 0.0),
-    pose((1.0, -1.0), 1.5, 10.0, 10.0, 0.0),
-    pose((-1.0, 1.0), 1.5, -10.0, -10.0, 0.0),
-    pose((1.0, 1.0), 1.5, -10.0, 10.0, 0.0),
-    pose((0.0, -1.0), 1.1, 28.0, 0.0, 3.0),
-    pose((0.0, 1.0), 1.1, -28.0, 4.0, -3.0),
-    pose((-1.0, 0.0), 1.1, 0.0, -30.0, 80.0),
-    pose((1.0, 0.0), 1.1, 4.0, 30.0, -80.0),
-    pose((0.0, 0.0), 1.5, 12.0, -12.0, 25.0),
-    pose((-0.3, 0.25), 0.85, -35.0, 10.0, -15.0),
-    pose((0.3, -0.25), 0.85, 10.0, 35.0, 15.0),
-    // Small boards reach deepest into the corners.
-    pose((-1.0, -1.0), 0.6, 5.0, -8.0, 90.0),
-    pose((1.0, 1.0), 0.6, -5.0, 8.0, 90.0),
-    pose((1.0, -1.0), 0.6, 8.0, 8.0, 0.0),
-    pose((-1.0, 1.0), 0.6, -8.0, -8.0, 0.0),
-];
+/// PNG compression level of the views (0-9: smallest files).
+const PNG_COMPRESSION_LEVEL: i32 = 9;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -117,7 +34,7 @@ pub struct Args {
     /// Side of one square, mm.
     #[arg(long = "square-mm", value_name = "S", default_value_t = 25.0)]
     square_mm: f64,
-    /// Number of views (the first N of the built-in poses).
+    /// Number of views (the first N of padtrack-sim's built-in poses).
     #[arg(long, default_value_t = 12)]
     views: usize,
     /// Also write the true raw-pixel position of every inner corner, per
@@ -126,226 +43,12 @@ pub struct Args {
     truth_corners: Option<PathBuf>,
 }
 
-/// The board plane's extent, mm: squares from (0, 0) to (width, height),
-/// corner (i, j) of the inner grid at ((i + 1)·s, (j + 1)·s) so it matches
-/// calibrate's object points up to a shift.
-#[derive(Debug, Clone, Copy)]
-struct Board {
-    squares_x: f64,
-    squares_y: f64,
-    square_mm: f64,
-}
-
-impl Board {
-    fn width_mm(&self) -> f64 {
-        self.squares_x * self.square_mm
-    }
-    fn height_mm(&self) -> f64 {
-        self.squares_y * self.square_mm
-    }
-
-    /// Grey level of the scene at a board-plane point, mm.
-    fn level(&self, x: f64, y: f64) -> f64 {
-        let margin = MARGIN_SQUARES * self.square_mm;
-        if x < -margin
-            || y < -margin
-            || x > self.width_mm() + margin
-            || y > self.height_mm() + margin
-        {
-            return BACKGROUND_LEVEL;
-        }
-        if x < 0.0 || y < 0.0 || x >= self.width_mm() || y >= self.height_mm() {
-            return WHITE_LEVEL;
-        }
-        let (i, j) = (
-            (x / self.square_mm).floor() as i64,
-            (y / self.square_mm).floor() as i64,
-        );
-        if (i + j) % 2 == 0 {
-            BLACK_LEVEL
-        } else {
-            WHITE_LEVEL
-        }
-    }
-
-    /// The four outer corners of the white margin, mm.
-    fn outline(&self) -> [(f64, f64); 4] {
-        let m = MARGIN_SQUARES * self.square_mm;
-        let (w, h) = (self.width_mm() + m, self.height_mm() + m);
-        [(-m, -m), (w, -m), (w, h), (-m, h)]
-    }
-}
-
-fn intrinsic_matrix(lens: &LensModel) -> Matrix3<f64> {
-    Matrix3::new(
-        lens.fx, lens.skew, lens.cx, 0.0, lens.fy, lens.cy, 0.0, 0.0, 1.0,
-    )
-}
-
-/// Homography board mm → ideal pixel for a pose, with the board centre
-/// seen at ideal pixel `centre_px` at depth `depth_mm`.
-fn board_homography(
-    lens: &LensModel,
-    board: &Board,
-    pose: &ViewPose,
-    centre_px: (f64, f64),
-    depth_mm: f64,
-) -> Matrix3<f64> {
-    let k = intrinsic_matrix(lens);
-    let rotation = Rotation3::from_euler_angles(
-        pose.tilt_x_deg.to_radians(),
-        pose.tilt_y_deg.to_radians(),
-        pose.roll_deg.to_radians(),
-    );
-    let r = rotation.matrix();
-    let ray = Vector3::new(
-        (centre_px.0 - lens.cx) / lens.fx,
-        (centre_px.1 - lens.cy) / lens.fy,
-        1.0,
-    );
-    let board_centre = Vector3::new(0.5 * board.width_mm(), 0.5 * board.height_mm(), 0.0);
-    let t = ray * depth_mm - r * board_centre;
-    let extrinsic = Matrix3::from_columns(&[r.column(0).into_owned(), r.column(1).into_owned(), t]);
-    k * extrinsic
-}
-
-fn project(h: &Matrix3<f64>, x: f64, y: f64) -> Option<(f64, f64)> {
-    let p = h * Vector3::new(x, y, 1.0);
-    (p.z > 0.0).then(|| (p.x / p.z, p.y / p.z))
-}
-
-/// The view's homography, moved toward the image centre (and, if that is not
-/// enough, backed away from the camera) until the whole board with its
-/// margin is in front of the camera and inside the raw image.
-fn fit_view(
-    lens: &LensModel,
-    width: f64,
-    height: f64,
-    board: &Board,
-    pose: &ViewPose,
-) -> Option<Matrix3<f64>> {
-    let nominal_depth_mm = lens.fx * (board.width_mm() + 2.0 * MARGIN_SQUARES * board.square_mm)
-        / (BOARD_WIDTH_FRACTION * width)
-        / pose.nearness;
-    let (half_w, half_h) = (0.5 * (width - 1.0), 0.5 * (height - 1.0));
-    let outline = board.outline();
-    for depth_step in 0..FIT_MAX_STEPS {
-        let depth_mm = nominal_depth_mm * (1.0 + FIT_STEP_FRACTION).powi(depth_step as i32);
-        let mut centre = pose.centre;
-        for _ in 0..FIT_MAX_STEPS {
-            let centre_px = (half_w * (1.0 + centre.0), half_h * (1.0 + centre.1));
-            let h = board_homography(lens, board, pose, centre_px, depth_mm);
-            // Lens distortion bends the edges: check points along them too.
-            let mut samples = (0..4).flat_map(|edge| {
-                let (a, b) = (outline[edge], outline[(edge + 1) % 4]);
-                (0..OUTLINE_SAMPLES_PER_EDGE).map(move |i| {
-                    let s = i as f64 / OUTLINE_SAMPLES_PER_EDGE as f64;
-                    (a.0 + s * (b.0 - a.0), a.1 + s * (b.1 - a.1))
-                })
-            });
-            let inside = samples.all(|(x, y)| {
-                let Some((u, v)) = project(&h, x, y) else {
-                    return false;
-                };
-                let ideal = PixelPoint::new(u, v);
-                let raw = lens.distort(ideal);
-                // Past a strong barrel lens's fold, far-out points wrap back
-                // into the image: only points the lens inverts back count.
-                let invertible = lens
-                    .undistort(raw)
-                    .is_ok_and(|back| back.distance(&ideal) < ROUND_TRIP_TOLERANCE_PX);
-                invertible
-                    && raw.u >= IMAGE_BORDER_PX
-                    && raw.v >= IMAGE_BORDER_PX
-                    && raw.u <= width - 1.0 - IMAGE_BORDER_PX
-                    && raw.v <= height - 1.0 - IMAGE_BORDER_PX
-            });
-            if inside {
-                return Some(h);
-            }
-            centre = (
-                centre.0 * (1.0 - FIT_STEP_FRACTION),
-                centre.1 * (1.0 - FIT_STEP_FRACTION),
-            );
-        }
-    }
-    None
-}
-
-/// Board-plane coordinates (mm) of every raw pixel centre, row-major; NaN
-/// where the pixel has no ideal point or looks away from the board plane.
-fn board_coordinates(ideal: &[Option<PixelPoint>], h_inverse: &Matrix3<f64>) -> Vec<(f64, f64)> {
-    ideal
-        .iter()
-        .map(|p| match p {
-            Some(p) => project(h_inverse, p.u, p.v).unwrap_or((f64::NAN, f64::NAN)),
-            None => (f64::NAN, f64::NAN),
-        })
-        .collect()
-}
-
-/// Sub-sample offsets within a pixel (−0.5..0.5 on each axis): the
-/// Hammersley points (k + ½)/n and the base-2 radical inverse of k.
-fn hammersley_offsets() -> Vec<(f64, f64)> {
-    let n = SAMPLES_PER_PIXEL;
-    (0..n)
-        .map(|k| {
-            let bits = (k as u32).reverse_bits();
-            let radical_inverse = f64::from(bits) / 2f64.powi(32);
-            (
-                (k as f64 + 0.5) / n as f64 - 0.5,
-                radical_inverse + 0.5 / n as f64 - 0.5,
-            )
-        })
-        .collect()
-}
-
-fn render_view(board: &Board, coords: &[(f64, f64)], width: usize, height: usize) -> Vec<u8> {
-    let at = |u: usize, v: usize| coords[v * width + u];
-    let offsets = hammersley_offsets();
-    let mut pixels = vec![0u8; width * height];
-    for v in 0..height {
-        for u in 0..width {
-            let (x, y) = at(u, v);
-            if !x.is_finite() || !y.is_finite() {
-                pixels[v * width + u] = BACKGROUND_LEVEL as u8;
-                continue;
-            }
-            // Local Jacobian of (x, y) with respect to (u, v), one-sided at
-            // the image border.
-            let (ul, ur) = (u.saturating_sub(1), (u + 1).min(width - 1));
-            let (vt, vb) = (v.saturating_sub(1), (v + 1).min(height - 1));
-            let (xl, yl) = at(ul, v);
-            let (xr, yr) = at(ur, v);
-            let (xt, yt) = at(u, vt);
-            let (xb, yb) = at(u, vb);
-            let du = (ur - ul) as f64;
-            let dv = (vb - vt) as f64;
-            let (dxdu, dydu) = ((xr - xl) / du, (yr - yl) / du);
-            let (dxdv, dydv) = ((xb - xt) / dv, (yb - yt) / dv);
-            let jacobian_ok = [dxdu, dydu, dxdv, dydv].iter().all(|d| d.is_finite());
-            let mut sum = 0.0;
-            for &(ou, ov) in &offsets {
-                let (sx, sy) = if jacobian_ok {
-                    (x + dxdu * ou + dxdv * ov, y + dydu * ou + dydv * ov)
-                } else {
-                    (x, y)
-                };
-                sum += board.level(sx, sy);
-            }
-            let mean = sum / offsets.len() as f64;
-            pixels[v * width + u] = mean.round().clamp(0.0, 255.0) as u8;
-        }
-    }
-    pixels
-}
-
 pub fn run(args: Args) -> Result<ExitCode> {
     let path = args.camera_info.display().to_string();
     let text = super::common::read_config(&args.camera_info)?;
     let info = CameraInfo::from_yaml(&text, &path)?;
-    if args.views == 0 || args.views > VIEW_POSES.len() {
-        bail!("--views {}: choose 1 to {}", args.views, VIEW_POSES.len());
+    if args.views == 0 || args.views > VIEW_COUNT {
+        bail!("--views {}: choose 1 to {}", args.views, VIEW_COUNT);
     }
     if !(args.square_mm.is_finite() && args.square_mm > 0.0) {
         bail!("--square-mm {}: must be a positive number", args.square_mm);
@@ -359,40 +62,24 @@ pub fn run(args: Args) -> Result<ExitCode> {
     )?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("--out {}: cannot create", args.out.display()))?;
-    let (width, height) = (info.image_width as usize, info.image_height as usize);
-    let lens = info.lens;
-    let board = Board {
-        squares_x: f64::from(args.board.cols + 1),
-        squares_y: f64::from(args.board.rows + 1),
-        square_mm: args.square_mm,
-    };
-    // The raw → ideal map is the same for every view: compute it once.
-    let ideal: Vec<Option<PixelPoint>> = (0..height)
-        .flat_map(|v| (0..width).map(move |u| (u, v)))
-        .map(|(u, v)| lens.undistort(PixelPoint::new(u as f64, v as f64)).ok())
-        .collect();
+    let (width, height) = (info.image_width, info.image_height);
+    let renderer = ChessboardRenderer::new(
+        info.lens,
+        width,
+        height,
+        Chessboard {
+            inner_cols: args.board.cols,
+            inner_rows: args.board.rows,
+            square_mm: args.square_mm,
+        },
+    )?;
+    let (rows, cols) = (i32::try_from(height)?, i32::try_from(width)?);
     let mut truth = serde_json::Map::new();
-    for (index, pose) in VIEW_POSES.iter().take(args.views).enumerate() {
-        let h = fit_view(&lens, width as f64, height as f64, &board, pose).with_context(|| {
-            format!("view {index}: the board does not fit in the image with this lens")
-        })?;
-        let h_inverse = h
-            .try_inverse()
-            .with_context(|| format!("view {index}: the board is seen edge-on"))?;
-        let pixels = render_view(
-            &board,
-            &board_coordinates(&ideal, &h_inverse),
-            width,
-            height,
-        );
-        let sharp =
-            Mat::new_rows_cols_with_data(height as i32, width as i32, &pixels)?.try_clone()?;
-        let mut blurred = Mat::new_rows_cols_with_default(
-            height as i32,
-            width as i32,
-            CV_8UC1,
-            Scalar::all(0.0),
-        )?;
+    let progress = crate::progress::bar(Some(args.views as u64), "views");
+    for index in 0..args.views {
+        let view = renderer.render(index)?;
+        let sharp = Mat::new_rows_cols_with_data(rows, cols, &view.pixels)?.try_clone()?;
+        let mut blurred = Mat::new_rows_cols_with_default(rows, cols, CV_8UC1, Scalar::all(0.0))?;
         imgproc::gaussian_blur(
             &sharp,
             &mut blurred,
@@ -402,29 +89,22 @@ pub fn run(args: Args) -> Result<ExitCode> {
             BORDER_REPLICATE,
         )?;
         let name = format!("view_{index:02}.png");
-        let mut corners = Vec::new();
-        for row in 0..args.board.rows {
-            for col in 0..args.board.cols {
-                let (x, y) = (
-                    f64::from(col + 1) * board.square_mm,
-                    f64::from(row + 1) * board.square_mm,
-                );
-                let (u, v) = project(&h, x, y).context("a corner is behind the camera")?;
-                let raw = lens.distort(PixelPoint::new(u, v));
-                corners.push([raw.u, raw.v]);
-            }
-        }
-        truth.insert(name.clone(), serde_json::json!(corners));
+        truth.insert(name.clone(), serde_json::json!(view.corners_px));
         let file = args.out.join(&name);
         let file_text = file.to_str().context("output path is not valid UTF-8")?;
         let mut params = Vector::<i32>::new();
         params.push(imgcodecs::IMWRITE_PNG_COMPRESSION);
-        params.push(9);
+        params.push(PNG_COMPRESSION_LEVEL);
         if !imgcodecs::imwrite(file_text, &blurred, &params)? {
             bail!("{}: cannot write", file.display());
         }
-        outln!("wrote {}", file.display());
+        progress.suspend(|| -> Result<()> {
+            outln!("wrote {}", file.display());
+            Ok(())
+        })?;
+        progress.inc(1);
     }
+    progress.finish_and_clear();
     if let Some(path) = &args.truth_corners {
         let json = serde_json::to_string(&truth)?;
         std::fs::write(path, json)
