@@ -424,9 +424,162 @@ impl TrackConfig {
     }
 }
 
+/// One layer of settings over another: every key the upper layer sets
+/// wins, every other key comes from the lower one (a list: the upper one's
+/// when it is not empty). `padtrack track` writes its flags as a
+/// [`TrackConfig`] and lays them over the file's, so "flags over the
+/// config over defaults" is this one merge followed by each key's default.
+pub trait Layer {
+    fn over(self, lower: Self) -> Self;
+}
+
+fn list_over<T>(upper: Vec<T>, lower: Vec<T>) -> Vec<T> {
+    if upper.is_empty() { lower } else { upper }
+}
+
+impl Layer for TrackConfig {
+    fn over(self, lower: Self) -> Self {
+        Self {
+            link_key: self.link_key.or(lower.link_key),
+            insecure_link: self.insecure_link.or(lower.insecure_link),
+            source: self.source.over(lower.source),
+            calibration: self.calibration.over(lower.calibration),
+            publish: self.publish.over(lower.publish),
+            ws: self.ws.over(lower.ws),
+            record: self.record.over(lower.record),
+            sim: self.sim.over(lower.sim),
+            tracking: self.tracking.over(lower.tracking),
+            health: self.health.over(lower.health),
+        }
+    }
+}
+
+impl Layer for SourceSection {
+    fn over(self, lower: Self) -> Self {
+        Self {
+            uri: self.uri.or(lower.uri),
+            fps: self.fps.or(lower.fps),
+            realtime: self.realtime.or(lower.realtime),
+            camera: self.camera.over(lower.camera),
+        }
+    }
+}
+
+impl Layer for CameraSettings {
+    fn over(self, lower: Self) -> Self {
+        Self {
+            width: self.width.or(lower.width),
+            height: self.height.or(lower.height),
+            fps: self.fps.or(lower.fps),
+            exposure: self.exposure.or(lower.exposure),
+            white_balance_k: self.white_balance_k.or(lower.white_balance_k),
+        }
+    }
+}
+
+impl Layer for CalibrationSection {
+    fn over(self, lower: Self) -> Self {
+        Self {
+            file: self.file.or(lower.file),
+            camera_info: self.camera_info.or(lower.camera_info),
+            colours: self.colours.or(lower.colours),
+        }
+    }
+}
+
+impl Layer for PublishSection {
+    fn over(self, lower: Self) -> Self {
+        Self {
+            udp: list_over(self.udp, lower.udp),
+            key: self.key.or(lower.key),
+        }
+    }
+}
+
+impl Layer for WsSection {
+    fn over(self, lower: Self) -> Self {
+        Self {
+            enabled: self.enabled.or(lower.enabled),
+            addr: self.addr.or(lower.addr),
+            image_rate_hz: self.image_rate_hz.or(lower.image_rate_hz),
+            allowed_origins: list_over(self.allowed_origins, lower.allowed_origins),
+        }
+    }
+}
+
+impl Layer for RecordSection {
+    fn over(self, lower: Self) -> Self {
+        Self {
+            file: self.file.or(lower.file),
+            compress: self.compress.or(lower.compress),
+            rotate_mb: self.rotate_mb.or(lower.rotate_mb),
+            rotate_s: self.rotate_s.or(lower.rotate_s),
+        }
+    }
+}
+
+impl Layer for SimSection {
+    fn over(self, lower: Self) -> Self {
+        Self {
+            robots: self.robots.or(lower.robots),
+            seed: self.seed.or(lower.seed),
+            command_addr: self.command_addr.or(lower.command_addr),
+        }
+    }
+}
+
+impl Layer for TrackingSection {
+    fn over(self, lower: Self) -> Self {
+        Self {
+            keep_lost_s: self.keep_lost_s.or(lower.keep_lost_s),
+            frame_queue: self.frame_queue.or(lower.frame_queue),
+            realtime_priority: self.realtime_priority.or(lower.realtime_priority),
+            latency_cpu: self.latency_cpu.or(lower.latency_cpu),
+        }
+    }
+}
+
+impl Layer for HealthSection {
+    fn over(self, lower: Self) -> Self {
+        Self {
+            every_s: self.every_s.or(lower.every_s),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_upper_layer_wins_key_by_key() {
+        let file = TrackConfig::from_toml(
+            "[source]\nuri = \"sim:ideal\"\nfps = 25.0\n[sim]\nrobots = 2\nseed = 7\n\
+             [publish]\nudp = [\"udp://127.0.0.1:9870\"]\n",
+            "file.toml",
+        )
+        .unwrap();
+        let flags = TrackConfig {
+            source: SourceSection {
+                fps: Some(50.0),
+                ..SourceSection::default()
+            },
+            sim: SimSection {
+                seed: Some(3),
+                ..SimSection::default()
+            },
+            ..TrackConfig::default()
+        };
+        let merged = flags.over(file);
+        assert_eq!(merged.source.uri.as_deref(), Some("sim:ideal"));
+        assert_eq!(merged.source.fps, Some(50.0));
+        assert_eq!((merged.sim.robots, merged.sim.seed), (Some(2), Some(3)));
+        assert_eq!(merged.publish.udp, vec!["udp://127.0.0.1:9870"]);
+        assert_eq!(
+            DEFAULT_SIM_COMMAND_ADDR,
+            format!("127.0.0.1:{DEFAULT_SIM_COMMAND_PORT}")
+        );
+    }
 
     #[test]
     fn the_documented_example_parses() {

@@ -14,14 +14,17 @@ use anyhow::{Context, Result, bail};
 use padtrack_mcap::codec::CompressedFormat;
 use padtrack_mcap::writer::ImageOutput;
 use padtrack_server::client::parse_udp_address;
-use padtrack_server::config::{self, DEFAULT_SIM_COMMAND_ADDR, TrackConfig};
+use padtrack_server::config::{
+    self, CalibrationSection, DEFAULT_SIM_COMMAND_ADDR, HealthSection, Layer, PublishSection,
+    RecordSection, SimSection, SourceSection, TrackConfig, TrackingSection, WsSection,
+};
 use padtrack_server::foxglove_sink::{DEFAULT_IMAGE_RATE_HZ, DEFAULT_WS_ADDR, FoxgloveSink};
 use padtrack_server::link::LinkSecurity;
 use padtrack_server::live_server::OriginPolicy;
 use padtrack_server::pipeline::{FrameSink, Pipeline, PipelineConfig};
 use padtrack_server::record_sink::{RecordSink, Rotation};
 use padtrack_server::source::{
-    self, DEFAULT_SIM_ROBOTS, SimOptions, SimRobots, SourceOptions, SourceUri,
+    self, CameraSettings, DEFAULT_SIM_ROBOTS, SimOptions, SimRobots, SourceOptions, SourceUri,
 };
 use padtrack_server::tracking::{Tracking, TrackingSettings};
 use padtrack_types::seconds_to_ns;
@@ -142,25 +145,81 @@ struct TrackSettings {
     duration: Option<Duration>,
 }
 
+/// The flags as a config layer: each flag sets the key it overrides.
+fn flags_as_config(args: &Args) -> TrackConfig {
+    TrackConfig {
+        link_key: args.link_key.clone(),
+        insecure_link: args.insecure_link.then_some(true),
+        source: SourceSection {
+            uri: args.source.clone(),
+            fps: args.fps,
+            realtime: args.flat_out.then_some(false),
+            camera: CameraSettings::default(),
+        },
+        calibration: CalibrationSection {
+            file: args.calibration.calibration.clone(),
+            camera_info: args.calibration.camera_info.clone(),
+            colours: args.colours.colours.clone(),
+        },
+        publish: PublishSection {
+            udp: args.publish.clone(),
+            key: args.publish_key.clone(),
+        },
+        ws: WsSection {
+            enabled: args.no_ws.then_some(false),
+            addr: args.ws.clone(),
+            image_rate_hz: None,
+            allowed_origins: args.ws_allow_origin.clone(),
+        },
+        record: RecordSection {
+            file: args.record.clone(),
+            compress: None,
+            rotate_mb: args.rotate_mb,
+            rotate_s: args.rotate_s,
+        },
+        sim: SimSection {
+            robots: args.robots,
+            seed: args.seed,
+            command_addr: args.sim_command_addr.clone(),
+        },
+        tracking: TrackingSection {
+            keep_lost_s: None,
+            frame_queue: None,
+            realtime_priority: args.realtime_priority,
+            latency_cpu: args.latency_cpu,
+        },
+        health: HealthSection::default(),
+    }
+}
+
 impl TrackSettings {
+    /// Flags over the config file over defaults: the flags are checked
+    /// against the ranges the file's keys have, laid over the file
+    /// ([`Layer`]), and each key's default applied here, once.
     fn resolve(args: &Args) -> Result<Self> {
         let name = args
             .config
             .as_ref()
             .map_or_else(|| "the config".to_owned(), |p| p.display().to_string());
-        let config = match &args.config {
+        let file = match &args.config {
             Some(path) => {
                 let text = super::common::read_config(path)?;
                 TrackConfig::from_toml(&text, &path.display().to_string())?
             }
             None => TrackConfig::default(),
         };
-        let key = |k: &str| format!("{name}: key `{k}`");
         check_flags(args)?;
-        let source_text = args
+        let key = |k: &str| format!("{name}: key `{k}`");
+        // Link key and insecure link are one setting: flags replace both.
+        let link = link_security(args, &file, &key);
+        let c = flags_as_config(args).over(file);
+        // Which layer named a file or list, for errors about it.
+        let named = |flag: &str, given: bool, k: &str| {
+            if given { flag.to_owned() } else { key(k) }
+        };
+        let source_text = c
             .source
-            .clone()
-            .or_else(|| config.source.uri.clone())
+            .uri
             .context("no frame source: give --source URI or [source] uri in the config")?;
         let source: SourceUri = source_text.parse()?;
         check_count(
@@ -169,43 +228,36 @@ impl TrackSettings {
             0,
             config::MAX_PUBLISH_DESTINATIONS,
         )?;
-        let publish = if args.publish.is_empty() {
-            &config.publish.udp
-        } else {
-            &args.publish
-        };
-        let destinations = publish
+        let destinations = c
+            .publish
+            .udp
             .iter()
             .map(|p| parse_udp_address(p))
             .collect::<Result<Vec<_>, _>>()?;
-        let ws = if !args.no_ws && config.ws.enabled.unwrap_or(true) {
-            let text = args
-                .ws
-                .as_deref()
-                .or(config.ws.addr.as_deref())
-                .unwrap_or(DEFAULT_WS_ADDR);
-            let addr = parse_addr(text, "--ws")?;
-            let (origins, what) = if args.ws_allow_origin.is_empty() {
-                (&config.ws.allowed_origins, key("ws.allowed_origins"))
-            } else {
-                (&args.ws_allow_origin, "--ws-allow-origin".to_owned())
-            };
-            Some((addr, OriginPolicy::new(origins).context(what)?))
+        let ws = if c.ws.enabled.unwrap_or(true) {
+            let addr = parse_addr(c.ws.addr.as_deref().unwrap_or(DEFAULT_WS_ADDR), "--ws")?;
+            let what = named(
+                "--ws-allow-origin",
+                !args.ws_allow_origin.is_empty(),
+                "ws.allowed_origins",
+            );
+            Some((
+                addr,
+                OriginPolicy::new(&c.ws.allowed_origins).context(what)?,
+            ))
         } else {
             None
         };
-        let realtime = !(args.flat_out || config.source.realtime == Some(false));
-        let is_sim = matches!(source, SourceUri::Sim(_));
-        let motion = if is_sim {
+        let motion = if matches!(source, SourceUri::Sim(_)) {
             SimRobots::Commanded {
                 addr: parse_addr(
-                    args.sim_command_addr
+                    c.sim
+                        .command_addr
                         .as_deref()
-                        .or(config.sim.command_addr.as_deref())
                         .unwrap_or(DEFAULT_SIM_COMMAND_ADDR),
                     "--sim-command-addr",
                 )?,
-                security: link_security(args, &config, &key)?,
+                security: link?,
             }
         } else {
             if args.link_key.is_some() || args.insecure_link {
@@ -213,33 +265,27 @@ impl TrackSettings {
                     "--link-key and --insecure-link concern sim: robots only; {source_text} has none"
                 );
             }
-            SimRobots::Commanded {
-                addr: SocketAddr::from(([127, 0, 0, 1], 0)),
-                security: LinkSecurity::Locked,
-            }
+            SimOptions::default().motion
         };
         let source_options = SourceOptions {
-            fps: args.fps.or(config.source.fps),
-            realtime,
+            fps: c.source.fps,
+            realtime: c.source.realtime.unwrap_or(true),
             topic: args.topic.clone(),
-            camera: config.source.camera.clone(),
+            camera: c.source.camera,
             sim: SimOptions {
-                robots: args
-                    .robots
-                    .or(config.sim.robots)
-                    .unwrap_or(DEFAULT_SIM_ROBOTS),
-                seed: args.seed.or(config.sim.seed).unwrap_or(0),
+                robots: c.sim.robots.unwrap_or(DEFAULT_SIM_ROBOTS),
+                seed: c.sim.seed.unwrap_or(0),
                 motion,
             },
         };
         let mut tracking = TrackingSettings::default();
-        if let Some(s) = config.tracking.keep_lost_s {
+        if let Some(s) = c.tracking.keep_lost_s {
             tracking.keep_lost_ns = seconds_to_ns(s);
         }
-        let record = match args.record.clone().or_else(|| config.record.file.clone()) {
+        let record = match c.record.file {
             Some(path) => Some(RecordSettings {
                 path,
-                images: match config.record.compress.as_deref() {
+                images: match c.record.compress.as_deref() {
                     Some(format) => ImageOutput::Compressed(
                         format
                             .parse::<CompressedFormat>()
@@ -248,56 +294,45 @@ impl TrackSettings {
                     None => ImageOutput::Raw,
                 },
                 rotation: Rotation {
-                    max_bytes: (args.rotate_mb.or(config.record.rotate_mb).unwrap_or(0.0)
-                        * BYTES_PER_MB) as u64,
-                    max_seconds: args.rotate_s.or(config.record.rotate_s).unwrap_or(0.0),
+                    max_bytes: (c.record.rotate_mb.unwrap_or(0.0) * BYTES_PER_MB) as u64,
+                    max_seconds: c.record.rotate_s.unwrap_or(0.0),
                 },
             }),
             None => None,
         };
-        let publish_key = match (&args.publish_key, &config.publish.key) {
-            (Some(path), _) => Some(super::common::load_key(path, "--publish-key")?),
-            (None, Some(path)) => Some(super::common::load_key(path, &key("publish.key"))?),
-            (None, None) => None,
+        let publish_key = match &c.publish.key {
+            Some(path) => Some(super::common::load_key(
+                path,
+                &named("--publish-key", args.publish_key.is_some(), "publish.key"),
+            )?),
+            None => None,
         };
         let pipeline = PipelineConfig {
             destinations: destinations.clone(),
-            frame_queue: config
+            frame_queue: c
                 .tracking
                 .frame_queue
                 .unwrap_or(padtrack_server::pipeline::DEFAULT_FRAME_QUEUE),
             health_every: Duration::from_secs_f64(
-                config.health.every_s.unwrap_or(DEFAULT_HEALTH_EVERY_S),
+                c.health.every_s.unwrap_or(DEFAULT_HEALTH_EVERY_S),
             ),
-            realtime_priority: args.realtime_priority.or(config.tracking.realtime_priority),
-            latency_cpu: args.latency_cpu.or(config.tracking.latency_cpu),
+            realtime_priority: c.tracking.realtime_priority,
+            latency_cpu: c.tracking.latency_cpu,
             publish_key,
             ..PipelineConfig::default()
         };
         Ok(Self {
             source,
             source_options,
-            calibration: args
-                .calibration
-                .calibration
-                .clone()
-                .or_else(|| config.calibration.file.clone()),
-            camera_info: args
-                .calibration
-                .camera_info
-                .clone()
-                .or_else(|| config.calibration.camera_info.clone()),
+            calibration: c.calibration.file,
+            camera_info: c.calibration.camera_info,
             colours: super::detect::ColoursArg {
-                colours: args
-                    .colours
-                    .colours
-                    .clone()
-                    .or_else(|| config.calibration.colours.clone()),
+                colours: c.calibration.colours,
             },
             tracking,
             destinations,
             ws,
-            image_rate_hz: config.ws.image_rate_hz.unwrap_or(DEFAULT_IMAGE_RATE_HZ),
+            image_rate_hz: c.ws.image_rate_hz.unwrap_or(DEFAULT_IMAGE_RATE_HZ),
             record,
             pipeline,
             duration: args.duration.map(Duration::from_secs_f64),
