@@ -189,7 +189,7 @@ enum SceneSource {
     },
     Scripted {
         sim: Box<Simulation>,
-        script: Script,
+        script: Box<Script>,
     },
 }
 
@@ -243,7 +243,7 @@ impl Scenes {
                 }
                 SceneSource::Scripted {
                     sim: Box::new(sim),
-                    script: Script::new(motion),
+                    script: Box::new(Script::new(motion)),
                 }
             }
         };
