@@ -412,7 +412,9 @@ mod tests {
                 moving[0].robots[0].pose, moving[4].robots[0].pose,
                 "{motion:?}"
             );
-            assert_eq!(moving[1].meta.capture_ns, 3_000_000);
+            // One frame period at 500 Hz apart.
+            let period_ns = moving[1].meta.capture_ns - moving[0].meta.capture_ns;
+            assert_eq!(period_ns, 2_000_000);
         }
     }
 
@@ -420,7 +422,7 @@ mod tests {
     fn random_scenes_differ_per_frame_and_repeat_per_seed() {
         let a = truths(SceneChange::Random, 2);
         assert_ne!(a[0].robots[0].pose, a[1].robots[0].pose);
-        assert_eq!(a[1].meta.capture_ns, 2_000_000);
+        assert_eq!(a[1].meta.capture_ns - a[0].meta.capture_ns, 2_000_000);
         let b = truths(SceneChange::Random, 2);
         assert_eq!(a[1].robots[1].pose, b[1].robots[1].pose);
     }
