@@ -19,8 +19,11 @@ pub enum Error {
     #[error("recording: {0}")]
     Recording(String),
 
-    #[error("report: {0}")]
-    Report(String),
+    #[error("report")]
+    Report(#[from] padtrack_report::Error),
+
+    #[error("encoding the summary")]
+    SummaryJson(#[source] serde_json::Error),
 
     #[error("{context}: {source}")]
     Io {

@@ -445,8 +445,7 @@ pub const REPORT_NAME: &str = "report.html";
 /// Writes `summary.json` and `report.html` into `dir`; returns the summary.
 pub fn write_outputs(outcome: &DemoOutcome, dir: &std::path::Path) -> Result<summary::Summary> {
     let summary = summary::Summary::from_outcome(outcome);
-    let json = serde_json::to_string_pretty(&summary)
-        .map_err(|e| Error::Report(format!("encoding the summary: {e}")))?;
+    let json = serde_json::to_string_pretty(&summary).map_err(Error::SummaryJson)?;
     let path = dir.join(SUMMARY_NAME);
     std::fs::write(&path, json + "\n")
         .map_err(|e| Error::io(format!("writing {}", path.display()), e))?;

@@ -7,12 +7,13 @@
 
 use std::fmt::Write as _;
 
-use plotters::coord::Shift;
-use plotters::prelude::*;
-
+use padtrack_report::chart::{Bar, LegendPosition};
+use padtrack_report::{
+    AxisSpec, Chart, Colour, Layer, Mark, Page, escape_html, fmt_opt, padded_range,
+};
 use padtrack_types::RobotId;
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::scene::robot_colour;
 use crate::summary::{Summary, error_series, rms};
 use crate::{DemoOutcome, FORMED_MARGIN_MM};
@@ -23,70 +24,30 @@ pub const PLOT_WIDTH_PX: u32 = 1000;
 const TIME_PLOT_HEIGHT_PX: u32 = 260;
 /// Histogram bins of the latency plot.
 const LATENCY_BINS: usize = 40;
-const FONT: &str = "sans-serif";
 const NS_PER_S: f64 = 1e9;
+/// Colour of the guide lines of the time plots.
+const GUIDE_COLOUR: Colour = Colour::GREY;
+/// Colour of the bed's segments.
+const SEGMENT_COLOUR: Colour = Colour::rgb(150, 150, 150);
+/// Colour of the latency bars.
+const BAR_COLOUR: Colour = Colour::rgb(70, 110, 170);
+/// This report's rules beside padtrack-report's shared stylesheet.
+const STYLE: &str = "body{max-width:1040px}th{text-align:left}";
 
-const STYLE: &str = "body{font-family:sans-serif;margin:24px auto;max-width:1040px;color:#222}\
-h1{font-size:24px}h2{font-size:18px;margin-top:28px;border-bottom:1px solid #ddd}\
-table{border-collapse:collapse;margin:8px 0}td,th{padding:3px 10px;border-bottom:1px solid #eee;text-align:left}\
-.ok{color:#1a7f37;font-weight:bold}.bad{color:#c62828;font-weight:bold}.note{color:#555;font-size:14px}\
-svg{display:block;margin:6px 0}";
-
-fn escape_html(text: &str) -> String {
-    text.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
-}
-
-fn rgb(id: RobotId) -> RGBColor {
+fn rgb(id: RobotId) -> Colour {
     let (r, g, b) = robot_colour(id);
-    RGBColor((r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8)
-}
-
-fn plot_error(name: &'static str) -> impl Fn(String) -> Error {
-    move |e| Error::Report(format!("{name} plot: {e}"))
-}
-
-fn svg_plot(
-    name: &'static str,
-    size: (u32, u32),
-    draw: impl FnOnce(&DrawingArea<SVGBackend<'_>, Shift>) -> std::result::Result<(), String>,
-) -> Result<String> {
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
-        root.fill(&WHITE)
-            .map_err(|e| plot_error(name)(e.to_string()))?;
-        draw(&root).map_err(plot_error(name))?;
-        root.present()
-            .map_err(|e| plot_error(name)(e.to_string()))?;
-    }
-    Ok(svg)
-}
-
-fn padded(lo: f64, hi: f64) -> (f64, f64) {
-    let (lo, hi) = if lo.is_finite() && hi.is_finite() && hi > lo {
-        (lo, hi)
-    } else if lo.is_finite() {
-        (lo - 1.0, lo + 1.0)
-    } else {
-        (0.0, 1.0)
-    };
-    let pad = 0.05 * (hi - lo);
-    (lo - pad, hi + pad)
+    Colour::rgb((r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8)
 }
 
 /// A named line of a time plot.
 struct Line {
     label: String,
-    colour: RGBColor,
+    colour: Colour,
     width: u32,
     points: Vec<(f64, f64)>,
 }
 
 fn time_plot(
-    name: &'static str,
     caption: &str,
     y_desc: &str,
     t_end: f64,
@@ -97,61 +58,35 @@ fn time_plot(
         .iter()
         .flat_map(|l| l.points.iter().map(|p| p.1))
         .chain(guides.iter().map(|g| g.0));
-    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-        (lo.min(v), hi.max(v))
-    });
-    let (lo, hi) = padded(lo, hi);
+    let (lo, hi) = padded_range(values);
     let t_end = if t_end > 0.0 { t_end } else { 1.0 };
-    svg_plot(name, (PLOT_WIDTH_PX, TIME_PLOT_HEIGHT_PX), |root| {
-        let mut chart = ChartBuilder::on(root)
-            .caption(caption, (FONT, 16))
-            .margin(8)
-            .x_label_area_size(34)
-            .y_label_area_size(64)
-            .build_cartesian_2d(0.0..t_end, lo..hi)
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc("t (s)")
-            .y_desc(y_desc)
-            .label_style((FONT, 12))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(|e| e.to_string())?;
-        for &(value, label) in guides {
-            let grey = RGBColor(120, 120, 120);
-            chart
-                .draw_series(LineSeries::new(
-                    [(0.0, value), (t_end, value)],
-                    grey.stroke_width(1),
-                ))
-                .map_err(|e| e.to_string())?
-                .label(label.to_owned())
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], grey));
-        }
-        for line in lines {
-            let colour = line.colour;
-            chart
-                .draw_series(LineSeries::new(
-                    line.points.iter().copied(),
-                    colour.stroke_width(line.width),
-                ))
-                .map_err(|e| e.to_string())?
-                .label(line.label.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new([(x, y), (x + 16, y)], colour.stroke_width(2))
-                });
-        }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font((FONT, 12))
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(200, 200, 200))
-            .draw()
-            .map_err(|e| e.to_string())?;
-        Ok(())
-    })
+    let mut chart = Chart::new(
+        (PLOT_WIDTH_PX, TIME_PLOT_HEIGHT_PX),
+        caption,
+        AxisSpec::linear("t (s)").fixed(0.0, t_end),
+        AxisSpec::linear(y_desc).fixed(lo, hi),
+    );
+    chart.x_label_area_px = 34;
+    for &(value, label) in guides {
+        chart = chart.layer(
+            Layer::new(
+                Mark::HorizontalLine {
+                    y: value,
+                    width_px: 1,
+                    dash_px: None,
+                },
+                GUIDE_COLOUR,
+            )
+            .labelled(label),
+        );
+    }
+    for line in lines {
+        chart = chart.layer(
+            Layer::new(Mark::line(line.points.clone(), line.width), line.colour)
+                .labelled(line.label.as_str()),
+        );
+    }
+    Ok(chart.to_svg()?)
 }
 
 fn bed_plot(outcome: &DemoOutcome) -> Result<String> {
@@ -160,113 +95,109 @@ fn bed_plot(outcome: &DemoOutcome) -> Result<String> {
     let plot_h = (f64::from(PLOT_WIDTH_PX) * h / w) as u32 + 40;
     let ids = outcome.formation.robots();
     let formation = &outcome.formation;
-    svg_plot("bed", (PLOT_WIDTH_PX, plot_h), |root| {
-        let mut chart = ChartBuilder::on(root)
-            .caption(
-                "the bed from above: segments (grey), vertices (+), virtual points (thin), trajectories (thick; o start, ● end)",
-                (FONT, 15),
-            )
-            .margin(8)
-            .x_label_area_size(30)
-            .y_label_area_size(50)
-            .build_cartesian_2d(0.0..w, 0.0..h)
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc("x (mm)")
-            .y_desc("y (mm)")
-            .label_style((FONT, 11))
-            .light_line_style(RGBColor(245, 245, 245))
-            .draw()
-            .map_err(|e| e.to_string())?;
-        let grey = RGBColor(150, 150, 150);
-        for segment in &formation.segments {
-            let length = segment.shape.length_mm();
-            let points = (0..=64).map(|k| {
+    let mut chart = Chart::new(
+        (PLOT_WIDTH_PX, plot_h),
+        "the bed from above: segments (grey), vertices (+), virtual points (thin), trajectories (thick; o start, ● end)",
+        AxisSpec::linear("x (mm)").fixed(0.0, w),
+        AxisSpec::linear("y (mm)").fixed(0.0, h),
+    )
+    .legend_at(LegendPosition::UpperLeft);
+    chart.caption_font_px = 15;
+    chart.label_font_px = 11;
+    chart.x_label_area_px = 30;
+    chart.y_label_area_px = 50;
+    chart.minor_grid = Some(Colour::rgb(245, 245, 245));
+    for segment in &formation.segments {
+        let length = segment.shape.length_mm();
+        let points = (0..=64)
+            .map(|k| {
                 let p = segment.shape.point_at(length * f64::from(k) / 64.0);
                 (p.x_mm, p.y_mm)
-            });
-            chart
-                .draw_series(LineSeries::new(points, grey.stroke_width(5)))
-                .map_err(|e| e.to_string())?;
-        }
-        chart
-            .draw_series(
-                formation
+            })
+            .collect();
+        chart = chart.layer(Layer::new(Mark::line(points, 5), SEGMENT_COLOUR));
+    }
+    chart = chart
+        .layer(Layer::new(
+            Mark::Crosses {
+                points: formation
                     .vertices
                     .iter()
-                    .map(|v| Cross::new((v.point.x_mm, v.point.y_mm), 8, BLACK.stroke_width(2))),
-            )
-            .map_err(|e| e.to_string())?;
-        chart
-            .draw_series(formation.vertices.iter().map(|v| {
-                Text::new(
-                    v.name.clone(),
-                    (v.point.x_mm + 25.0, v.point.y_mm + 60.0),
-                    (FONT, 13),
-                )
-            }))
-            .map_err(|e| e.to_string())?;
-        let body_px = {
-            // Body radius in pixels of this plot.
-            let scale = f64::from(PLOT_WIDTH_PX - 70) / w;
-            (outcome.world_config.body_radius_mm() * scale) as i32
-        };
-        for &id in &ids {
-            let colour = rgb(id);
-            let goals = outcome.controller.steps.iter().filter_map(|s| {
+                    .map(|v| (v.point.x_mm, v.point.y_mm))
+                    .collect(),
+                size_px: 8,
+                width_px: 2,
+            },
+            Colour::BLACK,
+        ))
+        .layer(Layer::new(
+            Mark::Texts {
+                items: formation
+                    .vertices
+                    .iter()
+                    .map(|v| ((v.point.x_mm + 25.0, v.point.y_mm + 60.0), v.name.clone()))
+                    .collect(),
+                font_px: 13,
+                offset_px: (0, 0),
+            },
+            Colour::BLACK,
+        ));
+    // Body radius in pixels of this plot.
+    let body_px = {
+        let scale = f64::from(PLOT_WIDTH_PX - 70) / w;
+        (outcome.world_config.body_radius_mm() * scale).max(0.0) as u32
+    };
+    for &id in &ids {
+        let colour = rgb(id);
+        let goals = outcome
+            .controller
+            .steps
+            .iter()
+            .filter_map(|s| {
                 s.robots
                     .iter()
                     .find(|r| r.robot == id)
                     .and_then(|r| r.goal)
                     .map(|g| (g.x_mm, g.y_mm))
-            });
-            chart
-                .draw_series(LineSeries::new(goals, colour.mix(0.5).stroke_width(1)))
-                .map_err(|e| e.to_string())?;
-            let path: Vec<(f64, f64)> = outcome
-                .world
-                .samples
-                .iter()
-                .filter_map(|s| s.robots.iter().find(|r| r.id == id))
-                .map(|r| (r.pose.x_mm, r.pose.y_mm))
-                .collect();
-            chart
-                .draw_series(LineSeries::new(
-                    path.iter().copied(),
-                    colour.stroke_width(3),
+            })
+            .collect();
+        chart = chart.layer(Layer::new(Mark::line(goals, 1), colour.with_opacity(0.5)));
+        let path: Vec<(f64, f64)> = outcome
+            .world
+            .samples
+            .iter()
+            .filter_map(|s| s.robots.iter().find(|r| r.id == id))
+            .map(|r| (r.pose.x_mm, r.pose.y_mm))
+            .collect();
+        let ends = path.first().copied().zip(path.last().copied());
+        chart =
+            chart.layer(Layer::new(Mark::line(path, 3), colour).labelled(format!("robot {id}")));
+        if let Some((first, last)) = ends {
+            chart = chart
+                .layer(Layer::new(
+                    Mark::Points {
+                        points: vec![first],
+                        radius_px: body_px,
+                        filled: false,
+                        stroke_px: 2,
+                    },
+                    colour,
                 ))
-                .map_err(|e| e.to_string())?
-                .label(format!("robot {id}"))
-                .legend(move |(x, y)| {
-                    PathElement::new([(x, y), (x + 16, y)], colour.stroke_width(3))
-                });
-            if let (Some(&first), Some(&last)) = (path.first(), path.last()) {
-                chart
-                    .draw_series([
-                        Circle::new(first, body_px, colour.stroke_width(2)),
-                        Circle::new(last, body_px, colour.mix(0.35).filled()),
-                    ])
-                    .map_err(|e| e.to_string())?;
-                chart
-                    .draw_series([Text::new(
-                        format!("{id}"),
-                        (first.0 + 10.0, first.1 + 10.0),
-                        (FONT, 14),
-                    )])
-                    .map_err(|e| e.to_string())?;
-            }
+                .layer(Layer::new(
+                    Mark::points(vec![last], body_px),
+                    colour.with_opacity(0.35),
+                ))
+                .layer(Layer::new(
+                    Mark::Texts {
+                        items: vec![((first.0 + 10.0, first.1 + 10.0), format!("{id}"))],
+                        font_px: 14,
+                        offset_px: (0, 0),
+                    },
+                    Colour::BLACK,
+                ));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .label_font((FONT, 12))
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(200, 200, 200))
-            .draw()
-            .map_err(|e| e.to_string())?;
-        Ok(())
-    })
+    }
+    Ok(chart.to_svg()?)
 }
 
 fn latency_plot(samples_ms: &[f64]) -> Result<String> {
@@ -291,34 +222,31 @@ fn latency_plot(samples_ms: &[f64]) -> Result<String> {
         counts[bin] += 1;
     }
     let y_max = f64::from(counts.iter().copied().max().unwrap_or(1).max(1)) * 1.1;
-    svg_plot("latency", (PLOT_WIDTH_PX, TIME_PLOT_HEIGHT_PX), |root| {
-        let mut chart = ChartBuilder::on(root)
-            .caption(
-                "frame handed to the pipeline → pose datagram sent (last bin: everything above)",
-                (FONT, 15),
-            )
-            .margin(8)
-            .x_label_area_size(34)
-            .y_label_area_size(64)
-            .build_cartesian_2d(0.0..top, 0.0..y_max)
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc("latency (ms)")
-            .y_desc("frames")
-            .label_style((FONT, 12))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(|e| e.to_string())?;
-        let bar = RGBColor(70, 110, 170);
-        chart
-            .draw_series(counts.iter().enumerate().map(|(i, &c)| {
-                let x0 = i as f64 * width;
-                Rectangle::new([(x0, 0.0), (x0 + width * 0.92, f64::from(c))], bar.filled())
-            }))
-            .map_err(|e| e.to_string())?;
-        Ok(())
-    })
+    let bars = counts
+        .iter()
+        .enumerate()
+        .map(|(i, &c)| Bar {
+            x0: i as f64 * width,
+            x1: (i + 1) as f64 * width,
+            height: f64::from(c),
+        })
+        .collect();
+    let mut chart = Chart::new(
+        (PLOT_WIDTH_PX, TIME_PLOT_HEIGHT_PX),
+        "frame handed to the pipeline → pose datagram sent (last bin: everything above)",
+        AxisSpec::linear("latency (ms)").fixed(0.0, top),
+        AxisSpec::linear("frames").fixed(0.0, y_max),
+    )
+    .layer(Layer::new(
+        Mark::Bars {
+            bars,
+            fill_fraction: 0.92,
+        },
+        BAR_COLOUR,
+    ));
+    chart.caption_font_px = 15;
+    chart.x_label_area_px = 34;
+    Ok(chart.to_svg()?)
 }
 
 /// Unwraps an angle series so it has no 2π jumps.
@@ -341,15 +269,11 @@ fn unwrap(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
     out
 }
 
-fn fmt_opt(v: Option<f64>, digits: usize) -> String {
-    v.map_or_else(|| "—".to_owned(), |v| format!("{v:.digits$}"))
-}
-
 fn verdict(ok: bool) -> &'static str {
     if ok {
-        "<span class=\"ok\">yes</span>"
+        "<span class=\"yes\">yes</span>"
     } else {
-        "<span class=\"bad\">no</span>"
+        "<span class=\"no\">no</span>"
     }
 }
 
@@ -357,17 +281,12 @@ fn verdict(ok: bool) -> &'static str {
 pub fn render_html(outcome: &DemoOutcome, summary: &Summary) -> Result<String> {
     let ids = outcome.formation.robots();
     let t_end = outcome.duration_s;
-    let mut html = String::new();
     let title = format!(
         "padtrack demo: {} with the {} gains, seed {}",
         summary.formation, summary.gains, summary.seed
     );
-    let _ = write!(
-        html,
-        "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>{}</title><style>{STYLE}</style></head><body>\n<h1>{}</h1>\n",
-        escape_html(&title),
-        escape_html(&title)
-    );
+    let mut html = Page::new(&title, STYLE);
+    html.heading(&title);
     let _ = writeln!(
         html,
         "<p class=\"note\">{} robots at random scattered starts on the simulated bed (sim:realistic camera, {} fps, {} s simulated, {}), tracked by padtrack's pipeline, poses sent as UDP datagrams to the formation controller, wheel commands back over the robot link. Gains K1 = {}, K2 = {}, K3 = {:.4} (1/s); dead zone V<sub>min</sub>/K1 = {:.1} mm.</p>",
@@ -386,7 +305,8 @@ pub fn render_html(outcome: &DemoOutcome, summary: &Summary) -> Result<String> {
     );
 
     // Final numbers first: what a reader wants to know.
-    html.push_str("<h2>Final numbers</h2>\n<table>");
+    html.section("Final numbers");
+    html.push_html("<table>");
     let mut row = |k: &str, v: String| {
         let _ = write!(html, "<tr><th>{}</th><td>{v}</td></tr>", escape_html(k));
     };
@@ -488,7 +408,7 @@ pub fn render_html(outcome: &DemoOutcome, summary: &Summary) -> Result<String> {
         );
     }
     row("trajectory digest", summary.trajectory_digest.clone());
-    html.push_str("</table>\n<table><tr><th>robot</th><th>start (x, y, θ)</th><th>vertex</th><th>end (x, y, θ)</th><th>final error</th><th>max wheel speed</th><th>stalls</th></tr>");
+    html.push_html("</table>\n<table><tr><th>robot</th><th>start (x, y, θ)</th><th>vertex</th><th>end (x, y, θ)</th><th>final error</th><th>max wheel speed</th><th>stalls</th></tr>");
     for r in &summary.robots {
         let pose = |p: [f64; 3]| format!("{:.0}, {:.0} mm, {:.2} rad", p[0], p[1], p[2]);
         let _ = write!(
@@ -506,12 +426,12 @@ pub fn render_html(outcome: &DemoOutcome, summary: &Summary) -> Result<String> {
             r.stalls
         );
     }
-    html.push_str("</table>\n");
+    html.push_html("</table>\n");
 
-    html.push_str("<h2>The bed</h2>\n");
-    html.push_str(&bed_plot(outcome)?);
+    html.section("The bed");
+    html.push_html(&bed_plot(outcome)?);
 
-    html.push_str("<h2>Formation error</h2>\n");
+    html.section("Formation error");
     let series = error_series(outcome);
     let mut lines: Vec<Line> = ids
         .iter()
@@ -528,7 +448,7 @@ pub fn render_html(outcome: &DemoOutcome, summary: &Summary) -> Result<String> {
         .collect();
     lines.push(Line {
         label: "RMS".into(),
-        colour: BLACK,
+        colour: Colour::BLACK,
         width: 2,
         points: series
             .iter()
@@ -536,8 +456,7 @@ pub fn render_html(outcome: &DemoOutcome, summary: &Summary) -> Result<String> {
             .collect(),
     });
     let bound_label = format!("V_min/K1 + {FORMED_MARGIN_MM} mm");
-    html.push_str(&time_plot(
-        "formation error",
+    html.push_html(&time_plot(
         &format!(
             "distance of each robot to its vertex (travel starts at {} s)",
             outcome.formation.approach_s
@@ -548,7 +467,8 @@ pub fn render_html(outcome: &DemoOutcome, summary: &Summary) -> Result<String> {
         &[(summary.formed_bound_mm, bound_label.as_str())],
     )?);
 
-    html.push_str("<h2>Wheel speeds</h2>\n<p class=\"note\">Actual wheel rim speeds in the simulator (stepper quantisation and each motor's gain error included), as in the paper's velocity figures.</p>\n");
+    html.section("Wheel speeds");
+    html.push_html("<p class=\"note\">Actual wheel rim speeds in the simulator (stepper quantisation and each motor's gain error included), as in the paper's velocity figures.</p>\n");
     for &id in &ids {
         let wheel = |left: bool| -> Vec<(f64, f64)> {
             outcome
@@ -572,13 +492,12 @@ pub fn render_html(outcome: &DemoOutcome, summary: &Summary) -> Result<String> {
             },
             Line {
                 label: "right".into(),
-                colour: RGBColor(40, 40, 40),
+                colour: Colour::rgb(40, 40, 40),
                 width: 1,
                 points: wheel(false),
             },
         ];
-        html.push_str(&time_plot(
-            "wheel speeds",
+        html.push_html(&time_plot(
             &format!("robot {id}: left and right wheel speed"),
             "speed (m/s)",
             t_end,
@@ -587,7 +506,7 @@ pub fn render_html(outcome: &DemoOutcome, summary: &Summary) -> Result<String> {
         )?);
     }
 
-    html.push_str("<h2>Headings</h2>\n");
+    html.section("Headings");
     let lines: Vec<Line> = ids
         .iter()
         .map(|&id| {
@@ -608,8 +527,7 @@ pub fn render_html(outcome: &DemoOutcome, summary: &Summary) -> Result<String> {
             }
         })
         .collect();
-    html.push_str(&time_plot(
-        "headings",
+    html.push_html(&time_plot(
         "every robot's heading θ (unwrapped)",
         "θ (rad)",
         t_end,
@@ -617,7 +535,7 @@ pub fn render_html(outcome: &DemoOutcome, summary: &Summary) -> Result<String> {
         &[],
     )?);
 
-    html.push_str("<h2>Tracking</h2>\n");
+    html.section("Tracking");
     let health = &outcome.pipeline.health;
     let _ = writeln!(
         html,
@@ -631,11 +549,11 @@ pub fn render_html(outcome: &DemoOutcome, summary: &Summary) -> Result<String> {
         health.total_latency.p50_ms,
         health.total_latency.p99_ms,
     );
-    html.push_str(&latency_plot(&outcome.pipeline.latency_samples_ms)?);
+    html.push_html(&latency_plot(&outcome.pipeline.latency_samples_ms)?);
     let _ = write!(
         html,
-        "<p class=\"note\">Recording: open the MCAP in Foxglove (topics /camera/image/compressed, /padtrack/poses, /padtrack/annotations, /padtrack/commands, /padtrack/formation). Bed {} × {} mm.</p>\n</body></html>\n",
+        "<p class=\"note\">Recording: open the MCAP in Foxglove (topics /camera/image/compressed, /padtrack/poses, /padtrack/annotations, /padtrack/commands, /padtrack/formation). Bed {} × {} mm.</p>\n",
         outcome.world_config.bed_width_mm, outcome.world_config.bed_height_mm
     );
-    Ok(html)
+    Ok(html.finish())
 }

@@ -12,9 +12,9 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use padtrack_control::ControlLaw;
-use padtrack_control::dynamics::{ClosedLoop, Sample, Trajectory};
+use padtrack_control::dynamics::{ClosedLoop, Trajectory};
 use padtrack_control::stable_zone::{self, bifurcation_kappa, phi_limit, stable_zone_constants};
-use plotters::prelude::*;
+use padtrack_report::figures;
 
 use super::common::check_flag;
 
@@ -29,19 +29,6 @@ const MAX_SIMULATE_R0: f64 = 1e12;
 /// Largest exponent n, p, q, s of the law family (7) (2q and 2p + 1 must
 /// stay small integers).
 const MAX_LAW_EXPONENT: u32 = 16;
-/// Size of every SVG figure, px.
-const FIGURE_SIZE: (u32, u32) = (900, 640);
-/// Curve colours (the tab10 palette: distinct and dark enough on white).
-const SERIES_COLOURS: [RGBColor; 6] = [
-    RGBColor(214, 39, 40),
-    RGBColor(31, 119, 180),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(255, 127, 14),
-    RGBColor(140, 86, 75),
-];
-/// Colours of the dashed reference lines.
-const LINE_COLOURS: [RGBColor; 2] = [RGBColor(0, 0, 0), RGBColor(120, 120, 120)];
 /// |φ| under this counts as converged in the K3 table, rad.
 const SETTLED_PHI_RAD: f64 = 0.01;
 
@@ -467,47 +454,22 @@ fn truncate(t: &Trajectory, until_s: f64) -> Trajectory {
     }
 }
 
-/// r(t) above φ(t), one curve per trajectory, with optional dashed
-/// horizontal lines on the φ panel.
+/// Writes an SVG figure, naming the file when that fails.
+fn write_figure(path: &Path, svg: &str) -> Result<()> {
+    std::fs::write(path, svg).with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// r(t) above φ(t) into `path` ([`figures::r_phi_figure`]).
 fn plot_r_phi(
     path: &Path,
     title: &str,
     runs: &[(String, &Trajectory)],
     phi_lines: &[(String, f64)],
 ) -> Result<()> {
-    let root = SVGBackend::new(path, FIGURE_SIZE).into_drawing_area();
-    root.fill(&WHITE).map_err(plot_error)?;
-    let root = root.titled(title, ("sans-serif", 18)).map_err(plot_error)?;
-    let (top, bottom) = root.split_vertically(FIGURE_SIZE.1 / 2 - 20);
-    let pick_r = |s: &Sample| s.r;
-    let pick_phi = |s: &Sample| s.phi;
-    panel(&top, "r", runs, &pick_r, &[])?;
-    panel(&bottom, "φ (rad)", runs, &pick_phi, phi_lines)?;
-    root.present()
-        .map_err(plot_error)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
+    write_figure(path, &figures::r_phi_figure(title, runs, phi_lines)?)
 }
 
-fn panel(
-    area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
-    y_label: &str,
-    runs: &[(String, &Trajectory)],
-    pick: &dyn Fn(&Sample) -> f64,
-    lines: &[(String, f64)],
-) -> Result<()> {
-    let series: Vec<(String, Vec<(f64, f64)>)> = runs
-        .iter()
-        .map(|(label, t)| {
-            (
-                label.clone(),
-                t.samples.iter().map(|s| (s.t, pick(s))).collect(),
-            )
-        })
-        .collect();
-    draw_chart(area, "", "t (s)", y_label, &series, lines)
-}
-
+/// A line figure into `path` ([`figures::line_figure`]).
 fn line_chart(
     path: &Path,
     title: &str,
@@ -516,102 +478,8 @@ fn line_chart(
     series: &[(String, Vec<(f64, f64)>)],
     lines: &[(String, f64)],
 ) -> Result<()> {
-    let root = SVGBackend::new(path, FIGURE_SIZE).into_drawing_area();
-    root.fill(&WHITE).map_err(plot_error)?;
-    draw_chart(&root, title, x_label, y_label, series, lines)?;
-    root.present()
-        .map_err(plot_error)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
-}
-
-fn draw_chart(
-    area: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
-    title: &str,
-    x_label: &str,
-    y_label: &str,
-    series: &[(String, Vec<(f64, f64)>)],
-    lines: &[(String, f64)],
-) -> Result<()> {
-    let points = series.iter().flat_map(|(_, s)| s.iter().copied());
-    let (mut x0, mut x1, mut y0, mut y1) = (
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-    );
-    for (x, y) in points.chain(lines.iter().map(|(_, y)| (f64::NAN, *y))) {
-        if x.is_finite() {
-            x0 = x0.min(x);
-            x1 = x1.max(x);
-        }
-        if y.is_finite() {
-            y0 = y0.min(y);
-            y1 = y1.max(y);
-        }
-    }
-    if !(x0.is_finite() && x1.is_finite() && y0.is_finite() && y1.is_finite()) {
-        bail!("nothing to plot");
-    }
-    if x1 <= x0 {
-        x1 = x0 + 1.0;
-    }
-    let pad = ((y1 - y0) * 0.05).max(1e-9);
-    let (y0, y1) = (y0 - pad, y1 + pad);
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 18))
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(60)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(plot_error)?;
-    chart
-        .configure_mesh()
-        .x_desc(x_label)
-        .y_desc(y_label)
-        .draw()
-        .map_err(plot_error)?;
-    for (i, (label, data)) in series.iter().enumerate() {
-        let colour = SERIES_COLOURS[i % SERIES_COLOURS.len()];
-        chart
-            .draw_series(LineSeries::new(
-                data.iter().copied(),
-                colour.stroke_width(2),
-            ))
-            .map_err(plot_error)?
-            .label(label.as_str())
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
-            });
-    }
-    for (i, (label, y)) in lines.iter().enumerate() {
-        let colour = LINE_COLOURS[i % LINE_COLOURS.len()];
-        let y = *y;
-        chart
-            .draw_series(DashedLineSeries::new(
-                vec![(x0, y), (x1, y)],
-                8,
-                5,
-                colour.stroke_width(1),
-            ))
-            .map_err(plot_error)?
-            .label(label.as_str())
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(1))
-            });
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(plot_error)?;
-    Ok(())
-}
-
-fn plot_error<E: std::error::Error + Send + Sync + 'static>(
-    error: DrawingAreaErrorKind<E>,
-) -> anyhow::Error {
-    anyhow::anyhow!("plotting failed: {error}")
+    write_figure(
+        path,
+        &figures::line_figure(title, x_label, y_label, series, lines)?,
+    )
 }
