@@ -85,9 +85,23 @@ pub enum Error {
     /// An analysis option is out of range.
     #[error("invalid option `{name}`: {reason}")]
     InvalidOption { name: &'static str, reason: String },
-    /// Writing the SVG plots failed (should not happen with an in-memory string).
-    #[error("could not draw the {plot} plot: {message}")]
-    Plot { plot: String, message: String },
+    /// Drawing an SVG plot of the report failed (it names the plot).
+    #[error(transparent)]
+    Report(#[from] padtrack_report::Error),
+    /// The simulated noise experiment could not be set up or run.
+    #[error("simulated noise experiment")]
+    Sim(#[from] padtrack_sim::Error),
+    /// The detector or tracker of the noise experiment failed.
+    #[error("tracking in the noise experiment")]
+    Vision(#[from] padtrack_vision::Error),
+    /// No robot (or not the chosen one) was tracked by the first sample.
+    #[error("no robot{} found in the first frame of the simulation", .robot.map(|id| format!(" {id}")).unwrap_or_default())]
+    RobotNotFound {
+        robot: Option<padtrack_types::RobotId>,
+    },
+    /// The tracked position maps outside the camera's image.
+    #[error("the tracked robot is outside the camera's view")]
+    OutsideView(#[source] padtrack_geometry::Error),
     /// Serialising the analysis to JSON failed.
     #[error("could not serialise the analysis to JSON: {0}")]
     Json(#[from] serde_json::Error),

@@ -23,6 +23,7 @@
 pub mod allan;
 pub mod analysis;
 mod error;
+pub mod experiment;
 pub mod hypothesis;
 pub mod peaks;
 pub mod report;

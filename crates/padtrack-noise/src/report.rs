@@ -2,15 +2,19 @@
 //! the verdict with its reasons, the numbers, and five SVG plots (time
 //! series, histogram with the fitted Gaussian, QQ, Welch PSD and Allan
 //! deviation on log–log axes). No network, no scripts, no system fonts: the
-//! SVG text is rendered by the browser.
+//! SVG text is rendered by the browser. Page, escaping, number formatting
+//! and charts come from padtrack-report.
 
 use core::fmt::Write as _;
 
-use plotters::coord::Shift;
-use plotters::prelude::*;
+use padtrack_report::chart::{Bar, LegendPosition};
+use padtrack_report::{
+    AxisSpec, Chart, Colour, Layer, Mark, Page, escape_html, fmt_sig, format_p, log_range,
+    padded_range,
+};
 
-use crate::analysis::{Axis, AxisAnalysis, NoiseAnalysis, format_p};
-use crate::{Error, Result};
+use crate::Result;
+use crate::analysis::{Axis, AxisAnalysis, NoiseAnalysis};
 
 /// Width of one plot, SVG pixels.
 pub const PLOT_WIDTH_PX: u32 = 560;
@@ -20,24 +24,17 @@ pub const PLOT_HEIGHT_PX: u32 = 300;
 pub const TIME_PLOT_BUCKETS: usize = 540;
 /// PSD plots show at most this many log-spaced points (min/max kept per bucket).
 pub const PSD_PLOT_BUCKETS: usize = 600;
+/// Caption font size of the plots, px.
+const CAPTION_FONT_PX: u32 = 17;
 
-const FONT: &str = "sans-serif";
-const AXIS_COLOURS: [RGBColor; 3] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 95, 14),
-    RGBColor(44, 150, 44),
+const AXIS_COLOURS: [Colour; 3] = [
+    Colour::rgb(31, 119, 180),
+    Colour::rgb(214, 95, 14),
+    Colour::rgb(44, 150, 44),
 ];
-const GUIDE_COLOUR: RGBColor = RGBColor(200, 40, 40);
-const GREY: RGBColor = RGBColor(120, 120, 120);
+const GUIDE_COLOUR: Colour = Colour::GUIDE_RED;
 
-fn plot_error(plot: &str) -> impl Fn(String) -> Error + '_ {
-    move |message| Error::Plot {
-        plot: plot.to_string(),
-        message,
-    }
-}
-
-fn colour(axis: Axis) -> RGBColor {
+fn colour(axis: Axis) -> Colour {
     match axis {
         Axis::X => AXIS_COLOURS[0],
         Axis::Y => AXIS_COLOURS[1],
@@ -45,68 +42,32 @@ fn colour(axis: Axis) -> RGBColor {
     }
 }
 
-/// Escapes text for HTML element content and attributes.
-pub fn escape_html(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    for c in text.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&#39;"),
-            _ => out.push(c),
-        }
-    }
-    out
-}
-
-/// A number with `sig` significant digits, plain or in e-notation.
-pub fn fmt_sig(v: f64, sig: usize) -> String {
-    if !v.is_finite() {
-        return "n/a".to_string();
-    }
-    if v == 0.0 {
-        return "0".to_string();
-    }
-    let mag = v.abs().log10().floor() as i32;
-    if (-3..5).contains(&mag) {
-        let decimals = (sig as i32 - 1 - mag).max(0) as usize;
-        format!("{v:.decimals$}")
-    } else {
-        format!("{v:.*e}", sig.saturating_sub(1))
-    }
-}
-
+/// This report's rules beside padtrack-report's shared stylesheet.
 const STYLE: &str = r#"
-body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;margin:24px auto;max-width:1180px;color:#222;background:#fff;line-height:1.4}
-h1{font-size:26px;margin:0 0 4px}h2{font-size:21px;margin:28px 0 8px;border-bottom:2px solid #ddd;padding-bottom:4px}
-.sub{color:#555;margin:0 0 16px}
-table{border-collapse:collapse;font-variant-numeric:tabular-nums}
-th,td{padding:4px 10px;border-bottom:1px solid #e4e4e4;text-align:right}th{background:#f4f4f4}
-td:first-child,th:first-child{text-align:left}
-.yes{color:#17802f;font-weight:600}.no{color:#b3261e;font-weight:600}
-.notes{background:#fff8e1;border-left:4px solid #f2b600;padding:8px 14px;margin:14px 0}
 .verdict{display:flex;gap:14px;margin:6px 0 10px}
 .badge{padding:4px 12px;border-radius:14px;font-weight:600}
 .badge.yes{background:#e3f4e6}.badge.no{background:#fbe4e2}
 ul.reasons{margin:4px 0 12px;padding-left:22px;color:#333}
-.grid{display:grid;grid-template-columns:repeat(2,minmax(0,1fr));gap:10px;align-items:start}
-.grid svg{width:100%;height:auto;border:1px solid #eee}
 .numbers td{padding:3px 10px}
 .help{color:#555;font-size:14px}
 "#;
 
+/// A plot of the shared size with this report's caption font.
+fn plot(caption: String, x: AxisSpec, y: AxisSpec, y_label_area_px: u32) -> Chart {
+    let mut chart = Chart::new((PLOT_WIDTH_PX, PLOT_HEIGHT_PX), caption, x, y);
+    chart.caption_font_px = CAPTION_FONT_PX;
+    chart.y_label_area_px = y_label_area_px;
+    chart
+}
+
 /// Renders the report. `source` names the input (shown in the header).
 pub fn render_html(analysis: &NoiseAnalysis, source: &str) -> Result<String> {
-    let mut html = String::with_capacity(1 << 20);
     let a = analysis;
+    let mut html = Page::new(&format!("padtrack noise report: {source}"), STYLE);
+    html.heading("Pose noise report");
     let _ = write!(
         html,
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
-         <meta name=\"viewport\" content=\"width=device-width\">\
-         <title>padtrack noise report: {src}</title><style>{STYLE}</style></head><body>\n\
-         <h1>Pose noise report</h1>\n<p class=\"sub\">{src} · {n} samples analysed at {rate} Hz \
+        "<p class=\"sub\">{src} · {n} samples analysed at {rate} Hz \
          ({dur} s) · input {n_in} samples at {rate_in} Hz · Welch: {nperseg}-sample Hann \
          segments, 50 % overlap, {segs} averages, {bw} Hz bins</p>\n",
         src = escape_html(source),
@@ -121,13 +82,13 @@ pub fn render_html(analysis: &NoiseAnalysis, source: &str) -> Result<String> {
     );
     summary_table(&mut html, a);
     if !a.notes.is_empty() {
-        html.push_str("<div class=\"notes\"><b>Notes</b><ul>");
+        html.push_html("<div class=\"notes\"><b>Notes</b><ul>");
         for note in &a.notes {
             let _ = write!(html, "<li>{}</li>", escape_html(note));
         }
-        html.push_str("</ul></div>\n");
+        html.push_html("</ul></div>\n");
     }
-    html.push_str(
+    html.push_html(
         "<p class=\"help\">How to read this: white noise has a flat PSD (the dashed line is its \
          mean level), an Allan deviation falling with slope −½ (dashed guide), and a lag-1 \
          autocorrelation near 0; Gaussian noise fills the fitted bell curve and lies on the \
@@ -138,8 +99,7 @@ pub fn render_html(analysis: &NoiseAnalysis, source: &str) -> Result<String> {
     for axis in Axis::ALL {
         axis_section(&mut html, a, axis)?;
     }
-    html.push_str("</body></html>\n");
-    Ok(html)
+    Ok(html.finish())
 }
 
 fn yes_no(v: bool) -> &'static str {
@@ -150,8 +110,8 @@ fn yes_no(v: bool) -> &'static str {
     }
 }
 
-fn summary_table(html: &mut String, a: &NoiseAnalysis) {
-    html.push_str(
+fn summary_table(html: &mut Page, a: &NoiseAnalysis) {
+    html.push_html(
         "<table><tr><th>axis</th><th>σ</th><th>σ (mm)</th><th>mean</th><th>drift /s</th>\
          <th>noise density /√Hz</th><th>flatness</th><th>lag-1 r</th><th>peaks</th>\
          <th>white</th><th>Gaussian</th></tr>\n",
@@ -176,10 +136,10 @@ fn summary_table(html: &mut String, a: &NoiseAnalysis) {
             g = yes_no(x.gaussian),
         );
     }
-    html.push_str("</table>\n");
+    html.push_html("</table>\n");
 }
 
-fn axis_section(html: &mut String, a: &NoiseAnalysis, axis: Axis) -> Result<()> {
+fn axis_section(html: &mut Page, a: &NoiseAnalysis, axis: Axis) -> Result<()> {
     let x = a.axes.get(axis);
     let u = axis.unit();
     let _ = write!(
@@ -199,18 +159,18 @@ fn axis_section(html: &mut String, a: &NoiseAnalysis, axis: Axis) -> Result<()> 
     for r in x.white_reasons.iter().chain(&x.gaussian_reasons) {
         let _ = write!(html, "<li>{}</li>", escape_html(r));
     }
-    html.push_str("</ul>\n<div class=\"grid\">\n");
-    html.push_str(&time_plot(a, axis)?);
+    html.push_html("</ul>\n<div class=\"grid\">\n");
+    html.push_html(&time_plot(a, axis)?);
     numbers_table(html, x, axis);
-    html.push_str(&histogram_plot(x, axis)?);
-    html.push_str(&qq_plot(x, axis)?);
-    html.push_str(&psd_plot(a, axis)?);
-    html.push_str(&adev_plot(x, axis)?);
-    html.push_str("</div>\n");
+    html.push_html(&histogram_plot(x, axis)?);
+    html.push_html(&qq_plot(x, axis)?);
+    html.push_html(&psd_plot(a, axis)?);
+    html.push_html(&adev_plot(x, axis)?);
+    html.push_html("</div>\n");
     Ok(())
 }
 
-fn numbers_table(html: &mut String, x: &AxisAnalysis, axis: Axis) {
+fn numbers_table(html: &mut Page, x: &AxisAnalysis, axis: Axis) {
     let u = axis.unit();
     let mut rows: Vec<(String, String)> = vec![
         ("mean".into(), format!("{} {u}", fmt_sig(x.mean, 7))),
@@ -308,7 +268,7 @@ fn numbers_table(html: &mut String, x: &AxisAnalysis, axis: Axis) {
             ),
         ));
     }
-    html.push_str("<table class=\"numbers\">");
+    html.push_html("<table class=\"numbers\">");
     for (k, v) in rows {
         let _ = write!(
             html,
@@ -317,35 +277,7 @@ fn numbers_table(html: &mut String, x: &AxisAnalysis, axis: Axis) {
             escape_html(&v)
         );
     }
-    html.push_str("</table>\n");
-}
-
-/// Runs `draw` on a fresh SVG canvas and returns the SVG text.
-fn svg_plot(
-    name: &str,
-    draw: impl FnOnce(&DrawingArea<SVGBackend<'_>, Shift>) -> core::result::Result<(), String>,
-) -> Result<String> {
-    let mut svg = String::new();
-    {
-        let root =
-            SVGBackend::with_string(&mut svg, (PLOT_WIDTH_PX, PLOT_HEIGHT_PX)).into_drawing_area();
-        root.fill(&WHITE)
-            .map_err(|e| plot_error(name)(e.to_string()))?;
-        draw(&root).map_err(plot_error(name))?;
-        root.present()
-            .map_err(|e| plot_error(name)(e.to_string()))?;
-    }
-    Ok(svg)
-}
-
-fn padded(lo: f64, hi: f64) -> (f64, f64) {
-    let span = hi - lo;
-    let pad = if span > 0.0 {
-        0.05 * span
-    } else {
-        lo.abs().max(1e-9) * 0.01
-    };
-    (lo - pad, hi + pad)
+    html.push_html("</table>\n");
 }
 
 fn time_plot(a: &NoiseAnalysis, axis: Axis) -> Result<String> {
@@ -354,7 +286,7 @@ fn time_plot(a: &NoiseAnalysis, axis: Axis) -> Result<String> {
     let x = a.axes.get(axis);
     let n = t.len().min(v.len());
     let t_end = t.get(n.saturating_sub(1)).copied().unwrap_or(1.0).max(1e-9);
-    let (lo, hi) = padded(x.min, x.max);
+    let (lo, hi) = padded_range([x.min, x.max]);
     // Min/max envelope per bucket keeps every excursion visible.
     let per = n.div_ceil(TIME_PLOT_BUCKETS).max(1);
     let mut pts = Vec::with_capacity(2 * n.div_ceil(per));
@@ -383,37 +315,18 @@ fn time_plot(a: &NoiseAnalysis, axis: Axis) -> Result<String> {
         x.mean + x.drift_per_s * (tt - t_mean)
     };
     let u = axis.unit();
-    let c = colour(axis);
-    svg_plot("time series", |root| {
-        let mut chart = ChartBuilder::on(root)
-            .caption(
-                format!("{} over time (red: linear drift)", axis.symbol()),
-                (FONT, 17),
-            )
-            .margin(8)
-            .x_label_area_size(36)
-            .y_label_area_size(72)
-            .build_cartesian_2d(0.0..t_end, lo..hi)
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc("t (s)")
-            .y_desc(format!("{} ({u})", axis.symbol()))
-            .label_style((FONT, 12))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(|e| e.to_string())?;
-        chart
-            .draw_series(LineSeries::new(pts, c.stroke_width(1)))
-            .map_err(|e| e.to_string())?;
-        chart
-            .draw_series(LineSeries::new(
-                [(0.0, drift_at(0.0)), (t_end, drift_at(t_end))],
-                GUIDE_COLOUR.stroke_width(2),
-            ))
-            .map_err(|e| e.to_string())?;
-        Ok(())
-    })
+    Ok(plot(
+        format!("{} over time (red: linear drift)", axis.symbol()),
+        AxisSpec::linear("t (s)").fixed(0.0, t_end),
+        AxisSpec::linear(format!("{} ({u})", axis.symbol())).fixed(lo, hi),
+        72,
+    )
+    .layer(Layer::new(Mark::line(pts, 1), colour(axis)))
+    .layer(Layer::new(
+        Mark::line(vec![(0.0, drift_at(0.0)), (t_end, drift_at(t_end))], 2),
+        GUIDE_COLOUR,
+    ))
+    .to_svg()?)
 }
 
 fn histogram_plot(x: &AxisAnalysis, axis: Axis) -> Result<String> {
@@ -427,10 +340,18 @@ fn histogram_plot(x: &AxisAnalysis, axis: Axis) -> Result<String> {
     } else {
         (hi - lo) / h.counts.len() as f64
     };
-    let dens: Vec<f64> = h
+    let bars: Vec<Bar> = h
         .counts
         .iter()
-        .map(|&c| c as f64 / (total.max(1) as f64 * width))
+        .enumerate()
+        .map(|(k, &c)| {
+            let x0 = lo + k as f64 * width;
+            Bar {
+                x0,
+                x1: x0 + width,
+                height: c as f64 / (total.max(1) as f64 * width),
+            }
+        })
         .collect();
     let sigma = x.std;
     let pdf = |v: f64| {
@@ -440,60 +361,36 @@ fn histogram_plot(x: &AxisAnalysis, axis: Axis) -> Result<String> {
             0.0
         }
     };
-    let y_max = dens.iter().copied().fold(pdf(0.0), f64::max) * 1.08;
+    let y_max = bars.iter().map(|b| b.height).fold(pdf(0.0), f64::max) * 1.08;
     let y_max = if y_max > 0.0 { y_max } else { 1.0 };
+    let curve: Vec<(f64, f64)> = (0..=200)
+        .map(|k| {
+            let v = lo + (hi - lo) * k as f64 / 200.0;
+            (v, pdf(v))
+        })
+        .collect();
     let u = axis.unit();
-    let c = colour(axis);
-    svg_plot("histogram", |root| {
-        let mut chart = ChartBuilder::on(root)
-            .caption(
-                format!(
-                    "histogram of {} − drift line, with fitted Gaussian",
-                    axis.symbol()
-                ),
-                (FONT, 17),
-            )
-            .margin(8)
-            .x_label_area_size(36)
-            .y_label_area_size(64)
-            .build_cartesian_2d(lo..hi, 0.0..y_max)
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc(format!("residual ({u})"))
-            .y_desc(format!("density (1/{u})"))
-            .label_style((FONT, 12))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(|e| e.to_string())?;
-        chart
-            .draw_series(dens.iter().enumerate().map(|(k, &d)| {
-                let x0 = lo + k as f64 * width;
-                Rectangle::new([(x0, 0.0), (x0 + width, d)], c.mix(0.55).filled())
-            }))
-            .map_err(|e| e.to_string())?;
-        let curve: Vec<(f64, f64)> = (0..=200)
-            .map(|k| {
-                let v = lo + (hi - lo) * k as f64 / 200.0;
-                (v, pdf(v))
-            })
-            .collect();
-        chart
-            .draw_series(LineSeries::new(curve, GUIDE_COLOUR.stroke_width(2)))
-            .map_err(|e| e.to_string())?
-            .label(format!("N(0, σ = {} {u})", fmt_sig(sigma, 3)))
-            .legend(|(x0, y0)| {
-                PathElement::new([(x0, y0), (x0 + 16, y0)], GUIDE_COLOUR.stroke_width(2))
-            });
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.8))
-            .border_style(GREY)
-            .label_font((FONT, 12))
-            .draw()
-            .map_err(|e| e.to_string())
-    })
+    Ok(plot(
+        format!(
+            "histogram of {} − drift line, with fitted Gaussian",
+            axis.symbol()
+        ),
+        AxisSpec::linear(format!("residual ({u})")).fixed(lo, hi),
+        AxisSpec::linear(format!("density (1/{u})")).fixed(0.0, y_max),
+        64,
+    )
+    .layer(Layer::new(
+        Mark::Bars {
+            bars,
+            fill_fraction: 1.0,
+        },
+        colour(axis).with_opacity(0.55),
+    ))
+    .layer(
+        Layer::new(Mark::line(curve, 2), GUIDE_COLOUR)
+            .labelled(format!("N(0, σ = {} {u})", fmt_sig(sigma, 3))),
+    )
+    .to_svg()?)
 }
 
 fn qq_plot(x: &AxisAnalysis, axis: Axis) -> Result<String> {
@@ -501,78 +398,24 @@ fn qq_plot(x: &AxisAnalysis, axis: Axis) -> Result<String> {
     let ext = q.theoretical.iter().chain(&q.sample).fold(3.0f64, |m, v| {
         if v.is_finite() { m.max(v.abs()) } else { m }
     }) * 1.05;
-    let c = colour(axis);
-    svg_plot("QQ", |root| {
-        let mut chart = ChartBuilder::on(root)
-            .caption(format!("normal QQ plot of {}", axis.symbol()), (FONT, 17))
-            .margin(8)
-            .x_label_area_size(36)
-            .y_label_area_size(52)
-            .build_cartesian_2d(-ext..ext, -ext..ext)
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc("normal quantile (σ)")
-            .y_desc("sample quantile (σ)")
-            .label_style((FONT, 12))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(|e| e.to_string())?;
-        chart
-            .draw_series(LineSeries::new(
-                [(-ext, -ext), (ext, ext)],
-                GUIDE_COLOUR.stroke_width(1),
-            ))
-            .map_err(|e| e.to_string())?;
-        chart
-            .draw_series(
-                q.theoretical
-                    .iter()
-                    .zip(&q.sample)
-                    .map(|(&a, &b)| Circle::new((a, b), 2, c.filled())),
-            )
-            .map_err(|e| e.to_string())?;
-        Ok(())
-    })
-}
-
-/// Tick label for a log axis: only mantissas 1, 2 and 5 are labelled, so
-/// the nine ticks of a decade do not pile up.
-fn log_tick(v: f64, plain: bool) -> String {
-    if !(v.is_finite() && v > 0.0) {
-        return String::new();
-    }
-    let exponent = v.log10().floor();
-    let mantissa = (v / 10f64.powf(exponent)).round();
-    if ![1.0, 2.0, 5.0].contains(&mantissa)
-        || (v / (mantissa * 10f64.powf(exponent)) - 1.0).abs() > 1e-6
-    {
-        return String::new();
-    }
-    if plain {
-        fmt_sig(v, 1)
-    } else {
-        format!("{mantissa}e{exponent}")
-    }
-}
-
-fn log_bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = values
-        .filter(|v| v.is_finite() && *v > 0.0)
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-            (lo.min(v), hi.max(v))
-        });
-    if lo.is_finite() && hi.is_finite() {
-        let lo = lo / 1.5;
-        let hi = hi * 1.5;
-        if hi > lo {
-            (lo, hi)
-        } else {
-            (lo / 10.0, hi * 10.0)
-        }
-    } else {
-        (1e-12, 1.0)
-    }
+    let points: Vec<(f64, f64)> = q
+        .theoretical
+        .iter()
+        .zip(&q.sample)
+        .map(|(&a, &b)| (a, b))
+        .collect();
+    Ok(plot(
+        format!("normal QQ plot of {}", axis.symbol()),
+        AxisSpec::linear("normal quantile (σ)").fixed(-ext, ext),
+        AxisSpec::linear("sample quantile (σ)").fixed(-ext, ext),
+        52,
+    )
+    .layer(Layer::new(
+        Mark::line(vec![(-ext, -ext), (ext, ext)], 1),
+        GUIDE_COLOUR,
+    ))
+    .layer(Layer::new(Mark::points(points, 2), colour(axis)))
+    .to_svg()?)
 }
 
 fn psd_plot(a: &NoiseAnalysis, axis: Axis) -> Result<String> {
@@ -618,68 +461,55 @@ fn psd_plot(a: &NoiseAnalysis, axis: Axis) -> Result<String> {
         }
     }
     let level = x.noise_density * x.noise_density;
-    let (y_lo, y_hi) = log_bounds(p[1..].iter().copied().chain([level]));
+    let (y_lo, y_hi) = log_range(p[1..].iter().copied().chain([level]));
     let u = axis.unit();
-    let c = colour(axis);
-    svg_plot("PSD", |root| {
-        let mut chart = ChartBuilder::on(root)
-            .caption(
-                format!("Welch PSD of {} (one-sided)", axis.symbol()),
-                (FONT, 17),
-            )
-            .margin(8)
-            .x_label_area_size(36)
-            .y_label_area_size(72)
-            .build_cartesian_2d((f_lo..f_hi).log_scale(), (y_lo..y_hi).log_scale())
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc("frequency (Hz)")
-            .y_desc(format!("PSD ({u}²/Hz)"))
-            .label_style((FONT, 12))
-            .x_label_formatter(&|v| log_tick(*v, true))
-            .y_label_formatter(&|v| log_tick(*v, false))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(|e| e.to_string())?;
-        chart
-            .draw_series(LineSeries::new(pts, c.stroke_width(1)))
-            .map_err(|e| e.to_string())?;
-        chart
-            .draw_series(DashedLineSeries::new(
-                [(f_lo, level), (f_hi, level)],
-                6,
-                4,
-                GUIDE_COLOUR.stroke_width(2),
-            ))
-            .map_err(|e| e.to_string())?
-            .label(format!(
-                "mean level: {} {u}/√Hz",
-                fmt_sig(x.noise_density, 3)
-            ))
-            .legend(|(x0, y0)| {
-                PathElement::new([(x0, y0), (x0 + 16, y0)], GUIDE_COLOUR.stroke_width(2))
-            });
-        chart
-            .draw_series(x.peaks.iter().map(|pk| {
-                EmptyElement::at((pk.freq_hz.max(f_lo), pk.density.max(f64::MIN_POSITIVE)))
-                    + Circle::new((0, 0), 5, BLACK.stroke_width(2))
-                    + Text::new(
-                        format!("{} Hz", fmt_sig(pk.freq_hz, 4)),
-                        (7, -14),
-                        (FONT, 12),
-                    )
-            }))
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerLeft)
-            .background_style(WHITE.mix(0.8))
-            .border_style(GREY)
-            .label_font((FONT, 12))
-            .draw()
-            .map_err(|e| e.to_string())
-    })
+    let peaks: Vec<(f64, f64)> = x
+        .peaks
+        .iter()
+        .map(|pk| (pk.freq_hz.max(f_lo), pk.density.max(f64::MIN_POSITIVE)))
+        .collect();
+    let peak_labels = x
+        .peaks
+        .iter()
+        .zip(&peaks)
+        .map(|(pk, &at)| (at, format!("{} Hz", fmt_sig(pk.freq_hz, 4))))
+        .collect();
+    Ok(plot(
+        format!("Welch PSD of {} (one-sided)", axis.symbol()),
+        AxisSpec::log("frequency (Hz)", true).fixed(f_lo, f_hi),
+        AxisSpec::log(format!("PSD ({u}²/Hz)"), false).fixed(y_lo, y_hi),
+        72,
+    )
+    .legend_at(LegendPosition::LowerLeft)
+    .layer(Layer::new(Mark::line(pts, 1), colour(axis)))
+    .layer(
+        Layer::new(
+            Mark::dashed(vec![(f_lo, level), (f_hi, level)], 2, (6, 4)),
+            GUIDE_COLOUR,
+        )
+        .labelled(format!(
+            "mean level: {} {u}/√Hz",
+            fmt_sig(x.noise_density, 3)
+        )),
+    )
+    .layer(Layer::new(
+        Mark::Points {
+            points: peaks,
+            radius_px: 5,
+            filled: false,
+            stroke_px: 2,
+        },
+        Colour::BLACK,
+    ))
+    .layer(Layer::new(
+        Mark::Texts {
+            items: peak_labels,
+            font_px: 12,
+            offset_px: (7, -14),
+        },
+        Colour::BLACK,
+    ))
+    .to_svg()?)
 }
 
 fn adev_plot(x: &AxisAnalysis, axis: Axis) -> Result<String> {
@@ -692,7 +522,7 @@ fn adev_plot(x: &AxisAnalysis, axis: Axis) -> Result<String> {
     let tau_end = ad.tau_s[ad.tau_s.len() - 1];
     let guide = |tau: f64| first * (tau0 / tau).sqrt();
     let (t_lo, t_hi) = (tau0 / 1.3, tau_end * 1.3);
-    let (y_lo, y_hi) = log_bounds(ad.adev.iter().copied().chain([guide(tau_end)]));
+    let (y_lo, y_hi) = log_range(ad.adev.iter().copied().chain([guide(tau_end)]));
     let u = axis.unit();
     let c = colour(axis);
     let pts: Vec<(f64, f64)> = ad
@@ -701,54 +531,28 @@ fn adev_plot(x: &AxisAnalysis, axis: Axis) -> Result<String> {
         .zip(&ad.adev)
         .map(|(&t, &v)| (t, v.max(f64::MIN_POSITIVE)))
         .collect();
-    svg_plot("Allan deviation", |root| {
-        let mut chart = ChartBuilder::on(root)
-            .caption(
-                format!("overlapping Allan deviation of {}", axis.symbol()),
-                (FONT, 17),
-            )
-            .margin(8)
-            .x_label_area_size(36)
-            .y_label_area_size(72)
-            .build_cartesian_2d((t_lo..t_hi).log_scale(), (y_lo..y_hi).log_scale())
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc("τ (s)")
-            .y_desc(format!("σ_A ({u})"))
-            .label_style((FONT, 12))
-            .x_label_formatter(&|v| log_tick(*v, true))
-            .y_label_formatter(&|v| log_tick(*v, false))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(|e| e.to_string())?;
-        chart
-            .draw_series(DashedLineSeries::new(
-                [(tau0, guide(tau0)), (tau_end, guide(tau_end))],
-                6,
-                4,
-                GUIDE_COLOUR.stroke_width(2),
-            ))
-            .map_err(|e| e.to_string())?
-            .label("white noise, slope −½")
-            .legend(|(x0, y0)| {
-                PathElement::new([(x0, y0), (x0 + 16, y0)], GUIDE_COLOUR.stroke_width(2))
-            });
-        chart
-            .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
-            .map_err(|e| e.to_string())?
-            .label(format!("measured, slope {}", fmt_sig(ad.slope, 2)))
-            .legend(move |(x0, y0)| PathElement::new([(x0, y0), (x0 + 16, y0)], c.stroke_width(2)));
-        chart
-            .draw_series(pts.iter().map(|&p| Circle::new(p, 3, c.filled())))
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerLeft)
-            .background_style(WHITE.mix(0.8))
-            .border_style(GREY)
-            .label_font((FONT, 12))
-            .draw()
-            .map_err(|e| e.to_string())
-    })
+    Ok(plot(
+        format!("overlapping Allan deviation of {}", axis.symbol()),
+        AxisSpec::log("τ (s)", true).fixed(t_lo, t_hi),
+        AxisSpec::log(format!("σ_A ({u})"), false).fixed(y_lo, y_hi),
+        72,
+    )
+    .legend_at(LegendPosition::LowerLeft)
+    .layer(
+        Layer::new(
+            Mark::dashed(
+                vec![(tau0, guide(tau0)), (tau_end, guide(tau_end))],
+                2,
+                (6, 4),
+            ),
+            GUIDE_COLOUR,
+        )
+        .labelled("white noise, slope −½"),
+    )
+    .layer(
+        Layer::new(Mark::line(pts.clone(), 2), c)
+            .labelled(format!("measured, slope {}", fmt_sig(ad.slope, 2))),
+    )
+    .layer(Layer::new(Mark::points(pts, 3), c))
+    .to_svg()?)
 }

@@ -16,12 +16,12 @@ use anyhow::{Context, Result, bail};
 use padtrack_noise::analysis::{
     DEFAULT_MAX_GAP_PERIODS, DEFAULT_MAX_JITTER_FRACTION, DEFAULT_SIGNIFICANCE,
 };
-use padtrack_noise::report::fmt_sig;
 use padtrack_noise::welch::DEFAULT_NPERSEG;
 use padtrack_noise::{
     Axis, NoiseAnalysis, NoiseOptions, PAPER_X_MM_PER_PX, PAPER_Y_MM_PER_PX, PixelScale,
     PoseSeries, analyse, render_html,
 };
+use padtrack_report::fmt_sig;
 use padtrack_types::RobotId;
 
 /// Largest pose CSV read, bytes (512 MiB: [`padtrack_noise::MAX_SERIES_SAMPLES`]

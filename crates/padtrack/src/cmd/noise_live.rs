@@ -1,243 +1,56 @@
 //! `padtrack noise --source SOURCE --rate HZ --duration S`: the paper's
-//! noise experiment live (section 7): a static robot is tracked and the
-//! tracker's latest pose is sampled on an even clock.
-//!
-//! For `sim:PROFILE` everything runs on the simulated clock (time is passed
-//! in, never read): the camera films one static robot at `--fps`; frame k
-//! is available when its exposure ends, and sample j at
-//! t_j = t_0 + j/rate (t_0: the end of the first exposure) takes the pose of
-//! the newest frame available by then. So the sampler is exactly even and
-//! drift-free, like the paper's high-resolution timer, and the same seed
-//! gives the same series bit for bit. A frame in which the robot is not
-//! found leaves the previous pose in place (sample-and-hold, counted).
-//!
-//! Pixels: the tracked bed position mapped back through the camera
-//! (`Camera::bed_to_raw`), so the numbers are raw image pixels like the
-//! paper's; θ is the tracked heading (equation 22 on the bed).
+//! noise experiment live (section 7). The experiment itself (the static
+//! robot, the even sampling clock, sample-and-hold) is
+//! [`padtrack_noise::experiment`]; this file maps the source and flags to
+//! it and prints its progress.
 
-use anyhow::{Context, Result, bail};
-use padtrack_geometry::{Camera, PadGeometry};
-use padtrack_noise::PoseSeries;
-use padtrack_server::source::SourceUri;
-use padtrack_sim::{Profile, RenderConfig, SimConfig, Simulation};
-use padtrack_types::{BedPose, ImageBgr8, Nanos, RobotId};
-use padtrack_vision::{Detector, DetectorConfig, Tracker, TrackerConfig};
-
-/// The paper's sampling rate, Hz.
-pub const DEFAULT_RATE_HZ: f64 = 500.0;
-/// The paper's experiment length, s (two minutes).
-pub const DEFAULT_DURATION_S: f64 = 120.0;
-/// Camera frame rate of the simulated experiment, Hz.
-pub const DEFAULT_CAMERA_FPS: f64 = 500.0;
-/// Where the static robot stands: the middle of the bed, mm, heading
-/// 30° (neither axis-aligned nor diagonal).
-pub const SIM_ROBOT_POSE: BedPose = BedPose {
-    x_mm: 1240.0,
-    y_mm: 900.0,
-    theta_rad: std::f64::consts::FRAC_PI_6,
+use anyhow::{Context, Result, anyhow, bail};
+use padtrack_noise::experiment::{self, LiveRun, Progress};
+pub use padtrack_noise::experiment::{
+    DEFAULT_CAMERA_FPS, DEFAULT_DURATION_S, DEFAULT_RATE_HZ, Experiment,
 };
-/// Id the tracker gives the only robot of a calibration without named robots.
-const SIM_ROBOT_ID: RobotId = RobotId(1);
-/// Longest experiment accepted, s (a day of samples at 500 Hz is 43 M).
-pub const MAX_DURATION_S: f64 = 86_400.0;
-/// Highest sampling rate accepted, Hz.
-pub const MAX_RATE_HZ: f64 = 100_000.0;
-/// Most samples one experiment takes (≈ 5.5 hours at 500 Hz; the series
-/// is held in memory: 32 bytes per sample).
-pub const MAX_SAMPLES: u64 = 10_000_000;
-/// Progress is printed every this many seconds of the experiment's clock.
-const PROGRESS_EVERY_S: f64 = 10.0;
-/// Fewest samples an experiment must give (the analysis needs a few
-/// Welch segments).
-const MIN_SAMPLES: u64 = 64;
+use padtrack_server::source::SourceUri;
+use padtrack_sim::Profile;
 
-/// What the live experiment does.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Experiment {
-    pub rate_hz: f64,
-    pub duration_s: f64,
-    pub camera_fps: f64,
-    pub seed: u64,
-    pub robot: Option<RobotId>,
-}
-
-impl Experiment {
-    fn check(&self) -> Result<u64> {
-        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= MAX_RATE_HZ) {
-            bail!("--rate {}: must be in (0, {MAX_RATE_HZ}] Hz", self.rate_hz);
-        }
-        if !(self.duration_s.is_finite()
-            && self.duration_s > 0.0
-            && self.duration_s <= MAX_DURATION_S)
-        {
-            bail!(
-                "--duration {}: must be in (0, {MAX_DURATION_S}] s",
-                self.duration_s
-            );
-        }
-        let samples = (self.duration_s * self.rate_hz).round() as u64;
-        if samples > MAX_SAMPLES {
-            bail!(
-                "--duration {} s at --rate {} Hz gives {samples} samples; at most {MAX_SAMPLES} \
-                 are taken",
-                self.duration_s,
-                self.rate_hz
-            );
-        }
-        if samples < MIN_SAMPLES {
-            bail!(
-                "--duration {} s at --rate {} Hz gives {samples} samples; at least {MIN_SAMPLES} \
-                 are needed",
-                self.duration_s,
-                self.rate_hz
-            );
-        }
-        Ok(samples)
-    }
-}
-
-/// A finished live experiment.
-#[derive(Debug, Clone)]
-pub struct LiveRun {
-    pub series: PoseSeries,
-    /// Source, rate, duration and robot, for the table and the report.
-    pub label: String,
-    pub frames: u64,
-    /// Frames in which the analysed robot was not found.
-    pub missed_frames: u64,
-}
-
-/// Runs the experiment on a `--source` URI.
+/// Runs the experiment on a `--source` URI; `progress` prints how far it
+/// has come on standard error.
 pub fn run_source(source: &str, experiment: &Experiment, progress: bool) -> Result<LiveRun> {
     let uri: SourceUri = source
         .parse()
         .with_context(|| format!("--source {source}"))?;
-    match uri {
-        SourceUri::Sim(profile) => {
-            let profile: Profile = profile
-                .parse()
-                .with_context(|| format!("--source {source}"))?;
-            let run = run_sim(profile, experiment, progress)?;
-            if progress && run.missed_frames > 0 {
-                eprintln!(
-                    "padtrack: the robot was not found in {} of {} frames (previous pose held)",
-                    run.missed_frames, run.frames
-                );
-            }
-            Ok(run)
-        }
+    let profile = match uri {
+        SourceUri::Sim(profile) => profile,
         other => bail!(
             "--source {source}: live noise experiments run on sim:PROFILE sources (simulated \
              clock); for a camera ({other:?}) record with `padtrack record --source ... --out \
              FILE.mcap` and analyse the recording: `padtrack noise FILE.mcap`"
         ),
-    }
-}
-
-/// The simulated experiment: one static robot, the profile's camera at
-/// `camera_fps`, the detector and tracker padtrack runs live.
-pub fn run_sim(profile: Profile, experiment: &Experiment, progress: bool) -> Result<LiveRun> {
-    let samples = experiment.check()?;
-    let render = RenderConfig::profile(profile);
-    let camera: Camera = render.camera;
-    let config = SimConfig {
-        render,
-        frame_rate_hz: experiment.camera_fps,
-        seed: experiment.seed,
-        ..SimConfig::default()
     };
-    let mut sim =
-        Simulation::new(config).with_context(|| format!("--fps {}", experiment.camera_fps))?;
-    sim.add_robot(SIM_ROBOT_ID, SIM_ROBOT_POSE)?;
-    let detector = Detector::new(camera, PadGeometry::default(), DetectorConfig::default())?;
-    let tracker = Tracker::new(TrackerConfig::default(), &[])?;
-    let mut run = sample_simulation(&mut sim, &detector, tracker, experiment, samples, progress)?;
-    run.label = format!(
-        "sim:{profile}, robot {} static at ({}, {}) mm, camera {} fps, sampled at {} Hz for {} s, seed {}",
-        experiment.robot.unwrap_or(SIM_ROBOT_ID),
-        SIM_ROBOT_POSE.x_mm,
-        SIM_ROBOT_POSE.y_mm,
-        experiment.camera_fps,
-        experiment.rate_hz,
-        experiment.duration_s,
-        experiment.seed
-    );
+    let profile: Profile = profile
+        .parse()
+        .with_context(|| format!("--source {source}"))?;
+    let mut report = |p: Progress| {
+        if progress {
+            eprintln!(
+                "padtrack: {:.0} of {} s sampled ({} frames)",
+                p.elapsed_s, p.duration_s, p.frames
+            );
+        }
+    };
+    let run = experiment::run_sim(profile, experiment, &mut report).map_err(flag_error)?;
+    if progress && run.missed_frames > 0 {
+        eprintln!(
+            "padtrack: the robot was not found in {} of {} frames (previous pose held)",
+            run.missed_frames, run.frames
+        );
+    }
     Ok(run)
 }
 
-/// The sampling loop on the simulation's clock (see the module docs).
-fn sample_simulation(
-    sim: &mut Simulation,
-    detector: &Detector,
-    mut tracker: Tracker,
-    experiment: &Experiment,
-    samples: u64,
-    progress: bool,
-) -> Result<LiveRun> {
-    let mut image = ImageBgr8::new(detector.camera().width, detector.camera().height);
-    let exposure = sim.renderer().config().exposure_ns;
-    let available = |sim: &Simulation, seq: u64| -> Nanos { sim.exposure_start_ns(seq) + exposure };
-    let start_ns = available(sim, 0);
-    let sample_ns =
-        |j: u64| -> Nanos { start_ns + (j as f64 * 1e9 / experiment.rate_hz).round() as Nanos };
-    // `samples` ≤ MAX_SAMPLES (checked), so this fits and is affordable.
-    let capacity = usize::try_from(samples).unwrap_or(0);
-    let (mut t, mut x, mut y, mut theta) = (
-        Vec::with_capacity(capacity),
-        Vec::with_capacity(capacity),
-        Vec::with_capacity(capacity),
-        Vec::with_capacity(capacity),
-    );
-    let mut latest: Option<BedPose> = None;
-    let mut frames = 0u64;
-    let mut missed = 0u64;
-    let mut next_progress_s = PROGRESS_EVERY_S;
-    for j in 0..samples {
-        let now = sample_ns(j);
-        // Every frame whose exposure has ended by `now` is tracked first.
-        while available(sim, sim.next_seq()) <= now {
-            let truth = sim.next_frame(&mut image.data)?;
-            frames += 1;
-            let step = tracker.process(detector, &image, truth.meta.capture_ns)?;
-            let chosen = match experiment.robot {
-                Some(id) => step.robots.iter().find(|r| r.id == id),
-                None => step.robots.iter().min_by_key(|r| r.id),
-            };
-            match chosen {
-                Some(r) => latest = Some(r.detection.pose),
-                None => missed += 1,
-            }
-        }
-        let Some(pose) = latest else {
-            bail!(
-                "no robot{} found in the first frame of the simulation",
-                experiment
-                    .robot
-                    .map(|id| format!(" {id}"))
-                    .unwrap_or_default()
-            );
-        };
-        let pixel = detector
-            .camera()
-            .bed_to_raw(pose.position())
-            .context("the tracked robot is outside the camera's view")?;
-        t.push((now - start_ns) as f64 * 1e-9);
-        x.push(pixel.u);
-        y.push(pixel.v);
-        theta.push(pose.theta_rad);
-        let elapsed_s = (now - start_ns) as f64 * 1e-9;
-        if progress && elapsed_s >= next_progress_s {
-            eprintln!(
-                "padtrack: {elapsed_s:.0} of {} s sampled ({frames} frames)",
-                experiment.duration_s
-            );
-            next_progress_s += PROGRESS_EVERY_S;
-        }
+/// The experiment's option names are the flags' (`rate` is `--rate`).
+fn flag_error(error: padtrack_noise::Error) -> anyhow::Error {
+    match error {
+        padtrack_noise::Error::InvalidOption { name, reason } => anyhow!("--{name}: {reason}"),
+        other => other.into(),
     }
-    Ok(LiveRun {
-        series: PoseSeries::new(t, x, y, theta)?,
-        label: String::new(),
-        frames,
-        missed_frames: missed,
-    })
 }

@@ -1,0 +1,357 @@
+//! The analysis's data model: options, axes, and every number the
+//! analysis reports (the `padtrack noise --json` contract is the serde form
+//! of [`NoiseAnalysis`]).
+
+use serde::{Deserialize, Serialize};
+
+use crate::allan::AllanDeviation;
+use crate::hypothesis::{AndersonDarling, Histogram, LjungBox, QqData, TestResult};
+use crate::peaks::Peak;
+use crate::series::TimingStats;
+use crate::welch::{DEFAULT_NPERSEG, MIN_NPERSEG};
+use crate::{Error, Result};
+
+/// The paper's resolution along x (the 768-pixel axis), mm per pixel.
+pub const PAPER_X_MM_PER_PX: f64 = 3.229;
+/// The paper's resolution along y (the 576-pixel axis), mm per pixel.
+pub const PAPER_Y_MM_PER_PX: f64 = 3.177;
+
+/// Pixel-to-millimetre scale used to show x and y in mm beside pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PixelScale {
+    /// Millimetres per pixel along x.
+    pub x_mm_per_px: f64,
+    /// Millimetres per pixel along y.
+    pub y_mm_per_px: f64,
+}
+
+impl Default for PixelScale {
+    /// The paper's 3.229 mm/px (x) and 3.177 mm/px (y).
+    fn default() -> Self {
+        Self {
+            x_mm_per_px: PAPER_X_MM_PER_PX,
+            y_mm_per_px: PAPER_Y_MM_PER_PX,
+        }
+    }
+}
+
+/// Default limit on the RMS timing jitter that is still resampled, as a
+/// fraction of the median sample period.
+pub const DEFAULT_MAX_JITTER_FRACTION: f64 = 0.25;
+/// Default limit on the longest sample interval that is still resampled, in
+/// median periods (interpolating across longer gaps invents data).
+pub const DEFAULT_MAX_GAP_PERIODS: f64 = 3.0;
+/// Default significance level of every hypothesis test.
+pub const DEFAULT_SIGNIFICANCE: f64 = 0.01;
+/// Analysis options.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct NoiseOptions {
+    /// Welch segment length in samples (scipy's `nperseg`).
+    pub nperseg: usize,
+    /// RMS timing jitter (fraction of the period) beyond which uneven time
+    /// stamps are refused instead of resampled.
+    pub max_jitter_fraction: f64,
+    /// Longest interval (in periods) that is still resampled.
+    pub max_gap_periods: f64,
+    /// Analyse one sample per camera frame when the series is sample-and-hold.
+    pub decimate_held: bool,
+    /// Ljung–Box lags.
+    pub ljung_box_lags: usize,
+    /// Significance level of the tests.
+    pub significance: f64,
+    /// Scale used for the mm columns.
+    pub pixel_scale: PixelScale,
+}
+
+impl Default for NoiseOptions {
+    fn default() -> Self {
+        Self {
+            nperseg: DEFAULT_NPERSEG,
+            max_jitter_fraction: DEFAULT_MAX_JITTER_FRACTION,
+            max_gap_periods: DEFAULT_MAX_GAP_PERIODS,
+            decimate_held: true,
+            ljung_box_lags: crate::hypothesis::LJUNG_BOX_LAGS,
+            significance: DEFAULT_SIGNIFICANCE,
+            pixel_scale: PixelScale::default(),
+        }
+    }
+}
+
+impl NoiseOptions {
+    pub(crate) fn check(&self) -> Result<()> {
+        let bad = |name, reason: String| Err(Error::InvalidOption { name, reason });
+        if self.nperseg < MIN_NPERSEG {
+            return bad(
+                "nperseg",
+                format!("must be at least {MIN_NPERSEG}, got {}", self.nperseg),
+            );
+        }
+        if !(self.max_jitter_fraction.is_finite() && self.max_jitter_fraction >= 0.0) {
+            return bad(
+                "max_jitter",
+                format!("must be ≥ 0, got {}", self.max_jitter_fraction),
+            );
+        }
+        if !(self.max_gap_periods.is_finite() && self.max_gap_periods >= 1.0) {
+            return bad(
+                "max_gap",
+                format!("must be ≥ 1 period, got {}", self.max_gap_periods),
+            );
+        }
+        if !(self.significance > 0.0 && self.significance < 0.5) {
+            return bad(
+                "significance",
+                format!("must be in (0, 0.5), got {}", self.significance),
+            );
+        }
+        if self.ljung_box_lags == 0 {
+            return bad("ljung_box_lags", "must be at least 1".to_string());
+        }
+        for (name, v) in [
+            ("mm_per_px_x", self.pixel_scale.x_mm_per_px),
+            ("mm_per_px_y", self.pixel_scale.y_mm_per_px),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(
+                    name,
+                    format!("must be a positive number of mm per pixel, got {v}"),
+                );
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Which axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Axis {
+    X,
+    Y,
+    Theta,
+}
+
+impl Axis {
+    /// All three, in report order.
+    pub const ALL: [Axis; 3] = [Axis::X, Axis::Y, Axis::Theta];
+
+    /// Short name (JSON key).
+    pub fn name(self) -> &'static str {
+        match self {
+            Axis::X => "x",
+            Axis::Y => "y",
+            Axis::Theta => "theta",
+        }
+    }
+
+    /// Unit of the measured values.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Axis::X | Axis::Y => "px",
+            Axis::Theta => "rad",
+        }
+    }
+
+    /// Display symbol.
+    pub fn symbol(self) -> &'static str {
+        match self {
+            Axis::X => "x",
+            Axis::Y => "y",
+            Axis::Theta => "θ",
+        }
+    }
+}
+
+/// The x and y statistics in millimetres.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MillimetreStats {
+    /// Scale used, mm per pixel.
+    pub mm_per_px: f64,
+    pub mean: f64,
+    pub std: f64,
+    pub min: f64,
+    pub max: f64,
+    /// mm/√Hz, one-sided.
+    pub noise_density: f64,
+    /// mm/s.
+    pub drift_per_s: f64,
+}
+
+/// The hypothesis tests of one axis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AxisTests {
+    pub dagostino_k2: TestResult,
+    pub jarque_bera: TestResult,
+    pub anderson_darling: AndersonDarling,
+    pub ljung_box: LjungBox,
+}
+
+/// Everything measured on one axis. Statistics are of the series with its
+/// linear drift removed, except `mean`, `min`, `max` (of the measured values)
+/// and the Allan deviation (of the measured values, so drift shows as a
+/// rising tail).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AxisAnalysis {
+    /// Unit of every value below ("px" or "rad"; densities per √Hz).
+    pub unit: String,
+    pub mean: f64,
+    /// Standard deviation after drift removal.
+    pub std: f64,
+    /// Standard deviation of the measured values (drift included).
+    pub std_with_drift: f64,
+    pub skewness: f64,
+    pub excess_kurtosis: f64,
+    pub min: f64,
+    pub max: f64,
+    pub lag1_autocorrelation: f64,
+    /// Linear drift removed before the statistics, units per second.
+    pub drift_per_s: f64,
+    /// One-sided √PSD averaged over the band, units/√Hz (white noise σ at
+    /// rate f_s gives σ·√(2/f_s)).
+    pub noise_density: f64,
+    /// Spectral flatness of the Welch PSD (geometric/arithmetic mean).
+    pub flatness: f64,
+    /// The flatness a white spectrum gives with the same averaging.
+    pub flatness_if_white: f64,
+    pub peaks: Vec<Peak>,
+    pub allan: AllanDeviation,
+    pub tests: AxisTests,
+    pub gaussian: bool,
+    pub white: bool,
+    /// Why `gaussian` is what it is, in words.
+    pub gaussian_reasons: Vec<String>,
+    /// Why `white` is what it is, in words.
+    pub white_reasons: Vec<String>,
+    /// Number of distinct values (quantisation shows as a small count).
+    pub distinct_values: usize,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub mm: Option<MillimetreStats>,
+    pub qq: QqData,
+    pub histogram: Histogram,
+}
+
+/// The three axes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Axes {
+    pub x: AxisAnalysis,
+    pub y: AxisAnalysis,
+    pub theta: AxisAnalysis,
+}
+
+impl Axes {
+    /// One axis by name.
+    pub fn get(&self, axis: Axis) -> &AxisAnalysis {
+        match axis {
+            Axis::X => &self.x,
+            Axis::Y => &self.y,
+            Axis::Theta => &self.theta,
+        }
+    }
+}
+
+/// The Welch PSDs of the three axes on a shared frequency grid.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct PsdArrays {
+    pub freq_hz: Vec<f64>,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub theta: Vec<f64>,
+}
+
+impl PsdArrays {
+    /// One axis's PSD.
+    pub fn get(&self, axis: Axis) -> &[f64] {
+        match axis {
+            Axis::X => &self.x,
+            Axis::Y => &self.y,
+            Axis::Theta => &self.theta,
+        }
+    }
+}
+
+/// How the input was turned into the analysed series.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InputSummary {
+    /// Samples in the input.
+    pub n: usize,
+    /// Rate of the input samples, Hz (from the median interval).
+    pub rate_hz: f64,
+    /// Time from first to last sample, s.
+    pub duration_s: f64,
+    pub timing: TimingStats,
+    /// True when the input was resampled onto an even grid.
+    pub resampled: bool,
+    /// True when sample-and-hold runs were detected.
+    pub held: bool,
+    /// Fraction of input samples that repeat their predecessor exactly.
+    pub repeat_fraction: f64,
+    /// Camera frame rate implied by the runs (held input only), Hz.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub effective_frame_rate_hz: Option<f64>,
+    /// True when one sample per frame was analysed.
+    pub decimated: bool,
+}
+
+/// Welch settings actually used.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct WelchSettings {
+    pub nperseg: usize,
+    pub noverlap: usize,
+    pub segments: usize,
+    pub bin_width_hz: f64,
+    /// Equivalent degrees of freedom per bin.
+    pub dof: f64,
+    /// Peak/floor ratio a peak must exceed.
+    pub peak_threshold_ratio: f64,
+}
+
+/// The analysed series (measured values on the analysis time base).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct AnalysedSeries {
+    /// Seconds from the first analysed sample.
+    pub t: Vec<f64>,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    /// Unwrapped θ.
+    pub theta: Vec<f64>,
+}
+
+impl AnalysedSeries {
+    /// One axis's values.
+    pub fn get(&self, axis: Axis) -> &[f64] {
+        match axis {
+            Axis::X => &self.x,
+            Axis::Y => &self.y,
+            Axis::Theta => &self.theta,
+        }
+    }
+}
+
+/// The full result; its JSON form is the `padtrack noise --json` contract.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NoiseAnalysis {
+    /// Rate of the analysed series, Hz (the frame rate when decimated).
+    pub sample_rate_hz: f64,
+    /// Samples analysed per axis.
+    pub n: usize,
+    /// Median sample-and-hold run length in input samples (1 when none).
+    pub held_run_length: f64,
+    pub input: InputSummary,
+    pub welch: WelchSettings,
+    pub significance: f64,
+    pub pixel_scale: PixelScale,
+    pub axes: Axes,
+    pub psd: PsdArrays,
+    /// What was done to the input and why, in words.
+    pub notes: Vec<String>,
+    /// The analysed samples (for the report's time plots; not in the JSON).
+    #[serde(skip)]
+    pub series: AnalysedSeries,
+}
+
+impl NoiseAnalysis {
+    /// The JSON text of the analysis (pretty-printed).
+    pub fn to_json(&self) -> Result<String> {
+        Ok(serde_json::to_string_pretty(self)?)
+    }
+}
