@@ -32,7 +32,7 @@ const SEGMENT_COLOUR: Colour = Colour::rgb(150, 150, 150);
 /// Colour of the latency bars.
 const BAR_COLOUR: Colour = Colour::rgb(70, 110, 170);
 /// This report's rules beside padtrack-report's shared stylesheet.
-const STYLE: &str = "body{max-width:1040px}th{text-align:left}";
+const STYLE: &str = "body{max-width:1040px}th,td{text-align:left}th{background:none}";
 
 fn rgb(id: RobotId) -> Colour {
     let (r, g, b) = robot_colour(id);
