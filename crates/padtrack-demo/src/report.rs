@@ -550,9 +550,9 @@ pub fn render_html(outcome: &DemoOutcome, summary: &Summary) -> Result<String> {
         health.total_latency.p99_ms,
     );
     html.push_html(&latency_plot(&outcome.pipeline.latency_samples_ms)?);
-    let _ = write!(
+    let _ = writeln!(
         html,
-        "<p class=\"note\">Recording: open the MCAP in Foxglove (topics /camera/image/compressed, /padtrack/poses, /padtrack/annotations, /padtrack/commands, /padtrack/formation). Bed {} × {} mm.</p>\n",
+        "<p class=\"note\">Recording: open the MCAP in Foxglove (topics /camera/image/compressed, /padtrack/poses, /padtrack/annotations, /padtrack/commands, /padtrack/formation). Bed {} × {} mm.</p>",
         outcome.world_config.bed_width_mm, outcome.world_config.bed_height_mm
     );
     Ok(html.finish())

@@ -65,11 +65,11 @@ pub fn render_html(analysis: &NoiseAnalysis, source: &str) -> Result<String> {
     let a = analysis;
     let mut html = Page::new(&format!("padtrack noise report: {source}"), STYLE);
     html.heading("Pose noise report");
-    let _ = write!(
+    let _ = writeln!(
         html,
         "<p class=\"sub\">{src} · {n} samples analysed at {rate} Hz \
          ({dur} s) · input {n_in} samples at {rate_in} Hz · Welch: {nperseg}-sample Hann \
-         segments, 50 % overlap, {segs} averages, {bw} Hz bins</p>\n",
+         segments, 50 % overlap, {segs} averages, {bw} Hz bins</p>",
         src = escape_html(source),
         n = a.n,
         rate = fmt_sig(a.sample_rate_hz, 4),
