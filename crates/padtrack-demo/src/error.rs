@@ -31,8 +31,11 @@ pub enum Error {
         source: foxglove::FoxgloveError,
     },
 
-    #[error("report: {0}")]
-    Report(String),
+    #[error("report")]
+    Report(#[from] padtrack_report::Error),
+
+    #[error("encoding the summary")]
+    SummaryJson(#[source] serde_json::Error),
 
     #[error("{context}")]
     Io {
