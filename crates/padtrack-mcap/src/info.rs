@@ -10,6 +10,7 @@ use crate::codec::ImageCodec;
 use crate::container::{AttachmentRef, frame_at};
 use crate::container::{Damage, RawMessage, RecordVisitor, Scanner};
 use crate::error::Result;
+use crate::summary::Summary;
 use crate::video::{
     BookRead, ChannelBook, ImageKind, McapFile, channel_book, decode_image, start_error,
 };
@@ -30,6 +31,15 @@ fn read_metadata_at(file: &[u8], offset: u64) -> Option<records::Metadata> {
         mcap::records::Record::Metadata(m) => Some(m),
         _ => None,
     }
+}
+
+/// The attachments a summary's index lists: name, media type, bytes.
+fn index_attachments(summary: &Summary) -> Vec<(String, String, u64)> {
+    summary
+        .attachments
+        .iter()
+        .map(|a| (a.name.clone(), a.media_type.clone(), a.data_size))
+        .collect()
 }
 
 /// One channel of a recording.
@@ -75,7 +85,112 @@ pub struct FileInfo {
     /// Whether the counts come from the file's summary (else from a scan).
     pub from_summary: bool,
     pub finished: bool,
+    /// What the file's summary section holds; `None` when it has no
+    /// readable one (no footer, a footer that says none, or damaged).
+    pub summary: Option<SummaryContents>,
     pub damage: Vec<Damage>,
+}
+
+/// What a readable summary section holds, for an honest status line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SummaryContents {
+    pub statistics: bool,
+    pub chunk_indexes: usize,
+    /// Some chunk index points at MessageIndex records.
+    pub message_indexes: bool,
+    pub attachment_indexes: usize,
+    pub metadata_indexes: usize,
+    pub schemas: usize,
+    pub channels: usize,
+}
+
+impl SummaryContents {
+    pub fn of(summary: &Summary) -> Self {
+        Self {
+            statistics: summary.statistics.is_some(),
+            chunk_indexes: summary.chunks.len(),
+            message_indexes: summary.has_message_indexes(),
+            attachment_indexes: summary.attachments.len(),
+            metadata_indexes: summary.metadata.len(),
+            schemas: summary.schemas.len(),
+            channels: summary.channels.len(),
+        }
+    }
+
+    /// The parts present, as "statistics", "3 chunk indexes", ... (empty
+    /// for an empty summary section).
+    pub fn parts(&self) -> Vec<String> {
+        fn count(n: usize, one: &str, many: &str) -> Option<String> {
+            match n {
+                0 => None,
+                1 => Some(format!("1 {one}")),
+                n => Some(format!("{n} {many}")),
+            }
+        }
+        [
+            self.statistics.then(|| "statistics".to_owned()),
+            count(self.chunk_indexes, "chunk index", "chunk indexes"),
+            self.message_indexes.then(|| "message indexes".to_owned()),
+            count(
+                self.attachment_indexes,
+                "attachment index",
+                "attachment indexes",
+            ),
+            count(self.metadata_indexes, "metadata index", "metadata indexes"),
+            count(self.schemas, "schema", "schemas"),
+            count(self.channels, "channel", "channels"),
+        ]
+        .into_iter()
+        .flatten()
+        .collect()
+    }
+}
+
+/// Attachments and metadata records met by a walk over the top-level
+/// records (chunks skipped unopened).
+#[derive(Default)]
+struct TopLevel {
+    attachments: Vec<(String, String, u64)>,
+    metadata: BTreeMap<String, BTreeMap<String, String>>,
+    kept_bytes: u64,
+}
+
+impl RecordVisitor for TopLevel {
+    fn metadata(&mut self, m: &records::Metadata) {
+        let bytes = m
+            .metadata
+            .iter()
+            .map(|(k, v)| k.len() + v.len())
+            .sum::<usize>();
+        if keep(&mut self.kept_bytes, bytes) {
+            self.metadata.insert(m.name.clone(), m.metadata.clone());
+        }
+    }
+
+    fn attachment(&mut self, a: &AttachmentRef<'_>) -> ControlFlow<()> {
+        if keep(&mut self.kept_bytes, a.name.len() + a.media_type.len()) {
+            self.attachments.push((
+                a.name.to_owned(),
+                a.media_type.to_owned(),
+                a.data.len() as u64,
+            ));
+        }
+        ControlFlow::Continue(())
+    }
+
+    fn message(&mut self, _: &RawMessage<'_>) -> ControlFlow<()> {
+        ControlFlow::Continue(())
+    }
+}
+
+/// Takes `bytes` from a copy budget of [`MAX_INFO_COPY_BYTES`].
+fn keep(kept_bytes: &mut u64, bytes: usize) -> bool {
+    let total = kept_bytes.saturating_add(bytes as u64);
+    if total > MAX_INFO_COPY_BYTES {
+        return false;
+    }
+    *kept_bytes = total;
+    true
 }
 
 struct CountVisitor {
@@ -96,12 +211,7 @@ struct CountVisitor {
 impl CountVisitor {
     /// Takes `bytes` from the copy budget.
     fn keep(&mut self, bytes: usize) -> bool {
-        let total = self.kept_bytes.saturating_add(bytes as u64);
-        if total > MAX_INFO_COPY_BYTES {
-            return false;
-        }
-        self.kept_bytes = total;
-        true
+        keep(&mut self.kept_bytes, bytes)
     }
 }
 
@@ -200,6 +310,7 @@ pub fn inspect(file: &McapFile, codec: &mut dyn ImageCodec, verify: bool) -> Res
         info.chunk_count = Some(outcome.chunks);
     }
     let mut counts = visitor.counts.clone();
+    info.summary = summary.as_ref().map(SummaryContents::of);
     if let (true, Some(summary)) = (use_summary, &summary) {
         info.from_summary = true;
         if let Some(stats) = &summary.statistics {
@@ -210,26 +321,53 @@ pub fn inspect(file: &McapFile, codec: &mut dyn ImageCodec, verify: bool) -> Res
             }
             info.chunk_count = Some(u64::from(stats.chunk_count));
         }
-        for index in &summary.metadata {
-            if let Some(m) = read_metadata_at(file.bytes(), index.offset)
-                && visitor.keep(m.metadata.iter().map(|(k, v)| k.len() + v.len()).sum())
-            {
-                info.metadata.insert(m.name, m.metadata);
-            }
+        // A writer may leave out the attachment or metadata index (the
+        // statistics still count the records): then the top-level records
+        // are walked, chunks skipped unopened, to find them.
+        let (every_attachment, every_metadata) = (
+            summary.indexes_every_attachment(),
+            summary.indexes_every_metadata(),
+        );
+        let mut walked = TopLevel {
+            kept_bytes: visitor.kept_bytes,
+            ..TopLevel::default()
+        };
+        if !every_attachment || !every_metadata {
+            let mut scanner = Scanner::new();
+            scanner.skip_chunks = true;
+            scanner
+                .scan(file.bytes(), &mut walked)
+                .map_err(|e| start_error(file.path(), e))?;
+            visitor.kept_bytes = walked.kept_bytes;
         }
+        if every_metadata {
+            for index in &summary.metadata {
+                if let Some(m) = read_metadata_at(file.bytes(), index.offset)
+                    && visitor.keep(m.metadata.iter().map(|(k, v)| k.len() + v.len()).sum())
+                {
+                    info.metadata.insert(m.name, m.metadata);
+                }
+            }
+        } else {
+            info.metadata = walked.metadata;
+        }
+        info.attachments = if every_attachment {
+            index_attachments(summary)
+        } else {
+            walked.attachments
+        };
     } else {
         info.start_ns = visitor.span.map(|s| s.0);
         info.end_ns = visitor.span.map(|s| s.1);
         info.metadata = visitor.metadata.clone();
-    }
-    if let Some(summary) = &summary {
-        info.attachments = summary
-            .attachments
-            .iter()
-            .map(|a| (a.name.clone(), a.media_type.clone(), a.data_size))
-            .collect();
-    } else {
-        info.attachments = visitor.attachments.clone();
+        // The scan read every record; the index can only know more when
+        // damage hid some of them from the scan.
+        info.attachments = match &summary {
+            Some(summary) if summary.attachments.len() > visitor.attachments.len() => {
+                index_attachments(summary)
+            }
+            _ => visitor.attachments.clone(),
+        };
     }
     let mut image = padtrack_types::ImageBgr8::default();
     for c in visitor.book.channels.values() {

@@ -35,7 +35,7 @@ pub use codec::OpenCvCodec;
 pub use codec::{CompressedFormat, ImageCodec, NoCodec};
 pub use container::{Damage, Resync, ScanOutcome};
 pub use error::{CodecError, Error, ImageError, Result};
-pub use info::{FileInfo, TopicInfo, VideoCheck, inspect};
+pub use info::{FileInfo, SummaryContents, TopicInfo, VideoCheck, inspect};
 pub use video::{
     ImageKind, McapFile, ReadReport, VideoFrame, VideoOptions, VideoTopic, read_video,
     select_video_topic,

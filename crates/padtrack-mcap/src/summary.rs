@@ -66,6 +66,12 @@ pub struct MetadataEntry {
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct Statistics {
     pub message_count: u64,
+    /// Attachments and metadata records in the file: with them, a reader
+    /// knows whether the summary indexes all of them.
+    pub attachment_count: u32,
+    pub metadata_count: u32,
+    /// Channels in the file: with it, whether the summary repeats them all.
+    pub channel_count: u32,
     pub chunk_count: u32,
     pub message_start_time: u64,
     pub message_end_time: u64,
@@ -105,6 +111,49 @@ pub enum SummaryRead {
     /// A footer whose summary cannot be trusted; the reason names what.
     Damaged(String),
     Readable(Summary),
+}
+
+impl Summary {
+    /// Whether the attachment index lists every attachment of the file:
+    /// only the statistics can say (a writer may leave the index out, and
+    /// an index without statistics may be partial), so without them it is
+    /// `false`.
+    pub fn indexes_every_attachment(&self) -> bool {
+        self.statistics
+            .as_ref()
+            .is_some_and(|s| s.attachment_count as usize <= self.attachments.len())
+    }
+
+    /// Whether the metadata index lists every metadata record (as
+    /// [`Self::indexes_every_attachment`]).
+    pub fn indexes_every_metadata(&self) -> bool {
+        self.statistics
+            .as_ref()
+            .is_some_and(|s| s.metadata_count as usize <= self.metadata.len())
+    }
+
+    /// Whether the summary repeats every channel of the file and the
+    /// schema of each (a writer may leave them out: then only a scan of
+    /// the data finds them). Without statistics to count them, a summary
+    /// that repeats some channels is taken to repeat all.
+    pub fn defines_every_channel(&self) -> bool {
+        let every_channel = match &self.statistics {
+            Some(s) => s.channel_count as usize <= self.channels.len(),
+            None => !self.channels.is_empty(),
+        };
+        every_channel
+            && self
+                .channels
+                .iter()
+                .all(|c| c.schema_id == 0 || self.schemas.iter().any(|s| s.id == c.schema_id))
+    }
+
+    /// Whether any chunk index points at message indexes.
+    pub fn has_message_indexes(&self) -> bool {
+        self.chunks
+            .iter()
+            .any(|c| !c.message_index_offsets.is_empty())
+    }
 }
 
 impl SummaryRead {
@@ -253,15 +302,18 @@ fn parse_statistics(body: &[u8]) -> Option<Statistics> {
     let mut f = Fields::new(body);
     let message_count = f.u64()?;
     let _schema_count = f.u16()?;
-    let _channel_count = f.u32()?;
-    let _attachment_count = f.u32()?;
-    let _metadata_count = f.u32()?;
+    let channel_count = f.u32()?;
+    let attachment_count = f.u32()?;
+    let metadata_count = f.u32()?;
     let chunk_count = f.u32()?;
     let message_start_time = f.u64()?;
     let message_end_time = f.u64()?;
     let channel_message_counts = f.u16_u64_map()?.into_iter().collect();
     Some(Statistics {
         message_count,
+        attachment_count,
+        metadata_count,
+        channel_count,
         chunk_count,
         message_start_time,
         message_end_time,

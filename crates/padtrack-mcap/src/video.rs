@@ -284,10 +284,18 @@ impl ChannelBook {
         );
     }
 
-    /// Adds a channel; returns it when it is new.
+    /// Adds a channel; returns it when it is new, or when it was known
+    /// without its schema and the schema is known now (a summary may repeat
+    /// channels but not their schemas, which the data section holds).
     pub fn add_channel(&mut self, c: &records::Channel) -> Option<&ChannelRecord> {
-        if self.channels.contains_key(&c.id) {
-            return None;
+        if let Some(known) = self.channels.get(&c.id) {
+            let schema = match (&known.schema, c.schema_id) {
+                (None, id) if id != 0 => self.schemas.get(&id).cloned(),
+                _ => None,
+            };
+            let known = self.channels.get_mut(&c.id)?;
+            known.schema = Some(schema?);
+            return Some(known);
         }
         let metadata_bytes: usize = c.metadata.iter().map(|(k, v)| k.len() + v.len()).sum();
         if !self.spend(c.topic.len() + c.message_encoding.len() + metadata_bytes) {
@@ -337,13 +345,19 @@ pub(crate) struct BookRead {
     pub damage: Vec<Damage>,
 }
 
-/// The file's channels: from its summary when it has a readable one, from
-/// a scan otherwise (an unfinished or damaged recording).
+/// The file's channels: from its summary when it has a readable one that
+/// repeats them all with their schemas, from a scan otherwise (an
+/// unfinished or damaged recording, or a writer that did not repeat them).
 pub(crate) fn channel_book(file: &McapFile) -> Result<BookRead> {
-    if let Some(summary) = read_summary(file.bytes()).into_readable() {
+    let summary = read_summary(file.bytes()).into_readable();
+    if let Some(book) = summary
+        .as_ref()
+        .filter(|s| s.defines_every_channel())
+        .map(ChannelBook::from_summary)
+    {
         return Ok(BookRead {
-            book: ChannelBook::from_summary(&summary),
-            summary: Some(summary),
+            book,
+            summary,
             damage: Vec::new(),
         });
     }
@@ -353,7 +367,7 @@ pub(crate) fn channel_book(file: &McapFile) -> Result<BookRead> {
         .map_err(|e| start_error(file.path(), e))?;
     Ok(BookRead {
         book,
-        summary: None,
+        summary,
         damage: outcome.damage,
     })
 }

@@ -438,8 +438,10 @@ pub fn set_aside_unfinished(path: &Path) -> Result<Option<SetAside>> {
 const MAX_SET_ASIDE: u32 = 999;
 
 /// The calibration a padtrack recording carries in its
-/// [`CALIBRATION_ATTACHMENT`], found through the summary or, in an
-/// unfinished file, by a walk over the top-level records.
+/// [`CALIBRATION_ATTACHMENT`], found through the summary's attachment
+/// index or, when there is no index that lists every attachment (an
+/// unfinished file, another writer's file without one), by a walk over the
+/// top-level records.
 pub fn read_calibration(file: &crate::video::McapFile) -> Option<Result<(Calibration, Camera)>> {
     use crate::container::{RawMessage, RecordVisitor, Scanner};
     struct Find(Option<Vec<u8>>);
@@ -456,23 +458,27 @@ pub fn read_calibration(file: &crate::video::McapFile) -> Option<Result<(Calibra
         }
     }
     let summary = crate::summary::read_summary(file.bytes());
-    let data = match summary.readable() {
-        Some(summary) => {
-            let index = summary
-                .attachments
-                .iter()
-                .find(|a| a.name == CALIBRATION_ATTACHMENT)?;
-            match attachment_at(file.bytes(), index.offset) {
-                Ok(a) => a.data.to_vec(),
-                Err(reason) => {
-                    return Some(Err(doc_error(format!(
-                        "the attachment at byte {}: {reason}",
-                        index.offset
-                    ))));
-                }
+    let summary = summary.readable();
+    let indexed = summary.and_then(|s| {
+        s.attachments
+            .iter()
+            .find(|a| a.name == CALIBRATION_ATTACHMENT)
+    });
+    let data = match (indexed, summary) {
+        (Some(index), _) => match attachment_at(file.bytes(), index.offset) {
+            Ok(a) => a.data.to_vec(),
+            Err(reason) => {
+                return Some(Err(doc_error(format!(
+                    "the attachment at byte {}: {reason}",
+                    index.offset
+                ))));
             }
-        }
-        None => {
+        },
+        // The statistics say the index lists every attachment: it has none.
+        (None, Some(summary)) if summary.indexes_every_attachment() => return None,
+        // No summary, or one whose writer left attachments out of its index
+        // (another tool's file): the top-level records are walked.
+        (None, _) => {
             let mut find = Find(None);
             let mut scanner = Scanner::new();
             scanner.skip_chunks = true;
@@ -565,6 +571,10 @@ pub struct RecordingWriter<W: Write> {
     chunk_fill_bytes: u64,
     /// Log time of the chunk's first message.
     chunk_start_ns: Option<u64>,
+    /// The CameraCalibration message not yet written: it takes the log
+    /// time of the next message (see [`RecordingWriter::write_calibration`]),
+    /// or this one's when the recording ends first.
+    pending_calibration: Option<(Camera, u64)>,
 }
 
 impl<W: Write> std::fmt::Debug for RecordingWriter<W> {
@@ -603,6 +613,7 @@ impl<W: Write> RecordingWriter<W> {
             image_bytes: Vec::new(),
             chunk_fill_bytes: 0,
             chunk_start_ns: None,
+            pending_calibration: None,
         })
     }
 
@@ -678,6 +689,7 @@ impl<W: Write> RecordingWriter<W> {
     where
         T::Error: std::fmt::Display,
     {
+        self.write_pending_calibration(log_time_ns)?;
         let mut buf = std::mem::take(&mut self.buf);
         let result = encode_into(message, &mut buf, name).and_then(|()| {
             let slot = self.slot::<T>(topic)?;
@@ -724,21 +736,26 @@ impl<W: Write> RecordingWriter<W> {
         self.flush()
     }
 
-    /// The calibration as a CameraCalibration message and as the
-    /// [`CALIBRATION_ATTACHMENT`].
+    /// The calibration as the [`CALIBRATION_ATTACHMENT`], written at once
+    /// (at `log_time_ns`), and as a CameraCalibration message on
+    /// [`CALIBRATION_TOPIC`], written with the log time and stamp of the
+    /// recording's next message: callers write the calibration before
+    /// their first frame, whose clock (simulated time from 0, a camera's,
+    /// the wall clock, a replayed file's) they may not know yet, and every
+    /// message of a recording must be on one timeline (a wall-clock
+    /// calibration beside simulated frames made the demo recording span
+    /// 57 years). A recording that ends with no other message gets it at
+    /// `log_time_ns`.
     pub fn write_calibration(
         &mut self,
         camera: &Camera,
         calibration: &Calibration,
         log_time_ns: u64,
     ) -> Result<()> {
-        let message = calibration_message(camera, timestamp(log_time_ns)?);
-        self.log(
-            CALIBRATION_TOPIC,
-            &message,
-            log_time_ns,
-            "CameraCalibration",
-        )?;
+        // Checked now, so a time past 2106 fails here and not later.
+        timestamp(log_time_ns)?;
+        self.write_pending_calibration(log_time_ns)?;
+        self.pending_calibration = Some((*camera, log_time_ns));
         let doc =
             serde_json::to_vec_pretty(&calibration_document(camera, calibration)).map_err(|e| {
                 Error::Encode {
@@ -751,6 +768,21 @@ impl<W: Write> RecordingWriter<W> {
             "application/json",
             &doc,
             log_time_ns,
+        )
+    }
+
+    /// Writes the calibration message [`Self::write_calibration`] left
+    /// pending, at `log_time_ns`.
+    fn write_pending_calibration(&mut self, log_time_ns: u64) -> Result<()> {
+        let Some((camera, _)) = self.pending_calibration.take() else {
+            return Ok(());
+        };
+        let message = calibration_message(&camera, timestamp(log_time_ns)?);
+        self.log(
+            CALIBRATION_TOPIC,
+            &message,
+            log_time_ns,
+            "CameraCalibration",
         )
     }
 
@@ -806,6 +838,7 @@ impl<W: Write> RecordingWriter<W> {
         sequence: u32,
         data: &[u8],
     ) -> Result<()> {
+        self.write_pending_calibration(log_time_ns)?;
         let id = match self.copied.get(&channel.id) {
             Some(&id) => id,
             None => {
@@ -894,6 +927,7 @@ impl<W: Write> RecordingWriter<W> {
         json: &[u8],
         log_time_ns: u64,
     ) -> Result<()> {
+        self.write_pending_calibration(log_time_ns)?;
         if !self.channels.contains_key(topic) {
             let id = self.add_definitions(
                 Some((schema_name, "jsonschema", json_schema)),
@@ -932,6 +966,9 @@ impl<W: Write> RecordingWriter<W> {
 
     /// Writes the summary, indexes and footer; returns the output.
     pub fn finish(mut self) -> Result<W> {
+        if let Some((_, log_time_ns)) = self.pending_calibration {
+            self.write_pending_calibration(log_time_ns)?;
+        }
         self.mcap.finish()?;
         let mut out = self.mcap.into_inner().into_inner();
         out.flush().map_err(|e| Error::Write(e.into()))?;

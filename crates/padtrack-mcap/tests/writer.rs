@@ -328,3 +328,31 @@ fn a_crash_after_flush_leaves_every_flushed_frame_readable() {
     assert_eq!(n, 6);
     assert!(!report.finished && !report.damage.is_empty());
 }
+
+/// Regression (issue 20): the calibration message was logged at the time
+/// given to write_calibration (0 here, the wall clock in the demo) while
+/// frames used their own clock, so a recording spanned decades. It now
+/// takes the first frame's log time and stamp.
+#[test]
+fn the_calibration_message_is_on_the_frames_timeline() {
+    let bytes = record(ImageOutput::None, 3);
+    let calibration = messages(&bytes, writer::CALIBRATION_TOPIC);
+    assert_eq!(calibration.len(), 1);
+    assert_eq!(calibration[0].0, 1_000_000_000);
+    let cal = CameraCalibration::decode(&calibration[0].1[..]).unwrap();
+    assert_eq!(cal.timestamp.unwrap().total_nanos(), 1_000_000_000);
+    let stats = mcap::Summary::read(&bytes).unwrap().unwrap().stats.unwrap();
+    assert_eq!(
+        (stats.message_start_time, stats.message_end_time),
+        (1_000_000_000, 1_040_000_000)
+    );
+
+    // A recording with nothing after the calibration still has it.
+    let mut w = RecordingWriter::new(Cursor::new(Vec::new()), RecordingOptions::default()).unwrap();
+    w.write_calibration(&Camera::default(), &Calibration::default(), 7)
+        .unwrap();
+    let bytes = w.finish().unwrap().into_inner();
+    let calibration = messages(&bytes, writer::CALIBRATION_TOPIC);
+    assert_eq!(calibration.len(), 1);
+    assert_eq!(calibration[0].0, 7);
+}

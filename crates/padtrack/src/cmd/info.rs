@@ -140,6 +140,15 @@ fn to_json(info: &FileInfo) -> serde_json::Value {
         "chunks": info.chunk_count,
         "finished": info.finished,
         "counts_from_summary": info.from_summary,
+        "summary": info.summary.map(|s| json!({
+            "statistics": s.statistics,
+            "chunk_indexes": s.chunk_indexes,
+            "message_indexes": s.message_indexes,
+            "attachment_indexes": s.attachment_indexes,
+            "metadata_indexes": s.metadata_indexes,
+            "schemas": s.schemas,
+            "channels": s.channels,
+        })),
         "topics": topics,
         "attachments": info.attachments.iter().map(|(n, m, s)| json!({"name": n, "media_type": m, "bytes": s})).collect::<Vec<_>>(),
         "metadata": info.metadata,
@@ -150,6 +159,26 @@ fn to_json(info: &FileInfo) -> serde_json::Value {
         "video_readable": readable,
         "video": summary,
     })
+}
+
+/// What the file is and what its summary section actually holds.
+fn status_line(info: &FileInfo) -> String {
+    let damaged = info.damage.iter().any(|d| !d.is_unfinished_only());
+    let has = match &info.summary {
+        None => "no summary section".to_owned(),
+        Some(s) => match s.parts().as_slice() {
+            [] => "an empty summary section".to_owned(),
+            parts => format!("a summary: {}", parts.join(", ")),
+        },
+    };
+    match (info.finished, damaged) {
+        (true, false) => format!("finished ({has})"),
+        (true, true) => format!("finished ({has}), but DAMAGED (see below)"),
+        (false, false) => "not finished (no footer): `padtrack recover` finishes it".to_owned(),
+        (false, true) => {
+            "not finished and DAMAGED: `padtrack recover` keeps what is readable".to_owned()
+        }
+    }
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
@@ -171,18 +200,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         args.file.display(),
         info.file_bytes
     );
-    println!(
-        "status:    {}",
-        match (
-            info.finished,
-            info.damage.iter().any(|d| !d.is_unfinished_only())
-        ) {
-            (true, false) => "finished (summary and indexes)",
-            (true, true) => "finished, but DAMAGED (see below)",
-            (false, false) => "not finished (no footer): `padtrack recover` finishes it",
-            (false, true) => "not finished and DAMAGED: `padtrack recover` keeps what is readable",
-        }
-    );
+    println!("status:    {}", status_line(&info));
     match (info.start_ns, info.end_ns) {
         (Some(a), Some(b)) => println!(
             "time:      {:.3} s to {:.3} s ({:.3} s)",
