@@ -39,6 +39,7 @@ use std::ops::ControlFlow;
 
 use mcap::records::{self, Record, op};
 
+use crate::bytes::{read_u32, read_u64};
 use crate::summary::{Fields, Summary, SummaryRead, read_summary};
 
 /// Bytes before each record's body: opcode (1) and body length (8).
@@ -392,17 +393,6 @@ impl Default for Scanner {
             skip_chunks: false,
         }
     }
-}
-
-/// The little-endian u64 at `at`, if the bytes hold one there.
-pub(crate) fn read_u64(bytes: &[u8], at: usize) -> Option<u64> {
-    let b: [u8; 8] = bytes.get(at..at.checked_add(8)?)?.try_into().ok()?;
-    Some(u64::from_le_bytes(b))
-}
-
-fn read_u32(bytes: &[u8], at: usize) -> Option<u32> {
-    let b: [u8; 4] = bytes.get(at..at.checked_add(4)?)?.try_into().ok()?;
-    Some(u32::from_le_bytes(b))
 }
 
 /// Splits the record at `pos`: `Ok((opcode, body))`, or `Err(needed)` with

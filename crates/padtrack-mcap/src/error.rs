@@ -3,9 +3,14 @@
 use std::path::PathBuf;
 
 /// Everything that can go wrong reading or writing a recording.
+///
+/// Each cause is printed once: a variant that wraps another error names
+/// only its own context and leaves the cause to the source chain (print
+/// with an error-chain printer such as padtrack-server's `error_chain` or
+/// anyhow's `{:#}`), or is `transparent`.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         path: PathBuf,
         #[source]
@@ -35,9 +40,9 @@ pub enum Error {
     },
     #[error("topic `{topic}` is not a video topic padtrack can read: {reason}")]
     UnsupportedTopic { topic: String, reason: String },
-    #[error("image message: {0}")]
+    #[error("image message")]
     Image(#[from] ImageError),
-    #[error("MCAP write failed: {0}")]
+    #[error("MCAP write failed")]
     Write(#[from] mcap::McapError),
     #[error("cannot encode a {message} message: {reason}")]
     Encode {
@@ -46,7 +51,7 @@ pub enum Error {
     },
     #[error("calibration in the recording: {0}")]
     Calibration(String),
-    #[error("image codec: {0}")]
+    #[error("image codec")]
     Codec(#[from] CodecError),
 }
 
@@ -87,7 +92,7 @@ pub enum ImageError {
     BadSize(padtrack_types::ImageLimitError),
     #[error("bayer images need an even width and height, got {width}x{height}")]
     OddBayerSize { width: u32, height: u32 },
-    #[error("{0}")]
+    #[error(transparent)]
     Codec(#[from] CodecError),
 }
 

@@ -18,6 +18,7 @@
 //! JPEG/PNG go through the [`codec::ImageCodec`] trait; the `opencv`
 //! feature (default) provides [`codec::OpenCvCodec`].
 
+mod bytes;
 pub mod cdr;
 pub mod codec;
 pub mod container;

@@ -17,7 +17,7 @@
 
 use xxhash_rust::xxh32::xxh32;
 
-use crate::container::read_u64;
+use crate::bytes::{read_u32, read_u64};
 
 /// The LZ4 frame magic number, little endian on disk.
 const FRAME_MAGIC: u32 = 0x184D_2204;
@@ -226,12 +226,6 @@ fn decode_frame(
         }
     }
     Ok(pos)
-}
-
-fn read_u32(bytes: &[u8], at: usize) -> Option<u32> {
-    Some(u32::from_le_bytes(
-        bytes.get(at..at.checked_add(4)?)?.try_into().ok()?,
-    ))
 }
 
 #[cfg(test)]

@@ -17,7 +17,8 @@ use std::collections::BTreeMap;
 
 use mcap::records::{self, Record, op};
 
-use crate::container::{MAX_DEFINITION_RECORD_BYTES, RECORD_PREFIX_BYTES, read_u64};
+use crate::bytes::read_u64;
+use crate::container::{MAX_DEFINITION_RECORD_BYTES, RECORD_PREFIX_BYTES};
 use crate::video::MAX_DEFINITION_BYTES_TOTAL;
 
 /// Most entries of one kind (chunk indexes, attachment indexes, …) taken

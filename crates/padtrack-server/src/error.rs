@@ -87,7 +87,7 @@ mod tests {
     use super::*;
 
     /// The mcap crate's wording around an I/O error, as padtrack-mcap
-    /// wraps it ("MCAP write failed: {0}" over mcap's own "I/O error …").
+    /// wraps it ("MCAP write failed" over mcap's own "I/O error …").
     #[test]
     fn a_full_disk_reads_once_with_the_file_and_the_cause() {
         let enospc = std::io::Error::from_raw_os_error(28);

@@ -13,7 +13,7 @@ use padtrack_mcap::codec::OpenCvCodec;
 use padtrack_mcap::video::{McapFile, VideoOptions, read_video, select_video_topic};
 use padtrack_types::{Frame, FrameMeta};
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, error_chain};
 use crate::source::{FrameSource, Pacer};
 
 /// Frames decoded ahead of tracking.
@@ -46,7 +46,9 @@ impl std::fmt::Debug for McapSource {
 impl McapSource {
     /// Opens the file, picks its video topic (or `topic`), and starts reading.
     pub fn open(path: &Path, topic: Option<&str>, realtime: bool) -> Result<Self> {
-        let rec = |e: padtrack_mcap::Error| Error::Source(format!("{}: {e}", path.display()));
+        let rec = |e: padtrack_mcap::Error| {
+            Error::Source(format!("{}: {}", path.display(), error_chain(&e)))
+        };
         let file = McapFile::open(path).map_err(rec)?;
         let video = select_video_topic(&file, topic).map_err(rec)?;
         let (tx, rx): (SyncSender<Message>, Receiver<Message>) = sync_channel(READ_AHEAD_FRAMES);
@@ -86,7 +88,7 @@ impl McapSource {
                             format!("{name}: {}", problems.join("; "))
                         }
                     })
-                    .map_err(|e| Error::Source(format!("{name}: {e}")));
+                    .map_err(|e| Error::Source(format!("{name}: {}", error_chain(&e))));
                 let _ = tx.send(Message::Done(done));
             })
             .map_err(|e| Error::io("spawning the MCAP reader", e))?;

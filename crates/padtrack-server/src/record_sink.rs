@@ -335,7 +335,7 @@ impl RecordSink {
         // An unfinished recording of an earlier run is moved aside, never
         // overwritten (docs/recordings.md).
         if let Some(aside) = padtrack_mcap::writer::set_aside_unfinished(&path)
-            .map_err(|e| Error::Recording(e.to_string()))?
+            .map_err(|e| Error::Recording(error_chain(&e)))?
         {
             tracing::warn!("{aside}");
         }
