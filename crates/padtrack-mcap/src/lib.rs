@@ -18,6 +18,7 @@
 //! JPEG/PNG go through the [`codec::ImageCodec`] trait; the `opencv`
 //! feature (default) provides [`codec::OpenCvCodec`].
 
+mod bytes;
 pub mod cdr;
 pub mod codec;
 pub mod container;
@@ -35,7 +36,7 @@ pub use codec::OpenCvCodec;
 pub use codec::{CompressedFormat, ImageCodec, NoCodec};
 pub use container::{Damage, Resync, ScanOutcome};
 pub use error::{CodecError, Error, ImageError, Result};
-pub use info::{FileInfo, TopicInfo, VideoCheck, inspect};
+pub use info::{FileInfo, SummaryContents, TopicInfo, VideoCheck, inspect};
 pub use video::{
     ImageKind, McapFile, ReadReport, VideoFrame, VideoOptions, VideoTopic, read_video,
     select_video_topic,
