@@ -19,7 +19,7 @@
 //! when a pixel straddles an edge, so it uses the un-normalised opponent
 //! vector projected on the colour's hue direction,
 //! `s = (R + G − 2B)·cos h + √3 (R − G)·sin h`, with the levels inside and
-//! outside each circle measured locally (see [`crate::circle`]).
+//! outside each circle measured locally (see the `circle` module).
 
 use std::f64::consts::PI;
 

@@ -408,7 +408,7 @@ impl Detector {
                     let Ok(coarse) = finder.coarse(colour, ui, vi) else {
                         continue;
                     };
-                    match finder.refine_in(
+                    match finder.refine(
                         &mut disc,
                         colour,
                         coarse.u,
@@ -516,7 +516,7 @@ impl Detector {
             finder.expected_radius_px(ui, vi)
         };
         if finder.is(colour, ui, vi) {
-            if let Ok(c) = finder.refine_in(disc, colour, at.u, at.v, r, prior) {
+            if let Ok(c) = finder.refine(disc, colour, at.u, at.v, r, prior) {
                 return Some(c);
             }
         }
@@ -537,7 +537,7 @@ impl Detector {
                 }
                 if let Ok(coarse) = finder.coarse(colour, u, v) {
                     if let Ok(c) =
-                        finder.refine_in(disc, colour, coarse.u, coarse.v, coarse.radius_px, None)
+                        finder.refine(disc, colour, coarse.u, coarse.v, coarse.radius_px, None)
                     {
                         return Some(c);
                     }

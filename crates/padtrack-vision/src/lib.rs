@@ -5,7 +5,8 @@
 //!
 //! - [`colour`]: brightness-invariant colour classes, the colours file;
 //! - [`map`]: per-camera undistortion map (bed footprint of every pixel);
-//! - [`circle`]: on-demand chord growth and the soft-mask bed centroid;
+//! - `circle` (crate-private): on-demand chord growth and the soft-mask bed
+//!   centroid, measured into a [`Circle`];
 //! - [`detector`]: sparse full-frame scan, regions of interest, pairing;
 //! - [`tracker`]: constant-velocity prediction and global assignment;
 //! - [`calibrate`]: fitting the colours file from frames with known pads.
@@ -13,7 +14,7 @@
 //! The pipeline is described with its maths in `docs/vision.md`.
 
 pub mod calibrate;
-pub mod circle;
+mod circle;
 pub mod colour;
 pub mod detector;
 mod error;

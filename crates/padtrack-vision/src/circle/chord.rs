@@ -1,0 +1,131 @@
+//! The coarse stage: chords walked from a seed pixel of the colour.
+//!
+//! From the seed (u₀, v₀) a horizontal chord [u₀ − l, u₀ + r] gives the
+//! centre's u as its midpoint u₀ + (r − l)/2; a vertical chord through it
+//! gives v the same way; two rounds of both, then the two diagonals. With
+//! the four chord lengths c_h, c_v, c_d1, c_d2 (diagonals scaled by √2) the
+//! radius is r = (c_h + c_v + c_d1 + c_d2)/8 and the roundness
+//! max(c)/min(c) (1 for a disc). Pixels are classified only where a walk
+//! reaches, and a walk bridges gaps of [`CHORD_GAP_PX`] non-colour pixels.
+
+use padtrack_types::PadColour;
+
+use super::{CircleFinder, Reject, ceil_i32, round_i32};
+
+/// Non-colour pixels tolerated in a row while walking a chord.
+const CHORD_GAP_PX: i32 = 1;
+
+/// The coarse stage's result.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Coarse {
+    /// Centre's u, raw px (midpoint of the last horizontal chord).
+    pub(crate) u: f64,
+    /// Centre's v, raw px (midpoint of the last vertical chord).
+    pub(crate) v: f64,
+    /// Mean of the four chord lengths over two, raw px.
+    pub(crate) radius_px: f64,
+    /// Longest over shortest of four chords (1 for a disc).
+    pub(crate) roundness: f64,
+    /// Bounding box explored, for skipping further seeds (u0, v0, u1, v1).
+    pub(crate) explored: [i32; 4],
+}
+
+impl CircleFinder<'_> {
+    /// Steps from (u0, v0) along (du, dv) while the colour lasts (bridging
+    /// gaps of [`CHORD_GAP_PX`]); returns the last step of the colour, or
+    /// `Err` if the walk reached the border or went past `max` steps.
+    fn run(
+        &self,
+        colour: PadColour,
+        u0: i32,
+        v0: i32,
+        du: i32,
+        dv: i32,
+        max: i32,
+    ) -> Result<i32, Reject> {
+        let mut last = 0;
+        let mut k = 1;
+        while k - last <= CHORD_GAP_PX + 1 {
+            if k > max {
+                return Err(Reject::Size);
+            }
+            let (u, v) = (u0 + k * du, v0 + k * dv);
+            if !self.inside(u, v) {
+                return Err(Reject::Border);
+            }
+            if self.is(colour, u, v) {
+                last = k;
+            }
+            k += 1;
+        }
+        Ok(last)
+    }
+
+    /// The coarse stage from a seed pixel of the colour: the chords' centre,
+    /// radius and roundness, rejected when the radius is off the expected
+    /// by more than the radius tolerance or the roundness is above the limit.
+    pub(crate) fn coarse(&self, colour: PadColour, u0: i32, v0: i32) -> Result<Coarse, Reject> {
+        let r_exp = self.expected_radius_px(u0, v0);
+        let max = ceil_i32(2.0 * r_exp * (1.0 + self.limits.radius_tolerance)) + 2;
+        let mut explored = [u0, v0, u0, v0];
+        let mut grow = |u: i32, v: i32| {
+            explored[0] = explored[0].min(u);
+            explored[1] = explored[1].min(v);
+            explored[2] = explored[2].max(u);
+            explored[3] = explored[3].max(v);
+        };
+        // Two rounds of horizontal then vertical chords.
+        let (mut uc, mut vc) = (u0, v0);
+        let (mut cu, mut cv) = (f64::from(u0), f64::from(v0));
+        let mut chord_h = 0.0;
+        let mut chord_v = 0.0;
+        for _ in 0..2 {
+            let l = self.run(colour, uc, vc, -1, 0, max)?;
+            let r = self.run(colour, uc, vc, 1, 0, max)?;
+            grow(uc - l, vc);
+            grow(uc + r, vc);
+            cu = f64::from(uc) + 0.5 * f64::from(r - l);
+            chord_h = f64::from(l + r + 1);
+            uc = round_i32(cu);
+            if !self.is(colour, uc, vc) {
+                return Err(Reject::Shape);
+            }
+            let t = self.run(colour, uc, vc, 0, -1, max)?;
+            let b = self.run(colour, uc, vc, 0, 1, max)?;
+            grow(uc, vc - t);
+            grow(uc, vc + b);
+            cv = f64::from(vc) + 0.5 * f64::from(b - t);
+            chord_v = f64::from(t + b + 1);
+            vc = round_i32(cv);
+            if !self.is(colour, uc, vc) {
+                return Err(Reject::Shape);
+            }
+        }
+        let diag_max = ceil_i32(f64::from(max) / std::f64::consts::SQRT_2) + 1;
+        let a = self.run(colour, uc, vc, 1, 1, diag_max)?;
+        let b = self.run(colour, uc, vc, -1, -1, diag_max)?;
+        let c = self.run(colour, uc, vc, 1, -1, diag_max)?;
+        let d = self.run(colour, uc, vc, -1, 1, diag_max)?;
+        let chord_d1 = f64::from(a + b + 1) * std::f64::consts::SQRT_2;
+        let chord_d2 = f64::from(c + d + 1) * std::f64::consts::SQRT_2;
+        let chords = [chord_h, chord_v, chord_d1, chord_d2];
+        let longest = chords.iter().copied().fold(0.0, f64::max);
+        let shortest = chords.iter().copied().fold(f64::INFINITY, f64::min);
+        let radius_px = 0.125 * chords.iter().sum::<f64>();
+        let r_exp = self.expected_radius_px(uc, vc);
+        let coarse = Coarse {
+            u: cu,
+            v: cv,
+            radius_px,
+            roundness: longest / shortest.max(1.0),
+            explored,
+        };
+        if (radius_px - r_exp).abs() > self.limits.radius_tolerance * r_exp {
+            return Err(Reject::Size);
+        }
+        if coarse.roundness > self.limits.max_roundness {
+            return Err(Reject::Shape);
+        }
+        Ok(coarse)
+    }
+}

@@ -1,0 +1,301 @@
+//! Finding and measuring one colour circle.
+//!
+//! 1. **Coarse** ([`CircleFinder::coarse`]): from a seed pixel of the colour,
+//!    pixels are classified on demand along chords (WhyCon style: nothing is
+//!    classified that the walk does not reach). The midpoint of a horizontal
+//!    chord is the centre's u, of a vertical chord through it the centre's v;
+//!    two rounds and two diagonal chords give a centre to about half a pixel,
+//!    a radius, and a roundness (longest / shortest of four chords).
+//! 2. **Sub-pixel** ([`CircleFinder::refine`]): a soft-mask centroid on the
+//!    bed. With s the linear colour score (see [`crate::colour`]), s_in and
+//!    s_out the local levels inside and just outside the circle (medians of
+//!    a few samples), every pixel gets the weight
+//!
+//!    ```text
+//!    w = 1                                   r ≤ r_c − BAND_INNER_PX
+//!    w = clamp((s − s_out)/(s_in − s_out))   r_c − BAND_INNER_PX < r ≤ r_c + BAND_OUTER_PX
+//!    w = 0                                   beyond
+//!    ```
+//!
+//!    (r from the current centre estimate in raw pixels), so only edge pixels
+//!    carry noise, as in the Cramér–Rao analysis of a disc (for radius R,
+//!    edge width σ_e, noise σ_n and contrast ΔI the bound is about
+//!    (σ_n/ΔI)·√(2σ_e/(√π·R)) px). The centre is
+//!
+//!    ```text
+//!    x̂ = Σ w·A·x / Σ w·A     (A, x: the pixel's bed footprint, crate::map)
+//!    ```
+//!
+//!    i.e. the centroid of the disc *on the bed*, undistorted and
+//!    area-weighted, which is the circle's centre. Σ w·A is the circle's area
+//!    in mm², checked against the calibration's circle. Its uncertainty
+//!    follows from the noise σ_w = σ_s/(s_in − s_out) of the unsaturated
+//!    weights: σ_x = σ_w·√(Σ A²(x − x̂)²)/Σ w·A. The pass is repeated around
+//!    the new centre until it moves less than [`CONVERGED_PX`].
+//!
+//! The stages live along those seams: [`chord`] (the coarse walk),
+//! [`disc`] (the per-pass disc rasteriser), [`refine`] (levels, the
+//! illumination plane, the soft-mask centroid) and [`median`] (the
+//! branch-free medians of the ring samples).
+
+mod chord;
+mod disc;
+mod median;
+mod refine;
+
+use padtrack_geometry::Camera;
+use padtrack_types::{BedPoint, ImageBgr8, PadColour, PixelPoint};
+
+use crate::colour::Classifier;
+use crate::map::BedMap;
+
+pub(crate) use disc::Disc;
+
+/// Inner half-width of the soft band, raw pixels: pixels deeper than this
+/// inside the estimated edge count fully.
+pub const BAND_INNER_PX: f64 = 1.5;
+/// Outer half-width of the soft band, raw pixels: pixels farther out count 0.
+pub const BAND_OUTER_PX: f64 = 2.0;
+/// Radius offset of the ring that samples the outside level, raw pixels.
+pub const RING_OFFSET_PX: f64 = 3.0;
+/// Samples on the outside ring.
+const RING_SAMPLES: usize = 16;
+/// Samples of the inside level (one at the centre, a ring of 8).
+const INTERIOR_SAMPLES: usize = 9;
+/// A centre that moves less than this between passes has converged, raw px.
+pub const CONVERGED_PX: f64 = 0.02;
+/// A circle's sampled levels (ring and interior samples, colour direction,
+/// noise) are reused while the pass centre stays within this of where they
+/// were measured, raw px: moving by d changes the plane's level at the
+/// centre by only γ·d (≈ 10⁻³·d at 35 % vignetting).
+pub const REUSE_LEVELS_MAX_SHIFT_PX: f64 = 0.5;
+/// Sub-pixel passes at most per circle.
+pub const MAX_PASSES: usize = 4;
+/// Smallest inside-minus-outside hue score accepted (opponent units, see
+/// [`crate::colour`]).
+pub const MIN_CONTRAST_SCORE: f32 = 12.0;
+/// Smallest inside-minus-outside colour difference accepted, grey levels.
+pub const MIN_CONTRAST_GREY: f32 = 15.0;
+/// A band pixel whose hue score is below −this × the circle's hue contrast
+/// is of the opposite colour and gets weight 0.
+pub const OPPOSITE_HUE_FRACTION: f32 = 0.08;
+/// Smallest contrast-to-noise ratio accepted.
+pub const MIN_CONTRAST_TO_NOISE: f32 = 4.0;
+/// Fraction of interior samples that must be of the colour.
+pub const MIN_INTERIOR_FRACTION: f64 = 0.75;
+/// Noise floor of the score in the uncertainty estimate (score units): the
+/// 8-bit quantisation, about 1/√12 of a level per channel.
+const SCORE_QUANTISATION_SIGMA: f32 = 0.6;
+/// Fewest core pixels for an illumination-gradient fit.
+const MIN_CORE_PIXELS: f64 = 12.0;
+/// MAD → σ for Gaussian noise.
+const MAD_TO_SIGMA: f32 = 1.4826;
+
+/// Why a candidate was not taken as a circle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Reject {
+    /// The circle or its measuring window is cut by the image border.
+    Border,
+    /// Radius or area far from the calibration's circle.
+    Size,
+    /// Not round, or the seed is not inside the blob.
+    Shape,
+    /// Too little colour contrast against the surroundings.
+    Contrast,
+    /// The interior is not uniformly of the colour.
+    Interior,
+    /// The centre cannot be mapped through the camera.
+    Unmappable,
+}
+
+/// A measured circle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Circle {
+    pub colour: PadColour,
+    /// Centre on the bed, mm.
+    pub bed: BedPoint,
+    /// Centre in raw (distorted) pixels.
+    pub raw: PixelPoint,
+    /// Standard uncertainty of each bed coordinate, mm.
+    pub sigma_mm: f64,
+    /// Standard uncertainty of each raw pixel coordinate, px.
+    pub sigma_px: f64,
+    /// Radius in raw pixels (from the measured area).
+    pub radius_px: f64,
+    /// Soft-mask area on the bed, mm².
+    pub area_mm2: f64,
+    /// Soft-mask area in raw pixels.
+    pub area_px: f64,
+    /// Measured over expected area (1 for the calibration's circle).
+    pub area_ratio: f64,
+    /// Inside-minus-outside colour score.
+    pub contrast: f64,
+    /// The levels of the last pass (reusable in the next frame).
+    pub levels: Levels,
+}
+
+/// A circle's local levels, measured around one centre: the fixed work of
+/// a pass (ring and interior samples, their medians, the measuring
+/// direction) and the core's residual noise. Reused for a circle that
+/// barely moved ([`REUSE_LEVELS_MAX_SHIFT_PX`]); the illumination plane
+/// (and with it the inside and outside levels) is fitted on every pass.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Levels {
+    /// Raw centre the levels were measured around, px.
+    at: [f64; 2],
+    /// Unit measuring direction Δ̂ in BGR.
+    dir: [f32; 3],
+    /// Score of the interior median colour (reference of the core fit).
+    s_ref: f32,
+    /// Noise of the interior samples (MAD), used when the core is too small.
+    interior_noise: f32,
+    /// Scores of the outside ring samples and their offsets from `at`, px.
+    ring_scores: [f32; RING_SAMPLES],
+    ring_offsets: [[f32; 2]; RING_SAMPLES],
+    /// Score at the centre (the core plane's level).
+    s_in: f32,
+    /// Outside level at the centre's illumination.
+    s_out: f32,
+    /// Relative illumination gradient per raw px (u, v).
+    gradient: [f32; 2],
+    /// Residual noise of the score.
+    noise: f32,
+    /// Inside-minus-outside hue score.
+    hue_contrast: f32,
+    /// Fraction of interior samples of the colour.
+    interior_fraction: f64,
+}
+
+impl Levels {
+    /// Raw centre the levels were measured around, px.
+    pub fn measured_at(&self) -> PixelPoint {
+        PixelPoint::new(self.at[0], self.at[1])
+    }
+
+    fn usable_at(&self, u: f64, v: f64) -> bool {
+        let (du, dv) = (u - self.at[0], v - self.at[1]);
+        du * du + dv * dv <= REUSE_LEVELS_MAX_SHIFT_PX * REUSE_LEVELS_MAX_SHIFT_PX
+    }
+}
+
+/// Limits the measurement checks against.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CircleLimits {
+    /// The calibration's circle radius, mm.
+    pub radius_mm: f64,
+    /// Accepted relative deviation of the area from π·radius².
+    pub area_tolerance: f64,
+    /// Accepted relative deviation of the chord radius from the expected.
+    pub radius_tolerance: f64,
+    /// Largest accepted longest/shortest chord ratio.
+    pub max_roundness: f64,
+}
+
+/// Finds and measures circles in one image.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct CircleFinder<'a> {
+    /// The image's BGR8 bytes, row-major.
+    data: &'a [u8],
+    /// Image width, px.
+    pub(crate) width: i32,
+    /// Image height, px.
+    pub(crate) height: i32,
+    classifier: &'a Classifier,
+    map: &'a BedMap,
+    camera: &'a Camera,
+    limits: CircleLimits,
+}
+
+/// ⌊x⌋ without a libm call (baseline x86-64 has no rounding instruction).
+#[inline(always)]
+fn floor_i32(x: f64) -> i32 {
+    let t = x as i32;
+    if f64::from(t) > x { t - 1 } else { t }
+}
+
+/// ⌈x⌉ without a libm call.
+#[inline(always)]
+fn ceil_i32(x: f64) -> i32 {
+    let t = x as i32;
+    if f64::from(t) < x { t + 1 } else { t }
+}
+
+/// Nearest integer (halves up) without a libm call.
+#[inline(always)]
+fn round_i32(x: f64) -> i32 {
+    floor_i32(x + 0.5)
+}
+
+impl<'a> CircleFinder<'a> {
+    /// A finder over `image` with the colour tests, the camera's bed map
+    /// and the limits of the calibration's circle.
+    pub(crate) fn new(
+        image: &'a ImageBgr8,
+        classifier: &'a Classifier,
+        map: &'a BedMap,
+        camera: &'a Camera,
+        limits: CircleLimits,
+    ) -> Self {
+        Self {
+            data: &image.data,
+            width: image.width as i32,
+            height: image.height as i32,
+            classifier,
+            map,
+            camera,
+            limits,
+        }
+    }
+
+    #[inline(always)]
+    fn bgr(&self, u: i32, v: i32) -> (u8, u8, u8) {
+        let i = 3 * (v as usize * self.width as usize + u as usize);
+        (self.data[i], self.data[i + 1], self.data[i + 2])
+    }
+
+    #[inline(always)]
+    fn inside(&self, u: i32, v: i32) -> bool {
+        u >= 0 && v >= 0 && u < self.width && v < self.height
+    }
+
+    /// Whether pixel (u, v), inside the image, is of the colour.
+    #[inline(always)]
+    pub(crate) fn is(&self, colour: PadColour, u: i32, v: i32) -> bool {
+        let (b, g, r) = self.bgr(u, v);
+        self.classifier.is(colour, b, g, r)
+    }
+
+    /// Expected circle radius in raw pixels at a pixel: the calibration's
+    /// radius in mm over the bed map's mm per px there (0 where the map has
+    /// no scale). Pixels off the image are clamped to its border.
+    pub(crate) fn expected_radius_px(&self, u: i32, v: i32) -> f64 {
+        let u = u.clamp(0, self.width - 1) as usize;
+        let v = v.clamp(0, self.height - 1) as usize;
+        let mm = self.map.mm_per_px(u, v);
+        if mm > 0.0 {
+            self.limits.radius_mm / mm
+        } else {
+            0.0
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn integer_rounding_matches_libm() {
+        for i in -4000..4000 {
+            let x = f64::from(i) * 0.137 + 0.25 * f64::from(i % 3);
+            assert_eq!(floor_i32(x), x.floor() as i32, "{x}");
+            assert_eq!(ceil_i32(x), x.ceil() as i32, "{x}");
+            assert_eq!(round_i32(x), (x + 0.5).floor() as i32, "{x}");
+        }
+        for x in [0.5, -0.5, 1.5, 2.5, -2.5, 767.0, -0.0, 1e6, -1e6] {
+            assert_eq!(floor_i32(x), x.floor() as i32, "{x}");
+            assert_eq!(ceil_i32(x), x.ceil() as i32, "{x}");
+        }
+        assert_eq!(floor_i32(f64::NAN), 0);
+    }
+}

@@ -1,0 +1,384 @@
+//! The sub-pixel stage: local levels, the illumination plane and the
+//! soft-mask centroid on the bed (the maths is in the [parent
+//! module](super)).
+
+use std::sync::LazyLock;
+
+use padtrack_types::{BedPoint, PadColour};
+
+use super::median::{channel_medians, median_f32, median16_f32};
+use super::{
+    CONVERGED_PX, Circle, CircleFinder, Disc, INTERIOR_SAMPLES, Levels, MAD_TO_SIGMA, MAX_PASSES,
+    MIN_CONTRAST_GREY, MIN_CONTRAST_SCORE, MIN_CONTRAST_TO_NOISE, MIN_CORE_PIXELS,
+    MIN_INTERIOR_FRACTION, OPPOSITE_HUE_FRACTION, RING_OFFSET_PX, RING_SAMPLES, Reject,
+    SCORE_QUANTISATION_SIGMA, round_i32,
+};
+use crate::lanes::{Band, BandSums, CoreSums};
+
+/// The core's illumination plane.
+#[derive(Debug, Clone, Copy)]
+struct CoreFit {
+    /// Score at the centre.
+    level: f32,
+    /// Gradient of the score relative to `level`, per raw pixel (u, v).
+    relative_gradient: [f32; 2],
+    /// Residual noise of the score, grey levels (when fitted).
+    sigma: Option<f32>,
+}
+
+/// One sub-pixel pass.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Pass {
+    bed: [f64; 2],
+    area_mm2: f64,
+    sigma_mm: f64,
+}
+
+/// Unit directions of the ring samples: `n` angles from `phase`.
+fn directions<const N: usize>(phase: f64) -> [(f64, f64); N] {
+    std::array::from_fn(|k| {
+        let phi = phase + std::f64::consts::TAU * k as f64 / N as f64;
+        (phi.cos(), phi.sin())
+    })
+}
+
+/// Unit directions of the outside ring and of the interior ring.
+type RingDirections = (
+    [(f64, f64); RING_SAMPLES],
+    [(f64, f64); INTERIOR_SAMPLES - 1],
+);
+
+static RING_DIRECTIONS: LazyLock<RingDirections> =
+    LazyLock::new(|| (directions(0.0), directions(std::f64::consts::PI / 8.0)));
+
+impl CircleFinder<'_> {
+    /// Sub-pixel measurement starting from a centre and radius in raw px;
+    /// `prior` levels (of the same circle in an earlier frame) are used
+    /// instead of re-measuring while the centre is within
+    /// [`super::REUSE_LEVELS_MAX_SHIFT_PX`] of where they were measured. `disc`
+    /// is the caller's scratch (reused by every pass and circle).
+    pub(crate) fn refine(
+        &self,
+        disc: &mut Disc,
+        colour: PadColour,
+        u: f64,
+        v: f64,
+        radius_px: f64,
+        prior: Option<&Levels>,
+    ) -> Result<Circle, Reject> {
+        let (mut u, mut v, mut r) = (u, v, radius_px);
+        let mut last = None;
+        // Kept in place across passes (a `Levels` is a few hundred bytes).
+        let mut levels: Option<Levels> = None;
+        for _ in 0..MAX_PASSES {
+            self.check_reach(u, v, r)?;
+            disc.set(u, v, r, self.width as usize, self.map);
+            let pass_levels: &Levels = match prior {
+                Some(l) if l.usable_at(u, v) => {
+                    let l = levels.insert(*l);
+                    self.fit_plane(l, disc, false)?;
+                    l
+                }
+                _ => levels.insert(self.levels(colour, disc)?),
+            };
+            let pass = self.pass(colour, disc, pass_levels)?;
+            let raw = self
+                .camera
+                .bed_to_raw(BedPoint::new(pass.bed[0], pass.bed[1]))
+                .map_err(|_| Reject::Unmappable)?;
+            if !raw.u.is_finite()
+                || !raw.v.is_finite()
+                || !self.inside(round_i32(raw.u), round_i32(raw.v))
+            {
+                return Err(Reject::Unmappable);
+            }
+            // √(du² + dv²) rather than libm's hypot (no overflow here: px).
+            let (du, dv) = (raw.u - u, raw.v - v);
+            let shift = (du * du + dv * dv).sqrt();
+            let mm = self
+                .map
+                .mm_per_px(round_i32(raw.u) as usize, round_i32(raw.v) as usize);
+            if mm.is_nan() || mm <= 0.0 {
+                return Err(Reject::Unmappable);
+            }
+            let r_new = (pass.area_mm2.max(0.0) / std::f64::consts::PI).sqrt() / mm;
+            (u, v, r) = (raw.u, raw.v, r_new);
+            last = Some((pass, raw, mm));
+            if shift < CONVERGED_PX {
+                break;
+            }
+            if shift > radius_px {
+                // The blob is not where the seed said: not a circle here.
+                return Err(Reject::Shape);
+            }
+        }
+        let (Some((pass, raw, mm)), Some(levels)) = (last, levels) else {
+            return Err(Reject::Shape);
+        };
+        let expected_area = std::f64::consts::PI * self.limits.radius_mm * self.limits.radius_mm;
+        let area_ratio = pass.area_mm2 / expected_area;
+        if (area_ratio - 1.0).abs() > self.limits.area_tolerance {
+            return Err(Reject::Size);
+        }
+        if levels.interior_fraction < MIN_INTERIOR_FRACTION {
+            return Err(Reject::Interior);
+        }
+        Ok(Circle {
+            colour,
+            bed: BedPoint::new(pass.bed[0], pass.bed[1]),
+            raw,
+            sigma_mm: pass.sigma_mm,
+            sigma_px: pass.sigma_mm / mm,
+            radius_px: r,
+            area_mm2: pass.area_mm2,
+            area_px: pass.area_mm2 / (mm * mm),
+            area_ratio,
+            contrast: f64::from(levels.s_in - levels.s_out),
+            levels,
+        })
+    }
+
+    /// The BGR of the pixels nearest (u + ρ·d.0, v + ρ·d.1) for each
+    /// direction d, and their offsets from (u, v).
+    #[inline(always)]
+    fn ring<const N: usize>(
+        &self,
+        u: f64,
+        v: f64,
+        rho: f64,
+        directions: &[(f64, f64); N],
+    ) -> ([[u8; 3]; N], [[f32; 2]; N]) {
+        let mut samples = [[0u8; 3]; N];
+        let mut offsets = [[0f32; 2]; N];
+        for ((d, slot), off) in directions
+            .iter()
+            .zip(samples.iter_mut())
+            .zip(offsets.iter_mut())
+        {
+            let pu = round_i32(u + rho * d.0);
+            let pv = round_i32(v + rho * d.1);
+            let (b, g, r) = self.bgr(pu, pv);
+            *slot = [b, g, r];
+            *off = [(f64::from(pu) - u) as f32, (f64::from(pv) - v) as f32];
+        }
+        (samples, offsets)
+    }
+
+    /// Least-squares plane s ≈ s₀ + g·(p − c) over the core pixels
+    /// (|p − c| < r_in) of the disc, in the measuring direction `dir`; its
+    /// residual noise too when `NOISE` (that needs Σ s², a fifth of the loop).
+    fn core_fit<const NOISE: bool>(
+        &self,
+        dir: &[f32; 3],
+        s_ref: f32,
+        disc: &Disc,
+    ) -> Option<CoreFit> {
+        let [n, su, sv, suu, svv] = disc.core_moments;
+        let mut sums = CoreSums::new(dir, s_ref);
+        sums.add::<NOISE>(self.data, &disc.core);
+        // Sums of s′ = s − s_ref (the regression below is shift-invariant
+        // but for the level).
+        let [ss, ssu, ssv, sss] = sums.totals();
+        if n < MIN_CORE_PIXELS {
+            return None;
+        }
+        // Centred regression (the cross term Σ du·dv vanishes on a disc).
+        let (mu, mv, ms) = (su / n, sv / n, ss / n);
+        let cuu = suu - n * mu * mu;
+        let cvv = svv - n * mv * mv;
+        let csu = ssu - n * ms * mu;
+        let csv = ssv - n * ms * mv;
+        let css = sss - n * ms * ms;
+        if !(cuu > 0.0 && cvv > 0.0) {
+            return None;
+        }
+        let (gu, gv) = (csu / cuu, csv / cvv);
+        let level = ms - gu * mu - gv * mv + f64::from(s_ref);
+        if level.is_nan() || level <= 0.0 {
+            return None;
+        }
+        let residual = (css - gu * csu - gv * csv).max(0.0) / (n - 3.0);
+        Some(CoreFit {
+            level: level as f32,
+            relative_gradient: [(gu / level) as f32, (gv / level) as f32],
+            sigma: NOISE.then(|| residual.sqrt() as f32),
+        })
+    }
+
+    /// Whether a pass around (uc, vc) with radius r_c stays in the image.
+    fn check_reach(&self, uc: f64, vc: f64, r_c: f64) -> Result<(), Reject> {
+        let reach = r_c + RING_OFFSET_PX + 1.0;
+        if uc - reach < 0.0
+            || vc - reach < 0.0
+            || uc + reach > f64::from(self.width - 1)
+            || vc + reach > f64::from(self.height - 1)
+        {
+            return Err(Reject::Border);
+        }
+        Ok(())
+    }
+
+    /// Measures the local levels around (uc, vc) (inside the image: see
+    /// [`Self::check_reach`]).
+    fn levels(&self, colour: PadColour, disc: &Disc) -> Result<Levels, Reject> {
+        let (uc, vc, r_c, r_in) = (disc.uc, disc.vc, disc.r_c, disc.r_in);
+        // Local colours inside and outside (per-channel medians: robust to
+        // the neighbouring circle or clutter touching the ring).
+        let (ring_dirs, interior_dirs) = &*RING_DIRECTIONS;
+        let (ring, ring_offsets) = self.ring(uc, vc, r_c + RING_OFFSET_PX, ring_dirs);
+        let (interior_ring, _) = self.ring(uc, vc, 0.5 * r_in, interior_dirs);
+        let mut interior = [[0u8; 3]; INTERIOR_SAMPLES];
+        let (b, g, r) = self.bgr(round_i32(uc), round_i32(vc));
+        interior[0] = [b, g, r];
+        interior[1..].copy_from_slice(&interior_ring);
+        let inside = interior
+            .iter()
+            .filter(|p| self.classifier.is(colour, p[0], p[1], p[2]))
+            .count();
+        let c_out = channel_medians(&ring);
+        let c_in = channel_medians(&interior);
+        // The measuring direction: inside minus outside colour, unit length,
+        // so the score is in grey levels and its contrast is |Δ|.
+        let delta: [f32; 3] = std::array::from_fn(|c| f32::from(c_in[c]) - f32::from(c_out[c]));
+        let delta_norm = delta.iter().map(|d| d * d).sum::<f32>().sqrt();
+        let test = self.classifier.test(colour);
+        let hue_contrast =
+            test.score(c_in[0], c_in[1], c_in[2]) - test.score(c_out[0], c_out[1], c_out[2]);
+        if delta_norm.is_nan()
+            || delta_norm < MIN_CONTRAST_GREY
+            || hue_contrast.is_nan()
+            || hue_contrast < MIN_CONTRAST_SCORE
+        {
+            return Err(Reject::Contrast);
+        }
+        let dir: [f32; 3] = std::array::from_fn(|c| delta[c] / delta_norm);
+        let project = |p: &[u8; 3]| {
+            dir[0] * f32::from(p[0]) + dir[1] * f32::from(p[1]) + dir[2] * f32::from(p[2])
+        };
+        let s_ref = project(&c_in);
+        let interior_noise = {
+            let dev = interior.map(|p| (project(&p) - s_ref).abs());
+            MAD_TO_SIGMA * median_f32(&dev)
+        };
+        let mut levels = Levels {
+            at: [uc, vc],
+            dir,
+            s_ref,
+            interior_noise,
+            ring_scores: ring.map(|p| project(&p)),
+            ring_offsets,
+            s_in: 0.0,
+            s_out: 0.0,
+            gradient: [0.0; 2],
+            noise: 0.0,
+            hue_contrast,
+            interior_fraction: inside as f64 / INTERIOR_SAMPLES as f64,
+        };
+        self.fit_plane(&mut levels, disc, true)?;
+        Ok(levels)
+    }
+
+    /// The illumination plane of the current frame: fits the disc's core
+    /// and sets the inside and outside levels, the gradient and,
+    /// when `refit_noise`, the noise (else the noise measured with the
+    /// reused levels stays: it only scales the reported uncertainty and
+    /// the contrast-to-noise check, never the centre).
+    fn fit_plane(&self, levels: &mut Levels, disc: &Disc, refit_noise: bool) -> Result<(), Reject> {
+        // The illumination gradient across the circle (vignetting, lamps)
+        // from the fully covered core, so that edge pixels are compared with
+        // the levels *at their place*: without it the centre is pulled
+        // toward the brighter side by ≈ 2·γ·R (0.03 px at 30 % vignetting).
+        let core = if refit_noise {
+            self.core_fit::<true>(&levels.dir, levels.s_ref, disc)
+        } else {
+            self.core_fit::<false>(&levels.dir, levels.s_ref, disc)
+        };
+        let (s_in, gradient, noise) = match core {
+            Some(fit) => (
+                fit.level,
+                fit.relative_gradient,
+                fit.sigma.unwrap_or(levels.noise),
+            ),
+            None => (levels.s_ref, [0.0; 2], levels.interior_noise),
+        };
+        let noise = noise.max(SCORE_QUANTISATION_SIGMA);
+        // Outside level: ring samples brought to the centre's illumination.
+        let mut outside = [0f32; RING_SAMPLES];
+        for ((o, s), d) in outside
+            .iter_mut()
+            .zip(levels.ring_scores.iter())
+            .zip(levels.ring_offsets.iter())
+        {
+            *o = s * (1.0 - gradient[0] * d[0] - gradient[1] * d[1]);
+        }
+        let s_out = median16_f32(&outside);
+        let contrast = s_in - s_out;
+        if contrast.is_nan()
+            || contrast < MIN_CONTRAST_GREY
+            || contrast < MIN_CONTRAST_TO_NOISE * noise
+        {
+            return Err(Reject::Contrast);
+        }
+        levels.s_in = s_in;
+        levels.s_out = s_out;
+        levels.gradient = gradient;
+        levels.noise = noise;
+        Ok(())
+    }
+
+    /// One soft-mask centroid pass over the disc with the given levels.
+    fn pass(&self, colour: PadColour, disc: &Disc, levels: &Levels) -> Result<Pass, Reject> {
+        let (uc, vc) = (disc.uc, disc.vc);
+        let Levels {
+            dir,
+            s_out,
+            gradient,
+            noise,
+            hue_contrast,
+            ..
+        } = *levels;
+        let test = self.classifier.test(colour);
+        let inv = 1.0 / (levels.s_in - s_out);
+        // Reference bed point near the centre keeps the sums well
+        // conditioned; rounded to f32 so the f32 band loop and the f64 core
+        // spans share it exactly.
+        let (ru, rv) = (round_i32(uc) as usize, round_i32(vc) as usize);
+        let [xc, yc] = self.map.pixel_bed(ru, rv).ok_or(Reject::Unmappable)?;
+        let (xr, yr) = (xc as f32, yc as f32);
+        let (xc, yc) = (f64::from(xr), f64::from(yr));
+        let band = Band {
+            weight_dir: dir.map(|d| d * inv),
+            weight_offset: s_out * inv,
+            hue: test.coefficients(),
+            opposite_limit: -OPPOSITE_HUE_FRACTION * hue_contrast,
+            xr,
+            yr,
+        };
+
+        let mut acc = BandSums::default();
+        band.add(
+            self.data,
+            &self.map.footprints(),
+            &disc.band,
+            gradient,
+            &mut acc,
+        );
+        // The core counts fully: its footprint sums, about the reference.
+        let [a, ax, ay] = disc.core_footprint;
+        let (mut w_sum, mut mx, mut my) = (a, ax - xc * a, ay - yc * a);
+        let [band_w, band_mx, band_my, q] = acc.totals();
+        w_sum += band_w;
+        mx += band_mx;
+        my += band_my;
+        if w_sum.is_nan() || w_sum <= 0.0 {
+            return Err(Reject::Contrast);
+        }
+        let sigma_w = f64::from(noise * inv);
+        let sigma_mm = sigma_w * (0.5 * q).sqrt() / w_sum;
+        Ok(Pass {
+            bed: [xc + mx / w_sum, yc + my / w_sum],
+            area_mm2: w_sum,
+            sigma_mm,
+        })
+    }
+}
