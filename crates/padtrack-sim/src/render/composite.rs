@@ -1,0 +1,142 @@
+//! Per-pixel compositing of the robots over the floor, and the rounding of
+//! the fixed-point images with the noise into the 8-bit frame.
+
+use super::config::RenderConfig;
+use super::edge::EdgeProfile;
+use super::map::PixelMap;
+use super::renderer::{FLICKER_Q8, MAX_NOISE_SHIFT, Q4, Q4_MAX, RobotDraw};
+
+/// Composites one robot into `clean` within its box. Linear in the
+/// coverages (exact for a linear blur): with c_b, c_y, c_bl the body,
+/// yellow and blue coverages averaged over the motion samples,
+/// S = F (1 − c_b) + body c_b + (yellow − body) c_y + (blue − body) c_bl.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn draw_robot(
+    clean: &mut [u16],
+    draw: &RobotDraw,
+    map: &PixelMap,
+    vignette: &[f32],
+    channel_gain: [f64; 3],
+    config: &RenderConfig,
+    edge: &EdgeProfile,
+    row_shift_px: &[[f64; 2]],
+    width: usize,
+) {
+    let Some(rect) = draw.rect else {
+        return;
+    };
+    let (bx, by, ppm) = (map.bed_x_mm(), map.bed_y_mm(), map.px_per_mm());
+    let body_r = 0.5 * config.body_diameter_mm;
+    let circle_r = 0.5 * config.pad.circle_diameter_mm;
+    let extent = edge.extent_px();
+    let samples = &draw.samples[..draw.count];
+    let inv_count = 1.0 / draw.count as f64;
+    let palette = &config.palette;
+    let body = palette.body_bgr;
+    let yellow_minus_body: [f64; 3] = std::array::from_fn(|c| palette.yellow_bgr[c] - body[c]);
+    let blue_minus_body: [f64; 3] = std::array::from_fn(|c| palette.blue_bgr[c] - body[c]);
+    let j = draw.jacobian;
+    for v in rect.v0..rect.v1 {
+        // This line shows the scene at p − δ_v: bed(p) − J·δ_v.
+        let (ox, oy) = row_shift_px.get(v).map_or((0.0, 0.0), |&[du, dv]| {
+            (j[0][0] * du + j[0][1] * dv, j[1][0] * du + j[1][1] * dv)
+        });
+        for u in rect.u0..rect.u1 {
+            let i = v * width + u;
+            let s = f64::from(ppm[i]);
+            if s == 0.0 {
+                continue;
+            }
+            let (x, y) = (bx[i] - ox, by[i] - oy);
+            let (mut cb, mut cy, mut cbl) = (0.0, 0.0, 0.0);
+            for sample in samples {
+                let d_body = (distance(x, y, sample.body) - body_r) * s;
+                if d_body >= extent {
+                    continue;
+                }
+                cb += edge.coverage(d_body);
+                cy += edge.coverage((distance(x, y, sample.yellow) - circle_r) * s);
+                cbl += edge.coverage((distance(x, y, sample.blue) - circle_r) * s);
+            }
+            if cb == 0.0 {
+                continue;
+            }
+            let (cb, cy, cbl) = (cb * inv_count, cy * inv_count, cbl * inv_count);
+            let vig = f64::from(vignette[i]);
+            for c in 0..3 {
+                let under = f64::from(clean[3 * i + c]);
+                let robot = body[c] * cb + yellow_minus_body[c] * cy + blue_minus_body[c] * cbl;
+                let value = under * (1.0 - cb) + Q4 * channel_gain[c] * vig * robot;
+                clean[3 * i + c] = value.round().clamp(0.0, Q4_MAX) as u16;
+            }
+        }
+    }
+}
+
+#[inline]
+fn distance(x: f64, y: f64, c: [f64; 2]) -> f64 {
+    let (dx, dy) = (x - c[0], y - c[1]);
+    (dx * dx + dy * dy).sqrt()
+}
+
+/// 8-bit floor + noise → 8-bit frame. With noise in units of 2^−shift:
+/// round(b + n·2^−shift) = (b·2^shift + n + ½·2^shift) >> shift. With a
+/// flicker gain g = flicker_q8/256 ≠ 1 the floor is b·g, rounded to 2^−shift.
+pub(super) fn add_noise(
+    out: &mut [u8],
+    base: &[u8],
+    noise: Option<&[i8]>,
+    shift: u32,
+    flicker_q8: u32,
+) {
+    if flicker_q8 != FLICKER_Q8 as u32 {
+        let down = 8 - shift;
+        let round = (1i32 << down) >> 1;
+        let gain = flicker_q8 as i32;
+        match noise {
+            Some(noise) => {
+                let half = (1i32 << shift) >> 1;
+                for ((o, &b), &n) in out.iter_mut().zip(base).zip(noise) {
+                    let lit = (i32::from(b) * gain + round) >> down;
+                    let value = (lit + i32::from(n) + half) >> shift;
+                    *o = value.clamp(0, 255) as u8;
+                }
+            }
+            None => {
+                for (o, &b) in out.iter_mut().zip(base) {
+                    *o = ((u32::from(b) * flicker_q8 + 128) >> 8).min(255) as u8;
+                }
+            }
+        }
+        return;
+    }
+    match noise {
+        Some(noise) => {
+            let half = (1i16 << shift) >> 1;
+            for ((o, &b), &n) in out.iter_mut().zip(base).zip(noise) {
+                let value = ((i16::from(b) << shift) + i16::from(n) + half) >> shift;
+                *o = value.clamp(0, 255) as u8;
+            }
+        }
+        None => out.copy_from_slice(base),
+    }
+}
+
+/// Q4 image + noise → 8-bit frame, rounding exactly as [`add_noise`] does
+/// for Q4 values that are whole grey levels.
+pub(super) fn finalise_q4(out: &mut [u8], clean: &[u16], noise: Option<&[i8]>, shift: u32) {
+    match noise {
+        Some(noise) => {
+            let up = MAX_NOISE_SHIFT - shift;
+            for ((o, &c), &n) in out.iter_mut().zip(clean).zip(noise) {
+                let value = (i32::from(c) + (i32::from(n) << up) + 8) >> 4;
+                *o = value.clamp(0, 255) as u8;
+            }
+        }
+        None => {
+            for (o, &c) in out.iter_mut().zip(clean) {
+                *o = ((u32::from(c) + 8) >> 4).min(255) as u8;
+            }
+        }
+    }
+}
