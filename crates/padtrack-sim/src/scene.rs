@@ -6,7 +6,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::{Error, Result};
-use crate::render::{RenderConfig, pad_centres};
+use crate::render::{RenderConfig, pad_centres_by_colour};
 use crate::world::{WorldConfig, mix_seed};
 
 /// Attempts per robot before giving up on a crowded scene.
@@ -41,8 +41,7 @@ pub fn random_poses(
     };
     let circle_r = 0.5 * render.pad.circle_diameter_mm;
     let pad_visible = |pose: BedPose| {
-        let (yellow, blue) = pad_centres(pose, &render.pad);
-        [yellow, blue].iter().all(|c| {
+        pad_centres_by_colour(pose, &render.pad).iter().all(|c| {
             (0..OUTLINE_POINTS).all(|k| {
                 let a = std::f64::consts::TAU * k as f64 / OUTLINE_POINTS as f64;
                 let p = BedPoint::new(c.x_mm + circle_r * a.cos(), c.y_mm + circle_r * a.sin());

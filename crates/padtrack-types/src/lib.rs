@@ -148,8 +148,31 @@ impl BedPose {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum PadColour {
+    /// The front circle: the heading points from blue to yellow.
     Yellow,
+    /// The rear circle.
     Blue,
+}
+
+impl PadColour {
+    /// Every pad colour, in the order of the colours file and of every
+    /// per-colour array (`[yellow, blue]`): the list that the sites
+    /// handling each colour in turn iterate.
+    pub const ALL: [PadColour; 2] = [PadColour::Yellow, PadColour::Blue];
+
+    /// The colour's name as in the colours file and the JSON outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            PadColour::Yellow => "yellow",
+            PadColour::Blue => "blue",
+        }
+    }
+
+    /// The colour's position in [`Self::ALL`], the index of per-colour
+    /// arrays.
+    pub fn index(self) -> usize {
+        self as usize
+    }
 }
 
 /// One colour circle found in a frame.
@@ -352,6 +375,15 @@ impl WheelCommand {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pad_colour_names_and_indices_match_serde_and_all() {
+        for (i, colour) in PadColour::ALL.into_iter().enumerate() {
+            assert_eq!(colour.index(), i);
+            let json = serde_json::to_string(&colour).unwrap();
+            assert_eq!(json, format!("\"{}\"", colour.name()));
+        }
+    }
 
     #[test]
     fn stepper_command_round_trips_through_json() {

@@ -35,6 +35,9 @@ pub const BACKGROUND_QUANTILE: f64 = 0.999;
 pub const HUE_SLACK_DEG: f64 = 8.0;
 /// Background pixels are subsampled with this stride in u and v.
 const BACKGROUND_STRIDE: usize = 2;
+/// Overlapping fitted sectors are shrunk to this fraction of their
+/// centres' distance (their tolerances' sum), leaving a gap between them.
+const OVERLAP_SHRINK: f64 = 0.95;
 
 /// What the fit found for one colour.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -59,9 +62,22 @@ pub struct ColourMargin {
 /// A fitted colours model and how well it separates.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ColourFit {
+    /// The fitted colours file.
     pub model: ColourModel,
+    /// The yellow class's margins.
     pub yellow: ColourMargin,
+    /// The blue class's margins.
     pub blue: ColourMargin,
+}
+
+impl ColourFit {
+    /// The margins of one colour.
+    pub fn margin(&self, colour: PadColour) -> &ColourMargin {
+        match colour {
+            PadColour::Yellow => &self.yellow,
+            PadColour::Blue => &self.blue,
+        }
+    }
 }
 
 fn quantile(values: &mut [f64], q: f64) -> f64 {
@@ -127,10 +143,7 @@ fn search(
     let centre = config.colours.class(colour).hue_deg;
     for class in candidates(centre) {
         let mut model = config.colours;
-        match colour {
-            PadColour::Yellow => model.yellow = class,
-            PadColour::Blue => model.blue = class,
-        }
+        *model.class_mut(colour) = class;
         if model.validate("candidate").is_err() {
             continue;
         }
@@ -169,28 +182,32 @@ pub fn fit_colours(base: &Detector, images: &[ImageBgr8], robots: usize) -> Resu
         return Err(Error::ColourFit("--robots must be at least 1".into()));
     }
     let config = base.config().clone();
-    let mut model = search(base, &config, images, PadColour::Yellow, robots)?;
-    let with_yellow = DetectorConfig {
-        colours: model,
-        ..config.clone()
-    };
-    model = search(base, &with_yellow, images, PadColour::Blue, robots)?;
+    // One colour at a time, each search starting from the ones before.
+    let mut model = config.colours;
+    for colour in PadColour::ALL {
+        let with_fitted = DetectorConfig {
+            colours: model,
+            ..config.clone()
+        };
+        model = search(base, &with_fitted, images, colour, robots)?;
+    }
     let detector = base.with_config(DetectorConfig {
         colours: model,
         ..config.clone()
     })?;
 
     // Gather interior and background pixels.
-    let mut pad_pixels: [Vec<(f64, f64)>; 2] = [Vec::new(), Vec::new()];
+    let mut pad_pixels: [Vec<(f64, f64)>; PadColour::ALL.len()] =
+        PadColour::ALL.map(|_| Vec::new());
     let mut background: Vec<(f64, f64)> = Vec::new();
     let mut brightness_low: Vec<f64> = Vec::new();
-    let mut counts = [0usize; 2];
+    let mut counts = [0usize; PadColour::ALL.len()];
     for image in images {
         let frame = detector.detect(image)?;
         let w = image.width as usize;
         let h = image.height as usize;
         for c in &frame.circles {
-            let slot = usize::from(c.colour == PadColour::Blue);
+            let slot = c.colour.index();
             counts[slot] += 1;
             let r = INTERIOR_RADIUS_FRACTION * c.radius_px;
             let (u0, u1) = (
@@ -240,7 +257,8 @@ pub fn fit_colours(base: &Detector, images: &[ImageBgr8], robots: usize) -> Resu
     let mut fitted = model;
     fitted.min_brightness = min_brightness;
     let mut margins = Vec::new();
-    for (slot, colour) in [PadColour::Yellow, PadColour::Blue].into_iter().enumerate() {
+    for colour in PadColour::ALL {
+        let slot = colour.index();
         let pixels = &pad_pixels[slot];
         if pixels.is_empty() {
             return Err(Error::ColourFit(format!(
@@ -280,19 +298,20 @@ pub fn fit_colours(base: &Detector, images: &[ImageBgr8], robots: usize) -> Resu
             hue_tolerance_deg: tolerance,
             min_chroma: 0.5 * (pad_low + bg_high),
         };
-        match colour {
-            PadColour::Yellow => fitted.yellow = class,
-            PadColour::Blue => fitted.blue = class,
-        }
+        *fitted.class_mut(colour) = class;
         margins.push((colour, counts[slot], pad_low, hue_dev, bg_high));
     }
-    // Sectors must not overlap: shrink both evenly if they do.
-    let gap = hue_distance_deg(fitted.yellow.hue_deg, fitted.blue.hue_deg);
-    let total = fitted.yellow.hue_tolerance_deg + fitted.blue.hue_tolerance_deg;
-    if total >= gap {
-        let scale = 0.95 * gap / total;
-        fitted.yellow.hue_tolerance_deg *= scale;
-        fitted.blue.hue_tolerance_deg *= scale;
+    // Sectors must not overlap: shrink both of a pair evenly if they do.
+    for (i, &a) in PadColour::ALL.iter().enumerate() {
+        for &b in &PadColour::ALL[i + 1..] {
+            let gap = hue_distance_deg(fitted.class(a).hue_deg, fitted.class(b).hue_deg);
+            let total = fitted.class(a).hue_tolerance_deg + fitted.class(b).hue_tolerance_deg;
+            if total >= gap {
+                let scale = OVERLAP_SHRINK * gap / total;
+                fitted.class_mut(a).hue_tolerance_deg *= scale;
+                fitted.class_mut(b).hue_tolerance_deg *= scale;
+            }
+        }
     }
     fitted.validate("fitted colours")?;
     let check = base.with_config(DetectorConfig {
@@ -334,7 +353,7 @@ pub fn fit_colours(base: &Detector, images: &[ImageBgr8], robots: usize) -> Resu
     };
     Ok(ColourFit {
         model: fitted,
-        yellow: margin(0),
-        blue: margin(1),
+        yellow: margin(PadColour::Yellow.index()),
+        blue: margin(PadColour::Blue.index()),
     })
 }

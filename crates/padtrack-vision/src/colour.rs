@@ -56,7 +56,9 @@ pub struct ColourClass {
 pub struct ColourModel {
     /// Mean of B, G, R (0–255) below which no pixel is a pad colour.
     pub min_brightness: f64,
+    /// The `[yellow]` section: the front circle's sector.
     pub yellow: ColourClass,
+    /// The `[blue]` section: the rear circle's sector.
     pub blue: ColourClass,
 }
 
@@ -116,7 +118,8 @@ impl ColourModel {
         Ok(model)
     }
 
-    /// Checks ranges and that the two sectors do not overlap.
+    /// Checks ranges and that no two colours' hue sectors overlap: for
+    /// colours a and b, |h_a − h_b| (on the circle) ≥ tol_a + tol_b.
     pub fn validate(&self, source_name: &str) -> Result<()> {
         if !(self.min_brightness.is_finite() && (0.0..255.0).contains(&self.min_brightness)) {
             return Err(key_error(
@@ -125,7 +128,8 @@ impl ColourModel {
                 "must be in [0, 255)",
             ));
         }
-        for (name, class) in [("yellow", &self.yellow), ("blue", &self.blue)] {
+        for colour in PadColour::ALL {
+            let (name, class) = (colour.name(), self.class(colour));
             if !class.hue_deg.is_finite() {
                 return Err(key_error(
                     source_name,
@@ -156,55 +160,75 @@ impl ColourModel {
                 ));
             }
         }
-        let gap = hue_distance_deg(self.yellow.hue_deg, self.blue.hue_deg);
-        if gap < self.yellow.hue_tolerance_deg + self.blue.hue_tolerance_deg {
-            return Err(key_error(
-                source_name,
-                "yellow/blue",
-                format!(
-                    "hue sectors overlap: centres {gap:.1}° apart but tolerances add to {:.1}°",
-                    self.yellow.hue_tolerance_deg + self.blue.hue_tolerance_deg
-                ),
-            ));
+        for (i, &a) in PadColour::ALL.iter().enumerate() {
+            for &b in &PadColour::ALL[i + 1..] {
+                let (class_a, class_b) = (self.class(a), self.class(b));
+                let gap = hue_distance_deg(class_a.hue_deg, class_b.hue_deg);
+                let tolerances = class_a.hue_tolerance_deg + class_b.hue_tolerance_deg;
+                if gap < tolerances {
+                    return Err(key_error(
+                        source_name,
+                        &format!("{}/{}", a.name(), b.name()),
+                        format!(
+                            "hue sectors overlap: centres {gap:.1}° apart but tolerances add to {tolerances:.1}°"
+                        ),
+                    ));
+                }
+            }
         }
         Ok(())
     }
 
-    /// The colours file text, with comments that explain every key.
+    /// The colours file text, with comments that explain every key (on
+    /// the first colour's section; the others have the same keys).
     pub fn to_toml(&self) -> String {
-        format!(
+        use std::fmt::Write as _;
+        let mut text = format!(
             "# padtrack colours file: how the pad's yellow and blue are told apart.\n\
              # Chromaticity o1 = (R+G-2B)/(R+G+B), o2 = sqrt(3)(R-G)/(R+G+B);\n\
              # hue = atan2(o2, o1) in degrees (0 yellow, 60 red, 180 blue, -60 green),\n\
              # chroma = sqrt(o1^2 + o2^2) (0 grey ... 2 primary). See docs/vision.md.\n\
              \n\
              # Mean of B, G, R (0-255) below which no pixel counts as a pad colour.\n\
-             min_brightness = {:.1}\n\
-             \n\
-             [yellow]\n\
-             hue_deg = {:.1}            # centre of the accepted hue sector\n\
-             hue_tolerance_deg = {:.1}  # half-width of the sector\n\
-             min_chroma = {:.3}         # weaker colours are not yellow\n\
-             \n\
-             [blue]\n\
-             hue_deg = {:.1}\n\
-             hue_tolerance_deg = {:.1}\n\
-             min_chroma = {:.3}\n",
+             min_brightness = {:.1}\n",
             self.min_brightness,
-            self.yellow.hue_deg,
-            self.yellow.hue_tolerance_deg,
-            self.yellow.min_chroma,
-            self.blue.hue_deg,
-            self.blue.hue_tolerance_deg,
-            self.blue.min_chroma,
-        )
+        );
+        for colour in PadColour::ALL {
+            let (name, class) = (colour.name(), self.class(colour));
+            let explain = colour.index() == 0;
+            let comment = |c: &str| if explain { c.to_owned() } else { String::new() };
+            // Writing to a String cannot fail.
+            let _ = write!(
+                text,
+                "\n[{name}]\n\
+                 hue_deg = {:.1}{}\n\
+                 hue_tolerance_deg = {:.1}{}\n\
+                 min_chroma = {:.3}{}\n",
+                class.hue_deg,
+                comment("            # centre of the accepted hue sector"),
+                class.hue_tolerance_deg,
+                comment("  # half-width of the sector"),
+                class.min_chroma,
+                comment(&format!("         # weaker colours are not {name}")),
+            );
+        }
+        text
     }
 
-    /// The class of one colour.
+    /// The class of one colour: the one place that maps a [`PadColour`]
+    /// to its section of the file.
     pub fn class(&self, colour: PadColour) -> &ColourClass {
         match colour {
             PadColour::Yellow => &self.yellow,
             PadColour::Blue => &self.blue,
+        }
+    }
+
+    /// The class of one colour, to change it.
+    pub fn class_mut(&mut self, colour: PadColour) -> &mut ColourClass {
+        match colour {
+            PadColour::Yellow => &mut self.yellow,
+            PadColour::Blue => &mut self.blue,
         }
     }
 }
@@ -275,32 +299,32 @@ impl ColourTest {
 /// The per-pixel classifier compiled from a [`ColourModel`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Classifier {
-    pub yellow: ColourTest,
-    pub blue: ColourTest,
+    /// Each colour's test, indexed by [`PadColour::index`].
+    tests: [ColourTest; PadColour::ALL.len()],
     /// 3 · min_brightness: the smallest B + G + R considered.
     min_sum: f32,
-    /// The smaller min_chroma² of the two colours, for an early exit.
+    /// The smallest min_chroma² of the colours, for an early exit.
     min_chroma2_any: f32,
 }
 
 impl Classifier {
+    /// Compiles every colour's hue sector of `model` into its test.
     pub fn new(model: &ColourModel) -> Self {
-        let yellow = ColourTest::new(&model.yellow);
-        let blue = ColourTest::new(&model.blue);
+        let tests = PadColour::ALL.map(|colour| ColourTest::new(model.class(colour)));
         Self {
-            yellow,
-            blue,
+            tests,
             min_sum: (3.0 * model.min_brightness).max(1.0) as f32,
-            min_chroma2_any: yellow.min_chroma2.min(blue.min_chroma2),
+            min_chroma2_any: tests
+                .iter()
+                .map(|t| t.min_chroma2)
+                .fold(f32::INFINITY, f32::min),
         }
     }
 
     /// The test of one colour.
+    #[inline(always)]
     pub fn test(&self, colour: PadColour) -> &ColourTest {
-        match colour {
-            PadColour::Yellow => &self.yellow,
-            PadColour::Blue => &self.blue,
-        }
+        &self.tests[colour.index()]
     }
 
     /// The pad colour of a BGR pixel, if any.
@@ -317,13 +341,11 @@ impl Classifier {
         if norm2 < self.min_chroma2_any * sum * sum {
             return None;
         }
-        if self.yellow.accepts(o1, o2, norm2, sum) {
-            Some(PadColour::Yellow)
-        } else if self.blue.accepts(o1, o2, norm2, sum) {
-            Some(PadColour::Blue)
-        } else {
-            None
-        }
+        // The sectors do not overlap (ColourModel::validate): the first
+        // that accepts is the only one.
+        PadColour::ALL
+            .into_iter()
+            .find(|&colour| self.test(colour).accepts(o1, o2, norm2, sum))
     }
 
     /// Of four pixels (B, G, R as lanes), a bitmask of those that may be of
@@ -429,6 +451,31 @@ mod tests {
         let text = include_str!("../../../calibration/colours.toml");
         let model = ColourModel::from_toml(text, "calibration/colours.toml").unwrap();
         assert_eq!(model, ColourModel::default());
+    }
+
+    #[test]
+    fn colours_file_text_is_unchanged_by_the_colour_table() {
+        // The text `calibrate-colours --out` writes, as written before the
+        // sections were generated from `PadColour::ALL`.
+        let expected = r#"# padtrack colours file: how the pad's yellow and blue are told apart.
+# Chromaticity o1 = (R+G-2B)/(R+G+B), o2 = sqrt(3)(R-G)/(R+G+B);
+# hue = atan2(o2, o1) in degrees (0 yellow, 60 red, 180 blue, -60 green),
+# chroma = sqrt(o1^2 + o2^2) (0 grey ... 2 primary). See docs/vision.md.
+
+# Mean of B, G, R (0-255) below which no pixel counts as a pad colour.
+min_brightness = 20.0
+
+[yellow]
+hue_deg = 8.0            # centre of the accepted hue sector
+hue_tolerance_deg = 12.0  # half-width of the sector
+min_chroma = 0.450         # weaker colours are not yellow
+
+[blue]
+hue_deg = -160.0
+hue_tolerance_deg = 25.0
+min_chroma = 0.450
+"#;
+        assert_eq!(ColourModel::default().to_toml(), expected);
     }
 
     #[test]

@@ -3,7 +3,7 @@
 //! distance function (negative inside), drawn with the same analytic edge
 //! as the robots and baked into the floor once.
 
-use padtrack_types::BedPoint;
+use padtrack_types::{BedPoint, PadColour};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -159,7 +159,6 @@ fn random_item(
     pad_circle_diameter_mm: f64,
     palette: &Palette,
 ) -> ClutterItem {
-    let (yellow_bgr, blue_bgr) = (palette.yellow_bgr, palette.blue_bgr);
     const MASKING_TAPE_BGR: [f64; 3] = [150.0, 196.0, 214.0];
     const WHITE_TAPE_BGR: [f64; 3] = [228.0, 232.0, 232.0];
     const CABLE_BGR: [f64; 3] = [28.0, 28.0, 30.0];
@@ -174,11 +173,9 @@ fn random_item(
             } else {
                 rng.random_range(0.6..1.4) * pad_circle_diameter_mm
             };
-            let colour_bgr = if (index / 4 + index).is_multiple_of(2) {
-                yellow_bgr
-            } else {
-                blue_bgr
-            };
+            // The pad colours in turn.
+            let colour = PadColour::ALL[(index / 4 + index) % PadColour::ALL.len()];
+            let colour_bgr = palette.pad_bgr(colour);
             ClutterItem {
                 kind: ClutterKind::Disc {
                     centre,
@@ -188,11 +185,13 @@ fn random_item(
             }
         }
         2 => {
-            let colour_bgr = match rng.random_range(0..4) {
+            // Masking tape, white tape, or one of the pad colours (an i32
+            // draw as ever, so a seed keeps giving the same clutter).
+            let choices = 2 + PadColour::ALL.len() as i32;
+            let colour_bgr = match rng.random_range(0..choices) {
                 0 => MASKING_TAPE_BGR,
                 1 => WHITE_TAPE_BGR,
-                2 => yellow_bgr,
-                _ => blue_bgr,
+                k => palette.pad_bgr(PadColour::ALL[(k - 2) as usize]),
             };
             ClutterItem {
                 kind: ClutterKind::Tape {

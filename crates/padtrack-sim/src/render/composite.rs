@@ -1,15 +1,17 @@
 //! Per-pixel compositing of the robots over the floor, and the rounding of
 //! the fixed-point images with the noise into the 8-bit frame.
 
+use padtrack_types::PadColour;
+
 use super::config::RenderConfig;
 use super::edge::EdgeProfile;
 use super::map::PixelMap;
 use super::renderer::{FLICKER_Q8, MAX_NOISE_SHIFT, Q4, Q4_MAX, RobotDraw};
 
 /// Composites one robot into `clean` within its box. Linear in the
-/// coverages (exact for a linear blur): with c_b, c_y, c_bl the body,
-/// yellow and blue coverages averaged over the motion samples,
-/// S = F (1 − c_b) + body c_b + (yellow − body) c_y + (blue − body) c_bl.
+/// coverages (exact for a linear blur): with c_b the body's and c_k each
+/// pad colour's coverage averaged over the motion samples,
+/// S = F (1 − c_b) + body c_b + Σ_k (pad_k − body) c_k.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn draw_robot(
     clean: &mut [u16],
@@ -33,8 +35,10 @@ pub(super) fn draw_robot(
     let inv_count = 1.0 / draw.count as f64;
     let palette = &config.palette;
     let body = palette.body_bgr;
-    let yellow_minus_body: [f64; 3] = std::array::from_fn(|c| palette.yellow_bgr[c] - body[c]);
-    let blue_minus_body: [f64; 3] = std::array::from_fn(|c| palette.blue_bgr[c] - body[c]);
+    let pad_minus_body: [[f64; 3]; PadColour::ALL.len()] = PadColour::ALL.map(|colour| {
+        let pad = palette.pad_bgr(colour);
+        std::array::from_fn(|c| pad[c] - body[c])
+    });
     let j = draw.jacobian;
     for v in rect.v0..rect.v1 {
         // This line shows the scene at p − δ_v: bed(p) − J·δ_v.
@@ -48,24 +52,30 @@ pub(super) fn draw_robot(
                 continue;
             }
             let (x, y) = (bx[i] - ox, by[i] - oy);
-            let (mut cb, mut cy, mut cbl) = (0.0, 0.0, 0.0);
+            let mut cb = 0.0;
+            let mut cpad = [0.0; PadColour::ALL.len()];
             for sample in samples {
                 let d_body = (distance(x, y, sample.body) - body_r) * s;
                 if d_body >= extent {
                     continue;
                 }
                 cb += edge.coverage(d_body);
-                cy += edge.coverage((distance(x, y, sample.yellow) - circle_r) * s);
-                cbl += edge.coverage((distance(x, y, sample.blue) - circle_r) * s);
+                for (cov, centre) in cpad.iter_mut().zip(&sample.pads) {
+                    *cov += edge.coverage((distance(x, y, *centre) - circle_r) * s);
+                }
             }
             if cb == 0.0 {
                 continue;
             }
-            let (cb, cy, cbl) = (cb * inv_count, cy * inv_count, cbl * inv_count);
+            let cb = cb * inv_count;
+            let cpad = cpad.map(|cov| cov * inv_count);
             let vig = f64::from(vignette[i]);
             for c in 0..3 {
                 let under = f64::from(clean[3 * i + c]);
-                let robot = body[c] * cb + yellow_minus_body[c] * cy + blue_minus_body[c] * cbl;
+                let mut robot = body[c] * cb;
+                for (pad, cov) in pad_minus_body.iter().zip(&cpad) {
+                    robot += pad[c] * cov;
+                }
                 let value = under * (1.0 - cb) + Q4 * channel_gain[c] * vig * robot;
                 clean[3 * i + c] = value.round().clamp(0.0, Q4_MAX) as u16;
             }

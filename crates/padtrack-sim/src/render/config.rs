@@ -1,7 +1,7 @@
 //! Every parameter of the synthetic camera, and the robots' colours.
 
 use padtrack_geometry::{Camera, CameraInfo, PadGeometry};
-use padtrack_types::Nanos;
+use padtrack_types::{Nanos, PadColour};
 use serde::{Deserialize, Serialize};
 
 use super::floor::FloorStyle;
@@ -17,9 +17,23 @@ pub const BODY_BGR: [f64; 3] = [38.0, 36.0, 40.0];
 /// Colours of the robots, BGR grey levels at full light.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Palette {
+    /// The pad's yellow circle.
     pub yellow_bgr: [f64; 3],
+    /// The pad's blue circle.
     pub blue_bgr: [f64; 3],
+    /// The robot's body around the pad.
     pub body_bgr: [f64; 3],
+}
+
+impl Palette {
+    /// The BGR of one pad colour: the one place that maps a [`PadColour`]
+    /// to its field.
+    pub fn pad_bgr(&self, colour: PadColour) -> [f64; 3] {
+        match colour {
+            PadColour::Yellow => self.yellow_bgr,
+            PadColour::Blue => self.blue_bgr,
+        }
+    }
 }
 
 impl Default for Palette {
@@ -76,7 +90,9 @@ pub struct RenderConfig {
     pub pad: PadGeometry,
     /// Robot body diameter, mm.
     pub body_diameter_mm: f64,
+    /// Colours of the pads and the body.
     pub palette: Palette,
+    /// The wooden floor's look.
     pub floor: FloorStyle,
     /// Motion-blur sample spacing, px.
     pub motion_sample_spacing_px: f64,

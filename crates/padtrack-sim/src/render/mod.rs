@@ -60,7 +60,9 @@ pub use profiles::{
     DEFAULT_MOTION_SAMPLE_SPACING_PX, MAINS_FLICKER_HZ, Profile, paper_lens, realistic_lens,
 };
 pub use renderer::{MAX_MOTION_SAMPLES, NOISE_OFFSET_RANGE, Renderer, frame_len_bytes};
-pub use truth::{FrameTruth, RobotTruth, pad_centres};
+pub use truth::{
+    FrameTruth, RobotTruth, heading_offset, pad_centre, pad_centres, pad_centres_by_colour,
+};
 pub use validate::{
     MAX_EXPOSURE_NS, MAX_FLICKER_DEPTH, MAX_FLICKER_HZ, MAX_JITTER_SIGMA_PX, MAX_NOISE_SIGMA,
 };

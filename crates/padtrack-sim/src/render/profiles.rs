@@ -34,8 +34,10 @@ pub enum Profile {
 }
 
 impl Profile {
+    /// Every profile.
     pub const ALL: [Profile; 3] = [Profile::Ideal, Profile::Realistic, Profile::Paper];
 
+    /// The profile's name (lower case, as parsed by `FromStr`).
     pub fn name(self) -> &'static str {
         match self {
             Profile::Ideal => "ideal",

@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-use padtrack_types::{BedPoint, BedPose, FrameMeta, Nanos, PixelPoint, RobotId};
+use padtrack_types::{BedPoint, BedPose, FrameMeta, Nanos, PadColour, PixelPoint, RobotId};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal, StandardNormal};
@@ -14,7 +14,7 @@ use super::config::RenderConfig;
 use super::edge::EdgeProfile;
 use super::floor::Floor;
 use super::map::{PixelMap, PixelRect};
-use super::truth::{FrameTruth, RobotTruth, pad_centres};
+use super::truth::{FrameTruth, RobotTruth, pad_centres_by_colour};
 use crate::error::{Error, Result};
 use crate::world::{World, mix_seed};
 
@@ -60,8 +60,8 @@ pub fn frame_len_bytes(width: u32, height: u32) -> usize {
 #[derive(Debug, Clone, Copy, Default)]
 pub(super) struct ShapeSample {
     pub(super) body: [f64; 2],
-    pub(super) yellow: [f64; 2],
-    pub(super) blue: [f64; 2],
+    /// Each colour's circle centre, indexed by [`PadColour::index`].
+    pub(super) pads: [[f64; 2]; PadColour::ALL.len()],
 }
 
 /// A robot as drawn in this frame.
@@ -201,6 +201,7 @@ impl Renderer {
         Ok(renderer)
     }
 
+    /// The parameters the camera was built with.
     pub fn config(&self) -> &RenderConfig {
         &self.config
     }
@@ -210,6 +211,7 @@ impl Renderer {
         &self.map
     }
 
+    /// The things on the floor that are not pads.
     pub fn clutter(&self) -> &[ClutterItem] {
         &self.clutter
     }
@@ -357,11 +359,9 @@ impl Renderer {
     }
 
     fn shape_sample(&self, pose: BedPose) -> ShapeSample {
-        let (yellow, blue) = pad_centres(pose, &self.config.pad);
         ShapeSample {
             body: [pose.x_mm, pose.y_mm],
-            yellow: [yellow.x_mm, yellow.y_mm],
-            blue: [blue.x_mm, blue.y_mm],
+            pads: pad_centres_by_colour(pose, &self.config.pad).map(|p| [p.x_mm, p.y_mm]),
         }
     }
 
@@ -413,10 +413,8 @@ impl Renderer {
         let mut robots = Vec::with_capacity(truths.len());
         let camera = self.config.camera;
         for (draw, &(id, pose, count)) in draws.iter_mut().zip(truths) {
-            let circle_jitter = [
-                [gaussian(scu), gaussian(scv)],
-                [gaussian(scu), gaussian(scv)],
-            ];
+            // Drawn colour by colour, u then v (the order fixes the frame).
+            let circle_jitter = PadColour::ALL.map(|_| [gaussian(scu), gaussian(scv)]);
             // Pixel-space offsets become bed offsets through the local
             // Jacobian (the offsets are far below a pixel's curvature scale).
             let raw_centre = camera.bed_to_raw(pose.position()).ok();
@@ -430,22 +428,16 @@ impl Renderer {
                 None => [0.0, 0.0],
             };
             let frame_shift = to_bed(jitter);
-            let yellow_shift = to_bed([
-                jitter[0] + circle_jitter[0][0],
-                jitter[1] + circle_jitter[0][1],
-            ]);
-            let blue_shift = to_bed([
-                jitter[0] + circle_jitter[1][0],
-                jitter[1] + circle_jitter[1][1],
-            ]);
+            let pad_shift = circle_jitter.map(|d| to_bed([jitter[0] + d[0], jitter[1] + d[1]]));
             for s in &mut draw.samples[..draw.count] {
                 for k in 0..2 {
                     s.body[k] += frame_shift[k];
-                    s.yellow[k] += yellow_shift[k];
-                    s.blue[k] += blue_shift[k];
+                    for (centre, shift) in s.pads.iter_mut().zip(&pad_shift) {
+                        centre[k] += shift[k];
+                    }
                 }
             }
-            let (yellow, blue) = pad_centres(pose, &self.config.pad);
+            let [yellow, blue] = pad_centres_by_colour(pose, &self.config.pad);
             let raw = |p: BedPoint, extra: [f64; 2]| {
                 camera
                     .bed_to_raw(p)
@@ -457,8 +449,8 @@ impl Renderer {
             robots.push(RobotTruth {
                 id,
                 pose,
-                yellow_px: raw(yellow, circle_jitter[0]),
-                blue_px: raw(blue, circle_jitter[1]),
+                yellow_px: raw(yellow, circle_jitter[PadColour::Yellow.index()]),
+                blue_px: raw(blue, circle_jitter[PadColour::Blue.index()]),
                 motion_samples: count,
             });
             draw.rect = self.robot_rect(draw, row_shift_max_px);

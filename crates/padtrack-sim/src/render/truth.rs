@@ -1,23 +1,45 @@
 //! What a frame shows: the ground truth carried with it.
 
 use padtrack_geometry::PadGeometry;
-use padtrack_types::{BedPoint, BedPose, FrameMeta, Nanos, PixelPoint, RobotId};
+use padtrack_types::{BedPoint, BedPose, FrameMeta, Nanos, PadColour, PixelPoint, RobotId};
 use serde::{Deserialize, Serialize};
+
+/// Where a colour's circle sits along the heading from the robot's
+/// reference point, in units of the circles' centre spacing: the heading
+/// points from blue to yellow (paper eq. 22).
+pub fn heading_offset(colour: PadColour) -> f64 {
+    match colour {
+        PadColour::Yellow => 0.5,
+        PadColour::Blue => -0.5,
+    }
+}
+
+/// The centre of one colour's circle of a robot at `pose`:
+/// p = (x, y) + k·d·(cos θ, sin θ), k the colour's [`heading_offset`] and
+/// d the centre spacing.
+pub fn pad_centre(pose: BedPose, pad: &PadGeometry, colour: PadColour) -> BedPoint {
+    let (s, c) = pose.theta_rad.sin_cos();
+    let h = heading_offset(colour) * pad.centre_distance_mm;
+    BedPoint::new(pose.x_mm + h * c, pose.y_mm + h * s)
+}
+
+/// Every colour's circle centre of a robot at `pose`, indexed by
+/// [`PadColour::index`].
+pub fn pad_centres_by_colour(pose: BedPose, pad: &PadGeometry) -> [BedPoint; 2] {
+    PadColour::ALL.map(|colour| pad_centre(pose, pad, colour))
+}
 
 /// The yellow and blue circle centres of a robot at `pose`: yellow ahead of
 /// the reference point by half the spacing along the heading, blue behind.
 pub fn pad_centres(pose: BedPose, pad: &PadGeometry) -> (BedPoint, BedPoint) {
-    let (s, c) = pose.theta_rad.sin_cos();
-    let h = 0.5 * pad.centre_distance_mm;
-    (
-        BedPoint::new(pose.x_mm + h * c, pose.y_mm + h * s),
-        BedPoint::new(pose.x_mm - h * c, pose.y_mm - h * s),
-    )
+    let [yellow, blue] = pad_centres_by_colour(pose, pad);
+    (yellow, blue)
 }
 
 /// Ground truth of one robot in one frame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RobotTruth {
+    /// The robot's identity in the world.
     pub id: RobotId,
     /// True bed pose at the middle of the exposure.
     pub pose: BedPose,
@@ -36,8 +58,10 @@ pub struct RobotTruth {
 pub struct FrameTruth {
     /// Sequence number and capture time (middle of the exposure), ns.
     pub meta: FrameMeta,
+    /// Exposure time of the frame, ns.
     pub exposure_ns: Nanos,
     /// The frame's jitter (δu, δv), px.
     pub jitter_px: [f64; 2],
+    /// Every robot drawn, in the world's order.
     pub robots: Vec<RobotTruth>,
 }

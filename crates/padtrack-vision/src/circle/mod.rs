@@ -111,6 +111,7 @@ pub enum Reject {
 /// A measured circle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Circle {
+    /// The pad colour measured.
     pub colour: PadColour,
     /// Centre on the bed, mm.
     pub bed: BedPoint,
