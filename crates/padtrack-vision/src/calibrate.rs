@@ -42,6 +42,7 @@ const OVERLAP_SHRINK: f64 = 0.95;
 /// What the fit found for one colour.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ColourMargin {
+    /// The colour these margins are of.
     pub colour: PadColour,
     /// Circles of this colour measured.
     pub circles: usize,
