@@ -13,13 +13,15 @@
 // Tests: a failed set-up is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use padtrack_server::client::PoseClient;
-use padtrack_tests::{padtrack_bin, require_binary, workspace_root};
+use common::{padtrack_bin, workspace_root};
 
 /// The mcap crate's words around an I/O error: printed once at most.
 const MCAP_IO_PHRASE: &str = "I/O error from writing, or reading a compression stream";
@@ -30,7 +32,6 @@ const DAEMON_BUDGET: Duration = Duration::from_secs(60);
 
 /// Runs padtrack with files limited to `limit_bytes`.
 fn limited(limit_bytes: u64, args: &[&str]) -> Command {
-    require_binary();
     assert!(
         Command::new("prlimit")
             .arg("--version")
@@ -164,7 +165,6 @@ fn record_on_a_disk_that_fills_up_names_the_file_and_keeps_what_fit() {
 
 #[test]
 fn record_to_a_full_device_names_it_and_enospc() {
-    require_binary();
     let full = Path::new("/dev/full");
     assert!(full.exists(), "/dev/full is part of every Linux system");
     for args in [

@@ -6,14 +6,14 @@
 // Tests: a failed set-up is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use std::io::{Read, Write};
 use std::net::{TcpListener, TcpStream};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use padtrack_tests::{
-    assert_clean_failure, padtrack_bin, require_binary, run_padtrack, workspace_root,
-};
+use common::{assert_clean_failure, padtrack_bin, run_padtrack, workspace_root};
 
 /// Longest the test waits for the daemon to listen.
 const START_BUDGET: Duration = Duration::from_secs(30);
@@ -48,7 +48,6 @@ fn handshake_status(port: u16, origin: Option<&str>) -> Option<u16> {
 
 #[test]
 fn the_daemons_live_view_refuses_other_origins() {
-    require_binary();
     let port = TcpListener::bind("127.0.0.1:0")
         .unwrap()
         .local_addr()
@@ -109,7 +108,6 @@ fn the_daemons_live_view_refuses_other_origins() {
 
 #[test]
 fn a_malformed_allowed_origin_is_refused_by_name() {
-    require_binary();
     let out = run_padtrack([
         "track",
         "--source",

@@ -6,12 +6,14 @@
 // test failure (clippy.toml allows unwrap only inside #[test] itself).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use std::path::Path;
 
 use opencv::core::{CV_8UC1, Mat, Scalar, Vector};
 use opencv::imgcodecs;
 use padtrack_geometry::{CameraInfo, Distortion, LensModel};
-use padtrack_tests::{require_binary, run_padtrack};
+use common::run_padtrack;
 use padtrack_types::PixelPoint;
 
 /// Relative tolerance on fx, fy, cx, cy (the 0.5 %).
@@ -91,7 +93,6 @@ fn assert_failed_cleanly(out: &std::process::Output, expect: &[&str]) {
 
 #[test]
 fn recovers_a_known_camera_from_synthetic_views() {
-    require_binary();
     let dir = tempfile::tempdir().unwrap();
     let truth = truth();
     let images = render(dir.path(), &truth, RECOVERY_VIEWS);
@@ -183,7 +184,6 @@ fn recovers_a_known_camera_from_synthetic_views() {
 
 #[test]
 fn too_few_views_fail_without_writing() {
-    require_binary();
     let dir = tempfile::tempdir().unwrap();
     let images = render(dir.path(), &truth(), 4);
     let out_yaml = dir.path().join("never.yaml");
@@ -194,7 +194,6 @@ fn too_few_views_fail_without_writing() {
 
 #[test]
 fn no_board_anywhere_fails_without_writing() {
-    require_binary();
     let dir = tempfile::tempdir().unwrap();
     let images = dir.path().join("blank");
     std::fs::create_dir(&images).unwrap();
@@ -218,7 +217,6 @@ fn no_board_anywhere_fails_without_writing() {
 
 #[test]
 fn missing_or_empty_folder_fails_cleanly() {
-    require_binary();
     let dir = tempfile::tempdir().unwrap();
     let missing = dir.path().join("nope");
     let out = calibrate(&missing, &dir.path().join("x.yaml"));
@@ -233,7 +231,6 @@ fn missing_or_empty_folder_fails_cleanly() {
 
 #[test]
 fn bad_board_flag_is_refused() {
-    require_binary();
     let out = run_padtrack([
         "calibrate",
         "--images",
@@ -252,8 +249,7 @@ fn bad_board_flag_is_refused() {
 
 #[test]
 fn bundled_samples_recover_the_example_camera() {
-    require_binary();
-    let root = padtrack_tests::workspace_root();
+    let root = common::workspace_root();
     let dir = tempfile::tempdir().unwrap();
     let out_yaml = dir.path().join("samples.yaml");
     let out = calibrate(&root.join("calibration/samples"), &out_yaml);

@@ -1,6 +1,8 @@
 //! Contracts of `padtrack gains` and `padtrack control` (issue 7).
 
-use padtrack_tests::{require_binary, run_padtrack, stdout_json};
+mod common;
+
+use common::{run_padtrack, stdout_json};
 
 fn number(value: &serde_json::Value, key: &str) -> f64 {
     value[key]
@@ -10,7 +12,6 @@ fn number(value: &serde_json::Value, key: &str) -> f64 {
 
 #[test]
 fn gains_json_has_the_contract_keys_and_the_paper_values() {
-    require_binary();
     let out = run_padtrack(["gains", "--k1", "20", "--k2", "1", "--k3", "22.3", "--json"]);
     assert!(
         out.status.success(),
@@ -35,7 +36,6 @@ fn gains_json_has_the_contract_keys_and_the_paper_values() {
 
 #[test]
 fn gains_with_non_positive_k2_has_no_stable_k3() {
-    require_binary();
     let out = run_padtrack(["gains", "--k1", "1", "--k2", "-1", "--k3", "1", "--json"]);
     assert!(out.status.success());
     let v = stdout_json(&out);
@@ -46,7 +46,6 @@ fn gains_with_non_positive_k2_has_no_stable_k3() {
 
 #[test]
 fn gains_rejects_bad_numbers() {
-    require_binary();
     let out = run_padtrack(["gains", "--k1", "inf", "--k2", "1"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--k1"));
@@ -56,7 +55,6 @@ fn gains_rejects_bad_numbers() {
 
 #[test]
 fn simulate_json_contract_and_mismatch_case_two() {
-    require_binary();
     let out = run_padtrack([
         "control",
         "simulate",
@@ -98,7 +96,6 @@ fn simulate_json_contract_and_mismatch_case_two() {
 
 #[test]
 fn simulate_default_law_is_eq11_and_other_laws_run() {
-    require_binary();
     let base = [
         "control", "simulate", "--k1", "2", "--k2", "1", "--r0", "1", "--phi0", "1",
     ];
@@ -130,7 +127,6 @@ fn simulate_default_law_is_eq11_and_other_laws_run() {
 
 #[test]
 fn simulate_plot_writes_an_svg_and_bad_flags_fail() {
-    require_binary();
     let dir = tempfile::tempdir().expect("temp dir");
     let plot = dir.path().join("run.svg");
     let out = run_padtrack(

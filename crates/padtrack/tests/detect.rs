@@ -4,6 +4,8 @@
 // Tests: a failed set-up is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use opencv::core::{Mat, Vector};
@@ -12,7 +14,7 @@ use opencv::prelude::*;
 use padtrack_geometry::wrap_angle;
 use padtrack_sim::world::WorldConfig;
 use padtrack_sim::{Profile, RenderConfig, Renderer, RobotTruth, random_poses};
-use padtrack_tests::{require_binary, run_padtrack};
+use common::run_padtrack;
 use padtrack_types::{BedPose, RobotId};
 use serde_json::Value;
 
@@ -117,7 +119,6 @@ fn check_robots(line: &Value, truth: &[RobotTruth]) {
 
 #[test]
 fn detect_prints_one_line_per_image_in_order() {
-    require_binary();
     let f = frames(2, 3, 41);
     let mut args: Vec<String> = vec![
         "detect".into(),
@@ -148,7 +149,6 @@ fn detect_prints_one_line_per_image_in_order() {
 
 #[test]
 fn sequence_keeps_ids_and_bad_images_do_not_stop_the_run() {
-    require_binary();
     let f = frames(4, 2, 42);
     let missing = f.dir.join("missing.png");
     let small = f.dir.join("small.png");
@@ -216,7 +216,6 @@ fn sequence_keeps_ids_and_bad_images_do_not_stop_the_run() {
 
 #[test]
 fn calibrate_colours_writes_a_file_detect_accepts() {
-    require_binary();
     let f = frames(3, 2, 43);
     let out_file = f.dir.join("colours.toml");
     let mut args: Vec<String> = vec![
@@ -273,7 +272,6 @@ fn calibrate_colours_writes_a_file_detect_accepts() {
 
 #[test]
 fn bad_colours_file_is_a_clear_error() {
-    require_binary();
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("bad.toml");
     std::fs::write(&bad, "min_brightness = 20.0\n[yellow]\nhue_deg = 0.0\n").unwrap();

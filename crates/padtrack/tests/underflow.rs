@@ -4,7 +4,9 @@
 // Tests: a failed set-up is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use padtrack_tests::{require_binary, run_padtrack};
+mod common;
+
+use common::run_padtrack;
 
 /// Opcode of an MCAP Statistics record.
 const STATISTICS_OPCODE: u8 = 0x0B;
@@ -23,7 +25,6 @@ fn u64_at(bytes: &[u8], at: usize) -> u64 {
 /// whose statistics say its messages end before they start.
 #[test]
 fn info_survives_statistics_that_end_before_they_start() {
-    require_binary();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("stats.mcap");
     let out = run_padtrack([

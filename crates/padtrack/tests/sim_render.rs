@@ -2,10 +2,12 @@
 
 #![allow(clippy::unwrap_used)] // test helpers: a failure is the test failing
 
+mod common;
+
 use opencv::core::{Mat, MatTraitConst, Vec3b};
 use opencv::imgcodecs;
 use padtrack_geometry::CameraInfo;
-use padtrack_tests::{require_binary, run_padtrack};
+use common::run_padtrack;
 
 fn render(dir: &std::path::Path, extra: &[&str]) -> std::process::Output {
     let mut args = vec!["sim", "render", "--out", dir.to_str().unwrap()];
@@ -19,7 +21,6 @@ fn read_png(path: &std::path::Path) -> Mat {
 
 #[test]
 fn render_writes_frames_truth_and_camera_info() {
-    require_binary();
     let dir = tempfile::tempdir().unwrap();
     let out = render(
         dir.path(),
@@ -120,7 +121,6 @@ fn render_writes_frames_truth_and_camera_info() {
 
 #[test]
 fn ideal_static_and_drive_scenes() {
-    require_binary();
     let dir = tempfile::tempdir().unwrap();
     let out = render(
         dir.path(),
@@ -174,7 +174,6 @@ fn ideal_static_and_drive_scenes() {
 
 #[test]
 fn bad_flags_are_named() {
-    require_binary();
     let dir = tempfile::tempdir().unwrap();
     let out = render(
         dir.path(),

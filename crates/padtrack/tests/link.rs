@@ -6,6 +6,8 @@
 // Tests: a failed set-up is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use std::net::UdpSocket;
 use std::os::unix::fs::PermissionsExt;
 use std::process::{Child, Command, Stdio};
@@ -14,9 +16,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use padtrack_server::client::PoseClient;
 use padtrack_server::key::LinkKey;
 use padtrack_server::link::{CommandSigner, encode_command, new_session_number};
-use padtrack_tests::{
-    assert_clean_failure, padtrack_bin, require_binary, run_padtrack, workspace_root,
-};
+use common::{assert_clean_failure, padtrack_bin, run_padtrack, workspace_root};
 use padtrack_types::{RobotId, StepperCommand, WheelCommand, WheelDirection};
 
 /// Longest the test waits for the daemon's datagrams.
@@ -28,7 +28,6 @@ fn mode(path: &std::path::Path) -> u32 {
 
 #[test]
 fn keygen_makes_private_keys_and_refuses_to_overwrite() {
-    require_binary();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("link.key");
     let out = run_padtrack(["keygen", "--out", path.to_str().unwrap()]);
@@ -55,7 +54,6 @@ fn keygen_makes_private_keys_and_refuses_to_overwrite() {
 
 #[test]
 fn readable_or_bogus_key_files_are_refused_by_name() {
-    require_binary();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("shared.key");
     LinkKey::generate()
@@ -112,7 +110,6 @@ fn forward(robot: u32) -> WheelCommand {
 
 #[test]
 fn sim_robots_move_only_for_commands_under_the_key() {
-    require_binary();
     let dir = tempfile::tempdir().unwrap();
     let key_path = dir.path().join("link.key");
     let key = LinkKey::generate().unwrap();

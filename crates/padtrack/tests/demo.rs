@@ -5,13 +5,15 @@
 //!
 //! Runs are faster than real time (lockstep) and take a few seconds each.
 
+mod common;
+
 use std::io::{Read, Write};
 use std::net::{TcpListener, TcpStream};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use padtrack_tests::{padtrack_bin, require_binary, run_padtrack, workspace_root};
+use common::{padtrack_bin, run_padtrack, workspace_root};
 use serde_json::Value;
 
 /// Margin beyond the dead zone V_min/K1 within which each robot must end
@@ -30,7 +32,6 @@ const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', b'\r', b'\n', 0x1a, b'\n
 const MIN_SCREENSHOT_BYTES: u64 = 60_000;
 
 fn demo(args: &[&str], out: &Path) -> Value {
-    require_binary();
     let mut all = vec!["demo", "--out", out.to_str().unwrap_or("."), "--no-ws"];
     all.extend_from_slice(args);
     let output = run_padtrack(&all);
@@ -261,7 +262,6 @@ fn killing_the_controller_stops_every_robot_within_the_watchdog_time() {
 fn recording_and_report_open() {
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("temp dir: {e}"));
     let out = dir.path();
-    require_binary();
     let output = run_padtrack([
         "demo",
         "--out",
@@ -419,7 +419,6 @@ fn assert_drops_accounted(out: &Path, mcap: &Path, frames: u64) {
 
 #[test]
 fn bad_flags_are_named() {
-    require_binary();
     for (args, needle) in [
         (
             vec!["demo", "--formation", "hexagon", "--no-ws"],
@@ -466,7 +465,6 @@ fn read_frame(stream: &mut TcpStream) -> std::io::Result<(u8, Vec<u8>)> {
 /// the demo's channels (a WebSocket client speaking foxglove.sdk.v1).
 #[test]
 fn realtime_run_serves_the_live_view() {
-    require_binary();
     let port = TcpListener::bind("127.0.0.1:0")
         .and_then(|l| l.local_addr())
         .map(|a| a.port())

@@ -5,11 +5,13 @@
 // test failure (clippy.toml allows unwrap only inside #[test] itself).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::path::Path;
 
 use padtrack_geometry::CameraInfo;
-use padtrack_tests::{require_binary, run_padtrack, stdout_json, workspace_root};
+use common::{run_padtrack, stdout_json, workspace_root};
 use padtrack_types::PixelPoint;
 
 /// Agreement with hand-computed values (mm, rad, px): the binary prints f64
@@ -17,7 +19,6 @@ use padtrack_types::PixelPoint;
 const TOLERANCE: f64 = 1e-9;
 
 fn pose(yellow: &str, blue: &str, extra: &[&str]) -> serde_json::Value {
-    require_binary();
     let mut args = vec!["pose", "--yellow", yellow, "--blue", blue];
     args.extend_from_slice(extra);
     let out = run_padtrack(&args);

@@ -5,9 +5,11 @@
 // test failure (clippy.toml allows unwrap only inside #[test] itself).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use std::path::Path;
 
-use padtrack_tests::{assert_clean_failure, require_binary, run_padtrack};
+use common::{assert_clean_failure, run_padtrack};
 
 const GOOD_CAMERA_INFO: &str = "image_width: 768\nimage_height: 576\ncamera_name: ceiling\n\
 camera_matrix:\n  rows: 3\n  cols: 3\n  data: [640.0, 0.0, 386.5, 0.0, 636.0, 290.25, 0.0, 0.0, 1.0]\n\
@@ -15,7 +17,6 @@ distortion_model: plumb_bob\n\
 distortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [-0.3, 0.095, 0.0006, -0.0004, -0.012]\n";
 
 fn pose_with(flags: &[&str]) -> std::process::Output {
-    require_binary();
     let mut args = vec!["pose", "--yellow", "110,300", "--blue", "100,300"];
     args.extend_from_slice(flags);
     run_padtrack(&args)
@@ -289,7 +290,6 @@ fn other_bad_values_name_the_key() {
 
 #[test]
 fn bad_pose_flags_and_coincident_centres() {
-    require_binary();
     for bad in ["1", "1,x", "nan,3", "1,inf", ""] {
         let out = run_padtrack(["pose", "--yellow", bad, "--blue", "100,300"]);
         let stderr = String::from_utf8_lossy(&out.stderr);

@@ -4,11 +4,12 @@
 // Tests: a failed set-up is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use padtrack_tests::{require_binary, run_padtrack};
+mod common;
+
+use common::run_padtrack;
 
 #[test]
 fn an_image_sequence_is_recorded_and_replays_to_the_same_poses() {
-    require_binary();
     let dir = tempfile::tempdir().unwrap();
     let frames = dir.path().join("frames");
     let out = run_padtrack([
@@ -75,7 +76,6 @@ fn an_image_sequence_is_recorded_and_replays_to_the_same_poses() {
 
 #[test]
 fn an_unknown_source_scheme_is_refused() {
-    require_binary();
     let out = run_padtrack(["record", "--source", "rtsp:cam", "--out", "/tmp/never.mcap"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown scheme"));

@@ -4,11 +4,13 @@
 // Tests: a failed set-up is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use padtrack_server::client::PoseClient;
-use padtrack_tests::{padtrack_bin, require_binary, run_padtrack, workspace_root};
+use common::{padtrack_bin, run_padtrack, workspace_root};
 
 /// Longest a test waits for the daemon.
 const DAEMON_BUDGET: Duration = Duration::from_secs(60);
@@ -37,7 +39,6 @@ fn render_frames(dir: &std::path::Path, frames: u32, robots: u32) {
 
 #[test]
 fn a_dir_source_publishes_every_frame_to_a_udp_client() {
-    require_binary();
     let dir = tempfile::tempdir().unwrap();
     render_frames(dir.path(), 8, 2);
     let mut client = PoseClient::bind("127.0.0.1:0".parse().unwrap()).unwrap();
@@ -105,7 +106,6 @@ fn a_dir_source_publishes_every_frame_to_a_udp_client() {
 
 #[test]
 fn sigterm_during_a_recording_leaves_a_complete_mcap() {
-    require_binary();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("live.mcap");
     let mut child = Command::new(padtrack_bin())
@@ -161,7 +161,6 @@ fn sigterm_during_a_recording_leaves_a_complete_mcap() {
 
 #[test]
 fn a_bad_config_names_the_file_and_key() {
-    require_binary();
     let dir = tempfile::tempdir().unwrap();
     let config = dir.path().join("track.toml");
     std::fs::write(&config, "[source]\nuri = \"sim:realistic\"\nfps = -1.0\n").unwrap();
@@ -209,7 +208,6 @@ fn run_and_collect(
 
 #[test]
 fn a_gstreamer_test_pipeline_is_tracked() {
-    require_binary();
     let (status, got) = run_and_collect(
         &[
             "--source",
@@ -229,7 +227,6 @@ fn a_gstreamer_test_pipeline_is_tracked() {
 
 #[test]
 fn the_sample_recording_is_tracked_from_an_mcap_source() {
-    require_binary();
     let sample = workspace_root().join("recordings/sample.mcap");
     let source = format!("mcap:{}", sample.display());
     let (status, got) = run_and_collect(&["--source", &source, "--flat-out"], usize::MAX);
@@ -241,7 +238,6 @@ fn the_sample_recording_is_tracked_from_an_mcap_source() {
 
 #[test]
 fn latency_settings_are_taken_from_flags_and_bad_ones_refused() {
-    require_binary();
     let sample = workspace_root().join("recordings/sample.mcap");
     let source = format!("mcap:{}", sample.display());
     // Granted (root, CAP_SYS_NICE) or refused with a warning: poses flow.
