@@ -12,14 +12,13 @@
 //! projection_matrix: {rows: 3, cols: 4, data: [...]}
 //! ```
 
-use serde_yaml_ng::Value;
-
 use crate::error::{Error, FileFormat, Result, key_error};
 use crate::lens::{Distortion, LensModel};
 use crate::limits::{
     MAX_ABS_DISTORTION_COEFFICIENT, MAX_CAMERA_INFO_BYTES, MAX_CAMERA_INFO_DATA_LEN,
     MAX_CAMERA_INFO_FLOW_DEPTH, MAX_CAMERA_NAME_CHARS, fmt_number, quoted,
 };
+use crate::yaml_value::YamlValue as Value;
 
 /// The deepest flow nesting (`[`, `{`) of YAML text, outside quoted
 /// scalars and comments. A conservative scan: it only decides whether the
@@ -77,7 +76,7 @@ impl CameraInfo {
                 "collections nested {depth} deep (a camera_info needs 2; limit {MAX_CAMERA_INFO_FLOW_DEPTH})"
             )));
         }
-        let doc: Value = serde_yaml_ng::from_str(text).map_err(|e| Error::Syntax {
+        let doc = Value::parse(text).map_err(|e| Error::Syntax {
             source_name: source_name.to_owned(),
             format: FileFormat::Yaml,
             message: e.to_string(),

@@ -19,6 +19,7 @@ pub mod homography;
 pub mod lens;
 pub mod limits;
 pub mod pose;
+mod yaml_value;
 
 pub use bed::{BedMapping, PAPER_MM_PER_PX_X, PAPER_MM_PER_PX_Y, ScaleMapping};
 pub use calibration::{Calibration, PadGeometry, RobotSpec, resolve_camera};
