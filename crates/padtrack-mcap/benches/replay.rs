@@ -201,7 +201,7 @@ fn bench_layout(
     g.bench_function("stage_read_decode_bgr", |b| {
         b.iter(|| {
             read_video(&file, &topic, &VideoOptions::default(), &mut NoCodec, |f| {
-                black_box(f.image.data.len());
+                black_box(f.image.data().len());
                 ControlFlow::Continue(())
             })
             .unwrap()

@@ -238,11 +238,8 @@ mod opencv_codec {
                     "decoder returned an unexpected layout",
                 ));
             }
-            out.width = w as u32;
-            out.height = h as u32;
-            out.data.clear();
-            out.data.extend_from_slice(bytes);
-            Ok(())
+            out.refill(w as u32, h as u32, |data| data.extend_from_slice(bytes))
+                .map_err(|e| decode_error(format, e))
         }
 
         fn encode(
@@ -256,9 +253,9 @@ mod opencv_codec {
                 detail,
             };
             let mat = Mat::new_rows_cols_with_bytes::<Vec3b>(
-                image.height as i32,
-                image.width as i32,
-                &image.data,
+                image.height() as i32,
+                image.width() as i32,
+                image.data(),
             )
             .map_err(|e| encode_error(e.to_string()))?;
             let (ext, params) = match format {
@@ -290,7 +287,7 @@ mod opencv_codec {
         #[test]
         fn png_is_lossless_and_garbage_is_an_error() {
             let mut img = ImageBgr8::new(20, 10);
-            for (i, b) in img.data.iter_mut().enumerate() {
+            for (i, b) in img.data_mut().iter_mut().enumerate() {
                 *b = (i * 7 % 251) as u8;
             }
             let mut codec = OpenCvCodec::new();

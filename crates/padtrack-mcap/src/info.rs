@@ -242,8 +242,8 @@ pub fn inspect(file: &McapFile, codec: &mut dyn ImageCodec, verify: bool) -> Res
                     None => VideoCheck::Empty,
                     Some(data) => match decode_image(kind, data, codec, &mut image) {
                         Ok(_) => VideoCheck::Readable {
-                            width: image.width,
-                            height: image.height,
+                            width: image.width(),
+                            height: image.height(),
                             detail: kind.schema_name().to_owned(),
                         },
                         Err(e) => VideoCheck::Unreadable {

@@ -103,24 +103,22 @@ pub fn raw_to_bgr(view: &RawView<'_>, out: &mut ImageBgr8) -> Result<(), ImageEr
             height: h,
         });
     }
-    out.width = w;
-    out.height = h;
     let out_len = 3 * w as usize * h as usize;
     let (step, row) = (step as usize, row as usize);
-    match encoding {
+    out.refill(w, h, |data| match encoding {
         PixelEncoding::Bgr8 => {
-            out.data.clear();
+            data.clear();
             if step == row {
-                out.data.extend_from_slice(&view.data[..out_len]);
+                data.extend_from_slice(&view.data[..out_len]);
             } else {
                 for r in view.data.chunks(step).take(h as usize) {
-                    out.data.extend_from_slice(&r[..row]);
+                    data.extend_from_slice(&r[..row]);
                 }
             }
         }
         PixelEncoding::Rgb8 => {
-            out.data.resize(out_len, 0);
-            for (src, dst) in view.data.chunks(step).zip(out.data.chunks_exact_mut(row)) {
+            data.resize(out_len, 0);
+            for (src, dst) in view.data.chunks(step).zip(data.chunks_exact_mut(row)) {
                 for (s, d) in src[..row].chunks_exact(3).zip(dst.chunks_exact_mut(3)) {
                     d[0] = s[2];
                     d[1] = s[1];
@@ -129,11 +127,11 @@ pub fn raw_to_bgr(view: &RawView<'_>, out: &mut ImageBgr8) -> Result<(), ImageEr
             }
         }
         PixelEncoding::Mono8 => {
-            out.data.resize(out_len, 0);
+            data.resize(out_len, 0);
             for (src, dst) in view
                 .data
                 .chunks(step)
-                .zip(out.data.chunks_exact_mut(3 * w as usize))
+                .zip(data.chunks_exact_mut(3 * w as usize))
             {
                 for (&s, d) in src[..row].iter().zip(dst.chunks_exact_mut(3)) {
                     d.fill(s);
@@ -141,18 +139,14 @@ pub fn raw_to_bgr(view: &RawView<'_>, out: &mut ImageBgr8) -> Result<(), ImageEr
             }
         }
         PixelEncoding::Bayer(pattern) => {
-            out.data.resize(out_len, 0);
-            demosaic_bilinear(
-                view.data,
-                w as usize,
-                h as usize,
-                step,
-                pattern,
-                &mut out.data,
-            );
+            data.resize(out_len, 0);
+            demosaic_bilinear(view.data, w as usize, h as usize, step, pattern, data);
         }
-    }
-    Ok(())
+    })
+    .map_err(|e| ImageError::Malformed {
+        schema: "raw image",
+        reason: e.to_string(),
+    })
 }
 
 /// Colour channel (0 = blue, 1 = green, 2 = red) of the filter at (x, y).
@@ -228,11 +222,11 @@ fn demosaic_bilinear(
 
 /// Mosaics a BGR image through a Bayer filter (for tests and simulators).
 pub fn mosaic(image: &ImageBgr8, pattern: BayerPattern) -> Vec<u8> {
-    let (w, h) = (image.width as usize, image.height as usize);
+    let (w, h) = (image.width() as usize, image.height() as usize);
     let mut out = vec![0; w * h];
     for y in 0..h {
         for x in 0..w {
-            out[y * w + x] = image.data[3 * (y * w + x) + filter_channel(pattern, x, y)];
+            out[y * w + x] = image.data()[3 * (y * w + x) + filter_channel(pattern, x, y)];
         }
     }
     out
@@ -247,9 +241,9 @@ mod tests {
         for y in 0..h as usize {
             for x in 0..w as usize {
                 let i = 3 * (y * w as usize + x);
-                img.data[i] = (2 * x) as u8;
-                img.data[i + 1] = (3 * y) as u8;
-                img.data[i + 2] = (x + y) as u8;
+                img.data_mut()[i] = (2 * x) as u8;
+                img.data_mut()[i + 1] = (3 * y) as u8;
+                img.data_mut()[i + 2] = (x + y) as u8;
             }
         }
         img
@@ -267,7 +261,7 @@ mod tests {
         };
         let mut out = ImageBgr8::default();
         raw_to_bgr(&view, &mut out).unwrap();
-        assert_eq!(out.data, [3, 2, 1, 6, 5, 4, 9, 8, 7, 12, 11, 10]);
+        assert_eq!(out.data(), [3, 2, 1, 6, 5, 4, 9, 8, 7, 12, 11, 10]);
         let mono = [10, 20, 0, 30, 40];
         let view = RawView {
             width: 2,
@@ -277,7 +271,7 @@ mod tests {
             data: &mono,
         };
         raw_to_bgr(&view, &mut out).unwrap();
-        assert_eq!(out.data, [10, 10, 10, 20, 20, 20, 30, 30, 30, 40, 40, 40]);
+        assert_eq!(out.data(), [10, 10, 10, 20, 20, 20, 30, 30, 30, 40, 40, 40]);
     }
 
     #[test]
@@ -334,7 +328,7 @@ mod tests {
                 for x in 1..15usize {
                     for c in 0..3 {
                         let i = 3 * (y * 16 + x) + c;
-                        let diff = (i32::from(out.data[i]) - i32::from(img.data[i])).abs();
+                        let diff = (i32::from(out.data()[i]) - i32::from(img.data()[i])).abs();
                         assert!(diff <= 1, "{name} ({x},{y}) channel {c}: {diff}");
                     }
                 }

@@ -649,11 +649,12 @@ impl<F: FnMut(&VideoFrame<'_>) -> ControlFlow<()>> RecordVisitor for FrameVisito
             }
         };
         if let Some((w, h)) = self.options.expected_size
-            && (self.image.width, self.image.height) != (w, h)
+            && (self.image.width(), self.image.height()) != (w, h)
         {
             let reason = format!(
                 "image is {}x{}, the calibration is for {w}x{h}",
-                self.image.width, self.image.height
+                self.image.width(),
+                self.image.height()
             );
             self.skip(reason, m.log_time);
             return ControlFlow::Continue(());

@@ -770,11 +770,11 @@ impl<W: Write> RecordingWriter<W> {
                 let message = RawImage {
                     timestamp: Some(timestamp(stamp_ns)?),
                     frame_id: CAMERA_FRAME.into(),
-                    width: image.width,
-                    height: image.height,
+                    width: image.width(),
+                    height: image.height(),
                     encoding: "bgr8".into(),
-                    step: 3 * image.width,
-                    data: foxglove::bytes::Bytes::copy_from_slice(&image.data),
+                    step: 3 * image.width(),
+                    data: foxglove::bytes::Bytes::copy_from_slice(image.data()),
                 };
                 self.log(&topic, &message, log_time_ns, "RawImage")
             }

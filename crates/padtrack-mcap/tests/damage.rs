@@ -27,7 +27,7 @@ fn raw_file(layout: Layout, encoding: &str) -> Vec<u8> {
             let t = 1_000 + u64::from(i) * 20_000_000;
             (
                 t,
-                foxglove_raw(W, H, encoding, 3 * W, picture(W, H, i).data, t),
+                foxglove_raw(W, H, encoding, 3 * W, picture(W, H, i).into_data(), t),
             )
         })
         .collect();
@@ -254,7 +254,7 @@ fn topic_choice_errors_name_the_topics() {
         let ch = w
             .add_channel(sid, topic, "protobuf", &BTreeMap::new())
             .unwrap();
-        let data = foxglove_raw(W, H, "bgr8", 3 * W, picture(W, H, 0).data, 5);
+        let data = foxglove_raw(W, H, "bgr8", 3 * W, picture(W, H, 0).into_data(), 5);
         w.write_to_known_channel(
             &mcap::records::MessageHeader {
                 channel_id: ch,

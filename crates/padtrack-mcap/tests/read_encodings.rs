@@ -72,7 +72,7 @@ fn foxglove_raw_bgr8_in_every_layout() {
         Layout::Unchunked,
         Layout::Unindexed,
     ] {
-        let bytes = foxglove_raw_file(layout, "bgr8", |img| (img.data.clone(), 3 * W));
+        let bytes = foxglove_raw_file(layout, "bgr8", |img| (img.data().to_vec(), 3 * W));
         check_exact(&bytes, |i| picture(W, H, i));
     }
 }
@@ -108,9 +108,13 @@ fn foxglove_raw_bayer_is_demosaiced() {
     // Each filter's own channel is kept exactly.
     let original = picture(W, H, 0);
     let img = &frames[0].2;
-    assert_eq!((img.width, img.height), (W, H));
-    assert_eq!(img.data[2], original.data[2], "red at the top-left R site");
-    assert_eq!(img.data[3 + 1], original.data[3 + 1], "green at (1, 0)");
+    assert_eq!((img.width(), img.height()), (W, H));
+    assert_eq!(
+        img.data()[2],
+        original.data()[2],
+        "red at the top-left R site"
+    );
+    assert_eq!(img.data()[3 + 1], original.data()[3 + 1], "green at (1, 0)");
 }
 
 #[test]
@@ -146,12 +150,12 @@ fn foxglove_compressed_png_is_lossless_and_jpeg_is_close() {
                 CompressedFormat::Png => assert_eq!(img, &want),
                 CompressedFormat::Jpeg => {
                     let mean_err: f64 = img
-                        .data
+                        .data()
                         .iter()
-                        .zip(&want.data)
+                        .zip(want.data())
                         .map(|(a, b)| f64::from((i16::from(*a) - i16::from(*b)).abs()))
                         .sum::<f64>()
-                        / want.data.len() as f64;
+                        / want.data().len() as f64;
                     assert!(mean_err < 4.0, "jpeg mean error {mean_err}");
                 }
             }
@@ -167,7 +171,7 @@ fn ros2_image_in_both_byte_orders_and_encodings() {
                 let (log, st) = times(i);
                 let img = picture(W, H, i);
                 let (data, step) = match encoding {
-                    "bgr8" => (img.data.clone(), 3 * W),
+                    "bgr8" => (img.data().to_vec(), 3 * W),
                     "rgb8" => (bgr_to_rgb(&img), 3 * W),
                     _ => (to_mono(&img), W),
                 };
@@ -226,7 +230,7 @@ fn ros2_compressed_image_jpeg_and_png() {
         assert_eq!(frames.len(), FRAMES as usize);
         for (i, (log, st, img)) in frames.iter().enumerate() {
             assert_eq!((*log, *st), (times(i as u32).0, Some(times(i as u32).1)));
-            assert_eq!((img.width, img.height), (W, H));
+            assert_eq!((img.width(), img.height()), (W, H));
             if format == CompressedFormat::Png {
                 assert_eq!(img, &picture(W, H, i as u32));
             }
@@ -240,7 +244,7 @@ fn unset_stamp_falls_back_to_log_time() {
     let img = picture(W, H, 0);
     let messages = vec![(
         5_000,
-        foxglove_raw(W, H, "bgr8", 3 * W, img.data.clone(), 0),
+        foxglove_raw(W, H, "bgr8", 3 * W, img.data().to_vec(), 0),
     )];
     let bytes = single_topic_file(
         Layout::Zstd,
@@ -282,7 +286,7 @@ fn scanner_agrees_with_mcap_message_stream() {
         Layout::Unchunked,
         Layout::Unindexed,
     ] {
-        let bytes = foxglove_raw_file(layout, "bgr8", |img| (img.data.clone(), 3 * W));
+        let bytes = foxglove_raw_file(layout, "bgr8", |img| (img.data().to_vec(), 3 * W));
         let mut mine = Collect(Vec::new());
         let outcome = Scanner::new().scan(&bytes, &mut mine).unwrap();
         assert!(

@@ -567,7 +567,7 @@ fn a_chunk_left_by_a_killed_seeking_writer_is_salvaged() {
         .unwrap();
     for i in 0..40u32 {
         let t = u64::from(i) + 1;
-        let data = foxglove_raw(W, H, "bgr8", 3 * W, picture(W, H, i).data, t);
+        let data = foxglove_raw(W, H, "bgr8", 3 * W, picture(W, H, i).into_data(), t);
         w.write_to_known_channel(
             &mcap::records::MessageHeader {
                 channel_id: ch,

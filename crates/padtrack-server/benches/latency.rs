@@ -72,8 +72,8 @@ impl FrameSource for PacedFrames {
             meta: FrameMeta {
                 seq,
                 capture_ns: (seq as f64 * 1e9 / FRAME_RATE_HZ) as u64,
-                width: image.width,
-                height: image.height,
+                width: image.width(),
+                height: image.height(),
             },
             image,
         }))
@@ -127,7 +127,7 @@ fn main() {
     let frames: Vec<ImageBgr8> = (0..PRE_RENDERED_FRAMES)
         .map(|_| {
             let mut image = ImageBgr8::new(camera.width, camera.height);
-            sim.next_frame(&mut image.data).expect("frame");
+            sim.next_frame(image.data_mut()).expect("frame");
             image
         })
         .collect();

@@ -66,8 +66,8 @@ impl McapSource {
                         let meta = FrameMeta {
                             seq,
                             capture_ns: frame.capture_ns(),
-                            width: image.width,
-                            height: image.height,
+                            width: image.width(),
+                            height: image.height(),
                         };
                         seq += 1;
                         match tx.send(Message::Frame(Frame { meta, image })) {

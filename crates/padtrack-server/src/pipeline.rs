@@ -694,12 +694,15 @@ fn tracking_loop(
         let started = Instant::now();
         let frame = handed.frame;
         let capture_ns = frame.meta.capture_ns;
-        if (frame.image.width, frame.image.height) != expected {
+        if (frame.image.width(), frame.image.height()) != expected {
             let mut s = lock(shared);
             s.health.frames_failed += 1;
             s.problem(format!(
                 "frames are {}x{}, the calibration is for {}x{}: frames skipped",
-                frame.image.width, frame.image.height, expected.0, expected.1
+                frame.image.width(),
+                frame.image.height(),
+                expected.0,
+                expected.1
             ));
             continue;
         }

@@ -501,7 +501,7 @@ impl FrameSink for RecordSink {
         match written {
             Ok(()) => {
                 self.file_frames += 1;
-                self.file_bytes += item.frame.image.data.len() as u64;
+                self.file_bytes += item.frame.image.data().len() as u64;
                 Ok(())
             }
             Err(e) => Err(self.write_failed(e)),
@@ -912,7 +912,7 @@ mod tests {
         let mut image = ImageBgr8::new(width, height);
         // Noise (an LCG): it does not compress, like a camera's.
         let mut state = 0x2545_f491_u32;
-        for byte in &mut image.data {
+        for byte in image.data_mut() {
             state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
             *byte = (state >> 24) as u8;
         }

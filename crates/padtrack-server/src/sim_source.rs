@@ -283,7 +283,7 @@ impl FrameSource for SimSource {
         );
         let truth = self
             .sim
-            .next_frame(&mut image.data)
+            .next_frame(image.data_mut())
             .map_err(|e| Error::Source(format!("sim: {e}")))?;
         let meta = truth.meta;
         let events: Vec<WorldEvent> = self.sim.world_mut().drain_events().collect();

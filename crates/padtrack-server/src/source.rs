@@ -149,11 +149,8 @@ pub fn mat_to_image(mat: &Mat, out: &mut ImageBgr8) -> Result<()> {
         &owned
     };
     let bytes = continuous.data_bytes().map_err(cv)?;
-    out.width = width;
-    out.height = height;
-    out.data.clear();
-    out.data.extend_from_slice(bytes);
-    Ok(())
+    out.refill(width, height, |data| data.extend_from_slice(bytes))
+        .map_err(|e| Error::Source(format!("the camera's frame: {e}")))
 }
 
 /// Nanoseconds on the host's monotonic clock since the source started.
@@ -273,8 +270,8 @@ impl FrameSource for CaptureSource {
         let meta = FrameMeta {
             seq: self.seq,
             capture_ns,
-            width: image.width,
-            height: image.height,
+            width: image.width(),
+            height: image.height(),
         };
         self.seq += 1;
         Ok(Some(Frame { meta, image }))
@@ -386,8 +383,8 @@ impl FrameSource for DirSource {
             meta: FrameMeta {
                 seq,
                 capture_ns: seq * self.period_ns,
-                width: image.width,
-                height: image.height,
+                width: image.width(),
+                height: image.height(),
             },
             image,
         }))
@@ -486,7 +483,7 @@ mod tests {
         let mut source = DirSource::open(dir.path(), 50.0).unwrap();
         assert_eq!(source.len(), 1, "only the regular file");
         let frame = source.next_frame().unwrap().expect("a frame");
-        assert_eq!((frame.image.width, frame.image.height), (4, 2));
+        assert_eq!((frame.image.width(), frame.image.height()), (4, 2));
         assert!(source.next_frame().unwrap().is_none());
     }
 
@@ -518,7 +515,7 @@ mod tests {
             Err(e) => panic!("GStreamer videotestsrc must open (scripts/setup installs it): {e}"),
         };
         let frame = source.next_frame().unwrap().expect("a frame");
-        assert_eq!((frame.image.width, frame.image.height), (768, 576));
-        assert_eq!(frame.image.data.len(), 768 * 576 * 3);
+        assert_eq!((frame.image.width(), frame.image.height()), (768, 576));
+        assert_eq!(frame.image.data().len(), 768 * 576 * 3);
     }
 }

@@ -37,7 +37,7 @@ fn a_video_file_is_read_frame_by_frame_with_position_stamps() {
     let mut source = CaptureSource::open(uri, CameraSettings::default()).unwrap();
     let mut stamps = Vec::new();
     while let Some(frame) = source.next_frame().unwrap() {
-        assert_eq!((frame.image.width, frame.image.height), (768, 576));
+        assert_eq!((frame.image.width(), frame.image.height()), (768, 576));
         stamps.push(frame.meta.capture_ns);
         assert!(stamps.len() <= FRAMES, "the file has {FRAMES} frames");
     }

@@ -226,9 +226,11 @@ pub struct FrameMeta {
 /// write it; it is the one frame buffer type every stage shares.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct ImageBgr8 {
-    pub width: u32,
-    pub height: u32,
-    pub data: Vec<u8>,
+    // Private so every image keeps `data.len() == 3 * width * height`: the
+    // vision hot path indexes by that and must never find it false.
+    width: u32,
+    height: u32,
+    data: Vec<u8>,
 }
 
 /// Why bytes could not be taken as an [`ImageBgr8`].
@@ -282,6 +284,61 @@ impl ImageBgr8 {
             height,
             data,
         })
+    }
+
+    /// Width in pixels.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// The packed B, G, R bytes, row by row (`3 * width * height` of them).
+    pub fn data(&self) -> &[u8] {
+        &self.data
+    }
+
+    /// The pixels, to write in place (their number cannot change).
+    pub fn data_mut(&mut self) -> &mut [u8] {
+        &mut self.data
+    }
+
+    /// Makes this image `width` x `height` with new pixels, reusing its
+    /// buffer (decoders call it once per frame, so no frame allocates):
+    /// `fill` receives the emptied byte vector, its capacity kept, and must
+    /// leave exactly `3 * width * height` bytes in it. If it leaves another
+    /// number, the image becomes the empty 0 x 0 image and the error says
+    /// how many bytes were left.
+    pub fn refill(
+        &mut self,
+        width: u32,
+        height: u32,
+        fill: impl FnOnce(&mut Vec<u8>),
+    ) -> Result<(), ImageSizeError> {
+        self.data.clear();
+        fill(&mut self.data);
+        if bgr8_len(width, height) != Some(self.data.len()) {
+            let bytes = self.data.len();
+            self.width = 0;
+            self.height = 0;
+            self.data.clear();
+            return Err(ImageSizeError {
+                width,
+                height,
+                bytes,
+            });
+        }
+        self.width = width;
+        self.height = height;
+        Ok(())
+    }
+
+    /// The packed bytes, taking the image apart.
+    pub fn into_data(self) -> Vec<u8> {
+        self.data
     }
 
     /// Bytes per row.

@@ -187,8 +187,8 @@ pub fn fit_colours(base: &Detector, images: &[ImageBgr8], robots: usize) -> Resu
     let mut counts = [0usize; 2];
     for image in images {
         let frame = detector.detect(image)?;
-        let w = image.width as usize;
-        let h = image.height as usize;
+        let w = image.width() as usize;
+        let h = image.height() as usize;
         for c in &frame.circles {
             let slot = usize::from(c.colour == PadColour::Blue);
             counts[slot] += 1;
@@ -207,7 +207,7 @@ pub fn fit_colours(base: &Detector, images: &[ImageBgr8], robots: usize) -> Resu
                         continue;
                     }
                     let i = 3 * (v * w + u);
-                    let (b, g, rr) = (image.data[i], image.data[i + 1], image.data[i + 2]);
+                    let (b, g, rr) = (image.data()[i], image.data()[i + 1], image.data()[i + 2]);
                     brightness_low.push((f64::from(b) + f64::from(g) + f64::from(rr)) / 3.0);
                     if let Some(hc) = hue_chroma(b, g, rr) {
                         pad_pixels[slot].push(hc);
@@ -225,7 +225,7 @@ pub fn fit_colours(base: &Detector, images: &[ImageBgr8], robots: usize) -> Resu
                     continue;
                 }
                 let i = 3 * (v * w + u);
-                let (b, g, r) = (image.data[i], image.data[i + 1], image.data[i + 2]);
+                let (b, g, r) = (image.data()[i], image.data()[i + 1], image.data()[i + 2]);
                 if (f64::from(b) + f64::from(g) + f64::from(r)) / 3.0 < model.min_brightness {
                     continue;
                 }

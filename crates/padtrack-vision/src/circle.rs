@@ -404,9 +404,9 @@ impl<'a> CircleFinder<'a> {
         limits: CircleLimits,
     ) -> Self {
         Self {
-            data: &image.data,
-            width: image.width as i32,
-            height: image.height as i32,
+            data: image.data(),
+            width: image.width() as i32,
+            height: image.height() as i32,
             classifier,
             map,
             camera,

@@ -326,21 +326,21 @@ impl Detector {
     }
 
     fn check_image(&self, image: &ImageBgr8) -> Result<()> {
-        if image.width != self.camera.width || image.height != self.camera.height {
+        if image.width() != self.camera.width || image.height() != self.camera.height {
             return Err(Error::ImageSize {
-                width: image.width,
-                height: image.height,
+                width: image.width(),
+                height: image.height(),
                 expected_width: self.camera.width,
                 expected_height: self.camera.height,
             });
         }
         // The size equals the validated camera's, so the product fits.
-        let needed = bgr8_len(image.width, image.height).unwrap_or(usize::MAX);
-        if image.data.len() != needed {
+        let needed = bgr8_len(image.width(), image.height()).unwrap_or(usize::MAX);
+        if image.data().len() != needed {
             return Err(Error::ImageData {
-                width: image.width,
-                height: image.height,
-                bytes: image.data.len(),
+                width: image.width(),
+                height: image.height(),
+                bytes: image.data().len(),
                 needed,
             });
         }
@@ -365,16 +365,16 @@ impl Detector {
         let mut rejected: Vec<[i32; 4]> = Vec::new();
         let mut disc = Disc::new();
         let offset = self.stride / 2;
-        let width = image.width as usize;
+        let width = image.width() as usize;
         let grid_u: Vec<usize> = (offset..width).step_by(self.stride).collect();
-        'scan: for v in (offset..image.height as usize).step_by(self.stride) {
-            let row = &image.data[3 * v * width..3 * (v + 1) * width];
+        'scan: for v in (offset..image.height() as usize).step_by(self.stride) {
+            let row = &image.data()[3 * v * width..3 * (v + 1) * width];
             for group in grid_u.chunks(4) {
                 // Four grid pixels at once: most are floor, which fails the
                 // brightness/chroma pre-test; the rest are classified.
                 let k: [usize; 4] =
                     std::array::from_fn(|j| v * width + group.get(j).copied().unwrap_or(group[0]));
-                let (b, g, r) = gather_bgr(&image.data, k);
+                let (b, g, r) = gather_bgr(image.data(), k);
                 let mut mask = self.classifier.candidates4(b, g, r) & ((1u32 << group.len()) - 1);
                 while mask != 0 {
                     let j = mask.trailing_zeros() as usize;

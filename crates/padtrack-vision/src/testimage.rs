@@ -126,7 +126,7 @@ pub fn render(camera: &Camera, pad: &PadGeometry, scene: &Scene) -> ImageBgr8 {
             let i = 3 * (v * w + u);
             for (k, value) in bgr.iter().enumerate() {
                 let x = value * gain + noise.sample(&mut rng);
-                image.data[i + k] = x.round().clamp(0.0, 255.0) as u8;
+                image.data_mut()[i + k] = x.round().clamp(0.0, 255.0) as u8;
             }
         }
     }

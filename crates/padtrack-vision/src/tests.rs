@@ -239,16 +239,15 @@ fn pad_cut_by_the_border_is_not_reported() {
 fn blank_and_noise_frames_have_no_robot() {
     let det = paper_detector();
     let black = ImageBgr8::new(768, 576);
-    let white = ImageBgr8 {
-        data: vec![255; 768 * 576 * 3],
-        ..black.clone()
-    };
+    let white = ImageBgr8::from_bytes(768, 576, vec![255; 768 * 576 * 3]).unwrap();
     use rand::{RngExt, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-    let noise = ImageBgr8 {
-        data: (0..768 * 576 * 3).map(|_| rng.random::<u8>()).collect(),
-        ..black.clone()
-    };
+    let noise = ImageBgr8::from_bytes(
+        768,
+        576,
+        (0..768 * 576 * 3).map(|_| rng.random::<u8>()).collect(),
+    )
+    .unwrap();
     for image in [black, white, noise] {
         assert!(det.detect(&image).unwrap().robots.is_empty());
     }
@@ -262,12 +261,9 @@ fn wrong_image_size_is_an_error() {
         .unwrap_err()
         .to_string();
     assert!(msg.contains("640x480") && msg.contains("768x576"), "{msg}");
-    let bad = ImageBgr8 {
-        width: 768,
-        height: 576,
-        data: vec![0; 10],
-    };
-    assert!(det.detect(&bad).is_err());
+    // An image whose bytes do not match its size cannot reach the detector:
+    // it cannot be built.
+    assert!(ImageBgr8::from_bytes(768, 576, vec![0; 10]).is_err());
 }
 
 #[test]
@@ -468,12 +464,12 @@ proptest! {
                 let c: [u8; 3] = rng.random();
                 for v in v0..(v0 + dv).min(576) {
                     for u in u0..(u0 + du).min(768) {
-                        image.data[3 * (v * 768 + u)..3 * (v * 768 + u) + 3].copy_from_slice(&c);
+                        image.data_mut()[3 * (v * 768 + u)..3 * (v * 768 + u) + 3].copy_from_slice(&c);
                     }
                 }
             }
         } else {
-            rng.fill(&mut image.data[..]);
+            rng.fill(image.data_mut());
         }
         let frame = det.detect(&image).unwrap();
         prop_assert!(frame.seeds <= det.config().max_seeds);
@@ -546,7 +542,7 @@ fn a_frame_full_of_pads_reports_at_most_max_robots_per_frame() {
     // six hundred discs).
     let radius = 0.5 * pad.circle_diameter_mm;
     let mut image = ImageBgr8::new(camera.width, camera.height);
-    for px in image.data.chunks_exact_mut(3) {
+    for px in image.data_mut().chunks_exact_mut(3) {
         px.copy_from_slice(&[120, 160, 190]);
     }
     let mut discs = 0;
@@ -562,7 +558,7 @@ fn a_frame_full_of_pads_reports_at_most_max_robots_per_frame() {
                 {
                     let i = 3 * (v as usize * 768 + u as usize);
                     for (k, &x) in bgr.iter().enumerate() {
-                        image.data[i + k] = x as u8;
+                        image.data_mut()[i + k] = x as u8;
                     }
                 }
             }

@@ -10,10 +10,10 @@ mod common;
 
 use std::path::Path;
 
+use common::run_padtrack;
 use opencv::core::{CV_8UC1, Mat, Scalar, Vector};
 use opencv::imgcodecs;
 use padtrack_geometry::{CameraInfo, Distortion, LensModel};
-use common::run_padtrack;
 use padtrack_types::PixelPoint;
 
 /// Relative tolerance on fx, fy, cx, cy (the 0.5 %).

@@ -8,13 +8,13 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
+use common::run_padtrack;
 use opencv::core::{Mat, Vector};
 use opencv::imgcodecs;
 use opencv::prelude::*;
 use padtrack_geometry::wrap_angle;
 use padtrack_sim::world::WorldConfig;
 use padtrack_sim::{Profile, RenderConfig, Renderer, RobotTruth, random_poses};
-use common::run_padtrack;
 use padtrack_types::{BedPose, RobotId};
 use serde_json::Value;
 

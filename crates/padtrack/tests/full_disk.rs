@@ -20,8 +20,8 @@ use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use padtrack_server::client::PoseClient;
 use common::{padtrack_bin, workspace_root};
+use padtrack_server::client::PoseClient;
 
 /// The mcap crate's words around an I/O error: printed once at most.
 const MCAP_IO_PHRASE: &str = "I/O error from writing, or reading a compression stream";

@@ -13,10 +13,10 @@ use std::os::unix::fs::PermissionsExt;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
+use common::{assert_clean_failure, padtrack_bin, run_padtrack, workspace_root};
 use padtrack_server::client::PoseClient;
 use padtrack_server::key::LinkKey;
 use padtrack_server::link::{CommandSigner, encode_command, new_session_number};
-use common::{assert_clean_failure, padtrack_bin, run_padtrack, workspace_root};
 use padtrack_types::{RobotId, StepperCommand, WheelCommand, WheelDirection};
 
 /// Longest the test waits for the daemon's datagrams.

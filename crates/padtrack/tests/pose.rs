@@ -10,8 +10,8 @@ mod common;
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::path::Path;
 
-use padtrack_geometry::CameraInfo;
 use common::{run_padtrack, stdout_json, workspace_root};
+use padtrack_geometry::CameraInfo;
 use padtrack_types::PixelPoint;
 
 /// Agreement with hand-computed values (mm, rad, px): the binary prints f64

@@ -4,10 +4,10 @@
 
 mod common;
 
+use common::run_padtrack;
 use opencv::core::{Mat, MatTraitConst, Vec3b};
 use opencv::imgcodecs;
 use padtrack_geometry::CameraInfo;
-use common::run_padtrack;
 
 fn render(dir: &std::path::Path, extra: &[&str]) -> std::process::Output {
     let mut args = vec!["sim", "render", "--out", dir.to_str().unwrap()];

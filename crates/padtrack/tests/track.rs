@@ -9,8 +9,8 @@ mod common;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use padtrack_server::client::PoseClient;
 use common::{padtrack_bin, run_padtrack, workspace_root};
+use padtrack_server::client::PoseClient;
 
 /// Longest a test waits for the daemon.
 const DAEMON_BUDGET: Duration = Duration::from_secs(60);

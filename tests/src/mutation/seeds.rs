@@ -226,13 +226,12 @@ pub fn seed_frames(camera: &Camera) -> Vec<SeedFrame> {
                 capture_ns: log_time_ns,
             })
             .collect();
+        let Ok(image) = ImageBgr8::from_bytes(camera.width, camera.height, data) else {
+            continue;
+        };
         frames.push(SeedFrame {
             log_time_ns,
-            image: ImageBgr8 {
-                width: camera.width,
-                height: camera.height,
-                data,
-            },
+            image,
             robots,
         });
     }
@@ -240,20 +239,20 @@ pub fn seed_frames(camera: &Camera) -> Vec<SeedFrame> {
 }
 
 fn rgb(img: &ImageBgr8) -> Vec<u8> {
-    img.data
+    img.data()
         .chunks(3)
         .flat_map(|p| [p[2], p[1], p[0]])
         .collect()
 }
 
 fn mono(img: &ImageBgr8) -> Vec<u8> {
-    img.data.chunks(3).map(|p| p[1]).collect()
+    img.data().chunks(3).map(|p| p[1]).collect()
 }
 
 /// RGGB Bayer mosaic: R at (even, even), B at (odd, odd), G elsewhere.
 fn bayer_rggb(img: &ImageBgr8) -> Vec<u8> {
-    let w = img.width as usize;
-    img.data
+    let w = img.width() as usize;
+    img.data()
         .chunks(3)
         .enumerate()
         .map(|(i, p)| match ((i / w) % 2, (i % w) % 2) {
@@ -290,7 +289,7 @@ fn image_message(
     codec: &mut OpenCvCodec,
 ) -> ((String, String, Vec<u8>), &'static str, Vec<u8>) {
     let img = &frame.image;
-    let (w, h) = (img.width, img.height);
+    let (w, h) = (img.width(), img.height());
     let stamp = timestamp(frame.log_time_ns).ok();
     let foxglove_schema = |s: Option<foxglove::Schema>| {
         s.map_or_else(
@@ -320,7 +319,7 @@ fn image_message(
         | Encoding::FoxgloveMono8
         | Encoding::FoxgloveBayerRggb8 => {
             let (name, step, data) = match encoding {
-                Encoding::FoxgloveBgr8 => ("bgr8", 3 * w, img.data.clone()),
+                Encoding::FoxgloveBgr8 => ("bgr8", 3 * w, img.data().to_vec()),
                 Encoding::FoxgloveRgb8 => ("rgb8", 3 * w, rgb(img)),
                 Encoding::FoxgloveMono8 => ("mono8", w, mono(img)),
                 _ => ("bayer_rggb8", w, bayer_rggb(img)),
@@ -352,7 +351,7 @@ fn image_message(
         Encoding::RosBgr8 | Encoding::RosMono8BigEndian => {
             let le = encoding == Encoding::RosBgr8;
             let (name, step, data) = if le {
-                ("bgr8", 3 * w, img.data.clone())
+                ("bgr8", 3 * w, img.data().to_vec())
             } else {
                 ("mono8", w, mono(img))
             };

@@ -23,23 +23,23 @@ pub fn picture(w: u32, h: u32, frame: u32) -> ImageBgr8 {
         for x in 0..w {
             let i = 3 * (y * w + x) as usize;
             let inside = (x / 8 + frame).is_multiple_of(5) && y / 8 % 3 == 0;
-            img.data[i] = (x * 255 / w.max(1)) as u8;
-            img.data[i + 1] = (y * 255 / h.max(1)) as u8;
-            img.data[i + 2] = if inside { 250 } else { ((x + y) % 64) as u8 };
+            img.data_mut()[i] = (x * 255 / w.max(1)) as u8;
+            img.data_mut()[i + 1] = (y * 255 / h.max(1)) as u8;
+            img.data_mut()[i + 2] = if inside { 250 } else { ((x + y) % 64) as u8 };
         }
     }
     img
 }
 
 pub fn bgr_to_rgb(img: &ImageBgr8) -> Vec<u8> {
-    img.data
+    img.data()
         .chunks(3)
         .flat_map(|p| [p[2], p[1], p[0]])
         .collect()
 }
 
 pub fn to_mono(img: &ImageBgr8) -> Vec<u8> {
-    img.data.chunks(3).map(|p| p[1]).collect()
+    img.data().chunks(3).map(|p| p[1]).collect()
 }
 
 /// Message-level options of a test file.

@@ -239,8 +239,8 @@ impl OpenCvBaseline {
     }
 
     pub fn detect(&mut self, image: &ImageBgr8) -> opencv::Result<Vec<Found>> {
-        let flat = Mat::from_slice(&image.data)?;
-        let bgr = flat.reshape(3, image.height as i32)?;
+        let flat = Mat::from_slice(image.data())?;
+        let bgr = flat.reshape(3, image.height() as i32)?;
         imgproc::cvt_color(&bgr, &mut self.hsv, imgproc::COLOR_BGR2HSV, 0)?;
         let yellow = self.blobs(BASELINE_YELLOW_HSV)?;
         let mut blue = self.blobs(BASELINE_BLUE_HSV)?;

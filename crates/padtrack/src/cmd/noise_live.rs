@@ -196,7 +196,7 @@ fn sample_simulation(
         let now = sample_ns(j);
         // Every frame whose exposure has ended by `now` is tracked first.
         while available(sim, sim.next_seq()) <= now {
-            let truth = sim.next_frame(&mut image.data)?;
+            let truth = sim.next_frame(image.data_mut())?;
             frames += 1;
             let step = tracker.process(detector, &image, truth.meta.capture_ns)?;
             let chosen = match experiment.robot {

@@ -169,10 +169,8 @@ impl SimSource {
         self.sim.next_frame(&mut self.buffer)?;
         let width = self.sim.renderer().config().camera.width;
         let height = self.sim.renderer().config().camera.height;
-        image.width = width;
-        image.height = height;
-        image.data.clear();
-        image.data.extend_from_slice(&self.buffer);
+        let buffer = &self.buffer;
+        image.refill(width, height, |data| data.extend_from_slice(buffer))?;
         Ok(self.sim.capture_ns(seq))
     }
 }
@@ -426,12 +424,12 @@ pub fn run(args: Args) -> Result<ExitCode> {
         {
             break;
         }
-        if (image.width, image.height) != (camera.width, camera.height) {
+        if (image.width(), image.height()) != (camera.width, camera.height) {
             bail!(
                 "--source {}: frames are {}x{} but the calibration ({calibration_name}) is for {}x{}",
                 args.source,
-                image.width,
-                image.height,
+                image.width(),
+                image.height(),
                 camera.width,
                 camera.height
             );
