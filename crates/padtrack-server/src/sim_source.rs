@@ -326,7 +326,7 @@ impl FrameSource for SimSource {
         );
         let truth = self
             .sim
-            .next_frame(&mut image.data)
+            .next_frame(image.data_mut())
             .map_err(|source| SourceError::Sim {
                 context: "sim".into(),
                 source,

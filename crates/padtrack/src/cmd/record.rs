@@ -339,12 +339,12 @@ pub fn run(args: Args) -> Result<ExitCode> {
         if settings.duration_ns.is_some_and(|d| elapsed_ns >= d) {
             break;
         }
-        if (image.width, image.height) != (camera.width, camera.height) {
+        if (image.width(), image.height()) != (camera.width, camera.height) {
             bail!(
                 "--source {}: frames are {}x{} but the calibration ({calibration_name}) is for {}x{}",
                 args.source,
-                image.width,
-                image.height,
+                image.width(),
+                image.height(),
                 camera.width,
                 camera.height
             );
