@@ -168,7 +168,7 @@ impl ImageCodec for NoCodec {
 }
 
 #[cfg(feature = "opencv")]
-pub use self::opencv_codec::OpenCvCodec;
+pub use self::opencv_codec::{OpenCvCodec, bgr_mat_into};
 
 #[cfg(feature = "opencv")]
 mod opencv_codec {
@@ -208,6 +208,44 @@ mod opencv_codec {
         }
     }
 
+    /// Copies an 8-bit, 3-channel (BGR) OpenCV Mat into `out`, reusing its
+    /// buffer: the one conversion from OpenCV's images to padtrack's, for
+    /// decoded JPEG and PNG, image files and camera frames. A Mat that is
+    /// not continuous (a region of another) is copied first; sizes beyond
+    /// padtrack's image limits are refused.
+    pub fn bgr_mat_into(
+        mat: &impl MatTraitConstManual,
+        out: &mut ImageBgr8,
+    ) -> Result<(), CodecError> {
+        if mat.typ() != opencv::core::CV_8UC3 {
+            return Err(CodecError::Layout(format!(
+                "OpenCV type {} is not 8-bit with 3 channels",
+                mat.typ()
+            )));
+        }
+        let (Ok(width), Ok(height)) = (u32::try_from(mat.cols()), u32::try_from(mat.rows())) else {
+            return Err(CodecError::Layout(format!(
+                "{}x{} pixels",
+                mat.cols(),
+                mat.rows()
+            )));
+        };
+        padtrack_types::check_image_size(width, height)
+            .map_err(|e| CodecError::Layout(e.to_string()))?;
+        let owned: Mat;
+        let bytes = if mat.is_continuous() {
+            mat.data_bytes()
+        } else {
+            owned = mat
+                .try_clone()
+                .map_err(|e| CodecError::Layout(e.to_string()))?;
+            owned.data_bytes()
+        }
+        .map_err(|e| CodecError::Layout(e.to_string()))?;
+        out.refill(width, height, |data| data.extend_from_slice(bytes))
+            .map_err(|e| CodecError::Layout(e.to_string()))
+    }
+
     fn decode_error(format: CompressedFormat, detail: impl std::fmt::Display) -> CodecError {
         CodecError::Decode {
             format: format.name(),
@@ -230,16 +268,7 @@ mod opencv_codec {
                     detail: format!(" ({} bytes are not a {} image)", data.len(), format.name()),
                 });
             }
-            let (w, h) = (mat.cols(), mat.rows());
-            let bytes = mat.data_bytes().map_err(|e| decode_error(format, e))?;
-            if !mat.is_continuous() || bytes.len() != 3 * w as usize * h as usize {
-                return Err(decode_error(
-                    format,
-                    "decoder returned an unexpected layout",
-                ));
-            }
-            out.refill(w as u32, h as u32, |data| data.extend_from_slice(bytes))
-                .map_err(|e| decode_error(format, e))
+            bgr_mat_into(&mat, out).map_err(|e| decode_error(format, e))
         }
 
         fn encode(
@@ -304,6 +333,34 @@ mod opencv_codec {
                 .decode(CompressedFormat::Jpeg, b"not a jpeg", &mut back)
                 .unwrap_err();
             assert!(err.to_string().contains("jpeg"), "{err}");
+        }
+
+        #[test]
+        fn other_layouts_are_refused_and_regions_copied() {
+            let mut out = ImageBgr8::default();
+            let grey = Mat::new_rows_cols_with_default(
+                4,
+                6,
+                opencv::core::CV_8UC1,
+                opencv::core::Scalar::all(0.0),
+            )
+            .unwrap();
+            let err = bgr_mat_into(&grey, &mut out).unwrap_err();
+            assert!(matches!(err, CodecError::Layout(_)), "{err}");
+
+            let mut img = ImageBgr8::new(8, 6);
+            for (i, b) in img.data_mut().iter_mut().enumerate() {
+                *b = (i * 13 % 251) as u8;
+            }
+            let full = Mat::new_rows_cols_with_bytes::<Vec3b>(6, 8, img.data()).unwrap();
+            // A region of a larger image: its rows are not contiguous.
+            let region = Mat::roi(&full, opencv::core::Rect::new(2, 1, 4, 3)).unwrap();
+            assert!(!region.is_continuous());
+            bgr_mat_into(&region, &mut out).unwrap();
+            assert_eq!((out.width(), out.height()), (4, 3));
+            for (u, v) in [(0, 0), (3, 0), (0, 2), (3, 2), (1, 1)] {
+                assert_eq!(out.pixel(u, v), img.pixel(u + 2, v + 1), "({u}, {v})");
+            }
         }
     }
 }

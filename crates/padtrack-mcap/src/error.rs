@@ -111,6 +111,10 @@ pub enum CodecError {
         format: &'static str,
         detail: String,
     },
+    /// An OpenCV image that is not 8-bit, 3-channel BGR of a size padtrack
+    /// takes.
+    #[error("an OpenCV image cannot be taken as BGR8: {0}")]
+    Layout(String),
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -22,7 +22,7 @@ use std::path::{Path, PathBuf};
 use std::str::FromStr;
 use std::time::{Duration, Instant};
 
-use opencv::core::{Mat, MatTraitConst, MatTraitConstManual};
+use opencv::core::{Mat, MatTraitConst};
 use opencv::prelude::{VideoCaptureTrait, VideoCaptureTraitConst};
 use opencv::videoio;
 use padtrack_geometry::Camera;
@@ -342,19 +342,7 @@ pub fn mat_to_image(mat: &Mat, out: &mut ImageBgr8) -> Result<()> {
     if bgr.depth() != opencv::core::CV_8U {
         return Err(SourceError::Invalid("frames must have 8-bit channels".into()).into());
     }
-    let width =
-        u32::try_from(bgr.cols()).map_err(|_| SourceError::Invalid("negative width".into()))?;
-    let height =
-        u32::try_from(bgr.rows()).map_err(|_| SourceError::Invalid("negative height".into()))?;
-    let owned;
-    let continuous = if bgr.is_continuous() {
-        bgr
-    } else {
-        owned = bgr.try_clone().map_err(cv)?;
-        &owned
-    };
-    let bytes = continuous.data_bytes().map_err(cv)?;
-    out.refill(width, height, |data| data.extend_from_slice(bytes))
+    padtrack_mcap::codec::bgr_mat_into(bgr, out)
         .map_err(|e| Error::Source(SourceError::Invalid(format!("the camera's frame: {e}"))))
 }
 

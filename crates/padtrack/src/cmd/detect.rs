@@ -93,24 +93,9 @@ pub fn load_image(path: &Path) -> Result<ImageBgr8, String> {
 }
 
 fn mat_to_image(mat: &Mat) -> Result<ImageBgr8, String> {
-    let (w, h) = (mat.cols(), mat.rows());
-    if mat.typ() != opencv::core::CV_8UC3 || w <= 0 || h <= 0 {
-        return Err(format!(
-            "decoded to an unexpected pixel format (type {})",
-            mat.typ()
-        ));
-    }
-    let owned;
-    let continuous = if mat.is_continuous() {
-        mat
-    } else {
-        owned = mat.try_clone().map_err(|e| e.to_string())?;
-        &owned
-    };
-    // OpenCV bounds what it decodes (2³⁰ pixels); ours are tighter.
-    padtrack_types::check_image_size(w as u32, h as u32).map_err(|e| e.to_string())?;
-    let data = continuous.data_bytes().map_err(|e| e.to_string())?.to_vec();
-    ImageBgr8::from_bytes(w as u32, h as u32, data).map_err(|e| e.to_string())
+    let mut image = ImageBgr8::default();
+    padtrack_mcap::codec::bgr_mat_into(mat, &mut image).map_err(|e| e.to_string())?;
+    Ok(image)
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
