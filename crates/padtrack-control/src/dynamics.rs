@@ -67,6 +67,20 @@ impl Trajectory {
     pub fn last(&self) -> Option<&Sample> {
         self.samples.last()
     }
+
+    /// The samples up to and including time `until_s`, with the same step
+    /// count (a shorter window of the same run, for drawing).
+    pub fn until(&self, until_s: f64) -> Trajectory {
+        Trajectory {
+            samples: self
+                .samples
+                .iter()
+                .copied()
+                .filter(|s| s.t <= until_s)
+                .collect(),
+            steps: self.steps,
+        }
+    }
 }
 
 /// Closed loop of one law: the right-hand side of (2), (3) and J'.

@@ -12,6 +12,8 @@
 //! v = K1 r cos φ, ω = −K3 sin φ cos φ − K2 φ with an independent K3
 //! (K3 = K1 is law (11)).
 
+use std::fmt;
+
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, finite};
@@ -51,6 +53,22 @@ pub enum ControlLaw {
     Eq12 { k1: f64, k2: f64 },
     /// The mismatched law (13); K3 = K1 gives law (11).
     Mismatched { k1: f64, k2: f64, k3: f64 },
+}
+
+/// The law's equation number and gains, as figures and `padtrack control
+/// simulate` name it: `law (13), K1 = 20, K2 = 1, K3 = 18.8`.
+impl fmt::Display for ControlLaw {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            ControlLaw::Mismatched { k1, k2, k3 } => {
+                write!(f, "law (13), K1 = {k1}, K2 = {k2}, K3 = {k3}")
+            }
+            ControlLaw::Family { k1, k2, n, p, q, s } => {
+                write!(f, "law (7) n={n} p={p} q={q} s={s}, K1 = {k1}, K2 = {k2}")
+            }
+            ControlLaw::Eq12 { k1, k2 } => write!(f, "law (12), K1 = {k1}, K2 = {k2}"),
+        }
+    }
 }
 
 impl ControlLaw {

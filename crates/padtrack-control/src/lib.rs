@@ -14,6 +14,8 @@
 //!   adaptive Dormand–Prince 5(4) scheme, with the control energy J_n;
 //! - [`stable_zone`]: c1 and c2 computed from their definition (section 4),
 //!   the stable K3 range (21), equilibria of (19) and the design guidelines;
+//! - [`study`]: the section 5 study of law (13) as data (mismatch cases,
+//!   the K3 comparison and its J_n table, equilibria of (19), the wedge (21));
 //! - [`wheels`]: wheel speeds (16), curvature-keeping saturation, the V_min
 //!   dead zone and the pull-in soft start;
 //! - [`stepper`]: wheel speed ↔ stepper (direction, T) (paper section 6);
@@ -30,6 +32,7 @@ pub mod law;
 pub mod polar;
 pub mod stable_zone;
 pub mod stepper;
+pub mod study;
 pub mod wheels;
 
 pub use controller::{Controller, ControllerConfig, GainSet, RobotStatus, StepOutput};

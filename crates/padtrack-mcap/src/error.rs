@@ -53,6 +53,9 @@ pub enum Error {
     Calibration(String),
     #[error("image codec")]
     Codec(#[from] CodecError),
+    /// A robot's poses cannot be read out of the recording.
+    #[error(transparent)]
+    Poses(#[from] crate::poses::PoseError),
 }
 
 /// Why one image message could not be turned into a BGR frame.

@@ -15,6 +15,8 @@ use crate::video::{
     BookRead, ChannelBook, ImageKind, McapFile, channel_book, decode_image, start_error,
 };
 
+pub mod output;
+
 /// Most bytes `info` copies out of a file (first image messages and
 /// metadata), so a file of many huge channels cannot fill memory.
 pub const MAX_INFO_COPY_BYTES: u64 = 256 << 20;

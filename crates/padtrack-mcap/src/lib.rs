@@ -11,7 +11,10 @@
 //! - [`writer`]: Foxglove-ready recordings of frames, poses, overlays,
 //!   transforms and calibration, through foxglove::messages and the mcap
 //!   crate.
-//! - [`info`]: what a file holds and whether padtrack can read its video.
+//! - [`info`]: what a file holds and whether padtrack can read its video
+//!   (`info::output`: the `padtrack info --json` document).
+//! - [`poses`]: one robot's poses out of a padtrack recording, back in raw
+//!   pixels (what `padtrack noise FILE.mcap` analyses).
 //! - [`recover`]: a damaged or unfinished file rewritten as a finished one.
 //! - [`summary`]: the summary section, read with every length checked.
 //!
@@ -26,6 +29,7 @@ mod error;
 pub mod info;
 mod lz4_frame;
 pub mod pixels;
+pub mod poses;
 pub mod recover;
 pub mod summary;
 pub mod video;

@@ -14,7 +14,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Result;
-use padtrack_mcap::{Damage, FileInfo, McapFile, OpenCvCodec, VideoCheck, inspect};
+use padtrack_mcap::info::output::{InfoOutput, seconds, status_line, video_verdict};
+use padtrack_mcap::{FileInfo, McapFile, OpenCvCodec, VideoCheck, inspect};
 
 /// Exit status of a damaged file (records lost or not trusted).
 pub const EXIT_DAMAGED: u8 = 2;
@@ -23,7 +24,7 @@ pub const EXIT_UNFINISHED: u8 = 3;
 
 /// The exit status `info` gives `info`.
 fn status_code(info: &FileInfo) -> ExitCode {
-    if info.damage.iter().any(|d| !d.is_unfinished_only()) {
+    if info.is_damaged() {
         ExitCode::from(EXIT_DAMAGED)
     } else if !info.finished {
         ExitCode::from(EXIT_UNFINISHED)
@@ -31,38 +32,6 @@ fn status_code(info: &FileInfo) -> ExitCode {
         ExitCode::SUCCESS
     }
 }
-
-/// One damage as JSON: its kind, where, and the messages it cost.
-fn damage_json(d: &Damage) -> serde_json::Value {
-    let (kind, offset) = match d {
-        Damage::Truncated { record_offset, .. } => ("truncated", Some(*record_offset)),
-        Damage::Unfinished { file_len } => ("unfinished", Some(*file_len)),
-        Damage::BadChunk { offset, .. } => ("bad_chunk", Some(*offset)),
-        Damage::BadRecord { offset, .. } => ("bad_record", Some(*offset)),
-        Damage::BadLength { offset, .. } => ("bad_length", Some(*offset)),
-        Damage::BadEndMagic { offset } => ("bad_end_magic", Some(*offset)),
-        Damage::BadSummary { .. } => ("bad_summary", None),
-    };
-    let resumed_at = match d {
-        Damage::BadLength { resumed_at, .. } => *resumed_at,
-        _ => None,
-    };
-    let salvaged = match d {
-        Damage::Truncated {
-            salvaged_messages, ..
-        } => Some(*salvaged_messages),
-        _ => None,
-    };
-    json!({
-        "kind": kind,
-        "offset": offset,
-        "resumed_at": resumed_at,
-        "messages_lost": d.messages_lost(),
-        "messages_salvaged": salvaged,
-        "text": d.to_string(),
-    })
-}
-use serde_json::json;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -75,110 +44,6 @@ pub struct Args {
     /// Read and check every chunk even when the file has a summary.
     #[arg(long)]
     verify: bool,
-}
-
-fn seconds(ns: u64) -> f64 {
-    ns as f64 * 1e-9
-}
-
-fn verdict(info: &FileInfo) -> (bool, String) {
-    let readable: Vec<&str> = info
-        .topics
-        .iter()
-        .filter(|t| matches!(t.video, Some(VideoCheck::Readable { .. })))
-        .map(|t| t.topic.as_str())
-        .collect();
-    match readable.as_slice() {
-        [] => (false, "no video padtrack can read".into()),
-        [one] => (true, format!("padtrack reads the video on {one}")),
-        many => (
-            true,
-            format!(
-                "padtrack reads the video on {} (choose with --topic)",
-                many.join(", ")
-            ),
-        ),
-    }
-}
-
-fn to_json(info: &FileInfo) -> serde_json::Value {
-    let topics: Vec<_> = info
-        .topics
-        .iter()
-        .map(|t| {
-            let video = t.video.as_ref().map(|v| match v {
-                VideoCheck::Readable {
-                    width,
-                    height,
-                    detail,
-                } => {
-                    json!({"readable": true, "width": width, "height": height, "type": detail})
-                }
-                VideoCheck::Unreadable { reason } => json!({"readable": false, "reason": reason}),
-                VideoCheck::Empty => {
-                    json!({"readable": false, "reason": "no message could be read"})
-                }
-            });
-            json!({
-                "topic": t.topic,
-                "channel_id": t.channel_id,
-                "schema": t.schema_name,
-                "schema_encoding": t.schema_encoding,
-                "message_encoding": t.message_encoding,
-                "messages": t.message_count,
-                "video": video,
-            })
-        })
-        .collect();
-    let (readable, summary) = verdict(info);
-    json!({
-        "bytes": info.file_bytes,
-        "messages": info.message_count,
-        "start_ns": info.start_ns,
-        "end_ns": info.end_ns,
-        "duration_s": info.start_ns.zip(info.end_ns).map(|(a, b)| seconds(b.saturating_sub(a))),
-        "chunks": info.chunk_count,
-        "finished": info.finished,
-        "counts_from_summary": info.from_summary,
-        "summary": info.summary.map(|s| json!({
-            "statistics": s.statistics,
-            "chunk_indexes": s.chunk_indexes,
-            "message_indexes": s.message_indexes,
-            "attachment_indexes": s.attachment_indexes,
-            "metadata_indexes": s.metadata_indexes,
-            "schemas": s.schemas,
-            "channels": s.channels,
-        })),
-        "topics": topics,
-        "attachments": info.attachments.iter().map(|(n, m, s)| json!({"name": n, "media_type": m, "bytes": s})).collect::<Vec<_>>(),
-        "metadata": info.metadata,
-        "damage": info.damage.iter().map(|d| d.to_string()).collect::<Vec<_>>(),
-        "damage_details": info.damage.iter().map(damage_json).collect::<Vec<_>>(),
-        "damaged": info.damage.iter().any(|d| !d.is_unfinished_only()),
-        "messages_lost_known": info.damage.iter().filter_map(|d| d.messages_lost()).sum::<u64>(),
-        "video_readable": readable,
-        "video": summary,
-    })
-}
-
-/// What the file is and what its summary section actually holds.
-fn status_line(info: &FileInfo) -> String {
-    let damaged = info.damage.iter().any(|d| !d.is_unfinished_only());
-    let has = match &info.summary {
-        None => "no summary section".to_owned(),
-        Some(s) => match s.parts().as_slice() {
-            [] => "an empty summary section".to_owned(),
-            parts => format!("a summary: {}", parts.join(", ")),
-        },
-    };
-    match (info.finished, damaged) {
-        (true, false) => format!("finished ({has})"),
-        (true, true) => format!("finished ({has}), but DAMAGED (see below)"),
-        (false, false) => "not finished (no footer): `padtrack recover` finishes it".to_owned(),
-        (false, true) => {
-            "not finished and DAMAGED: `padtrack recover` keeps what is readable".to_owned()
-        }
-    }
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
@@ -194,7 +59,10 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let info = info?;
     let code = status_code(&info);
     if args.json {
-        return print(serde_json::to_string_pretty(&to_json(&info))? + "\n", code);
+        return print(
+            serde_json::to_string_pretty(&InfoOutput::of(&info))? + "\n",
+            code,
+        );
     }
     let mut o = String::new();
     macro_rules! println {
@@ -249,14 +117,14 @@ pub fn run(args: Args) -> Result<ExitCode> {
     for d in &info.damage {
         println!("damage:    {d}");
     }
-    let lost: u64 = info.damage.iter().filter_map(|d| d.messages_lost()).sum();
+    let lost = info.messages_lost_known();
     if lost > 0 {
         println!("lost:      at least {lost} messages in damaged chunks");
     }
     if info.from_summary && !args.verify {
         println!("checked:   summary only (`--verify` reads and checks every chunk)");
     }
-    println!("video:     {}", verdict(&info).1);
+    println!("video:     {}", video_verdict(&info).1);
     print(o, code)
 }
 

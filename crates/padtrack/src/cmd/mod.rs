@@ -19,7 +19,6 @@ pub mod gains;
 pub mod info;
 pub mod keygen;
 pub mod noise;
-pub mod noise_input;
 pub mod noise_live;
 pub mod pose;
 pub mod record;

@@ -4,7 +4,7 @@
 //! report.
 //!
 //! Input: CSV with header `t,x,y,theta` (s, px, px, rad; extra columns
-//! ignored); an MCAP recording of padtrack's poses ([`super::noise_input`]);
+//! ignored); an MCAP recording of padtrack's poses (`padtrack_mcap::poses`);
 //! or live, `--source sim:PROFILE`: the tracker sampled on an even clock
 //! ([`super::noise_live`]). All three become one `padtrack_noise::PoseSeries`.
 
@@ -14,6 +14,8 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use padtrack_geometry::{PAPER_MM_PER_PX_X, PAPER_MM_PER_PX_Y, PixelScale};
+use padtrack_mcap::McapFile;
+use padtrack_mcap::poses::read_robot_poses;
 use padtrack_noise::analysis::{
     DEFAULT_MAX_GAP_PERIODS, DEFAULT_MAX_JITTER_FRACTION, DEFAULT_SIGNIFICANCE,
 };
@@ -84,34 +86,39 @@ pub struct Args {
     mm_per_px_y: f64,
 }
 
-/// Reads a pose series from a file: MCAP (by extension) or CSV.
+/// Reads a pose series from a file: an MCAP recording of padtrack's poses
+/// (by extension; padtrack-mcap's `poses`) or a pose CSV (padtrack-noise's
+/// `PoseSeries::from_csv`).
 pub fn read_series(path: &Path, robot: Option<u32>) -> Result<(PoseSeries, String)> {
     let extension = path
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
+    let name = path.display();
     if extension.as_deref() == Some("mcap") {
+        let file = McapFile::open(path).with_context(|| format!("{name}: cannot open"))?;
         let reading = crate::progress::spinner("reading the recording's poses");
-        let poses = super::noise_input::read_mcap_poses(path, robot.map(RobotId));
+        let poses = read_robot_poses(&file, robot.map(RobotId));
         reading.finish_and_clear();
-        let poses = poses?;
+        let poses = poses.with_context(|| name.to_string())?;
         for line in &poses.problems {
-            eprintln!("padtrack noise: {}: {line}", path.display());
+            eprintln!("padtrack noise: {name}: {line}");
         }
-        let label = format!("{} ({})", path.display(), poses.topic);
-        return Ok((poses.series, label));
+        let label = format!("{name} ({})", poses.topic);
+        let series = PoseSeries::new(poses.t_s, poses.u_px, poses.v_px, poses.theta_rad)
+            .with_context(|| format!("{name}: {}", poses.topic))?;
+        return Ok((series, label));
     }
     if robot.is_some() {
         bail!(
-            "{}: --robot selects a robot in an MCAP recording or a live source; a CSV holds one \
-             robot's series",
-            path.display()
+            "{name}: --robot selects a robot in an MCAP recording or a live source; a CSV holds one \
+             robot's series"
         );
     }
     let text = padtrack_files::read_text(path, MAX_POSE_CSV_BYTES)?;
-    let series = PoseSeries::from_csv(&text)
-        .with_context(|| format!("{}: not a usable pose CSV", path.display()))?;
-    Ok((series, path.display().to_string()))
+    let series =
+        PoseSeries::from_csv(&text).with_context(|| format!("{name}: not a usable pose CSV"))?;
+    Ok((series, name.to_string()))
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {

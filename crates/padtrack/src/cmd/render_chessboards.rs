@@ -15,7 +15,7 @@ use opencv::{imgcodecs, imgproc};
 use padtrack_geometry::CameraInfo;
 use padtrack_sim::chessboard::{BLUR_SIGMA_PX, Chessboard, ChessboardRenderer, VIEW_COUNT};
 
-use super::calibrate::BoardSize;
+use padtrack_calibrate::BoardSize;
 
 /// PNG compression level of the views (0-9: smallest files).
 const PNG_COMPRESSION_LEVEL: i32 = 9;
@@ -57,7 +57,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         "--square-mm",
         args.square_mm,
         0.0,
-        super::calibrate::MAX_SQUARE_MM,
+        padtrack_calibrate::MAX_SQUARE_MM,
         "mm",
     )?;
     std::fs::create_dir_all(&args.out)

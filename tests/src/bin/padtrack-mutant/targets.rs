@@ -13,18 +13,11 @@ use std::path::Path;
 
 use padtrack_geometry::{Calibration, Camera, resolve_camera};
 use padtrack_mcap::{McapFile, OpenCvCodec, VideoOptions, inspect, read_video, select_video_topic};
-use padtrack_noise::{NoiseOptions, analyse};
+use padtrack_noise::{NoiseOptions, PoseSeries, analyse};
 use padtrack_tests::mutation::Format;
 use padtrack_tests::mutation::seeds::{self, CAMERA_INFO_BESIDE};
 use padtrack_types::RobotId;
 use padtrack_vision::{ColourModel, Detector, DetectorConfig, Tracker, TrackerConfig};
-
-// `padtrack noise FILE.mcap` reads its poses with this module of the
-// binary; it is compiled here unchanged so the harness runs the command's
-// own code.
-#[path = "../../../../crates/padtrack/src/cmd/noise_input.rs"]
-#[allow(dead_code, clippy::all)]
-mod noise_input;
 
 /// File name each format's mutant is written under.
 fn file_name(format: Format) -> &'static str {
@@ -253,16 +246,22 @@ fn mcap_readers(path: &Path) -> Result<String, String> {
     }
     notes.push(format!("replay: {}", replay(&file)));
     for robot in [None, Some(RobotId(0))] {
-        let note = match noise_input::read_mcap_poses(path, robot) {
-            Ok(poses) => match analyse(&poses.series, &NoiseOptions::default()) {
-                Ok(a) => format!("{} poses on {} analysed", a.n, poses.topic),
-                Err(e) => format!(
-                    "{} poses on {}, not analysable: {e}",
-                    poses.series.len(),
-                    poses.topic
-                ),
-            },
-            Err(e) => format!("error {e:#}"),
+        // As `padtrack noise FILE.mcap` reads its poses.
+        let note = match padtrack_mcap::poses::read_robot_poses(&file, robot) {
+            Ok(poses) => {
+                match PoseSeries::new(poses.t_s, poses.u_px, poses.v_px, poses.theta_rad) {
+                    Ok(series) => match analyse(&series, &NoiseOptions::default()) {
+                        Ok(a) => format!("{} poses on {} analysed", a.n, poses.topic),
+                        Err(e) => format!(
+                            "{} poses on {}, not analysable: {e}",
+                            series.len(),
+                            poses.topic
+                        ),
+                    },
+                    Err(e) => format!("poses on {}, not a series: {e}", poses.topic),
+                }
+            }
+            Err(e) => format!("error {e}"),
         };
         notes.push(format!("noise: {note}"));
     }
