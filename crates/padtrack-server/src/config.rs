@@ -9,6 +9,7 @@
 //! uri = "sim:realistic"      # v4l2:/dev/video0, file:PATH, gst:PIPELINE, dir:PATH, mcap:FILE, sim:PROFILE
 //! fps = 50.0                 # dir: image sequences; sim: camera rate
 //! realtime = true            # mcap:/sim: pace at the recorded / simulated rate
+//! topic = "/camera/image"    # mcap: the image topic (default: the only one)
 //! [source.camera]            # applied when the device allows
 //! width = 768
 //! height = 576
@@ -52,12 +53,26 @@
 //! every_s = 1.0
 //! ```
 
-use std::path::PathBuf;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
 
-use serde::Deserialize;
+use padtrack_mcap::codec::CompressedFormat;
+use padtrack_mcap::writer::ImageOutput;
+use padtrack_protocol::key::LinkKey;
+use padtrack_protocol::link::LinkSecurity;
+use padtrack_types::seconds_to_ns;
+use serde::{Deserialize, Deserializer};
 
 use crate::error::{Error, Result};
-use crate::source::CameraSettings;
+use crate::foxglove_sink::DEFAULT_IMAGE_RATE_HZ;
+use crate::live_server::OriginPolicy;
+use crate::pipeline::{DEFAULT_FRAME_QUEUE, PipelineConfig};
+use crate::record_sink::Rotation;
+use crate::source::{
+    CameraSettings, DEFAULT_SIM_ROBOTS, SimOptions, SimRobots, SourceOptions, SourceUri,
+};
+use crate::tracking::TrackingSettings;
 
 /// Default robot-command address of `sim:` sources.
 pub const DEFAULT_SIM_COMMAND_ADDR: &str = "127.0.0.1:9871";
@@ -127,9 +142,13 @@ pub struct TrackConfig {
 #[derive(Debug, Clone, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SourceSection {
-    pub uri: Option<String>,
+    /// The frame source (`--source`), checked as it is read.
+    pub uri: Option<SourceUri>,
     pub fps: Option<f64>,
     pub realtime: Option<bool>,
+    /// `mcap:` sources: the image topic (`--topic`; default: the
+    /// recording's only one).
+    pub topic: Option<String>,
     #[serde(default)]
     pub camera: CameraSettings,
 }
@@ -145,8 +164,10 @@ pub struct CalibrationSection {
 #[derive(Debug, Clone, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct PublishSection {
-    #[serde(default)]
-    pub udp: Vec<String>,
+    /// Pose-datagram destinations, `udp://HOST:PORT` or `HOST:PORT`
+    /// (`--publish`).
+    #[serde(default, deserialize_with = "udp_addresses")]
+    pub udp: Vec<SocketAddr>,
     /// Key file to tag pose datagrams under (`--publish-key`).
     pub key: Option<PathBuf>,
 }
@@ -155,7 +176,8 @@ pub struct PublishSection {
 #[serde(deny_unknown_fields)]
 pub struct WsSection {
     pub enabled: Option<bool>,
-    pub addr: Option<String>,
+    /// Where the live view listens (`--ws`).
+    pub addr: Option<SocketAddr>,
     pub image_rate_hz: Option<f64>,
     /// Browser origins allowed besides localhost (`--ws-allow-origin`).
     #[serde(default)]
@@ -166,7 +188,8 @@ pub struct WsSection {
 #[serde(deny_unknown_fields)]
 pub struct RecordSection {
     pub file: Option<PathBuf>,
-    pub compress: Option<String>,
+    /// How frames are stored; `None`: raw bgr8.
+    pub compress: Option<RecordCompression>,
     pub rotate_mb: Option<f64>,
     pub rotate_s: Option<f64>,
 }
@@ -176,7 +199,8 @@ pub struct RecordSection {
 pub struct SimSection {
     pub robots: Option<usize>,
     pub seed: Option<u64>,
-    pub command_addr: Option<String>,
+    /// Where commanded robots take wheel commands (`--sim-command-addr`).
+    pub command_addr: Option<SocketAddr>,
 }
 
 #[derive(Debug, Clone, Default, Deserialize, PartialEq)]
@@ -192,6 +216,39 @@ pub struct TrackingSection {
 #[serde(deny_unknown_fields)]
 pub struct HealthSection {
     pub every_s: Option<f64>,
+}
+
+/// `record.compress`: the compressed image format of a recording.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RecordCompression {
+    /// foxglove.CompressedImage, JPEG.
+    Jpeg,
+    /// foxglove.CompressedImage, PNG.
+    Png,
+}
+
+impl From<RecordCompression> for CompressedFormat {
+    fn from(compression: RecordCompression) -> Self {
+        match compression {
+            RecordCompression::Jpeg => CompressedFormat::Jpeg,
+            RecordCompression::Png => CompressedFormat::Png,
+        }
+    }
+}
+
+/// `publish.udp`: a list of `udp://HOST:PORT` (or `HOST:PORT`) strings,
+/// each parsed as it is read so a bad one is refused with its key.
+fn udp_addresses<'de, D: Deserializer<'de>>(
+    deserializer: D,
+) -> std::result::Result<Vec<SocketAddr>, D::Error> {
+    let texts = Vec::<String>::deserialize(deserializer)?;
+    texts
+        .iter()
+        .map(|text| {
+            padtrack_protocol::client::parse_udp_address(text).map_err(serde::de::Error::custom)
+        })
+        .collect()
 }
 
 /// A number of `unit` within `[min, max]`; `what` names the key.
@@ -413,13 +470,6 @@ impl TrackConfig {
                 )));
             }
         }
-        if let Some(c) = &config.record.compress {
-            if c != "jpeg" && c != "png" {
-                return Err(Error::Config(format!(
-                    "{source_name}: key `record.compress`: `{c}` (expected jpeg or png)"
-                )));
-            }
-        }
         Ok(config)
     }
 }
@@ -460,6 +510,7 @@ impl Layer for SourceSection {
             uri: self.uri.or(lower.uri),
             fps: self.fps.or(lower.fps),
             realtime: self.realtime.or(lower.realtime),
+            topic: self.topic.or(lower.topic),
             camera: self.camera.over(lower.camera),
         }
     }
@@ -547,6 +598,217 @@ impl Layer for HealthSection {
     }
 }
 
+/// Bytes per `rotate_mb` megabyte.
+pub const BYTES_PER_MB: f64 = 1e6;
+/// Health snapshots this often unless the config says, s.
+pub const DEFAULT_HEALTH_EVERY_S: f64 = 1.0;
+/// The live view's address unless `ws.addr` or `--ws` gives one (the
+/// socket of [`crate::foxglove_sink::DEFAULT_WS_ADDR`]).
+pub const DEFAULT_WS_SOCKET: SocketAddr = SocketAddr::V4(std::net::SocketAddrV4::new(
+    std::net::Ipv4Addr::LOCALHOST,
+    DEFAULT_WS_PORT,
+));
+/// The port of [`DEFAULT_WS_SOCKET`].
+pub const DEFAULT_WS_PORT: u16 = 8765;
+/// The robot-command socket of `sim:` sources unless `sim.command_addr`
+/// or `--sim-command-addr` gives one ([`DEFAULT_SIM_COMMAND_ADDR`]).
+pub const DEFAULT_SIM_COMMAND_SOCKET: SocketAddr = SocketAddr::V4(std::net::SocketAddrV4::new(
+    std::net::Ipv4Addr::LOCALHOST,
+    DEFAULT_SIM_COMMAND_PORT,
+));
+
+/// The robot link's security from a key file and an insecure switch
+/// (named `key_name` and `insecure_name` in errors: flags or config keys):
+/// authenticated with a key, unauthenticated only when asked, locked with
+/// neither.
+pub fn link_security(
+    key: Option<&Path>,
+    insecure: bool,
+    key_name: &str,
+    insecure_name: &str,
+) -> Result<LinkSecurity> {
+    match (key, insecure) {
+        (Some(_), true) => Err(Error::Settings(format!(
+            "{key_name} and {insecure_name} contradict each other: give one"
+        ))),
+        (Some(path), false) => Ok(LinkSecurity::Authenticated(load_key(path, key_name)?)),
+        (None, true) => Ok(LinkSecurity::Insecure),
+        (None, false) => Ok(LinkSecurity::Locked),
+    }
+}
+
+/// Reads the key file a flag or key (`name`) gives; the error names both.
+pub fn load_key(path: &Path, name: &str) -> Result<LinkKey> {
+    LinkKey::load(path).map_err(|e| Error::Setting {
+        name: name.to_owned(),
+        source: Box::new(e.into()),
+    })
+}
+
+/// What the daemon records, and how (`[record]`, `--record`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordTo {
+    /// The (first) recording file.
+    pub path: PathBuf,
+    /// Raw or compressed frames.
+    pub images: ImageOutput,
+    /// When a new file starts.
+    pub rotation: Rotation,
+}
+
+/// Everything `padtrack track` runs with, resolved once: its flags (as a
+/// [`TrackConfig`] layer) over the config file over each key's default,
+/// every value typed and checked, every unit converted here.
+#[derive(Debug, Clone)]
+pub struct TrackSettings {
+    /// The frame source.
+    pub source: SourceUri,
+    /// How it is opened ([`crate::source::open`]).
+    pub source_options: SourceOptions,
+    /// The calibration file, if any.
+    pub calibration: Option<PathBuf>,
+    /// The camera_info file, if any.
+    pub camera_info: Option<PathBuf>,
+    /// The colours file, if any (the built-in colours otherwise).
+    pub colours: Option<PathBuf>,
+    /// The tracker's settings, colours aside (read from [`Self::colours`]).
+    pub tracking: TrackingSettings,
+    /// The live view's address and the origins it admits; `None`: off.
+    pub ws: Option<(SocketAddr, OriginPolicy)>,
+    /// Live-view images per second, Hz.
+    pub image_rate_hz: f64,
+    /// The recording, if any.
+    pub record: Option<RecordTo>,
+    /// The pipeline: pose destinations, queues, health period, scheduling
+    /// and the publish key.
+    pub pipeline: PipelineConfig,
+}
+
+impl TrackSettings {
+    /// `flags` over `file` (the config file called `file_name` in errors;
+    /// [`TrackConfig::default`] without one) over defaults. A key file or
+    /// origin list is named by the layer that gave it: the flag
+    /// (`--publish-key`), or the file and key. The link key and the
+    /// insecure switch are one setting: either flag replaces both keys.
+    /// Key files are read here.
+    pub fn resolve(flags: TrackConfig, file: TrackConfig, file_name: &str) -> Result<Self> {
+        let key = |k: &str| format!("{file_name}: key `{k}`");
+        let named = |flag: &str, given: bool, k: &str| {
+            if given { flag.to_owned() } else { key(k) }
+        };
+        let link_flags = flags.link_key.is_some() || flags.insecure_link == Some(true);
+        let (link_key, insecure_link, link_key_name, insecure_name) = if link_flags {
+            (
+                flags.link_key.clone(),
+                flags.insecure_link == Some(true),
+                "--link-key".to_owned(),
+                "--insecure-link".to_owned(),
+            )
+        } else {
+            (
+                file.link_key.clone(),
+                file.insecure_link == Some(true),
+                key("link_key"),
+                key("insecure_link"),
+            )
+        };
+        let origins_name = named(
+            "--ws-allow-origin",
+            !flags.ws.allowed_origins.is_empty(),
+            "ws.allowed_origins",
+        );
+        let publish_key_name = named("--publish-key", flags.publish.key.is_some(), "publish.key");
+        let c = flags.over(file);
+        let source = c.source.uri.ok_or_else(|| {
+            Error::Settings(
+                "no frame source: give --source URI or [source] uri in the config".to_owned(),
+            )
+        })?;
+        let ws = if c.ws.enabled.unwrap_or(true) {
+            let origins = OriginPolicy::new(&c.ws.allowed_origins).map_err(|e| Error::Setting {
+                name: origins_name,
+                source: Box::new(e),
+            })?;
+            Some((c.ws.addr.unwrap_or(DEFAULT_WS_SOCKET), origins))
+        } else {
+            None
+        };
+        let motion = if matches!(source, SourceUri::Sim(_)) {
+            SimRobots::Commanded {
+                addr: c.sim.command_addr.unwrap_or(DEFAULT_SIM_COMMAND_SOCKET),
+                security: link_security(
+                    link_key.as_deref(),
+                    insecure_link,
+                    &link_key_name,
+                    &insecure_name,
+                )?,
+            }
+        } else {
+            if link_flags {
+                tracing::warn!(
+                    "--link-key and --insecure-link concern sim: robots only; {source} has none"
+                );
+            }
+            SimOptions::default().motion
+        };
+        let source_options = SourceOptions {
+            fps: c.source.fps,
+            realtime: c.source.realtime.unwrap_or(true),
+            topic: c.source.topic,
+            camera: c.source.camera,
+            sim: SimOptions {
+                robots: c.sim.robots.unwrap_or(DEFAULT_SIM_ROBOTS),
+                seed: c.sim.seed.unwrap_or(0),
+                motion,
+                ..SimOptions::default()
+            },
+        };
+        let mut tracking = TrackingSettings::default();
+        if let Some(s) = c.tracking.keep_lost_s {
+            tracking.keep_lost_ns = seconds_to_ns(s);
+        }
+        let record = c.record.file.map(|path| RecordTo {
+            path,
+            images: c.record.compress.map_or(ImageOutput::Raw, |format| {
+                ImageOutput::Compressed(format.into())
+            }),
+            rotation: Rotation {
+                max_bytes: (c.record.rotate_mb.unwrap_or(0.0) * BYTES_PER_MB) as u64,
+                max_seconds: c.record.rotate_s.unwrap_or(0.0),
+            },
+        });
+        let publish_key = c
+            .publish
+            .key
+            .as_deref()
+            .map(|path| load_key(path, &publish_key_name))
+            .transpose()?;
+        let pipeline = PipelineConfig {
+            destinations: c.publish.udp,
+            frame_queue: c.tracking.frame_queue.unwrap_or(DEFAULT_FRAME_QUEUE),
+            health_every: Duration::from_secs_f64(
+                c.health.every_s.unwrap_or(DEFAULT_HEALTH_EVERY_S),
+            ),
+            realtime_priority: c.tracking.realtime_priority,
+            latency_cpu: c.tracking.latency_cpu,
+            publish_key,
+            ..PipelineConfig::default()
+        };
+        Ok(Self {
+            source,
+            source_options,
+            calibration: c.calibration.file,
+            camera_info: c.calibration.camera_info,
+            colours: c.calibration.colours,
+            tracking,
+            ws,
+            image_rate_hz: c.ws.image_rate_hz.unwrap_or(DEFAULT_IMAGE_RATE_HZ),
+            record,
+            pipeline,
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -571,10 +833,13 @@ mod tests {
             ..TrackConfig::default()
         };
         let merged = flags.over(file);
-        assert_eq!(merged.source.uri.as_deref(), Some("sim:ideal"));
+        assert_eq!(merged.source.uri, Some(SourceUri::Sim("ideal".into())));
         assert_eq!(merged.source.fps, Some(50.0));
         assert_eq!((merged.sim.robots, merged.sim.seed), (Some(2), Some(3)));
-        assert_eq!(merged.publish.udp, vec!["udp://127.0.0.1:9870"]);
+        assert_eq!(
+            merged.publish.udp,
+            vec!["127.0.0.1:9870".parse::<SocketAddr>().unwrap()]
+        );
         assert_eq!(
             DEFAULT_SIM_COMMAND_ADDR,
             format!("127.0.0.1:{DEFAULT_SIM_COMMAND_PORT}")
@@ -593,7 +858,9 @@ mod tests {
             .collect::<Vec<_>>()
             .join("\n");
         let config = TrackConfig::from_toml(&text, "example").unwrap();
-        assert_eq!(config.source.uri.as_deref(), Some("sim:realistic"));
+        assert_eq!(config.source.uri, Some(SourceUri::Sim("realistic".into())));
+        assert_eq!(config.record.compress, Some(RecordCompression::Jpeg));
+        assert_eq!(config.sim.command_addr, Some(DEFAULT_SIM_COMMAND_SOCKET));
         assert_eq!(config.link_key, Some(PathBuf::from("link.key")));
         assert_eq!(config.publish.key, Some(PathBuf::from("publish.key")));
         assert_eq!(config.ws.allowed_origins, vec!["https://app.foxglove.dev"]);
@@ -606,8 +873,11 @@ mod tests {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../calibration/track.toml");
         let text = std::fs::read_to_string(path).unwrap();
         let config = TrackConfig::from_toml(&text, path).unwrap();
-        assert_eq!(config.publish.udp, vec!["udp://127.0.0.1:9870".to_owned()]);
-        assert_eq!(config.ws.addr.as_deref(), Some("127.0.0.1:8765"));
+        assert_eq!(
+            config.publish.udp,
+            vec!["127.0.0.1:9870".parse::<SocketAddr>().unwrap()]
+        );
+        assert_eq!(config.ws.addr, Some(DEFAULT_WS_SOCKET));
     }
 
     #[test]
@@ -696,5 +966,178 @@ mod tests {
                 "{text}: {msg}"
             );
         }
+    }
+
+    #[test]
+    fn the_default_sockets_are_the_documented_addresses() {
+        assert_eq!(
+            Ok(DEFAULT_WS_SOCKET),
+            crate::foxglove_sink::DEFAULT_WS_ADDR.parse()
+        );
+        assert_eq!(
+            Ok(DEFAULT_SIM_COMMAND_SOCKET),
+            DEFAULT_SIM_COMMAND_ADDR.parse()
+        );
+    }
+
+    #[test]
+    fn typed_keys_refuse_bad_values_naming_the_file_and_key() {
+        for (text, key, why) in [
+            ("[ws]\naddr = \"localhost\"\n", "ws.addr", "socket address"),
+            (
+                "[sim]\ncommand_addr = \"127.0.0.1:99999\"\n",
+                "sim.command_addr",
+                "socket address",
+            ),
+            (
+                "[record]\ncompress = \"gif\"\n",
+                "record.compress",
+                "`jpeg`",
+            ),
+            (
+                "[record]\ncompress = \"JPEG\"\n",
+                "record.compress",
+                "`png`",
+            ),
+            (
+                "[source]\nuri = \"ftp:x\"\n",
+                "source.uri",
+                "unknown scheme",
+            ),
+            (
+                "[publish]\nudp = [\"udp://127.0.0.1:9\", \"udp://nowhere\"]\n",
+                "publish.udp",
+                "udp://nowhere",
+            ),
+        ] {
+            let msg = TrackConfig::from_toml(text, "typed.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                msg.contains("typed.toml")
+                    && msg.contains(&format!("key `{key}`"))
+                    && msg.contains(why),
+                "{text}: {msg}"
+            );
+        }
+        let good = TrackConfig::from_toml(
+            "[ws]\naddr = \"[::1]:0\"\n[record]\ncompress = \"png\"\n\
+             [publish]\nudp = [\"127.0.0.1:9\", \"udp://239.1.2.3:9870\"]\n",
+            "typed.toml",
+        )
+        .unwrap();
+        assert_eq!(good.ws.addr, Some("[::1]:0".parse().unwrap()));
+        assert_eq!(good.record.compress, Some(RecordCompression::Png));
+        assert_eq!(
+            good.publish.udp,
+            vec![
+                "127.0.0.1:9".parse::<SocketAddr>().unwrap(),
+                "239.1.2.3:9870".parse().unwrap()
+            ]
+        );
+    }
+
+    #[test]
+    fn track_settings_take_flags_over_the_file_over_defaults() {
+        let file = TrackConfig::from_toml(
+            "[source]\nuri = \"sim:ideal\"\nfps = 25.0\n\
+             [ws]\naddr = \"127.0.0.1:9000\"\nimage_rate_hz = 2.0\n\
+             [record]\nfile = \"out.mcap\"\ncompress = \"png\"\nrotate_mb = 1.5\n\
+             [sim]\nrobots = 2\ncommand_addr = \"127.0.0.1:0\"\n\
+             [tracking]\nkeep_lost_s = 0.5\nframe_queue = 4\n[health]\nevery_s = 0.25\n",
+            "file.toml",
+        )
+        .unwrap();
+        let flags = TrackConfig {
+            insecure_link: Some(true),
+            source: SourceSection {
+                fps: Some(50.0),
+                realtime: Some(false),
+                ..SourceSection::default()
+            },
+            record: RecordSection {
+                rotate_s: Some(60.0),
+                ..RecordSection::default()
+            },
+            ..TrackConfig::default()
+        };
+        let s = TrackSettings::resolve(flags, file, "file.toml").unwrap();
+        assert_eq!(s.source, SourceUri::Sim("ideal".into()));
+        assert_eq!(s.source_options.fps, Some(50.0));
+        assert!(!s.source_options.realtime);
+        assert_eq!(s.source_options.sim.robots, 2);
+        match &s.source_options.sim.motion {
+            SimRobots::Commanded { addr, security } => {
+                assert_eq!(*addr, "127.0.0.1:0".parse().unwrap());
+                assert!(matches!(security, LinkSecurity::Insecure));
+            }
+            other => panic!("{other:?}"),
+        }
+        let (ws_addr, _) = s.ws.expect("the live view is on by default");
+        assert_eq!(ws_addr, "127.0.0.1:9000".parse().unwrap());
+        assert_eq!(s.image_rate_hz, 2.0);
+        let record = s.record.expect("a recording");
+        assert_eq!(record.path, PathBuf::from("out.mcap"));
+        assert_eq!(
+            record.images,
+            ImageOutput::Compressed(CompressedFormat::Png)
+        );
+        assert_eq!(record.rotation.max_bytes, 1_500_000);
+        assert_eq!(record.rotation.max_seconds, 60.0);
+        assert_eq!(s.tracking.keep_lost_ns, 500_000_000);
+        assert_eq!(s.pipeline.frame_queue, 4);
+        assert_eq!(s.pipeline.health_every, Duration::from_millis(250));
+
+        // Nothing given: every default, and a source is required.
+        let msg = TrackSettings::resolve(TrackConfig::default(), TrackConfig::default(), "none")
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("--source URI"), "{msg}");
+        let only_source = TrackConfig {
+            source: SourceSection {
+                uri: Some(SourceUri::Sim("ideal".into())),
+                ..SourceSection::default()
+            },
+            ..TrackConfig::default()
+        };
+        let s = TrackSettings::resolve(only_source, TrackConfig::default(), "none").unwrap();
+        assert_eq!(s.ws.map(|(addr, _)| addr), Some(DEFAULT_WS_SOCKET));
+        assert_eq!(s.image_rate_hz, DEFAULT_IMAGE_RATE_HZ);
+        assert!(s.record.is_none() && s.source_options.realtime);
+        assert_eq!(s.source_options.sim.robots, DEFAULT_SIM_ROBOTS);
+        assert!(matches!(
+            s.source_options.sim.motion,
+            SimRobots::Commanded { addr, security: LinkSecurity::Locked }
+                if addr == DEFAULT_SIM_COMMAND_SOCKET
+        ));
+        assert_eq!(
+            s.pipeline.health_every,
+            Duration::from_secs_f64(DEFAULT_HEALTH_EVERY_S)
+        );
+    }
+
+    #[test]
+    fn the_layer_that_gave_a_key_file_is_named_in_its_error() {
+        let file = TrackConfig::from_toml(
+            "link_key = \"/nonexistent/file.key\"\n[source]\nuri = \"sim:ideal\"\n",
+            "file.toml",
+        )
+        .unwrap();
+        let msg = crate::error_chain(
+            &TrackSettings::resolve(TrackConfig::default(), file.clone(), "file.toml").unwrap_err(),
+        );
+        assert!(msg.contains("file.toml: key `link_key`"), "{msg}");
+        let flags = TrackConfig {
+            insecure_link: Some(true),
+            link_key: Some(PathBuf::from("/nonexistent/flag.key")),
+            ..TrackConfig::default()
+        };
+        let msg = TrackSettings::resolve(flags, file, "file.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("--link-key and --insecure-link contradict"),
+            "{msg}"
+        );
     }
 }

@@ -48,6 +48,22 @@ pub enum Error {
 
     #[error("config {0}")]
     Config(String),
+
+    /// A flag or config key (`name`: `--publish-key`, `FILE: key
+    /// `publish.key``) whose value could not be used.
+    #[error("{name}")]
+    Setting {
+        /// The flag or key.
+        name: String,
+        /// Why its value could not be used.
+        #[source]
+        source: Box<Error>,
+    },
+
+    /// Settings missing or contradicting each other, in words that name
+    /// the flags or keys.
+    #[error("{0}")]
+    Settings(String),
 }
 
 /// Why a frame source could not be opened or delivered a frame. Each

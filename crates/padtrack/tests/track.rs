@@ -176,6 +176,36 @@ fn a_bad_config_names_the_file_and_key() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown scheme"));
 }
 
+#[test]
+fn typed_config_keys_are_refused_with_the_file_and_key() {
+    let dir = tempfile::tempdir().unwrap();
+    for (text, key) in [
+        (
+            "[source]\nuri = \"sim:ideal\"\n[ws]\naddr = \"localhost\"\n",
+            "ws.addr",
+        ),
+        (
+            "[source]\nuri = \"sim:ideal\"\n[sim]\ncommand_addr = \"9871\"\n",
+            "sim.command_addr",
+        ),
+        (
+            "[source]\nuri = \"sim:ideal\"\n[record]\nfile = \"x.mcap\"\ncompress = \"gif\"\n",
+            "record.compress",
+        ),
+        ("[source]\nuri = \"ftp:somewhere\"\n", "source.uri"),
+    ] {
+        let config = dir.path().join("typed.toml");
+        std::fs::write(&config, text).unwrap();
+        let out = run_padtrack(["track", "--config", config.to_str().unwrap(), "--no-ws"]);
+        assert_eq!(out.status.code(), Some(1), "{text}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains("typed.toml") && err.contains(&format!("key `{key}`")),
+            "{text}: {err}"
+        );
+    }
+}
+
 /// Runs the daemon until it exits by itself, collecting pose datagrams.
 fn run_and_collect(
     args: &[&str],

@@ -76,20 +76,20 @@ pub fn load_key(path: &Path, flag: &str) -> Result<LinkKey> {
 }
 
 /// The robot link's security from `--link-key FILE` and `--insecure-link`
-/// (named by `key_flag` and `insecure_flag` in errors): authenticated with
-/// a key, unauthenticated only when asked, and locked with neither.
+/// (named by `key_flag` and `insecure_flag` in errors):
+/// [`padtrack_server::config::link_security`].
 pub fn link_security(
     key: Option<&Path>,
     insecure: bool,
     key_flag: &str,
     insecure_flag: &str,
 ) -> Result<LinkSecurity> {
-    match (key, insecure) {
-        (Some(_), true) => bail!("{key_flag} and {insecure_flag} contradict each other: give one"),
-        (Some(path), false) => Ok(LinkSecurity::Authenticated(load_key(path, key_flag)?)),
-        (None, true) => Ok(LinkSecurity::Insecure),
-        (None, false) => Ok(LinkSecurity::Locked),
-    }
+    Ok(padtrack_server::config::link_security(
+        key,
+        insecure,
+        key_flag,
+        insecure_flag,
+    )?)
 }
 
 #[cfg(test)]

@@ -11,30 +11,19 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use padtrack_mcap::codec::CompressedFormat;
-use padtrack_mcap::writer::ImageOutput;
 use padtrack_protocol::client::parse_udp_address;
-use padtrack_protocol::link::LinkSecurity;
 use padtrack_server::config::{
-    self, CalibrationSection, DEFAULT_SIM_COMMAND_ADDR, HealthSection, Layer, PublishSection,
-    RecordSection, SimSection, SourceSection, TrackConfig, TrackingSection, WsSection,
+    self, CalibrationSection, HealthSection, PublishSection, RecordSection, SimSection,
+    SourceSection, TrackConfig, TrackSettings, TrackingSection, WsSection,
 };
-use padtrack_server::foxglove_sink::{DEFAULT_IMAGE_RATE_HZ, DEFAULT_WS_ADDR, FoxgloveSink};
-use padtrack_server::live_server::OriginPolicy;
+use padtrack_server::foxglove_sink::FoxgloveSink;
 use padtrack_server::pipeline::{FrameSink, Pipeline, PipelineConfig};
-use padtrack_server::record_sink::{RecordSink, Rotation};
-use padtrack_server::source::{
-    self, CameraSettings, DEFAULT_SIM_ROBOTS, SimOptions, SimRobots, SourceOptions, SourceUri,
-};
+use padtrack_server::record_sink::RecordSink;
+use padtrack_server::source::{self, CameraSettings};
 use padtrack_server::tracking::{Tracking, TrackingSettings};
-use padtrack_types::seconds_to_ns;
 
 use super::common::{MAX_RUN_DURATION_S, check_count, check_flag};
-
-/// Bytes per `--rotate-mb` megabyte.
-const BYTES_PER_MB: f64 = 1e6;
-/// Health snapshots this often unless the config says, s.
-const DEFAULT_HEALTH_EVERY_S: f64 = 1.0;
+use super::detect::ColoursArg;
 /// Grace period for the pipeline to drain after a stop request.
 const STOP_POLL: Duration = Duration::from_millis(10);
 
@@ -116,44 +105,26 @@ pub struct Args {
     publish_key: Option<PathBuf>,
 }
 
+/// A `--ws` or `--sim-command-addr` value.
 fn parse_addr(text: &str, what: &str) -> Result<SocketAddr> {
     text.parse()
         .with_context(|| format!("{what} `{text}`: expected HOST:PORT, e.g. 127.0.0.1:8765"))
 }
 
-/// What the daemon records, and how.
-struct RecordSettings {
-    path: PathBuf,
-    images: ImageOutput,
-    rotation: Rotation,
-}
-
-/// Everything the daemon runs with, resolved once: flags over the config
-/// file over defaults, every number checked, every unit converted.
-struct TrackSettings {
-    source: SourceUri,
-    source_options: SourceOptions,
-    calibration: Option<PathBuf>,
-    camera_info: Option<PathBuf>,
-    colours: super::detect::ColoursArg,
-    tracking: TrackingSettings,
-    destinations: Vec<SocketAddr>,
-    ws: Option<(SocketAddr, OriginPolicy)>,
-    image_rate_hz: f64,
-    record: Option<RecordSettings>,
-    pipeline: PipelineConfig,
-    duration: Option<Duration>,
-}
-
-/// The flags as a config layer: each flag sets the key it overrides.
-fn flags_as_config(args: &Args) -> TrackConfig {
-    TrackConfig {
+/// The flags as a config layer: each flag sets the key it overrides
+/// (values typed as the file's keys are, named by the flag when wrong).
+fn flags_as_config(args: &Args) -> Result<TrackConfig> {
+    let addr = |text: &Option<String>, flag: &str| {
+        text.as_deref().map(|t| parse_addr(t, flag)).transpose()
+    };
+    Ok(TrackConfig {
         link_key: args.link_key.clone(),
         insecure_link: args.insecure_link.then_some(true),
         source: SourceSection {
-            uri: args.source.clone(),
+            uri: args.source.as_deref().map(str::parse).transpose()?,
             fps: args.fps,
             realtime: args.flat_out.then_some(false),
+            topic: args.topic.clone(),
             camera: CameraSettings::default(),
         },
         calibration: CalibrationSection {
@@ -162,12 +133,16 @@ fn flags_as_config(args: &Args) -> TrackConfig {
             colours: args.colours.colours.clone(),
         },
         publish: PublishSection {
-            udp: args.publish.clone(),
+            udp: args
+                .publish
+                .iter()
+                .map(|p| parse_udp_address(p))
+                .collect::<Result<_, _>>()?,
             key: args.publish_key.clone(),
         },
         ws: WsSection {
             enabled: args.no_ws.then_some(false),
-            addr: args.ws.clone(),
+            addr: addr(&args.ws, "--ws")?,
             image_rate_hz: None,
             allowed_origins: args.ws_allow_origin.clone(),
         },
@@ -180,7 +155,7 @@ fn flags_as_config(args: &Args) -> TrackConfig {
         sim: SimSection {
             robots: args.robots,
             seed: args.seed,
-            command_addr: args.sim_command_addr.clone(),
+            command_addr: addr(&args.sim_command_addr, "--sim-command-addr")?,
         },
         tracking: TrackingSection {
             keep_lost_s: None,
@@ -189,177 +164,26 @@ fn flags_as_config(args: &Args) -> TrackConfig {
             latency_cpu: args.latency_cpu,
         },
         health: HealthSection::default(),
-    }
+    })
 }
 
-impl TrackSettings {
-    /// Flags over the config file over defaults: the flags are checked
-    /// against the ranges the file's keys have, laid over the file
-    /// ([`Layer`]), and each key's default applied here, once.
-    fn resolve(args: &Args) -> Result<Self> {
-        let name = args
-            .config
-            .as_ref()
-            .map_or_else(|| "the config".to_owned(), |p| p.display().to_string());
-        let file = match &args.config {
-            Some(path) => {
-                let text = super::common::read_config(path)?;
-                TrackConfig::from_toml(&text, &path.display().to_string())?
-            }
-            None => TrackConfig::default(),
-        };
-        check_flags(args)?;
-        let key = |k: &str| format!("{name}: key `{k}`");
-        // Link key and insecure link are one setting: flags replace both.
-        let link = link_security(args, &file, &key);
-        let c = flags_as_config(args).over(file);
-        // Which layer named a file or list, for errors about it.
-        let named = |flag: &str, given: bool, k: &str| {
-            if given { flag.to_owned() } else { key(k) }
-        };
-        let source_text = c
-            .source
-            .uri
-            .context("no frame source: give --source URI or [source] uri in the config")?;
-        let source: SourceUri = source_text.parse()?;
-        check_count(
-            "--publish",
-            args.publish.len(),
-            0,
-            config::MAX_PUBLISH_DESTINATIONS,
-        )?;
-        let destinations = c
-            .publish
-            .udp
-            .iter()
-            .map(|p| parse_udp_address(p))
-            .collect::<Result<Vec<_>, _>>()?;
-        let ws = if c.ws.enabled.unwrap_or(true) {
-            let addr = parse_addr(c.ws.addr.as_deref().unwrap_or(DEFAULT_WS_ADDR), "--ws")?;
-            let what = named(
-                "--ws-allow-origin",
-                !args.ws_allow_origin.is_empty(),
-                "ws.allowed_origins",
-            );
-            Some((
-                addr,
-                OriginPolicy::new(&c.ws.allowed_origins).context(what)?,
-            ))
-        } else {
-            None
-        };
-        let motion = if matches!(source, SourceUri::Sim(_)) {
-            SimRobots::Commanded {
-                addr: parse_addr(
-                    c.sim
-                        .command_addr
-                        .as_deref()
-                        .unwrap_or(DEFAULT_SIM_COMMAND_ADDR),
-                    "--sim-command-addr",
-                )?,
-                security: link?,
-            }
-        } else {
-            if args.link_key.is_some() || args.insecure_link {
-                tracing::warn!(
-                    "--link-key and --insecure-link concern sim: robots only; {source_text} has none"
-                );
-            }
-            SimOptions::default().motion
-        };
-        let source_options = SourceOptions {
-            fps: c.source.fps,
-            realtime: c.source.realtime.unwrap_or(true),
-            topic: args.topic.clone(),
-            camera: c.source.camera,
-            sim: SimOptions {
-                robots: c.sim.robots.unwrap_or(DEFAULT_SIM_ROBOTS),
-                seed: c.sim.seed.unwrap_or(0),
-                motion,
-            },
-        };
-        let mut tracking = TrackingSettings::default();
-        if let Some(s) = c.tracking.keep_lost_s {
-            tracking.keep_lost_ns = seconds_to_ns(s);
+/// Flags over the config file over defaults ([`TrackSettings::resolve`]):
+/// the flags are checked against the ranges the file's keys have and laid
+/// over the file.
+fn resolve(args: &Args) -> Result<TrackSettings> {
+    let name = args
+        .config
+        .as_ref()
+        .map_or_else(|| "the config".to_owned(), |p| p.display().to_string());
+    let file = match &args.config {
+        Some(path) => {
+            let text = super::common::read_config(path)?;
+            TrackConfig::from_toml(&text, &name)?
         }
-        let record = match c.record.file {
-            Some(path) => Some(RecordSettings {
-                path,
-                images: match c.record.compress.as_deref() {
-                    Some(format) => ImageOutput::Compressed(
-                        format
-                            .parse::<CompressedFormat>()
-                            .map_err(anyhow::Error::msg)?,
-                    ),
-                    None => ImageOutput::Raw,
-                },
-                rotation: Rotation {
-                    max_bytes: (c.record.rotate_mb.unwrap_or(0.0) * BYTES_PER_MB) as u64,
-                    max_seconds: c.record.rotate_s.unwrap_or(0.0),
-                },
-            }),
-            None => None,
-        };
-        let publish_key = match &c.publish.key {
-            Some(path) => Some(super::common::load_key(
-                path,
-                &named("--publish-key", args.publish_key.is_some(), "publish.key"),
-            )?),
-            None => None,
-        };
-        let pipeline = PipelineConfig {
-            destinations: destinations.clone(),
-            frame_queue: c
-                .tracking
-                .frame_queue
-                .unwrap_or(padtrack_server::pipeline::DEFAULT_FRAME_QUEUE),
-            health_every: Duration::from_secs_f64(
-                c.health.every_s.unwrap_or(DEFAULT_HEALTH_EVERY_S),
-            ),
-            realtime_priority: c.tracking.realtime_priority,
-            latency_cpu: c.tracking.latency_cpu,
-            publish_key,
-            ..PipelineConfig::default()
-        };
-        Ok(Self {
-            source,
-            source_options,
-            calibration: c.calibration.file,
-            camera_info: c.calibration.camera_info,
-            colours: super::detect::ColoursArg {
-                colours: c.calibration.colours,
-            },
-            tracking,
-            destinations,
-            ws,
-            image_rate_hz: c.ws.image_rate_hz.unwrap_or(DEFAULT_IMAGE_RATE_HZ),
-            record,
-            pipeline,
-            duration: args.duration.map(Duration::from_secs_f64),
-        })
-    }
-}
-
-/// The robot link of `sim:` robots: flags over config.
-fn link_security(
-    args: &Args,
-    config: &TrackConfig,
-    key: &dyn Fn(&str) -> String,
-) -> Result<LinkSecurity> {
-    if args.link_key.is_some() || args.insecure_link {
-        return super::common::link_security(
-            args.link_key.as_deref(),
-            args.insecure_link,
-            "--link-key",
-            "--insecure-link",
-        );
-    }
-    super::common::link_security(
-        config.link_key.as_deref(),
-        config.insecure_link == Some(true),
-        &key("link_key"),
-        &key("insecure_link"),
-    )
+        None => TrackConfig::default(),
+    };
+    check_flags(args)?;
+    Ok(TrackSettings::resolve(flags_as_config(args)?, file, &name)?)
 }
 
 /// The numeric flags against the ranges the config's keys have.
@@ -388,17 +212,27 @@ fn check_flags(args: &Args) -> Result<()> {
     if let Some(cpu) = args.latency_cpu {
         check_count("--latency-cpu", cpu, 0, config::MAX_CPU_INDEX)?;
     }
+    check_count(
+        "--publish",
+        args.publish.len(),
+        0,
+        config::MAX_PUBLISH_DESTINATIONS,
+    )?;
     Ok(())
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
-    let settings = TrackSettings::resolve(&args)?;
+    let settings = resolve(&args)?;
+    let duration = args.duration.map(Duration::from_secs_f64);
     let (calibration, mut camera) = super::common::load_camera(
         settings.calibration.as_deref(),
         settings.camera_info.as_deref(),
     )?;
     let tracking = TrackingSettings {
-        colours: settings.colours.load()?,
+        colours: ColoursArg {
+            colours: settings.colours.clone(),
+        }
+        .load()?,
         ..settings.tracking.clone()
     };
     let opened = source::open(&settings.source, &settings.source_options)?;
@@ -438,7 +272,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         eprintln!("padtrack: recording to {}", record.path.display());
         sinks.push(Box::new(sink));
     }
-    for d in &settings.destinations {
+    for d in &settings.pipeline.destinations {
         eprintln!("padtrack: publishing poses to udp://{d}");
     }
 
@@ -453,7 +287,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         signal_hook::flag::register(signal, Arc::clone(&stop))
             .context("installing the SIGINT/SIGTERM handler")?;
     }
-    let deadline = settings.duration.map(|d| Instant::now() + d);
+    let deadline = duration.map(|d| Instant::now() + d);
     loop {
         if stop.load(Ordering::SeqCst) || pipeline.is_finished() {
             break;

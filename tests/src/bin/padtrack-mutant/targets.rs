@@ -191,33 +191,19 @@ fn formation(path: &Path) -> Result<String, String> {
 }
 
 fn daemon(path: &Path) -> Result<String, String> {
-    use padtrack_server::config::TrackConfig;
+    use padtrack_server::config::{TrackConfig, TrackSettings};
     let name = path.display().to_string();
     let config = TrackConfig::from_toml(&read_text(path)?, &name).map_err(|e| e.to_string())?;
-    // What `track` parses out of the values next.
-    let mut notes = Vec::new();
-    if let Some(uri) = &config.source.uri {
-        let parsed = uri.parse::<padtrack_server::source::SourceUri>();
-        notes.push(format!(
-            "source {}",
-            if parsed.is_ok() { "ok" } else { "bad" }
-        ));
-    }
-    for udp in &config.publish.udp {
-        let parsed = padtrack_protocol::client::parse_udp_address(udp);
-        notes.push(format!("udp {}", if parsed.is_ok() { "ok" } else { "bad" }));
-    }
-    for addr in [&config.ws.addr, &config.sim.command_addr]
-        .into_iter()
-        .flatten()
-    {
-        let parsed = addr.parse::<std::net::SocketAddr>();
-        notes.push(format!(
-            "addr {}",
-            if parsed.is_ok() { "ok" } else { "bad" }
-        ));
-    }
-    Ok(notes.join(", "))
+    // The source URI and addresses are typed keys, parsed above; what
+    // `track` makes of the values next (defaults, key files, origins).
+    let settings =
+        TrackSettings::resolve(TrackConfig::default(), config, &name).map_err(|e| e.to_string())?;
+    Ok(format!(
+        "source {}, {} destinations, live view {}",
+        settings.source,
+        settings.pipeline.destinations.len(),
+        if settings.ws.is_some() { "on" } else { "off" }
+    ))
 }
 
 fn noise_csv(path: &Path) -> Result<String, String> {
