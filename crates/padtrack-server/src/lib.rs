@@ -22,6 +22,7 @@ pub mod live_server;
 pub mod mcap_source;
 pub mod pipeline;
 pub mod queue;
+pub mod record_file;
 pub mod record_sink;
 pub mod sched;
 pub mod sim_source;

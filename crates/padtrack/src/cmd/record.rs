@@ -11,12 +11,13 @@
 //! Without `--duration` or `--frames` the recording runs until SIGINT or
 //! SIGTERM; either signal ends it cleanly (summary and indexes written).
 //! Chunks are flushed to the file as they fill (and at least every
-//! [`FLUSH_EVERY_NS`]), so a hard kill loses only the chunk being written.
+//! [`padtrack_server::record_file::FLUSH_EVERY_NS`]), so a hard kill loses
+//! only the chunk being written (the file's lifecycle is
+//! [`padtrack_server::record_file`]'s).
 //! `--jsonl` writes the live poses in `replay --jsonl`'s format.
 
 use std::collections::BTreeMap;
-use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -24,25 +25,20 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, Result, bail};
 use padtrack_geometry::Calibration;
-use padtrack_mcap::writer::{self, Compression, ImageOutput, RecordingOptions, RecordingWriter};
-use padtrack_mcap::{CompressedFormat, OpenCvCodec};
+use padtrack_mcap::CompressedFormat;
+use padtrack_mcap::writer::{Compression, ImageOutput};
 use padtrack_server::config;
-use padtrack_server::record_sink;
+use padtrack_server::record_file::{FrameRecording, MAX_RECORD_FRAMES, RecordSettings};
 use padtrack_server::source::{self, SimOptions, SimRobots, SourceOptions, SourceUri};
-use padtrack_server::tracking::{Tracking, TrackingSettings};
+use padtrack_server::tracking::Tracking;
 use padtrack_sim::Motion;
-use padtrack_types::{Frame, Nanos, seconds_to_ns};
+use padtrack_types::{Frame, seconds_to_ns};
 
 use super::common::{CalibrationArgs, MAX_RUN_DURATION_S, check_count, check_flag};
 use super::replay::{TrackingArgs, jsonl_line, open_jsonl};
 
 /// Nanoseconds per millisecond (the progress bar's unit with `--duration`).
 const NS_PER_MS: u64 = 1_000_000;
-/// Finish the current chunk at least this often (simulated or capture
-/// time), ns: bounds what a hard kill can lose.
-pub const FLUSH_EVERY_NS: u64 = 1_000_000_000;
-/// Most frames one recording takes.
-const MAX_FRAMES: u64 = 100_000_000;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -100,9 +96,6 @@ fn parse_chunk_compression(text: &str) -> Result<ChunkCompression, String> {
     }
 }
 
-/// The recording `record` writes.
-type Recording = record_sink::Recording;
-
 fn jsonl_failed(args: &Args) -> String {
     let name = args
         .jsonl
@@ -111,151 +104,62 @@ fn jsonl_failed(args: &Args) -> String {
     format!("--jsonl {name}: write failed")
 }
 
-/// The drop counts stored in the recording: `record` takes every frame in
-/// turn, so frames are only ever lost to a failed write.
-fn drops_entries(frames_in: u64, recorded: u64) -> BTreeMap<String, String> {
-    let dropped = frames_in.saturating_sub(recorded);
-    BTreeMap::from([
-        ("frames_in".to_owned(), frames_in.to_string()),
-        ("frames_processed".to_owned(), frames_in.to_string()),
-        ("frames_dropped".to_owned(), "0".to_owned()),
-        ("frames_failed".to_owned(), "0".to_owned()),
-        ("recorder.handed".to_owned(), frames_in.to_string()),
-        ("recorder.consumed".to_owned(), recorded.to_string()),
-        ("recorder.lost".to_owned(), dropped.to_string()),
-        ("frames_in_file".to_owned(), recorded.to_string()),
-    ])
-}
-
-/// Opens the recording: header, settings, calibration, first flush. On a
-/// failure the writer is dropped before the error is returned.
-fn start_recording(
-    file: File,
-    images: ImageOutput,
-    compression: Option<Compression>,
-    settings: BTreeMap<String, String>,
-    calibrate: impl FnOnce(&mut Recording) -> padtrack_mcap::Result<()>,
-) -> padtrack_mcap::Result<Recording> {
-    let mut out = RecordingWriter::new(
-        BufWriter::new(record_sink::FusedFile::new(file)),
-        RecordingOptions {
-            images,
-            compression,
-            ..RecordingOptions::default()
-        },
-    )?;
-    let started = out
-        .write_metadata(writer::METADATA_NAME, settings)
-        .and_then(|()| calibrate(&mut out))
-        .and_then(|()| out.flush());
-    started.map(|()| out)
-}
-
-/// A write to the recording failed after `frames` frames: drops the
-/// writer, cuts the file back to its last complete record and finishes it
-/// there (record_sink::seal_cut_recording); the error names the file, says
-/// what was kept and carries the cause.
-fn stopped(
-    out: Option<Recording>,
-    path: &std::path::Path,
-    frames: u64,
-    error: padtrack_mcap::Error,
-) -> anyhow::Error {
-    // Dropping the writer tries to finish the file; on a full disk that
-    // fails too and the cut below finishes it instead.
-    drop(out);
-    let kept = match record_sink::CutPlan::new(path, writer::POSES_TOPIC) {
-        Ok(plan) => {
-            let mut entries = drops_entries(frames, plan.frames);
-            entries.insert(
-                "stopped.record".to_owned(),
-                padtrack_server::error_chain(&error),
-            );
-            match plan.apply(&entries) {
-                Ok(sealed) if sealed.already_finished => {
-                    format!("the file is finished with {} frames", plan.frames)
-                }
-                Ok(_) => format!(
-                    "the file was finished with the {} frames that fit ({} lost)",
-                    plan.frames,
-                    frames.saturating_sub(plan.frames)
-                ),
-                Err(e) => format!(
-                    "its {} complete frames could not be finished ({}; `padtrack recover` \
-                     may still read them)",
-                    plan.frames,
-                    padtrack_server::error_chain(&e)
-                ),
-            }
-        }
-        Err(e) => format!(
-            "the file could not be read back ({})",
-            padtrack_server::error_chain(&e)
-        ),
-    };
-    anyhow::Error::new(error).context(format!(
-        "{}: recording stopped after {frames} frames; {kept}",
-        path.display()
-    ))
-}
-
-/// What `record` runs with, checked once.
-struct RecordSettings {
-    source: SourceUri,
-    options: SourceOptions,
-    /// Stop after this much capture time.
-    duration_ns: Option<Nanos>,
-    max_frames: u64,
-    tracking: TrackingSettings,
-}
-
-impl RecordSettings {
-    fn resolve(args: &Args) -> Result<Self> {
-        let source: SourceUri = args
-            .source
-            .parse()
-            .with_context(|| format!("--source {}", args.source))?;
-        if let Some(d) = args.duration
-            && !(d.is_finite() && d > 0.0)
-        {
-            bail!("--duration {d}: expected a positive number of seconds");
-        }
-        if let Some(d) = args.duration {
-            check_flag("--duration", d, 0.0, MAX_RUN_DURATION_S, "s")?;
-        }
-        if args.frames == Some(0) {
-            bail!("--frames 0: expected at least one frame");
-        }
-        check_flag(
-            "--fps",
-            args.fps,
-            config::MIN_FRAME_RATE_HZ,
-            config::MAX_FRAME_RATE_HZ,
-            "Hz",
-        )?;
-        check_count("--robots", args.robots, 0, config::MAX_SIM_ROBOTS)?;
-        Ok(Self {
-            source,
-            options: SourceOptions {
-                fps: Some(args.fps),
-                realtime: args.realtime,
-                sim: SimOptions {
-                    robots: args.robots,
-                    seed: args.seed,
-                    motion: SimRobots::Scripted(Motion::Arcs),
-                },
-                ..SourceOptions::default()
-            },
-            duration_ns: args.duration.map(seconds_to_ns),
-            max_frames: args.frames.unwrap_or(MAX_FRAMES).min(MAX_FRAMES),
-            tracking: args.tracking.resolve()?,
-        })
+/// The flags, checked, as [`RecordSettings`] (`record` reads no config:
+/// flags over defaults, the defaults being clap's).
+fn resolve(args: &Args) -> Result<RecordSettings> {
+    let source: SourceUri = args
+        .source
+        .parse()
+        .with_context(|| format!("--source {}", args.source))?;
+    if let Some(d) = args.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        bail!("--duration {d}: expected a positive number of seconds");
     }
+    if let Some(d) = args.duration {
+        check_flag("--duration", d, 0.0, MAX_RUN_DURATION_S, "s")?;
+    }
+    if args.frames == Some(0) {
+        bail!("--frames 0: expected at least one frame");
+    }
+    check_flag(
+        "--fps",
+        args.fps,
+        config::MIN_FRAME_RATE_HZ,
+        config::MAX_FRAME_RATE_HZ,
+        "Hz",
+    )?;
+    check_count("--robots", args.robots, 0, config::MAX_SIM_ROBOTS)?;
+    Ok(RecordSettings {
+        source,
+        source_options: SourceOptions {
+            fps: Some(args.fps),
+            realtime: args.realtime,
+            sim: SimOptions {
+                robots: args.robots,
+                seed: args.seed,
+                motion: SimRobots::Scripted(Motion::Arcs),
+                ..SimOptions::default()
+            },
+            ..SourceOptions::default()
+        },
+        out: args.out.clone(),
+        images: args
+            .compress
+            .map_or(ImageOutput::Raw, ImageOutput::Compressed),
+        chunk_compression: args.chunk_compression.0,
+        duration_ns: args.duration.map(seconds_to_ns),
+        max_frames: args
+            .frames
+            .unwrap_or(MAX_RECORD_FRAMES)
+            .min(MAX_RECORD_FRAMES),
+        tracking: args.tracking.resolve()?,
+    })
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
-    let settings = RecordSettings::resolve(&args)?;
-    let opened = source::open(&settings.source, &settings.options)
+    let settings = resolve(&args)?;
+    let opened = source::open(&settings.source, &settings.source_options)
         .with_context(|| format!("--source {}", args.source))?;
     let mut source = opened.source;
     // The simulator's camera is the truth; flags override it.
@@ -281,19 +185,6 @@ pub fn run(args: Args) -> Result<ExitCode> {
             .context("cannot install the signal handlers")?;
     }
 
-    let images = match args.compress {
-        Some(format) => ImageOutput::Compressed(format),
-        None => ImageOutput::Raw,
-    };
-    // An unfinished recording of an earlier run is moved aside, never
-    // overwritten (docs/recordings.md).
-    if let Some(aside) = padtrack_mcap::writer::set_aside_unfinished(&args.out)
-        .with_context(|| format!("{}: cannot be checked", args.out.display()))?
-    {
-        eprintln!("padtrack record: {aside}");
-    }
-    let file = File::create(&args.out)
-        .with_context(|| format!("{}: cannot be created", args.out.display()))?;
     let mut metadata: BTreeMap<String, String> = args.tracking.metadata();
     metadata.insert("tool".into(), "padtrack record".into());
     metadata.insert("version".into(), env!("CARGO_PKG_VERSION").into());
@@ -306,25 +197,26 @@ pub fn run(args: Args) -> Result<ExitCode> {
         args.compress
             .map_or("raw bgr8".into(), |f| f.name().to_owned()),
     );
-    let mut out = match start_recording(file, images, args.chunk_compression.0, metadata, {
-        let (camera, calibration) = (&camera, &calibration);
-        move |out: &mut Recording| out.write_calibration(camera, calibration, 0)
-    }) {
-        Ok(out) => out,
-        Err(e) => return Err(stopped(None, &args.out, 0, e)),
-    };
+    let (mut out, aside) = FrameRecording::create(
+        &settings.out,
+        settings.images,
+        settings.chunk_compression,
+        metadata,
+        &camera,
+        &calibration,
+    )?;
+    if let Some(aside) = aside {
+        eprintln!("padtrack record: {aside}");
+    }
 
-    let mut codec = OpenCvCodec::new();
     let progress = match (args.frames, settings.duration_ns) {
         (Some(n), _) => crate::progress::bar(Some(n), "frames"),
         (None, Some(ns)) => crate::progress::bar(Some(ns.div_ceil(NS_PER_MS)), "ms"),
         (None, None) => crate::progress::bar(None, "frames"),
     };
     let mut first_ns = None;
-    let mut last_flush_ns = 0;
-    let mut frames = 0u64;
     let mut interrupted = false;
-    while frames < settings.max_frames {
+    while out.frames() < settings.max_frames {
         if stop.load(Ordering::Relaxed) {
             interrupted = true;
             break;
@@ -350,25 +242,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
             );
         }
         let (robots, pads) = pipeline.process(&image, capture_ns)?;
-        let written = out
-            .write_image(capture_ns, capture_ns, &image, &mut codec)
-            .and_then(|()| out.write_tracking(capture_ns, capture_ns, &robots, &pads))
-            .and_then(|()| {
-                if capture_ns.saturating_sub(last_flush_ns) >= FLUSH_EVERY_NS {
-                    last_flush_ns = capture_ns;
-                    out.flush()
-                } else {
-                    Ok(())
-                }
-            });
-        if let Err(e) = written {
-            return Err(stopped(Some(out), &args.out, frames, e));
-        }
+        out.write_frame(capture_ns, &image, &robots, &pads)?;
         if let Some(w) = jsonl.as_mut() {
             writeln!(w, "{}", jsonl_line(capture_ns, &robots)?)
                 .with_context(|| jsonl_failed(&args))?;
         }
-        frames += 1;
         if args.frames.is_some() || settings.duration_ns.is_none() {
             progress.inc(1);
         } else {
@@ -379,23 +257,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     if let Some(mut w) = jsonl {
         w.flush().with_context(|| jsonl_failed(&args))?;
     }
-    if let Err(e) = out.write_metadata(record_sink::DROPS_METADATA, drops_entries(frames, frames)) {
-        return Err(stopped(Some(out), &args.out, frames, e));
-    }
-    let finished = out.finish().and_then(|w| {
-        w.into_inner()
-            .map_err(|e| e.into_error())
-            .and_then(|f| f.into_inner().sync_all())
-            .map_err(|e| padtrack_mcap::Error::Io {
-                path: args.out.clone(),
-                source: e,
-            })
-    });
-    if let Err(e) = finished {
-        // The writer is gone: what reached the file is cut back and
-        // finished below.
-        return Err(stopped(None, &args.out, frames, e));
-    }
+    let frames = out.finish()?;
     eprintln!(
         "padtrack record: {frames} frames in, {frames} recorded, 0 dropped{}, written to {}",
         if interrupted {
@@ -403,7 +265,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         } else {
             ""
         },
-        args.out.display()
+        settings.out.display()
     );
     Ok(ExitCode::SUCCESS)
 }
