@@ -51,9 +51,10 @@ use padtrack_server::foxglove_sink::{DEFAULT_IMAGE_RATE_HZ, FoxgloveSink, bed_ou
 use padtrack_server::live_server::OriginPolicy;
 use padtrack_server::pipeline::{FrameSink, Pipeline, PipelineConfig, PipelineReport};
 use padtrack_server::record_sink::{RecordSink, Rotation};
-use padtrack_server::sim_source::{SimPacing, SimSource, SimStatus};
+use padtrack_server::sim_source::SimStatus;
+use padtrack_server::source::{self, SimOptions, SimRobots, SourceOptions, SourceUri};
 use padtrack_server::tracking::{Tracking, TrackingSettings};
-use padtrack_sim::{Profile, RenderConfig, SimConfig, WorldConfig, random_poses};
+use padtrack_sim::{Profile, RenderConfig, WorldConfig, random_poses};
 use padtrack_types::{BedPoint, BedPose, Nanos, Progress, RobotId};
 
 pub use error::{Error, Result};
@@ -262,15 +263,7 @@ pub fn run_with_progress(config: &DemoConfig, progress: &dyn Progress) -> Result
     // The bed, its robots and the camera.
     let render = RenderConfig::profile(Profile::Realistic);
     let world_config = WorldConfig::default();
-    let camera = render.camera;
     let (starts, formation) = scattered_starts(formation, config.seed, &world_config, &render)?;
-    let pacing = if config.realtime {
-        SimPacing::RealTime
-    } else {
-        SimPacing::Lockstep {
-            timeout: LOCKSTEP_TIMEOUT,
-        }
-    };
     let link = if config.insecure_link {
         LinkSecurity::Insecure
     } else {
@@ -285,22 +278,35 @@ pub fn run_with_progress(config: &DemoConfig, progress: &dyn Progress) -> Result
         (None, _) => None,
     };
     let link_security = link.kind().to_owned();
-    let sim = SimSource::from_config(
-        SimConfig {
-            world: world_config,
-            render: render.clone(),
-            frame_rate_hz: config.frame_rate_hz,
-            seed: config.seed,
+    // The camera, opened as every command opens its source.
+    let opened = source::open(
+        &SourceUri::Sim(Profile::Realistic.name().to_owned()),
+        &SourceOptions {
+            fps: Some(config.frame_rate_hz),
+            realtime: config.realtime,
+            sim: SimOptions {
+                robots: starts.len(),
+                seed: config.seed,
+                motion: SimRobots::Commanded {
+                    addr: SocketAddr::from(([127, 0, 0, 1], 0)),
+                    security: link.clone(),
+                },
+                starts: Some(starts.clone()),
+                lockstep_timeout: Some(LOCKSTEP_TIMEOUT),
+            },
+            ..SourceOptions::default()
         },
-        &starts,
-        Profile::Realistic.name(),
-        SocketAddr::from(([127, 0, 0, 1], 0)),
-        pacing,
-    )?
-    .with_link_security(link.clone());
-    let command_addr = sim.command_addr()?;
+    )?;
+    let (Some(command_addr), Some(sim_status), Some(camera)) =
+        (opened.command_addr, opened.sim_status, opened.sim_camera)
+    else {
+        return Err(Error::Setting {
+            name: "source",
+            problem: "sim:realistic opened without commanded robots".to_owned(),
+        });
+    };
     let end_ns = (duration_s * NS_PER_S).round() as Nanos;
-    let mut source = LoggedSimSource::new(sim, end_ns);
+    let mut source = LoggedSimSource::new(opened.source, sim_status, end_ns);
     let world_log = source.log();
     let status = source.status();
 

@@ -1,5 +1,7 @@
 //! The simulated bed as the demo's frame source: padtrack-server's
-//! [`SimSource`] (robots listening for wheel commands on UDP), ended at a
+//! `sim:` source (a [`padtrack_server::sim_source::SimSource`] opened by
+//! [`padtrack_server::source::open`], robots listening for wheel commands
+//! on UDP), ended at a
 //! fixed simulated time, with the ground truth of every frame logged for
 //! the report (true poses, actual wheel speeds, the world's events).
 //!
@@ -12,7 +14,7 @@ use std::time::{Duration, Instant};
 
 use padtrack_protocol::link::LinkCounters;
 use padtrack_server::Result as ServerResult;
-use padtrack_server::sim_source::{SimSource, SimStatus};
+use padtrack_server::sim_source::SimStatus;
 use padtrack_server::source::FrameSource;
 use padtrack_sim::{Stopped, WorldEvent};
 use padtrack_types::{BedPose, Frame, Nanos, RobotId};
@@ -56,7 +58,7 @@ pub const RECORDER_WAIT: Duration = Duration::from_secs(1);
 /// Poll interval of that wait.
 const RECORDER_POLL: Duration = Duration::from_micros(500);
 
-/// A [`SimSource`] that ends after `end_ns` of simulated time and logs
+/// A `sim:` source that ends after `end_ns` of simulated time and logs
 /// the truth of every frame into a shared [`WorldLog`].
 ///
 /// Faster than real time it can also be paced by a consumer (the
@@ -65,7 +67,7 @@ const RECORDER_POLL: Duration = Duration::from_micros(500);
 /// recording keeps every frame instead of dropping the oldest. Simulated
 /// time does not notice the wait.
 pub struct LoggedSimSource {
-    inner: SimSource,
+    inner: Box<dyn FrameSource>,
     status: Arc<Mutex<SimStatus>>,
     log: Arc<Mutex<WorldLog>>,
     end_ns: Nanos,
@@ -86,8 +88,9 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 }
 
 impl LoggedSimSource {
-    pub fn new(inner: SimSource, end_ns: Nanos) -> Self {
-        let status = inner.status();
+    /// `inner`, a `sim:` source, and `status`, the world it updates
+    /// ([`padtrack_server::source::OpenedSource::sim_status`]).
+    pub fn new(inner: Box<dyn FrameSource>, status: Arc<Mutex<SimStatus>>, end_ns: Nanos) -> Self {
         Self {
             inner,
             status,
@@ -129,8 +132,7 @@ impl LoggedSimSource {
 
 impl FrameSource for LoggedSimSource {
     fn next_frame(&mut self) -> ServerResult<Option<Frame>> {
-        let sim = self.inner.simulation();
-        if sim.capture_ns(sim.next_seq()) > self.end_ns {
+        if lock(&self.status).next_capture_ns > self.end_ns {
             return Ok(None);
         }
         self.wait_for_consumer();
@@ -183,6 +185,6 @@ impl FrameSource for LoggedSimSource {
     }
 
     fn link_counters(&self) -> Option<LinkCounters> {
-        Some(self.inner.link_counters())
+        self.inner.link_counters()
     }
 }

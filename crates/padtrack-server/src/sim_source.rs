@@ -62,6 +62,9 @@ pub struct SimStatus {
     /// What the robots made of the command frames they received.
     pub link: LinkCounters,
     pub lockstep_timeouts: u64,
+    /// When the next frame will be captured (simulated time), ns: a run
+    /// that ends at a simulated time knows before asking for it.
+    pub next_capture_ns: u64,
 }
 
 /// The simulator as a frame source and robot endpoint.
@@ -123,6 +126,7 @@ impl SimSource {
     ) -> Self {
         let status = SimStatus {
             robots: sim.world().robots().to_vec(),
+            next_capture_ns: sim.capture_ns(sim.next_seq()),
             ..SimStatus::default()
         };
         let filter = Self::robot_filter(&sim, LinkSecurity::Locked);
@@ -340,6 +344,7 @@ impl FrameSource for SimSource {
             s.truth = Some(truth);
             s.events.extend(events);
             s.link = self.filter.counters;
+            s.next_capture_ns = self.sim.capture_ns(self.sim.next_seq());
         }
         Ok(Some(Frame { meta, image }))
     }

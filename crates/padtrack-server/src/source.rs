@@ -20,6 +20,7 @@
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use opencv::core::{Mat, MatTraitConst};
@@ -30,11 +31,11 @@ use padtrack_protocol::link::LinkSecurity;
 use padtrack_sim::{
     Motion, Placement, Profile, RenderConfig, Script, SimConfig, Simulation, WorldConfig,
 };
-use padtrack_types::{Frame, FrameMeta, ImageBgr8};
+use padtrack_types::{BedPose, Frame, FrameMeta, ImageBgr8, RobotId};
 
 use crate::error::{Error, Result, SourceError};
 use crate::mcap_source::McapSource;
-use crate::sim_source::{SimPacing, SimSource};
+use crate::sim_source::{SimPacing, SimSource, SimStatus};
 
 /// Default frame rate assumed for image sequences, Hz.
 pub const DEFAULT_SEQUENCE_FPS: f64 = 50.0;
@@ -79,6 +80,13 @@ pub struct SimOptions {
     /// camera.
     pub seed: u64,
     pub motion: SimRobots,
+    /// The robots' ids and start poses; `None`: `robots` robots at random
+    /// poses drawn from `seed`.
+    pub starts: Option<Vec<(RobotId, BedPose)>>,
+    /// Unless paced in real time: after each frame wait, up to this long
+    /// on the wall clock, until every commanded robot has a command
+    /// ([`SimPacing::Lockstep`]); `None`: run flat out.
+    pub lockstep_timeout: Option<Duration>,
 }
 
 impl Default for SimOptions {
@@ -90,6 +98,8 @@ impl Default for SimOptions {
                 addr: SocketAddr::from(([127, 0, 0, 1], crate::config::DEFAULT_SIM_COMMAND_PORT)),
                 security: LinkSecurity::Locked,
             },
+            starts: None,
+            lockstep_timeout: None,
         }
     }
 }
@@ -122,6 +132,9 @@ pub struct OpenedSource {
     pub sim_camera: Option<Camera>,
     /// `sim:` commanded robots: the address they take wheel commands on.
     pub command_addr: Option<SocketAddr>,
+    /// `sim:`: the simulated world as it goes on (robots, truth, events,
+    /// link counters), for whoever reports on it.
+    pub sim_status: Option<Arc<Mutex<SimStatus>>>,
 }
 
 impl std::fmt::Debug for OpenedSource {
@@ -141,6 +154,7 @@ pub fn open(uri: &SourceUri, options: &SourceOptions) -> Result<OpenedSource> {
         retry,
         sim_camera: None,
         command_addr: None,
+        sim_status: None,
     };
     Ok(match uri {
         SourceUri::Dir(path) => plain(
@@ -186,9 +200,12 @@ fn open_sim(profile: &str, options: &SourceOptions) -> Result<OpenedSource> {
         SimRobots::Commanded { .. } => (COMMANDED_SIM_PLACEMENT, FIRST_COMMANDED_SIM_ID),
         SimRobots::Scripted(_) => (SCRIPTED_SIM_PLACEMENT, FIRST_SCRIPTED_SIM_ID),
     };
-    let robots = placement
-        .place(sim.robots, sim.seed, first_id, &world, &render)
-        .map_err(sim_error)?;
+    let robots = match &sim.starts {
+        Some(starts) => starts.clone(),
+        None => placement
+            .place(sim.robots, sim.seed, first_id, &world, &render)
+            .map_err(sim_error)?,
+    };
     let config = SimConfig {
         world,
         render,
@@ -197,10 +214,10 @@ fn open_sim(profile: &str, options: &SourceOptions) -> Result<OpenedSource> {
             .unwrap_or(padtrack_sim::sim::DEFAULT_FRAME_RATE_HZ),
         seed: sim.seed,
     };
-    let pacing = if options.realtime {
-        SimPacing::RealTime
-    } else {
-        SimPacing::FlatOut
+    let pacing = match sim.lockstep_timeout {
+        _ if options.realtime => SimPacing::RealTime,
+        Some(timeout) => SimPacing::Lockstep { timeout },
+        None => SimPacing::FlatOut,
     };
     let (source, command_addr) = match &sim.motion {
         SimRobots::Commanded { addr, security } => {
@@ -222,6 +239,7 @@ fn open_sim(profile: &str, options: &SourceOptions) -> Result<OpenedSource> {
         }
     };
     Ok(OpenedSource {
+        sim_status: Some(source.status()),
         source: Box::new(source),
         retry: false,
         sim_camera: Some(camera),
@@ -269,6 +287,28 @@ impl FromStr for SourceUri {
                 )));
             }
         })
+    }
+}
+
+impl std::fmt::Display for SourceUri {
+    /// The URI in its `SCHEME:VALUE` form (a bare device index as `v4l2:N`).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SourceUri::V4l2(device) => write!(f, "v4l2:{device}"),
+            SourceUri::File(path) => write!(f, "file:{}", path.display()),
+            SourceUri::Gst(pipeline) => write!(f, "gst:{pipeline}"),
+            SourceUri::Dir(path) => write!(f, "dir:{}", path.display()),
+            SourceUri::Mcap(path) => write!(f, "mcap:{}", path.display()),
+            SourceUri::Sim(profile) => write!(f, "sim:{profile}"),
+        }
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for SourceUri {
+    /// A URI string (a config's `source.uri`), checked as [`FromStr`] does.
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let text = String::deserialize(deserializer)?;
+        text.parse().map_err(serde::de::Error::custom)
     }
 }
 

@@ -87,7 +87,18 @@ pub struct Args {
     attack: bool,
 }
 
-pub fn run(args: Args) -> Result<ExitCode> {
+/// What `demo` runs with: the flags, checked, as the library's
+/// [`DemoConfig`] and the output directory.
+struct DemoSettings {
+    config: DemoConfig,
+    out: PathBuf,
+    /// The recording, under `out`.
+    mcap: PathBuf,
+}
+
+/// The flags over the demo's defaults (clap's and [`DemoConfig::new`]'s),
+/// each checked against its range and named when wrong; key files read.
+fn resolve(args: &Args) -> Result<DemoSettings> {
     if !["triangle", "square"].contains(&args.formation.as_str()) {
         bail!(
             "--formation {}: unknown formation (expected triangle or square)",
@@ -140,11 +151,6 @@ pub fn run(args: Args) -> Result<ExitCode> {
         LinkSecurity::Authenticated(key) => Some(key),
         LinkSecurity::Insecure | LinkSecurity::Locked => None,
     };
-    if args.insecure_link {
-        eprintln!(
-            "padtrack demo: warning: --insecure-link: the robots obey unauthenticated command frames"
-        );
-    }
     let publish_key = args
         .publish_key
         .as_deref()
@@ -155,8 +161,6 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let out = args.out.clone().unwrap_or_else(|| {
         PathBuf::from(format!("recordings/demo-{}-{}", args.formation, args.seed))
     });
-    std::fs::create_dir_all(&out)
-        .with_context(|| format!("--out {}: cannot create the directory", out.display()))?;
     let mcap = out.join(MCAP_NAME);
     let config = DemoConfig {
         ws_allowed_origins: args.ws_allow_origin.clone(),
@@ -173,6 +177,18 @@ pub fn run(args: Args) -> Result<ExitCode> {
         record_image_rate_hz: args.image_rate,
         ..DemoConfig::new(&args.formation, &args.gains, args.seed)
     };
+    Ok(DemoSettings { config, out, mcap })
+}
+
+pub fn run(args: Args) -> Result<ExitCode> {
+    let DemoSettings { config, out, mcap } = resolve(&args)?;
+    if config.insecure_link {
+        eprintln!(
+            "padtrack demo: warning: --insecure-link: the robots obey unauthenticated command frames"
+        );
+    }
+    std::fs::create_dir_all(&out)
+        .with_context(|| format!("--out {}: cannot create the directory", out.display()))?;
     outln!(
         "padtrack demo: {} formation, {} gains, seed {}, {} s simulated {}",
         config.formation,

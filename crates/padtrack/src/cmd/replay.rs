@@ -28,7 +28,9 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use padtrack_geometry::{Calibration, Camera};
 use padtrack_mcap::writer::{self, ImageOutput, RecordingOptions, RecordingWriter};
-use padtrack_mcap::{McapFile, OpenCvCodec, VideoOptions, read_video, select_video_topic};
+use padtrack_mcap::{
+    McapFile, OpenCvCodec, VideoOptions, VideoTopic, read_video, select_video_topic,
+};
 use padtrack_server::tracking::{Tracking, TrackingSettings};
 use padtrack_types::output::PoseLine;
 use padtrack_types::{RobotPose, seconds_to_ns};
@@ -148,12 +150,51 @@ fn resolve_calibration(
     }
 }
 
+/// What `replay` runs with, resolved once: the recording and its video
+/// topic, the calibration (flags over the recording's over the paper's),
+/// the tracker's settings and what the output keeps.
+struct ReplaySettings {
+    file: McapFile,
+    topic: VideoTopic,
+    calibration: Calibration,
+    camera: Camera,
+    /// Where the calibration came from (stored in the output).
+    calibration_source: &'static str,
+    tracking: TrackingSettings,
+    /// Copy the original images into the output.
+    keep_images: bool,
+}
+
+impl ReplaySettings {
+    fn resolve(args: &Args) -> Result<Self> {
+        let file = McapFile::open(&args.input)?;
+        let topic = select_video_topic(&file, args.topic.as_deref())
+            .with_context(|| format!("{}", args.input.display()))?;
+        let (calibration, camera, calibration_source) =
+            resolve_calibration(&args.calibration, &file)?;
+        Ok(Self {
+            tracking: args.tracking.resolve()?,
+            file,
+            topic,
+            calibration,
+            camera,
+            calibration_source,
+            keep_images: !args.no_images,
+        })
+    }
+}
+
 pub fn run(args: Args) -> Result<ExitCode> {
-    let file = McapFile::open(&args.input)?;
-    let topic = select_video_topic(&file, args.topic.as_deref())
-        .with_context(|| format!("{}", args.input.display()))?;
-    let (calibration, camera, calibration_source) = resolve_calibration(&args.calibration, &file)?;
-    let mut pipeline = Tracking::new(&calibration, camera, &args.tracking.resolve()?)?;
+    let ReplaySettings {
+        file,
+        topic,
+        calibration,
+        camera,
+        calibration_source,
+        tracking,
+        keep_images,
+    } = ReplaySettings::resolve(&args)?;
+    let mut pipeline = Tracking::new(&calibration, camera, &tracking)?;
     let mut jsonl = args.jsonl.as_deref().map(open_jsonl).transpose()?;
 
     let out_file = File::create(&args.out)
@@ -181,7 +222,6 @@ pub fn run(args: Args) -> Result<ExitCode> {
         ..VideoOptions::default()
     };
     let mut failure: Option<anyhow::Error> = None;
-    let keep_images = !args.no_images;
     let report = read_video(&file, &topic, &options, &mut OpenCvCodec::new(), |frame| {
         let step = (|| -> Result<()> {
             let capture = frame.capture_ns();
