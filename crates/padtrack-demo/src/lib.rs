@@ -55,7 +55,7 @@ use padtrack_server::sim_source::SimStatus;
 use padtrack_server::source::{self, SimOptions, SimRobots, SourceOptions, SourceUri};
 use padtrack_server::tracking::{Tracking, TrackingSettings};
 use padtrack_sim::{Profile, RenderConfig, WorldConfig, random_poses};
-use padtrack_types::{BedPoint, BedPose, Nanos, Progress, RobotId};
+use padtrack_types::{BedPoint, BedPose, Nanos, Progress, RobotId, seconds_to_ns};
 
 pub use error::{Error, Result};
 
@@ -305,7 +305,7 @@ pub fn run_with_progress(config: &DemoConfig, progress: &dyn Progress) -> Result
             problem: "sim:realistic opened without commanded robots".to_owned(),
         });
     };
-    let end_ns = (duration_s * NS_PER_S).round() as Nanos;
+    let end_ns = seconds_to_ns(duration_s);
     let mut source = LoggedSimSource::new(opened.source, sim_status, end_ns);
     let world_log = source.log();
     let status = source.status();
@@ -379,9 +379,7 @@ pub fn run_with_progress(config: &DemoConfig, progress: &dyn Progress) -> Result
             formation: formation.clone(),
             controller: controller_config,
             start_ns: 0,
-            kill_at_ns: config
-                .kill_controller_at_s
-                .map(|k| (k * NS_PER_S).round() as Nanos),
+            kill_at_ns: config.kill_controller_at_s.map(seconds_to_ns),
             link,
             publish_key: publish_key.clone(),
         },
