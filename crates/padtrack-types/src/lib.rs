@@ -9,6 +9,8 @@
 //! - times are nanoseconds (`u64`) of whichever clock the source uses
 //!   (simulated time for `sim:` sources, the capture clock for cameras).
 
+#![warn(missing_docs)]
+
 use serde::{Deserialize, Serialize};
 
 pub mod output;
@@ -36,7 +38,9 @@ pub const MAX_ROBOTS_PER_FRAME: usize = 256;
 /// [`MAX_IMAGE_PIXELS`], or with a zero side.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ImageLimitError {
+    /// Requested width, pixels.
     pub width: u32,
+    /// Requested height, pixels.
     pub height: u32,
 }
 
@@ -111,6 +115,7 @@ pub struct PixelPoint {
 }
 
 impl PixelPoint {
+    /// The point (u, v), pixels.
     pub const fn new(u: f64, v: f64) -> Self {
         Self { u, v }
     }
@@ -129,11 +134,14 @@ impl PixelPoint {
 /// A point on the bed in millimetres.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct BedPoint {
+    /// Along bed +x, millimetres.
     pub x_mm: f64,
+    /// Along bed +y, millimetres.
     pub y_mm: f64,
 }
 
 impl BedPoint {
+    /// The point (x, y), millimetres.
     pub const fn new(x_mm: f64, y_mm: f64) -> Self {
         Self { x_mm, y_mm }
     }
@@ -147,13 +155,16 @@ impl BedPoint {
 /// A robot's pose on the bed.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct BedPose {
+    /// Position of the pad's midpoint along bed +x, millimetres.
     pub x_mm: f64,
+    /// Position of the pad's midpoint along bed +y, millimetres.
     pub y_mm: f64,
     /// Heading, counter-clockwise from bed +x, in (−π, π].
     pub theta_rad: f64,
 }
 
 impl BedPose {
+    /// The pose (x, y) mm, heading θ rad.
     pub const fn new(x_mm: f64, y_mm: f64, theta_rad: f64) -> Self {
         Self {
             x_mm,
@@ -162,6 +173,7 @@ impl BedPose {
         }
     }
 
+    /// The position without the heading.
     pub fn position(&self) -> BedPoint {
         BedPoint::new(self.x_mm, self.y_mm)
     }
@@ -201,6 +213,7 @@ impl PadColour {
 /// One colour circle found in a frame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CircleDetection {
+    /// Which of the pad's two colours the circle is.
     pub colour: PadColour,
     /// Sub-pixel centre in raw (distorted) pixel coordinates.
     pub centre: PixelPoint,
@@ -215,7 +228,9 @@ pub struct CircleDetection {
 /// A yellow circle paired with a blue circle: one robot's pad.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PadDetection {
+    /// The circle the heading points to.
     pub yellow: CircleDetection,
+    /// The circle the heading points from.
     pub blue: CircleDetection,
 }
 
@@ -261,7 +276,9 @@ pub struct FrameMeta {
     pub seq: u64,
     /// Capture time (middle of the exposure where the source knows it).
     pub capture_ns: Nanos,
+    /// Width, pixels.
     pub width: u32,
+    /// Height, pixels.
     pub height: u32,
 }
 
@@ -282,8 +299,11 @@ pub struct ImageBgr8 {
 /// Why bytes could not be taken as an [`ImageBgr8`].
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ImageSizeError {
+    /// Width given, pixels.
     pub width: u32,
+    /// Height given, pixels.
     pub height: u32,
+    /// Bytes given (a BGR8 image needs 3 · width · height).
     pub bytes: usize,
 }
 
@@ -405,7 +425,9 @@ impl ImageBgr8 {
 /// A camera frame: metadata and pixels.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct Frame {
+    /// Sequence number, capture time and size.
     pub meta: FrameMeta,
+    /// The pixels, `meta.width × meta.height`.
     pub image: ImageBgr8,
 }
 
@@ -413,7 +435,9 @@ pub struct Frame {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum WheelDirection {
+    /// The wheel turns so the robot moves ahead.
     Forward,
+    /// The wheel turns so the robot moves back.
     Backward,
 }
 
@@ -423,9 +447,14 @@ pub enum WheelDirection {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(tag = "mode", rename_all = "lowercase")]
 pub enum StepperCommand {
+    /// The motor holds still.
     Stop,
+    /// The motor steps in `direction`, one step every `interval_t` timer ticks.
     Run {
+        /// Which way the wheel turns.
         direction: WheelDirection,
+        /// Timer ticks per step, T (speed 1060.288 / T m/s); the command
+        /// frame decoder refuses 0.
         interval_t: u16,
     },
 }
@@ -433,10 +462,13 @@ pub enum StepperCommand {
 /// A command for both wheels of one robot.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct WheelCommand {
+    /// The robot the command is for.
     pub robot: RobotId,
     /// Sequence number per robot link; only newer commands are applied.
     pub seq: u32,
+    /// The left wheel's motor.
     pub left: StepperCommand,
+    /// The right wheel's motor.
     pub right: StepperCommand,
 }
 

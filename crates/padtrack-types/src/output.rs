@@ -11,10 +11,15 @@ use crate::{BedPose, Nanos, PixelPoint, RobotPose};
 /// fields every pose output starts with.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct PixelPoseJson {
+    /// Bed x of the pad's midpoint, millimetres.
     pub x_mm: f64,
+    /// Bed y of the pad's midpoint, millimetres.
     pub y_mm: f64,
+    /// Heading, radians counter-clockwise from bed +x, in (−π, π].
     pub theta_rad: f64,
+    /// Column of the pad's midpoint in raw pixels.
     pub u_px: f64,
+    /// Row of the pad's midpoint in raw pixels.
     pub v_px: f64,
 }
 
@@ -35,7 +40,9 @@ impl PixelPoseJson {
 /// and its pose.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct TrackedPoseJson {
+    /// The tracker's robot id; `null` for single-frame detection.
     pub id: Option<u32>,
+    /// The pose, its fields inlined into the robot's object.
     #[serde(flatten)]
     pub pose: PixelPoseJson,
 }
@@ -53,7 +60,9 @@ impl From<&RobotPose> for TrackedPoseJson {
 /// "y_mm", "theta_rad", "u_px", "v_px"}, …]}`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PoseLine {
+    /// Log time of the frame, nanoseconds.
     pub log_time_ns: Nanos,
+    /// Every robot of the frame.
     pub robots: Vec<TrackedPoseJson>,
 }
 
