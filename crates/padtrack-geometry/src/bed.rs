@@ -63,8 +63,9 @@ impl PixelScale {
 /// An axis-aligned scale mapping with the bed y axis pointing up the image.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ScaleMapping {
-    /// Pixel (u₀, v₀) that maps to the bed origin.
+    /// Column u₀ of the pixel that maps to the bed origin, pixels.
     pub origin_u: f64,
+    /// Row v₀ of the pixel that maps to the bed origin, pixels.
     pub origin_v: f64,
     /// mm per pixel along u (bed x).
     pub mm_per_px_x: f64,
@@ -87,6 +88,7 @@ impl ScaleMapping {
 /// How ideal pixels map onto the bed plane.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum BedMapping {
+    /// Per-axis scale: x = (u − u₀)·sx, y = (v₀ − v)·sy (the paper's).
     Scale(ScaleMapping),
     /// Homography from ideal pixels to bed millimetres.
     Homography(Homography),

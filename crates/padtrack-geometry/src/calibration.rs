@@ -39,7 +39,9 @@ pub const DEFAULT_CENTRE_DISTANCE_MM: f64 = 75.0;
 /// Geometry of the colour pad every robot carries.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PadGeometry {
+    /// Diameter of each coloured circle, millimetres.
     pub circle_diameter_mm: f64,
+    /// Distance between the two circles' centres, millimetres.
     pub centre_distance_mm: f64,
 }
 
@@ -55,20 +57,27 @@ impl Default for PadGeometry {
 /// A robot named in the calibration, with an optional starting position.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RobotSpec {
+    /// The robot's name (unique in the calibration).
     pub name: String,
+    /// Where it starts on the bed, millimetres; `None` when not given.
     pub start: Option<BedPoint>,
 }
 
 /// A parsed calibration file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Calibration {
+    /// Image width, pixels.
     pub image_width: u32,
+    /// Image height, pixels.
     pub image_height: u32,
+    /// Ideal pixel → bed millimetres.
     pub bed: BedMapping,
     /// camera_info YAML named by the file, as written there (resolve it
     /// relative to the calibration file).
     pub camera_info: Option<PathBuf>,
+    /// The pad every robot carries.
     pub pad: PadGeometry,
+    /// Named robots, in file order.
     pub robots: Vec<RobotSpec>,
 }
 

@@ -11,10 +11,13 @@ use crate::pose::pose_from_centres;
 /// A calibrated camera: image size, optional lens model, floor mapping.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Camera {
+    /// Image width, pixels.
     pub width: u32,
+    /// Image height, pixels.
     pub height: u32,
     /// `None` is an ideal lens.
     pub lens: Option<LensModel>,
+    /// Ideal (undistorted) pixel → bed millimetres.
     pub bed: BedMapping,
 }
 

@@ -49,9 +49,13 @@ fn flow_depth(text: &str) -> usize {
 /// A parsed ROS camera_info.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CameraInfo {
+    /// `image_width`, pixels.
     pub image_width: u32,
+    /// `image_height`, pixels.
     pub image_height: u32,
+    /// `camera_name`, when the file has one.
     pub camera_name: Option<String>,
+    /// `camera_matrix` and the distortion model with its coefficients.
     pub lens: LensModel,
 }
 

@@ -120,6 +120,7 @@ impl Homography {
         Self::new(t_to_inv * normalised * t_from)
     }
 
+    /// H itself: (x, y, 1)ᵀ ∝ H·(u, v, 1)ᵀ, pixels to millimetres.
     pub fn matrix(&self) -> &Matrix3<f64> {
         &self.forward
     }

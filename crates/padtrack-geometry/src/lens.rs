@@ -81,12 +81,17 @@ impl Distortion {
 /// distortion.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LensModel {
+    /// Focal length along u, pixels (K[0][0]).
     pub fx: f64,
+    /// Focal length along v, pixels (K[1][1]).
     pub fy: f64,
+    /// Principal point column, pixels (K[0][2]).
     pub cx: f64,
+    /// Principal point row, pixels (K[1][2]).
     pub cy: f64,
     /// Axis skew (K[0][1]); zero for almost every real camera.
     pub skew: f64,
+    /// Radial and tangential distortion of the normalised coordinates.
     pub distortion: Distortion,
 }
 

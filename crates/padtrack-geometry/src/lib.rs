@@ -10,6 +10,8 @@
 //!
 //! Conventions are in `docs/frames.md`.
 
+#![warn(missing_docs)]
+
 pub mod bed;
 pub mod calibration;
 pub mod camera;
