@@ -21,6 +21,8 @@
 //!
 //! Every error names the file and says what is wrong with it.
 
+#![warn(missing_docs)]
+
 use std::fmt;
 use std::fs::{File, Metadata};
 use std::io::Read;
@@ -40,6 +42,7 @@ pub const MAX_IMAGE_FILE_BYTES: u64 = 256 << 20;
 pub struct Error {
     /// The path as the caller gave it.
     pub path: PathBuf,
+    /// What is wrong with it.
     pub problem: Problem,
 }
 
@@ -50,11 +53,24 @@ pub enum Problem {
     /// The operating system refused (missing, no permission, …).
     Io(std::io::Error),
     /// A directory, FIFO, device or socket where a file was expected.
-    NotRegular { kind: &'static str },
+    NotRegular {
+        /// What it is (`a directory`, `a character device`, ...).
+        kind: &'static str,
+    },
     /// Larger than the limit (by its size, or by what could be read).
-    TooLarge { size: Option<u64>, limit_bytes: u64 },
+    TooLarge {
+        /// Its size, bytes, when the file system says.
+        size: Option<u64>,
+        /// The limit, bytes.
+        limit_bytes: u64,
+    },
     /// Not UTF-8 text.
-    NotText { line: usize, offset: usize },
+    NotText {
+        /// Line of the first invalid byte, from 1.
+        line: usize,
+        /// Byte offset of it in the file.
+        offset: usize,
+    },
 }
 
 impl fmt::Display for Problem {

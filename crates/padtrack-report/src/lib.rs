@@ -16,6 +16,8 @@
 //!
 //! A pure crate: everything returns strings; the caller writes the files.
 
+#![warn(missing_docs)]
+
 pub mod chart;
 mod error;
 pub mod figures;
