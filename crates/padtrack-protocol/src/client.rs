@@ -29,7 +29,9 @@ const RECEIVE_BUFFER_BYTES: usize = 4 * MAX_DATAGRAM_BYTES;
 /// Loss, reordering and error counters of a client (and its key).
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct ClientStats {
+    /// Sequence bookkeeping: received, lost, reordered, duplicate datagrams.
     pub sequence: SequenceTracker,
+    /// Datagrams that are not a pose datagram (bad JSON, wrong version).
     pub malformed: u64,
     /// With a key: datagrams without a tag or whose tag does not hold.
     pub forged: u64,
@@ -56,6 +58,7 @@ impl ClientStats {
         }
     }
 
+    /// Whether only datagrams tagged under a key are accepted.
     pub fn is_authenticated(&self) -> bool {
         self.key.is_some()
     }
@@ -145,6 +148,7 @@ fn bind_address(address: SocketAddr) -> SocketAddr {
 pub struct PoseClient {
     socket: UdpSocket,
     buffer: Vec<u8>,
+    /// Loss, reordering and error counters since binding (or the last `with_key`).
     pub stats: ClientStats,
 }
 
@@ -166,6 +170,7 @@ impl PoseClient {
         self
     }
 
+    /// The address the socket is bound to (the port the OS chose for port 0).
     pub fn local_addr(&self) -> Result<SocketAddr> {
         self.socket
             .local_addr()
@@ -210,6 +215,7 @@ impl PoseClient {
 pub struct AsyncPoseClient {
     socket: tokio::net::UdpSocket,
     buffer: Vec<u8>,
+    /// Loss, reordering and error counters since binding (or the last `with_key`).
     pub stats: ClientStats,
 }
 
@@ -236,6 +242,7 @@ impl AsyncPoseClient {
         self
     }
 
+    /// The address the socket is bound to (the port the OS chose for port 0).
     pub fn local_addr(&self) -> Result<SocketAddr> {
         self.socket
             .local_addr()

@@ -68,13 +68,20 @@ pub fn new_datagram_session() -> Result<u64> {
 /// One robot in a pose datagram.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RobotEntry {
+    /// The tracker's robot id, stable over the run.
     pub id: u32,
+    /// The robot's name from the calibration, when it has one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub name: Option<String>,
+    /// Bed x of the pad's midpoint, millimetres.
     pub x_mm: f64,
+    /// Bed y of the pad's midpoint, millimetres.
     pub y_mm: f64,
+    /// Heading, radians counter-clockwise from bed +x, in (−π, π] (paper equation 22).
     pub theta_rad: f64,
+    /// Column of the pad's midpoint in raw pixels.
     pub u_px: f64,
+    /// Row of the pad's midpoint in raw pixels.
     pub v_px: f64,
     /// Detection quality in [0, 1].
     pub quality: f64,
@@ -83,10 +90,12 @@ pub struct RobotEntry {
 /// One pose datagram.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PoseDatagram {
+    /// Format version ([`PROTOCOL_VERSION`]); other versions are refused.
     pub v: u32,
     /// Random per daemon start (absent from daemons before it existed).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub session: Option<u64>,
+    /// Sequence number within the session, one per datagram, from 0.
     pub seq: u64,
     /// Capture time of the frame (source clock), ns.
     pub capture_ns: u64,
@@ -103,8 +112,10 @@ pub struct PoseDatagram {
     /// Part index and count of a split frame (0 of 1 when not split).
     #[serde(default)]
     pub part: u32,
+    /// Part count of a split frame (1 when not split).
     #[serde(default = "one")]
     pub parts: u32,
+    /// The robots of this part.
     pub robots: Vec<RobotEntry>,
     /// The tag of an authenticated datagram, hex (module docs).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -211,6 +222,7 @@ impl DatagramEncoder {
         }
     }
 
+    /// The session number the datagrams carry (`None`: they carry none).
     pub fn session(&self) -> Option<u64> {
         self.session
     }
@@ -333,11 +345,13 @@ pub struct SequenceTracker {
     /// The last out-of-window seq: a next one at most a window above it
     /// confirms that the stream jumped (resynchronise).
     candidate: Option<u64>,
+    /// Datagrams accepted (fresh, in the window).
     pub received: u64,
     /// Datagrams never seen (gaps), net of late arrivals.
     pub lost: u64,
     /// Datagrams that arrived after a later one (dropped by `accept`).
     pub reordered: u64,
+    /// Datagrams whose seq had been seen already (dropped by `accept`).
     pub duplicates: u64,
     /// Datagrams whose seq was out of the window (ignored).
     pub out_of_window: u64,
@@ -357,7 +371,10 @@ impl Default for SequenceTracker {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SequenceVerdict {
     /// Newer than everything seen; `gap` datagrams were skipped before it.
-    InOrder { gap: u64 },
+    InOrder {
+        /// Datagrams skipped (0 when it follows the last directly).
+        gap: u64,
+    },
     /// The first datagram of a session (a daemon started or restarted).
     NewSession,
     /// The second of two agreeing out-of-window datagrams: the stream
@@ -442,6 +459,7 @@ impl SequenceTracker {
         }
     }
 
+    /// The highest seq accepted in the current session.
     pub fn last_seq(&self) -> Option<u64> {
         self.last_seq
     }

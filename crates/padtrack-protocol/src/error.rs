@@ -20,7 +20,9 @@ pub enum Error {
     /// An I/O operation failed; `context` says which.
     #[error("{context}")]
     Io {
+        /// What was being done (`binding 0.0.0.0:9870`).
         context: String,
+        /// The operating system's error.
         #[source]
         source: std::io::Error,
     },

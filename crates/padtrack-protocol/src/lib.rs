@@ -16,6 +16,8 @@
 //! padtrack-server depends on this crate and adds the serial-line
 //! transport.
 
+#![warn(missing_docs)]
+
 pub mod client;
 pub mod datagram;
 mod error;

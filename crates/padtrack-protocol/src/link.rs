@@ -293,20 +293,24 @@ pub struct SealedFrame {
 }
 
 impl SealedFrame {
+    /// The robot the frame is addressed to (bytes 3–4).
     pub fn robot(&self) -> RobotId {
         RobotId(u32::from(le16(&self.bytes, 3)))
     }
 
+    /// The sender's session number (bytes 5–12).
     pub fn session(&self) -> u64 {
         let mut s = [0u8; 8];
         s.copy_from_slice(&self.bytes[5..13]);
         u64::from_le_bytes(s)
     }
 
+    /// The sequence number within the session (bytes 13–16).
     pub fn seq(&self) -> u32 {
         le32(&self.bytes, 13)
     }
 
+    /// The frame's bytes as received.
     pub fn bytes(&self) -> &[u8; AUTHENTICATED_FRAME_BYTES] {
         &self.bytes
     }
@@ -342,6 +346,7 @@ pub enum WireFrame {
 }
 
 impl WireFrame {
+    /// The robot the frame is addressed to.
     pub fn robot(&self) -> RobotId {
         match self {
             Self::Plain(c) => c.robot,
@@ -468,13 +473,21 @@ pub struct LinkCounters {
 /// Why a receiver did not obey a frame.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Rejection {
+    /// Framing, CRC, version or a wheel field is wrong.
     Malformed(String),
+    /// The frame's origin cannot be proven: no tag, a wrong tag, or a
+    /// version-1 frame where a key is required.
     Forged(&'static str),
+    /// Genuine, but not newer than the last frame the robot obeyed (a replay).
     Stale {
+        /// The robot.
         robot: RobotId,
+        /// The frame's session (`None` for a version-1 frame).
         session: Option<u64>,
+        /// The frame's sequence number.
         seq: u32,
     },
+    /// The frame is for a robot that does not listen on this filter.
     UnknownRobot(RobotId),
 }
 
@@ -507,6 +520,7 @@ impl std::fmt::Display for Rejection {
 /// A frame a receiver obeys.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Accepted {
+    /// The command to carry out.
     pub command: WheelCommand,
     /// The frame started a new session for its robot: its sequence
     /// numbers restart (the robot's own stale check must be reset).
@@ -533,10 +547,12 @@ pub struct CommandFilter {
     /// Sessions below this number are stale from the start.
     session_floor: u64,
     states: HashMap<RobotId, RobotLinkState>,
+    /// Frames obeyed and refused, by reason.
     pub counters: LinkCounters,
 }
 
 impl CommandFilter {
+    /// A filter that checks frames under `security`, for any robot id.
     pub fn new(security: LinkSecurity) -> Self {
         Self {
             security,
@@ -562,6 +578,7 @@ impl CommandFilter {
         self
     }
 
+    /// The key (or its absence) frames are checked under.
     pub fn security(&self) -> &LinkSecurity {
         &self.security
     }
@@ -694,11 +711,14 @@ pub struct CommandSigner {
 /// A frame of either version, ready to send.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FrameBytes {
+    /// A version-1 frame (no session, no tag).
     Plain([u8; COMMAND_FRAME_BYTES]),
+    /// A version-2 frame (session, sequence number, tag).
     Authenticated([u8; AUTHENTICATED_FRAME_BYTES]),
 }
 
 impl FrameBytes {
+    /// The frame's bytes, whichever version.
     pub fn as_slice(&self) -> &[u8] {
         match self {
             Self::Plain(b) => b,
@@ -737,6 +757,7 @@ impl CommandSigner {
         self.session
     }
 
+    /// Whether frames carry a tag (version 2).
     pub fn is_authenticated(&self) -> bool {
         self.key.is_some()
     }
@@ -814,6 +835,7 @@ impl UdpRobotLink {
         })
     }
 
+    /// The signer numbering and tagging the frames sent.
     pub fn signer(&self) -> &CommandSigner {
         &self.signer
     }
