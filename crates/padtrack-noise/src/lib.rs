@@ -20,6 +20,8 @@
 //!    overlapping Allan deviation, K², Jarque–Bera, Anderson–Darling,
 //!    Ljung–Box, QQ, histogram, and the verdicts in words.
 
+#![warn(missing_docs)]
+
 pub mod allan;
 pub mod analysis;
 mod error;

@@ -103,8 +103,11 @@ impl NoiseOptions {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Axis {
+    /// The pad midpoint's column u, pixels.
     X,
+    /// The pad midpoint's row v, pixels.
     Y,
+    /// The heading θ (unwrapped), radians.
     Theta,
 }
 
@@ -144,9 +147,13 @@ impl Axis {
 pub struct MillimetreStats {
     /// Scale used, mm per pixel.
     pub mm_per_px: f64,
+    /// Mean of the measured values, mm.
     pub mean: f64,
+    /// Standard deviation after drift removal, mm.
     pub std: f64,
+    /// Smallest measured value, mm.
     pub min: f64,
+    /// Largest measured value, mm.
     pub max: f64,
     /// mm/√Hz, one-sided.
     pub noise_density: f64,
@@ -157,9 +164,13 @@ pub struct MillimetreStats {
 /// The hypothesis tests of one axis.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AxisTests {
+    /// D'Agostino–Pearson K² (skewness and kurtosis together), normality.
     pub dagostino_k2: TestResult,
+    /// Jarque–Bera, normality.
     pub jarque_bera: TestResult,
+    /// Anderson–Darling A² with estimated mean and σ, normality.
     pub anderson_darling: AndersonDarling,
+    /// Ljung–Box Q over the first lags, whiteness.
     pub ljung_box: LjungBox,
 }
 
@@ -171,15 +182,21 @@ pub struct AxisTests {
 pub struct AxisAnalysis {
     /// Unit of every value below ("px" or "rad"; densities per √Hz).
     pub unit: String,
+    /// Mean of the measured values.
     pub mean: f64,
     /// Standard deviation after drift removal.
     pub std: f64,
     /// Standard deviation of the measured values (drift included).
     pub std_with_drift: f64,
+    /// Sample skewness g₁ (0 for a Gaussian).
     pub skewness: f64,
+    /// Sample excess kurtosis g₂ (0 for a Gaussian).
     pub excess_kurtosis: f64,
+    /// Smallest measured value.
     pub min: f64,
+    /// Largest measured value.
     pub max: f64,
+    /// Autocorrelation at lag one sample (0 for white noise).
     pub lag1_autocorrelation: f64,
     /// Linear drift removed before the statistics, units per second.
     pub drift_per_s: f64,
@@ -190,10 +207,17 @@ pub struct AxisAnalysis {
     pub flatness: f64,
     /// The flatness a white spectrum gives with the same averaging.
     pub flatness_if_white: f64,
+    /// Spectral peaks above the floor by more than the Welch threshold.
     pub peaks: Vec<Peak>,
+    /// Allan deviation over octave-spaced averaging times.
     pub allan: AllanDeviation,
+    /// The hypothesis tests.
     pub tests: AxisTests,
+    /// Verdict: Gaussian-like, from the tests and the effect sizes
+    /// (skewness, excess kurtosis; see [`super::verdict`]).
     pub gaussian: bool,
+    /// Verdict: white, from Ljung–Box, the autocorrelation, the flatness
+    /// and the peaks (see [`super::verdict`]).
     pub white: bool,
     /// Why `gaussian` is what it is, in words.
     pub gaussian_reasons: Vec<String>,
@@ -201,17 +225,23 @@ pub struct AxisAnalysis {
     pub white_reasons: Vec<String>,
     /// Number of distinct values (quantisation shows as a small count).
     pub distinct_values: usize,
+    /// x and y in millimetres (absent for θ).
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub mm: Option<MillimetreStats>,
+    /// Normal QQ plot points.
     pub qq: QqData,
+    /// Histogram with the fitted Gaussian.
     pub histogram: Histogram,
 }
 
 /// The three axes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Axes {
+    /// Column u, px.
     pub x: AxisAnalysis,
+    /// Row v, px.
     pub y: AxisAnalysis,
+    /// Heading θ, rad.
     pub theta: AxisAnalysis,
 }
 
@@ -229,9 +259,13 @@ impl Axes {
 /// The Welch PSDs of the three axes on a shared frequency grid.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct PsdArrays {
+    /// Bin frequencies, Hz, from 0 to the Nyquist frequency.
     pub freq_hz: Vec<f64>,
+    /// One-sided PSD of x, px²/Hz.
     pub x: Vec<f64>,
+    /// One-sided PSD of y, px²/Hz.
     pub y: Vec<f64>,
+    /// One-sided PSD of θ, rad²/Hz.
     pub theta: Vec<f64>,
 }
 
@@ -255,6 +289,7 @@ pub struct InputSummary {
     pub rate_hz: f64,
     /// Time from first to last sample, s.
     pub duration_s: f64,
+    /// Intervals between input samples.
     pub timing: TimingStats,
     /// True when the input was resampled onto an even grid.
     pub resampled: bool,
@@ -272,9 +307,13 @@ pub struct InputSummary {
 /// Welch settings actually used.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct WelchSettings {
+    /// Samples per segment (Hann window).
     pub nperseg: usize,
+    /// Samples shared by consecutive segments.
     pub noverlap: usize,
+    /// Segments averaged.
     pub segments: usize,
+    /// Frequency resolution, sample rate / `nperseg`, Hz.
     pub bin_width_hz: f64,
     /// Equivalent degrees of freedom per bin.
     pub dof: f64,
@@ -287,7 +326,9 @@ pub struct WelchSettings {
 pub struct AnalysedSeries {
     /// Seconds from the first analysed sample.
     pub t: Vec<f64>,
+    /// Column u, px.
     pub x: Vec<f64>,
+    /// Row v, px.
     pub y: Vec<f64>,
     /// Unwrapped θ.
     pub theta: Vec<f64>,
@@ -313,11 +354,17 @@ pub struct NoiseAnalysis {
     pub n: usize,
     /// Median sample-and-hold run length in input samples (1 when none).
     pub held_run_length: f64,
+    /// What the input was and how it was turned into the series.
     pub input: InputSummary,
+    /// The Welch settings used.
     pub welch: WelchSettings,
+    /// Significance level α of every hypothesis test.
     pub significance: f64,
+    /// The mm-per-pixel scale of the millimetre statistics.
     pub pixel_scale: PixelScale,
+    /// Per-axis results.
     pub axes: Axes,
+    /// The PSDs, for the report's plots.
     pub psd: PsdArrays,
     /// What was done to the input and why, in words.
     pub notes: Vec<String>,
