@@ -50,8 +50,11 @@ pub const MAX_GAIN_PER_S: f64 = 1000.0;
 /// 1/s; K2 and K3 in 1/s (ω in rad/s).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct GainSet {
+    /// K1, 1/s: v = K1·r·cos φ.
     pub k1: f64,
+    /// K2, 1/s: the −K2·φ term of ω.
     pub k2: f64,
+    /// K3, 1/s: the −K3·sin φ·cos φ term of ω (K3 = K1 is law (11)).
     pub k3: f64,
 }
 
@@ -103,7 +106,9 @@ impl GainSet {
 /// Everything the controller needs besides the formation.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ControllerConfig {
+    /// The gains of law (13).
     pub gains: GainSet,
+    /// (v, ω) → stepper commands: equation (16), limits, dead zone, soft start.
     pub wheels: WheelStage,
     /// A pose older than this stops its robot, ns.
     pub pose_timeout_ns: Nanos,
@@ -203,34 +208,45 @@ pub enum Phase {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum StopReason {
+    /// No pose of the robot has arrived yet.
     NeverSeen,
+    /// Its last pose is older than [`ControllerConfig::pose_timeout_ns`].
     PoseTimeout,
+    /// The tracker reported the robot lost.
     TrackingLost,
 }
 
 /// What the controller did for one robot in one period.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RobotStatus {
+    /// The robot.
     pub robot: RobotId,
+    /// Where it is in its formation run.
     pub phase: Phase,
     /// The goal point tracked (`None` when stopped for safety).
     pub goal: Option<BedPoint>,
+    /// Polar error (r, φ) to the goal (`None` when stopped for safety).
     pub error: Option<PolarError>,
     /// (v, ω) from the law before the wheel stage.
     pub velocity: Velocity,
     /// The quantised wheel speeds commanded, mm/s.
     pub wheels: WheelSpeeds,
+    /// Why it was stopped for safety, if it was.
     pub stopped: Option<StopReason>,
     /// Inside the dead zone of its goal: brought to rest.
     pub arrived: bool,
+    /// The command sent to it.
     pub command: WheelCommand,
 }
 
 /// One command period's output.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StepOutput {
+    /// Controller time of the period, ns.
     pub time_ns: Nanos,
+    /// The commands to send, one per robot.
     pub commands: Vec<WheelCommand>,
+    /// What was done for each robot, in the order of `commands`.
     pub robots: Vec<RobotStatus>,
 }
 
@@ -293,10 +309,12 @@ impl Controller {
         })
     }
 
+    /// The formation driven.
     pub fn formation(&self) -> &Formation {
         &self.formation
     }
 
+    /// The gains and limits in use.
     pub fn config(&self) -> &ControllerConfig {
         &self.config
     }

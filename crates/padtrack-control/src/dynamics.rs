@@ -57,6 +57,7 @@ pub struct Sample {
 /// A closed-loop run: samples at evenly spaced times from 0 to the duration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Trajectory {
+    /// The samples, evenly spaced from t = 0.
     pub samples: Vec<Sample>,
     /// Accepted integration steps.
     pub steps: usize,
@@ -72,12 +73,16 @@ impl Trajectory {
 /// Closed loop of one law: the right-hand side of (2), (3) and J'.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ClosedLoop {
+    /// The control law closing the loop.
     pub law: ControlLaw,
+    /// Relative error tolerance per integration step.
     pub relative_tolerance: f64,
+    /// Absolute error tolerance per integration step.
     pub absolute_tolerance: f64,
 }
 
 impl ClosedLoop {
+    /// The loop of `law` with the default tolerances.
     pub fn new(law: ControlLaw) -> Self {
         Self {
             law,

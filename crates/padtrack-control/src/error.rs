@@ -6,27 +6,48 @@ pub enum Error {
     /// A numeric parameter is out of its domain (NaN, infinite, negative…).
     #[error("invalid {name} = {value}: {reason}")]
     InvalidParameter {
+        /// The parameter (`K1`, `approach_s`, ...).
         name: &'static str,
+        /// Its value.
         value: f64,
+        /// What it must be.
         reason: &'static str,
     },
     /// No K3 makes the loop stable for these K1, K2.
     #[error("no stable K3 for K2 = {k2}: {reason}")]
-    NoStableRange { k2: f64, reason: &'static str },
+    NoStableRange {
+        /// K2, 1/s.
+        k2: f64,
+        /// Why no interval exists.
+        reason: &'static str,
+    },
     /// The adaptive integrator could not meet its tolerance.
     #[error("integration of the closed loop failed at t = {t_s} s: {reason}")]
-    Integration { t_s: f64, reason: &'static str },
+    Integration {
+        /// Time reached, s.
+        t_s: f64,
+        /// Why the step failed.
+        reason: &'static str,
+    },
     /// A formation description is not valid.
     #[error("formation `{formation}`: {reason}")]
-    Formation { formation: String, reason: String },
+    Formation {
+        /// The formation's name.
+        formation: String,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// A formation TOML file does not parse.
     #[error(transparent)]
     FormationToml(#[from] toml::de::Error),
     /// An unknown preset name.
     #[error("unknown {kind} `{name}` (known: {known})")]
     UnknownPreset {
+        /// What was looked up (`formation`, `gain set`).
         kind: &'static str,
+        /// The name given.
         name: String,
+        /// The names there are.
         known: &'static str,
     },
 }

@@ -64,7 +64,9 @@ const SQUARE_TOML: &str = include_str!("../../../calibration/formations/square.t
 /// Speed of the virtual points.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum TravelSpeed {
+    /// Speed in image pixels per second, converted with the pixel scale.
     PixelsPerSecond(f64),
+    /// Speed on the bed, millimetres per second.
     MillimetresPerSecond(f64),
 }
 
@@ -81,16 +83,23 @@ impl TravelSpeed {
 /// The geometry of one segment, parameterised by arc length s ∈ [0, L].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum SegmentShape {
+    /// Straight line from `from` to `to`.
     Line {
+        /// Start, s = 0, millimetres.
         from: BedPoint,
+        /// End, s = L, millimetres.
         to: BedPoint,
     },
     /// Circular arc from `start_rad`, sweeping `sweep_rad` (counter-clockwise
     /// when positive).
     Arc {
+        /// Centre of the circle, millimetres.
         centre: BedPoint,
+        /// Radius, millimetres.
         radius_mm: f64,
+        /// Angle of the start point about the centre, from bed +x, radians.
         start_rad: f64,
+        /// Angle swept, radians (L = radius · |sweep|).
         sweep_rad: f64,
     },
 }
@@ -207,7 +216,9 @@ impl SegmentShape {
 /// A named formation vertex.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Vertex {
+    /// The vertex's name in the formation file.
     pub name: String,
+    /// Where it is on the bed, millimetres.
     pub point: BedPoint,
 }
 
@@ -215,29 +226,41 @@ pub struct Vertex {
 /// their arc lengths along it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Segment {
+    /// The segment's name in the formation file.
     pub name: String,
+    /// Its geometry.
     pub shape: SegmentShape,
+    /// Its vertices, indices into [`Formation::vertices`], in order along it.
     pub vertices: Vec<usize>,
+    /// Arc length s of each of `vertices` along the segment, mm.
     pub vertex_s: Vec<f64>,
 }
 
 /// One robot's segment, and its vertex if pinned.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Assignment {
+    /// The robot.
     pub robot: RobotId,
+    /// Its segment, an index into [`Formation::segments`].
     pub segment: usize,
+    /// Its vertex, an index into [`Formation::vertices`]; `None`: it travels the whole segment.
     pub vertex: Option<usize>,
 }
 
 /// A validated formation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Formation {
+    /// The formation's name.
     pub name: String,
     /// Approach phase length, s.
     pub approach_s: f64,
+    /// Speed of the virtual points along their segments.
     pub speed: TravelSpeed,
+    /// Named vertices.
     pub vertices: Vec<Vertex>,
+    /// Segments the robots travel.
     pub segments: Vec<Segment>,
+    /// Which robot travels which segment.
     pub assignments: Vec<Assignment>,
 }
 

@@ -27,8 +27,10 @@ pub struct Velocity {
 }
 
 impl Velocity {
+    /// No motion.
     pub const ZERO: Velocity = Velocity { v: 0.0, omega: 0.0 };
 
+    /// The command (v, ω).
     pub const fn new(v: f64, omega: f64) -> Self {
         Self { v, omega }
     }
@@ -40,17 +42,35 @@ impl Velocity {
 pub enum ControlLaw {
     /// The whole family (7).
     Family {
+        /// K1 (1/s when n = 0).
         k1: f64,
+        /// K2, 1/s.
         k2: f64,
+        /// The extra power n of r in v and ω.
         n: u32,
+        /// cos(φ) is raised to 2p + 1 in v and ω.
         p: u32,
+        /// φ is raised to 2q in v and in ω's K1 term.
         q: u32,
+        /// φ is raised to 2s + 1 in ω's K2 term.
         s: u32,
     },
     /// The second family g1 = K1 rⁿ φ^(2q) with n = q = s = 0: law (12).
-    Eq12 { k1: f64, k2: f64 },
+    Eq12 {
+        /// K1, 1/s.
+        k1: f64,
+        /// K2, 1/s.
+        k2: f64,
+    },
     /// The mismatched law (13); K3 = K1 gives law (11).
-    Mismatched { k1: f64, k2: f64, k3: f64 },
+    Mismatched {
+        /// K1, 1/s: v = K1·r·cos φ.
+        k1: f64,
+        /// K2, 1/s: the −K2·φ term of ω.
+        k2: f64,
+        /// K3, 1/s: the −K3·sin φ·cos φ term of ω.
+        k3: f64,
+    },
 }
 
 impl ControlLaw {

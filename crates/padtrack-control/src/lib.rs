@@ -22,6 +22,8 @@
 //! - [`controller`]: the formation [`Controller`]: timed poses in, wheel
 //!   commands out, with the safety rules.
 
+#![warn(missing_docs)]
+
 pub mod controller;
 pub mod dynamics;
 mod error;

@@ -26,6 +26,7 @@ pub struct PolarError {
 }
 
 impl PolarError {
+    /// The error (r, φ).
     pub const fn new(r: f64, phi: f64) -> Self {
         Self { r, phi }
     }

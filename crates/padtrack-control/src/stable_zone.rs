@@ -227,7 +227,9 @@ pub fn phi_limit(k2: f64, k4: f64, phi0: f64) -> Result<f64> {
 /// An open interval of K3 values.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct K3Range {
+    /// Lower end (excluded), 1/s.
     pub min: f64,
+    /// Upper end (excluded), 1/s.
     pub max: f64,
 }
 

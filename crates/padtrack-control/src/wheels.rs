@@ -44,16 +44,20 @@ pub const DEFAULT_JUMP_FRACTION: f64 = 0.9;
 /// Left and right wheel speeds, mm/s, forward positive.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct WheelSpeeds {
+    /// Left wheel, mm/s.
     pub left_mm_s: f64,
+    /// Right wheel, mm/s.
     pub right_mm_s: f64,
 }
 
 impl WheelSpeeds {
+    /// Both wheels at rest.
     pub const ZERO: WheelSpeeds = WheelSpeeds {
         left_mm_s: 0.0,
         right_mm_s: 0.0,
     };
 
+    /// The speeds (left, right), mm/s.
     pub const fn new(left_mm_s: f64, right_mm_s: f64) -> Self {
         Self {
             left_mm_s,
@@ -198,7 +202,9 @@ pub struct WheelStage {
     pub v_min_mm_s: f64,
     /// V_max, mm/s.
     pub v_max_mm_s: f64,
+    /// What happens to commands below V_min.
     pub dead_zone: DeadZonePolicy,
+    /// Largest change of a wheel command from one command to the next.
     pub soft_start: SoftStart,
 }
 
@@ -221,7 +227,9 @@ pub struct WheelOutput {
     pub wanted: WheelSpeeds,
     /// The quantised speeds commanded.
     pub commanded: WheelSpeeds,
+    /// The left motor's command.
     pub left: padtrack_types::StepperCommand,
+    /// The right motor's command.
     pub right: padtrack_types::StepperCommand,
 }
 
