@@ -71,6 +71,7 @@ pub const MIN_FRAME_RATE_HZ: f64 = 0.01;
 pub const MAX_FRAME_RATE_HZ: f64 = 1000.0;
 /// Slowest and fastest live-view image rate, Hz.
 pub const MIN_IMAGE_RATE_HZ: f64 = 0.01;
+/// Fastest live-view image rate, Hz.
 pub const MAX_IMAGE_RATE_HZ: f64 = MAX_FRAME_RATE_HZ;
 /// Largest recording rotation size, MB (a terabyte).
 pub const MAX_ROTATE_MB: f64 = 1e6;
@@ -80,6 +81,7 @@ pub const MAX_ROTATE_S: f64 = 604_800.0;
 pub const MAX_SIM_ROBOTS: usize = 64;
 /// Shortest and longest time a lost robot keeps its id, s.
 pub const MIN_KEEP_LOST_S: f64 = 0.001;
+/// Longest time a lost robot keeps its id, s.
 pub const MAX_KEEP_LOST_S: f64 = 3600.0;
 /// Most frames held between capture and tracking.
 pub const MAX_FRAME_QUEUE: usize = 32;
@@ -87,6 +89,7 @@ pub const MAX_FRAME_QUEUE: usize = 32;
 pub const MAX_CPU_INDEX: usize = 1023;
 /// Shortest and longest health-report period, s.
 pub const MIN_HEALTH_EVERY_S: f64 = 0.1;
+/// Longest health-report period, s.
 pub const MAX_HEALTH_EVERY_S: f64 = 3600.0;
 /// Most pose-datagram destinations.
 pub const MAX_PUBLISH_DESTINATIONS: usize = 64;
@@ -94,11 +97,14 @@ pub const MAX_PUBLISH_DESTINATIONS: usize = 64;
 pub const MAX_EXPOSURE: f64 = 100_000.0;
 /// White-balance temperatures accepted, kelvin.
 pub const MIN_WHITE_BALANCE_K: f64 = 1000.0;
+/// Warmest white-balance temperature accepted, kelvin.
 pub const MAX_WHITE_BALANCE_K: f64 = 20_000.0;
 /// What an empty config file is told to do instead.
 const EMPTY_FILE_ADVICE: &str =
     "holds no settings; leave out --config to run on flags and defaults alone";
 
+/// The TOML file of `padtrack track --config` (docs/daemon.md): every key
+/// is optional, flags override it, an unknown key is an error.
 #[derive(Debug, Clone, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct TrackConfig {
@@ -106,91 +112,130 @@ pub struct TrackConfig {
     pub link_key: Option<PathBuf>,
     /// Unauthenticated robot link (`--insecure-link`).
     pub insecure_link: Option<bool>,
+    /// `[source]`: where frames come from.
     #[serde(default)]
     pub source: SourceSection,
+    /// `[calibration]`: calibration, camera_info and colour files.
     #[serde(default)]
     pub calibration: CalibrationSection,
+    /// `[publish]`: pose datagram destinations.
     #[serde(default)]
     pub publish: PublishSection,
+    /// `[ws]`: the Foxglove WebSocket live view.
     #[serde(default)]
     pub ws: WsSection,
+    /// `[record]`: the MCAP recording.
     #[serde(default)]
     pub record: RecordSection,
+    /// `[sim]`: the simulated robots of a `sim:` source.
     #[serde(default)]
     pub sim: SimSection,
+    /// `[tracking]`: tracker and scheduling.
     #[serde(default)]
     pub tracking: TrackingSection,
+    /// `[health]`: the periodic health report.
     #[serde(default)]
     pub health: HealthSection,
 }
 
+/// `[source]` of a [`TrackConfig`].
 #[derive(Debug, Clone, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SourceSection {
+    /// Frame source URI (`--source`: `sim:realistic`, `v4l2:/dev/video0`, a file, ...).
     pub uri: Option<String>,
+    /// Frame rate of sources without their own clock (`--fps`), Hz.
     pub fps: Option<f64>,
+    /// Pace a `sim:` source like a real camera (`false`: `--flat-out`).
     pub realtime: Option<bool>,
+    /// `[source.camera]`: settings handed to a camera.
     #[serde(default)]
     pub camera: CameraSettings,
 }
 
+/// `[calibration]` of a [`TrackConfig`]; relative paths are the caller's to resolve.
 #[derive(Debug, Clone, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct CalibrationSection {
+    /// Calibration TOML (`--calibration`).
     pub file: Option<PathBuf>,
+    /// ROS camera_info YAML (`--camera-info`).
     pub camera_info: Option<PathBuf>,
+    /// Pad colour model TOML (`--colours`).
     pub colours: Option<PathBuf>,
 }
 
+/// `[publish]` of a [`TrackConfig`].
 #[derive(Debug, Clone, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct PublishSection {
+    /// Pose datagram destinations, `udp://HOST:PORT` (`--publish`).
     #[serde(default)]
     pub udp: Vec<String>,
     /// Key file to tag pose datagrams under (`--publish-key`).
     pub key: Option<PathBuf>,
 }
 
+/// `[ws]` of a [`TrackConfig`].
 #[derive(Debug, Clone, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct WsSection {
+    /// Serve the live view (`false`: `--no-ws`).
     pub enabled: Option<bool>,
+    /// Listening address, `HOST:PORT` (`--ws`).
     pub addr: Option<String>,
+    /// Camera images sent to viewers per second, at most, Hz.
     pub image_rate_hz: Option<f64>,
     /// Browser origins allowed besides localhost (`--ws-allow-origin`).
     #[serde(default)]
     pub allowed_origins: Vec<String>,
 }
 
+/// `[record]` of a [`TrackConfig`].
 #[derive(Debug, Clone, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct RecordSection {
+    /// Recording file (`--record`).
     pub file: Option<PathBuf>,
+    /// Store images compressed in this format (`jpeg`, `png`); raw when absent.
     pub compress: Option<String>,
+    /// Start a new file after this many MB (`--rotate-mb`; 0: never).
     pub rotate_mb: Option<f64>,
+    /// Start a new file after this many seconds (`--rotate-s`; 0: never).
     pub rotate_s: Option<f64>,
 }
 
+/// `[sim]` of a [`TrackConfig`].
 #[derive(Debug, Clone, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SimSection {
+    /// Robots placed at random poses (`--robots`).
     pub robots: Option<usize>,
+    /// Seed of their poses (`--seed`).
     pub seed: Option<u64>,
+    /// Where the simulated robots take wheel commands, `HOST:PORT` (`--sim-command-addr`).
     pub command_addr: Option<String>,
 }
 
+/// `[tracking]` of a [`TrackConfig`].
 #[derive(Debug, Clone, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct TrackingSection {
+    /// How long a lost robot keeps its id, s (`--keep-lost-s`).
     pub keep_lost_s: Option<f64>,
+    /// Frames held between capture and tracking.
     pub frame_queue: Option<usize>,
+    /// SCHED_FIFO priority of capture and tracking (`--realtime-priority`).
     pub realtime_priority: Option<u8>,
+    /// CPU that capture, tracking and the latency-critical client share (`--latency-cpu`).
     pub latency_cpu: Option<usize>,
 }
 
+/// `[health]` of a [`TrackConfig`].
 #[derive(Debug, Clone, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct HealthSection {
+    /// Health report period, s.
     pub every_s: Option<f64>,
 }
 
@@ -430,6 +475,7 @@ impl TrackConfig {
 /// [`TrackConfig`] and lays them over the file's, so "flags over the
 /// config over defaults" is this one merge followed by each key's default.
 pub trait Layer {
+    /// `self` laid over `lower`.
     fn over(self, lower: Self) -> Self;
 }
 

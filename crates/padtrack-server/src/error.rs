@@ -11,16 +11,22 @@ pub enum Error {
     #[error(transparent)]
     Protocol(#[from] padtrack_protocol::Error),
 
+    /// An I/O operation failed; `context` says which.
     #[error("{context}")]
     Io {
+        /// What was being done.
         context: String,
+        /// The cause.
         #[source]
         source: std::io::Error,
     },
 
+    /// A serial robot link could not be opened or written.
     #[error("serial port {port}")]
     Serial {
+        /// The port's device name.
         port: String,
+        /// The cause.
         #[source]
         source: serialport::Error,
     },
@@ -29,6 +35,7 @@ pub enum Error {
     #[error(transparent)]
     Source(#[from] SourceError),
 
+    /// The Foxglove WebSocket live view could not start or serve.
     #[error("live view: {0}")]
     Live(String),
 
@@ -40,12 +47,16 @@ pub enum Error {
     /// and what became of the file.
     #[error("recording {}: {doing}", path.display())]
     RecordingFile {
+        /// The file.
         path: PathBuf,
+        /// What was being done, and what became of the file.
         doing: String,
+        /// The cause.
         #[source]
         source: padtrack_mcap::Error,
     },
 
+    /// A `--config` file, or a setting in it, that is not usable.
     #[error("config {0}")]
     Config(String),
 }
@@ -62,7 +73,9 @@ pub enum SourceError {
     /// OpenCV failed; `context` says where.
     #[error("frame source {context}")]
     OpenCv {
+        /// What was being done.
         context: String,
+        /// The cause.
         #[source]
         source: opencv::Error,
     },
@@ -74,7 +87,9 @@ pub enum SourceError {
     /// An image whose declared size is refused before decoding.
     #[error("frame source {}", path.display())]
     ImageSize {
+        /// The file.
         path: PathBuf,
+        /// The cause.
         #[source]
         source: padtrack_mcap::ImageError,
     },
@@ -82,7 +97,9 @@ pub enum SourceError {
     /// A recording that cannot be read; `name` says which.
     #[error("frame source {name}")]
     Recording {
+        /// Which one.
         name: String,
+        /// The cause.
         #[source]
         source: padtrack_mcap::Error,
     },
@@ -90,7 +107,9 @@ pub enum SourceError {
     /// The simulator refused its world; `context` says what was asked.
     #[error("frame source {context}")]
     Sim {
+        /// What was being done.
         context: String,
+        /// The cause.
         #[source]
         source: padtrack_sim::Error,
     },
@@ -107,7 +126,9 @@ pub enum RecordingError {
     /// padtrack-mcap failed; `context` says doing what.
     #[error("recording: {context}")]
     Mcap {
+        /// What was being done.
         context: String,
+        /// The cause.
         #[source]
         source: padtrack_mcap::Error,
     },
@@ -122,6 +143,7 @@ impl Error {
     }
 }
 
+/// padtrack-server's result, with its [`enum@Error`].
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 /// The one chain printer, shared with the wire-format crate.

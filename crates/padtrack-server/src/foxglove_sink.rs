@@ -115,6 +115,8 @@ impl std::fmt::Debug for LiveChannels {
 }
 
 impl LiveChannels {
+    /// Registers the channels (poses, overlays, transforms, health, images)
+    /// with `context`.
     pub fn new(context: &Arc<Context>) -> Result<Self> {
         let health_schema = Schema::new(
             "padtrack.Health",

@@ -19,13 +19,18 @@ pub struct LatencyWindow {
 /// Percentiles of a latency window, milliseconds.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct LatencySummary {
+    /// Samples in the window.
     pub count: u64,
+    /// Median, ms.
     pub p50_ms: f64,
+    /// 99th percentile, ms.
     pub p99_ms: f64,
+    /// Largest, ms.
     pub max_ms: f64,
 }
 
 impl LatencyWindow {
+    /// Adds one sample, dropping the oldest when the window is full.
     pub fn record(&mut self, latency: Duration) {
         if self.samples_us.len() == LATENCY_WINDOW {
             self.samples_us.pop_front();
@@ -67,6 +72,7 @@ impl LatencyWindow {
 /// `consumed - lost`.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
 pub struct SinkHealth {
+    /// The sink (`foxglove`, `record`).
     pub name: String,
     /// Frames tracking handed to the sink (every processed frame).
     pub handed: u64,
@@ -137,17 +143,25 @@ impl std::fmt::Display for SinkHealth {
 /// every sink accounts for each processed frame ([`SinkHealth`]).
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct HealthSnapshot {
+    /// The source's URI or description.
     pub source: String,
+    /// Whether the last read from the source succeeded.
     pub source_ok: bool,
+    /// Frames the source delivered.
     pub frames_in: u64,
+    /// Frames tracked and published.
     pub frames_processed: u64,
     /// Frames dropped because tracking fell behind.
     pub frames_dropped: u64,
     /// Frames that could not be processed (wrong size, detector error).
     pub frames_failed: u64,
+    /// Reads from the source that failed.
     pub source_errors: u64,
+    /// Times the source was reopened after failing.
     pub reconnects: u64,
+    /// Robots in the last tracked frame.
     pub robots_tracked: usize,
+    /// Pose datagrams sent.
     pub datagrams_sent: u64,
     /// Pose datagrams that could not be sent (or encoded).
     pub send_errors: u64,

@@ -13,6 +13,8 @@
 //! - [`pipeline`]: capture → tracking → broadcast and sinks, on threads
 //!   whose scheduling [`sched`] sets.
 
+#![warn(missing_docs)]
+
 pub mod config;
 mod error;
 pub mod foxglove_sink;

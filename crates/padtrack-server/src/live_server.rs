@@ -428,6 +428,7 @@ impl Sink for Hub {
 /// Settings of a [`LiveServer`].
 #[derive(Debug, Clone)]
 pub struct LiveServerConfig {
+    /// Which browser origins may connect.
     pub origins: OriginPolicy,
     /// Messages queued per client before its oldest are dropped.
     pub backlog: usize,
@@ -498,10 +499,12 @@ impl LiveServer {
         })
     }
 
+    /// The port listened on (the one the OS chose for port 0).
     pub fn port(&self) -> u16 {
         self.port
     }
 
+    /// Clients, messages sent and dropped so far.
     pub fn stats(&self) -> LiveStats {
         self.hub.counters.snapshot()
     }

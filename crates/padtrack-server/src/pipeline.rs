@@ -58,9 +58,13 @@ const POLL: Duration = Duration::from_millis(20);
 pub struct PipelineConfig {
     /// Where pose datagrams go (unicast or multicast).
     pub destinations: Vec<SocketAddr>,
+    /// Frames held between capture and tracking; the oldest is dropped when full.
     pub frame_queue: usize,
+    /// Items held for each sink; the oldest is dropped when full.
     pub sink_queue: usize,
+    /// First wait before reopening a failed source (doubled each time).
     pub retry_initial: Duration,
+    /// Longest wait before reopening a failed source.
     pub retry_max: Duration,
     /// Whether the source is retried on failure (cameras) or errors skip
     /// one frame (image sequences, recordings).
@@ -98,8 +102,11 @@ impl Default for PipelineConfig {
 /// What a sink receives for every processed frame.
 #[derive(Debug, Clone)]
 pub struct SinkItem {
+    /// The frame, shared with the other sinks.
     pub frame: Arc<Frame>,
+    /// The poses published for it.
     pub robots: Vec<RobotPose>,
+    /// The pads they were measured from, in the same order.
     pub pads: Vec<PadDetection>,
     /// Publish time of the frame's datagram, ns since the UNIX epoch.
     pub publish_ns: u64,
@@ -109,7 +116,10 @@ pub struct SinkItem {
 
 /// A consumer of tracked frames on its own thread (Foxglove, recording).
 pub trait FrameSink: Send {
+    /// The sink's name in the health report (`foxglove`, `record`).
     fn name(&self) -> String;
+    /// Takes one tracked frame; an error counts it as failed (the first
+    /// is logged) and the sink is handed the next.
     fn consume(&mut self, item: &SinkItem) -> Result<()>;
     /// Called once when the pipeline stops: flush, finish files.
     fn finish(self: Box<Self>) -> Result<()>;
@@ -160,6 +170,7 @@ impl SinkStatus {
         self.lost.fetch_add(frames, Ordering::Relaxed);
     }
 
+    /// Frames the sink reported lost so far.
     pub fn lost(&self) -> u64 {
         self.lost.load(Ordering::Relaxed)
     }
@@ -174,6 +185,7 @@ impl SinkStatus {
         self.is_stopped.store(true, Ordering::Release);
     }
 
+    /// Whether [`Self::stop`] was called.
     pub fn is_stopped(&self) -> bool {
         self.is_stopped.load(Ordering::Acquire)
     }
@@ -273,9 +285,11 @@ impl Shared {
 /// What a finished pipeline reports.
 #[derive(Debug, Clone)]
 pub struct PipelineReport {
+    /// The counters at the end.
     pub health: HealthSnapshot,
     /// Every end-to-end latency sample of the last window, ms.
     pub latency_samples_ms: Vec<f64>,
+    /// Why sinks stopped, one line each.
     pub sink_errors: Vec<String>,
 }
 

@@ -9,6 +9,7 @@ use std::time::Duration;
 /// What [`DropOldestQueue::pop_timeout`] found.
 #[derive(Debug, PartialEq, Eq)]
 pub enum Pop<T> {
+    /// The oldest item queued.
     Item(T),
     /// Nothing arrived within the time-out.
     Empty,
@@ -104,10 +105,12 @@ impl<T> DropOldestQueue<T> {
         self.lock().dropped
     }
 
+    /// Items queued now.
     pub fn len(&self) -> usize {
         self.lock().items.len()
     }
 
+    /// Whether nothing is queued.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }

@@ -72,6 +72,7 @@ pub struct FusedWriter<W> {
 pub type FusedFile = FusedWriter<File>;
 
 impl<W> FusedWriter<W> {
+    /// `inner`, not yet blown.
     pub fn new(inner: W) -> Self {
         Self {
             inner,

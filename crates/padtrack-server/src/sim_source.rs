@@ -45,22 +45,34 @@ const LOCKSTEP_POLL: Duration = Duration::from_micros(200);
 /// How the simulated camera is paced.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum SimPacing {
+    /// One frame per camera period of wall-clock time.
     RealTime,
+    /// Frames as fast as they render.
     FlatOut,
-    Lockstep { timeout: Duration },
+    /// After each frame, wait for the robots' commands (module docs).
+    Lockstep {
+        /// Longest wall-clock wait for the commands.
+        timeout: Duration,
+    },
 }
 
 /// What the simulated world looks like now, shared with whoever runs the
 /// source (tests, the demo's report).
 #[derive(Debug, Clone, Default)]
 pub struct SimStatus {
+    /// Simulated time of the last frame, ns.
     pub time_ns: u64,
+    /// Frames rendered.
     pub frames: u64,
+    /// The robots' true states.
     pub robots: Vec<RobotState>,
+    /// Ground truth of the last frame.
     pub truth: Option<FrameTruth>,
+    /// What happened in the world: contacts, edge and watchdog stops, stalls.
     pub events: Vec<WorldEvent>,
     /// What the robots made of the command frames they received.
     pub link: LinkCounters,
+    /// Lockstep waits that ran out before the commands came.
     pub lockstep_timeouts: u64,
 }
 
@@ -214,6 +226,7 @@ impl SimSource {
         Arc::clone(&self.status)
     }
 
+    /// The simulation behind the source.
     pub fn simulation(&self) -> &Simulation {
         &self.sim
     }

@@ -64,7 +64,9 @@ pub enum SimRobots {
     /// As commanded over the robot link, listening on `addr` and obeying
     /// what `security` allows.
     Commanded {
+        /// Where the robots take command frames.
         addr: SocketAddr,
+        /// Which frames they obey.
         security: LinkSecurity,
     },
     /// As a script says, listening to no one.
@@ -74,10 +76,12 @@ pub enum SimRobots {
 /// The world of a `sim:` source.
 #[derive(Debug, Clone)]
 pub struct SimOptions {
+    /// Robots placed at random poses.
     pub robots: usize,
     /// Seed of the start poses and of every random draw of the world and
     /// camera.
     pub seed: u64,
+    /// Who drives them.
     pub motion: SimRobots,
 }
 
@@ -114,6 +118,7 @@ pub struct SourceOptions {
 
 /// A source [`open`] opened, and what the caller needs to know about it.
 pub struct OpenedSource {
+    /// The source.
     pub source: Box<dyn FrameSource>,
     /// Failures are worth retrying (live cameras) rather than the end.
     pub retry: bool,
@@ -234,9 +239,13 @@ fn open_sim(profile: &str, options: &SourceOptions) -> Result<OpenedSource> {
 pub enum SourceUri {
     /// A V4L2 device path or index.
     V4l2(String),
+    /// A video file (`file:PATH`), read through OpenCV.
     File(PathBuf),
+    /// A GStreamer pipeline (`gst:PIPELINE`).
     Gst(String),
+    /// A folder of images, read in name order (`dir:PATH`).
     Dir(PathBuf),
+    /// An MCAP recording's camera topic (`mcap:PATH`).
     Mcap(PathBuf),
     /// A simulator profile name (`ideal`, `realistic`, `paper`).
     Sim(String),
@@ -277,8 +286,11 @@ impl FromStr for SourceUri {
 #[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CameraSettings {
+    /// Image width asked of the camera, pixels.
     pub width: Option<u32>,
+    /// Image height asked of the camera, pixels.
     pub height: Option<u32>,
+    /// Frame rate asked of the camera, Hz.
     pub fps: Option<f64>,
     /// Exposure in the driver's units (V4L2: 100 µs steps); disables auto.
     pub exposure: Option<f64>,
@@ -517,6 +529,7 @@ pub struct DirSource {
 }
 
 impl DirSource {
+    /// The images of `dir`, played at `fps`; refuses an empty folder.
     pub fn open(dir: &Path, fps: f64) -> Result<Self> {
         let entries = std::fs::read_dir(dir)
             .map_err(|e| Error::io(format!("reading image folder {}", dir.display()), e))?;
@@ -546,10 +559,12 @@ impl DirSource {
         })
     }
 
+    /// Images in the sequence.
     pub fn len(&self) -> usize {
         self.files.len()
     }
 
+    /// Whether the sequence holds no image.
     pub fn is_empty(&self) -> bool {
         self.files.is_empty()
     }

@@ -13,6 +13,7 @@ use padtrack_vision::{ColourModel, Detector, DetectorConfig, Tracker, TrackerCon
 /// exactly what the live run did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackingSettings {
+    /// The pad colours the detector looks for.
     pub colours: ColourModel,
     /// How long a lost robot keeps its id, ns.
     pub keep_lost_ns: Nanos,
@@ -43,7 +44,9 @@ impl TrackingSettings {
 /// The vision stage: a detector and a tracker for one camera.
 #[derive(Debug)]
 pub struct Tracking {
+    /// Finds pads in one frame.
     pub detector: Detector,
+    /// Keeps robot identities from frame to frame.
     pub tracker: Tracker,
 }
 
