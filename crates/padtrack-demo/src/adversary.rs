@@ -73,6 +73,7 @@ pub struct AttackConfig {
 }
 
 impl AttackConfig {
+    /// An attacker seeded with `seed`, attacking every [`DEFAULT_ATTACK_EVERY`] datagrams.
     pub fn new(seed: u64) -> Self {
         Self {
             seed,
@@ -84,6 +85,7 @@ impl AttackConfig {
 /// What the attacker sent (`attack` in summary.json).
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
 pub struct AttackLog {
+    /// Genuine command frames relayed to the robots.
     pub frames_forwarded: u64,
     /// Captured frames with a random tag.
     pub random_tags: u64,
@@ -95,6 +97,7 @@ pub struct AttackLog {
     pub unauthenticated: u64,
     /// Captured frames sent again.
     pub replays: u64,
+    /// Genuine pose datagrams relayed to the controller.
     pub datagrams_forwarded: u64,
     /// The genuine session with seq 2⁶⁴ − 1 and no robots.
     pub huge_seq_datagrams: u64,

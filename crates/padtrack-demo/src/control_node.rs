@@ -48,7 +48,9 @@ pub const RECORD_QUEUE: usize = 4096;
 /// One robot's pose as the controller received it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ReceivedPose {
+    /// The robot's tracker id.
     pub id: RobotId,
+    /// Its pose on the bed.
     pub pose: BedPose,
 }
 
@@ -57,26 +59,33 @@ pub struct ReceivedPose {
 pub struct ControlStep {
     /// Capture time of the frame the commands answer, ns.
     pub time_ns: Nanos,
+    /// `frame_seq` of the frame's first datagram.
     pub frame_seq: u64,
+    /// Every robot the frame's datagrams carried.
     pub received: Vec<ReceivedPose>,
+    /// What the controller did for each robot.
     pub robots: Vec<RobotStatus>,
 }
 
 /// What the controller node did over the run.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct ControllerLog {
+    /// Every command period, in order.
     pub steps: Vec<ControlStep>,
     /// Each robot's vertex (where its virtual point ends).
     pub destinations: Vec<(RobotId, BedPoint)>,
     /// Capture time of the first datagram the killed controller left
     /// unanswered.
     pub killed_at_ns: Option<Nanos>,
+    /// Fresh datagrams the controller acted on.
     pub datagrams: u64,
     /// Every datagram the client decoded (fresh, late or duplicate).
     pub datagrams_seen: u64,
     /// Gaps in the sequence numbers seen.
     pub datagrams_lost: u64,
+    /// Datagrams that arrived after a later one.
     pub datagrams_reordered: u64,
+    /// Datagrams that were not pose datagrams.
     pub datagrams_malformed: u64,
     /// Datagrams whose tag did not hold (or had none) under the publish key.
     pub datagrams_forged: u64,
@@ -88,20 +97,29 @@ pub struct ControllerLog {
     pub daemon_sessions: u64,
     /// Link sessions the node used (one per daemon session it heard).
     pub link_sessions: u64,
+    /// Command frames that could not be sent.
     pub send_errors: u64,
+    /// Messages the recorder had no room for ([`RECORD_QUEUE`]).
     pub record_dropped: u64,
 }
 
 /// A message for the recording beside the pipeline's.
 #[derive(Debug, Clone)]
 pub enum RecordExtra {
+    /// A JSON message on `topic`, logged at `log_ns`.
     Json {
+        /// The topic.
         topic: &'static str,
+        /// Log time, ns.
         log_ns: u64,
+        /// The message, JSON text.
         json: Vec<u8>,
     },
+    /// A Foxglove scene update (the formation), logged at `log_ns`.
     Scene {
+        /// Log time, ns.
         log_ns: u64,
+        /// The update.
         scene: SceneUpdate,
     },
 }
@@ -109,7 +127,9 @@ pub enum RecordExtra {
 /// Settings of the node.
 #[derive(Debug, Clone)]
 pub struct ControlNodeConfig {
+    /// The formation to drive.
     pub formation: Formation,
+    /// Gains, wheel stage and time-outs.
     pub controller: ControllerConfig,
     /// Start of the formation's phase clock (capture time), ns.
     pub start_ns: Nanos,

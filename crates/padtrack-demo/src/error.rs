@@ -5,45 +5,64 @@
 /// in the message, so print with `padtrack_server::error_chain`.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
+    /// A setting of the run that is out of range.
     #[error("demo setting {name}: {problem}")]
-    Setting { name: &'static str, problem: String },
+    Setting {
+        /// The setting (`duration_s`, `robots`, ...).
+        name: &'static str,
+        /// What is wrong with its value.
+        problem: String,
+    },
 
+    /// The simulator refused its world or a robot.
     #[error(transparent)]
     Sim(#[from] padtrack_sim::Error),
 
+    /// The detector or tracker could not be built.
     #[error(transparent)]
     Vision(#[from] padtrack_vision::Error),
 
+    /// The formation or the controller settings were refused.
     #[error(transparent)]
     Control(#[from] padtrack_control::Error),
 
+    /// The tracking pipeline, its source or a sink failed.
     #[error(transparent)]
     Server(#[from] padtrack_server::Error),
 
+    /// A pose client, command link or key failed.
     #[error(transparent)]
     Protocol(#[from] padtrack_protocol::Error),
 
     /// A recording channel could not be made; `context` says which.
     #[error("recording: {context}")]
     Recording {
+        /// What was being done.
         context: String,
+        /// The cause.
         #[source]
         source: foxglove::FoxgloveError,
     },
 
+    /// The HTML report could not be drawn.
     #[error("report")]
     Report(#[from] padtrack_report::Error),
 
+    /// `summary.json` could not be encoded.
     #[error("encoding the summary")]
     SummaryJson(#[source] serde_json::Error),
 
+    /// An I/O operation failed; `context` says which.
     #[error("{context}")]
     Io {
+        /// What was being done.
         context: String,
+        /// The cause.
         #[source]
         source: std::io::Error,
     },
 
+    /// A thread of the run (named) panicked.
     #[error("the {0} thread panicked")]
     Thread(&'static str),
 }
@@ -57,6 +76,7 @@ impl Error {
     }
 }
 
+/// padtrack-demo's result, with its [`enum@Error`].
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 #[cfg(test)]

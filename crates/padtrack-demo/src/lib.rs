@@ -25,6 +25,8 @@
 //! - [`summary`]: the final numbers (`summary.json`);
 //! - [`report`]: `report.html` with SVG plots.
 
+#![warn(missing_docs)]
+
 pub mod adversary;
 pub mod control_node;
 mod error;
@@ -114,6 +116,7 @@ pub struct DemoConfig {
     pub seed: u64,
     /// Pace the camera at its frame rate on the wall clock.
     pub realtime: bool,
+    /// Camera frame rate, Hz.
     pub frame_rate_hz: f64,
     /// Foxglove WebSocket address (port 0: any); `None`: no live view.
     pub ws: Option<SocketAddr>,
@@ -179,19 +182,31 @@ pub fn default_duration_s(formation: &str, gains: &str) -> f64 {
 /// Everything a run produced, for the summary and the report.
 #[derive(Debug, Clone)]
 pub struct DemoOutcome {
+    /// The settings the run was asked for.
     pub config: DemoConfig,
+    /// Simulated duration, s (the default resolved).
     pub duration_s: f64,
+    /// The formation driven.
     pub formation: Formation,
+    /// The gains of the controller.
     pub gains: GainSet,
+    /// The controller's settings in full.
     pub controller_config: ControllerConfig,
+    /// The simulated world's settings.
     pub world_config: WorldConfig,
+    /// Each robot's start pose.
     pub starts: Vec<(RobotId, BedPose)>,
+    /// The world's truth, frame by frame.
     pub world: WorldLog,
+    /// What the controller received and commanded.
     pub controller: ControllerLog,
+    /// The tracking pipeline's counters and latencies.
     pub pipeline: PipelineReport,
     /// The simulator's state at the end.
     pub final_status: SimStatus,
+    /// The port the live view listened on, when there was one.
     pub ws_port: Option<u16>,
+    /// Wall-clock time of the run, s.
     pub wall_time_s: f64,
     /// The run hit its wall-clock bound and was stopped early.
     pub timed_out: bool,

@@ -39,32 +39,48 @@ use crate::{DemoOutcome, FORMED_MARGIN_MM};
 pub const ID_MATCH_MM: f64 = 50.0;
 const NS_PER_S: f64 = 1e9;
 
+/// One robot in `summary.json`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RobotSummary {
+    /// The robot's id.
     pub id: u32,
+    /// Distance from its true position to its vertex at the end, mm (null without either).
     pub final_error_mm: Option<f64>,
+    /// Times a wheel lost synchronism (missed steps).
     pub stalls: u64,
+    /// Fastest true wheel speed of the run, either wheel, m/s.
     pub max_wheel_speed_mps: f64,
+    /// The vertex it was sent to, (x, y) mm.
     pub vertex_mm: Option<[f64; 2]>,
+    /// True pose at the end, (x mm, y mm, θ rad).
     pub final_pose: [f64; 3],
+    /// True pose at the start, (x mm, y mm, θ rad).
     pub start_pose: [f64; 3],
+    /// Times its watchdog stopped it (no fresh command).
     pub watchdog_stops: u64,
 }
 
+/// The gains of the run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct GainsSummary {
+    /// The gain set's name (`default`, `paper`).
     pub name: String,
+    /// K1, 1/s.
     pub k1: f64,
+    /// K2, 1/s.
     pub k2: f64,
+    /// K3, 1/s.
     pub k3: f64,
 }
 
 /// What happened when the controller was killed.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct KillSummary {
+    /// World time of the kill, s.
     pub killed_at_s: f64,
     /// World time of the last command any robot received, s.
     pub last_command_s: Option<f64>,
+    /// The robots' watchdog time-out, s.
     pub watchdog_s: f64,
     /// Robots stopped by their watchdog after the kill.
     pub robots_stopped_by_watchdog: Vec<u32>,
@@ -78,11 +94,17 @@ pub struct KillSummary {
 /// Wall-clock figures of this machine (not repeatable).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TimingSummary {
+    /// Wall-clock time of the run, s.
     pub wall_time_s: f64,
+    /// Simulated time over wall-clock time.
     pub speed_vs_real_time: f64,
+    /// Median capture → datagram latency, ms.
     pub latency_p50_ms: f64,
+    /// Largest capture → datagram latency, ms.
     pub latency_max_ms: f64,
+    /// Latency samples the percentiles are of.
     pub latency_samples: usize,
+    /// Items each sink dropped because it was slow, by sink name.
     pub sink_dropped: Vec<(String, u64)>,
     /// Each sink's accounting of the frames handed to it (Foxglove, the
     /// recorder): handed = consumed + queue_dropped + failed + after_stop.
@@ -92,6 +114,7 @@ pub struct TimingSummary {
     /// Controller messages (commands, formation scene) the recorder had no
     /// room for.
     pub recorder_messages_dropped: u64,
+    /// Lockstep waits that ran out before the controller's commands came.
     pub lockstep_timeouts: u64,
 }
 
@@ -131,32 +154,55 @@ pub fn datagrams_lost(sequence_gaps: u64, sent: u64, seen: u64) -> u64 {
     sequence_gaps.min(sent.saturating_sub(seen))
 }
 
+/// `summary.json`: the contract fields first, then the extras (module docs).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Summary {
+    /// The formation's name.
     pub formation: String,
+    /// The gain set's name.
     pub gains: String,
+    /// Every robot, by id.
     pub robots: Vec<RobotSummary>,
+    /// RMS over the robots of their final error, mm.
     pub formation_rms_error_mm: Option<f64>,
+    /// When the formation settled, s (module docs; null when it did not).
     pub settle_time_s: Option<f64>,
+    /// Frames the simulated camera produced.
     pub frames: u64,
+    /// Frames dropped because tracking fell behind.
     pub dropped_frames: u64,
+    /// 99th percentile of the capture → datagram latency, ms (wall clock).
     pub latency_p99_ms: f64,
     // Extras.
+    /// Seed of the start poses and the world's random draws.
     pub seed: u64,
+    /// Simulated duration of the run, s.
     pub duration_s: f64,
+    /// Camera frame rate, Hz.
     pub frame_rate_hz: f64,
+    /// Whether the camera was paced on the wall clock (else lockstep).
     pub realtime: bool,
+    /// The gains, with their values.
     pub gain_set: GainsSummary,
     /// V_min/K1, mm.
     pub dead_zone_mm: f64,
+    /// The settling bound V_min/K1 + [`FORMED_MARGIN_MM`], mm.
     pub formed_bound_mm: f64,
+    /// Whether the formation settled.
     pub formed: bool,
+    /// Frames tracked and published.
     pub frames_processed: u64,
+    /// Frames tracking could not process.
     pub frames_failed: u64,
+    /// Pose datagrams the controller received.
     pub datagrams_received: u64,
+    /// Pose datagrams lost on the way ([`datagrams_lost`]).
     pub datagrams_lost: u64,
+    /// Command periods of the controller.
     pub command_batches: u64,
+    /// Command frames the robots obeyed.
     pub commands_accepted: u64,
+    /// Command frames the robots could not decode.
     pub commands_malformed: u64,
     /// Command frames the robots refused as forged: no valid tag under the
     /// key, unauthenticated where a key is required (docs/protocol.md).
@@ -178,18 +224,28 @@ pub struct Summary {
     pub datagrams_stale_sessions: u64,
     /// What the attacker sent (`--attack`), else null.
     pub attack: Option<crate::adversary::AttackLog>,
+    /// Received poses matched to the wrong robot (module docs).
     pub id_mismatches: u64,
+    /// Controller periods whose poses included every robot.
     pub frames_with_all_robots: u64,
+    /// Stalls of all robots.
     pub stalls: u64,
+    /// Contacts between robots (both stopped).
     pub contacts: u64,
+    /// Robots stopped at the edge of the bed.
     pub edge_stops: u64,
+    /// Watchdog stops of all robots.
     pub watchdog_stops: u64,
+    /// What the robots did after [`crate::DemoConfig::kill_controller_at_s`], when given.
     pub controller_kill: Option<KillSummary>,
     /// FNV-1a (64 bit) of every true pose of every frame (the bits of the
     /// f64s): equal digests mean equal trajectories to the last digit.
     pub trajectory_digest: String,
+    /// The run hit its wall-clock bound and was stopped early.
     pub timed_out: bool,
+    /// Every count of something lost between the camera and the robots.
     pub drops: DropSummary,
+    /// Wall-clock figures of this machine.
     pub timing: TimingSummary,
 }
 
@@ -245,6 +301,7 @@ pub fn rms(errors: &[Option<f64>]) -> Option<f64> {
 }
 
 impl Summary {
+    /// The summary of a finished run.
     pub fn from_outcome(outcome: &DemoOutcome) -> Self {
         let gains = outcome.gains;
         let wheels = outcome.controller_config.wheels;

@@ -21,29 +21,39 @@ use serde::Serialize;
 /// One robot in one frame, as the world knows it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct RobotTruthSample {
+    /// The robot.
     pub id: RobotId,
     /// True pose at the frame's capture time (mid-exposure).
     pub pose: BedPose,
-    /// Actual wheel speeds at the end of the exposure, m/s (signed).
+    /// Actual left wheel speed at the end of the exposure, m/s (signed).
     pub left_m_s: f64,
+    /// Actual right wheel speed at the end of the exposure, m/s (signed).
     pub right_m_s: f64,
+    /// A wheel has lost synchronism and stands.
     pub stalled: bool,
+    /// Why the robot is held at rest, if it is.
     pub stopped: Option<Stopped>,
 }
 
 /// One frame's truth.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct WorldSample {
+    /// The frame's sequence number.
     pub seq: u64,
+    /// Its capture time (mid-exposure), ns.
     pub capture_ns: Nanos,
+    /// Every robot.
     pub robots: Vec<RobotTruthSample>,
 }
 
 /// What the world logged over the run.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct WorldLog {
+    /// One sample per frame, in order.
     pub samples: Vec<WorldSample>,
+    /// Contacts, edge and watchdog stops, stalls, in time order.
     pub events: Vec<WorldEvent>,
+    /// Lockstep waits that ran out before the commands came.
     pub lockstep_timeouts: u64,
     /// What the robots made of the command frames (forged, stale, …).
     pub link: LinkCounters,
@@ -86,6 +96,7 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 }
 
 impl LoggedSimSource {
+    /// Logs `inner`'s frames up to simulated time `end_ns`, then ends it.
     pub fn new(inner: SimSource, end_ns: Nanos) -> Self {
         let status = inner.status();
         Self {
