@@ -210,7 +210,7 @@ fn calibration_with_a_lens_and_robots_round_trips_through_the_attachment() {
     .unwrap();
     let camera = cal.camera(Some((&info, "cam.yaml"))).unwrap();
     let doc = writer::calibration_document(&camera, &cal);
-    let (back_cal, back_camera) = writer::calibration_from_document(&doc).unwrap();
+    let (back_cal, back_camera) = doc.into_calibration().unwrap();
     assert_eq!(back_camera, camera);
     assert_eq!(back_cal.robots, cal.robots);
     let msg = writer::calibration_from_document(&serde_json::json!({"image_width": 0}))

@@ -7,6 +7,7 @@ use padtrack_geometry::{
     BedMapping, Calibration, Camera, CameraInfo, Homography, PadGeometry, RobotSpec, ScaleMapping,
 };
 use padtrack_types::BedPoint;
+use serde::{Deserialize, Serialize};
 
 use super::topics::{CALIBRATION_ATTACHMENT, CAMERA_FRAME};
 use crate::container::AttachmentRef;
@@ -46,26 +47,165 @@ pub fn calibration_message(camera: &Camera, stamp: Timestamp) -> CameraCalibrati
     message
 }
 
-/// The calibration as a self-contained JSON document: image size, bed
-/// mapping, pad geometry, named robots and (when there is a lens model)
-/// the ROS camera_info YAML. [`calibration_from_document`] reads it back.
-pub fn calibration_document(camera: &Camera, calibration: &Calibration) -> serde_json::Value {
+/// The [`CALIBRATION_ATTACHMENT`]: a self-contained JSON document of the
+/// image size, bed mapping, pad geometry, named robots and (when there is a
+/// lens model) the ROS camera_info YAML. [`calibration_document`] builds it
+/// from a calibration; [`CalibrationDocument::into_calibration`] turns it
+/// back, checked.
+///
+/// Keys the reader does not know are ignored (another writer may add its
+/// own); `pad`, `robots` and `camera_info_yaml` may be absent or null.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CalibrationDocument {
+    /// Image width, pixels (positive).
+    #[serde(deserialize_with = "positive")]
+    pub image_width: u32,
+    /// Image height, pixels (positive).
+    #[serde(deserialize_with = "positive")]
+    pub image_height: u32,
+    /// Pixel → bed mapping.
+    pub bed: BedDocument,
+    /// Pad geometry; absent means the paper's pad.
+    #[serde(default)]
+    pub pad: Option<PadDocument>,
+    /// Named robots, in the calibration's order.
+    #[serde(default)]
+    pub robots: Option<Vec<RobotDocument>>,
+    /// The lens as ROS camera_info YAML; null for an ideal lens.
+    #[serde(default)]
+    pub camera_info_yaml: Option<String>,
+}
+
+/// The bed mapping of a [`CalibrationDocument`], tagged by its `type`.
+///
+/// In JSON it is one flat object (`type` and the keys of that type), read
+/// through a flat struct rather than as an internally tagged enum: serde
+/// buffers those, and a wrong number would then be reported at `bed`
+/// instead of at `bed.origin_px[1]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "BedFields", into = "BedFields")]
+pub enum BedDocument {
+    /// Per-axis scale: bed (x, y) mm = ((u − u₀)·sx, (v₀ − v)·sy).
+    Scale {
+        /// Pixel (u₀, v₀) of the bed origin, pixels.
+        origin_px: [f64; 2],
+        /// (sx, sy), millimetres per pixel along u and v.
+        mm_per_px: [f64; 2],
+    },
+    /// A plane homography H, (x, y, 1)ᵀ ∝ H·(u, v, 1)ᵀ in millimetres.
+    Homography {
+        /// H's nine entries, row by row.
+        pixel_to_mm_row_major: [f64; 9],
+    },
+}
+
+/// The `type` of a [`BedDocument`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+enum BedKind {
+    Scale,
+    Homography,
+}
+
+/// A [`BedDocument`] as its JSON object: the keys of either type, those
+/// of the other left out.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct BedFields {
+    #[serde(rename = "type")]
+    kind: BedKind,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    origin_px: Option<[f64; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    mm_per_px: Option<[f64; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pixel_to_mm_row_major: Option<[f64; 9]>,
+}
+
+impl TryFrom<BedFields> for BedDocument {
+    type Error = String;
+
+    fn try_from(fields: BedFields) -> std::result::Result<Self, String> {
+        let kind = match fields.kind {
+            BedKind::Scale => "scale",
+            BedKind::Homography => "homography",
+        };
+        let needs = |key: &str| format!("a {kind} mapping needs `{key}`");
+        Ok(match fields.kind {
+            BedKind::Scale => BedDocument::Scale {
+                origin_px: fields.origin_px.ok_or_else(|| needs("origin_px"))?,
+                mm_per_px: fields.mm_per_px.ok_or_else(|| needs("mm_per_px"))?,
+            },
+            BedKind::Homography => BedDocument::Homography {
+                pixel_to_mm_row_major: fields
+                    .pixel_to_mm_row_major
+                    .ok_or_else(|| needs("pixel_to_mm_row_major"))?,
+            },
+        })
+    }
+}
+
+impl From<BedDocument> for BedFields {
+    fn from(bed: BedDocument) -> Self {
+        match bed {
+            BedDocument::Scale {
+                origin_px,
+                mm_per_px,
+            } => BedFields {
+                kind: BedKind::Scale,
+                origin_px: Some(origin_px),
+                mm_per_px: Some(mm_per_px),
+                pixel_to_mm_row_major: None,
+            },
+            BedDocument::Homography {
+                pixel_to_mm_row_major,
+            } => BedFields {
+                kind: BedKind::Homography,
+                origin_px: None,
+                mm_per_px: None,
+                pixel_to_mm_row_major: Some(pixel_to_mm_row_major),
+            },
+        }
+    }
+}
+
+/// The pad geometry of a [`CalibrationDocument`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PadDocument {
+    /// Diameter of each coloured circle, millimetres.
+    pub circle_diameter_mm: f64,
+    /// Distance between the two circles' centres, millimetres.
+    pub centre_distance_mm: f64,
+}
+
+/// A named robot of a [`CalibrationDocument`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobotDocument {
+    /// The robot's name in the calibration.
+    pub name: String,
+    /// Where it starts on the bed, (x, y) millimetres; null when not given.
+    #[serde(default)]
+    pub start_mm: Option<[f64; 2]>,
+}
+
+/// The calibration as its [`CalibrationDocument`].
+pub fn calibration_document(camera: &Camera, calibration: &Calibration) -> CalibrationDocument {
     let bed = match &camera.bed {
-        BedMapping::Scale(s) => serde_json::json!({
-            "type": "scale",
-            "origin_px": [s.origin_u, s.origin_v],
-            "mm_per_px": [s.mm_per_px_x, s.mm_per_px_y],
-        }),
+        BedMapping::Scale(s) => BedDocument::Scale {
+            origin_px: [s.origin_u, s.origin_v],
+            mm_per_px: [s.mm_per_px_x, s.mm_per_px_y],
+        },
         BedMapping::Homography(h) => {
             let m = h.matrix();
-            let rows: Vec<f64> = (0..3)
-                .flat_map(|r| (0..3).map(move |c| (r, c)))
-                .map(|(r, c)| m[(r, c)])
-                .collect();
-            serde_json::json!({ "type": "homography", "pixel_to_mm_row_major": rows })
+            let mut rows = [0.0; 9];
+            for (i, x) in rows.iter_mut().enumerate() {
+                *x = m[(i / 3, i % 3)];
+            }
+            BedDocument::Homography {
+                pixel_to_mm_row_major: rows,
+            }
         }
     };
-    let camera_info = camera.lens.map(|lens| {
+    let camera_info_yaml = camera.lens.map(|lens| {
         CameraInfo {
             image_width: camera.width,
             image_height: camera.height,
@@ -74,117 +214,157 @@ pub fn calibration_document(camera: &Camera, calibration: &Calibration) -> serde
         }
         .to_yaml()
     });
-    let robots: Vec<serde_json::Value> = calibration
+    let robots = calibration
         .robots
         .iter()
-        .map(|r| serde_json::json!({ "name": r.name, "start_mm": r.start.map(|p| [p.x_mm, p.y_mm]) }))
+        .map(|r| RobotDocument {
+            name: r.name.clone(),
+            start_mm: r.start.map(|p| [p.x_mm, p.y_mm]),
+        })
         .collect();
-    serde_json::json!({
-        "image_width": camera.width,
-        "image_height": camera.height,
-        "bed": bed,
-        "pad": {
-            "circle_diameter_mm": calibration.pad.circle_diameter_mm,
-            "centre_distance_mm": calibration.pad.centre_distance_mm,
-        },
-        "robots": robots,
-        "camera_info_yaml": camera_info,
-    })
+    CalibrationDocument {
+        image_width: camera.width,
+        image_height: camera.height,
+        bed,
+        pad: Some(PadDocument {
+            circle_diameter_mm: calibration.pad.circle_diameter_mm,
+            centre_distance_mm: calibration.pad.centre_distance_mm,
+        }),
+        robots: Some(robots),
+        camera_info_yaml,
+    }
 }
 
 fn doc_error(reason: impl Into<String>) -> Error {
     Error::Calibration(format!("{CALIBRATION_ATTACHMENT}: {}", reason.into()))
 }
 
-fn doc_number(v: &serde_json::Value, what: &str) -> Result<f64> {
-    v.as_f64()
-        .filter(|x| x.is_finite())
-        .ok_or_else(|| doc_error(format!("`{what}` is not a finite number")))
+/// A deserialisation error, named by the key it is at (`bed.origin_px[1]`).
+fn key_error<E: std::fmt::Display>(e: &serde_path_to_error::Error<E>) -> Error {
+    let key = e.path().to_string();
+    if key == "." {
+        doc_error(e.inner().to_string())
+    } else {
+        doc_error(format!("`{key}`: {}", e.inner()))
+    }
 }
 
-/// Reads a document written by [`calibration_document`].
-pub fn calibration_from_document(doc: &serde_json::Value) -> Result<(Calibration, Camera)> {
-    let size = |key: &str| {
-        doc[key]
-            .as_u64()
-            .and_then(|n| u32::try_from(n).ok())
-            .filter(|&n| n > 0)
-            .ok_or_else(|| doc_error(format!("`{key}` is not a positive integer")))
-    };
-    let (width, height) = (size("image_width")?, size("image_height")?);
-    let bed = match doc["bed"]["type"].as_str() {
-        Some("scale") => BedMapping::Scale(ScaleMapping {
-            origin_u: doc_number(&doc["bed"]["origin_px"][0], "bed.origin_px")?,
-            origin_v: doc_number(&doc["bed"]["origin_px"][1], "bed.origin_px")?,
-            mm_per_px_x: doc_number(&doc["bed"]["mm_per_px"][0], "bed.mm_per_px")?,
-            mm_per_px_y: doc_number(&doc["bed"]["mm_per_px"][1], "bed.mm_per_px")?,
-        }),
-        Some("homography") => {
-            let mut m = [0.0; 9];
-            for (i, x) in m.iter_mut().enumerate() {
-                *x = doc_number(
-                    &doc["bed"]["pixel_to_mm_row_major"][i],
-                    "bed.pixel_to_mm_row_major",
-                )?;
-            }
-            BedMapping::Homography(
-                Homography::new(nalgebra::Matrix3::from_row_slice(&m))
-                    .map_err(|e| doc_error(e.to_string()))?,
-            )
-        }
-        other => return Err(doc_error(format!("unknown bed mapping {other:?}"))),
-    };
-    let lens = match doc["camera_info_yaml"].as_str() {
-        Some(yaml) => Some(
-            CameraInfo::from_yaml(yaml, CALIBRATION_ATTACHMENT)
-                .map_err(|e| doc_error(e.to_string()))?
-                .lens,
-        ),
-        None => None,
-    };
-    let mut calibration = Calibration {
-        image_width: width,
-        image_height: height,
-        bed,
-        ..Calibration::default()
-    };
-    if doc["pad"].is_object() {
-        calibration.pad = PadGeometry {
-            circle_diameter_mm: doc_number(
-                &doc["pad"]["circle_diameter_mm"],
-                "pad.circle_diameter_mm",
-            )?,
-            centre_distance_mm: doc_number(
-                &doc["pad"]["centre_distance_mm"],
-                "pad.centre_distance_mm",
-            )?,
-        };
+/// An image side: an integer from 1 to 2³² − 1.
+fn positive<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<u32, D::Error> {
+    let side = u64::deserialize(d)?;
+    u32::try_from(side)
+        .ok()
+        .filter(|&n| n > 0)
+        .ok_or_else(|| serde::de::Error::custom(format!("{side} is not a positive integer")))
+}
+
+fn finite(values: &[f64], key: &str) -> Result<()> {
+    if values.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(doc_error(format!("`{key}` is not a finite number")))
     }
-    if let Some(robots) = doc["robots"].as_array() {
-        for r in robots {
-            let name = r["name"]
-                .as_str()
-                .ok_or_else(|| doc_error("a robot has no name"))?;
-            let start = match r["start_mm"].as_array() {
-                Some(p) => Some(BedPoint::new(
-                    doc_number(&p[0], "robots.start_mm")?,
-                    doc_number(&p[1], "robots.start_mm")?,
-                )),
+}
+
+impl CalibrationDocument {
+    /// The document as the attachment's bytes: pretty JSON with its keys
+    /// sorted, as every padtrack recording has carried it.
+    pub fn to_json(&self) -> serde_json::Result<Vec<u8>> {
+        // Through a Value, whose map orders keys: the bed's `type` stays
+        // after its numbers, byte for byte as before the derived struct.
+        serde_json::to_vec_pretty(&serde_json::to_value(self)?)
+    }
+
+    /// The calibration and camera the document describes (sizes, bed
+    /// mapping and lens checked for what the JSON types cannot say: finite
+    /// numbers, an invertible homography, well-formed camera_info).
+    pub fn into_calibration(self) -> Result<(Calibration, Camera)> {
+        let (width, height) = (self.image_width, self.image_height);
+        let bed = match self.bed {
+            BedDocument::Scale {
+                origin_px,
+                mm_per_px,
+            } => {
+                finite(&origin_px, "bed.origin_px")?;
+                finite(&mm_per_px, "bed.mm_per_px")?;
+                BedMapping::Scale(ScaleMapping {
+                    origin_u: origin_px[0],
+                    origin_v: origin_px[1],
+                    mm_per_px_x: mm_per_px[0],
+                    mm_per_px_y: mm_per_px[1],
+                })
+            }
+            BedDocument::Homography {
+                pixel_to_mm_row_major,
+            } => {
+                finite(&pixel_to_mm_row_major, "bed.pixel_to_mm_row_major")?;
+                BedMapping::Homography(
+                    Homography::new(nalgebra::Matrix3::from_row_slice(&pixel_to_mm_row_major))
+                        .map_err(|e| doc_error(e.to_string()))?,
+                )
+            }
+        };
+        let lens = match &self.camera_info_yaml {
+            Some(yaml) => Some(
+                CameraInfo::from_yaml(yaml, CALIBRATION_ATTACHMENT)
+                    .map_err(|e| doc_error(e.to_string()))?
+                    .lens,
+            ),
+            None => None,
+        };
+        let mut calibration = Calibration {
+            image_width: width,
+            image_height: height,
+            bed,
+            ..Calibration::default()
+        };
+        if let Some(pad) = self.pad {
+            finite(&[pad.circle_diameter_mm], "pad.circle_diameter_mm")?;
+            finite(&[pad.centre_distance_mm], "pad.centre_distance_mm")?;
+            calibration.pad = PadGeometry {
+                circle_diameter_mm: pad.circle_diameter_mm,
+                centre_distance_mm: pad.centre_distance_mm,
+            };
+        }
+        for robot in self.robots.unwrap_or_default() {
+            let start = match robot.start_mm {
+                Some(p) => {
+                    finite(&p, "robots.start_mm")?;
+                    Some(BedPoint::new(p[0], p[1]))
+                }
                 None => None,
             };
             calibration.robots.push(RobotSpec {
-                name: name.to_owned(),
+                name: robot.name,
                 start,
             });
         }
+        let camera = Camera {
+            width,
+            height,
+            lens,
+            bed,
+        };
+        Ok((calibration, camera))
     }
-    let camera = Camera {
-        width,
-        height,
-        lens,
-        bed,
-    };
-    Ok((calibration, camera))
+}
+
+/// Reads a document written by [`calibration_document`], given as JSON
+/// already parsed; a wrong or missing value is named by its key.
+pub fn calibration_from_document(doc: &serde_json::Value) -> Result<(Calibration, Camera)> {
+    let doc: CalibrationDocument =
+        serde_path_to_error::deserialize(doc).map_err(|e| key_error(&e))?;
+    doc.into_calibration()
+}
+
+/// Reads the attachment's bytes: [`calibration_from_document`] on JSON
+/// text, whose errors also say the line and column.
+pub fn calibration_from_json(bytes: &[u8]) -> Result<(Calibration, Camera)> {
+    let mut json = serde_json::Deserializer::from_slice(bytes);
+    let doc: CalibrationDocument =
+        serde_path_to_error::deserialize(&mut json).map_err(|e| key_error(&e))?;
+    json.end().map_err(|e| doc_error(e.to_string()))?;
+    doc.into_calibration()
 }
 
 /// The calibration a padtrack recording carries in its
@@ -240,10 +420,7 @@ pub fn read_calibration(file: &crate::video::McapFile) -> Option<Result<(Calibra
     // are checked before anything is sized from them.
     let name = format!("{} (calibration attachment)", file.path().display());
     Some(
-        serde_json::from_slice(&data)
-            .map_err(|e| doc_error(e.to_string()))
-            .and_then(|doc| calibration_from_document(&doc))
-            .and_then(|(calibration, camera)| {
+        calibration_from_json(&data).and_then(|(calibration, camera)| {
                 calibration
                     .validate(&name)
                     .and_then(|()| camera.validate(&name))

@@ -48,7 +48,8 @@ pub mod unfinished;
 
 pub use annotations::{TrackingMessages, annotations, foxglove_pose};
 pub use calibration::{
-    MAX_CALIBRATION_BYTES, calibration_document, calibration_from_document, calibration_message,
+    BedDocument, CalibrationDocument, MAX_CALIBRATION_BYTES, PadDocument, RobotDocument,
+    calibration_document, calibration_from_document, calibration_from_json, calibration_message,
     read_calibration,
 };
 pub use topics::*;
@@ -80,6 +81,7 @@ pub enum ImageOutput {
 /// How a recording is written.
 #[derive(Debug, Clone)]
 pub struct RecordingOptions {
+    /// Whether and how camera frames are written.
     pub images: ImageOutput,
     /// Image topic; default [`RAW_IMAGE_TOPIC`] or [`COMPRESSED_IMAGE_TOPIC`].
     pub image_topic: Option<String>,
@@ -109,6 +111,7 @@ impl Default for RecordingOptions {
 }
 
 impl RecordingOptions {
+    /// The image topic written.
     pub fn image_topic(&self) -> &str {
         match (&self.image_topic, self.images) {
             (Some(t), _) => t,
@@ -188,6 +191,8 @@ pub(crate) fn append_only_options(compression: Option<mcap::Compression>) -> mca
 }
 
 impl<W: Write> RecordingWriter<W> {
+    /// A recording written to `w` as `options` say, append-only (`w` is
+    /// never sought, so a pipe or a socket does).
     pub fn new(w: W, options: RecordingOptions) -> Result<Self> {
         let mcap = append_only_options(options.compression)
             .compression_threads(options.compression_threads)
@@ -241,6 +246,7 @@ impl<W: Write> RecordingWriter<W> {
         Ok(id)
     }
 
+    /// The options the recording is written with.
     pub fn options(&self) -> &RecordingOptions {
         &self.options
     }
@@ -344,12 +350,11 @@ impl<W: Write> RecordingWriter<W> {
         timestamp(log_time_ns)?;
         self.write_pending_calibration(log_time_ns)?;
         self.pending_calibration = Some((*camera, log_time_ns));
-        let doc =
-            serde_json::to_vec_pretty(&calibration_document(camera, calibration)).map_err(|e| {
-                Error::Encode {
-                    message: "calibration attachment",
-                    reason: e.to_string(),
-                }
+        let doc = calibration_document(camera, calibration)
+            .to_json()
+            .map_err(|e| Error::Encode {
+                message: "calibration attachment",
+                reason: e.to_string(),
             })?;
         self.attach(
             CALIBRATION_ATTACHMENT,
