@@ -22,7 +22,9 @@ const ENCAPSULATION_BYTES: usize = 4;
 /// Where and why a CDR payload could not be read.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct CdrError {
+    /// The field being read (`header.frame_id`, `data`).
     pub field: &'static str,
+    /// What is wrong there.
     pub reason: String,
 }
 
@@ -82,10 +84,12 @@ impl<'a> CdrReader<'a> {
         Ok(&self.body[start..end])
     }
 
+    /// An octet.
     pub fn u8(&mut self, field: &'static str) -> Result<u8, CdrError> {
         Ok(self.take(field, 1, 1)?[0])
     }
 
+    /// A `uint32`, aligned to 4 bytes.
     pub fn u32(&mut self, field: &'static str) -> Result<u32, CdrError> {
         let b: [u8; 4] = self.take(field, 4, 4)?.try_into().map_err(|_| CdrError {
             field,
@@ -98,6 +102,7 @@ impl<'a> CdrReader<'a> {
         })
     }
 
+    /// An `int32`, aligned to 4 bytes.
     pub fn i32(&mut self, field: &'static str) -> Result<i32, CdrError> {
         Ok(self.u32(field)? as i32)
     }
@@ -128,6 +133,7 @@ pub struct CdrWriter {
 }
 
 impl CdrWriter {
+    /// A payload with its encapsulation header (CDR_LE when `little_endian`, else CDR_BE).
     pub fn new(little_endian: bool) -> Self {
         Self {
             buf: vec![0, u8::from(little_endian), 0, 0],
@@ -141,11 +147,13 @@ impl CdrWriter {
         }
     }
 
+    /// An octet.
     pub fn u8(&mut self, v: u8) -> &mut Self {
         self.buf.push(v);
         self
     }
 
+    /// A `uint32`, aligned to 4 bytes.
     pub fn u32(&mut self, v: u32) -> &mut Self {
         self.align(4);
         let b = if self.little_endian {
@@ -157,10 +165,12 @@ impl CdrWriter {
         self
     }
 
+    /// An `int32`, aligned to 4 bytes.
     pub fn i32(&mut self, v: i32) -> &mut Self {
         self.u32(v as u32)
     }
 
+    /// A string: its length with the NUL, the bytes, the NUL.
     pub fn string(&mut self, s: &str) -> &mut Self {
         self.u32(s.len() as u32 + 1);
         self.buf.extend_from_slice(s.as_bytes());
@@ -168,12 +178,14 @@ impl CdrWriter {
         self
     }
 
+    /// A `uint8[]` sequence: its length, the bytes.
     pub fn bytes(&mut self, b: &[u8]) -> &mut Self {
         self.u32(b.len() as u32);
         self.buf.extend_from_slice(b);
         self
     }
 
+    /// The payload.
     pub fn finish(self) -> Vec<u8> {
         self.buf
     }
@@ -182,8 +194,11 @@ impl CdrWriter {
 /// `std_msgs/msg/Header` stamp and frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RosHeader<'a> {
+    /// Seconds of the stamp.
     pub sec: i32,
+    /// Nanoseconds of the stamp, below 10⁹.
     pub nanosec: u32,
+    /// The camera's frame id.
     pub frame_id: &'a str,
 }
 
@@ -209,12 +224,19 @@ fn read_header<'a>(r: &mut CdrReader<'a>) -> Result<RosHeader<'a>, CdrError> {
 /// A decoded `sensor_msgs/msg/Image`, lending its pixels.
 #[derive(Debug, Clone, Copy)]
 pub struct RosImage<'a> {
+    /// Stamp and frame id.
     pub header: RosHeader<'a>,
+    /// Rows, pixels.
     pub height: u32,
+    /// Columns, pixels.
     pub width: u32,
+    /// Pixel encoding (`bgr8`, `rgb8`, `mono8`, `bayer_rggb8`, ...).
     pub encoding: &'a str,
+    /// Non-zero when multi-byte pixels are big-endian.
     pub is_bigendian: u8,
+    /// Bytes per row (at least width × bytes per pixel).
     pub step: u32,
+    /// The pixels, `step` bytes per row.
     pub data: &'a [u8],
 }
 
@@ -235,8 +257,11 @@ pub fn read_image(payload: &[u8]) -> Result<RosImage<'_>, CdrError> {
 /// A decoded `sensor_msgs/msg/CompressedImage`.
 #[derive(Debug, Clone, Copy)]
 pub struct RosCompressedImage<'a> {
+    /// Stamp and frame id.
     pub header: RosHeader<'a>,
+    /// Image format (`jpeg`, `png`).
     pub format: &'a str,
+    /// The compressed image.
     pub data: &'a [u8],
 }
 

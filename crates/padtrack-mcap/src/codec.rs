@@ -9,7 +9,9 @@ use crate::error::{CodecError, ImageError};
 /// A compressed image format padtrack reads and writes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum CompressedFormat {
+    /// JPEG (`jpeg` in a CompressedImage's `format`).
     Jpeg,
+    /// PNG (`png`).
     Png,
 }
 
@@ -187,7 +189,9 @@ mod opencv_codec {
     /// OpenCV's imgcodecs.
     #[derive(Debug, Clone)]
     pub struct OpenCvCodec {
+        /// JPEG quality written, 0–100.
         pub jpeg_quality: i32,
+        /// PNG zlib level written, 0–9.
         pub png_compression: i32,
         buffer: Vector<u8>,
     }
@@ -203,6 +207,7 @@ mod opencv_codec {
     }
 
     impl OpenCvCodec {
+        /// The codec with the default quality and level.
         pub fn new() -> Self {
             Self::default()
         }

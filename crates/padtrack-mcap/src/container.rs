@@ -88,10 +88,15 @@ const SKIPPABLE_MAGIC: u32 = 0x184D_2A50;
 /// One message, lent from the file or from the decompressed chunk.
 #[derive(Debug, Clone, Copy)]
 pub struct RawMessage<'a> {
+    /// The channel it was published on.
     pub channel_id: u16,
+    /// The publisher's sequence number.
     pub sequence: u32,
+    /// When it was logged, ns.
     pub log_time: u64,
+    /// When it was published, ns.
     pub publish_time: u64,
+    /// The payload, in the channel's message encoding.
     pub data: &'a [u8],
     /// Byte offset in the file of the record (or of its chunk).
     pub file_offset: u64,
@@ -113,46 +118,69 @@ pub enum Damage {
     /// The file ends inside a record: written up to a crash or cut short.
     /// The complete records of a chunk cut short are still read.
     Truncated {
+        /// Byte offset of the cut record.
         record_offset: u64,
+        /// Bytes the record declares (prefix included).
         record_bytes: u64,
+        /// Bytes in the file.
         file_len: u64,
         /// Messages read from the cut chunk's complete records.
         salvaged_messages: u64,
     },
     /// The data ends cleanly on a record boundary but there is no footer:
     /// the writer never finished (no summary or indexes).
-    Unfinished { file_len: u64 },
+    Unfinished {
+        /// Bytes in the file.
+        file_len: u64,
+    },
     /// A chunk whose content could not be trusted: skipped whole.
     BadChunk {
+        /// Byte offset of the chunk record.
         offset: u64,
+        /// What is wrong with it.
         reason: String,
         /// Message records inside it, where they could still be counted.
         messages_lost: Option<u64>,
     },
     /// A record that could not be parsed; skipped.
     BadRecord {
+        /// Byte offset of the record.
         offset: u64,
+        /// Its opcode.
         opcode: u8,
+        /// What is wrong with it.
         reason: String,
     },
     /// A record whose length cannot be right: the bytes from `offset` to
     /// `resumed_at` were skipped (to the end of the file when `resumed_at`
     /// is `None`).
     BadLength {
+        /// Byte offset of the record.
         offset: u64,
+        /// Its opcode.
         opcode: u8,
+        /// The length it declares, bytes.
         length: u64,
+        /// Why that length cannot be right.
         reason: String,
+        /// Where reading went on, when it could.
         resumed_at: Option<u64>,
+        /// How that place was found.
         via: Option<Resync>,
         /// Messages of the chunks skipped, when their indexes tell.
         messages_lost: Option<u64>,
     },
     /// The footer is not followed by the closing magic bytes.
-    BadEndMagic { offset: u64 },
+    BadEndMagic {
+        /// Byte offset where the magic should start.
+        offset: u64,
+    },
     /// The footer points at a summary that cannot be used; the data
     /// section is read without it.
-    BadSummary { reason: String },
+    BadSummary {
+        /// What is wrong with it.
+        reason: String,
+    },
 }
 
 impl Damage {
@@ -261,10 +289,15 @@ impl fmt::Display for Damage {
 /// An attachment record, lent from the file.
 #[derive(Debug, Clone, Copy)]
 pub struct AttachmentRef<'a> {
+    /// When it was logged, ns.
     pub log_time: u64,
+    /// When the attached file was made, ns.
     pub create_time: u64,
+    /// Its name (`padtrack-calibration.json`).
     pub name: &'a str,
+    /// Its media type (`application/json`).
     pub media_type: &'a str,
+    /// Its bytes.
     pub data: &'a [u8],
 }
 
@@ -313,8 +346,11 @@ pub(crate) fn parse_attachment(body: &[u8], verify_crc: bool) -> Result<Attachme
 
 /// Records handed out by [`Scanner::scan`].
 pub trait RecordVisitor {
+    /// A Schema record (top level or in a chunk).
     fn schema(&mut self, _id: u16, _name: &str, _encoding: &str, _data: &[u8]) {}
+    /// A Channel record (top level or in a chunk).
     fn channel(&mut self, _channel: &records::Channel) {}
+    /// A top-level Metadata record.
     fn metadata(&mut self, _metadata: &records::Metadata) {}
     /// A top-level attachment; return `Break` to end the scan early.
     fn attachment(&mut self, _attachment: &AttachmentRef<'_>) -> ControlFlow<()> {
@@ -327,19 +363,24 @@ pub trait RecordVisitor {
 /// Why a file could not be scanned at all.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StartError {
+    /// The file holds no bytes.
     Empty,
+    /// The file does not start with the MCAP magic.
     NotMcap,
 }
 
 /// How a scan ended.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct ScanOutcome {
+    /// Every damage found, in file order (at most [`MAX_DAMAGE_LISTED`]).
     pub damage: Vec<Damage>,
     /// Footer and end magic seen: the writer finished the file.
     pub finished: bool,
     /// The visitor asked to stop.
     pub stopped: bool,
+    /// Chunks read.
     pub chunks: u64,
+    /// Messages handed to the visitor.
     pub messages: u64,
     /// Damages past [`MAX_DAMAGE_LISTED`], counted only.
     pub damage_not_listed: u64,
@@ -765,6 +806,7 @@ struct Rejected {
 }
 
 impl Scanner {
+    /// A scanner that checks chunk CRCs and opens every chunk.
     pub fn new() -> Self {
         Self::default()
     }

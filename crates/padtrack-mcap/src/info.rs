@@ -45,11 +45,17 @@ fn index_attachments(summary: &Summary) -> Vec<(String, String, u64)> {
 /// One channel of a recording.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct TopicInfo {
+    /// The channel's id in the file.
     pub channel_id: u16,
+    /// Its topic.
     pub topic: String,
+    /// Its schema's name ("" when it has none).
     pub schema_name: String,
+    /// Its schema's encoding (`protobuf`, `ros2msg`, ...).
     pub schema_encoding: String,
+    /// Its messages' encoding (`protobuf`, `cdr`, `json`, ...).
     pub message_encoding: String,
+    /// Messages on it.
     pub message_count: u64,
     /// For image topics: whether padtrack reads it, and what it saw.
     pub video: Option<VideoCheck>,
@@ -58,12 +64,18 @@ pub struct TopicInfo {
 /// The verdict on one image topic, from its first message.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum VideoCheck {
+    /// padtrack reads it: the first frame's size and what it is.
     Readable {
+        /// Columns of the first frame, pixels.
         width: u32,
+        /// Rows of the first frame, pixels.
         height: u32,
+        /// Its schema.
         detail: String,
     },
+    /// padtrack cannot read its first message.
     Unreadable {
+        /// Why.
         reason: String,
     },
     /// No message on the topic could be reached.
@@ -73,38 +85,54 @@ pub enum VideoCheck {
 /// A recording's contents.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct FileInfo {
+    /// Size of the file, bytes.
     pub file_bytes: u64,
+    /// Every channel, by id.
     pub topics: Vec<TopicInfo>,
+    /// Messages in the file.
     pub message_count: u64,
     /// Log-time span of all messages, ns.
     pub start_ns: Option<u64>,
+    /// Latest log time of any message, ns.
     pub end_ns: Option<u64>,
+    /// Each attachment's name, media type and size in bytes.
     pub attachments: Vec<(String, String, u64)>,
+    /// Each metadata record's entries, by record name.
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+    /// Chunks, when the summary counts them.
     pub chunk_count: Option<u64>,
     /// Whether the counts come from the file's summary (else from a scan).
     pub from_summary: bool,
+    /// Footer and end magic seen: the writer finished the file.
     pub finished: bool,
     /// What the file's summary section holds; `None` when it has no
     /// readable one (no footer, a footer that says none, or damaged).
     pub summary: Option<SummaryContents>,
+    /// Damage found, in file order.
     pub damage: Vec<Damage>,
 }
 
 /// What a readable summary section holds, for an honest status line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct SummaryContents {
+    /// A Statistics record.
     pub statistics: bool,
+    /// ChunkIndex records.
     pub chunk_indexes: usize,
     /// Some chunk index points at MessageIndex records.
     pub message_indexes: bool,
+    /// AttachmentIndex records.
     pub attachment_indexes: usize,
+    /// MetadataIndex records.
     pub metadata_indexes: usize,
+    /// Schema records.
     pub schemas: usize,
+    /// Channel records.
     pub channels: usize,
 }
 
 impl SummaryContents {
+    /// What `summary` holds.
     pub fn of(summary: &Summary) -> Self {
         Self {
             statistics: summary.statistics.is_some(),

@@ -18,6 +18,8 @@
 //! JPEG/PNG go through the [`codec::ImageCodec`] trait; the `opencv`
 //! feature (default) provides [`codec::OpenCvCodec`].
 
+#![warn(missing_docs)]
+
 mod bytes;
 pub mod cdr;
 pub mod codec;

@@ -8,7 +8,10 @@
 //! about 2 GB/s instead of memcpy speed. Here the whole chunk is in memory,
 //! so each block is decoded (or, when stored raw, copied) once, into its
 //! place in the output; linked blocks use the output already written as
-//! their dictionary. Block decoding is lz4_flex's safe decoder.
+//! their dictionary. Block decoding is lz4_flex's safe decoder. Against
+//! the mcap crate's own chunk decoding (its `LinearReader`, liblz4) an lz4
+//! replay is 2.2× faster end to end, measured in one run
+//! (docs/benchmarks.md, `benches/replay.rs`).
 //!
 //! Checksums: the header checksum and block checksums are always verified;
 //! the content checksum (xxHash32 of the whole output) only when the caller

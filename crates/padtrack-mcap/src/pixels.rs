@@ -7,18 +7,26 @@ use crate::error::ImageError;
 /// The order of the 2×2 colour filter tile, top-left first, row-major.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BayerPattern {
+    /// Red, green / green, blue (`bayer_rggb8`).
     Rggb,
+    /// Blue, green / green, red (`bayer_bggr8`).
     Bggr,
+    /// Green, blue / red, green (`bayer_gbrg8`).
     Gbrg,
+    /// Green, red / blue, green (`bayer_grbg8`).
     Grbg,
 }
 
 /// A raw pixel encoding padtrack reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PixelEncoding {
+    /// Blue, green, red bytes (`bgr8`, `8UC3`).
     Bgr8,
+    /// Red, green, blue bytes (`rgb8`).
     Rgb8,
+    /// One grey byte (`mono8`, `8UC1`).
     Mono8,
+    /// One byte of a Bayer mosaic, demosaiced on reading.
     Bayer(BayerPattern),
 }
 
@@ -49,10 +57,15 @@ impl PixelEncoding {
 /// A raw image as a message carries it: rows of `step` bytes.
 #[derive(Debug, Clone, Copy)]
 pub struct RawView<'a> {
+    /// Columns, pixels.
     pub width: u32,
+    /// Rows, pixels.
     pub height: u32,
+    /// Bytes per row.
     pub step: u32,
+    /// Pixel encoding name, as the message has it.
     pub encoding: &'a str,
+    /// The pixels, `step` bytes per row.
     pub data: &'a [u8],
 }
 

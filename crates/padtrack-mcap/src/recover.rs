@@ -33,12 +33,17 @@ pub fn lost_channel_topic(id: u16) -> String {
 /// What a recovery kept and what it could not.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct RecoverReport {
+    /// Messages kept.
     pub messages: u64,
     /// Messages kept per topic.
     pub topics: BTreeMap<String, u64>,
+    /// Schemas kept.
     pub schemas: u64,
+    /// Channels kept.
     pub channels: u64,
+    /// Attachments kept.
     pub attachments: u64,
+    /// Metadata records kept.
     pub metadata: u64,
     /// Messages kept on [`lost_channel_topic`] channels.
     pub messages_without_channel: u64,

@@ -36,10 +36,13 @@ const FOOTER_CRC_COVERED_BYTES: usize = RECORD_PREFIX_BYTES + 16;
 /// Where one chunk lies, from its ChunkIndex record.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ChunkEntry {
+    /// Byte offset of the chunk record in the file.
     pub start: u64,
     /// Chunk record length including its opcode and length prefix.
     pub length: u64,
+    /// Earliest log time of its messages, ns.
     pub message_start_time: u64,
+    /// Latest log time of its messages, ns.
     pub message_end_time: u64,
     /// Offsets of the chunk's MessageIndex records, one per channel.
     pub message_index_offsets: Vec<(u16, u64)>,
@@ -48,43 +51,61 @@ pub struct ChunkEntry {
 /// An attachment, from its AttachmentIndex record.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct AttachmentEntry {
+    /// Byte offset of the attachment record in the file.
     pub offset: u64,
+    /// Record length including its opcode and length prefix.
     pub length: u64,
+    /// Bytes of the attached data.
     pub data_size: u64,
+    /// The attachment's name.
     pub name: String,
+    /// Its media type.
     pub media_type: String,
 }
 
 /// A metadata record, from its MetadataIndex record.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct MetadataEntry {
+    /// Byte offset of the metadata record in the file.
     pub offset: u64,
+    /// Record length including its opcode and length prefix.
     pub length: u64,
+    /// The metadata record's name.
     pub name: String,
 }
 
 /// The Statistics record.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct Statistics {
+    /// Messages in the file.
     pub message_count: u64,
     /// Attachments and metadata records in the file: with them, a reader
     /// knows whether the summary indexes all of them.
     pub attachment_count: u32,
+    /// Metadata records in the file.
     pub metadata_count: u32,
     /// Channels in the file: with it, whether the summary repeats them all.
     pub channel_count: u32,
+    /// Chunks in the file.
     pub chunk_count: u32,
+    /// Earliest log time of any message, ns.
     pub message_start_time: u64,
+    /// Latest log time of any message, ns.
     pub message_end_time: u64,
+    /// Messages per channel id.
     pub channel_message_counts: BTreeMap<u16, u64>,
 }
 
 /// A schema repeated in the summary.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct SummarySchema {
+    /// The schema's id (never 0).
     pub id: u16,
+    /// Its name (`foxglove.RawImage`).
     pub name: String,
+    /// Its encoding (`protobuf`, `ros2msg`, `jsonschema`).
     pub encoding: String,
+    /// The schema itself.
     pub data: Vec<u8>,
 }
 
@@ -95,10 +116,15 @@ pub struct Summary {
     pub summary_start: u64,
     /// Sorted by start offset.
     pub chunks: Vec<ChunkEntry>,
+    /// From the AttachmentIndex records.
     pub attachments: Vec<AttachmentEntry>,
+    /// From the MetadataIndex records.
     pub metadata: Vec<MetadataEntry>,
+    /// The Statistics record, when there is one.
     pub statistics: Option<Statistics>,
+    /// Schemas the summary repeats.
     pub schemas: Vec<SummarySchema>,
+    /// Channels the summary repeats.
     pub channels: Vec<records::Channel>,
 }
 
@@ -111,6 +137,7 @@ pub enum SummaryRead {
     NoSummary,
     /// A footer whose summary cannot be trusted; the reason names what.
     Damaged(String),
+    /// A summary whose lengths and CRC hold.
     Readable(Summary),
 }
 
@@ -158,6 +185,7 @@ impl Summary {
 }
 
 impl SummaryRead {
+    /// The summary, when it is readable.
     pub fn readable(&self) -> Option<&Summary> {
         match self {
             SummaryRead::Readable(s) => Some(s),
@@ -165,6 +193,7 @@ impl SummaryRead {
         }
     }
 
+    /// The summary, when it is readable, by value.
     pub fn into_readable(self) -> Option<Summary> {
         match self {
             SummaryRead::Readable(s) => Some(s),

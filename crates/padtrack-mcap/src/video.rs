@@ -54,10 +54,12 @@ impl McapFile {
         })
     }
 
+    /// The file's path, as opened.
     pub fn path(&self) -> &Path {
         &self.path
     }
 
+    /// The whole file, memory-mapped.
     pub fn bytes(&self) -> &[u8] {
         &self.map
     }
@@ -77,9 +79,13 @@ pub(crate) fn start_error(path: &Path, e: StartError) -> Error {
 /// The four image message types padtrack decodes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum ImageKind {
+    /// `foxglove.RawImage`, protobuf.
     FoxgloveRaw,
+    /// `foxglove.CompressedImage`, protobuf.
     FoxgloveCompressed,
+    /// `sensor_msgs/msg/Image`, cdr.
     Ros2Raw,
+    /// `sensor_msgs/msg/CompressedImage`, cdr.
     Ros2Compressed,
 }
 
@@ -128,6 +134,7 @@ impl ImageKind {
 pub struct ImageStamp {
     /// The message's own stamp (header or `timestamp`), `None` when unset.
     pub stamp_ns: Option<u64>,
+    /// The camera's frame id ("" when unset).
     pub frame_id: String,
 }
 
@@ -219,23 +226,33 @@ pub fn decode_image(
 /// A schema as stored in the file.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct SchemaRecord {
+    /// The schema's id (never 0).
     pub id: u16,
+    /// Its name (`foxglove.RawImage`).
     pub name: String,
+    /// Its encoding (`protobuf`, `ros2msg`, ...).
     pub encoding: String,
+    /// The schema itself.
     pub data: Vec<u8>,
 }
 
 /// A channel with its schema and what the file says about it.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ChannelRecord {
+    /// The channel's id.
     pub id: u16,
+    /// Its topic.
     pub topic: String,
+    /// Its messages' encoding (`protobuf`, `cdr`).
     pub message_encoding: String,
+    /// Its metadata entries.
     pub metadata: BTreeMap<String, String>,
+    /// Its schema (`None` for schema id 0, or one the file does not define).
     pub schema: Option<SchemaRecord>,
 }
 
 impl ChannelRecord {
+    /// The schema's name, "" when there is none.
     pub fn schema_name(&self) -> &str {
         self.schema.as_ref().map_or("", |s| s.name.as_str())
     }
@@ -392,7 +409,9 @@ fn damage_note(damage: &[Damage]) -> String {
 /// The image topic a replay reads.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct VideoTopic {
+    /// The topic.
     pub topic: String,
+    /// Which of the four image types it carries.
     pub kind: ImageKind,
     /// The first channel of the topic (its schema and metadata are copied
     /// when the original images are kept).
@@ -504,14 +523,19 @@ pub fn select_video_topic(file: &McapFile, wanted: Option<&str>) -> Result<Video
 pub struct VideoFrame<'a> {
     /// Position among the frames decoded so far (0-based).
     pub index: u64,
+    /// When the message was logged, ns.
     pub log_time_ns: u64,
+    /// When it was published, ns.
     pub publish_time_ns: u64,
     /// The message's own stamp; `None` when it has none.
     pub stamp_ns: Option<u64>,
+    /// The camera's frame id.
     pub frame_id: &'a str,
+    /// The frame, BGR8.
     pub image: &'a ImageBgr8,
     /// The message bytes as stored (to copy the original image).
     pub message_data: &'a [u8],
+    /// The publisher's sequence number.
     pub sequence: u32,
 }
 
@@ -525,6 +549,7 @@ impl VideoFrame<'_> {
 /// Frames skipped for one reason.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct SkipGroup {
+    /// Frames skipped for the reason.
     pub count: u64,
     /// Log time of the first such frame.
     pub first_log_time_ns: u64,
@@ -533,8 +558,11 @@ pub struct SkipGroup {
 /// What a pass over the video read and what it had to leave out.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct ReadReport {
+    /// Frames handed to the closure.
     pub frames: u64,
+    /// Frames left out, by reason (at most [`MAX_SKIP_REASONS`] reasons).
     pub skipped: BTreeMap<String, SkipGroup>,
+    /// Damage to the file, in file order.
     pub damage: Vec<Damage>,
     /// The file was finished by its writer (footer present).
     pub finished: bool,
@@ -547,6 +575,7 @@ pub struct ReadReport {
 }
 
 impl ReadReport {
+    /// Frames left out, all reasons.
     pub fn skipped_frames(&self) -> u64 {
         self.skipped.values().map(|g| g.count).sum()
     }

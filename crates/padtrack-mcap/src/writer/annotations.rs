@@ -61,12 +61,16 @@ fn overlay_point(p: padtrack_types::PixelPoint) -> Point2 {
 /// live view so both show the same thing.
 #[derive(Debug, Clone, Default)]
 pub struct TrackingMessages {
+    /// Every robot of the frame, on [`super::POSES_TOPIC`].
     pub poses: PosesInFrame,
+    /// Each identified robot's pose, for its own topic.
     pub robots: Vec<(RobotId, PoseInFrame)>,
+    /// The bed → robot transforms of the identified robots.
     pub transforms: FrameTransforms,
 }
 
 impl TrackingMessages {
+    /// The messages of `robots`, stamped `stamp`.
     pub fn new(stamp: Timestamp, robots: &[RobotPose]) -> Self {
         let mut out = Self {
             poses: PosesInFrame {

@@ -8,7 +8,9 @@ use crate::error::Result;
 /// An unfinished recording moved out of the way of a new one.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct SetAside {
+    /// Where the unfinished file was.
     pub original: PathBuf,
+    /// Where it is now.
     pub kept_as: PathBuf,
 }
 
