@@ -24,8 +24,8 @@ use std::io::Cursor;
 use std::ops::ControlFlow;
 
 use criterion::{Criterion, Throughput};
-use padtrack_geometry::{Calibration, Camera};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+use padtrack_geometry::{Calibration, Camera};
 use padtrack_mcap::container::{RawMessage, RecordVisitor, Scanner};
 use padtrack_mcap::video::decode_image;
 use padtrack_mcap::writer::{ImageOutput, RecordingOptions, RecordingWriter};
@@ -320,10 +320,11 @@ fn bench_layout(
             b.iter(|| {
                 let mut tracker = Tracker::new(TrackerConfig::default(), &[]).unwrap();
                 let mut poses_written = 0usize;
-                let frames = mcap_crate_frames(file.bytes(), &topic, false, |_, capture_ns, image| {
-                    let step = tracker.process(&detector, image, capture_ns).unwrap();
-                    poses_written += step.robots.len();
-                });
+                let frames =
+                    mcap_crate_frames(file.bytes(), &topic, false, |_, capture_ns, image| {
+                        let step = tracker.process(&detector, image, capture_ns).unwrap();
+                        poses_written += step.robots.len();
+                    });
                 assert_eq!(frames, FRAMES);
                 black_box(poses_written);
             })

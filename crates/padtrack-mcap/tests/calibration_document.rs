@@ -129,8 +129,8 @@ fn the_attachment_bytes_are_those_of_the_hand_built_document() {
 fn a_recording_carries_the_hand_built_bytes() {
     // Read with the mcap crate, not padtrack's own reader.
     for (name, camera, calibration) in calibrations() {
-        let mut w = RecordingWriter::new(Cursor::new(Vec::new()), RecordingOptions::default())
-            .unwrap();
+        let mut w =
+            RecordingWriter::new(Cursor::new(Vec::new()), RecordingOptions::default()).unwrap();
         w.write_calibration(&camera, &calibration, 1_000).unwrap();
         let bytes = w.finish().unwrap().into_inner();
         let summary = mcap::Summary::read(&bytes).unwrap().unwrap();

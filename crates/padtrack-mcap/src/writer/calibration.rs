@@ -421,12 +421,12 @@ pub fn read_calibration(file: &crate::video::McapFile) -> Option<Result<(Calibra
     let name = format!("{} (calibration attachment)", file.path().display());
     Some(
         calibration_from_json(&data).and_then(|(calibration, camera)| {
-                calibration
-                    .validate(&name)
-                    .and_then(|()| camera.validate(&name))
-                    .map_err(|e| crate::Error::Calibration(e.to_string()))?;
-                Ok((calibration, camera))
-            }),
+            calibration
+                .validate(&name)
+                .and_then(|()| camera.validate(&name))
+                .map_err(|e| crate::Error::Calibration(e.to_string()))?;
+            Ok((calibration, camera))
+        }),
     )
 }
 
