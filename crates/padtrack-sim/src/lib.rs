@@ -27,11 +27,12 @@ pub mod world;
 
 pub use error::{Error, Result};
 pub use render::{
-    ClutterItem, ClutterKind, FrameTruth, Palette, PixelMap, Profile, RenderConfig, Renderer,
-    RobotTruth, frame_len_bytes, pad_centres,
+    CircleTruth, ClutterItem, ClutterKind, ColourCast, FrameTruth, GlareOptions, LightGradient,
+    OccluderColour, OccluderShape, OcclusionOptions, Palette, PixelMap, Profile, RenderConfig,
+    Renderer, RobotTruth, RoomConditions, frame_len_bytes, pad_centres,
 };
 pub use scenario::{Motion, Placement, SceneChange, SceneSettings, Scenes, Script};
-pub use scene::random_poses;
+pub use scene::{border_cut_poses, random_poses};
 pub use sim::{SimConfig, Simulation};
 pub use stepper::{
     QuantisedSpeed, Side, Wheel, WheelTransition, command_speed_m_s, quantise_speed,

@@ -34,6 +34,8 @@ pub enum ClutterKind {
         points: Vec<BedPoint>,
         width_mm: f64,
     },
+    /// A simple polygon (an occluding object), vertices in order.
+    Polygon { vertices: Vec<BedPoint> },
 }
 
 /// One clutter item: shape and BGR colour (grey levels at full light).
@@ -70,6 +72,7 @@ impl ClutterItem {
                 }
                 best - 0.5 * width_mm
             }
+            ClutterKind::Polygon { vertices } => polygon_signed_distance(x, y, vertices),
         }
     }
 
@@ -92,6 +95,15 @@ impl ClutterItem {
                 width_mm,
                 ..
             } => grow(*centre, 0.5 * length_mm.hypot(*width_mm)),
+            ClutterKind::Polygon { vertices } => {
+                let mut lo = BedPoint::new(f64::INFINITY, f64::INFINITY);
+                let mut hi = BedPoint::new(f64::NEG_INFINITY, f64::NEG_INFINITY);
+                for p in vertices {
+                    lo = BedPoint::new(lo.x_mm.min(p.x_mm), lo.y_mm.min(p.y_mm));
+                    hi = BedPoint::new(hi.x_mm.max(p.x_mm), hi.y_mm.max(p.y_mm));
+                }
+                (lo, hi)
+            }
             ClutterKind::Cable { points, width_mm } => {
                 let mut lo = BedPoint::new(f64::INFINITY, f64::INFINITY);
                 let mut hi = BedPoint::new(f64::NEG_INFINITY, f64::NEG_INFINITY);
@@ -225,6 +237,26 @@ fn random_item(
     }
 }
 
+/// Signed distance to a simple polygon's edge, mm: the distance to the
+/// nearest edge, negative inside (an odd number of edges crossed by the
+/// ray towards +x). An empty polygon is everywhere outside.
+fn polygon_signed_distance(x: f64, y: f64, vertices: &[BedPoint]) -> f64 {
+    let n = vertices.len();
+    let mut best = f64::INFINITY;
+    let mut inside = false;
+    for k in 0..n {
+        let (a, b) = (vertices[k], vertices[(k + 1) % n]);
+        best = best.min(segment_distance(x, y, a, b));
+        if (a.y_mm > y) != (b.y_mm > y) {
+            let cross_x = a.x_mm + (y - a.y_mm) / (b.y_mm - a.y_mm) * (b.x_mm - a.x_mm);
+            if x < cross_x {
+                inside = !inside;
+            }
+        }
+    }
+    if inside { -best } else { best }
+}
+
 /// Distance from (x, y) to the segment a–b, mm.
 fn segment_distance(x: f64, y: f64, a: BedPoint, b: BedPoint) -> f64 {
     let (abx, aby) = (b.x_mm - a.x_mm, b.y_mm - a.y_mm);
@@ -273,6 +305,22 @@ mod tests {
         };
         assert!((cable.signed_distance_mm(50.0, 10.0) - 6.0).abs() < 1e-12);
         assert!((cable.signed_distance_mm(110.0, 0.0) - 6.0).abs() < 1e-12);
+        let square = ClutterItem {
+            kind: ClutterKind::Polygon {
+                vertices: vec![
+                    BedPoint::new(0.0, 0.0),
+                    BedPoint::new(10.0, 0.0),
+                    BedPoint::new(10.0, 10.0),
+                    BedPoint::new(0.0, 10.0),
+                ],
+            },
+            colour_bgr: [0.0; 3],
+        };
+        assert!((square.signed_distance_mm(5.0, 5.0) + 5.0).abs() < 1e-12);
+        assert!((square.signed_distance_mm(2.0, 5.0) + 2.0).abs() < 1e-12);
+        assert!((square.signed_distance_mm(13.0, 14.0) - 5.0).abs() < 1e-12);
+        assert!((square.signed_distance_mm(-1.0, 5.0) - 1.0).abs() < 1e-12);
+        assert_eq!(square.bounds_mm().1, BedPoint::new(10.0, 10.0));
     }
 
     #[test]

@@ -3,10 +3,12 @@
 
 use padtrack_types::PadColour;
 
+use super::clutter::ClutterItem;
 use super::config::RenderConfig;
 use super::edge::EdgeProfile;
 use super::map::PixelMap;
 use super::renderer::{FLICKER_Q8, MAX_NOISE_SHIFT, Q4, Q4_MAX, RobotDraw};
+use super::room::Highlight;
 
 /// Composites one robot into `clean` within its box. Linear in the
 /// coverages (exact for a linear blur): with c_b the body's and c_k each
@@ -148,5 +150,113 @@ pub(super) fn finalise_q4(out: &mut [u8], clean: &[u16], noise: Option<&[i8]>, s
                 *o = ((u32::from(c) + 8) >> 4).min(255) as u8;
             }
         }
+    }
+}
+
+/// Blends a specular highlight over its circle within the robot's box:
+/// V ← V + (Q4·g_c·V(p)·level − V)·c_h·c_k, with c_h the highlight's own
+/// edge coverage and c_k the circle's coverage averaged over the motion
+/// samples (the highlight is where the glossy pad is).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn draw_highlight(
+    clean: &mut [u16],
+    draw: &RobotDraw,
+    highlight: &Highlight,
+    map: &PixelMap,
+    vignette: &[f32],
+    channel_gain: [f64; 3],
+    config: &RenderConfig,
+    edge: &EdgeProfile,
+    row_shift_px: &[[f64; 2]],
+    width: usize,
+) {
+    let Some(rect) = draw.rect else {
+        return;
+    };
+    let (bx, by, ppm) = (map.bed_x_mm(), map.bed_y_mm(), map.px_per_mm());
+    let circle_r = 0.5 * config.pad.circle_diameter_mm;
+    let samples = &draw.samples[..draw.count];
+    let inv_count = 1.0 / draw.count as f64;
+    let k = highlight.colour.index();
+    let j = draw.jacobian;
+    for v in rect.v0..rect.v1 {
+        let (ox, oy) = row_shift_px.get(v).map_or((0.0, 0.0), |&[du, dv]| {
+            (j[0][0] * du + j[0][1] * dv, j[1][0] * du + j[1][1] * dv)
+        });
+        for u in rect.u0..rect.u1 {
+            let i = v * width + u;
+            let s = f64::from(ppm[i]);
+            if s == 0.0 {
+                continue;
+            }
+            let (x, y) = (bx[i] - ox, by[i] - oy);
+            let ch = edge.coverage(highlight.signed_distance_mm(x, y) * s);
+            if ch == 0.0 {
+                continue;
+            }
+            let ck: f64 = samples
+                .iter()
+                .map(|sample| edge.coverage((distance(x, y, sample.pads[k]) - circle_r) * s))
+                .sum::<f64>()
+                * inv_count;
+            blend(
+                clean,
+                i,
+                [highlight.level; 3],
+                ch * ck,
+                vignette,
+                channel_gain,
+            );
+        }
+    }
+}
+
+/// Blends an occluder over everything under it, within its own box:
+/// V ← V + (Q4·g_c·V(p)·O_c − V)·c_o.
+pub(super) fn draw_occluder(
+    clean: &mut [u16],
+    item: &ClutterItem,
+    map: &PixelMap,
+    vignette: &[f32],
+    channel_gain: [f64; 3],
+    edge: &EdgeProfile,
+    width: usize,
+) {
+    let (lo, hi) = item.bounds_mm();
+    let Some(rect) = map.raw_rect_of_bed_rect(lo, hi, edge.extent_px() + 1.5) else {
+        return;
+    };
+    let (bx, by, ppm) = (map.bed_x_mm(), map.bed_y_mm(), map.px_per_mm());
+    for v in rect.v0..rect.v1 {
+        for u in rect.u0..rect.u1 {
+            let i = v * width + u;
+            let s = f64::from(ppm[i]);
+            if s == 0.0 {
+                continue;
+            }
+            let cover = edge.coverage(item.signed_distance_mm(bx[i], by[i]) * s);
+            if cover > 0.0 {
+                blend(clean, i, item.colour_bgr, cover, vignette, channel_gain);
+            }
+        }
+    }
+}
+
+/// V ← V + (Q4·g_c·V(p)·radiance_c − V)·cover at pixel `i`, clamped to the
+/// 8-bit range (a radiance above 255 saturates).
+#[inline]
+fn blend(
+    clean: &mut [u16],
+    i: usize,
+    radiance_bgr: [f64; 3],
+    cover: f64,
+    vignette: &[f32],
+    channel_gain: [f64; 3],
+) {
+    let vig = f64::from(vignette[i]);
+    for c in 0..3 {
+        let under = f64::from(clean[3 * i + c]);
+        let over = Q4 * channel_gain[c] * vig * radiance_bgr[c];
+        clean[3 * i + c] = (under + (over - under) * cover).round().clamp(0.0, Q4_MAX) as u16;
     }
 }

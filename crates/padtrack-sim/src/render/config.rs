@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use super::floor::FloorStyle;
 use super::profiles::Profile;
+use super::room::RoomConditions;
 
 /// Pad yellow as the camera sees it at full light, BGR.
 pub const PAD_YELLOW_BGR: [f64; 3] = [40.0, 200.0, 230.0];
@@ -96,6 +97,9 @@ pub struct RenderConfig {
     pub floor: FloorStyle,
     /// Motion-blur sample spacing, px.
     pub motion_sample_spacing_px: f64,
+    /// Conditions of a real room (cast, gradient, glare, occluders); all
+    /// off in every profile.
+    pub room: RoomConditions,
 }
 
 impl Default for RenderConfig {

@@ -24,6 +24,16 @@ impl PixelRect {
         self.u0 >= self.u1 || self.v0 >= self.v1
     }
 
+    /// The smallest rectangle holding both.
+    pub fn union(&self, other: &PixelRect) -> PixelRect {
+        PixelRect {
+            u0: self.u0.min(other.u0),
+            v0: self.v0.min(other.v0),
+            u1: self.u1.max(other.u1),
+            v1: self.v1.max(other.v1),
+        }
+    }
+
     pub fn area(&self) -> usize {
         if self.is_empty() {
             0

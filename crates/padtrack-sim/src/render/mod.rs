@@ -48,6 +48,7 @@ pub mod floor;
 pub mod map;
 mod profiles;
 mod renderer;
+pub mod room;
 mod truth;
 mod validate;
 
@@ -60,6 +61,10 @@ pub use profiles::{
     DEFAULT_MOTION_SAMPLE_SPACING_PX, MAINS_FLICKER_HZ, Profile, paper_lens, realistic_lens,
 };
 pub use renderer::{MAX_MOTION_SAMPLES, NOISE_OFFSET_RANGE, Renderer, frame_len_bytes};
+pub use room::{
+    CircleTruth, ColourCast, GlareOptions, Highlight, LightGradient, Occluder, OccluderColour,
+    OccluderShape, OcclusionOptions, RoomConditions,
+};
 pub use truth::{
     FrameTruth, RobotTruth, heading_offset, pad_centre, pad_centres, pad_centres_by_colour,
 };

@@ -6,6 +6,7 @@ use padtrack_geometry::{Camera, Distortion, LensModel, PadGeometry};
 
 use super::config::{Palette, RenderConfig};
 use super::floor::FloorStyle;
+use super::room::RoomConditions;
 use crate::error::{Error, Result};
 use crate::world::DEFAULT_BODY_DIAMETER_MM;
 use serde::{Deserialize, Serialize};
@@ -116,6 +117,7 @@ impl RenderConfig {
             palette: Palette::default(),
             floor: FloorStyle::default(),
             motion_sample_spacing_px: DEFAULT_MOTION_SAMPLE_SPACING_PX,
+            room: RoomConditions::default(),
         };
         match profile {
             Profile::Ideal => ideal,

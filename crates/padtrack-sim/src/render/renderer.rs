@@ -9,11 +9,12 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal, StandardNormal};
 
 use super::clutter::ClutterItem;
-use super::composite::{add_noise, draw_robot, finalise_q4};
+use super::composite::{add_noise, draw_highlight, draw_occluder, draw_robot, finalise_q4};
 use super::config::RenderConfig;
 use super::edge::EdgeProfile;
 use super::floor::Floor;
 use super::map::{PixelMap, PixelRect};
+use super::room::{Highlight, Occluder, circle_truth, place_highlight, place_occluder};
 use super::truth::{FrameTruth, RobotTruth, pad_centres_by_colour};
 use crate::error::{Error, Result};
 use crate::world::{World, mix_seed};
@@ -50,6 +51,19 @@ const STREAM_FRAME: u64 = 0xF4A3E << 20;
 /// Line and field jitter draw from their own stream, so that switching them
 /// on leaves every other draw of a frame as it was.
 const STREAM_LINES: u64 = 0x11E5 << 40;
+/// Glare and occluders draw from their own stream too.
+const STREAM_ROOM: u64 = 0x400A << 44;
+
+/// g_c = brightness × white balance_c (× cast_c(t) when there is a cast).
+fn channel_gain_at(config: &RenderConfig, capture_ns: Nanos) -> [f64; 3] {
+    match &config.room.cast {
+        None => std::array::from_fn(|c| config.brightness * config.white_balance_bgr[c]),
+        Some(cast) => {
+            let cast = cast.at(capture_ns);
+            std::array::from_fn(|c| config.brightness * config.white_balance_bgr[c] * cast[c])
+        }
+    }
+}
 
 /// Number of bytes of a BGR8 frame of the given size.
 pub fn frame_len_bytes(width: u32, height: u32) -> usize {
@@ -85,7 +99,7 @@ pub struct Renderer {
     height: usize,
     /// Vignetting gain V(p) per pixel.
     vignette: Vec<f32>,
-    /// brightness × white balance, per channel.
+    /// brightness × white balance × cast, per channel, as baked into `base`.
     channel_gain: [f64; 3],
     /// Floor radiance without clutter, BGR per pixel.
     floor_radiance: Vec<f32>,
@@ -130,17 +144,18 @@ impl Renderer {
         let centre = ((width as f64 - 1.0) / 2.0, (height as f64 - 1.0) / 2.0);
         let corner2 = centre.0 * centre.0 + centre.1 * centre.1;
         let mut vignette = vec![1.0f32; n];
-        if config.vignetting > 0.0 {
+        let gradient = config.room.gradient;
+        if config.vignetting > 0.0 || gradient.is_some() {
             for v in 0..height {
                 for u in 0..width {
                     let (du, dv) = (u as f64 - centre.0, v as f64 - centre.1);
                     let r2 = (du * du + dv * dv) / corner2.max(1.0);
-                    vignette[v * width + u] = (1.0 - config.vignetting * r2) as f32;
+                    let light = gradient.map_or(1.0, |g| g.gain(u as f64, v as f64, width, height));
+                    vignette[v * width + u] = ((1.0 - config.vignetting * r2) * light) as f32;
                 }
             }
         }
-        let channel_gain: [f64; 3] =
-            std::array::from_fn(|c| config.brightness * config.white_balance_bgr[c]);
+        let channel_gain = channel_gain_at(&config, 0);
 
         let floor = Floor::new(config.floor, mix_seed(seed, STREAM_FLOOR));
         let mut floor_radiance = vec![0.0f32; 3 * n];
@@ -225,6 +240,16 @@ impl Renderer {
     pub fn set_clutter(&mut self, items: Vec<ClutterItem>) {
         self.clutter = items;
         self.bake_base();
+    }
+
+    /// The channel gains of the frame captured at `capture_ns` (the cast
+    /// drifts); re-bakes the floor when they changed.
+    fn follow_cast(&mut self, capture_ns: Nanos) {
+        let gain = channel_gain_at(&self.config, capture_ns);
+        if gain != self.channel_gain {
+            self.channel_gain = gain;
+            self.bake_base();
+        }
     }
 
     /// Paints the floor, then the clutter, into the 8-bit base image.
@@ -406,6 +431,8 @@ impl Renderer {
                 0.0
             }
         };
+        self.follow_cast(capture_ns);
+        let (highlights, occluders) = self.place_room(truths, seq);
         let row_shift_max_px = self.draw_row_shifts(seq);
         let [sju, sjv] = self.config.frame_jitter_sigma_px;
         let jitter = [gaussian(sju), gaussian(sjv)];
@@ -437,7 +464,22 @@ impl Renderer {
                     }
                 }
             }
-            let [yellow, blue] = pad_centres_by_colour(pose, &self.config.pad);
+            let centres = pad_centres_by_colour(pose, &self.config.pad);
+            let [yellow, blue] = centres;
+            let index = robots.len();
+            let circle_r = 0.5 * self.config.pad.circle_diameter_mm;
+            let circles = PadColour::ALL.map(|colour| {
+                let highlight = highlights
+                    .iter()
+                    .find(|g| g.robot == index && g.colour == colour);
+                circle_truth(
+                    &camera,
+                    centres[colour.index()],
+                    circle_r,
+                    &occluders,
+                    highlight,
+                )
+            });
             let raw = |p: BedPoint, extra: [f64; 2]| {
                 camera
                     .bed_to_raw(p)
@@ -452,8 +494,16 @@ impl Renderer {
                 yellow_px: raw(yellow, circle_jitter[PadColour::Yellow.index()]),
                 blue_px: raw(blue, circle_jitter[PadColour::Blue.index()]),
                 motion_samples: count,
+                circles,
             });
             draw.rect = self.robot_rect(draw, row_shift_max_px);
+            for occluder in occluders.iter().filter(|o| o.robot == index) {
+                let (lo, hi) = occluder.item.bounds_mm();
+                let margin = self.edge.extent_px() + BOX_MARGIN_PX;
+                if let Some(r) = self.map.raw_rect_of_bed_rect(lo, hi, margin) {
+                    draw.rect = Some(draw.rect.map_or(r, |d| d.union(&r)));
+                }
+            }
         }
 
         let jittered = jitter != [0.0, 0.0];
@@ -487,6 +537,31 @@ impl Renderer {
                 w,
             );
         }
+        for highlight in &highlights {
+            draw_highlight(
+                &mut self.clean,
+                &draws[highlight.robot],
+                highlight,
+                &self.map,
+                &self.vignette,
+                gain,
+                &self.config,
+                &self.edge,
+                &self.row_shift_px,
+                w,
+            );
+        }
+        for occluder in &occluders {
+            draw_occluder(
+                &mut self.clean,
+                &occluder.item,
+                &self.map,
+                &self.vignette,
+                gain,
+                &self.edge,
+                w,
+            );
+        }
         let noise = if self.noise.is_empty() {
             None
         } else {
@@ -515,7 +590,68 @@ impl Renderer {
             exposure_ns: self.config.exposure_ns,
             jitter_px: jitter,
             robots,
+            highlights,
+            occluders,
         }
+    }
+
+    /// This frame's highlights and occluders: per robot, in order, from
+    /// the room stream of (seed, seq), placed on the circles at
+    /// mid-exposure.
+    fn place_room(
+        &self,
+        truths: &[(RobotId, BedPose, usize)],
+        seq: u64,
+    ) -> (Vec<Highlight>, Vec<Occluder>) {
+        let room = &self.config.room;
+        let (mut highlights, mut occluders) = (Vec::new(), Vec::new());
+        if room.glare.is_none() && room.occlusion.is_none() {
+            return (highlights, occluders);
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(self.seed, STREAM_ROOM ^ seq));
+        let radius_mm = 0.5 * self.config.pad.circle_diameter_mm;
+        for (index, &(_, pose, _)) in truths.iter().enumerate() {
+            let centres = pad_centres_by_colour(pose, &self.config.pad);
+            if let Some(glare) = &room.glare {
+                if rng.random_bool(glare.robot_share) {
+                    let colour = PadColour::ALL[rng.random_range(0..PadColour::ALL.len())];
+                    let [lo, hi] = glare.fraction;
+                    let fraction = rng.random_range(lo..=hi);
+                    highlights.push(place_highlight(
+                        &mut rng,
+                        index,
+                        colour,
+                        centres[colour.index()],
+                        radius_mm,
+                        fraction,
+                        glare.level,
+                    ));
+                }
+            }
+            if let Some(occlusion) = &room.occlusion {
+                if rng.random_bool(occlusion.robot_share) {
+                    let colour = PadColour::ALL[rng.random_range(0..PadColour::ALL.len())];
+                    let [lo, hi] = occlusion.fraction;
+                    let fraction = rng.random_range(lo..=hi);
+                    let shape = occlusion.shapes[rng.random_range(0..occlusion.shapes.len())];
+                    let paint = occlusion.colours[rng.random_range(0..occlusion.colours.len())];
+                    let item = place_occluder(
+                        &mut rng,
+                        shape,
+                        paint.bgr(),
+                        centres[colour.index()],
+                        radius_mm,
+                        fraction,
+                    );
+                    occluders.push(Occluder {
+                        robot: index,
+                        colour,
+                        item,
+                    });
+                }
+            }
+        }
+        (highlights, occluders)
     }
 
     /// Raw pixel box of a robot's body over all its samples.

@@ -4,6 +4,8 @@ use padtrack_geometry::PadGeometry;
 use padtrack_types::{BedPoint, BedPose, FrameMeta, Nanos, PadColour, PixelPoint, RobotId};
 use serde::{Deserialize, Serialize};
 
+use super::room::{CircleTruth, Highlight, Occluder};
+
 /// Where a colour's circle sits along the heading from the robot's
 /// reference point, in units of the circles' centre spacing: the heading
 /// points from blue to yellow (paper eq. 22).
@@ -51,6 +53,24 @@ pub struct RobotTruth {
     pub blue_px: PixelPoint,
     /// Poses averaged for motion blur.
     pub motion_samples: usize,
+    /// What each circle shows (inside the image, occluded, under glare),
+    /// indexed by [`PadColour::index`].
+    pub circles: [CircleTruth; 2],
+}
+
+impl RobotTruth {
+    /// The truth of one colour's circle.
+    pub fn circle(&self, colour: PadColour) -> &CircleTruth {
+        &self.circles[colour.index()]
+    }
+
+    /// The smaller visible fraction of the two circles.
+    pub fn min_visible(&self) -> f64 {
+        self.circles
+            .iter()
+            .map(|c| c.visible)
+            .fold(f64::INFINITY, f64::min)
+    }
 }
 
 /// What a frame shows, carried with it.
@@ -64,4 +84,8 @@ pub struct FrameTruth {
     pub jitter_px: [f64; 2],
     /// Every robot drawn, in the world's order.
     pub robots: Vec<RobotTruth>,
+    /// The specular highlights drawn (room conditions; empty when off).
+    pub highlights: Vec<Highlight>,
+    /// The occluders drawn (room conditions; empty when off).
+    pub occluders: Vec<Occluder>,
 }

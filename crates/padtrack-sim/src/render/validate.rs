@@ -95,6 +95,6 @@ impl RenderConfig {
                 check_range("colour", c, 0.0, 255.0)?;
             }
         }
-        Ok(())
+        self.room.validate()
     }
 }
