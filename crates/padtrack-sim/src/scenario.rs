@@ -17,7 +17,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::{Error, Result};
-use crate::render::{ClutterItem, FrameTruth, RenderConfig, Renderer};
+use crate::render::{CircleTruth, ClutterItem, FrameTruth, RenderConfig, Renderer};
 use crate::scene::random_poses;
 use crate::sim::{SimConfig, Simulation};
 use crate::stepper::quantise_speed;
@@ -325,12 +325,23 @@ impl Scenes {
 /// and both raw circle centres (`[u, v]`).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct RobotTruthJson {
+    /// The robot's id.
     pub id: u32,
+    /// True position at mid-exposure, bed mm.
     pub x_mm: f64,
+    /// See `x_mm`.
     pub y_mm: f64,
+    /// True heading at mid-exposure, rad.
     pub theta_rad: f64,
+    /// Raw pixel `[u, v]` of the yellow circle's centre.
     pub yellow_px: [f64; 2],
+    /// Raw pixel `[u, v]` of the blue circle's centre.
     pub blue_px: [f64; 2],
+    /// What each circle (yellow, blue) shows: `{"in_image", "occluded",
+    /// "glare", "visible"}` fractions of its area. Written only when
+    /// room conditions are on (`padtrack sim render --conditions`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub circles: Option<[CircleTruth; 2]>,
 }
 
 /// One frame of `padtrack sim render`'s `truth.json`: `{"image", "seq",
@@ -361,9 +372,18 @@ impl TruthJson {
                     theta_rad: r.pose.theta_rad,
                     yellow_px: [r.yellow_px.u, r.yellow_px.v],
                     blue_px: [r.blue_px.u, r.blue_px.v],
+                    circles: None,
                 })
                 .collect(),
         }
+    }
+
+    /// The entry with each robot's circle truth (`"circles"`) added.
+    pub fn with_circles(mut self, truth: &FrameTruth) -> Self {
+        for (json, robot) in self.robots.iter_mut().zip(&truth.robots) {
+            json.circles = Some(robot.circles);
+        }
+        self
     }
 }
 

@@ -26,7 +26,10 @@
 //! - g_c also carries the light's flicker, 1 + d·sin(2π f t) averaged over
 //!   the exposure (quantised to 1/256);
 //! - n_c(p): Gaussian noise, σ grey levels, from a precomputed table read at
-//!   a random offset per frame (see [`NOISE_OFFSET_RANGE`]).
+//!   a random offset per frame (see [`NOISE_OFFSET_RANGE`]);
+//! - the real-room conditions of [`room`] (all off by default): a cast
+//!   c_c(t) in g_c, a light gradient in V(p), specular highlights and
+//!   occluders composited over the robots.
 //!
 //! The floor (with clutter) is precomputed as 8-bit values; robots are
 //! drawn in fixed point Q4 (1/16 grey level) and rounded once, after the
@@ -35,7 +38,9 @@
 //!
 //! The module's files follow those seams: `config` (the parameters and
 //! the palette), `profiles` (the named sets of them), `validate` (their
-//! ranges), `truth` (what a frame shows), `renderer` (the frame loop) and `composite` (the per-pixel compositing and rounding).
+//! ranges), `room` (the real-room conditions), `truth` (what a frame
+//! shows), `renderer` (the frame loop) and `composite` (the per-pixel
+//! compositing and rounding).
 //!
 //! Speed: per frame the work is one pass over the image (floor + noise, a
 //! byte each: memory bound) plus the robots' bounding boxes.

@@ -3,6 +3,8 @@
 
 #![allow(dead_code, clippy::expect_used, clippy::unwrap_used)]
 
+pub mod room;
+
 use opencv::core::{self as cv, Mat, Scalar};
 use opencv::imgproc;
 use opencv::prelude::*;

@@ -1,0 +1,381 @@
+//! The real-room measurement of issue 16 on padtrack-sim's own frames:
+//! per condition (clean, colour cast with a 2:1 gradient, cast drift over
+//! minutes, glare over 0.4–15 % of a circle, occlusion of 30–70 %, border
+//! cuts leaving 14–85 %, motion blur of 3–8 px, defocus, both) a small
+//! seeded set of robots through padtrack-vision's `Detector`, reported as
+//! found / false / position RMS / max error / heading flips / partial
+//! recall:
+//!
+//! ```text
+//! cargo test -p padtrack-vision --test real_room -- --nocapture
+//! PADTRACK_REAL_ROOM_SCALE=30 cargo test -p padtrack-vision --test real_room -- --nocapture --include-ignored
+//! ```
+//!
+//! `real_room_table` asserts what holds today and must hold forever: no
+//! false robot and no heading flip under any condition, and the clean
+//! accuracy. Issue 16's targets per condition are the `*_target` tests; the
+//! ones the detector does not meet yet are `#[ignore]`d with the issue's
+//! words, to be switched on by the vision work (glare, partial circles,
+//! the adaptive colour model).
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use std::sync::Arc;
+
+use common::room::{
+    HEADING_FLIP_RAD, PARTIAL_MIN_VISIBLE, PARTIAL_WITHIN_MM, RoomStats, border_frames,
+    driving_frames, scale, still_frames,
+};
+use common::{SimFrame, realistic_camera};
+use padtrack_geometry::PadGeometry;
+use padtrack_sim::render::PixelMap;
+use padtrack_sim::{
+    ColourCast, GlareOptions, LightGradient, OccluderColour, OccluderShape, OcclusionOptions,
+    RenderConfig,
+};
+use padtrack_vision::{Detector, DetectorConfig};
+
+/// Clean frames: the accuracy regression's bounds (tests/accuracy.rs).
+const CLEAN_MAX_POSITION_RMS_MM: f64 = 0.05;
+const CLEAN_MAX_POSITION_ERROR_MM: f64 = 0.25;
+/// Casts up to ±25 % per channel, a 2:1 gradient, drift over minutes:
+/// every robot found (issue 16, "a colour model that follows the light").
+const CAST_MIN_RECALL: f64 = 1.0;
+/// Glare over up to 15 % of a circle costs no recall and at most 0.2 mm.
+const GLARE_MIN_RECALL: f64 = 1.0;
+const GLARE_MAX_POSITION_ERROR_MM: f64 = 0.2;
+/// Partial circles (occluded or cut by the border): with each circle at
+/// least half visible, at least 90 % reported within 2 mm.
+const PARTIAL_MIN_HALF_VISIBLE_RECALL: f64 = 0.9;
+/// Partial circles: never a reported pose more than 5 mm off.
+const PARTIAL_MAX_POSITION_ERROR_MM: f64 = 5.0;
+/// Motion blur of 3–8 px and defocus (σ 1.5–2 px): every robot found,
+/// within this RMS (issue 16 measured 0.14 mm under blur and 0.24 mm under
+/// defocus on frames rendered independently; must not regress).
+const BLUR_MIN_RECALL: f64 = 1.0;
+const BLUR_MAX_POSITION_RMS_MM: f64 = 0.3;
+
+/// Robots per frame of the still scenes.
+const ROBOTS_PER_FRAME: usize = 6;
+/// Casts of the cast + gradient condition (B, G, R): warm, cool, green,
+/// magenta, all at the ±25 % limit.
+const CASTS_BGR: [[f64; 3]; 4] = [
+    [0.8, 1.0, 1.25],
+    [1.25, 1.0, 0.8],
+    [0.8, 1.25, 0.8],
+    [1.25, 0.75, 1.25],
+];
+/// Drift period of the cast drift condition, s (minutes).
+const DRIFT_PERIOD_S: f64 = 240.0;
+/// Exposures of the motion-blur condition, ns: 3.1, 5 and 7.8 px of smear
+/// at 0.1 m/s.
+const BLUR_EXPOSURES_NS: [u64; 3] = [100_000_000, 160_000_000, 250_000_000];
+/// Lens blur σ of the defocus condition, px (the realistic profile's is
+/// 0.8 px; at 3 px the two circles, 3 px apart, blur into each other).
+const DEFOCUS_SIGMAS_PX: [f64; 2] = [1.5, 2.0];
+/// Lens blur σ of the motion blur + defocus condition, px.
+const BLUR_AND_DEFOCUS_SIGMA_PX: f64 = 2.0;
+
+/// The conditions, in the table's order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Condition {
+    Clean,
+    Cast,
+    Gradient,
+    CastGradient,
+    CastDrift,
+    Glare,
+    Occlusion,
+    BorderCut,
+    MotionBlur,
+    Defocus,
+    BlurAndDefocus,
+}
+
+impl Condition {
+    const ALL: [Condition; 11] = [
+        Condition::Clean,
+        Condition::Cast,
+        Condition::Gradient,
+        Condition::CastGradient,
+        Condition::CastDrift,
+        Condition::Glare,
+        Condition::Occlusion,
+        Condition::BorderCut,
+        Condition::MotionBlur,
+        Condition::Defocus,
+        Condition::BlurAndDefocus,
+    ];
+
+    fn name(self) -> &'static str {
+        match self {
+            Condition::Clean => "clean",
+            Condition::Cast => "cast ±25 %",
+            Condition::Gradient => "gradient 2:1",
+            Condition::CastGradient => "cast ±25% + 2:1 grad",
+            Condition::CastDrift => "cast drift 240 s",
+            Condition::Glare => "glare 0.4–15 %",
+            Condition::Occlusion => "occlusion 30–70 %",
+            Condition::BorderCut => "border cut 14–85 %",
+            Condition::MotionBlur => "motion blur 3–8 px",
+            Condition::Defocus => "defocus σ 1.5–2 px",
+            Condition::BlurAndDefocus => "blur 5 px + σ 2 px",
+        }
+    }
+
+    /// The condition's frames: a few dozen robots × [`scale`].
+    fn frames(self, base: &RenderConfig, map: &Arc<PixelMap>) -> Vec<SimFrame> {
+        let n = scale();
+        let seed = 1600 + self as u64;
+        let with = |edit: &dyn Fn(&mut RenderConfig)| {
+            let mut config = base.clone();
+            edit(&mut config);
+            config
+        };
+        match self {
+            Condition::Clean => still_frames(base, map, 6 * n, ROBOTS_PER_FRAME, seed, 0, 0),
+            Condition::Cast | Condition::Gradient | Condition::CastGradient => CASTS_BGR
+                .iter()
+                .enumerate()
+                .flat_map(|(i, cast)| {
+                    let config = with(&|c| {
+                        if self != Condition::Gradient {
+                            c.room.cast = Some(ColourCast {
+                                gain_bgr: *cast,
+                                drift_to_bgr: None,
+                                drift_period_s: DRIFT_PERIOD_S,
+                            });
+                        }
+                        if self != Condition::Cast {
+                            c.room.gradient = Some(LightGradient {
+                                ratio: 2.0,
+                                direction_rad: 0.4 + i as f64 * std::f64::consts::FRAC_PI_2,
+                            });
+                        }
+                    });
+                    still_frames(&config, map, 2 * n, 5, seed + i as u64, 0, 0)
+                })
+                .collect(),
+            Condition::CastDrift => {
+                let config = with(&|c| {
+                    c.room.cast = Some(ColourCast {
+                        gain_bgr: CASTS_BGR[0],
+                        drift_to_bgr: Some(CASTS_BGR[1]),
+                        drift_period_s: DRIFT_PERIOD_S,
+                    });
+                });
+                let frames = 8 * n;
+                let step_ns = (DRIFT_PERIOD_S * 1e9) as u64 / frames as u64;
+                still_frames(&config, map, frames, 5, seed, 0, step_ns)
+            }
+            Condition::Glare => {
+                let config = with(&|c| {
+                    c.room.glare = Some(GlareOptions {
+                        fraction: [0.004, 0.15],
+                        level: 300.0,
+                        robot_share: 1.0,
+                    });
+                });
+                still_frames(&config, map, 6 * n, ROBOTS_PER_FRAME, seed, 0, 0)
+            }
+            Condition::Occlusion => {
+                let config = with(&|c| {
+                    c.room.occlusion = Some(OcclusionOptions {
+                        fraction: [0.3, 0.7],
+                        shapes: OccluderShape::ALL.to_vec(),
+                        colours: OccluderColour::ALL.to_vec(),
+                        robot_share: 1.0,
+                    });
+                });
+                still_frames(&config, map, 6 * n, ROBOTS_PER_FRAME, seed, 0, 0)
+            }
+            Condition::BorderCut => border_frames(base, map, 9 * n, seed, [0.14, 0.85]),
+            Condition::MotionBlur => BLUR_EXPOSURES_NS
+                .iter()
+                .flat_map(|&exposure_ns| {
+                    let config = with(&|c| c.exposure_ns = exposure_ns);
+                    driving_frames(&config, map, 2 * n, ROBOTS_PER_FRAME, seed + exposure_ns)
+                })
+                .collect(),
+            Condition::Defocus => DEFOCUS_SIGMAS_PX
+                .iter()
+                .flat_map(|&sigma| {
+                    let config = with(&|c| c.blur_sigma_px = sigma);
+                    still_frames(&config, map, 3 * n, ROBOTS_PER_FRAME, seed, 0, 0)
+                })
+                .collect(),
+            Condition::BlurAndDefocus => {
+                let config = with(&|c| {
+                    c.exposure_ns = BLUR_EXPOSURES_NS[1];
+                    c.blur_sigma_px = BLUR_AND_DEFOCUS_SIGMA_PX;
+                });
+                driving_frames(&config, map, 6 * n, ROBOTS_PER_FRAME, seed)
+            }
+        }
+    }
+}
+
+/// Renders a condition's frames and runs the detector on them.
+fn measure(condition: Condition) -> RoomStats {
+    let (base, camera) = realistic_camera();
+    let map = Arc::new(PixelMap::new(&base.camera));
+    let detector = Detector::new(camera, PadGeometry::default(), DetectorConfig::default())
+        .expect("valid detector");
+    let mut stats = RoomStats::default();
+    for frame in condition.frames(&base, &map) {
+        let detections = detector.detect(&frame.image).expect("detects");
+        stats.add(&frame.robots, &detections.robots);
+    }
+    stats
+}
+
+/// What must hold under every condition today and forever: no false
+/// robot, no heading flip.
+fn assert_never_wrong(condition: Condition, stats: &RoomStats) {
+    assert_eq!(stats.false_robots, 0, "{}", stats.row(condition.name()));
+    assert_eq!(
+        stats.heading_flips,
+        0,
+        "{} (flip: off by more than {HEADING_FLIP_RAD} rad)",
+        stats.row(condition.name())
+    );
+}
+
+/// Every robot found (the share `min_recall`), none false.
+fn assert_recall(condition: Condition, stats: &RoomStats, min_recall: f64) {
+    assert_never_wrong(condition, stats);
+    assert!(
+        stats.recall() >= min_recall,
+        "recall {:.3} < {min_recall}: {}",
+        stats.recall(),
+        stats.row(condition.name())
+    );
+}
+
+/// Issue 16's partial-circle target: of the robots with each circle at
+/// least half visible, `PARTIAL_MIN_HALF_VISIBLE_RECALL` within 2 mm; no
+/// reported pose more than 5 mm off.
+fn assert_partial_target(condition: Condition, stats: &RoomStats) {
+    assert_never_wrong(condition, stats);
+    assert!(stats.half_visible > 0, "{}", stats.row(condition.name()));
+    assert!(
+        stats.half_visible_recall() >= PARTIAL_MIN_HALF_VISIBLE_RECALL,
+        "of the robots at least {PARTIAL_MIN_VISIBLE} visible, {:.3} within {PARTIAL_WITHIN_MM} mm: {}",
+        stats.half_visible_recall(),
+        stats.row(condition.name())
+    );
+    assert!(
+        stats.position_max_mm <= PARTIAL_MAX_POSITION_ERROR_MM,
+        "{}",
+        stats.row(condition.name())
+    );
+}
+
+#[test]
+fn real_room_table() {
+    println!("{}", RoomStats::header());
+    let mut all = Vec::new();
+    for condition in Condition::ALL {
+        let stats = measure(condition);
+        println!("{}", stats.row(condition.name()));
+        all.push((condition, stats));
+    }
+    for (condition, stats) in &all {
+        assert!(stats.robots > 0, "{condition:?} rendered no robot");
+        assert_never_wrong(*condition, stats);
+    }
+    let clean = &all[0].1;
+    assert_recall(Condition::Clean, clean, 1.0);
+    assert!(
+        clean.position_rms_mm() <= CLEAN_MAX_POSITION_RMS_MM
+            && clean.position_max_mm <= CLEAN_MAX_POSITION_ERROR_MM,
+        "{}",
+        clean.row("clean")
+    );
+}
+
+#[test]
+#[ignore = "issue 16: under a ±25 % cast and a 2:1 gradient the built-in colour sectors lose robots (a colour model that follows the light)"]
+fn cast_and_gradient_target() {
+    let stats = measure(Condition::CastGradient);
+    assert_recall(Condition::CastGradient, &stats, CAST_MIN_RECALL);
+}
+
+#[test]
+#[ignore = "issue 16: a ±25 % cast moves the pads' hues out of the built-in sectors (a colour model that follows the light)"]
+fn cast_target() {
+    let stats = measure(Condition::Cast);
+    assert_recall(Condition::Cast, &stats, CAST_MIN_RECALL);
+}
+
+#[test]
+fn gradient_target() {
+    let stats = measure(Condition::Gradient);
+    assert_recall(Condition::Gradient, &stats, CAST_MIN_RECALL);
+}
+
+#[test]
+#[ignore = "issue 16: a cast drifting over minutes loses robots (a colour model that follows the light)"]
+fn cast_drift_target() {
+    let stats = measure(Condition::CastDrift);
+    assert_recall(Condition::CastDrift, &stats, CAST_MIN_RECALL);
+}
+
+#[test]
+#[ignore = "issue 16: glare over up to 15 % of a circle must cost neither recall nor more than 0.2 mm"]
+fn glare_target() {
+    let stats = measure(Condition::Glare);
+    assert_recall(Condition::Glare, &stats, GLARE_MIN_RECALL);
+    assert!(
+        stats.position_max_mm <= GLARE_MAX_POSITION_ERROR_MM,
+        "{}",
+        stats.row(Condition::Glare.name())
+    );
+}
+
+#[test]
+#[ignore = "issue 16: partial circles (occluded) are not measured from their visible boundary yet"]
+fn occlusion_target() {
+    let stats = measure(Condition::Occlusion);
+    assert_partial_target(Condition::Occlusion, &stats);
+}
+
+#[test]
+#[ignore = "issue 16: partial circles (cut by the border) are not measured from their visible boundary yet"]
+fn border_cut_target() {
+    let stats = measure(Condition::BorderCut);
+    assert_partial_target(Condition::BorderCut, &stats);
+}
+
+#[test]
+fn motion_blur_target() {
+    let stats = measure(Condition::MotionBlur);
+    assert_recall(Condition::MotionBlur, &stats, BLUR_MIN_RECALL);
+    assert!(
+        stats.position_rms_mm() <= BLUR_MAX_POSITION_RMS_MM,
+        "{}",
+        stats.row(Condition::MotionBlur.name())
+    );
+}
+
+#[test]
+fn defocus_target() {
+    let stats = measure(Condition::Defocus);
+    assert_recall(Condition::Defocus, &stats, BLUR_MIN_RECALL);
+    assert!(
+        stats.position_rms_mm() <= BLUR_MAX_POSITION_RMS_MM,
+        "{}",
+        stats.row(Condition::Defocus.name())
+    );
+}
+
+/// Motion blur and defocus together (not one of issue 16's figures): every
+/// robot found; the error, about 0.5 mm RMS today, is printed.
+#[test]
+fn blur_and_defocus_together_lose_no_robot() {
+    let stats = measure(Condition::BlurAndDefocus);
+    println!("{}", stats.row(Condition::BlurAndDefocus.name()));
+    assert_recall(Condition::BlurAndDefocus, &stats, BLUR_MIN_RECALL);
+}
