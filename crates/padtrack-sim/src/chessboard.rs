@@ -318,8 +318,11 @@ pub const VIEW_COUNT: usize = VIEW_POSES.len();
 /// and the side of one square.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Chessboard {
+    /// Inner corners along a row.
     pub inner_cols: u32,
+    /// Inner corners along a column.
     pub inner_rows: u32,
+    /// Side of one square, mm.
     pub square_mm: f64,
 }
 
@@ -328,7 +331,9 @@ pub struct Chessboard {
 /// order (row by row, along a row first).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ChessboardView {
+    /// Grey pixels, row-major.
     pub pixels: Vec<u8>,
+    /// True raw pixel `[u, v]` of every inner corner.
     pub corners_px: Vec<[f64; 2]>,
 }
 

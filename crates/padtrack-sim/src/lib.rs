@@ -16,6 +16,8 @@
 //! nanoseconds and every random draw comes from the seed, so the same seed
 //! and inputs give the same trajectories and frames bit for bit.
 
+#![warn(missing_docs)]
+
 pub mod chessboard;
 mod error;
 pub mod render;

@@ -37,7 +37,9 @@ const STREAM_DRIVE: u64 = 0xD21E;
 /// both pad circles this far inside the image (px).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Placement {
+    /// Bodies at least this far apart, edge to edge, mm.
     pub clearance_mm: f64,
+    /// Both pad circles at least this far inside the image, px.
     pub margin_px: f64,
 }
 
@@ -78,7 +80,10 @@ pub enum Motion {
     Arcs,
     /// Each robot's wheel speeds are drawn uniformly in
     /// ±[`DRIVE_MAX_SPEED_M_S`] every [`DRIVE_CHANGE_NS`] of simulated time.
-    RandomDrive { seed: u64 },
+    RandomDrive {
+        /// Seed of the speeds.
+        seed: u64,
+    },
 }
 
 /// A [`Motion`] played on a simulation: call [`Script::drive`] before each
@@ -94,6 +99,7 @@ pub struct Script {
 }
 
 impl Script {
+    /// The script of a motion, from its first frame.
     pub fn new(motion: Motion) -> Self {
         let seed = match motion {
             Motion::RandomDrive { seed } => seed,
@@ -108,6 +114,7 @@ impl Script {
         }
     }
 
+    /// The motion played.
     pub fn motion(&self) -> Motion {
         self.motion
     }
@@ -169,7 +176,9 @@ pub enum SceneChange {
 /// A sequence of scenes, as `padtrack sim render` writes them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SceneSettings {
+    /// How scenes change between frames.
     pub change: SceneChange,
+    /// Robots per scene.
     pub robots: usize,
     /// Clutter items on the floor (lone discs, tape strips, cables).
     pub clutter: usize,
@@ -177,6 +186,7 @@ pub struct SceneSettings {
     pub seed: u64,
     /// Frame rate, Hz.
     pub frame_rate_hz: f64,
+    /// Where robots may stand.
     pub placement: Placement,
     /// Clutter keeps this clear of robot centres, mm.
     pub clutter_clearance_mm: f64,
@@ -212,6 +222,7 @@ impl std::fmt::Debug for Scenes {
 }
 
 impl Scenes {
+    /// The sequence of `settings` on a bed and camera.
     pub fn new(world: WorldConfig, render: RenderConfig, settings: SceneSettings) -> Result<Self> {
         if !(settings.frame_rate_hz.is_finite() && settings.frame_rate_hz > 0.0) {
             return Err(Error::Parameter {
@@ -349,9 +360,13 @@ pub struct RobotTruthJson {
 /// "yellow_px", "blue_px"}]}` (a contract outside tests rely on).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct TruthJson {
+    /// File name of the frame's image.
     pub image: String,
+    /// Frame sequence number.
     pub seq: u64,
+    /// Capture time (middle of the exposure), ns.
     pub capture_ns: Nanos,
+    /// The robots in the frame.
     pub robots: Vec<RobotTruthJson>,
 }
 

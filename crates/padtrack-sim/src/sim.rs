@@ -24,10 +24,13 @@ const STREAM_CAMERA: u64 = 0xCA3E2A;
 /// Everything a simulation needs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimConfig {
+    /// The bed and its robots.
     pub world: WorldConfig,
+    /// The camera.
     pub render: RenderConfig,
     /// Camera frame rate, Hz (50 by default; 500 works).
     pub frame_rate_hz: f64,
+    /// Seed of every random draw.
     pub seed: u64,
 }
 
@@ -84,22 +87,27 @@ impl Simulation {
         })
     }
 
+    /// The world filmed.
     pub fn world(&self) -> &World {
         &self.world
     }
 
+    /// The world filmed, to change.
     pub fn world_mut(&mut self) -> &mut World {
         &mut self.world
     }
 
+    /// The camera.
     pub fn renderer(&self) -> &Renderer {
         &self.renderer
     }
 
+    /// The camera, to change (clutter).
     pub fn renderer_mut(&mut self) -> &mut Renderer {
         &mut self.renderer
     }
 
+    /// Camera frame rate, Hz.
     pub fn frame_rate_hz(&self) -> f64 {
         self.frame_rate_hz
     }
@@ -109,6 +117,7 @@ impl Simulation {
         self.renderer.frame_len()
     }
 
+    /// Adds a stopped robot to the world ([`World::add_robot`]).
     pub fn add_robot(&mut self, id: RobotId, pose: BedPose) -> Result<()> {
         self.world.add_robot(id, pose)
     }

@@ -44,11 +44,14 @@ pub const DEFAULT_PULL_IN_M_S: f64 = 0.12;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Side {
+    /// The left wheel (looking along the heading).
     Left,
+    /// The right wheel.
     Right,
 }
 
 impl Side {
+    /// `left` or `right`.
     pub fn name(self) -> &'static str {
         match self {
             Side::Left => "left",
@@ -81,6 +84,7 @@ pub fn command_speed_m_s(command: StepperCommand) -> f64 {
 /// micro-controller can execute.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct QuantisedSpeed {
+    /// The command to send.
     pub command: StepperCommand,
     /// Signed speed the command gives, m/s.
     pub speed_m_s: f64,
@@ -170,6 +174,8 @@ pub enum WheelTransition {
 }
 
 impl Wheel {
+    /// A stopped wheel whose motor runs `1 + gain_error` times its
+    /// nominal speed.
     pub fn new(gain_error: f64) -> Self {
         Self {
             command: StepperCommand::Stop,

@@ -163,18 +163,27 @@ impl WorldConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(tag = "reason", rename_all = "snake_case")]
 pub enum Stopped {
+    /// Its body would have left the bed.
     Edge,
-    Contact { other: RobotId },
+    /// Its body would have touched another.
+    Contact {
+        /// The other robot.
+        other: RobotId,
+    },
+    /// Its last command became older than the watchdog timeout.
     Watchdog,
 }
 
 /// One robot: pose, wheels and command bookkeeping.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RobotState {
+    /// The robot's id.
     pub id: RobotId,
     /// True pose of the reference point (wheel-axle midpoint = pad centre).
     pub pose: BedPose,
+    /// The left wheel.
     pub left: Wheel,
+    /// The right wheel.
     pub right: Wheel,
     /// World time of the last applied command.
     pub last_command_ns: Option<Nanos>,
@@ -195,6 +204,7 @@ impl RobotState {
         )
     }
 
+    /// One side's wheel.
     pub fn wheel(&self, side: Side) -> &Wheel {
         match side {
             Side::Left => &self.left,
@@ -226,23 +236,41 @@ impl RobotState {
 pub enum WorldEvent {
     /// Two bodies would have touched: both robots stopped.
     Contact {
+        /// World time, ns.
         time_ns: Nanos,
+        /// The two robots.
         robots: (RobotId, RobotId),
     },
     /// A body would have left the bed: the robot stopped.
-    EdgeStop { time_ns: Nanos, robot: RobotId },
+    EdgeStop {
+        /// World time, ns.
+        time_ns: Nanos,
+        /// The robot.
+        robot: RobotId,
+    },
     /// The last command was older than the watchdog timeout: stopped.
-    WatchdogStop { time_ns: Nanos, robot: RobotId },
+    WatchdogStop {
+        /// World time, ns.
+        time_ns: Nanos,
+        /// The robot.
+        robot: RobotId,
+    },
     /// A wheel lost synchronism (missed steps) and stalled.
     Stall {
+        /// World time, ns.
         time_ns: Nanos,
+        /// The robot.
         robot: RobotId,
+        /// The wheel.
         side: Side,
     },
     /// A stalled wheel follows its command again.
     StallRecovered {
+        /// World time, ns.
         time_ns: Nanos,
+        /// The robot.
         robot: RobotId,
+        /// The wheel.
         side: Side,
     },
 }
@@ -252,11 +280,16 @@ pub enum WorldEvent {
 pub enum ApplyOutcome {
     /// Applied; how each wheel took it.
     Applied {
+        /// How the left wheel took it.
         left: WheelTransition,
+        /// How the right wheel took it.
         right: WheelTransition,
     },
     /// Ignored: its sequence number is not newer than the last applied one.
-    Stale { last_seq: u32 },
+    Stale {
+        /// The last applied sequence number.
+        last_seq: u32,
+    },
 }
 
 /// Pose and motion of one robot over one past step.
@@ -306,6 +339,7 @@ impl World {
         })
     }
 
+    /// The world's parameters.
     pub fn config(&self) -> &WorldConfig {
         &self.config
     }
@@ -315,10 +349,12 @@ impl World {
         self.time_ns
     }
 
+    /// Every robot, in the order they were added.
     pub fn robots(&self) -> &[RobotState] {
         &self.robots
     }
 
+    /// One robot by id.
     pub fn robot(&self, id: RobotId) -> Result<&RobotState> {
         self.robots
             .iter()

@@ -21,27 +21,43 @@ const CABLE_POINTS: usize = 12;
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum ClutterKind {
     /// A disc (a lone pad circle, a sticker, a lid).
-    Disc { centre: BedPoint, diameter_mm: f64 },
+    Disc {
+        /// Centre, bed mm.
+        centre: BedPoint,
+        /// Diameter, mm.
+        diameter_mm: f64,
+    },
     /// A strip of tape: a rectangle.
     Tape {
+        /// Centre, bed mm.
         centre: BedPoint,
+        /// Length along `angle_rad`, mm.
         length_mm: f64,
+        /// Width across it, mm.
         width_mm: f64,
+        /// Direction of the length, rad.
         angle_rad: f64,
     },
-    /// A cable: a polyline of constant width.
+    /// A cable: a polyline of constant width (two points: a capsule).
     Cable {
+        /// The polyline's points, bed mm.
         points: Vec<BedPoint>,
+        /// Width, mm.
         width_mm: f64,
     },
     /// A simple polygon (an occluding object), vertices in order.
-    Polygon { vertices: Vec<BedPoint> },
+    Polygon {
+        /// Vertices, bed mm.
+        vertices: Vec<BedPoint>,
+    },
 }
 
 /// One clutter item: shape and BGR colour (grey levels at full light).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ClutterItem {
+    /// Its shape.
     pub kind: ClutterKind,
+    /// Its colour, BGR grey levels at full light.
     pub colour_bgr: [f64; 3],
 }
 

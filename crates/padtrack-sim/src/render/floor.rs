@@ -49,6 +49,7 @@ pub struct Floor {
 }
 
 impl Floor {
+    /// The floor of a style, its texture drawn from `seed`.
     pub fn new(style: FloorStyle, seed: u64) -> Self {
         Self { style, seed }
     }

@@ -13,13 +13,18 @@ use padtrack_types::{BedPoint, PixelPoint};
 /// A rectangle of raw pixels, inclusive-exclusive, clipped to the image.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct PixelRect {
+    /// First column.
     pub u0: usize,
+    /// First row.
     pub v0: usize,
+    /// One past the last column.
     pub u1: usize,
+    /// One past the last row.
     pub v1: usize,
 }
 
 impl PixelRect {
+    /// True when it holds no pixel.
     pub fn is_empty(&self) -> bool {
         self.u0 >= self.u1 || self.v0 >= self.v1
     }
@@ -34,6 +39,7 @@ impl PixelRect {
         }
     }
 
+    /// Pixels it holds.
     pub fn area(&self) -> usize {
         if self.is_empty() {
             0
@@ -111,14 +117,17 @@ impl PixelMap {
         }
     }
 
+    /// The camera mapped.
     pub fn camera(&self) -> &Camera {
         &self.camera
     }
 
+    /// Image width, px.
     pub fn width(&self) -> usize {
         self.width
     }
 
+    /// Image height, px.
     pub fn height(&self) -> usize {
         self.height
     }
