@@ -12,7 +12,7 @@
 //!
 //! Every random draw comes from the seed (ChaCha8, one stream per use).
 
-use padtrack_types::{BedPose, Nanos, RobotId, WheelCommand};
+use padtrack_types::{BedPose, Nanos, PadColour, RobotId, WheelCommand};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -352,7 +352,7 @@ pub struct RobotTruthJson {
     /// "glare", "visible"}` fractions of its area. Written only when
     /// room conditions are on (`padtrack sim render --conditions`).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub circles: Option<[CircleTruth; 2]>,
+    pub circles: Option<[CircleTruth; PadColour::ALL.len()]>,
 }
 
 /// One frame of `padtrack sim render`'s `truth.json`: `{"image", "seq",

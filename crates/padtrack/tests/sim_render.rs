@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::run_padtrack;
+use common::{assert_clean_failure, run_padtrack};
 use opencv::core::{Mat, MatTraitConst, Vec3b};
 use opencv::imgcodecs;
 use padtrack_geometry::CameraInfo;
@@ -195,4 +195,64 @@ fn bad_flags_are_named() {
     let out = render(dir.path(), &["--frames", "0", "--robots", "1"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--frames"));
+}
+
+#[test]
+fn conditions_file_adds_room_conditions_and_circle_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let conditions = dir.path().join("room.toml");
+    std::fs::write(
+        &conditions,
+        "[cast]\ngain_bgr = [0.8, 1.0, 1.25]\n\n[occlusion]\nfraction = [0.4, 0.4]\nshapes = [\"disc\"]\n",
+    )
+    .unwrap();
+    let out_dir = dir.path().join("frames");
+    let args = ["--frames", "1", "--robots", "2", "--seed", "3"];
+    let mut with = args.to_vec();
+    with.extend(["--conditions", conditions.to_str().unwrap()]);
+    let out = render(&out_dir, &with);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let truth: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("truth.json")).unwrap())
+            .unwrap();
+    for robot in truth[0]["robots"].as_array().unwrap() {
+        let circles = robot["circles"].as_array().unwrap();
+        assert_eq!(circles.len(), 2);
+        // One circle of each robot is 40 % occluded (to the grid's
+        // resolution), unless the other robot's disc reaches it too.
+        let occluded: Vec<f64> = circles
+            .iter()
+            .map(|c| c["occluded"].as_f64().unwrap())
+            .collect();
+        assert!(
+            occluded.iter().any(|f| (f - 0.4).abs() < 0.01),
+            "{occluded:?}"
+        );
+        for c in circles {
+            let sum = c["visible"].as_f64().unwrap() + c["occluded"].as_f64().unwrap();
+            assert!((sum - c["in_image"].as_f64().unwrap()).abs() < 1e-9);
+        }
+    }
+    // Without the file, truth.json is as it always was.
+    let plain_dir = dir.path().join("plain");
+    assert!(render(&plain_dir, &args).status.success());
+    let plain = std::fs::read_to_string(plain_dir.join("truth.json")).unwrap();
+    assert!(!plain.contains("circles"));
+
+    // A value out of range names the file and the key.
+    std::fs::write(
+        &conditions,
+        "[gradient]\nratio = 3.0\ndirection_rad = 0.0\n",
+    )
+    .unwrap();
+    let out = render(&plain_dir, &with);
+    assert_clean_failure(&out, &["--conditions", "room.toml", "room.gradient.ratio"]);
+    // An unknown key too.
+    std::fs::write(&conditions, "[glare]\nfraction = [0.01, 0.1]\nshine = 2\n").unwrap();
+    let out = render(&plain_dir, &with);
+    assert_clean_failure(&out, &["--conditions", "room.toml", "shine"]);
 }

@@ -55,7 +55,7 @@ pub struct RobotTruth {
     pub motion_samples: usize,
     /// What each circle shows (inside the image, occluded, under glare),
     /// indexed by [`PadColour::index`].
-    pub circles: [CircleTruth; 2],
+    pub circles: [CircleTruth; PadColour::ALL.len()],
 }
 
 impl RobotTruth {

@@ -1,6 +1,6 @@
 //! `padtrack sim render --out DIR --frames N --robots K [--profile P]
-//! [--seed S] [--clutter C]`: synthetic ceiling-camera frames with ground
-//! truth.
+//! [--seed S] [--clutter C] [--conditions FILE]`: synthetic ceiling-camera
+//! frames with ground truth.
 //!
 //! Writes `frameNNNN.png` (BGR8 PNG via OpenCV), `truth.json` (a list of
 //! `{"image", "capture_ns", "robots": [{"id", "x_mm", "y_mm", "theta_rad",
@@ -11,6 +11,11 @@
 //! `--scene static` keeps one scene (only the noise changes: a static-robot
 //! noise recording); `--scene drive` lets the robots drive with gentle
 //! random wheel commands at `--fps`.
+//!
+//! `--conditions FILE` adds the real-room conditions of a TOML file
+//! (`padtrack_sim::RoomConditions`: cast and drift, gradient, glare,
+//! occlusion; docs/sim.md) to the profile; each robot of `truth.json` then
+//! also carries `"circles"`, what each circle shows.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -21,7 +26,8 @@ use opencv::imgcodecs;
 use padtrack_sim::scenario::TruthJson;
 use padtrack_sim::world::WorldConfig;
 use padtrack_sim::{
-    FrameTruth, Motion, Placement, Profile, RenderConfig, SceneChange, SceneSettings, Scenes,
+    FrameTruth, Motion, Placement, Profile, RenderConfig, RoomConditions, SceneChange,
+    SceneSettings, Scenes,
 };
 use serde_json::json;
 
@@ -39,6 +45,8 @@ const MAX_RANDOM_SCENE_FPS: f64 = 10_000.0;
 const MAX_FRAMES: usize = 1_000_000;
 /// Most clutter items one scene gets.
 const MAX_CLUTTER: usize = 256;
+/// Largest `--conditions` file read, bytes.
+const MAX_CONDITIONS_BYTES: u64 = 64 * 1024;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -88,6 +96,10 @@ struct RenderArgs {
     /// Frame rate for `--scene static` and `drive`, Hz.
     #[arg(long, value_name = "HZ", default_value_t = 50.0)]
     fps: f64,
+    /// Real-room conditions (TOML: cast, gradient, glare, occlusion) added
+    /// to the profile.
+    #[arg(long, value_name = "FILE")]
+    conditions: Option<PathBuf>,
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
@@ -109,7 +121,13 @@ fn render(args: RenderArgs) -> Result<ExitCode> {
     }
     super::common::check_count("--clutter", args.clutter, 0, MAX_CLUTTER)?;
     let profile: Profile = args.profile.parse().context("--profile")?;
-    let render_config = RenderConfig::profile(profile);
+    let mut render_config = RenderConfig::profile(profile);
+    if let Some(path) = &args.conditions {
+        render_config.room = read_conditions(path)?;
+        render_config
+            .validate()
+            .with_context(|| format!("--conditions {}", path.display()))?;
+    }
     let world_config = WorldConfig::default();
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
@@ -148,7 +166,11 @@ fn render(args: RenderArgs) -> Result<ExitCode> {
         let truth = scenes
             .next_frame(&mut buffer)
             .with_context(robots_context)?;
-        truths.push(write_frame(&args.out, frame, &buffer, &truth)?);
+        let mut entry = write_frame(&args.out, frame, &buffer, &truth)?;
+        if args.conditions.is_some() {
+            entry = entry.with_circles(&truth);
+        }
+        truths.push(entry);
         progress.inc(1);
     }
     progress.finish_and_clear();
@@ -167,6 +189,20 @@ fn render(args: RenderArgs) -> Result<ExitCode> {
         })
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// The room conditions of a `--conditions` TOML file, bounded in size.
+fn read_conditions(path: &Path) -> Result<RoomConditions> {
+    let context = || format!("--conditions {}", path.display());
+    let size = std::fs::metadata(path).with_context(context)?.len();
+    if size > MAX_CONDITIONS_BYTES {
+        bail!(
+            "--conditions {}: {size} bytes is more than the {MAX_CONDITIONS_BYTES} a conditions file may hold",
+            path.display()
+        );
+    }
+    let text = std::fs::read_to_string(path).with_context(context)?;
+    toml::from_str(&text).with_context(context)
 }
 
 /// `--fps` of random scenes (the others are checked by the simulation).
