@@ -16,6 +16,8 @@
 //! nanoseconds and every random draw comes from the seed, so the same seed
 //! and inputs give the same trajectories and frames bit for bit.
 
+#![warn(missing_docs)]
+
 pub mod chessboard;
 mod error;
 pub mod render;
@@ -27,11 +29,12 @@ pub mod world;
 
 pub use error::{Error, Result};
 pub use render::{
-    ClutterItem, ClutterKind, FrameTruth, Palette, PixelMap, Profile, RenderConfig, Renderer,
-    RobotTruth, frame_len_bytes, pad_centres,
+    CircleTruth, ClutterItem, ClutterKind, ColourCast, FrameTruth, GlareOptions, LightGradient,
+    OccluderColour, OccluderShape, OcclusionOptions, Palette, PixelMap, Profile, RenderConfig,
+    Renderer, RobotTruth, RoomConditions, frame_len_bytes, pad_centres,
 };
 pub use scenario::{Motion, Placement, SceneChange, SceneSettings, Scenes, Script};
-pub use scene::random_poses;
+pub use scene::{border_cut_poses, random_poses};
 pub use sim::{SimConfig, Simulation};
 pub use stepper::{
     QuantisedSpeed, Side, Wheel, WheelTransition, command_speed_m_s, quantise_speed,

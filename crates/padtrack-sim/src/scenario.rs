@@ -12,12 +12,12 @@
 //!
 //! Every random draw comes from the seed (ChaCha8, one stream per use).
 
-use padtrack_types::{BedPose, Nanos, RobotId, WheelCommand};
+use padtrack_types::{BedPose, Nanos, PadColour, RobotId, WheelCommand};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::{Error, Result};
-use crate::render::{ClutterItem, FrameTruth, RenderConfig, Renderer};
+use crate::render::{CircleTruth, ClutterItem, FrameTruth, RenderConfig, Renderer};
 use crate::scene::random_poses;
 use crate::sim::{SimConfig, Simulation};
 use crate::stepper::quantise_speed;
@@ -37,7 +37,9 @@ const STREAM_DRIVE: u64 = 0xD21E;
 /// both pad circles this far inside the image (px).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Placement {
+    /// Bodies at least this far apart, edge to edge, mm.
     pub clearance_mm: f64,
+    /// Both pad circles at least this far inside the image, px.
     pub margin_px: f64,
 }
 
@@ -78,7 +80,10 @@ pub enum Motion {
     Arcs,
     /// Each robot's wheel speeds are drawn uniformly in
     /// ±[`DRIVE_MAX_SPEED_M_S`] every [`DRIVE_CHANGE_NS`] of simulated time.
-    RandomDrive { seed: u64 },
+    RandomDrive {
+        /// Seed of the speeds.
+        seed: u64,
+    },
 }
 
 /// A [`Motion`] played on a simulation: call [`Script::drive`] before each
@@ -94,6 +99,7 @@ pub struct Script {
 }
 
 impl Script {
+    /// The script of a motion, from its first frame.
     pub fn new(motion: Motion) -> Self {
         let seed = match motion {
             Motion::RandomDrive { seed } => seed,
@@ -108,6 +114,7 @@ impl Script {
         }
     }
 
+    /// The motion played.
     pub fn motion(&self) -> Motion {
         self.motion
     }
@@ -169,7 +176,9 @@ pub enum SceneChange {
 /// A sequence of scenes, as `padtrack sim render` writes them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SceneSettings {
+    /// How scenes change between frames.
     pub change: SceneChange,
+    /// Robots per scene.
     pub robots: usize,
     /// Clutter items on the floor (lone discs, tape strips, cables).
     pub clutter: usize,
@@ -177,6 +186,7 @@ pub struct SceneSettings {
     pub seed: u64,
     /// Frame rate, Hz.
     pub frame_rate_hz: f64,
+    /// Where robots may stand.
     pub placement: Placement,
     /// Clutter keeps this clear of robot centres, mm.
     pub clutter_clearance_mm: f64,
@@ -212,6 +222,7 @@ impl std::fmt::Debug for Scenes {
 }
 
 impl Scenes {
+    /// The sequence of `settings` on a bed and camera.
     pub fn new(world: WorldConfig, render: RenderConfig, settings: SceneSettings) -> Result<Self> {
         if !(settings.frame_rate_hz.is_finite() && settings.frame_rate_hz > 0.0) {
             return Err(Error::Parameter {
@@ -325,12 +336,23 @@ impl Scenes {
 /// and both raw circle centres (`[u, v]`).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct RobotTruthJson {
+    /// The robot's id.
     pub id: u32,
+    /// True position at mid-exposure, bed mm.
     pub x_mm: f64,
+    /// See `x_mm`.
     pub y_mm: f64,
+    /// True heading at mid-exposure, rad.
     pub theta_rad: f64,
+    /// Raw pixel `[u, v]` of the yellow circle's centre.
     pub yellow_px: [f64; 2],
+    /// Raw pixel `[u, v]` of the blue circle's centre.
     pub blue_px: [f64; 2],
+    /// What each circle (yellow, blue) shows: `{"in_image", "occluded",
+    /// "glare", "visible"}` fractions of its area. Written only when
+    /// room conditions are on (`padtrack sim render --conditions`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub circles: Option<[CircleTruth; PadColour::ALL.len()]>,
 }
 
 /// One frame of `padtrack sim render`'s `truth.json`: `{"image", "seq",
@@ -338,9 +360,13 @@ pub struct RobotTruthJson {
 /// "yellow_px", "blue_px"}]}` (a contract outside tests rely on).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct TruthJson {
+    /// File name of the frame's image.
     pub image: String,
+    /// Frame sequence number.
     pub seq: u64,
+    /// Capture time (middle of the exposure), ns.
     pub capture_ns: Nanos,
+    /// The robots in the frame.
     pub robots: Vec<RobotTruthJson>,
 }
 
@@ -361,9 +387,18 @@ impl TruthJson {
                     theta_rad: r.pose.theta_rad,
                     yellow_px: [r.yellow_px.u, r.yellow_px.v],
                     blue_px: [r.blue_px.u, r.blue_px.v],
+                    circles: None,
                 })
                 .collect(),
         }
+    }
+
+    /// The entry with each robot's circle truth (`"circles"`) added.
+    pub fn with_circles(mut self, truth: &FrameTruth) -> Self {
+        for (json, robot) in self.robots.iter_mut().zip(&truth.robots) {
+            json.circles = Some(robot.circles);
+        }
+        self
     }
 }
 

@@ -13,17 +13,33 @@ use padtrack_types::{BedPoint, PixelPoint};
 /// A rectangle of raw pixels, inclusive-exclusive, clipped to the image.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct PixelRect {
+    /// First column.
     pub u0: usize,
+    /// First row.
     pub v0: usize,
+    /// One past the last column.
     pub u1: usize,
+    /// One past the last row.
     pub v1: usize,
 }
 
 impl PixelRect {
+    /// True when it holds no pixel.
     pub fn is_empty(&self) -> bool {
         self.u0 >= self.u1 || self.v0 >= self.v1
     }
 
+    /// The smallest rectangle holding both.
+    pub fn union(&self, other: &PixelRect) -> PixelRect {
+        PixelRect {
+            u0: self.u0.min(other.u0),
+            v0: self.v0.min(other.v0),
+            u1: self.u1.max(other.u1),
+            v1: self.v1.max(other.v1),
+        }
+    }
+
+    /// Pixels it holds.
     pub fn area(&self) -> usize {
         if self.is_empty() {
             0
@@ -101,14 +117,17 @@ impl PixelMap {
         }
     }
 
+    /// The camera mapped.
     pub fn camera(&self) -> &Camera {
         &self.camera
     }
 
+    /// Image width, px.
     pub fn width(&self) -> usize {
         self.width
     }
 
+    /// Image height, px.
     pub fn height(&self) -> usize {
         self.height
     }

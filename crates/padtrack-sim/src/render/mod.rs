@@ -26,7 +26,10 @@
 //! - g_c also carries the light's flicker, 1 + d·sin(2π f t) averaged over
 //!   the exposure (quantised to 1/256);
 //! - n_c(p): Gaussian noise, σ grey levels, from a precomputed table read at
-//!   a random offset per frame (see [`NOISE_OFFSET_RANGE`]).
+//!   a random offset per frame (see [`NOISE_OFFSET_RANGE`]);
+//! - the real-room conditions of [`room`] (all off by default): a cast
+//!   c_c(t) in g_c, a light gradient in V(p), specular highlights and
+//!   occluders composited over the robots.
 //!
 //! The floor (with clutter) is precomputed as 8-bit values; robots are
 //! drawn in fixed point Q4 (1/16 grey level) and rounded once, after the
@@ -35,7 +38,9 @@
 //!
 //! The module's files follow those seams: `config` (the parameters and
 //! the palette), `profiles` (the named sets of them), `validate` (their
-//! ranges), `truth` (what a frame shows), `renderer` (the frame loop) and `composite` (the per-pixel compositing and rounding).
+//! ranges), `room` (the real-room conditions), `truth` (what a frame
+//! shows), `renderer` (the frame loop) and `composite` (the per-pixel
+//! compositing and rounding).
 //!
 //! Speed: per frame the work is one pass over the image (floor + noise, a
 //! byte each: memory bound) plus the robots' bounding boxes.
@@ -48,6 +53,7 @@ pub mod floor;
 pub mod map;
 mod profiles;
 mod renderer;
+pub mod room;
 mod truth;
 mod validate;
 
@@ -60,6 +66,10 @@ pub use profiles::{
     DEFAULT_MOTION_SAMPLE_SPACING_PX, MAINS_FLICKER_HZ, Profile, paper_lens, realistic_lens,
 };
 pub use renderer::{MAX_MOTION_SAMPLES, NOISE_OFFSET_RANGE, Renderer, frame_len_bytes};
+pub use room::{
+    CircleTruth, ColourCast, GlareOptions, Highlight, LightGradient, Occluder, OccluderColour,
+    OccluderShape, OcclusionOptions, RoomConditions,
+};
 pub use truth::{
     FrameTruth, RobotTruth, heading_offset, pad_centre, pad_centres, pad_centres_by_colour,
 };
