@@ -53,6 +53,11 @@ pub const STRIDE_PER_MIN_RADIUS: f64 = 1.0;
 const SKIP_MARGIN_PX: f64 = 1.5;
 /// Grid used to find the smallest expected radius over the image.
 const RADIUS_SURVEY_STEPS: usize = 16;
+/// Accepted |yellow–blue distance − centre distance| of a pair with a
+/// circle measured from its visible boundary only, mm: such a circle is off
+/// by at most a few mm, so the tighter test keeps a partly seen pad-coloured
+/// object from pairing by chance.
+pub const PARTIAL_PAIR_TOLERANCE_MM: f64 = 6.0;
 /// Integer scale of assignment weights (weights are i64 for Kuhn–Munkres).
 const WEIGHT_SCALE: f64 = 1000.0;
 
@@ -102,6 +107,11 @@ pub struct RobotDetection {
     pub quality: f64,
     /// The yellow and the blue circle's levels (reused by the tracker).
     pub levels: [Levels; 2],
+    /// The smaller of the two circles' [`Circle::visible_fraction`]: 1 when
+    /// both were measured whole; below 1 the pose comes from a partly
+    /// covered or border-cut circle's visible arc and deserves a larger
+    /// uncertainty (issue 16).
+    pub visible_fraction: f64,
 }
 
 impl RobotDetection {
@@ -405,17 +415,26 @@ impl Detector {
                         break 'scan;
                     }
                     out.seeds += 1;
-                    let Ok(coarse) = finder.coarse(colour, ui, vi) else {
-                        continue;
+                    let full = finder.coarse(colour, ui, vi).ok().and_then(|coarse| {
+                        finder
+                            .refine(
+                                &mut disc,
+                                colour,
+                                coarse.u,
+                                coarse.v,
+                                coarse.radius_px,
+                                None,
+                                coarse.glare,
+                            )
+                            .ok()
+                    });
+                    // Only a circle that failed the full measurement pays
+                    // for the fit of its visible boundary.
+                    let measured = match full {
+                        Some(circle) => Ok(circle),
+                        None => finder.partial(colour, ui, vi),
                     };
-                    match finder.refine(
-                        &mut disc,
-                        colour,
-                        coarse.u,
-                        coarse.v,
-                        coarse.radius_px,
-                        None,
-                    ) {
+                    match measured {
                         Ok(circle) => {
                             let duplicate = out.circles.iter().any(|c| {
                                 c.raw.distance(&circle.raw) < c.radius_px.min(circle.radius_px)
@@ -424,7 +443,7 @@ impl Detector {
                                 out.circles.push(circle);
                             }
                         }
-                        Err(_) => rejected.push(coarse.explored),
+                        Err((_, explored)) => rejected.push(explored),
                     }
                 }
             }
@@ -486,7 +505,7 @@ impl Detector {
             blue_levels,
         )?;
         let error = (yellow.bed.distance(&blue.bed) - self.pad.centre_distance_mm).abs();
-        if error > self.pair_tolerance_mm {
+        if error > self.pair_tolerance(&yellow, &blue) {
             return None;
         }
         self.robot(&yellow, &blue)
@@ -515,8 +534,11 @@ impl Detector {
         } else {
             finder.expected_radius_px(ui, vi)
         };
+        // The first pixel of the colour tried, for the partial fit.
+        let mut seed = None;
         if finder.is(colour, ui, vi) {
-            if let Ok(c) = finder.refine(disc, colour, at.u, at.v, r, prior) {
+            seed = Some((ui, vi));
+            if let Ok(c) = finder.refine(disc, colour, at.u, at.v, r, prior, false) {
                 return Some(c);
             }
         }
@@ -535,16 +557,36 @@ impl Detector {
                 {
                     continue;
                 }
+                seed.get_or_insert((u, v));
                 if let Ok(coarse) = finder.coarse(colour, u, v) {
-                    if let Ok(c) =
-                        finder.refine(disc, colour, coarse.u, coarse.v, coarse.radius_px, None)
-                    {
+                    if let Ok(c) = finder.refine(
+                        disc,
+                        colour,
+                        coarse.u,
+                        coarse.v,
+                        coarse.radius_px,
+                        None,
+                        coarse.glare,
+                    ) {
                         return Some(c);
                     }
                 }
             }
         }
-        None
+        // Covered or cut by the border: the visible boundary's fit.
+        let (u, v) = seed?;
+        finder.partial(colour, u, v).ok()
+    }
+
+    /// Accepted |distance − centre distance| of a yellow–blue pair, mm:
+    /// tighter ([`PARTIAL_PAIR_TOLERANCE_MM`]) when either circle was
+    /// measured from its visible boundary only.
+    fn pair_tolerance(&self, yellow: &Circle, blue: &Circle) -> f64 {
+        if yellow.visible_fraction < 1.0 || blue.visible_fraction < 1.0 {
+            self.pair_tolerance_mm.min(PARTIAL_PAIR_TOLERANCE_MM)
+        } else {
+            self.pair_tolerance_mm
+        }
     }
 
     /// One robot from its two circles.
@@ -578,6 +620,7 @@ impl Detector {
             heading_sigma_rad: var.sqrt() / distance.max(1.0),
             quality,
             levels: [yellow.levels, blue.levels],
+            visible_fraction: yellow.visible_fraction.min(blue.visible_fraction),
         })
     }
 
@@ -601,7 +644,7 @@ impl Detector {
         let base = tol * (yellow.len().min(blue.len()) as f64 + 1.0);
         let weight = |y: &Circle, b: &Circle| -> i64 {
             let err = (y.bed.distance(&b.bed) - self.pad.centre_distance_mm).abs();
-            if err <= tol {
+            if err <= self.pair_tolerance(y, b) {
                 ((base - err) * WEIGHT_SCALE).round() as i64
             } else {
                 0

@@ -138,6 +138,16 @@ impl Records {
         }
     }
 
+    /// Calls `f(row-major index, du, dv)` for every pixel, one at a time
+    /// (the scalar path of rare cases: glare).
+    pub(crate) fn for_each_pixel(&self, mut f: impl FnMut(usize, f32, f32)) {
+        for q in self.as_slice() {
+            for j in 0..q[0] as usize {
+                f(record_start(q) + j, q[1] + j as f32, q[2]);
+            }
+        }
+    }
+
     /// Every pixel, as (row-major index, du, dv).
     #[cfg(test)]
     pub(crate) fn pixels(&self) -> Vec<(usize, f32, f32)> {

@@ -6,11 +6,14 @@
 //! the four chord lengths c_h, c_v, c_d1, c_d2 (diagonals scaled by √2) the
 //! radius is r = (c_h + c_v + c_d1 + c_d2)/8 and the roundness
 //! max(c)/min(c) (1 for a disc). Pixels are classified only where a walk
-//! reaches, and a walk bridges gaps of [`CHORD_GAP_PX`] non-colour pixels.
+//! reaches, and a walk bridges gaps of [`CHORD_GAP_PX`] non-colour pixels
+//! and any run of glare ([`super::is_glare`]): a highlight inside the
+//! circle hides its colour, not its extent. A chord through glare marks the
+//! circle as glared, so the sub-pixel stage leaves glare pixels out.
 
 use padtrack_types::PadColour;
 
-use super::{CircleFinder, Reject, ceil_i32, round_i32};
+use super::{CircleFinder, Reject, ceil_i32, is_glare, round_i32};
 
 /// Non-colour pixels tolerated in a row while walking a chord.
 const CHORD_GAP_PX: i32 = 1;
@@ -28,12 +31,22 @@ pub(crate) struct Coarse {
     pub(crate) roundness: f64,
     /// Bounding box explored, for skipping further seeds (u0, v0, u1, v1).
     pub(crate) explored: [i32; 4],
+    /// Whether a chord crossed glare.
+    pub(crate) glare: bool,
 }
 
 impl CircleFinder<'_> {
+    /// Whether pixel (u, v), inside the image, is of the colour or glare.
+    fn is_colour_or_glare(&self, colour: PadColour, u: i32, v: i32) -> bool {
+        let (b, g, r) = self.bgr(u, v);
+        self.classifier.is(colour, b, g, r) || is_glare(b, g, r)
+    }
+
     /// Steps from (u0, v0) along (du, dv) while the colour lasts (bridging
-    /// gaps of [`CHORD_GAP_PX`]); returns the last step of the colour, or
-    /// `Err` if the walk reached the border or went past `max` steps.
+    /// gaps of [`CHORD_GAP_PX`] and runs of glare, setting `glare`); returns
+    /// the last step of the colour, or `Err` if the walk reached the border
+    /// or went past `max` steps.
+    #[allow(clippy::too_many_arguments)]
     fn run(
         &self,
         colour: PadColour,
@@ -42,10 +55,12 @@ impl CircleFinder<'_> {
         du: i32,
         dv: i32,
         max: i32,
+        glare: &mut bool,
     ) -> Result<i32, Reject> {
-        let mut last = 0;
+        // `last`: the last step of the colour; `reach`: of colour or glare.
+        let (mut last, mut reach) = (0, 0);
         let mut k = 1;
-        while k - last <= CHORD_GAP_PX + 1 {
+        while k - reach <= CHORD_GAP_PX + 1 {
             if k > max {
                 return Err(Reject::Size);
             }
@@ -53,8 +68,12 @@ impl CircleFinder<'_> {
             if !self.inside(u, v) {
                 return Err(Reject::Border);
             }
-            if self.is(colour, u, v) {
-                last = k;
+            let (b, g, r) = self.bgr(u, v);
+            if self.classifier.is(colour, b, g, r) {
+                (last, reach) = (k, k);
+            } else if is_glare(b, g, r) {
+                reach = k;
+                *glare = true;
             }
             k += 1;
         }
@@ -79,33 +98,34 @@ impl CircleFinder<'_> {
         let (mut cu, mut cv) = (f64::from(u0), f64::from(v0));
         let mut chord_h = 0.0;
         let mut chord_v = 0.0;
+        let mut glare = false;
         for _ in 0..2 {
-            let l = self.run(colour, uc, vc, -1, 0, max)?;
-            let r = self.run(colour, uc, vc, 1, 0, max)?;
+            let l = self.run(colour, uc, vc, -1, 0, max, &mut glare)?;
+            let r = self.run(colour, uc, vc, 1, 0, max, &mut glare)?;
             grow(uc - l, vc);
             grow(uc + r, vc);
             cu = f64::from(uc) + 0.5 * f64::from(r - l);
             chord_h = f64::from(l + r + 1);
             uc = round_i32(cu);
-            if !self.is(colour, uc, vc) {
+            if !self.is_colour_or_glare(colour, uc, vc) {
                 return Err(Reject::Shape);
             }
-            let t = self.run(colour, uc, vc, 0, -1, max)?;
-            let b = self.run(colour, uc, vc, 0, 1, max)?;
+            let t = self.run(colour, uc, vc, 0, -1, max, &mut glare)?;
+            let b = self.run(colour, uc, vc, 0, 1, max, &mut glare)?;
             grow(uc, vc - t);
             grow(uc, vc + b);
             cv = f64::from(vc) + 0.5 * f64::from(b - t);
             chord_v = f64::from(t + b + 1);
             vc = round_i32(cv);
-            if !self.is(colour, uc, vc) {
+            if !self.is_colour_or_glare(colour, uc, vc) {
                 return Err(Reject::Shape);
             }
         }
         let diag_max = ceil_i32(f64::from(max) / std::f64::consts::SQRT_2) + 1;
-        let a = self.run(colour, uc, vc, 1, 1, diag_max)?;
-        let b = self.run(colour, uc, vc, -1, -1, diag_max)?;
-        let c = self.run(colour, uc, vc, 1, -1, diag_max)?;
-        let d = self.run(colour, uc, vc, -1, 1, diag_max)?;
+        let a = self.run(colour, uc, vc, 1, 1, diag_max, &mut glare)?;
+        let b = self.run(colour, uc, vc, -1, -1, diag_max, &mut glare)?;
+        let c = self.run(colour, uc, vc, 1, -1, diag_max, &mut glare)?;
+        let d = self.run(colour, uc, vc, -1, 1, diag_max, &mut glare)?;
         let chord_d1 = f64::from(a + b + 1) * std::f64::consts::SQRT_2;
         let chord_d2 = f64::from(c + d + 1) * std::f64::consts::SQRT_2;
         let chords = [chord_h, chord_v, chord_d1, chord_d2];
@@ -119,6 +139,7 @@ impl CircleFinder<'_> {
             radius_px,
             roundness: longest / shortest.max(1.0),
             explored,
+            glare,
         };
         if (radius_px - r_exp).abs() > self.limits.radius_tolerance * r_exp {
             return Err(Reject::Size);

@@ -33,14 +33,28 @@
 //!    weights: σ_x = σ_w·√(Σ A²(x − x̂)²)/Σ w·A. The pass is repeated around
 //!    the new centre until it moves less than [`CONVERGED_PX`].
 //!
+//! 3. **Partial** ([`CircleFinder::partial`]): a circle that failed the
+//!    full measurement (covered in part, or cut by the image border) is
+//!    fitted from its visible boundary with the known radius (RANSAC, then
+//!    least squares on the bed) and kept only when the fit is well
+//!    conditioned; its [`Circle::visible_fraction`] is below 1.
+//!
+//! Glare (near-white pixels, [`GLARE_MIN_CHANNEL_LEVEL`]) is left out:
+//! chords bridge it, interior samples of glare are not counted, and in a
+//! circle with glare the plane fit skips glare pixels and band pixels of
+//! glare get the weight of the current circle model instead of their
+//! colour's.
+//!
 //! The stages live along those seams: [`chord`] (the coarse walk),
 //! [`disc`] (the per-pass disc rasteriser), [`refine`] (levels, the
-//! illumination plane, the soft-mask centroid) and [`median`] (the
-//! branch-free medians of the ring samples).
+//! illumination plane, the soft-mask centroid), [`partial`] (the
+//! visible-boundary fit) and [`median`] (the branch-free medians of the
+//! ring samples).
 
 mod chord;
 mod disc;
 mod median;
+mod partial;
 mod refine;
 
 use padtrack_geometry::Camera;
@@ -90,6 +104,18 @@ const SCORE_QUANTISATION_SIGMA: f32 = 0.6;
 const MIN_CORE_PIXELS: f64 = 12.0;
 /// MAD → σ for Gaussian noise.
 const MAD_TO_SIGMA: f32 = 1.4826;
+/// A pixel whose smallest channel reaches this grey level is glare (a
+/// specular highlight or a saturated patch): near-white, so of no pad colour
+/// and far brighter than either pad's weakest channel (≈ 40 and 30 on the
+/// realistic palette, 52 at +30 % brightness), which a highlight blended to
+/// at least ≈ 60 % white exceeds. Glare is left out of the measurement.
+pub const GLARE_MIN_CHANNEL_LEVEL: u8 = 170;
+
+/// Whether a pixel is glare (see [`GLARE_MIN_CHANNEL_LEVEL`]).
+#[inline(always)]
+pub(crate) fn is_glare(b: u8, g: u8, r: u8) -> bool {
+    b.min(g).min(r) >= GLARE_MIN_CHANNEL_LEVEL
+}
 
 /// Why a candidate was not taken as a circle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -133,6 +159,11 @@ pub struct Circle {
     pub contrast: f64,
     /// The levels of the last pass (reusable in the next frame).
     pub levels: Levels,
+    /// Share of the circle's outline the measurement saw: 1 for the full
+    /// soft-mask measurement, the fitted visible arc (in (0, 1)) for a
+    /// circle measured from its visible boundary only (covered or cut by
+    /// the image border), whose centre is less certain.
+    pub visible_fraction: f64,
 }
 
 /// A circle's local levels, measured around one centre: the fixed work of
@@ -163,11 +194,35 @@ pub struct Levels {
     noise: f32,
     /// Inside-minus-outside hue score.
     hue_contrast: f32,
-    /// Fraction of interior samples of the colour.
+    /// Fraction of interior samples of the colour (glare samples left out).
     interior_fraction: f64,
+    /// Whether glare was seen in or around the circle (on a chord or a
+    /// sample): the pass then leaves glare pixels out of the plane fit and
+    /// gives them the model's weight in the band (see `refine`).
+    glare: bool,
 }
 
 impl Levels {
+    /// Levels that are never reused (a circle measured from its visible
+    /// boundary has none): measured at no place.
+    pub(crate) fn unusable() -> Self {
+        Self {
+            at: [f64::NAN; 2],
+            dir: [0.0; 3],
+            s_ref: 0.0,
+            interior_noise: 0.0,
+            ring_scores: [0.0; RING_SAMPLES],
+            ring_offsets: [[0.0; 2]; RING_SAMPLES],
+            s_in: 0.0,
+            s_out: 0.0,
+            gradient: [0.0; 2],
+            noise: 0.0,
+            hue_contrast: 0.0,
+            interior_fraction: 0.0,
+            glare: false,
+        }
+    }
+
     /// Raw centre the levels were measured around, px.
     pub fn measured_at(&self) -> PixelPoint {
         PixelPoint::new(self.at[0], self.at[1])

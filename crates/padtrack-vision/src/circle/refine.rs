@@ -11,9 +11,13 @@ use super::{
     CONVERGED_PX, Circle, CircleFinder, Disc, INTERIOR_SAMPLES, Levels, MAD_TO_SIGMA, MAX_PASSES,
     MIN_CONTRAST_GREY, MIN_CONTRAST_SCORE, MIN_CONTRAST_TO_NOISE, MIN_CORE_PIXELS,
     MIN_INTERIOR_FRACTION, OPPOSITE_HUE_FRACTION, RING_OFFSET_PX, RING_SAMPLES, Reject,
-    SCORE_QUANTISATION_SIGMA, round_i32,
+    SCORE_QUANTISATION_SIGMA, is_glare, round_i32,
 };
 use crate::lanes::{Band, BandSums, CoreSums};
+
+/// Fewest interior samples that must be free of glare for the interior
+/// fraction to count (of [`INTERIOR_SAMPLES`]).
+const MIN_SEEN_INTERIOR_SAMPLES: usize = 5;
 
 /// The core's illumination plane.
 #[derive(Debug, Clone, Copy)]
@@ -56,7 +60,9 @@ impl CircleFinder<'_> {
     /// `prior` levels (of the same circle in an earlier frame) are used
     /// instead of re-measuring while the centre is within
     /// [`super::REUSE_LEVELS_MAX_SHIFT_PX`] of where they were measured. `disc`
-    /// is the caller's scratch (reused by every pass and circle).
+    /// is the caller's scratch (reused by every pass and circle). `glare`:
+    /// the coarse stage saw glare in the circle (see [`Self::glare_sums`]).
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn refine(
         &self,
         disc: &mut Disc,
@@ -65,6 +71,7 @@ impl CircleFinder<'_> {
         v: f64,
         radius_px: f64,
         prior: Option<&Levels>,
+        glare: bool,
     ) -> Result<Circle, Reject> {
         let (mut u, mut v, mut r) = (u, v, radius_px);
         let mut last = None;
@@ -79,7 +86,7 @@ impl CircleFinder<'_> {
                     self.fit_plane(l, disc, false)?;
                     l
                 }
-                _ => levels.insert(self.levels(colour, disc)?),
+                _ => levels.insert(self.levels(colour, disc, glare)?),
             };
             let pass = self.pass(colour, disc, pass_levels)?;
             let raw = self
@@ -135,6 +142,7 @@ impl CircleFinder<'_> {
             area_ratio,
             contrast: f64::from(levels.s_in - levels.s_out),
             levels,
+            visible_fraction: 1.0,
         })
     }
 
@@ -167,22 +175,49 @@ impl CircleFinder<'_> {
     /// Least-squares plane s ≈ s₀ + g·(p − c) over the core pixels
     /// (|p − c| < r_in) of the disc, in the measuring direction `dir`; its
     /// residual noise too when `NOISE` (that needs Σ s², a fifth of the loop).
+    /// With `glare`, glare pixels are left out of the fit (one scalar pass
+    /// over the core takes their sums off the vector loop's).
     fn core_fit<const NOISE: bool>(
         &self,
         dir: &[f32; 3],
         s_ref: f32,
         disc: &Disc,
+        glare: bool,
     ) -> Option<CoreFit> {
-        let [n, su, sv, suu, svv] = disc.core_moments;
+        let [mut n, mut su, mut sv, mut suu, mut svv] = disc.core_moments;
         let mut sums = CoreSums::new(dir, s_ref);
         sums.add::<NOISE>(self.data, &disc.core);
         // Sums of s′ = s − s_ref (the regression below is shift-invariant
         // but for the level).
-        let [ss, ssu, ssv, sss] = sums.totals();
+        let [mut ss, mut ssu, mut ssv, mut sss] = sums.totals();
+        // Σ du·dv: 0 over a whole disc, not once glare is taken out.
+        let mut suv = 0.0;
+        if glare {
+            disc.core.for_each_pixel(|k, du, dv| {
+                let (b, g, r) = (self.data[3 * k], self.data[3 * k + 1], self.data[3 * k + 2]);
+                if !is_glare(b, g, r) {
+                    return;
+                }
+                let s =
+                    dir[0] * f32::from(b) + dir[1] * f32::from(g) + dir[2] * f32::from(r) - s_ref;
+                let (s, du, dv) = (f64::from(s), f64::from(du), f64::from(dv));
+                n -= 1.0;
+                su -= du;
+                sv -= dv;
+                suu -= du * du;
+                svv -= dv * dv;
+                suv -= du * dv;
+                ss -= s;
+                ssu -= s * du;
+                ssv -= s * dv;
+                sss -= s * s;
+            });
+        }
         if n < MIN_CORE_PIXELS {
             return None;
         }
-        // Centred regression (the cross term Σ du·dv vanishes on a disc).
+        // Centred regression (the cross term Σ du·dv vanishes on a disc,
+        // and is kept when glare was taken out).
         let (mu, mv, ms) = (su / n, sv / n, ss / n);
         let cuu = suu - n * mu * mu;
         let cvv = svv - n * mv * mv;
@@ -192,7 +227,16 @@ impl CircleFinder<'_> {
         if !(cuu > 0.0 && cvv > 0.0) {
             return None;
         }
-        let (gu, gv) = (csu / cuu, csv / cvv);
+        let (gu, gv) = if glare {
+            let cuv = suv - n * mu * mv;
+            let det = cuu * cvv - cuv * cuv;
+            if !(det > 0.0) {
+                return None;
+            }
+            ((csu * cvv - csv * cuv) / det, (csv * cuu - csu * cuv) / det)
+        } else {
+            (csu / cuu, csv / cvv)
+        };
         let level = ms - gu * mu - gv * mv + f64::from(s_ref);
         if level.is_nan() || level <= 0.0 {
             return None;
@@ -220,7 +264,7 @@ impl CircleFinder<'_> {
 
     /// Measures the local levels around (uc, vc) (inside the image: see
     /// [`Self::check_reach`]).
-    fn levels(&self, colour: PadColour, disc: &Disc) -> Result<Levels, Reject> {
+    fn levels(&self, colour: PadColour, disc: &Disc, glare: bool) -> Result<Levels, Reject> {
         let (uc, vc, r_c, r_in) = (disc.uc, disc.vc, disc.r_c, disc.r_in);
         // Local colours inside and outside (per-channel medians: robust to
         // the neighbouring circle or clutter touching the ring).
@@ -235,6 +279,24 @@ impl CircleFinder<'_> {
             .iter()
             .filter(|p| self.classifier.is(colour, p[0], p[1], p[2]))
             .count();
+        // Glare samples say nothing of the circle's colour: they are left
+        // out of the interior fraction and stand in the medians for a sample
+        // of the colour.
+        let is_glare_sample = |p: &[u8; 3]| is_glare(p[0], p[1], p[2]);
+        let glare_samples = interior.iter().filter(|p| is_glare_sample(p)).count();
+        if glare_samples > 0 {
+            let of_colour = interior
+                .iter()
+                .find(|p| self.classifier.is(colour, p[0], p[1], p[2]))
+                .copied();
+            if let Some(fill) = of_colour {
+                for p in interior.iter_mut().filter(|p| is_glare_sample(p)) {
+                    *p = fill;
+                }
+            }
+        }
+        let glare = glare || glare_samples > 0 || ring.iter().any(is_glare_sample);
+        let seen = INTERIOR_SAMPLES - glare_samples;
         let c_out = channel_medians(&ring);
         let c_in = channel_medians(&interior);
         // The measuring direction: inside minus outside colour, unit length,
@@ -272,7 +334,12 @@ impl CircleFinder<'_> {
             gradient: [0.0; 2],
             noise: 0.0,
             hue_contrast,
-            interior_fraction: inside as f64 / INTERIOR_SAMPLES as f64,
+            interior_fraction: if seen >= MIN_SEEN_INTERIOR_SAMPLES {
+                inside as f64 / seen as f64
+            } else {
+                0.0
+            },
+            glare,
         };
         self.fit_plane(&mut levels, disc, true)?;
         Ok(levels)
@@ -289,9 +356,9 @@ impl CircleFinder<'_> {
         // the levels *at their place*: without it the centre is pulled
         // toward the brighter side by ≈ 2·γ·R (0.03 px at 30 % vignetting).
         let core = if refit_noise {
-            self.core_fit::<true>(&levels.dir, levels.s_ref, disc)
+            self.core_fit::<true>(&levels.dir, levels.s_ref, disc, levels.glare)
         } else {
-            self.core_fit::<false>(&levels.dir, levels.s_ref, disc)
+            self.core_fit::<false>(&levels.dir, levels.s_ref, disc, levels.glare)
         };
         let (s_in, gradient, noise) = match core {
             Some(fit) => (
@@ -324,6 +391,41 @@ impl CircleFinder<'_> {
         levels.gradient = gradient;
         levels.noise = noise;
         Ok(())
+    }
+
+    /// What glare changes in a pass's band sums: a glare pixel's colour
+    /// says nothing of the pad under it, so its weight is the model's, the
+    /// share of the pixel inside the current circle estimate,
+    /// w = clamp(r_c + ½ − r, 0, 1) (r from the current centre, raw px),
+    /// instead of the colour's. Such a pixel moves the centre only as far
+    /// as the estimate is wrong, and the passes converge on the centre the
+    /// visible pixels say. Returns (Δ Σ w·A, Δ Σ w·A·dx, Δ Σ w·A·dy): one
+    /// scalar pass over the band, run only for a circle with glare.
+    fn glare_sums(&self, disc: &Disc, band: &Band, gradient: [f32; 2]) -> [f64; 3] {
+        let footprints = self.map.footprints();
+        let r_edge = disc.r_c + 0.5;
+        let mut delta = [0f64; 3];
+        disc.band.for_each_pixel(|k, du, dv| {
+            let (b, g, r) = (self.data[3 * k], self.data[3 * k + 1], self.data[3 * k + 2]);
+            if !is_glare(b, g, r) {
+                return;
+            }
+            let dot = |c: [f32; 3]| c[0] * f32::from(b) + c[1] * f32::from(g) + c[2] * f32::from(r);
+            // The vector loop's weight of this pixel (see `lanes::Band`).
+            let corr = (1.0 - gradient[1] * dv) - gradient[0] * du;
+            let colour_weight = if dot(band.hue) < band.opposite_limit {
+                0.0
+            } else {
+                (dot(band.weight_dir) * corr - band.weight_offset).clamp(0.0, 1.0)
+            };
+            let (du, dv) = (f64::from(du), f64::from(dv));
+            let model_weight = (r_edge - (du * du + dv * dv).sqrt()).clamp(0.0, 1.0);
+            let d = (model_weight - f64::from(colour_weight)) * f64::from(footprints.area[k]);
+            delta[0] += d;
+            delta[1] += d * f64::from(footprints.x[k] - band.xr);
+            delta[2] += d * f64::from(footprints.y[k] - band.yr);
+        });
+        delta
     }
 
     /// One soft-mask centroid pass over the disc with the given levels.
@@ -370,6 +472,12 @@ impl CircleFinder<'_> {
         w_sum += band_w;
         mx += band_mx;
         my += band_my;
+        if levels.glare {
+            let [dw, dmx, dmy] = self.glare_sums(disc, &band, gradient);
+            w_sum += dw;
+            mx += dmx;
+            my += dmy;
+        }
         if w_sum.is_nan() || w_sum <= 0.0 {
             return Err(Reject::Contrast);
         }
