@@ -373,6 +373,8 @@ impl Detector {
         let finder = self.finder(image);
         let mut out = FrameDetections::default();
         let mut rejected: Vec<[i32; 4]> = Vec::new();
+        // Seeds whose full measurement failed (at most one per seed grown).
+        let mut failed: Vec<(PadColour, i32, i32)> = Vec::new();
         let mut disc = Disc::new();
         let offset = self.stride / 2;
         let width = image.width() as usize;
@@ -415,41 +417,66 @@ impl Detector {
                         break 'scan;
                     }
                     out.seeds += 1;
-                    let full = finder.coarse(colour, ui, vi).ok().and_then(|coarse| {
-                        finder
-                            .refine(
-                                &mut disc,
-                                colour,
-                                coarse.u,
-                                coarse.v,
-                                coarse.radius_px,
-                                None,
-                                coarse.glare,
-                            )
-                            .ok()
-                    });
-                    // Only a circle that failed the full measurement pays
-                    // for the fit of its visible boundary.
-                    let measured = match full {
-                        Some(circle) => Ok(circle),
-                        None => finder.partial(colour, ui, vi),
+                    let Ok(coarse) = finder.coarse(colour, ui, vi) else {
+                        failed.push((colour, ui, vi));
+                        continue;
                     };
-                    match measured {
-                        Ok(circle) => {
-                            let duplicate = out.circles.iter().any(|c| {
-                                c.raw.distance(&circle.raw) < c.radius_px.min(circle.radius_px)
-                            });
-                            if !duplicate {
-                                out.circles.push(circle);
-                            }
+                    match finder.refine(
+                        &mut disc,
+                        colour,
+                        coarse.u,
+                        coarse.v,
+                        coarse.radius_px,
+                        None,
+                        coarse.glare,
+                    ) {
+                        Ok(circle) => Self::keep(&mut out.circles, circle),
+                        Err(_) => {
+                            rejected.push(coarse.explored);
+                            failed.push((colour, ui, vi));
                         }
-                        Err((_, explored)) => rejected.push(explored),
                     }
                 }
             }
         }
+        // Only circles that failed the full measurement pay for the fit of
+        // their visible boundary, after the scan, so that every whole
+        // measurement comes first.
+        let mut partial_explored: Vec<[i32; 4]> = Vec::new();
+        for (colour, u, v) in failed {
+            if out.circles.len() >= MAX_CIRCLES_PER_FRAME {
+                out.truncated = true;
+                break;
+            }
+            let (uf, vf) = (f64::from(u), f64::from(v));
+            let known = out.circles.iter().any(|c| {
+                let reach = c.radius_px + SKIP_MARGIN_PX;
+                (c.raw.u - uf).powi(2) + (c.raw.v - vf).powi(2) < reach * reach
+            });
+            if known
+                || partial_explored
+                    .iter()
+                    .any(|b| u >= b[0] && u <= b[2] && v >= b[1] && v <= b[3])
+            {
+                continue;
+            }
+            match finder.partial(colour, u, v) {
+                Ok(circle) => Self::keep(&mut out.circles, circle),
+                Err((_, explored)) => partial_explored.push(explored),
+            }
+        }
         out.robots = self.pair(&out.circles);
         Ok(out)
+    }
+
+    /// Adds a measured circle unless one already found covers it.
+    fn keep(circles: &mut Vec<Circle>, circle: Circle) {
+        let duplicate = circles
+            .iter()
+            .any(|c| c.raw.distance(&circle.raw) < c.radius_px.min(circle.radius_px));
+        if !duplicate {
+            circles.push(circle);
+        }
     }
 
     /// Measures the predicted pads in order into `out` (cleared first; a

@@ -205,6 +205,12 @@ impl Tally {
                 .map(|(i, f)| (i, f.pose.position().distance(&t.pose.position())))
                 .min_by(|a, b| a.1.total_cmp(&b.1));
             let Some((i, d)) = best.filter(|b| b.1 < MATCH_MM) else {
+                if std::env::var("PADTRACK_ROOM_DEBUG").is_ok() && count {
+                    println!(
+                        "debug: missed {:?} yellow {:?} blue {:?}",
+                        t.pose, t.yellow_px, t.blue_px
+                    );
+                }
                 if count {
                     self.robots += 1;
                 }
@@ -218,6 +224,23 @@ impl Tally {
             self.found += 1;
             self.sq_sum += d * d;
             self.max_mm = self.max_mm.max(d);
+            if std::env::var("PADTRACK_ROOM_DEBUG").is_ok()
+                && (d > 0.2 || robots[i].visible_fraction < 1.0)
+            {
+                println!(
+                    "debug: truth {:?} error {d:.3} visible {:.2} y {:?} b {:?} found y {:?} b {:?}",
+                    t.pose,
+                    robots[i].visible_fraction,
+                    t.yellow_px,
+                    t.blue_px,
+                    robots[i]
+                        .yellow_mm
+                        .distance(&pad_centres(t.pose, &PadGeometry::default()).0),
+                    robots[i]
+                        .blue_mm
+                        .distance(&pad_centres(t.pose, &PadGeometry::default()).1)
+                );
+            }
             if d <= PARTIAL_GOOD_MM {
                 self.within_good += 1;
             }

@@ -6,17 +6,14 @@
 //! the four chord lengths c_h, c_v, c_d1, c_d2 (diagonals scaled by √2) the
 //! radius is r = (c_h + c_v + c_d1 + c_d2)/8 and the roundness
 //! max(c)/min(c) (1 for a disc). Pixels are classified only where a walk
-//! reaches, and a walk bridges gaps of [`CHORD_GAP_PX`] non-colour pixels
-//! and any run of glare ([`super::is_glare`]): a highlight inside the
-//! circle hides its colour, not its extent. A chord through glare marks the
-//! circle as glared, so the sub-pixel stage leaves glare pixels out.
+//! reaches, and a walk ([`Walk`]) bridges gaps of one non-colour pixel and
+//! runs of glare: a highlight on the pad hides its colour, not its extent.
+//! A chord through glare marks the circle as glared, so the sub-pixel stage
+//! leaves glare pixels out.
 
 use padtrack_types::PadColour;
 
-use super::{CircleFinder, Reject, ceil_i32, is_glare, round_i32};
-
-/// Non-colour pixels tolerated in a row while walking a chord.
-const CHORD_GAP_PX: i32 = 1;
+use super::{CircleFinder, Reject, Walk, ceil_i32, is_glare, round_i32};
 
 /// The coarse stage's result.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -42,10 +39,10 @@ impl CircleFinder<'_> {
         self.classifier.is(colour, b, g, r) || is_glare(b, g, r)
     }
 
-    /// Steps from (u0, v0) along (du, dv) while the colour lasts (bridging
-    /// gaps of [`CHORD_GAP_PX`] and runs of glare, setting `glare`); returns
-    /// the last step of the colour, or `Err` if the walk reached the border
-    /// or went past `max` steps.
+    /// Steps from (u0, v0) along (du, dv) while the colour lasts (a
+    /// [`Walk`], setting `glare` when it met glare); returns the last step
+    /// of the colour (or of glare at the edge), or `Err` if the walk reached
+    /// the border or went past `max` steps in the colour.
     #[allow(clippy::too_many_arguments)]
     fn run(
         &self,
@@ -57,27 +54,24 @@ impl CircleFinder<'_> {
         max: i32,
         glare: &mut bool,
     ) -> Result<i32, Reject> {
-        // `last`: the last step of the colour; `reach`: of colour or glare.
-        let (mut last, mut reach) = (0, 0);
+        let mut walk = Walk::default();
         let mut k = 1;
-        while k - reach <= CHORD_GAP_PX + 1 {
-            if k > max {
-                return Err(Reject::Size);
-            }
+        while walk.goes_on(k) {
             let (u, v) = (u0 + k * du, v0 + k * dv);
-            if !self.inside(u, v) {
-                return Err(Reject::Border);
+            if k > max || !self.inside(u, v) {
+                return walk.cut().ok_or(if k > max {
+                    Reject::Size
+                } else {
+                    Reject::Border
+                });
             }
             let (b, g, r) = self.bgr(u, v);
-            if self.classifier.is(colour, b, g, r) {
-                (last, reach) = (k, k);
-            } else if is_glare(b, g, r) {
-                reach = k;
-                *glare = true;
-            }
+            walk.step(k, self.classifier.is(colour, b, g, r), b, g, r);
             k += 1;
         }
-        Ok(last)
+        let (end, met_glare) = walk.end();
+        *glare |= met_glare;
+        Ok(end)
     }
 
     /// The coarse stage from a seed pixel of the colour: the chords' centre,

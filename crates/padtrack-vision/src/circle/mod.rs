@@ -104,17 +104,86 @@ const SCORE_QUANTISATION_SIGMA: f32 = 0.6;
 const MIN_CORE_PIXELS: f64 = 12.0;
 /// MAD → σ for Gaussian noise.
 const MAD_TO_SIGMA: f32 = 1.4826;
-/// A pixel whose smallest channel reaches this grey level is glare (a
-/// specular highlight or a saturated patch): near-white, so of no pad colour
-/// and far brighter than either pad's weakest channel (≈ 40 and 30 on the
-/// realistic palette, 52 at +30 % brightness), which a highlight blended to
-/// at least ≈ 60 % white exceeds. Glare is left out of the measurement.
-pub const GLARE_MIN_CHANNEL_LEVEL: u8 = 170;
+/// A pixel whose smallest channel reaches this grey level is whitened:
+/// of no pad colour, far brighter in every channel than either pad's
+/// weakest one (≈ 40 and 30 grey levels on the realistic palette, 52 at
+/// +30 % brightness or a 25 % cast) and than the robots' dark body; a pad
+/// pixel blended with about 30 % white reaches it. Whitened pixels next to
+/// near-white ones ([`GLARE_PEAK_MIN_CHANNEL_LEVEL`]) are glare and are
+/// left out of the measurement.
+pub const GLARE_MIN_CHANNEL_LEVEL: u8 = 100;
+/// A run of whitened pixels is glare only if one of them is near-white,
+/// with its smallest channel at least this (a light floor, ≈ 110–145 at
+/// its lightest, is not).
+pub const GLARE_PEAK_MIN_CHANNEL_LEVEL: u8 = 170;
+/// Non-colour pixels a walk across a circle bridges.
+const WALK_GAP_PX: i32 = 1;
+/// Whitened pixels a walk bridges before it meets a near-white one (the
+/// rim where a highlight blends into the pad); a longer run without one is
+/// a light floor, and the walk stops in it.
+const WALK_RIM_PX: i32 = 2;
 
-/// Whether a pixel is glare (see [`GLARE_MIN_CHANNEL_LEVEL`]).
+/// Whether a pixel is whitened (see [`GLARE_MIN_CHANNEL_LEVEL`]).
 #[inline(always)]
 pub(crate) fn is_glare(b: u8, g: u8, r: u8) -> bool {
     b.min(g).min(r) >= GLARE_MIN_CHANNEL_LEVEL
+}
+
+/// A walk from inside a circle outward, one pixel per step: it goes on
+/// while the colour lasts, bridging gaps of [`WALK_GAP_PX`] other pixels
+/// and runs of whitened pixels that reach a near-white one within
+/// [`WALK_RIM_PX`]: a highlight on the pad hides its colour, not its
+/// extent. A whitened run that ends the walk is glare at
+/// the pad's edge (a highlight is where the glossy pad is) if it holds a
+/// near-white pixel, and the walk ends where it ends; otherwise (a light
+/// floor) and for a run that goes on to the walk's limit, the walk ends at
+/// its last pixel of the colour.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Walk {
+    /// Last step of the colour.
+    last: i32,
+    /// Last step of the colour or whitened.
+    reach: i32,
+    /// Whether the run since `last` holds a near-white pixel.
+    peak: bool,
+    /// Whether glare was bridged between pixels of the colour.
+    bridged: bool,
+}
+
+impl Walk {
+    /// Whether step `k` is still to be looked at.
+    #[inline(always)]
+    pub(crate) fn goes_on(&self, k: i32) -> bool {
+        k - self.reach <= WALK_GAP_PX + 1
+            && (self.peak || k - self.last <= WALK_GAP_PX + 1 + WALK_RIM_PX)
+    }
+
+    /// Step `k`: a pixel of the colour or not, and its BGR.
+    #[inline(always)]
+    pub(crate) fn step(&mut self, k: i32, of_colour: bool, b: u8, g: u8, r: u8) {
+        if of_colour {
+            self.bridged |= self.peak;
+            (self.last, self.reach, self.peak) = (k, k, false);
+        } else if is_glare(b, g, r) {
+            self.reach = k;
+            self.peak |= b.min(g).min(r) >= GLARE_PEAK_MIN_CHANNEL_LEVEL;
+        }
+    }
+
+    /// The walk ended on its own: the edge's step and whether glare was met.
+    pub(crate) fn end(&self) -> (i32, bool) {
+        if self.peak && self.reach > self.last {
+            (self.reach, true)
+        } else {
+            (self.last, self.bridged)
+        }
+    }
+
+    /// The walk was cut (limit or border) in a whitened run: the colour's
+    /// last step; `None` if it was cut in the colour.
+    pub(crate) fn cut(&self) -> Option<i32> {
+        (self.reach > self.last).then_some(self.last)
+    }
 }
 
 /// Why a candidate was not taken as a circle.

@@ -3,8 +3,8 @@
 //! cable, a finger) or outside the image.
 //!
 //! 1. **Edge points.** [`PARTIAL_RAYS`] rays are walked from a start pixel
-//!    of the colour until the colour ends (gaps of one pixel and glare
-//!    bridged); a ray that leaves the image gives no point. Along each ray
+//!    of the colour until the colour ends (a `Walk`: gaps of one pixel
+//!    and glare bridged); a ray that leaves the image gives no point. Along each ray
 //!    the edge is where the score s = Δ̂·BGR (Δ = inside − outside colour,
 //!    bilinear samples every [`EDGE_PROFILE_STEP_PX`]) crosses halfway
 //!    between its inside and outside levels: the 50 % contour of a blurred
@@ -28,12 +28,15 @@
 //!    [`MAX_EDGE_RMS_MM`], a free-radius fit within
 //!    [`MAX_FREE_RADIUS_DEVIATION`] of R (a blob of another size is no pad)
 //!    and at most [`MAX_OUTSIDE_COLOUR_FRACTION`] of a ring just outside
-//!    the fitted circle of the colour (the blob does not go on beyond it).
+//!    the fitted circle of the colour (the blob does not go on beyond it),
+//!    and a surround on the visible arc darker than the pad
+//!    ([`MAX_SURROUND_TO_PAD_BRIGHTNESS`]: the pads lie on the robot's dark
+//!    top, floor clutter does not).
 //!    The circle's `visible_fraction` is the inliers' arc over 2π.
 
 use padtrack_types::{BedPoint, PadColour, PixelPoint};
 
-use super::{Circle, CircleFinder, Levels, RING_OFFSET_PX, Reject, is_glare, round_i32};
+use super::{Circle, CircleFinder, Levels, RING_OFFSET_PX, Reject, Walk, round_i32};
 
 /// Rays walked from each start pixel.
 pub const PARTIAL_RAYS: usize = 32;
@@ -42,8 +45,6 @@ pub const EDGE_PROFILE_STEP_PX: f64 = 0.25;
 /// A ray's profile starts this far inside its last pixel of the colour and
 /// ends this far beyond it, raw px.
 const EDGE_PROFILE_REACH_PX: f64 = 2.0;
-/// Non-colour pixels a ray bridges.
-const RAY_GAP_PX: i32 = 1;
 /// A ray is walked at most this many expected radii.
 const MAX_RAY_RADII: f64 = 2.5;
 /// Pairs of edge points closer than this many radii give no hypothesis
@@ -54,11 +55,14 @@ pub const MIN_PAIR_SEPARATION_R: f64 = 0.5;
 pub const INLIER_MM: f64 = 1.0;
 /// Fewest inlier edge points of an accepted partial circle.
 pub const MIN_EDGE_INLIERS: usize = 10;
+/// Fewest inliers of the first rays' fit, which only places the second
+/// rays' start (rays from a seed beside the occluder see little edge).
+const MIN_FIRST_INLIERS: usize = 5;
 /// Smallest arc the inliers must span, degrees (half a circle cut by a
 /// straight line through its centre shows 180°).
-pub const MIN_VISIBLE_ARC_DEG: f64 = 150.0;
+pub const MIN_VISIBLE_ARC_DEG: f64 = 120.0;
 /// Largest RMS distance of the inliers from the fitted circle, mm.
-pub const MAX_EDGE_RMS_MM: f64 = 0.6;
+pub const MAX_EDGE_RMS_MM: f64 = 0.8;
 /// Largest relative deviation of the free-radius fit from the pad radius.
 pub const MAX_FREE_RADIUS_DEVIATION: f64 = 0.08;
 /// Largest share of the in-image ring samples just outside the fitted
@@ -66,6 +70,12 @@ pub const MAX_FREE_RADIUS_DEVIATION: f64 = 0.08;
 pub const MAX_OUTSIDE_COLOUR_FRACTION: f64 = 0.15;
 /// Samples on the outside ring.
 const OUTSIDE_SAMPLES: usize = 32;
+/// Largest ratio of the surround's brightness (B + G + R, median over the
+/// inlier rays just beyond the edge) to the pad's: the pads lie on the
+/// robot's dark top (≈ 0.25–0.4 on the realistic palette), a lone
+/// pad-coloured disc on the floor does not (≈ 1–1.5), so partial views of
+/// floor clutter make no robot.
+pub const MAX_SURROUND_TO_PAD_BRIGHTNESS: f32 = 0.6;
 /// Gauss–Newton iterations of the fixed- and the free-radius fit.
 const FIT_ITERATIONS: usize = 8;
 
@@ -75,6 +85,8 @@ struct EdgePoint {
     bed: [f64; 2],
     /// Unit direction of the ray on the bed, outward.
     outward: [f64; 2],
+    /// B + G + R just outside the edge along the ray.
+    outside_sum: f32,
 }
 
 /// Edge points of one circle, bounded by the rays walked.
@@ -130,15 +142,16 @@ impl CircleFinder<'_> {
         for k in 0..PARTIAL_RAYS {
             let phi = std::f64::consts::TAU * (k as f64 + 0.5) / PARTIAL_RAYS as f64;
             let (c, s) = (phi.cos(), phi.sin());
-            let (mut last, mut reach, mut step) = (0, 0, 1);
-            let mut left_image = false;
-            while step - reach <= RAY_GAP_PX + 1 && step <= max_steps {
+            let mut walk = Walk::default();
+            let mut step = 1;
+            let mut cut = false;
+            while walk.goes_on(step) {
                 let (u, v) = (
                     round_i32(su + f64::from(step) * c),
                     round_i32(sv + f64::from(step) * s),
                 );
-                if !self.inside(u, v) {
-                    left_image = true;
+                if step > max_steps || !self.inside(u, v) {
+                    cut = true;
                     break;
                 }
                 edges.explored[0] = edges.explored[0].min(u);
@@ -146,14 +159,12 @@ impl CircleFinder<'_> {
                 edges.explored[2] = edges.explored[2].max(u);
                 edges.explored[3] = edges.explored[3].max(v);
                 let (b, g, r) = self.bgr(u, v);
-                if self.classifier.is(colour, b, g, r) {
-                    (last, reach) = (step, step);
-                } else if is_glare(b, g, r) {
-                    reach = step;
-                }
+                walk.step(step, self.classifier.is(colour, b, g, r), b, g, r);
                 step += 1;
             }
-            if left_image || step > max_steps || last == 0 {
+            // A ray cut by the border or its limit shows no edge.
+            let (last, _) = walk.end();
+            if cut || last == 0 {
                 continue;
             }
             // The edge: where s crosses halfway from inside to outside.
@@ -209,6 +220,7 @@ impl CircleFinder<'_> {
             edges.points.push(EdgePoint {
                 bed: [p.x_mm, p.y_mm],
                 outward: [d[0] / n, d[1] / n],
+                outside_sum: outside.iter().sum(),
             });
             edges.contrast_sum += f64::from(contrast / delta_norm);
         }
@@ -347,12 +359,14 @@ impl CircleFinder<'_> {
             explored: [u0, v0, u0, v0],
             ..Edges::default()
         };
+        let (b, g, r) = self.bgr(u0, v0);
+        let pad_sum = f32::from(b) + f32::from(g) + f32::from(r);
         if !(r_exp > 1.0) {
             return Err((Reject::Unmappable, edges.explored));
         }
         self.edge_points(colour, f64::from(u0), f64::from(v0), r_exp, &mut edges);
         let first = Self::ransac(&edges.points, radius)
-            .filter(|f| f.inliers >= MIN_EDGE_INLIERS)
+            .filter(|f| f.inliers >= MIN_FIRST_INLIERS)
             .ok_or((Reject::Shape, edges.explored))?;
         // Second rays from nearer the middle of the visible part: halfway
         // from the centre toward the mean inlier direction.
@@ -410,6 +424,25 @@ impl CircleFinder<'_> {
             Self::least_squares(&edges.points, centre, radius, true).ok_or(reject(Reject::Size))?;
         if ((free_r - radius) / radius).abs() > MAX_FREE_RADIUS_DEVIATION {
             return Err(reject(Reject::Size));
+        }
+        // The surround along the visible arc is the robot's dark top.
+        let mut surround: Vec<f32> = edges
+            .points
+            .iter()
+            .filter(|p| {
+                let d = sub(p.bed, centre);
+                (norm(d) - radius).abs() <= INLIER_MM
+                    && d[0] * p.outward[0] + d[1] * p.outward[1] > 0.0
+            })
+            .map(|p| p.outside_sum)
+            .collect();
+        surround.sort_by(f32::total_cmp);
+        let surround_sum = surround
+            .get(surround.len() / 2)
+            .copied()
+            .unwrap_or(f32::MAX);
+        if !(surround_sum <= MAX_SURROUND_TO_PAD_BRIGHTNESS * pad_sum) {
+            return Err(reject(Reject::Contrast));
         }
         let bed = BedPoint::new(centre[0], centre[1]);
         let raw = self

@@ -19,6 +19,13 @@ use crate::lanes::{Band, BandSums, CoreSums};
 /// fraction to count (of [`INTERIOR_SAMPLES`]).
 const MIN_SEEN_INTERIOR_SAMPLES: usize = 5;
 
+/// A core fit whose residual noise exceeds this many times the interior
+/// samples' noise has its core searched for glare.
+const GLARE_RESIDUAL_RATIO: f32 = 2.0;
+/// Floor of the interior noise in that test, grey levels (nine samples
+/// may all but agree).
+const GLARE_TEST_NOISE_FLOOR: f32 = 2.0;
+
 /// The core's illumination plane.
 #[derive(Debug, Clone, Copy)]
 struct CoreFit {
@@ -295,7 +302,8 @@ impl CircleFinder<'_> {
                 }
             }
         }
-        let glare = glare || glare_samples > 0 || ring.iter().any(is_glare_sample);
+        // (Whitened ring samples are the floor or clutter outside, not glare.)
+        let glare = glare || glare_samples > 0;
         let seen = INTERIOR_SAMPLES - glare_samples;
         let c_out = channel_medians(&ring);
         let c_in = channel_medians(&interior);
@@ -355,11 +363,24 @@ impl CircleFinder<'_> {
         // from the fully covered core, so that edge pixels are compared with
         // the levels *at their place*: without it the centre is pulled
         // toward the brighter side by ≈ 2·γ·R (0.03 px at 30 % vignetting).
-        let core = if refit_noise {
+        let mut core = if refit_noise {
             self.core_fit::<true>(&levels.dir, levels.s_ref, disc, levels.glare)
         } else {
             self.core_fit::<false>(&levels.dir, levels.s_ref, disc, levels.glare)
         };
+        // Glare that no chord or sample met shows as a core residual far
+        // above the samples' noise; only then is the core searched for it.
+        let residual_limit =
+            GLARE_RESIDUAL_RATIO * levels.interior_noise.max(GLARE_TEST_NOISE_FLOOR);
+        if !levels.glare
+            && core
+                .and_then(|fit| fit.sigma)
+                .is_some_and(|s| s > residual_limit)
+            && self.core_has_glare(disc)
+        {
+            levels.glare = true;
+            core = self.core_fit::<true>(&levels.dir, levels.s_ref, disc, true);
+        }
         let (s_in, gradient, noise) = match core {
             Some(fit) => (
                 fit.level,
@@ -391,6 +412,16 @@ impl CircleFinder<'_> {
         levels.gradient = gradient;
         levels.noise = noise;
         Ok(())
+    }
+
+    /// Whether any core pixel of the disc is glare (a scalar pass, run only
+    /// when the core fit says something is wrong).
+    fn core_has_glare(&self, disc: &Disc) -> bool {
+        let mut found = false;
+        disc.core.for_each_pixel(|k, _, _| {
+            found |= is_glare(self.data[3 * k], self.data[3 * k + 1], self.data[3 * k + 2]);
+        });
+        found
     }
 
     /// What glare changes in a pass's band sums: a glare pixel's colour
