@@ -64,12 +64,16 @@ const WEIGHT_SCALE: f64 = 1000.0;
 /// Settings of a [`Detector`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct DetectorConfig {
+    /// The pad colours.
     pub colours: ColourModel,
     /// Accepted |yellow–blue distance − centre distance|, mm; `None`: 20 %
     /// of the calibration's centre distance.
     pub pair_tolerance_mm: Option<f64>,
+    /// Accepted relative deviation of a circle's area.
     pub area_tolerance: f64,
+    /// Accepted relative deviation of a circle's coarse (chord) radius.
     pub radius_tolerance: f64,
+    /// Largest longest/shortest chord ratio.
     pub max_roundness: f64,
     /// Seeds grown per frame at most, 1 to [`MAX_SEEDS_PER_FRAME`].
     pub max_seeds: usize,
@@ -94,10 +98,13 @@ impl Default for DetectorConfig {
 /// One robot found in a frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobotDetection {
+    /// Both circles in raw pixels.
     pub pad: PadDetection,
     /// Pose on the bed (midpoint, heading by equation 22).
     pub pose: BedPose,
+    /// Yellow circle's centre on the bed, mm.
     pub yellow_mm: BedPoint,
+    /// Blue circle's centre on the bed, mm.
     pub blue_mm: BedPoint,
     /// Standard uncertainty of each coordinate of the midpoint, mm.
     pub position_sigma_mm: f64,
@@ -124,6 +131,7 @@ impl RobotDetection {
 /// Everything found in one full frame.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct FrameDetections {
+    /// The robots, sorted by x then y.
     pub robots: Vec<RobotDetection>,
     /// Every accepted circle, paired or not.
     pub circles: Vec<Circle>,
@@ -139,10 +147,15 @@ pub struct FrameDetections {
 /// per frame), reused while a circle is near where they were measured.
 #[derive(Debug, Clone, Copy)]
 pub struct PadPrediction<'a> {
+    /// Predicted raw centre of the yellow circle, px.
     pub yellow: PixelPoint,
+    /// Predicted raw centre of the blue circle, px.
     pub blue: PixelPoint,
+    /// Last radius of the yellow circle, px.
     pub yellow_radius_px: f64,
+    /// Last radius of the blue circle, px.
     pub blue_radius_px: f64,
+    /// The yellow and blue circles' last levels.
     pub levels: Option<&'a [Levels; 2]>,
 }
 
@@ -304,18 +317,22 @@ impl Detector {
         })
     }
 
+    /// The camera model.
     pub fn camera(&self) -> &Camera {
         &self.camera
     }
 
+    /// The pad's geometry.
     pub fn pad(&self) -> &PadGeometry {
         &self.pad
     }
 
+    /// The detector's settings.
     pub fn config(&self) -> &DetectorConfig {
         &self.config
     }
 
+    /// The colour tests.
     pub fn classifier(&self) -> &Classifier {
         &self.classifier
     }

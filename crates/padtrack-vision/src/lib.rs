@@ -13,6 +13,8 @@
 //!
 //! The pipeline is described with its maths in `docs/vision.md`.
 
+#![warn(missing_docs)]
+
 pub mod calibrate;
 mod circle;
 pub mod colour;

@@ -155,10 +155,12 @@ impl BedMap {
         })
     }
 
+    /// Image width the map covers, px.
     pub fn width(&self) -> usize {
         self.width
     }
 
+    /// Image height the map covers, px.
     pub fn height(&self) -> usize {
         self.height
     }

@@ -18,15 +18,24 @@ use crate::tracker::TrackedRobot;
 /// in a tracked sequence, its tracker `id` and configured `name`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DetectionJson {
+    /// Pose on the bed and its pixel (`x_mm`, `y_mm`, `theta_rad`, `u_px`,
+    /// `v_px`).
     #[serde(flatten)]
     pub pose: PixelPoseJson,
+    /// Standard uncertainty of each position coordinate, mm.
     pub position_sigma_mm: f64,
+    /// Standard uncertainty of the heading, rad.
     pub heading_sigma_rad: f64,
+    /// In [0, 1], see [`RobotDetection::quality`].
     pub quality: f64,
+    /// Yellow circle's raw centre, `[u, v]` px.
     pub yellow_px: [f64; 2],
+    /// Blue circle's raw centre, `[u, v]` px.
     pub blue_px: [f64; 2],
+    /// Tracker id (sequences only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub id: Option<u32>,
+    /// Configured robot name (sequences only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub name: Option<String>,
 }
@@ -59,9 +68,12 @@ impl From<&TrackedRobot> for DetectionJson {
 /// One line of `detect`: the robots of an image, or why it has none.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DetectLine {
+    /// The image's path, as given.
     pub image: String,
+    /// The robots found (absent when the image was refused).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub robots: Option<Vec<DetectionJson>>,
+    /// Why the image was refused.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
 }

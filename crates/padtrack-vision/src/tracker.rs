@@ -58,11 +58,17 @@ fn distance_sq(a: BedPoint, b: BedPoint) -> f64 {
 /// Settings of a [`Tracker`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackerConfig {
+    /// How long a track without detections keeps its id, ns.
     pub keep_lost_ns: Nanos,
+    /// A full-frame search every this many frames (newcomers).
     pub full_frame_every: u32,
+    /// Assignment gate around a prediction, mm.
     pub gate_mm: f64,
+    /// Fastest robot: the gate grows by this per second unseen, mm/s.
     pub max_speed_mm_per_s: f64,
+    /// Smoothing gain of the velocity estimate, in (0, 1].
     pub velocity_gain: f64,
+    /// A new track this close to a named robot's start takes its name, mm.
     pub start_gate_mm: f64,
 }
 
@@ -82,8 +88,11 @@ impl Default for TrackerConfig {
 /// A robot seen in the current frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackedRobot {
+    /// Stable identity.
     pub id: RobotId,
+    /// Configured name, if the calibration names it.
     pub name: Option<String>,
+    /// This frame's measurement.
     pub detection: RobotDetection,
     /// Estimated velocity, mm/s.
     pub velocity_mm_per_s: [f64; 2],
@@ -222,6 +231,7 @@ impl Tracker {
         })
     }
 
+    /// The tracker's settings.
     pub fn config(&self) -> &TrackerConfig {
         &self.config
     }
