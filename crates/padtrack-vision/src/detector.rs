@@ -53,18 +53,27 @@ pub const STRIDE_PER_MIN_RADIUS: f64 = 1.0;
 const SKIP_MARGIN_PX: f64 = 1.5;
 /// Grid used to find the smallest expected radius over the image.
 const RADIUS_SURVEY_STEPS: usize = 16;
+/// Accepted |yellow–blue distance − centre distance| of a pair with a
+/// circle measured from its visible boundary only, mm: such a circle is off
+/// by at most a few mm, so the tighter test keeps a partly seen pad-coloured
+/// object from pairing by chance.
+pub const PARTIAL_PAIR_TOLERANCE_MM: f64 = 6.0;
 /// Integer scale of assignment weights (weights are i64 for Kuhn–Munkres).
 const WEIGHT_SCALE: f64 = 1000.0;
 
 /// Settings of a [`Detector`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct DetectorConfig {
+    /// The pad colours.
     pub colours: ColourModel,
     /// Accepted |yellow–blue distance − centre distance|, mm; `None`: 20 %
     /// of the calibration's centre distance.
     pub pair_tolerance_mm: Option<f64>,
+    /// Accepted relative deviation of a circle's area.
     pub area_tolerance: f64,
+    /// Accepted relative deviation of a circle's coarse (chord) radius.
     pub radius_tolerance: f64,
+    /// Largest longest/shortest chord ratio.
     pub max_roundness: f64,
     /// Seeds grown per frame at most, 1 to [`MAX_SEEDS_PER_FRAME`].
     pub max_seeds: usize,
@@ -89,10 +98,13 @@ impl Default for DetectorConfig {
 /// One robot found in a frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobotDetection {
+    /// Both circles in raw pixels.
     pub pad: PadDetection,
     /// Pose on the bed (midpoint, heading by equation 22).
     pub pose: BedPose,
+    /// Yellow circle's centre on the bed, mm.
     pub yellow_mm: BedPoint,
+    /// Blue circle's centre on the bed, mm.
     pub blue_mm: BedPoint,
     /// Standard uncertainty of each coordinate of the midpoint, mm.
     pub position_sigma_mm: f64,
@@ -102,6 +114,11 @@ pub struct RobotDetection {
     pub quality: f64,
     /// The yellow and the blue circle's levels (reused by the tracker).
     pub levels: [Levels; 2],
+    /// The smaller of the two circles' [`Circle::visible_fraction`]: 1 when
+    /// both were measured whole; below 1 the pose comes from a partly
+    /// covered or border-cut circle's visible arc and deserves a larger
+    /// uncertainty (issue 16).
+    pub visible_fraction: f64,
 }
 
 impl RobotDetection {
@@ -114,6 +131,7 @@ impl RobotDetection {
 /// Everything found in one full frame.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct FrameDetections {
+    /// The robots, sorted by x then y.
     pub robots: Vec<RobotDetection>,
     /// Every accepted circle, paired or not.
     pub circles: Vec<Circle>,
@@ -129,10 +147,15 @@ pub struct FrameDetections {
 /// per frame), reused while a circle is near where they were measured.
 #[derive(Debug, Clone, Copy)]
 pub struct PadPrediction<'a> {
+    /// Predicted raw centre of the yellow circle, px.
     pub yellow: PixelPoint,
+    /// Predicted raw centre of the blue circle, px.
     pub blue: PixelPoint,
+    /// Last radius of the yellow circle, px.
     pub yellow_radius_px: f64,
+    /// Last radius of the blue circle, px.
     pub blue_radius_px: f64,
+    /// The yellow and blue circles' last levels.
     pub levels: Option<&'a [Levels; 2]>,
 }
 
@@ -294,18 +317,22 @@ impl Detector {
         })
     }
 
+    /// The camera model.
     pub fn camera(&self) -> &Camera {
         &self.camera
     }
 
+    /// The pad's geometry.
     pub fn pad(&self) -> &PadGeometry {
         &self.pad
     }
 
+    /// The detector's settings.
     pub fn config(&self) -> &DetectorConfig {
         &self.config
     }
 
+    /// The colour tests.
     pub fn classifier(&self) -> &Classifier {
         &self.classifier
     }
@@ -363,6 +390,8 @@ impl Detector {
         let finder = self.finder(image);
         let mut out = FrameDetections::default();
         let mut rejected: Vec<[i32; 4]> = Vec::new();
+        // Seeds whose full measurement failed (at most one per seed grown).
+        let mut failed: Vec<(PadColour, i32, i32)> = Vec::new();
         let mut disc = Disc::new();
         let offset = self.stride / 2;
         let width = image.width() as usize;
@@ -406,6 +435,7 @@ impl Detector {
                     }
                     out.seeds += 1;
                     let Ok(coarse) = finder.coarse(colour, ui, vi) else {
+                        failed.push((colour, ui, vi));
                         continue;
                     };
                     match finder.refine(
@@ -415,22 +445,55 @@ impl Detector {
                         coarse.v,
                         coarse.radius_px,
                         None,
+                        coarse.glare,
                     ) {
-                        Ok(circle) => {
-                            let duplicate = out.circles.iter().any(|c| {
-                                c.raw.distance(&circle.raw) < c.radius_px.min(circle.radius_px)
-                            });
-                            if !duplicate {
-                                out.circles.push(circle);
-                            }
+                        Ok(circle) => Self::keep(&mut out.circles, circle),
+                        Err(_) => {
+                            rejected.push(coarse.explored);
+                            failed.push((colour, ui, vi));
                         }
-                        Err(_) => rejected.push(coarse.explored),
                     }
                 }
             }
         }
+        // Only circles that failed the full measurement pay for the fit of
+        // their visible boundary, after the scan, so that every whole
+        // measurement comes first.
+        let mut partial_explored: Vec<[i32; 4]> = Vec::new();
+        for (colour, u, v) in failed {
+            if out.circles.len() >= MAX_CIRCLES_PER_FRAME {
+                out.truncated = true;
+                break;
+            }
+            let (uf, vf) = (f64::from(u), f64::from(v));
+            let known = out.circles.iter().any(|c| {
+                let reach = c.radius_px + SKIP_MARGIN_PX;
+                (c.raw.u - uf).powi(2) + (c.raw.v - vf).powi(2) < reach * reach
+            });
+            if known
+                || partial_explored
+                    .iter()
+                    .any(|b| u >= b[0] && u <= b[2] && v >= b[1] && v <= b[3])
+            {
+                continue;
+            }
+            match finder.partial(colour, u, v) {
+                Ok(circle) => Self::keep(&mut out.circles, circle),
+                Err((_, explored)) => partial_explored.push(explored),
+            }
+        }
         out.robots = self.pair(&out.circles);
         Ok(out)
+    }
+
+    /// Adds a measured circle unless one already found covers it.
+    fn keep(circles: &mut Vec<Circle>, circle: Circle) {
+        let duplicate = circles
+            .iter()
+            .any(|c| c.raw.distance(&circle.raw) < c.radius_px.min(circle.radius_px));
+        if !duplicate {
+            circles.push(circle);
+        }
     }
 
     /// Measures the predicted pads in order into `out` (cleared first; a
@@ -486,7 +549,7 @@ impl Detector {
             blue_levels,
         )?;
         let error = (yellow.bed.distance(&blue.bed) - self.pad.centre_distance_mm).abs();
-        if error > self.pair_tolerance_mm {
+        if error > self.pair_tolerance(&yellow, &blue) {
             return None;
         }
         self.robot(&yellow, &blue)
@@ -515,8 +578,11 @@ impl Detector {
         } else {
             finder.expected_radius_px(ui, vi)
         };
+        // The first pixel of the colour tried, for the partial fit.
+        let mut seed = None;
         if finder.is(colour, ui, vi) {
-            if let Ok(c) = finder.refine(disc, colour, at.u, at.v, r, prior) {
+            seed = Some((ui, vi));
+            if let Ok(c) = finder.refine(disc, colour, at.u, at.v, r, prior, false) {
                 return Some(c);
             }
         }
@@ -535,16 +601,36 @@ impl Detector {
                 {
                     continue;
                 }
+                seed.get_or_insert((u, v));
                 if let Ok(coarse) = finder.coarse(colour, u, v) {
-                    if let Ok(c) =
-                        finder.refine(disc, colour, coarse.u, coarse.v, coarse.radius_px, None)
-                    {
+                    if let Ok(c) = finder.refine(
+                        disc,
+                        colour,
+                        coarse.u,
+                        coarse.v,
+                        coarse.radius_px,
+                        None,
+                        coarse.glare,
+                    ) {
                         return Some(c);
                     }
                 }
             }
         }
-        None
+        // Covered or cut by the border: the visible boundary's fit.
+        let (u, v) = seed?;
+        finder.partial(colour, u, v).ok()
+    }
+
+    /// Accepted |distance − centre distance| of a yellow–blue pair, mm:
+    /// tighter ([`PARTIAL_PAIR_TOLERANCE_MM`]) when either circle was
+    /// measured from its visible boundary only.
+    fn pair_tolerance(&self, yellow: &Circle, blue: &Circle) -> f64 {
+        if yellow.visible_fraction < 1.0 || blue.visible_fraction < 1.0 {
+            self.pair_tolerance_mm.min(PARTIAL_PAIR_TOLERANCE_MM)
+        } else {
+            self.pair_tolerance_mm
+        }
     }
 
     /// One robot from its two circles.
@@ -578,6 +664,7 @@ impl Detector {
             heading_sigma_rad: var.sqrt() / distance.max(1.0),
             quality,
             levels: [yellow.levels, blue.levels],
+            visible_fraction: yellow.visible_fraction.min(blue.visible_fraction),
         })
     }
 
@@ -601,7 +688,7 @@ impl Detector {
         let base = tol * (yellow.len().min(blue.len()) as f64 + 1.0);
         let weight = |y: &Circle, b: &Circle| -> i64 {
             let err = (y.bed.distance(&b.bed) - self.pad.centre_distance_mm).abs();
-            if err <= tol {
+            if err <= self.pair_tolerance(y, b) {
                 ((base - err) * WEIGHT_SCALE).round() as i64
             } else {
                 0
