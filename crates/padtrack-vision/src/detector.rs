@@ -58,6 +58,11 @@ const RADIUS_SURVEY_STEPS: usize = 16;
 /// by at most a few mm, so the tighter test keeps a partly seen pad-coloured
 /// object from pairing by chance.
 pub const PARTIAL_PAIR_TOLERANCE_MM: f64 = 6.0;
+/// A whole measurement with less than this share of the expected area is
+/// likely of a circle covered in part: its visible boundary is fitted too,
+/// and that fit is kept if it is well conditioned (clean circles measure
+/// within a few per cent of 1).
+pub const MIN_WHOLE_AREA_RATIO: f64 = 0.9;
 /// Integer scale of assignment weights (weights are i64 for Kuhn–Munkres).
 const WEIGHT_SCALE: f64 = 1000.0;
 
@@ -390,8 +395,9 @@ impl Detector {
         let finder = self.finder(image);
         let mut out = FrameDetections::default();
         let mut rejected: Vec<[i32; 4]> = Vec::new();
-        // Seeds whose full measurement failed (at most one per seed grown).
-        let mut failed: Vec<(PadColour, i32, i32)> = Vec::new();
+        // Seeds whose full measurement failed or came out short of area
+        // (with that measurement), at most one per seed grown.
+        let mut failed: Vec<(PadColour, i32, i32, Option<Circle>)> = Vec::new();
         let mut disc = Disc::new();
         let offset = self.stride / 2;
         let width = image.width() as usize;
@@ -435,7 +441,7 @@ impl Detector {
                     }
                     out.seeds += 1;
                     let Ok(coarse) = finder.coarse(colour, ui, vi) else {
-                        failed.push((colour, ui, vi));
+                        failed.push((colour, ui, vi, None));
                         continue;
                     };
                     match finder.refine(
@@ -447,10 +453,15 @@ impl Detector {
                         None,
                         coarse.glare,
                     ) {
+                        // A circle short of area is likely covered in
+                        // part: its visible boundary is measured too.
+                        Ok(circle) if circle.area_ratio < MIN_WHOLE_AREA_RATIO => {
+                            failed.push((colour, ui, vi, Some(circle)));
+                        }
                         Ok(circle) => Self::keep(&mut out.circles, circle),
                         Err(_) => {
                             rejected.push(coarse.explored);
-                            failed.push((colour, ui, vi));
+                            failed.push((colour, ui, vi, None));
                         }
                     }
                 }
@@ -460,7 +471,7 @@ impl Detector {
         // their visible boundary, after the scan, so that every whole
         // measurement comes first.
         let mut partial_explored: Vec<[i32; 4]> = Vec::new();
-        for (colour, u, v) in failed {
+        for (colour, u, v, whole) in failed {
             if out.circles.len() >= MAX_CIRCLES_PER_FRAME {
                 out.truncated = true;
                 break;
@@ -479,7 +490,12 @@ impl Detector {
             }
             match finder.partial(colour, u, v) {
                 Ok(circle) => Self::keep(&mut out.circles, circle),
-                Err((_, explored)) => partial_explored.push(explored),
+                Err((_, explored)) => {
+                    partial_explored.push(explored);
+                    if let Some(circle) = whole {
+                        Self::keep(&mut out.circles, circle);
+                    }
+                }
             }
         }
         out.robots = self.pair(&out.circles);

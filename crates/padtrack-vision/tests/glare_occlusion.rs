@@ -36,6 +36,11 @@ const GLARE_MAX_ERROR_MM: f64 = 0.2;
 const PARTIAL_GOOD_MM: f64 = 2.0;
 const PARTIAL_MIN_RECALL: f64 = 0.9;
 const NEVER_OFF_BY_MM: f64 = 5.0;
+/// Floors of recall where the issue asks only for no wrong pose, so that
+/// those tests exercise the partial fit (found 113 of 120 and 19 of 30
+/// when written; 0 before it).
+const MOSTLY_COVERED_MIN_RECALL: f64 = 0.5;
+const MOSTLY_OUTSIDE_MIN_RECALL: f64 = 0.25;
 /// Bed sample points per circle (a square grid clipped to the disc).
 const COVERAGE_GRID: usize = 48;
 
@@ -205,12 +210,6 @@ impl Tally {
                 .map(|(i, f)| (i, f.pose.position().distance(&t.pose.position())))
                 .min_by(|a, b| a.1.total_cmp(&b.1));
             let Some((i, d)) = best.filter(|b| b.1 < MATCH_MM) else {
-                if std::env::var("PADTRACK_ROOM_DEBUG").is_ok() && count {
-                    println!(
-                        "debug: missed {:?} yellow {:?} blue {:?}",
-                        t.pose, t.yellow_px, t.blue_px
-                    );
-                }
                 if count {
                     self.robots += 1;
                 }
@@ -224,23 +223,6 @@ impl Tally {
             self.found += 1;
             self.sq_sum += d * d;
             self.max_mm = self.max_mm.max(d);
-            if std::env::var("PADTRACK_ROOM_DEBUG").is_ok()
-                && (d > 0.2 || robots[i].visible_fraction < 1.0)
-            {
-                println!(
-                    "debug: truth {:?} error {d:.3} visible {:.2} y {:?} b {:?} found y {:?} b {:?}",
-                    t.pose,
-                    robots[i].visible_fraction,
-                    t.yellow_px,
-                    t.blue_px,
-                    robots[i]
-                        .yellow_mm
-                        .distance(&pad_centres(t.pose, &PadGeometry::default()).0),
-                    robots[i]
-                        .blue_mm
-                        .distance(&pad_centres(t.pose, &PadGeometry::default()).1)
-                );
-            }
             if d <= PARTIAL_GOOD_MM {
                 self.within_good += 1;
             }
@@ -428,6 +410,11 @@ fn occluder_over_50_to_70_percent_is_never_a_wrong_or_false_robot() {
     let name = "occluder 50–70 %";
     assert_eq!(tally.false_robots, 0, "{}", tally.summary(name));
     assert!(tally.max_mm <= NEVER_OFF_BY_MM, "{}", tally.summary(name));
+    assert!(
+        tally.found as f64 >= MOSTLY_COVERED_MIN_RECALL * tally.robots as f64,
+        "{}",
+        tally.summary(name)
+    );
 }
 
 /// One robot across a random image border with the smaller visible share
@@ -522,4 +509,9 @@ fn robot_mostly_outside_the_image_is_never_a_wrong_or_false_robot() {
     let name = "border 14–50 %";
     assert_eq!(cut.false_robots, 0, "{}", cut.summary(name));
     assert!(cut.max_mm <= NEVER_OFF_BY_MM, "{}", cut.summary(name));
+    assert!(
+        cut.found as f64 >= MOSTLY_OUTSIDE_MIN_RECALL * cut.robots as f64,
+        "{}",
+        cut.summary(name)
+    );
 }

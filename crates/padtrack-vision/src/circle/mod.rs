@@ -409,6 +409,42 @@ impl<'a> CircleFinder<'a> {
 mod tests {
     use super::*;
 
+    /// Walks a row of pixels (BGR, 0 = of the colour) as a chord would.
+    fn walk(pixels: &[(bool, [u8; 3])]) -> (i32, bool) {
+        let mut w = Walk::default();
+        for (k, &(of_colour, [b, g, r])) in pixels.iter().enumerate() {
+            let k = k as i32 + 1;
+            if !w.goes_on(k) {
+                return w.end();
+            }
+            w.step(k, of_colour, b, g, r);
+        }
+        w.cut().map_or((-1, false), |last| (last, true))
+    }
+
+    #[test]
+    fn walks_bridge_glare_on_the_pad_but_stop_on_a_light_floor() {
+        const PAD: (bool, [u8; 3]) = (true, [40, 200, 230]);
+        const BODY: (bool, [u8; 3]) = (false, [38, 36, 40]);
+        const RIM: (bool, [u8; 3]) = (false, [140, 215, 240]);
+        const WHITE: (bool, [u8; 3]) = (false, [250, 250, 250]);
+        const FLOOR: (bool, [u8; 3]) = (false, [112, 158, 196]);
+        // Highlight inside the pad: bridged, the chord goes on to the edge.
+        let inside = [
+            PAD, PAD, RIM, RIM, WHITE, WHITE, RIM, PAD, PAD, BODY, BODY, BODY,
+        ];
+        assert_eq!(walk(&inside), (9, true));
+        // Highlight at the pad's edge: the edge is where the glare ends.
+        let edge = [PAD, PAD, RIM, WHITE, WHITE, BODY, BODY, BODY];
+        assert_eq!(walk(&edge), (5, true));
+        // A light floor (whitened, never near-white) stops the walk.
+        let floor = [PAD, PAD, PAD, FLOOR, FLOOR, FLOOR, FLOOR, FLOOR, PAD, PAD];
+        assert_eq!(walk(&floor), (3, false));
+        // A clean edge, as before glare was handled.
+        let clean = [PAD, PAD, BODY, PAD, BODY, BODY, BODY];
+        assert_eq!(walk(&clean), (4, false));
+    }
+
     #[test]
     fn integer_rounding_matches_libm() {
         for i in -4000..4000 {

@@ -79,6 +79,12 @@ pub const MAX_SURROUND_TO_PAD_BRIGHTNESS: f32 = 0.6;
 /// Gauss–Newton iterations of the fixed- and the free-radius fit.
 const FIT_ITERATIONS: usize = 8;
 
+/// A least-squares fit: centre (mm), radius (mm), the inliers (bed, mm)
+/// and the centre's normal matrix JᵀJ as (a₁₁, a₁₂, a₂₂).
+type LeastSquares = ([f64; 2], f64, Vec<[f64; 2]>, [f64; 3]);
+/// A normal matrix with a smaller determinant is singular (mm⁻² scale).
+const SINGULAR_DETERMINANT: f64 = 1e-12;
+
 /// An edge point: on the bed (mm) and the ray's direction there.
 #[derive(Debug, Clone, Copy)]
 struct EdgePoint {
@@ -175,7 +181,11 @@ impl CircleFinder<'_> {
             let (s_in, s_out) = (project(inside_colour), project(outside));
             let contrast = s_in - s_out;
             let delta_norm = delta.iter().map(|d| d * d).sum::<f32>().sqrt();
-            if !(delta_norm > super::MIN_CONTRAST_GREY) || !(contrast > 0.0) {
+            if delta_norm.is_nan()
+                || delta_norm <= super::MIN_CONTRAST_GREY
+                || contrast.is_nan()
+                || contrast <= 0.0
+            {
                 continue;
             }
             let half = 0.5 * (s_in + s_out);
@@ -214,7 +224,7 @@ impl CircleFinder<'_> {
             };
             let d = [p.x_mm - q.x_mm, p.y_mm - q.y_mm];
             let n = norm(d);
-            if !(n > 0.0) || !p.x_mm.is_finite() || !p.y_mm.is_finite() {
+            if n.is_nan() || n <= 0.0 || !p.x_mm.is_finite() || !p.y_mm.is_finite() {
                 continue;
             }
             edges.points.push(EdgePoint {
@@ -284,7 +294,7 @@ impl CircleFinder<'_> {
         start: [f64; 2],
         radius: f64,
         free_radius: bool,
-    ) -> Option<([f64; 2], f64, Vec<[f64; 2]>, [f64; 3])> {
+    ) -> Option<LeastSquares> {
         let (mut c, mut r) = (start, radius);
         let mut inliers: Vec<[f64; 2]> = Vec::with_capacity(points.len());
         let mut normal = [0.0; 3];
@@ -309,7 +319,7 @@ impl CircleFinder<'_> {
             for p in &inliers {
                 let d = sub(*p, c);
                 let l = norm(d);
-                if !(l > 0.0) {
+                if l.is_nan() || l <= 0.0 {
                     return None;
                 }
                 let j = [-d[0] / l, -d[1] / l, -1.0];
@@ -326,7 +336,7 @@ impl CircleFinder<'_> {
                 solve3(a, g)?
             } else {
                 let det = a[0][0] * a[1][1] - a[0][1] * a[0][1];
-                if !(det.abs() > 1e-12) {
+                if det.is_nan() || det.abs() <= SINGULAR_DETERMINANT {
                     return None;
                 }
                 [
@@ -361,7 +371,7 @@ impl CircleFinder<'_> {
         };
         let (b, g, r) = self.bgr(u0, v0);
         let pad_sum = f32::from(b) + f32::from(g) + f32::from(r);
-        if !(r_exp > 1.0) {
+        if r_exp.is_nan() || r_exp <= 1.0 {
             return Err((Reject::Unmappable, edges.explored));
         }
         self.edge_points(colour, f64::from(u0), f64::from(v0), r_exp, &mut edges);
@@ -441,7 +451,7 @@ impl CircleFinder<'_> {
             .get(surround.len() / 2)
             .copied()
             .unwrap_or(f32::MAX);
-        if !(surround_sum <= MAX_SURROUND_TO_PAD_BRIGHTNESS * pad_sum) {
+        if surround_sum.is_nan() || surround_sum > MAX_SURROUND_TO_PAD_BRIGHTNESS * pad_sum {
             return Err(reject(Reject::Contrast));
         }
         let bed = BedPoint::new(centre[0], centre[1]);
@@ -481,7 +491,7 @@ impl CircleFinder<'_> {
         let variance = sum_sq / (n as f64 - 2.0).max(1.0);
         let [a, b, c] = normal;
         let det = a * c - b * b;
-        if !(det > 0.0) {
+        if det.is_nan() || det <= 0.0 {
             return Err(reject(Reject::Shape));
         }
         let (cxx, cyy, cxy) = (c / det, a / det, -b / det);
@@ -514,7 +524,7 @@ fn solve3(a: [[f64; 3]; 3], g: [f64; 3]) -> Option<[f64; 3]> {
             + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
     };
     let det = det3(a);
-    if !(det.abs() > 1e-12) {
+    if det.is_nan() || det.abs() <= SINGULAR_DETERMINANT {
         return None;
     }
     Some(std::array::from_fn(|k| {

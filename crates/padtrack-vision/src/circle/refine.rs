@@ -237,7 +237,7 @@ impl CircleFinder<'_> {
         let (gu, gv) = if glare {
             let cuv = suv - n * mu * mv;
             let det = cuu * cvv - cuv * cuv;
-            if !(det > 0.0) {
+            if det.is_nan() || det <= 0.0 {
                 return None;
             }
             ((csu * cvv - csv * cuv) / det, (csv * cuu - csu * cuv) / det)
