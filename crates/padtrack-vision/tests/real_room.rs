@@ -324,7 +324,7 @@ fn cast_drift_target() {
 }
 
 #[test]
-#[ignore = "issue 16: glare over up to 15 % of a circle must cost neither recall nor more than 0.2 mm"]
+#[ignore = "issue 16: saturated glare ellipses: every robot found, but up to 0.70 mm off (target 0.2 mm)"]
 fn glare_target() {
     let stats = measure(Condition::Glare);
     assert_recall(Condition::Glare, &stats, GLARE_MIN_RECALL);
@@ -336,14 +336,13 @@ fn glare_target() {
 }
 
 #[test]
-#[ignore = "issue 16: partial circles (occluded) are not measured from their visible boundary yet"]
 fn occlusion_target() {
     let stats = measure(Condition::Occlusion);
     assert_partial_target(Condition::Occlusion, &stats);
 }
 
 #[test]
-#[ignore = "issue 16: partial circles (cut by the border) are not measured from their visible boundary yet"]
+#[ignore = "issue 16: border cuts: 16 of 19 half-visible robots within 2 mm (target 90 %)"]
 fn border_cut_target() {
     let stats = measure(Condition::BorderCut);
     assert_partial_target(Condition::BorderCut, &stats);
