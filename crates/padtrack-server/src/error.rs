@@ -75,6 +75,35 @@ pub enum Error {
     /// the flags or keys.
     #[error("{0}")]
     Settings(String),
+
+    /// The detector or tracker refused its settings or a frame.
+    #[error(transparent)]
+    Vision(#[from] padtrack_vision::Error),
+
+    /// A recording could not be read or written (the cause says which
+    /// file where it knows).
+    #[error(transparent)]
+    Mcap(#[from] padtrack_mcap::Error),
+
+    /// A recording whose content is refused: `path` is the file.
+    #[error("{}", path.display())]
+    McapFile {
+        /// The recording.
+        path: PathBuf,
+        /// What is wrong with it.
+        #[source]
+        source: padtrack_mcap::Error,
+    },
+
+    /// A replay stopped part way; what it wrote so far stays readable.
+    #[error("replay stopped after {frames} frames")]
+    ReplayStopped {
+        /// Frames tracked before the failure.
+        frames: u64,
+        /// The cause.
+        #[source]
+        source: Box<Error>,
+    },
 }
 
 /// Why a frame source could not be opened or delivered a frame. Each

@@ -10,6 +10,7 @@
 //! - [`source`]: frame sources chosen by URI;
 //! - [`sim_source`]: the simulator as a frame source and robot endpoint;
 //! - [`tracking`]: the detector and tracker built from a calibration;
+//! - [`replay`]: the tracker over a recorded video, into a recording;
 //! - [`pipeline`]: capture → tracking → broadcast and sinks, on threads
 //!   whose scheduling [`sched`] sets.
 
@@ -26,6 +27,7 @@ pub mod pipeline;
 pub mod queue;
 pub mod record_file;
 pub mod record_sink;
+pub mod replay;
 pub mod sched;
 pub mod sim_source;
 pub mod source;

@@ -26,17 +26,15 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
-use padtrack_geometry::{Calibration, Camera};
 use padtrack_mcap::writer::{self, ImageOutput, RecordingOptions, RecordingWriter};
-use padtrack_mcap::{
-    McapFile, OpenCvCodec, VideoOptions, VideoTopic, read_video, select_video_topic,
-};
-use padtrack_server::tracking::{Tracking, TrackingSettings};
+use padtrack_server::replay::Replay;
+use padtrack_server::tracking::TrackingSettings;
 use padtrack_types::output::PoseLine;
 use padtrack_types::{RobotPose, seconds_to_ns};
 
 use super::common::CalibrationArgs;
 use super::detect::ColoursArg;
+use crate::progress::BarProgress;
 
 /// Exit status when the run finished but input was skipped or damaged.
 pub const EXIT_PARTIAL: u8 = 2;
@@ -132,71 +130,24 @@ pub struct Args {
     tracking: TrackingArgs,
 }
 
-fn resolve_calibration(
-    args: &CalibrationArgs,
-    file: &McapFile,
-) -> Result<(Calibration, Camera, &'static str)> {
-    if args.calibration.is_some() || args.camera_info.is_some() {
-        let (cal, camera) = args.load()?;
-        return Ok((cal, camera, "command line"));
-    }
-    match writer::read_calibration(file) {
-        Some(found) => {
-            // read_calibration checks the attachment's sizes and numbers.
-            let (cal, camera) = found.with_context(|| format!("{}", file.path().display()))?;
-            Ok((cal, camera, "recording"))
-        }
-        None => Ok((Calibration::default(), Camera::default(), "paper default")),
-    }
-}
-
-/// What `replay` runs with, resolved once: the recording and its video
-/// topic, the calibration (flags over the recording's over the paper's),
-/// the tracker's settings and what the output keeps.
-struct ReplaySettings {
-    file: McapFile,
-    topic: VideoTopic,
-    calibration: Calibration,
-    camera: Camera,
-    /// Where the calibration came from (stored in the output).
-    calibration_source: &'static str,
-    tracking: TrackingSettings,
-    /// Copy the original images into the output.
-    keep_images: bool,
-}
-
-impl ReplaySettings {
-    fn resolve(args: &Args) -> Result<Self> {
-        let file = McapFile::open(&args.input)?;
-        let topic = select_video_topic(&file, args.topic.as_deref())
-            .with_context(|| format!("{}", args.input.display()))?;
-        let (calibration, camera, calibration_source) =
-            resolve_calibration(&args.calibration, &file)?;
-        Ok(Self {
-            tracking: args.tracking.resolve()?,
-            file,
-            topic,
-            calibration,
-            camera,
-            calibration_source,
-            keep_images: !args.no_images,
-        })
-    }
+/// The replay the flags ask for: the calibration flags over the
+/// recording's over the paper's, the tracker's settings checked.
+fn resolve(args: &Args) -> Result<Replay> {
+    let given = (args.calibration.calibration.is_some() || args.calibration.camera_info.is_some())
+        .then(|| args.calibration.load())
+        .transpose()?;
+    Ok(Replay::open(
+        &args.input,
+        args.topic.as_deref(),
+        given,
+        args.tracking.resolve()?,
+        !args.no_images,
+    )?)
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
-    let ReplaySettings {
-        file,
-        topic,
-        calibration,
-        camera,
-        calibration_source,
-        tracking,
-        keep_images,
-    } = ReplaySettings::resolve(&args)?;
-    let mut pipeline = Tracking::new(&calibration, camera, &tracking)?;
+    let replay = resolve(&args)?;
     let mut jsonl = args.jsonl.as_deref().map(open_jsonl).transpose()?;
-
     let out_file = File::create(&args.out)
         .with_context(|| format!("{}: cannot be created", args.out.display()))?;
     let mut out = RecordingWriter::new(
@@ -209,71 +160,49 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let mut settings = args.tracking.metadata();
     settings.insert("tool".into(), "padtrack replay".into());
     settings.insert("version".into(), env!("CARGO_PKG_VERSION").into());
-    settings.insert("input".into(), args.input.display().to_string());
-    settings.insert("topic".into(), topic.topic.clone());
-    settings.insert("calibration_source".into(), calibration_source.into());
+    settings.extend(replay.metadata());
     out.write_metadata(writer::METADATA_NAME, settings)?;
-    out.write_calibration(&camera, &calibration, 0)?;
 
-    let progress = crate::progress::bar(topic.message_count, "frames");
-
-    let options = VideoOptions {
-        expected_size: Some((camera.width, camera.height)),
-        ..VideoOptions::default()
-    };
-    let mut failure: Option<anyhow::Error> = None;
-    let report = read_video(&file, &topic, &options, &mut OpenCvCodec::new(), |frame| {
-        let step = (|| -> Result<()> {
-            let capture = frame.capture_ns();
-            let (robots, pads) = pipeline.process(frame.image, capture)?;
-            if keep_images {
-                out.copy_message(
-                    &topic.channel,
-                    frame.log_time_ns,
-                    frame.publish_time_ns,
-                    frame.sequence,
-                    frame.message_data,
-                )?;
-            }
-            out.write_tracking(frame.log_time_ns, capture, &robots, &pads)?;
-            if let Some(w) = jsonl.as_mut() {
-                writeln!(w, "{}", jsonl_line(frame.log_time_ns, &robots)?)
-                    .context("--jsonl write failed")?;
-            }
-            Ok(())
-        })();
-        progress.inc(1);
-        match step {
+    let progress = BarProgress(crate::progress::bar(replay.topic.message_count, "frames"));
+    let mut sink_failure: Option<anyhow::Error> = None;
+    let result = replay.run(&mut out, &progress, |log_time_ns, robots| {
+        let Some(w) = jsonl.as_mut() else {
+            return ControlFlow::Continue(());
+        };
+        let line = jsonl_line(log_time_ns, robots)
+            .and_then(|line| writeln!(w, "{line}").context("--jsonl write failed"));
+        match line {
             Ok(()) => ControlFlow::Continue(()),
             Err(e) => {
-                failure = Some(e);
+                sink_failure = Some(e);
                 ControlFlow::Break(())
             }
         }
-    })?;
-    progress.finish_and_clear();
+    });
+    progress.0.finish_and_clear();
     if let Some(mut w) = jsonl {
         w.flush().context("--jsonl write failed")?;
     }
+    // Finished whatever happened, so what was written stays readable.
     out.finish()?
         .into_inner()
         .map_err(|e| e.into_error())
         .and_then(|f| f.sync_all())
         .with_context(|| format!("{}: cannot be written", args.out.display()))?;
-    if let Some(e) = failure {
+    let report = result?;
+    if let Some(e) = sink_failure {
         return Err(e.context(format!("replay stopped after {} frames", report.frames)));
     }
     eprintln!(
         "padtrack replay: {} frames tracked from {} ({}, calibration from the {}), {} skipped; wrote {}",
         report.frames,
-        topic.topic,
-        topic.kind.schema_name(),
-        calibration_source,
+        replay.topic.topic,
+        replay.topic.kind.schema_name(),
+        replay.calibration_source.name(),
         report.skipped_frames(),
         args.out.display()
     );
-    let problems = report.problems();
-    for line in &problems {
+    for line in &report.problems() {
         eprintln!("padtrack replay: {line}");
     }
     if report.is_clean() {
