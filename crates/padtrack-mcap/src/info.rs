@@ -114,8 +114,9 @@ pub struct FileInfo {
     pub damage: Vec<Damage>,
 }
 
-/// What a readable summary section holds, for an honest status line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// What a readable summary section holds, for an honest status line (and
+/// `info --json`'s `summary` object, whose keys are these fields' names).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 pub struct SummaryContents {
     /// A Statistics record.
     pub statistics: bool,

@@ -41,7 +41,7 @@ pub struct InfoOutput {
     /// Whether the counts come from the summary (else from a scan).
     pub counts_from_summary: bool,
     /// What the summary section holds; `null` without a readable one.
-    pub summary: Option<SummaryOutput>,
+    pub summary: Option<SummaryContents>,
     /// One entry per channel.
     pub topics: Vec<TopicOutput>,
     /// The attachments.
@@ -61,25 +61,6 @@ pub struct InfoOutput {
     pub video_readable: bool,
     /// The video verdict as a sentence ([`video_verdict`]).
     pub video: String,
-}
-
-/// What a readable summary section holds.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-pub struct SummaryOutput {
-    /// A Statistics record is present.
-    pub statistics: bool,
-    /// ChunkIndex records.
-    pub chunk_indexes: usize,
-    /// Some chunk index points at MessageIndex records.
-    pub message_indexes: bool,
-    /// AttachmentIndex records.
-    pub attachment_indexes: usize,
-    /// MetadataIndex records.
-    pub metadata_indexes: usize,
-    /// Schema records.
-    pub schemas: usize,
-    /// Channel records.
-    pub channels: usize,
 }
 
 /// One channel.
@@ -148,20 +129,6 @@ pub struct DamageOutput {
     pub messages_salvaged: Option<u64>,
     /// The damage as one sentence.
     pub text: String,
-}
-
-impl From<SummaryContents> for SummaryOutput {
-    fn from(s: SummaryContents) -> Self {
-        Self {
-            statistics: s.statistics,
-            chunk_indexes: s.chunk_indexes,
-            message_indexes: s.message_indexes,
-            attachment_indexes: s.attachment_indexes,
-            metadata_indexes: s.metadata_indexes,
-            schemas: s.schemas,
-            channels: s.channels,
-        }
-    }
 }
 
 impl From<&VideoCheck> for VideoOutput {
@@ -266,7 +233,7 @@ impl InfoOutput {
             chunks: info.chunk_count,
             finished: info.finished,
             counts_from_summary: info.from_summary,
-            summary: info.summary.map(SummaryOutput::from),
+            summary: info.summary,
             topics: info.topics.iter().map(TopicOutput::from).collect(),
             attachments: info
                 .attachments
