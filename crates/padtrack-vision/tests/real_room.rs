@@ -324,7 +324,6 @@ fn cast_drift_target() {
 }
 
 #[test]
-#[ignore = "issue 16: saturated glare ellipses: every robot found, but up to 0.70 mm off (target 0.2 mm)"]
 fn glare_target() {
     let stats = measure(Condition::Glare);
     assert_recall(Condition::Glare, &stats, GLARE_MIN_RECALL);
@@ -342,7 +341,6 @@ fn occlusion_target() {
 }
 
 #[test]
-#[ignore = "issue 16: border cuts: 16 of 19 half-visible robots within 2 mm (target 90 %)"]
 fn border_cut_target() {
     let stats = measure(Condition::BorderCut);
     assert_partial_target(Condition::BorderCut, &stats);

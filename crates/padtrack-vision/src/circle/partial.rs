@@ -93,6 +93,8 @@ struct EdgePoint {
     outward: [f64; 2],
     /// B + G + R just outside the edge along the ray.
     outside_sum: f32,
+    /// B + G + R just inside the edge along the ray (the pad's).
+    inside_sum: f32,
 }
 
 /// Edge points of one circle, bounded by the rays walked.
@@ -231,6 +233,7 @@ impl CircleFinder<'_> {
                 bed: [p.x_mm, p.y_mm],
                 outward: [d[0] / n, d[1] / n],
                 outside_sum: outside.iter().sum(),
+                inside_sum: self.bilinear(su + t0 * c, sv + t0 * s).iter().sum(),
             });
             edges.contrast_sum += f64::from(contrast / delta_norm);
         }
@@ -369,8 +372,6 @@ impl CircleFinder<'_> {
             explored: [u0, v0, u0, v0],
             ..Edges::default()
         };
-        let (b, g, r) = self.bgr(u0, v0);
-        let pad_sum = f32::from(b) + f32::from(g) + f32::from(r);
         if r_exp.is_nan() || r_exp <= 1.0 {
             return Err((Reject::Unmappable, edges.explored));
         }
@@ -435,23 +436,29 @@ impl CircleFinder<'_> {
         if ((free_r - radius) / radius).abs() > MAX_FREE_RADIUS_DEVIATION {
             return Err(reject(Reject::Size));
         }
-        // The surround along the visible arc is the robot's dark top.
-        let mut surround: Vec<f32> = edges
-            .points
-            .iter()
-            .filter(|p| {
+        // The surround along the visible arc is the robot's dark top: the
+        // medians beyond and within the inliers' edges (the seed pixel may
+        // be a dim edge or vignetted pixel, no measure of the pad).
+        let inlier_points = || {
+            edges.points.iter().filter(|p| {
                 let d = sub(p.bed, centre);
                 (norm(d) - radius).abs() <= INLIER_MM
                     && d[0] * p.outward[0] + d[1] * p.outward[1] > 0.0
             })
-            .map(|p| p.outside_sum)
-            .collect();
-        surround.sort_by(f32::total_cmp);
-        let surround_sum = surround
-            .get(surround.len() / 2)
-            .copied()
-            .unwrap_or(f32::MAX);
-        if surround_sum.is_nan() || surround_sum > MAX_SURROUND_TO_PAD_BRIGHTNESS * pad_sum {
+        };
+        let median = |mut v: Vec<f32>| {
+            v.sort_by(f32::total_cmp);
+            v.get(v.len() / 2).copied()
+        };
+        let surround_sum = median(inlier_points().map(|p| p.outside_sum).collect());
+        let pad_sum = median(inlier_points().map(|p| p.inside_sum).collect());
+        let (Some(surround_sum), Some(pad_sum)) = (surround_sum, pad_sum) else {
+            return Err(reject(Reject::Contrast));
+        };
+        if surround_sum.is_nan()
+            || pad_sum.is_nan()
+            || surround_sum > MAX_SURROUND_TO_PAD_BRIGHTNESS * pad_sum
+        {
             return Err(reject(Reject::Contrast));
         }
         let bed = BedPoint::new(centre[0], centre[1]);

@@ -17,7 +17,7 @@ use crate::lanes::{Band, BandSums, CoreSums};
 
 /// Fewest interior samples that must be free of glare for the interior
 /// fraction to count (of [`INTERIOR_SAMPLES`]).
-const MIN_SEEN_INTERIOR_SAMPLES: usize = 5;
+const MIN_SEEN_INTERIOR_SAMPLES: usize = 4;
 
 /// A core fit whose residual noise exceeds this many times the interior
 /// samples' noise has its core searched for glare.
@@ -289,7 +289,31 @@ impl CircleFinder<'_> {
         // Glare samples say nothing of the circle's colour: they are left
         // out of the interior fraction and stand in the medians for a sample
         // of the colour.
-        let is_glare_sample = |p: &[u8; 3]| is_glare(p[0], p[1], p[2]);
+        // A sample at a highlight's rim, the pad blended with white, is
+        // neither whitened nor of the colour, but no darker than the pad in
+        // any channel: in a circle with glare it is glare's too. (Looked
+        // for only when glare was seen: clean circles pay nothing.)
+        let glare_seen = glare || interior.iter().any(|p| is_glare(p[0], p[1], p[2]));
+        let pad_medians = if glare_seen {
+            let mut of_colour = [[0u8; 3]; INTERIOR_SAMPLES];
+            let mut n = 0;
+            for p in interior
+                .iter()
+                .filter(|p| self.classifier.is(colour, p[0], p[1], p[2]))
+            {
+                of_colour[n] = *p;
+                n += 1;
+            }
+            (n > 0).then(|| channel_medians(&of_colour[..n]))
+        } else {
+            None
+        };
+        let is_glare_sample = |p: &[u8; 3]| {
+            is_glare(p[0], p[1], p[2])
+                || pad_medians.is_some_and(|m| {
+                    (0..3).all(|c| p[c] >= m[c]) && !self.classifier.is(colour, p[0], p[1], p[2])
+                })
+        };
         let glare_samples = interior.iter().filter(|p| is_glare_sample(p)).count();
         if glare_samples > 0 {
             let of_colour = interior
