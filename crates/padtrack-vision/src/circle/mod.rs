@@ -40,10 +40,11 @@
 //!    conditioned; its [`Circle::visible_fraction`] is below 1.
 //!
 //! Glare (near-white pixels, [`GLARE_MIN_CHANNEL_LEVEL`]) is left out:
-//! chords bridge it, interior samples of glare are not counted, and in a
-//! circle with glare the plane fit skips glare pixels and band pixels of
-//! glare get the weight of the current circle model instead of their
-//! colour's.
+//! chords bridge it, interior samples of glare (and of its rim: no darker
+//! than the pad in any channel) are not counted, and in a circle with
+//! glare the plane fit skips glare and rim pixels
+//! ([`GLARE_RIM_MIN_CHANNEL_LEVEL`]) and band pixels of either get the
+//! weight of the current circle model instead of their colour's.
 //!
 //! The stages live along those seams: [`chord`] (the coarse walk),
 //! [`disc`] (the per-pass disc rasteriser), [`refine`] (levels, the
@@ -116,6 +117,14 @@ pub const GLARE_MIN_CHANNEL_LEVEL: u8 = 100;
 /// with its smallest channel at least this (a light floor, ≈ 110–145 at
 /// its lightest, is not).
 pub const GLARE_PEAK_MIN_CHANNEL_LEVEL: u8 = 170;
+/// In a circle with glare, a pixel whose smallest channel reaches this
+/// grey level is the highlight's rim, the pad blended with white: brighter
+/// in every channel than the pad, the dark body or any blend of the two
+/// (smallest channels ≈ 30–52, see [`GLARE_MIN_CHANNEL_LEVEL`]), yet short
+/// of whitened. Like glare it is left out of the illumination plane's fit
+/// (on one side of the core it tilts the plane, and with it every band
+/// weight) and gets the model's weight in the band.
+pub const GLARE_RIM_MIN_CHANNEL_LEVEL: u8 = 70;
 /// Non-colour pixels a walk across a circle bridges.
 const WALK_GAP_PX: i32 = 1;
 /// Whitened pixels a walk bridges before it meets a near-white one (the

@@ -8,10 +8,10 @@ use padtrack_types::{BedPoint, PadColour};
 
 use super::median::{channel_medians, median_f32, median16_f32};
 use super::{
-    CONVERGED_PX, Circle, CircleFinder, Disc, INTERIOR_SAMPLES, Levels, MAD_TO_SIGMA, MAX_PASSES,
-    MIN_CONTRAST_GREY, MIN_CONTRAST_SCORE, MIN_CONTRAST_TO_NOISE, MIN_CORE_PIXELS,
-    MIN_INTERIOR_FRACTION, OPPOSITE_HUE_FRACTION, RING_OFFSET_PX, RING_SAMPLES, Reject,
-    SCORE_QUANTISATION_SIGMA, is_glare, round_i32,
+    CONVERGED_PX, Circle, CircleFinder, Disc, GLARE_RIM_MIN_CHANNEL_LEVEL, INTERIOR_SAMPLES,
+    Levels, MAD_TO_SIGMA, MAX_PASSES, MIN_CONTRAST_GREY, MIN_CONTRAST_SCORE, MIN_CONTRAST_TO_NOISE,
+    MIN_CORE_PIXELS, MIN_INTERIOR_FRACTION, OPPOSITE_HUE_FRACTION, RING_OFFSET_PX, RING_SAMPLES,
+    Reject, SCORE_QUANTISATION_SIGMA, is_glare, round_i32,
 };
 use crate::lanes::{Band, BandSums, CoreSums};
 
@@ -202,7 +202,7 @@ impl CircleFinder<'_> {
         if glare {
             disc.core.for_each_pixel(|k, du, dv| {
                 let (b, g, r) = (self.data[3 * k], self.data[3 * k + 1], self.data[3 * k + 2]);
-                if !is_glare(b, g, r) {
+                if b.min(g).min(r) < GLARE_RIM_MIN_CHANNEL_LEVEL {
                     return;
                 }
                 let s =
@@ -462,7 +462,7 @@ impl CircleFinder<'_> {
         let mut delta = [0f64; 3];
         disc.band.for_each_pixel(|k, du, dv| {
             let (b, g, r) = (self.data[3 * k], self.data[3 * k + 1], self.data[3 * k + 2]);
-            if !is_glare(b, g, r) {
+            if b.min(g).min(r) < GLARE_RIM_MIN_CHANNEL_LEVEL {
                 return;
             }
             let dot = |c: [f32; 3]| c[0] * f32::from(b) + c[1] * f32::from(g) + c[2] * f32::from(r);
