@@ -15,8 +15,8 @@
 //! false robot and no heading flip under any condition, and the clean
 //! accuracy. Issue 16's targets per condition are the `*_target` tests; the
 //! ones the detector does not meet yet are `#[ignore]`d with the issue's
-//! words, to be switched on by the vision work (glare, partial circles,
-//! the adaptive colour model).
+//! words, to be switched on by the vision work (the adaptive colour
+//! model; the glare, occlusion and border-cut targets hold).
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
