@@ -376,3 +376,34 @@ fn blur_and_defocus_together_lose_no_robot() {
     println!("{}", stats.row(Condition::BlurAndDefocus.name()));
     assert_recall(Condition::BlurAndDefocus, &stats, BLUR_MIN_RECALL);
 }
+
+/// Highlights of the large end only (10–15 % of a circle), where a
+/// highlight's rim, the pad blended with white, once failed the interior
+/// test (the circle fell to the partial fit, 1.4 mm off) or, left in the
+/// illumination plane's fit, tilted it (a blue circle 0.3–0.5 mm off):
+/// every robot found within the glare target.
+#[test]
+fn large_highlights_cost_neither_recall_nor_accuracy() {
+    let (base, camera) = realistic_camera();
+    let map = Arc::new(PixelMap::new(&base.camera));
+    let detector = Detector::new(camera, PadGeometry::default(), DetectorConfig::default())
+        .expect("valid detector");
+    let mut config = base.clone();
+    config.room.glare = Some(GlareOptions {
+        fraction: [0.10, 0.15],
+        level: 300.0,
+        robot_share: 1.0,
+    });
+    let mut stats = RoomStats::default();
+    for frame in still_frames(&config, &map, 8 * scale(), ROBOTS_PER_FRAME, 1690, 0, 0) {
+        let detections = detector.detect(&frame.image).expect("detects");
+        stats.add(&frame.robots, &detections.robots);
+    }
+    let row = stats.row("glare 10–15 %");
+    println!("{row}");
+    assert_recall(Condition::Glare, &stats, GLARE_MIN_RECALL);
+    assert!(
+        stats.position_max_mm <= GLARE_MAX_POSITION_ERROR_MM,
+        "{row}"
+    );
+}

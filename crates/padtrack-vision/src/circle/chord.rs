@@ -13,7 +13,9 @@
 
 use padtrack_types::PadColour;
 
-use super::{CircleFinder, Reject, Walk, ceil_i32, is_glare, round_i32};
+use super::{
+    CircleFinder, GLARE_RIM_MIN_CHANNEL_LEVEL, Reject, Walk, ceil_i32, is_glare, round_i32,
+};
 
 /// The coarse stage's result.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -33,10 +35,14 @@ pub(crate) struct Coarse {
 }
 
 impl CircleFinder<'_> {
-    /// Whether pixel (u, v), inside the image, is of the colour or glare.
-    fn is_colour_or_glare(&self, colour: PadColour, u: i32, v: i32) -> bool {
+    /// Whether pixel (u, v), inside the image, is of the colour or glare
+    /// (or, once glare was met, of its rim:
+    /// [`GLARE_RIM_MIN_CHANNEL_LEVEL`]).
+    fn is_colour_or_glare(&self, colour: PadColour, u: i32, v: i32, glare: bool) -> bool {
         let (b, g, r) = self.bgr(u, v);
-        self.classifier.is(colour, b, g, r) || is_glare(b, g, r)
+        self.classifier.is(colour, b, g, r)
+            || is_glare(b, g, r)
+            || (glare && b.min(g).min(r) >= GLARE_RIM_MIN_CHANNEL_LEVEL)
     }
 
     /// Steps from (u0, v0) along (du, dv) while the colour lasts (a
@@ -101,7 +107,7 @@ impl CircleFinder<'_> {
             cu = f64::from(uc) + 0.5 * f64::from(r - l);
             chord_h = f64::from(l + r + 1);
             uc = round_i32(cu);
-            if !self.is_colour_or_glare(colour, uc, vc) {
+            if !self.is_colour_or_glare(colour, uc, vc, glare) {
                 return Err(Reject::Shape);
             }
             let t = self.run(colour, uc, vc, 0, -1, max, &mut glare)?;
@@ -111,7 +117,7 @@ impl CircleFinder<'_> {
             cv = f64::from(vc) + 0.5 * f64::from(b - t);
             chord_v = f64::from(t + b + 1);
             vc = round_i32(cv);
-            if !self.is_colour_or_glare(colour, uc, vc) {
+            if !self.is_colour_or_glare(colour, uc, vc, glare) {
                 return Err(Reject::Shape);
             }
         }

@@ -18,6 +18,9 @@ use crate::lanes::{Band, BandSums, CoreSums};
 /// Fewest interior samples that must be free of glare for the interior
 /// fraction to count (of [`INTERIOR_SAMPLES`]).
 const MIN_SEEN_INTERIOR_SAMPLES: usize = 4;
+/// Radius of the outer interior ring, sampled when glare hides too many of
+/// the inner samples, in units of the core radius.
+const OUTER_INTERIOR_RADIUS: f64 = 0.8;
 
 /// A core fit whose residual noise exceeds this many times the interior
 /// samples' noise has its core searched for glare.
@@ -328,7 +331,18 @@ impl CircleFinder<'_> {
         }
         // (Whitened ring samples are the floor or clutter outside, not glare.)
         let glare = glare || glare_samples > 0;
-        let seen = INTERIOR_SAMPLES - glare_samples;
+        let mut seen = INTERIOR_SAMPLES - glare_samples;
+        let mut inside = inside;
+        if glare && seen < MIN_SEEN_INTERIOR_SAMPLES {
+            // A highlight near the centre hides most of the inner samples:
+            // the outer interior is counted too.
+            let (outer, _) = self.ring(uc, vc, OUTER_INTERIOR_RADIUS * r_in, ring_dirs);
+            seen += outer.iter().filter(|p| !is_glare_sample(p)).count();
+            inside += outer
+                .iter()
+                .filter(|p| self.classifier.is(colour, p[0], p[1], p[2]))
+                .count();
+        }
         let c_out = channel_medians(&ring);
         let c_in = channel_medians(&interior);
         // The measuring direction: inside minus outside colour, unit length,
