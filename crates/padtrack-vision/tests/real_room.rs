@@ -381,7 +381,10 @@ fn blur_and_defocus_together_lose_no_robot() {
 /// highlight's rim, the pad blended with white, once failed the interior
 /// test (the circle fell to the partial fit, 1.4 mm off) or, left in the
 /// illumination plane's fit, tilted it (a blue circle 0.3–0.5 mm off):
-/// every robot found within the glare target.
+/// every robot found within the glare target. Known left: at
+/// `PADTRACK_REAL_ROOM_SCALE=4` one robot of 192 is 1.06 mm off, its blue
+/// circle under a highlight that reaches the pad's edge: the coarse stage
+/// rejects it (Shape) and the partial fit it falls to is 2.1 mm off.
 #[test]
 fn large_highlights_cost_neither_recall_nor_accuracy() {
     let (base, camera) = realistic_camera();
