@@ -15,8 +15,8 @@
 //! false robot and no heading flip under any condition, and the clean
 //! accuracy. Issue 16's targets per condition are the `*_target` tests; the
 //! ones the detector does not meet yet are `#[ignore]`d with the issue's
-//! words, to be switched on by the vision work (glare, partial circles,
-//! the adaptive colour model).
+//! words, to be switched on by the vision work (the adaptive colour
+//! model; the glare, occlusion and border-cut targets hold).
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -324,7 +324,6 @@ fn cast_drift_target() {
 }
 
 #[test]
-#[ignore = "issue 16: saturated glare ellipses: every robot found, but up to 0.70 mm off (target 0.2 mm)"]
 fn glare_target() {
     let stats = measure(Condition::Glare);
     assert_recall(Condition::Glare, &stats, GLARE_MIN_RECALL);
@@ -342,7 +341,6 @@ fn occlusion_target() {
 }
 
 #[test]
-#[ignore = "issue 16: border cuts: 16 of 19 half-visible robots within 2 mm (target 90 %)"]
 fn border_cut_target() {
     let stats = measure(Condition::BorderCut);
     assert_partial_target(Condition::BorderCut, &stats);
@@ -377,4 +375,38 @@ fn blur_and_defocus_together_lose_no_robot() {
     let stats = measure(Condition::BlurAndDefocus);
     println!("{}", stats.row(Condition::BlurAndDefocus.name()));
     assert_recall(Condition::BlurAndDefocus, &stats, BLUR_MIN_RECALL);
+}
+
+/// Highlights of the large end only (10–15 % of a circle), where a
+/// highlight's rim, the pad blended with white, once failed the interior
+/// test (the circle fell to the partial fit, 1.4 mm off) or, left in the
+/// illumination plane's fit, tilted it (a blue circle 0.3–0.5 mm off):
+/// every robot found within the glare target. Known left: at
+/// `PADTRACK_REAL_ROOM_SCALE=4` one robot of 192 is 1.06 mm off, its blue
+/// circle under a highlight that reaches the pad's edge: the coarse stage
+/// rejects it (Shape) and the partial fit it falls to is 2.1 mm off.
+#[test]
+fn large_highlights_cost_neither_recall_nor_accuracy() {
+    let (base, camera) = realistic_camera();
+    let map = Arc::new(PixelMap::new(&base.camera));
+    let detector = Detector::new(camera, PadGeometry::default(), DetectorConfig::default())
+        .expect("valid detector");
+    let mut config = base.clone();
+    config.room.glare = Some(GlareOptions {
+        fraction: [0.10, 0.15],
+        level: 300.0,
+        robot_share: 1.0,
+    });
+    let mut stats = RoomStats::default();
+    for frame in still_frames(&config, &map, 8 * scale(), ROBOTS_PER_FRAME, 1690, 0, 0) {
+        let detections = detector.detect(&frame.image).expect("detects");
+        stats.add(&frame.robots, &detections.robots);
+    }
+    let row = stats.row("glare 10–15 %");
+    println!("{row}");
+    assert_recall(Condition::Glare, &stats, GLARE_MIN_RECALL);
+    assert!(
+        stats.position_max_mm <= GLARE_MAX_POSITION_ERROR_MM,
+        "{row}"
+    );
 }

@@ -8,16 +8,19 @@ use padtrack_types::{BedPoint, PadColour};
 
 use super::median::{channel_medians, median_f32, median16_f32};
 use super::{
-    CONVERGED_PX, Circle, CircleFinder, Disc, INTERIOR_SAMPLES, Levels, MAD_TO_SIGMA, MAX_PASSES,
-    MIN_CONTRAST_GREY, MIN_CONTRAST_SCORE, MIN_CONTRAST_TO_NOISE, MIN_CORE_PIXELS,
-    MIN_INTERIOR_FRACTION, OPPOSITE_HUE_FRACTION, RING_OFFSET_PX, RING_SAMPLES, Reject,
-    SCORE_QUANTISATION_SIGMA, is_glare, round_i32,
+    CONVERGED_PX, Circle, CircleFinder, Disc, GLARE_RIM_MIN_CHANNEL_LEVEL, INTERIOR_SAMPLES,
+    Levels, MAD_TO_SIGMA, MAX_PASSES, MIN_CONTRAST_GREY, MIN_CONTRAST_SCORE, MIN_CONTRAST_TO_NOISE,
+    MIN_CORE_PIXELS, MIN_INTERIOR_FRACTION, OPPOSITE_HUE_FRACTION, RING_OFFSET_PX, RING_SAMPLES,
+    Reject, SCORE_QUANTISATION_SIGMA, is_glare, round_i32,
 };
 use crate::lanes::{Band, BandSums, CoreSums};
 
 /// Fewest interior samples that must be free of glare for the interior
 /// fraction to count (of [`INTERIOR_SAMPLES`]).
-const MIN_SEEN_INTERIOR_SAMPLES: usize = 5;
+const MIN_SEEN_INTERIOR_SAMPLES: usize = 4;
+/// Radius of the outer interior ring, sampled when glare hides too many of
+/// the inner samples, in units of the core radius.
+const OUTER_INTERIOR_RADIUS: f64 = 0.8;
 
 /// A core fit whose residual noise exceeds this many times the interior
 /// samples' noise has its core searched for glare.
@@ -202,7 +205,7 @@ impl CircleFinder<'_> {
         if glare {
             disc.core.for_each_pixel(|k, du, dv| {
                 let (b, g, r) = (self.data[3 * k], self.data[3 * k + 1], self.data[3 * k + 2]);
-                if !is_glare(b, g, r) {
+                if b.min(g).min(r) < GLARE_RIM_MIN_CHANNEL_LEVEL {
                     return;
                 }
                 let s =
@@ -289,7 +292,31 @@ impl CircleFinder<'_> {
         // Glare samples say nothing of the circle's colour: they are left
         // out of the interior fraction and stand in the medians for a sample
         // of the colour.
-        let is_glare_sample = |p: &[u8; 3]| is_glare(p[0], p[1], p[2]);
+        // A sample at a highlight's rim, the pad blended with white, is
+        // neither whitened nor of the colour, but no darker than the pad in
+        // any channel: in a circle with glare it is glare's too. (Looked
+        // for only when glare was seen: clean circles pay nothing.)
+        let glare_seen = glare || interior.iter().any(|p| is_glare(p[0], p[1], p[2]));
+        let pad_medians = if glare_seen {
+            let mut of_colour = [[0u8; 3]; INTERIOR_SAMPLES];
+            let mut n = 0;
+            for p in interior
+                .iter()
+                .filter(|p| self.classifier.is(colour, p[0], p[1], p[2]))
+            {
+                of_colour[n] = *p;
+                n += 1;
+            }
+            (n > 0).then(|| channel_medians(&of_colour[..n]))
+        } else {
+            None
+        };
+        let is_glare_sample = |p: &[u8; 3]| {
+            is_glare(p[0], p[1], p[2])
+                || pad_medians.is_some_and(|m| {
+                    (0..3).all(|c| p[c] >= m[c]) && !self.classifier.is(colour, p[0], p[1], p[2])
+                })
+        };
         let glare_samples = interior.iter().filter(|p| is_glare_sample(p)).count();
         if glare_samples > 0 {
             let of_colour = interior
@@ -304,7 +331,18 @@ impl CircleFinder<'_> {
         }
         // (Whitened ring samples are the floor or clutter outside, not glare.)
         let glare = glare || glare_samples > 0;
-        let seen = INTERIOR_SAMPLES - glare_samples;
+        let mut seen = INTERIOR_SAMPLES - glare_samples;
+        let mut inside = inside;
+        if glare && seen < MIN_SEEN_INTERIOR_SAMPLES {
+            // A highlight near the centre hides most of the inner samples:
+            // the outer interior is counted too.
+            let (outer, _) = self.ring(uc, vc, OUTER_INTERIOR_RADIUS * r_in, ring_dirs);
+            seen += outer.iter().filter(|p| !is_glare_sample(p)).count();
+            inside += outer
+                .iter()
+                .filter(|p| self.classifier.is(colour, p[0], p[1], p[2]))
+                .count();
+        }
         let c_out = channel_medians(&ring);
         let c_in = channel_medians(&interior);
         // The measuring direction: inside minus outside colour, unit length,
@@ -438,7 +476,7 @@ impl CircleFinder<'_> {
         let mut delta = [0f64; 3];
         disc.band.for_each_pixel(|k, du, dv| {
             let (b, g, r) = (self.data[3 * k], self.data[3 * k + 1], self.data[3 * k + 2]);
-            if !is_glare(b, g, r) {
+            if b.min(g).min(r) < GLARE_RIM_MIN_CHANNEL_LEVEL {
                 return;
             }
             let dot = |c: [f32; 3]| c[0] * f32::from(b) + c[1] * f32::from(g) + c[2] * f32::from(r);
