@@ -420,17 +420,8 @@ impl Detector {
                     else {
                         continue;
                     };
-                    let (uf, vf) = (u as f64, v as f64);
                     let (ui, vi) = (u as i32, v as i32);
-                    let known = out.circles.iter().any(|c| {
-                        let reach = c.radius_px + SKIP_MARGIN_PX;
-                        (c.raw.u - uf).powi(2) + (c.raw.v - vf).powi(2) < reach * reach
-                    });
-                    if known
-                        || rejected
-                            .iter()
-                            .any(|b| ui >= b[0] && ui <= b[2] && vi >= b[1] && vi <= b[3])
-                    {
+                    if covered_by_circle(&out.circles, ui, vi) || in_any_box(&rejected, ui, vi) {
                         continue;
                     }
                     if out.seeds >= self.config.max_seeds
@@ -476,16 +467,7 @@ impl Detector {
                 out.truncated = true;
                 break;
             }
-            let (uf, vf) = (f64::from(u), f64::from(v));
-            let known = out.circles.iter().any(|c| {
-                let reach = c.radius_px + SKIP_MARGIN_PX;
-                (c.raw.u - uf).powi(2) + (c.raw.v - vf).powi(2) < reach * reach
-            });
-            if known
-                || partial_explored
-                    .iter()
-                    .any(|b| u >= b[0] && u <= b[2] && v >= b[1] && v <= b[3])
-            {
+            if covered_by_circle(&out.circles, u, v) || in_any_box(&partial_explored, u, v) {
                 continue;
             }
             match finder.partial(colour, u, v) {
@@ -745,4 +727,22 @@ impl Detector {
         });
         robots
     }
+}
+
+/// Whether pixel (u, v) lies within a found circle (its radius plus
+/// [`SKIP_MARGIN_PX`]): a seed there is that circle again.
+fn covered_by_circle(circles: &[Circle], u: i32, v: i32) -> bool {
+    let (u, v) = (f64::from(u), f64::from(v));
+    circles.iter().any(|c| {
+        let reach = c.radius_px + SKIP_MARGIN_PX;
+        (c.raw.u - u).powi(2) + (c.raw.v - v).powi(2) < reach * reach
+    })
+}
+
+/// Whether pixel (u, v) lies in one of `boxes` (`[u0, v0, u1, v1]`,
+/// inclusive): a region already explored without finding a circle.
+fn in_any_box(boxes: &[[i32; 4]], u: i32, v: i32) -> bool {
+    boxes
+        .iter()
+        .any(|b| u >= b[0] && u <= b[2] && v >= b[1] && v <= b[3])
 }

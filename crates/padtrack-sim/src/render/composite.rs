@@ -10,25 +10,46 @@ use super::map::PixelMap;
 use super::renderer::{FLICKER_Q8, MAX_NOISE_SHIFT, Q4, Q4_MAX, RobotDraw};
 use super::room::Highlight;
 
+/// What every pass drawing over the clean frame reads: the pixel → bed
+/// map, the vignette, the frame's channel gains, the render settings, the
+/// edge profile, each image row's shift (px) and the image width (px).
+pub(super) struct Canvas<'a> {
+    pub map: &'a PixelMap,
+    pub vignette: &'a [f32],
+    pub channel_gain: [f64; 3],
+    pub config: &'a RenderConfig,
+    pub edge: &'a EdgeProfile,
+    pub row_shift_px: &'a [[f64; 2]],
+    pub width: usize,
+}
+
+impl Canvas<'_> {
+    /// Row `v` shows the scene at p − δ_v: the bed offset J·δ_v (mm) to
+    /// take off, with J the robot's pixel → bed Jacobian.
+    fn row_offset_mm(&self, v: usize, j: [[f64; 2]; 2]) -> (f64, f64) {
+        self.row_shift_px.get(v).map_or((0.0, 0.0), |&[du, dv]| {
+            (j[0][0] * du + j[0][1] * dv, j[1][0] * du + j[1][1] * dv)
+        })
+    }
+}
+
 /// Composites one robot into `clean` within its box. Linear in the
 /// coverages (exact for a linear blur): with c_b the body's and c_k each
 /// pad colour's coverage averaged over the motion samples,
 /// S = F (1 − c_b) + body c_b + Σ_k (pad_k − body) c_k.
-#[allow(clippy::too_many_arguments)]
-pub(super) fn draw_robot(
-    clean: &mut [u16],
-    draw: &RobotDraw,
-    map: &PixelMap,
-    vignette: &[f32],
-    channel_gain: [f64; 3],
-    config: &RenderConfig,
-    edge: &EdgeProfile,
-    row_shift_px: &[[f64; 2]],
-    width: usize,
-) {
+pub(super) fn draw_robot(clean: &mut [u16], draw: &RobotDraw, canvas: &Canvas<'_>) {
     let Some(rect) = draw.rect else {
         return;
     };
+    let Canvas {
+        map,
+        vignette,
+        channel_gain,
+        config,
+        edge,
+        width,
+        ..
+    } = *canvas;
     let (bx, by, ppm) = (map.bed_x_mm(), map.bed_y_mm(), map.px_per_mm());
     let body_r = 0.5 * config.body_diameter_mm;
     let circle_r = 0.5 * config.pad.circle_diameter_mm;
@@ -43,10 +64,7 @@ pub(super) fn draw_robot(
     });
     let j = draw.jacobian;
     for v in rect.v0..rect.v1 {
-        // This line shows the scene at p − δ_v: bed(p) − J·δ_v.
-        let (ox, oy) = row_shift_px.get(v).map_or((0.0, 0.0), |&[du, dv]| {
-            (j[0][0] * du + j[0][1] * dv, j[1][0] * du + j[1][1] * dv)
-        });
+        let (ox, oy) = canvas.row_offset_mm(v, j);
         for u in rect.u0..rect.u1 {
             let i = v * width + u;
             let s = f64::from(ppm[i]);
@@ -157,22 +175,24 @@ pub(super) fn finalise_q4(out: &mut [u8], clean: &[u16], noise: Option<&[i8]>, s
 /// V ← V + (Q4·g_c·V(p)·level − V)·c_h·c_k, with c_h the highlight's own
 /// edge coverage and c_k the circle's coverage averaged over the motion
 /// samples (the highlight is where the glossy pad is).
-#[allow(clippy::too_many_arguments)]
 pub(super) fn draw_highlight(
     clean: &mut [u16],
     draw: &RobotDraw,
     highlight: &Highlight,
-    map: &PixelMap,
-    vignette: &[f32],
-    channel_gain: [f64; 3],
-    config: &RenderConfig,
-    edge: &EdgeProfile,
-    row_shift_px: &[[f64; 2]],
-    width: usize,
+    canvas: &Canvas<'_>,
 ) {
     let Some(rect) = draw.rect else {
         return;
     };
+    let Canvas {
+        map,
+        vignette,
+        channel_gain,
+        config,
+        edge,
+        width,
+        ..
+    } = *canvas;
     let (bx, by, ppm) = (map.bed_x_mm(), map.bed_y_mm(), map.px_per_mm());
     let circle_r = 0.5 * config.pad.circle_diameter_mm;
     let samples = &draw.samples[..draw.count];
@@ -180,9 +200,7 @@ pub(super) fn draw_highlight(
     let k = highlight.colour.index();
     let j = draw.jacobian;
     for v in rect.v0..rect.v1 {
-        let (ox, oy) = row_shift_px.get(v).map_or((0.0, 0.0), |&[du, dv]| {
-            (j[0][0] * du + j[0][1] * dv, j[1][0] * du + j[1][1] * dv)
-        });
+        let (ox, oy) = canvas.row_offset_mm(v, j);
         for u in rect.u0..rect.u1 {
             let i = v * width + u;
             let s = f64::from(ppm[i]);
@@ -213,15 +231,15 @@ pub(super) fn draw_highlight(
 
 /// Blends an occluder over everything under it, within its own box:
 /// V ← V + (Q4·g_c·V(p)·O_c − V)·c_o.
-pub(super) fn draw_occluder(
-    clean: &mut [u16],
-    item: &ClutterItem,
-    map: &PixelMap,
-    vignette: &[f32],
-    channel_gain: [f64; 3],
-    edge: &EdgeProfile,
-    width: usize,
-) {
+pub(super) fn draw_occluder(clean: &mut [u16], item: &ClutterItem, canvas: &Canvas<'_>) {
+    let Canvas {
+        map,
+        vignette,
+        channel_gain,
+        edge,
+        width,
+        ..
+    } = *canvas;
     let (lo, hi) = item.bounds_mm();
     let Some(rect) = map.raw_rect_of_bed_rect(lo, hi, edge.extent_px() + 1.5) else {
         return;

@@ -9,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal, StandardNormal};
 
 use super::clutter::ClutterItem;
-use super::composite::{add_noise, draw_highlight, draw_occluder, draw_robot, finalise_q4};
+use super::composite::{Canvas, add_noise, draw_highlight, draw_occluder, draw_robot, finalise_q4};
 use super::config::RenderConfig;
 use super::edge::EdgeProfile;
 use super::floor::Floor;
@@ -524,43 +524,23 @@ impl Renderer {
             }
         }
         let gain = self.channel_gain.map(|g| g * flicker);
+        let canvas = Canvas {
+            map: &self.map,
+            vignette: &self.vignette,
+            channel_gain: gain,
+            config: &self.config,
+            edge: &self.edge,
+            row_shift_px: &self.row_shift_px,
+            width: w,
+        };
         for draw in &draws {
-            draw_robot(
-                &mut self.clean,
-                draw,
-                &self.map,
-                &self.vignette,
-                gain,
-                &self.config,
-                &self.edge,
-                &self.row_shift_px,
-                w,
-            );
+            draw_robot(&mut self.clean, draw, &canvas);
         }
         for highlight in &highlights {
-            draw_highlight(
-                &mut self.clean,
-                &draws[highlight.robot],
-                highlight,
-                &self.map,
-                &self.vignette,
-                gain,
-                &self.config,
-                &self.edge,
-                &self.row_shift_px,
-                w,
-            );
+            draw_highlight(&mut self.clean, &draws[highlight.robot], highlight, &canvas);
         }
         for occluder in &occluders {
-            draw_occluder(
-                &mut self.clean,
-                &occluder.item,
-                &self.map,
-                &self.vignette,
-                gain,
-                &self.edge,
-                w,
-            );
+            draw_occluder(&mut self.clean, &occluder.item, &canvas);
         }
         let noise = if self.noise.is_empty() {
             None
