@@ -8,6 +8,8 @@
 // Test helpers: a failed setup step should stop the test loudly.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
@@ -69,22 +71,9 @@ fn p(path: &Path) -> &str {
     path.to_str().expect("utf-8 path")
 }
 
-/// The interpreter with the `mcap` package; fails loudly without it.
+/// The interpreter with the `mcap` package.
 fn python() -> PathBuf {
-    let python = std::env::var_os("PADTRACK_PYTHON").map_or_else(
-        || Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/pyvenv/bin/python3"),
-        PathBuf::from,
-    );
-    let ok = Command::new(&python)
-        .args(["-c", "import mcap"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    assert!(
-        ok,
-        "{}: no Python with the `mcap` package; run scripts/setup (or set PADTRACK_PYTHON)",
-        python.display()
-    );
-    python
+    common::python_with("mcap")
 }
 
 fn python_read(path: &Path) -> Value {

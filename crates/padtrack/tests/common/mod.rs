@@ -62,3 +62,23 @@ pub fn assert_clean_failure(output: &Output, expected: &[&str]) {
         assert!(stderr.contains(needle), "stderr lacks `{needle}`: {stderr}");
     }
 }
+
+/// The Python interpreter of the tests (`PADTRACK_PYTHON`, else the venv
+/// scripts/setup makes in target/pyvenv), checked to import `module`
+/// (`mcap`, `mcap.writer`); fails loudly, naming scripts/setup, without it.
+pub fn python_with(module: &str) -> PathBuf {
+    let python = std::env::var_os("PADTRACK_PYTHON").map_or_else(
+        || Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/pyvenv/bin/python3"),
+        PathBuf::from,
+    );
+    let ok = Command::new(&python)
+        .args(["-c", &format!("import {module}")])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    assert!(
+        ok,
+        "{}: no Python with the `mcap` package; run scripts/setup (or set PADTRACK_PYTHON)",
+        python.display()
+    );
+    python
+}
