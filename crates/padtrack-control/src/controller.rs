@@ -664,6 +664,8 @@ mod tests {
             pixel: PixelPoint::new(0.0, 0.0),
             quality: 1.0,
             capture_ns: t,
+            covariance: None,
+            predicted: false,
         }
     }
 

@@ -89,6 +89,8 @@ fn run_formation(formation: &str, gains: GainSet, duration_s: f64, seed: u64) ->
                 pixel: PixelPoint::new(0.0, 0.0),
                 quality: 1.0,
                 capture_ns: t,
+                covariance: None,
+                predicted: false,
             })
             .collect();
         if let Some(out) = controller.step(t, &poses) {
@@ -217,6 +219,8 @@ fn silent_tracking_stops_the_robots() {
                     pixel: PixelPoint::new(0.0, 0.0),
                     quality: 1.0,
                     capture_ns: t,
+                    covariance: None,
+                    predicted: false,
                 })
                 .collect()
         } else {

@@ -408,6 +408,8 @@ impl Node {
                 pixel: PixelPoint::new(r.u_px, r.v_px),
                 quality: r.quality,
                 capture_ns: frame.capture_ns,
+                covariance: None,
+                predicted: false,
             })
             .collect();
         let Some(out) = self.controller.step(frame.capture_ns, &poses) else {

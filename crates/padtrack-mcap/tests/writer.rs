@@ -48,6 +48,8 @@ fn robot(id: u32, x_mm: f64, theta: f64, t: u64) -> (RobotPose, PadDetection) {
         pixel: pad.midpoint_px(),
         quality: 1.0,
         capture_ns: t,
+        covariance: None,
+        predicted: false,
     };
     (pose, pad)
 }

@@ -110,6 +110,8 @@ fn control_step(c: &mut Criterion) {
                     pixel: PixelPoint::new(0.0, 0.0),
                     quality: 1.0,
                     capture_ns: t,
+                    covariance: None,
+                    predicted: false,
                 })
                 .collect();
             let out = controller.step(t, &poses).expect("a command batch");

@@ -179,6 +179,53 @@ impl BedPose {
     }
 }
 
+/// Covariance of a bed pose's (x, y, θ), a symmetric 3 × 3 matrix in
+/// row-major order: units mm² on the position block, mm·rad off it, rad² for
+/// the heading.
+///
+/// The detector fills it from the measurement itself; the tracker grows it
+/// while it coasts a robot it cannot see (issue 16).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct PoseCovariance(pub [[f64; 3]; 3]);
+
+impl PoseCovariance {
+    /// Independent errors: σ along each position axis (mm) and σ of the
+    /// heading (rad).
+    pub fn diagonal(position_sigma_mm: f64, heading_sigma_rad: f64) -> Self {
+        let p = position_sigma_mm * position_sigma_mm;
+        Self([
+            [p, 0.0, 0.0],
+            [0.0, p, 0.0],
+            [0.0, 0.0, heading_sigma_rad * heading_sigma_rad],
+        ])
+    }
+
+    /// Standard uncertainty of x, mm.
+    pub fn x_sigma_mm(&self) -> f64 {
+        self.0[0][0].max(0.0).sqrt()
+    }
+
+    /// Standard uncertainty of y, mm.
+    pub fn y_sigma_mm(&self) -> f64 {
+        self.0[1][1].max(0.0).sqrt()
+    }
+
+    /// Standard uncertainty of θ, rad.
+    pub fn theta_sigma_rad(&self) -> f64 {
+        self.0[2][2].max(0.0).sqrt()
+    }
+
+    /// Whether every entry is finite, the diagonal is non-negative and the
+    /// matrix is symmetric: what a covariance read from outside must be.
+    pub fn is_valid(&self) -> bool {
+        let m = &self.0;
+        m.iter().flatten().all(|v| v.is_finite())
+            && (0..3).all(|i| m[i][i] >= 0.0)
+            && (0..3).all(|i| (0..3).all(|j| m[i][j] == m[j][i]))
+    }
+}
+
 /// The two colours of a robot's pad.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -267,6 +314,14 @@ pub struct RobotPose {
     pub quality: f64,
     /// Capture time of the frame the pose was measured in.
     pub capture_ns: Nanos,
+    /// Covariance of (x, y, θ); `None` where the source gave none (older
+    /// recordings and datagrams, hand-made poses).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub covariance: Option<PoseCovariance>,
+    /// A prediction of a robot the tracker could not see in this frame
+    /// (coasting), never a measurement.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub predicted: bool,
 }
 
 /// Metadata of one camera frame.

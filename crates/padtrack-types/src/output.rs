@@ -90,6 +90,8 @@ mod tests {
             pixel: PixelPoint::new(10.0, 20.5),
             quality: 1.0,
             capture_ns: 7,
+            covariance: None,
+            predicted: false,
         };
         let anonymous = RobotPose {
             id: None,

@@ -18,7 +18,7 @@ use std::sync::Arc;
 use padtrack_geometry::{Camera, PadGeometry, pose_from_centres};
 use padtrack_types::{
     BedPoint, BedPose, CircleDetection, ImageBgr8, MAX_ROBOTS_PER_FRAME, PadColour, PadDetection,
-    PixelPoint, bgr8_len,
+    PixelPoint, PoseCovariance, bgr8_len,
 };
 use pathfinding::prelude::{Matrix, kuhn_munkres};
 
@@ -115,6 +115,8 @@ pub struct RobotDetection {
     pub position_sigma_mm: f64,
     /// Standard uncertainty of the heading, rad.
     pub heading_sigma_rad: f64,
+    /// Covariance of the pose's (x, y, θ).
+    pub covariance: PoseCovariance,
     /// In [0, 1]: 1 for circles of exactly the expected area and distance.
     pub quality: f64,
     /// The yellow and the blue circle's levels (reused by the tracker).
@@ -642,7 +644,12 @@ impl Detector {
         let quality = (1.0 - area_dev / self.limits.area_tolerance)
             .min(1.0 - pair_error / self.pair_tolerance_mm)
             .clamp(0.0, 1.0);
+        // Independent isotropic centre errors: the midpoint averages two
+        // (σ² / 4 each axis), the heading divides their difference by the
+        // centre distance.
         let var = yellow.sigma_mm.powi(2) + blue.sigma_mm.powi(2);
+        let position_sigma_mm = 0.5 * var.sqrt();
+        let heading_sigma_rad = var.sqrt() / distance.max(1.0);
         let detection = |c: &Circle| CircleDetection {
             colour: c.colour,
             centre: c.raw,
@@ -658,8 +665,9 @@ impl Detector {
             pose,
             yellow_mm: yellow.bed,
             blue_mm: blue.bed,
-            position_sigma_mm: 0.5 * var.sqrt(),
-            heading_sigma_rad: var.sqrt() / distance.max(1.0),
+            position_sigma_mm,
+            heading_sigma_rad,
+            covariance: PoseCovariance::diagonal(position_sigma_mm, heading_sigma_rad),
             quality,
             levels: [yellow.levels, blue.levels],
             visible_fraction: yellow.visible_fraction.min(blue.visible_fraction),

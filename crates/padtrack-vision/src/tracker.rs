@@ -108,6 +108,8 @@ impl TrackedRobot {
             pixel: self.detection.pixel(),
             quality: self.detection.quality,
             capture_ns,
+            covariance: Some(self.detection.covariance),
+            predicted: false,
         }
     }
 }

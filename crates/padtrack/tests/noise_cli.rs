@@ -243,6 +243,8 @@ fn write_recording(path: &Path) {
                     pixel,
                     quality: 1.0,
                     capture_ns: t_ns,
+                    covariance: None,
+                    predicted: false,
                 }
             })
             .collect();

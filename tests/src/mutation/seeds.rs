@@ -224,6 +224,8 @@ pub fn seed_frames(camera: &Camera) -> Vec<SeedFrame> {
                     .unwrap_or_default(),
                 quality: 1.0,
                 capture_ns: log_time_ns,
+                covariance: None,
+                predicted: false,
             })
             .collect();
         let Ok(image) = ImageBgr8::from_bytes(camera.width, camera.height, data) else {
