@@ -330,6 +330,9 @@ pub(crate) struct CoreSums {
     pub(crate) su: f32x4,
     pub(crate) sv: f32x4,
     pub(crate) ss: f32x4,
+    /// With Σ s′², the largest of the pixels' smallest channels, per lane
+    /// (glare is a pixel whose smallest channel is high).
+    pub(crate) brightest: f32x4,
 }
 
 impl CoreSums {
@@ -341,7 +344,14 @@ impl CoreSums {
             su: f32x4::ZERO,
             sv: f32x4::ZERO,
             ss: f32x4::ZERO,
+            brightest: f32x4::ZERO,
         }
+    }
+
+    /// The largest smallest channel, min(B, G, R), of the pixels added
+    /// with Σ s′², grey levels (0 if none were).
+    pub(crate) fn brightest(&self) -> f32 {
+        self.brightest.to_array().into_iter().fold(0.0, f32::max)
     }
 
     /// (Σ s′, Σ s′·du, Σ s′·dv, Σ s′²).
@@ -349,7 +359,8 @@ impl CoreSums {
         [self.s, self.su, self.sv, self.ss].map(|v| f64::from(v.reduce_add()))
     }
 
-    /// Adds the runs. Σ s′² (the fit's noise) only when `SQUARES`. Eight
+    /// Adds the runs. Σ s′² (the fit's noise) and the brightest smallest
+    /// channel (a glare test) only when `SQUARES`. Eight
     /// pixels at a time where the CPU has AVX2 and FMA.
     pub(crate) fn add<const SQUARES: bool>(&mut self, data: &[u8], runs: &Runs) {
         #[cfg(target_arch = "x86_64")]
@@ -366,6 +377,7 @@ impl CoreSums {
         let lane = f32x4::new(LANE);
         let four = f32x4::splat(4.0);
         let (mut ts, mut tsu, mut tsv, mut tss) = (self.s, self.su, self.sv, self.ss);
+        let mut brightest = self.brightest;
         for run in runs {
             let [len, du, dv, _] = *run;
             let (mut k, mut left) = (record_start(run), len);
@@ -379,6 +391,7 @@ impl CoreSums {
                 tsu += s * du;
                 if SQUARES {
                     tss += s * s;
+                    brightest = brightest.max(b.min(g).min(r) & valid);
                 }
                 du += four;
                 k += 4;
@@ -388,6 +401,7 @@ impl CoreSums {
             tsv += rs * f32x4::splat(dv);
         }
         (self.s, self.su, self.sv, self.ss) = (ts, tsu, tsv, tss);
+        self.brightest = brightest;
     }
 }
 
@@ -686,6 +700,15 @@ mod tests {
                 close(portable.totals(), core_ref, 1e-4),
                 "{case} portable core"
             );
+            // The glare test's brightest smallest channel, both ways.
+            let brightest = runs
+                .iter()
+                .flat_map(|&(k0, len, _, _)| k0..k0 + len)
+                .map(|k| data[3 * k].min(data[3 * k + 1]).min(data[3 * k + 2]))
+                .max()
+                .map_or(0.0, f32::from);
+            assert_eq!(fast.brightest(), brightest, "{case} brightest");
+            assert_eq!(portable.brightest(), brightest, "{case} portable brightest");
             let mut linear = CoreSums::new(&dir, s_ref);
             linear.add::<false>(&data, &whole);
             let [s, su, sv, _] = linear.totals();

@@ -14,7 +14,8 @@
 use padtrack_types::PadColour;
 
 use super::{
-    CircleFinder, GLARE_RIM_MIN_CHANNEL_LEVEL, Reject, Walk, ceil_i32, is_glare, round_i32,
+    CircleFinder, GLARE_RIM_MIN_CHANNEL_LEVEL, Reject, WALK_GAP_PX, Walk, ceil_i32, is_glare,
+    round_i32,
 };
 
 /// The coarse stage's result.
@@ -38,6 +39,7 @@ impl CircleFinder<'_> {
     /// Whether pixel (u, v), inside the image, is of the colour or glare
     /// (or, once glare was met, of its rim:
     /// [`GLARE_RIM_MIN_CHANNEL_LEVEL`]).
+    #[inline(always)]
     fn is_colour_or_glare(&self, colour: PadColour, u: i32, v: i32, glare: bool) -> bool {
         let (b, g, r) = self.bgr(u, v);
         self.classifier.is(colour, b, g, r)
@@ -50,6 +52,7 @@ impl CircleFinder<'_> {
     /// of the colour (or of glare at the edge), or `Err` if the walk reached
     /// the border or went past `max` steps in the colour.
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn run(
         &self,
         colour: PadColour,
@@ -60,8 +63,61 @@ impl CircleFinder<'_> {
         max: i32,
         glare: &mut bool,
     ) -> Result<i32, Reject> {
-        let mut walk = Walk::default();
+        // Until a whitened pixel is met a `Walk` keeps reach = last and no
+        // peak, so this plain loop (the colour with gaps of one pixel) is
+        // the same walk without its bookkeeping: clean pads never leave it.
+        // A whitened pixel hands the walk on to `walk_on` where it is.
+        // `limit`: steps left in the image along (du, dv) (each −1, 0 or 1)
+        // and within `max`, so one comparison per step makes both tests.
+        let room = |p: i32, d: i32, n: i32| match d {
+            _ if p < 0 || p >= n => 0,
+            1 => n - 1 - p,
+            -1 => p,
+            _ => i32::MAX,
+        };
+        let limit = max
+            .min(room(u0, du, self.width))
+            .min(room(v0, dv, self.height));
+        let step = 3 * (dv as isize * self.width as isize + du as isize);
+        let mut at = 3 * (v0 as isize * self.width as isize + u0 as isize);
+        let mut last = 0;
         let mut k = 1;
+        while k - last <= WALK_GAP_PX + 1 {
+            if k > limit {
+                return Err(if k > max {
+                    Reject::Size
+                } else {
+                    Reject::Border
+                });
+            }
+            at += step;
+            let p = &self.data[at as usize..at as usize + 3];
+            let (b, g, r) = (p[0], p[1], p[2]);
+            if self.classifier.is(colour, b, g, r) {
+                last = k;
+            } else if is_glare(b, g, r) {
+                return self.walk_on(colour, (u0, v0), (du, dv), max, Walk::after(last), k, glare);
+            }
+            k += 1;
+        }
+        Ok(last)
+    }
+
+    /// [`Self::run`]'s walk from step `k` on, in state `walk`, once it has
+    /// met a whitened pixel (rare: out of line, so that the plain loop
+    /// inlines small).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(never)]
+    fn walk_on(
+        &self,
+        colour: PadColour,
+        (u0, v0): (i32, i32),
+        (du, dv): (i32, i32),
+        max: i32,
+        mut walk: Walk,
+        mut k: i32,
+        glare: &mut bool,
+    ) -> Result<i32, Reject> {
         while walk.goes_on(k) {
             let (u, v) = (u0 + k * du, v0 + k * dv);
             if k > max || !self.inside(u, v) {

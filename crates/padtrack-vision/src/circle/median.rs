@@ -71,6 +71,7 @@ pub(super) fn channel_medians(samples: &[[u8; 3]]) -> [u8; 3] {
 /// By ranks, four candidates at a time: the sorted element ⌊n/2⌋ is the
 /// largest value with at most ⌊n/2⌋ values below it (ties included), which
 /// takes 64 four-lane comparisons and no data-dependent branch.
+#[inline(always)]
 pub(super) fn median16_f32(values: &[f32; NETWORK_INPUTS]) -> f32 {
     let candidates: [f32x4; 4] = std::array::from_fn(|m| {
         let mut block = [0f32; 4];

@@ -160,6 +160,19 @@ pub(crate) struct Walk {
 }
 
 impl Walk {
+    /// A walk whose steps up to `last` were all of the colour or bridged
+    /// non-colour gaps with no whitened pixel among them (see
+    /// [`CircleFinder::run`]'s plain loop).
+    #[inline(always)]
+    pub(crate) fn after(last: i32) -> Self {
+        Self {
+            last,
+            reach: last,
+            peak: false,
+            bridged: false,
+        }
+    }
+
     /// Whether step `k` is still to be looked at.
     #[inline(always)]
     pub(crate) fn goes_on(&self, k: i32) -> bool {
@@ -384,7 +397,9 @@ impl<'a> CircleFinder<'a> {
     #[inline(always)]
     fn bgr(&self, u: i32, v: i32) -> (u8, u8, u8) {
         let i = 3 * (v as usize * self.width as usize + u as usize);
-        (self.data[i], self.data[i + 1], self.data[i + 2])
+        // One bounds check for the three bytes.
+        let p = &self.data[i..i + 3];
+        (p[0], p[1], p[2])
     }
 
     #[inline(always)]
@@ -402,6 +417,7 @@ impl<'a> CircleFinder<'a> {
     /// Expected circle radius in raw pixels at a pixel: the calibration's
     /// radius in mm over the bed map's mm per px there (0 where the map has
     /// no scale). Pixels off the image are clamped to its border.
+    #[inline]
     pub(crate) fn expected_radius_px(&self, u: i32, v: i32) -> f64 {
         let u = u.clamp(0, self.width - 1) as usize;
         let v = v.clamp(0, self.height - 1) as usize;

@@ -8,10 +8,10 @@ use padtrack_types::{BedPoint, PadColour};
 
 use super::median::{channel_medians, median_f32, median16_f32};
 use super::{
-    CONVERGED_PX, Circle, CircleFinder, Disc, GLARE_RIM_MIN_CHANNEL_LEVEL, INTERIOR_SAMPLES,
-    Levels, MAD_TO_SIGMA, MAX_PASSES, MIN_CONTRAST_GREY, MIN_CONTRAST_SCORE, MIN_CONTRAST_TO_NOISE,
-    MIN_CORE_PIXELS, MIN_INTERIOR_FRACTION, OPPOSITE_HUE_FRACTION, RING_OFFSET_PX, RING_SAMPLES,
-    Reject, SCORE_QUANTISATION_SIGMA, is_glare, round_i32,
+    CONVERGED_PX, Circle, CircleFinder, Disc, GLARE_MIN_CHANNEL_LEVEL, GLARE_RIM_MIN_CHANNEL_LEVEL,
+    INTERIOR_SAMPLES, Levels, MAD_TO_SIGMA, MAX_PASSES, MIN_CONTRAST_GREY, MIN_CONTRAST_SCORE,
+    MIN_CONTRAST_TO_NOISE, MIN_CORE_PIXELS, MIN_INTERIOR_FRACTION, OPPOSITE_HUE_FRACTION,
+    RING_OFFSET_PX, RING_SAMPLES, Reject, SCORE_QUANTISATION_SIGMA, is_glare, round_i32,
 };
 use crate::lanes::{Band, BandSums, CoreSums};
 
@@ -38,6 +38,9 @@ struct CoreFit {
     relative_gradient: [f32; 2],
     /// Residual noise of the score, grey levels (when fitted).
     sigma: Option<f32>,
+    /// Whether a core pixel is glare ([`GLARE_MIN_CHANNEL_LEVEL`]; seen
+    /// only when the noise is fitted: false otherwise).
+    glare_seen: bool,
 }
 
 /// One sub-pixel pass.
@@ -256,6 +259,7 @@ impl CircleFinder<'_> {
             level: level as f32,
             relative_gradient: [(gu / level) as f32, (gv / level) as f32],
             sigma: NOISE.then(|| residual.sqrt() as f32),
+            glare_seen: NOISE && sums.brightest() >= f32::from(GLARE_MIN_CHANNEL_LEVEL),
         })
     }
 
@@ -407,14 +411,13 @@ impl CircleFinder<'_> {
             self.core_fit::<false>(&levels.dir, levels.s_ref, disc, levels.glare)
         };
         // Glare that no chord or sample met shows as a core residual far
-        // above the samples' noise; only then is the core searched for it.
+        // above the samples' noise, with a glare pixel in the core (the
+        // vector loop's brightest smallest channel: no pass of its own).
         let residual_limit =
             GLARE_RESIDUAL_RATIO * levels.interior_noise.max(GLARE_TEST_NOISE_FLOOR);
         if !levels.glare
             && core
-                .and_then(|fit| fit.sigma)
-                .is_some_and(|s| s > residual_limit)
-            && self.core_has_glare(disc)
+                .is_some_and(|fit| fit.glare_seen && fit.sigma.is_some_and(|s| s > residual_limit))
         {
             levels.glare = true;
             core = self.core_fit::<true>(&levels.dir, levels.s_ref, disc, true);
@@ -450,16 +453,6 @@ impl CircleFinder<'_> {
         levels.gradient = gradient;
         levels.noise = noise;
         Ok(())
-    }
-
-    /// Whether any core pixel of the disc is glare (a scalar pass, run only
-    /// when the core fit says something is wrong).
-    fn core_has_glare(&self, disc: &Disc) -> bool {
-        let mut found = false;
-        disc.core.for_each_pixel(|k, _, _| {
-            found |= is_glare(self.data[3 * k], self.data[3 * k + 1], self.data[3 * k + 2]);
-        });
-        found
     }
 
     /// What glare changes in a pass's band sums: a glare pixel's colour

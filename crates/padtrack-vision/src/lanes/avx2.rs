@@ -17,7 +17,7 @@
 //! kernels, right after the CPU was seen to have the features.
 
 use std::arch::x86_64::{
-    __m128, __m128i, __m256, __m256i, _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LT_OQ, _mm_add_ps,
+    __m128, __m128i, __m256, __m256i, _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LT_OQ, _mm_add_ps, _mm_max_ps,
     _mm256_add_ps, _mm256_and_ps, _mm256_castps256_ps128, _mm256_cmp_ps, _mm256_cvtepi32_ps,
     _mm256_extractf128_ps, _mm256_fmadd_ps, _mm256_fmsub_ps, _mm256_fnmadd_ps, _mm256_max_ps,
     _mm256_min_ps, _mm256_mul_ps, _mm256_permutevar8x32_ps, _mm256_set_m128, _mm256_set_m128i,
@@ -140,6 +140,16 @@ fn pair_geometry(geometry: &[[f32; 4]]) -> (__m256, __m256, __m256) {
     (spread(LENGTHS), spread(DUS), spread(DVS))
 }
 
+/// The larger of a register's two halves, lane by lane.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn halves_max(v: __m256) -> f32x4 {
+    cast::<__m128, f32x4>(_mm_max_ps(
+        _mm256_castps256_ps128(v),
+        _mm256_extractf128_ps::<1>(v),
+    ))
+}
+
 /// The sum of a register's two halves, as four lanes.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
@@ -250,6 +260,7 @@ fn core_kernel<const SQUARES: bool>(sums: &mut CoreSums, data: &[u8], runs: &Run
     let lane = cast::<_, __m256>(LANE8);
     let eight = splat(8.0);
     let (mut ts, mut tsu, mut tsv, mut tss) = (zero, zero, zero, zero);
+    let mut brightest = zero;
     let last = runs.max_load();
     let runs = runs.as_slice();
     if 3 * last + QUAD_READ_BYTES > data.len() {
@@ -285,6 +296,8 @@ fn core_kernel<const SQUARES: bool>(sums: &mut CoreSums, data: &[u8], runs: &Run
             tsu = _mm256_fmadd_ps(s, du, tsu);
             if SQUARES {
                 tss = _mm256_fmadd_ps(s, s, tss);
+                let smallest = _mm256_min_ps(_mm256_min_ps(b, g), r);
+                brightest = _mm256_max_ps(brightest, _mm256_and_ps(smallest, valid));
             }
             du = _mm256_add_ps(du, eight);
             left = _mm256_sub_ps(left, eight);
@@ -300,4 +313,5 @@ fn core_kernel<const SQUARES: bool>(sums: &mut CoreSums, data: &[u8], runs: &Run
     sums.su += halves(tsu);
     sums.sv += halves(tsv);
     sums.ss += halves(tss);
+    sums.brightest = sums.brightest.max(halves_max(brightest));
 }
