@@ -381,28 +381,74 @@ fn blur_and_defocus_together_lose_no_robot() {
 /// highlight's rim, the pad blended with white, once failed the interior
 /// test (the circle fell to the partial fit, 1.4 mm off) or, left in the
 /// illumination plane's fit, tilted it (a blue circle 0.3–0.5 mm off):
-/// every robot found within the glare target. Known left: at
-/// `PADTRACK_REAL_ROOM_SCALE=4` one robot of 192 is 1.06 mm off, its blue
-/// circle under a highlight that reaches the pad's edge: the coarse stage
-/// rejects it (Shape) and the partial fit it falls to is 2.1 mm off.
+/// every robot found within the glare target. At
+/// `PADTRACK_REAL_ROOM_SCALE=4` one robot of 192 was 1.06 mm off (the next
+/// test); one is still 0.237 mm off there, its blue circle under a
+/// highlight inside the pad, measured whole.
 #[test]
 fn large_highlights_cost_neither_recall_nor_accuracy() {
     let (base, camera) = realistic_camera();
     let map = Arc::new(PixelMap::new(&base.camera));
     let detector = Detector::new(camera, PadGeometry::default(), DetectorConfig::default())
         .expect("valid detector");
-    let mut config = base.clone();
-    config.room.glare = Some(GlareOptions {
-        fraction: [0.10, 0.15],
-        level: 300.0,
-        robot_share: 1.0,
-    });
+    let config = large_highlights(&base);
     let mut stats = RoomStats::default();
     for frame in still_frames(&config, &map, 8 * scale(), ROBOTS_PER_FRAME, 1690, 0, 0) {
         let detections = detector.detect(&frame.image).expect("detects");
         stats.add(&frame.robots, &detections.robots);
     }
     let row = stats.row("glare 10–15 %");
+    println!("{row}");
+    assert_recall(Condition::Glare, &stats, GLARE_MIN_RECALL);
+    assert!(
+        stats.position_max_mm <= GLARE_MAX_POSITION_ERROR_MM,
+        "{row}"
+    );
+}
+
+/// The large-highlight condition: 10–15 % of one circle of every robot.
+fn large_highlights(base: &RenderConfig) -> RenderConfig {
+    let mut config = base.clone();
+    config.room.glare = Some(GlareOptions {
+        fraction: [0.10, 0.15],
+        level: 300.0,
+        robot_share: 1.0,
+    });
+    config
+}
+
+/// Frame of the large-highlight scenes whose blue circle of one robot has a
+/// highlight reaching the pad's edge, and along the circle's vertical
+/// chord four whitened pixels none of which is near-white (the highlight's
+/// edge): the chord's walk stopped there (the pad's colour resumes after
+/// them), the coarse stage rejected the circle (Shape) and the partial fit
+/// it fell to put the robot 1.06 mm off (at `PADTRACK_REAL_ROOM_SCALE=4`,
+/// the 29th frame). Rendered on its own at any scale: the renderer draws
+/// its noise and highlights in sequence, so the frames before it are drawn
+/// too (rendering is ≈ 1 ms a frame).
+const HIGHLIGHT_AT_EDGE_FRAME: usize = 28;
+
+#[test]
+fn a_highlight_at_the_pad_edge_keeps_the_circle_whole_and_accurate() {
+    let (base, camera) = realistic_camera();
+    let map = Arc::new(PixelMap::new(&base.camera));
+    let detector = Detector::new(camera, PadGeometry::default(), DetectorConfig::default())
+        .expect("valid detector");
+    let config = large_highlights(&base);
+    let frames = still_frames(
+        &config,
+        &map,
+        HIGHLIGHT_AT_EDGE_FRAME + 1,
+        ROBOTS_PER_FRAME,
+        1690,
+        0,
+        0,
+    );
+    let frame = &frames[HIGHLIGHT_AT_EDGE_FRAME];
+    let detections = detector.detect(&frame.image).expect("detects");
+    let mut stats = RoomStats::default();
+    stats.add(&frame.robots, &detections.robots);
+    let row = stats.row("highlight at the pad's edge");
     println!("{row}");
     assert_recall(Condition::Glare, &stats, GLARE_MIN_RECALL);
     assert!(

@@ -129,8 +129,11 @@ pub const GLARE_RIM_MIN_CHANNEL_LEVEL: u8 = 70;
 const WALK_GAP_PX: i32 = 1;
 /// Whitened pixels a walk bridges before it meets a near-white one (the
 /// rim where a highlight blends into the pad); a longer run without one is
-/// a light floor, and the walk stops in it.
-const WALK_RIM_PX: i32 = 2;
+/// a light floor, and the walk stops in it. Three: a chord through the
+/// edge of a highlight may cross four whitened pixels of which none is
+/// near-white before the pad resumes (after the one non-colour pixel of
+/// [`WALK_GAP_PX`]); a light floor's run is longer.
+const WALK_RIM_PX: i32 = 3;
 
 /// Whether a pixel is whitened (see [`GLARE_MIN_CHANNEL_LEVEL`]).
 #[inline(always)]
@@ -445,6 +448,31 @@ mod tests {
             w.step(k, of_colour, b, g, r);
         }
         w.cut().map_or((-1, false), |last| (last, true))
+    }
+
+    #[test]
+    fn walks_cross_a_highlight_edge_that_holds_no_near_white_pixel() {
+        // A column of a blue circle (BGR) whose highlight reaches the pad's
+        // edge (tests/real_room.rs, `a_highlight_at_the_pad_edge_...`):
+        // four whitened pixels, none near-white, then the pad again. The
+        // walk once stopped at the highlight, so the vertical chord was 0 px
+        // long on one side and the circle fell to the partial fit, 1.06 mm
+        // off.
+        const PAD: (bool, [u8; 3]) = (true, [183, 92, 52]);
+        const BODY: (bool, [u8; 3]) = (false, [38, 36, 40]);
+        let column = [
+            (false, [210, 147, 114]),
+            (false, [225, 181, 161]),
+            (false, [216, 168, 146]),
+            (false, [197, 135, 100]),
+            PAD,
+            PAD,
+            PAD,
+            BODY,
+            BODY,
+            BODY,
+        ];
+        assert_eq!(walk(&column), (7, false));
     }
 
     #[test]
