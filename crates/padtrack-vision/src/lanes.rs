@@ -401,7 +401,9 @@ impl CoreSums {
             tsv += rs * f32x4::splat(dv);
         }
         (self.s, self.su, self.sv, self.ss) = (ts, tsu, tsv, tss);
-        self.brightest = brightest;
+        if SQUARES {
+            self.brightest = brightest;
+        }
     }
 }
 

@@ -313,5 +313,7 @@ fn core_kernel<const SQUARES: bool>(sums: &mut CoreSums, data: &[u8], runs: &Run
     sums.su += halves(tsu);
     sums.sv += halves(tsv);
     sums.ss += halves(tss);
-    sums.brightest = sums.brightest.max(halves_max(brightest));
+    if SQUARES {
+        sums.brightest = sums.brightest.max(halves_max(brightest));
+    }
 }
