@@ -70,7 +70,7 @@ impl CircleFinder<'_> {
         // `limit`: steps left in the image along (du, dv) (each −1, 0 or 1)
         // and within `max`, so one comparison per step makes both tests.
         let room = |p: i32, d: i32, n: i32| match d {
-            _ if p < 0 || p >= n => 0,
+            _ if !(0..n).contains(&p) => 0,
             1 => n - 1 - p,
             -1 => p,
             _ => i32::MAX,
