@@ -1,5 +1,8 @@
 //! The CDR layout byte by byte, and the decoder against hostile input.
 
+// Tests: a failed set-up is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use padtrack_ros2::Error;
 use padtrack_ros2::msg::{
     CameraInfo, Header, Message, Point, Pose, PoseArray, PoseStamped, Quaternion, TfMessage, Time,

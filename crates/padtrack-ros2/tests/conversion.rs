@@ -1,6 +1,9 @@
 //! padtrack → ROS: REP 103 units and axes, the covariance, stamps, and
 //! topic names.
 
+// Tests: a failed set-up is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use padtrack_ros2::convert::{

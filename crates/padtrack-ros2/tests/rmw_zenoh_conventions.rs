@@ -4,6 +4,9 @@
 //! expressions", "Graph Cache" and "Publishers"; the examples there are
 //! demo_nodes_cpp's talker and listener on `chatter`).
 
+// Tests: a failed set-up is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use padtrack_ros2::msg::{Message, PoseStamped, StringMessage};
 use padtrack_ros2::rmw_zenoh::{
     ATTACHMENT_LEN, Attachment, Durability, EntityKind, NodeInfo, QosProfile, Reliability,

@@ -7,6 +7,9 @@
 //! (2) re-serialise them to exactly padtrack's bytes (so both agree on
 //! every alignment gap) and (3) compute the same type hash.
 
+// Tests: a failed set-up is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

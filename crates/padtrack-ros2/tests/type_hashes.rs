@@ -9,6 +9,9 @@
 //! key expression examples. padtrack_msgs/Health is checked against the
 //! Python `rosbags` implementation in tests/rosbags.rs.
 
+// Tests: a failed set-up is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use padtrack_ros2::msg::{
     CAMERA_INFO, COMPRESSED_IMAGE, HEADER, POINT, POSE, POSE_ARRAY, POSE_STAMPED,
     POSE_WITH_COVARIANCE, POSE_WITH_COVARIANCE_STAMPED, QUATERNION, REGION_OF_INTEREST,
