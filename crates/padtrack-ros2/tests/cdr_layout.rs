@@ -142,3 +142,60 @@ fn big_endian_payloads_decode_too() {
     bytes.extend_from_slice(&9u32.to_be_bytes());
     assert_eq!(Time::decode(&bytes).unwrap(), Time { sec: 7, nanosec: 9 });
 }
+
+/// Decodes `bytes` as every message type; each may fail, none may panic.
+fn decode_as_everything(bytes: &[u8]) {
+    use padtrack_ros2::msg::{
+        CompressedImage, Health, PoseWithCovarianceStamped, RegionOfInterest, TransformStamped,
+        Twist,
+    };
+    let _ = Time::decode(bytes);
+    let _ = Header::decode(bytes);
+    let _ = PoseStamped::decode(bytes);
+    let _ = PoseArray::decode(bytes);
+    let _ = PoseWithCovarianceStamped::decode(bytes);
+    let _ = TransformStamped::decode(bytes);
+    let _ = TfMessage::decode(bytes);
+    let _ = Twist::decode(bytes);
+    let _ = RegionOfInterest::decode(bytes);
+    let _ = CameraInfo::decode(bytes);
+    let _ = CompressedImage::decode(bytes);
+    let _ = Health::decode(bytes);
+}
+
+#[test]
+fn corrupted_payloads_never_panic() {
+    let seeds = [
+        pose_stamped("bedx").encode(),
+        PoseArray {
+            header: Header::default(),
+            poses: vec![Pose::default(); 3],
+        }
+        .encode(),
+        CameraInfo {
+            d: vec![1.0; 5],
+            ..CameraInfo::default()
+        }
+        .encode(),
+        TfMessage::default().encode(),
+    ];
+    // xorshift64: a fixed, dependency-free sequence of corruptions.
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    };
+    for seed in &seeds {
+        decode_as_everything(seed);
+        for _ in 0..2000 {
+            let mut bytes = seed.clone();
+            for _ in 0..1 + next() % 4 {
+                let at = (next() % bytes.len() as u64) as usize;
+                bytes[at] = next() as u8;
+            }
+            decode_as_everything(&bytes);
+        }
+    }
+}
