@@ -22,7 +22,7 @@ use padtrack_types::{
 };
 use pathfinding::prelude::{Matrix, kuhn_munkres};
 
-use crate::circle::{Circle, CircleFinder, CircleLimits, Disc, Levels};
+use crate::circle::{Circle, CircleFinder, CircleLimits, Disc, Levels, uncertainty};
 use crate::colour::{Classifier, ColourModel};
 use crate::error::{Error, Result};
 use crate::lanes::gather_bgr;
@@ -111,11 +111,14 @@ pub struct RobotDetection {
     pub yellow_mm: BedPoint,
     /// Blue circle's centre on the bed, mm.
     pub blue_mm: BedPoint,
-    /// Standard uncertainty of each coordinate of the midpoint, mm.
+    /// Standard uncertainty of the midpoint along its worst direction (the
+    /// larger axis of the covariance's position block), mm.
     pub position_sigma_mm: f64,
-    /// Standard uncertainty of the heading, rad.
+    /// Standard uncertainty of the heading (√ of the covariance's θθ
+    /// entry), rad.
     pub heading_sigma_rad: f64,
-    /// Covariance of the pose's (x, y, θ).
+    /// Covariance of the pose's (x, y, θ): both centres' covariances
+    /// through equation 22 (see [`crate::uncertainty`]).
     pub covariance: PoseCovariance,
     /// In [0, 1]: 1 for circles of exactly the expected area and distance.
     pub quality: f64,
@@ -644,12 +647,18 @@ impl Detector {
         let quality = (1.0 - area_dev / self.limits.area_tolerance)
             .min(1.0 - pair_error / self.pair_tolerance_mm)
             .clamp(0.0, 1.0);
-        // Independent isotropic centre errors: the midpoint averages two
-        // (σ² / 4 each axis), the heading divides their difference by the
-        // centre distance.
-        let var = yellow.sigma_mm.powi(2) + blue.sigma_mm.powi(2);
-        let position_sigma_mm = 0.5 * var.sqrt();
-        let heading_sigma_rad = var.sqrt() / distance.max(1.0);
+        // Equation 22 linearised over both centres' covariances.
+        let covariance = uncertainty::pose_covariance(
+            yellow.bed,
+            blue.bed,
+            &yellow.covariance,
+            &blue.covariance,
+        );
+        let position_sigma_mm = uncertainty::larger_sigma(&[
+            [covariance.0[0][0], covariance.0[0][1]],
+            [covariance.0[1][0], covariance.0[1][1]],
+        ]);
+        let heading_sigma_rad = covariance.theta_sigma_rad();
         let detection = |c: &Circle| CircleDetection {
             colour: c.colour,
             centre: c.raw,
@@ -667,7 +676,7 @@ impl Detector {
             blue_mm: blue.bed,
             position_sigma_mm,
             heading_sigma_rad,
-            covariance: PoseCovariance::diagonal(position_sigma_mm, heading_sigma_rad),
+            covariance,
             quality,
             levels: [yellow.levels, blue.levels],
             visible_fraction: yellow.visible_fraction.min(blue.visible_fraction),

@@ -29,7 +29,7 @@ pub mod tracker;
 mod testimage;
 
 pub use calibrate::{ColourFit, ColourMargin, fit_colours};
-pub use circle::{Circle, Levels, Reject};
+pub use circle::{Circle, Levels, Reject, uncertainty};
 pub use colour::{Classifier, ColourClass, ColourModel};
 pub use detector::{
     Detector, DetectorConfig, FrameDetections, MeasureScratch, PadPrediction, RobotDetection,

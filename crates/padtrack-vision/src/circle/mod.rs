@@ -49,14 +49,16 @@
 //! The stages live along those seams: [`chord`] (the coarse walk),
 //! [`disc`] (the per-pass disc rasteriser), [`refine`] (levels, the
 //! illumination plane, the soft-mask centroid), [`partial`] (the
-//! visible-boundary fit) and [`median`] (the branch-free medians of the
-//! ring samples).
+//! visible-boundary fit), [`median`] (the branch-free medians of the
+//! ring samples) and [`uncertainty`] (each centre's covariance and the
+//! pose's).
 
 mod chord;
 mod disc;
 mod median;
 mod partial;
 mod refine;
+pub mod uncertainty;
 
 use padtrack_geometry::Camera;
 use padtrack_types::{BedPoint, ImageBgr8, PadColour, PixelPoint};
@@ -221,10 +223,14 @@ pub struct Circle {
     pub bed: BedPoint,
     /// Centre in raw (distorted) pixels.
     pub raw: PixelPoint,
-    /// Standard uncertainty of each bed coordinate, mm.
+    /// Standard uncertainty of the bed centre along its worst direction
+    /// (the larger axis of [`Self::covariance`]), mm.
     pub sigma_mm: f64,
-    /// Standard uncertainty of each raw pixel coordinate, px.
+    /// `sigma_mm` in raw pixels at the centre, px.
     pub sigma_px: f64,
+    /// Covariance of the bed centre, split into the part independent of
+    /// the pad's other circle and the shared part (see [`uncertainty`]).
+    pub covariance: uncertainty::CentreCovariance,
     /// Radius in raw pixels (from the measured area).
     pub radius_px: f64,
     /// Soft-mask area on the bed, mm².

@@ -36,7 +36,7 @@
 
 use padtrack_types::{BedPoint, PadColour, PixelPoint};
 
-use super::{Circle, CircleFinder, Levels, RING_OFFSET_PX, Reject, Walk, round_i32};
+use super::{Circle, CircleFinder, Levels, RING_OFFSET_PX, Reject, Walk, round_i32, uncertainty};
 
 /// Rays walked from each start pixel.
 pub const PARTIAL_RAYS: usize = 32;
@@ -79,9 +79,10 @@ pub const MAX_SURROUND_TO_PAD_BRIGHTNESS: f32 = 0.6;
 /// Gauss–Newton iterations of the fixed- and the free-radius fit.
 const FIT_ITERATIONS: usize = 8;
 
-/// A least-squares fit: centre (mm), radius (mm), the inliers (bed, mm)
-/// and the centre's normal matrix JᵀJ as (a₁₁, a₁₂, a₂₂).
-type LeastSquares = ([f64; 2], f64, Vec<[f64; 2]>, [f64; 3]);
+/// A least-squares fit: centre (mm), radius (mm), the inliers (bed, mm),
+/// the centre's normal matrix JᵀJ as (a₁₁, a₁₂, a₂₂) and Jᵀ·1 (the
+/// centre's residual gradients summed, see `uncertainty::partial_fit`).
+type LeastSquares = ([f64; 2], f64, Vec<[f64; 2]>, [f64; 3], [f64; 2]);
 /// A normal matrix with a smaller determinant is singular (mm⁻² scale).
 const SINGULAR_DETERMINANT: f64 = 1e-12;
 
@@ -301,6 +302,7 @@ impl CircleFinder<'_> {
         let (mut c, mut r) = (start, radius);
         let mut inliers: Vec<[f64; 2]> = Vec::with_capacity(points.len());
         let mut normal = [0.0; 3];
+        let mut radial = [0.0; 2];
         for _ in 0..FIT_ITERATIONS {
             inliers.clear();
             inliers.extend(
@@ -335,6 +337,7 @@ impl CircleFinder<'_> {
                 }
             }
             normal = [a[0][0], a[0][1], a[1][1]];
+            radial = [-a[0][2], -a[1][2]];
             let step = if free_radius {
                 solve3(a, g)?
             } else {
@@ -354,7 +357,7 @@ impl CircleFinder<'_> {
                 return None;
             }
         }
-        Some((c, r, inliers, normal))
+        Some((c, r, inliers, normal, radial))
     }
 
     /// The fallback measurement of a circle of the colour around the seed
@@ -409,7 +412,7 @@ impl CircleFinder<'_> {
         let fit = Self::ransac(&edges.points, radius)
             .filter(|f| f.inliers >= MIN_EDGE_INLIERS)
             .ok_or(reject(Reject::Shape))?;
-        let (centre, _, inliers, normal) =
+        let (centre, _, inliers, normal, radial) =
             Self::least_squares(&edges.points, fit.centre, radius, false)
                 .ok_or(reject(Reject::Shape))?;
         // Residuals and the visible arc of the inliers.
@@ -431,7 +434,7 @@ impl CircleFinder<'_> {
         if arc < MIN_VISIBLE_ARC_DEG.to_radians() || rms > MAX_EDGE_RMS_MM {
             return Err(reject(Reject::Shape));
         }
-        let (_, free_r, _, _) =
+        let (_, free_r, _, _, _) =
             Self::least_squares(&edges.points, centre, radius, true).ok_or(reject(Reject::Size))?;
         if ((free_r - radius) / radius).abs() > MAX_FREE_RADIUS_DEVIATION {
             return Err(reject(Reject::Size));
@@ -494,17 +497,22 @@ impl CircleFinder<'_> {
         if seen == 0 || coloured as f64 > MAX_OUTSIDE_COLOUR_FRACTION * seen as f64 {
             return Err(reject(Reject::Shape));
         }
-        // Covariance σ²(JᵀJ)⁻¹ of the centre; its larger axis is reported.
+        // The centre's covariance (σ²(JᵀJ)⁻¹, the radial bias, the floors);
+        // its larger axis is reported.
         let variance = sum_sq / (n as f64 - 2.0).max(1.0);
-        let [a, b, c] = normal;
-        let det = a * c - b * b;
-        if det.is_nan() || det <= 0.0 {
-            return Err(reject(Reject::Shape));
+        let metric =
+            uncertainty::raw_to_bed_metric(self.camera, bed).ok_or(reject(Reject::Unmappable))?;
+        let covariance = uncertainty::partial_fit(normal, radial, variance, mm, metric)
+            .ok_or(reject(Reject::Shape))?;
+        let sigma_mm = uncertainty::larger_sigma(&covariance.total());
+        if std::env::var_os("PT_DEBUG").is_some() {
+            eprintln!(
+                "PDBG bed {:.2} {:.2} rms {rms:.3} n {n} arc {:.2} radial {radial:?} normal {normal:?} free_r {free_r:.2} mm {mm:.3}",
+                bed.x_mm,
+                bed.y_mm,
+                arc / std::f64::consts::TAU
+            );
         }
-        let (cxx, cyy, cxy) = (c / det, a / det, -b / det);
-        let mean_var = 0.5 * (cxx + cyy);
-        let spread = (0.25 * (cxx - cyy).powi(2) + cxy * cxy).sqrt();
-        let sigma_mm = (variance * (mean_var + spread)).sqrt();
         let area_mm2 = std::f64::consts::PI * radius * radius;
         Ok(Circle {
             colour,
@@ -512,6 +520,7 @@ impl CircleFinder<'_> {
             raw,
             sigma_mm,
             sigma_px: sigma_mm / mm,
+            covariance,
             radius_px: radius / mm,
             area_mm2,
             area_px: area_mm2 / (mm * mm),

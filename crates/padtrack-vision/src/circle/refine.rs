@@ -7,6 +7,7 @@ use std::sync::LazyLock;
 use padtrack_types::{BedPoint, PadColour};
 
 use super::median::{channel_medians, median_f32, median16_f32};
+use super::uncertainty;
 use super::{
     CONVERGED_PX, Circle, CircleFinder, Disc, GLARE_RIM_MIN_CHANNEL_LEVEL, INTERIOR_SAMPLES,
     Levels, MAD_TO_SIGMA, MAX_PASSES, MIN_CONTRAST_GREY, MIN_CONTRAST_SCORE, MIN_CONTRAST_TO_NOISE,
@@ -46,6 +47,8 @@ struct Pass {
     bed: [f64; 2],
     area_mm2: f64,
     sigma_mm: f64,
+    /// Share of the band whose weight the circle model gave (glare).
+    glare_share: f64,
 }
 
 /// Unit directions of the ring samples: `n` angles from `phase`.
@@ -140,12 +143,28 @@ impl CircleFinder<'_> {
         if levels.interior_fraction < MIN_INTERIOR_FRACTION {
             return Err(Reject::Interior);
         }
+        let bed = BedPoint::new(pass.bed[0], pass.bed[1]);
+        let metric = uncertainty::raw_to_bed_metric(self.camera, bed).ok_or(Reject::Unmappable)?;
+        // A profile off the image (never for a circle whose pass window
+        // fitted) counts as sharp.
+        let blur = self
+            .edge_blur_px(&levels, raw.u, raw.v, r)
+            .unwrap_or((0.0, 0.0));
+        let covariance = uncertainty::full_fit(pass.sigma_mm, blur, pass.glare_share, metric);
+        let sigma_mm = uncertainty::larger_sigma(&covariance.total());
+        if std::env::var_os("PT_DEBUG").is_some() {
+            eprintln!(
+                "DBG noise {:.4} blur {:.2} {:.2} glare {:.3} area {:.3}",
+                pass.sigma_mm, blur.0, blur.1, pass.glare_share, area_ratio
+            );
+        }
         Ok(Circle {
             colour,
-            bed: BedPoint::new(pass.bed[0], pass.bed[1]),
+            bed,
             raw,
-            sigma_mm: pass.sigma_mm,
-            sigma_px: pass.sigma_mm / mm,
+            sigma_mm,
+            sigma_px: sigma_mm / mm,
+            covariance,
             radius_px: r,
             area_mm2: pass.area_mm2,
             area_px: pass.area_mm2 / (mm * mm),
@@ -468,17 +487,20 @@ impl CircleFinder<'_> {
     /// w = clamp(r_c + ½ − r, 0, 1) (r from the current centre, raw px),
     /// instead of the colour's. Such a pixel moves the centre only as far
     /// as the estimate is wrong, and the passes converge on the centre the
-    /// visible pixels say. Returns (Δ Σ w·A, Δ Σ w·A·dx, Δ Σ w·A·dy): one
-    /// scalar pass over the band, run only for a circle with glare.
-    fn glare_sums(&self, disc: &Disc, band: &Band, gradient: [f32; 2]) -> [f64; 3] {
+    /// visible pixels say. Returns (Δ Σ w·A, Δ Σ w·A·dx, Δ Σ w·A·dy) and
+    /// the count of band pixels the model stood in for: one scalar pass
+    /// over the band, run only for a circle with glare.
+    fn glare_sums(&self, disc: &Disc, band: &Band, gradient: [f32; 2]) -> ([f64; 3], usize) {
         let footprints = self.map.footprints();
         let r_edge = disc.r_c + 0.5;
         let mut delta = [0f64; 3];
+        let mut modelled = 0usize;
         disc.band.for_each_pixel(|k, du, dv| {
             let (b, g, r) = (self.data[3 * k], self.data[3 * k + 1], self.data[3 * k + 2]);
             if b.min(g).min(r) < GLARE_RIM_MIN_CHANNEL_LEVEL {
                 return;
             }
+            modelled += 1;
             let dot = |c: [f32; 3]| c[0] * f32::from(b) + c[1] * f32::from(g) + c[2] * f32::from(r);
             // The vector loop's weight of this pixel (see `lanes::Band`).
             let corr = (1.0 - gradient[1] * dv) - gradient[0] * du;
@@ -494,7 +516,7 @@ impl CircleFinder<'_> {
             delta[1] += d * f64::from(footprints.x[k] - band.xr);
             delta[2] += d * f64::from(footprints.y[k] - band.yr);
         });
-        delta
+        (delta, modelled)
     }
 
     /// One soft-mask centroid pass over the disc with the given levels.
@@ -541,11 +563,13 @@ impl CircleFinder<'_> {
         w_sum += band_w;
         mx += band_mx;
         my += band_my;
+        let mut glare_share = 0.0;
         if levels.glare {
-            let [dw, dmx, dmy] = self.glare_sums(disc, &band, gradient);
+            let ([dw, dmx, dmy], modelled) = self.glare_sums(disc, &band, gradient);
             w_sum += dw;
             mx += dmx;
             my += dmy;
+            glare_share = uncertainty::band_share(modelled, disc.r_c);
         }
         if w_sum.is_nan() || w_sum <= 0.0 {
             return Err(Reject::Contrast);
@@ -556,6 +580,7 @@ impl CircleFinder<'_> {
             bed: [xc + mx / w_sum, yc + my / w_sum],
             area_mm2: w_sum,
             sigma_mm,
+            glare_share,
         })
     }
 }

@@ -63,6 +63,32 @@ pub struct RoomStats {
     pub half_visible: usize,
     /// Of those, found within [`PARTIAL_WITHIN_MM`].
     pub half_visible_within: usize,
+    /// Σ of the matched detections' normalised estimation errors squared
+    /// (see [`nees`]).
+    pub nees_sum: f64,
+    /// Σ of each coordinate's squared error over its own variance
+    /// (x, y, θ): which coordinate's uncertainty is off.
+    pub marginal_nees_sum: [f64; 3],
+    /// Matched detections whose covariance could not be inverted (never
+    /// expected: counted so that a test can assert it is 0).
+    pub singular_covariances: usize,
+}
+
+/// The normalised estimation error squared of a pose: with e = (x − x*,
+/// y − y*, wrap(θ − θ*)) against the truth and P the reported covariance,
+/// NEES = eᵀ·P⁻¹·e (χ² with 3 degrees of freedom, mean 3, when the errors
+/// are Gaussian with covariance P). Solved by nalgebra's Cholesky
+/// decomposition, not by padtrack's code; `None` when P is not positive
+/// definite.
+pub fn nees(truth: &BedPose, detection: &RobotDetection) -> Option<f64> {
+    let e = nalgebra::Vector3::new(
+        detection.pose.x_mm - truth.x_mm,
+        detection.pose.y_mm - truth.y_mm,
+        wrap_angle(detection.pose.theta_rad - truth.theta_rad),
+    );
+    let p = nalgebra::Matrix3::from_fn(|i, j| detection.covariance.0[i][j]);
+    let cholesky = p.cholesky()?;
+    Some(e.dot(&cholesky.solve(&e)))
 }
 
 impl RoomStats {
@@ -87,6 +113,42 @@ impl RoomStats {
                 let dh = wrap_angle(detections[i].pose.theta_rad - t.pose.theta_rad).abs();
                 self.heading_flips += usize::from(dh > HEADING_FLIP_RAD);
                 self.half_visible_within += usize::from(half && error_mm <= PARTIAL_WITHIN_MM);
+                let d = &detections[i];
+                if std::env::var_os("PT_DEBUG").is_some() && d.visible_fraction < 1.0 {
+                    let pad = padtrack_geometry::PadGeometry::default();
+                    let [ty, tb] = padtrack_sim::render::pad_centres_by_colour(t.pose, &pad);
+                    eprintln!(
+                        "TRUTH y {:.2} {:.2} err {:.3} {:.3} b {:.2} {:.2} err {:.3} {:.3}",
+                        ty.x_mm,
+                        ty.y_mm,
+                        d.yellow_mm.x_mm - ty.x_mm,
+                        d.yellow_mm.y_mm - ty.y_mm,
+                        tb.x_mm,
+                        tb.y_mm,
+                        d.blue_mm.x_mm - tb.x_mm,
+                        d.blue_mm.y_mm - tb.y_mm
+                    );
+                }
+                match nees(&t.pose, d) {
+                    Some(n) => {
+                        if std::env::var_os("PT_DEBUG").is_some() && n > 12.0 {
+                            eprintln!(
+                                "BIG nees {n:.1} err {error_mm:.3} vis {:.2} sig {:.3} cov {:?}",
+                                d.visible_fraction, d.position_sigma_mm, d.covariance.0
+                            );
+                        }
+                        self.nees_sum += n
+                    }
+                    None => self.singular_covariances += 1,
+                }
+                let e = [
+                    d.pose.x_mm - t.pose.x_mm,
+                    d.pose.y_mm - t.pose.y_mm,
+                    wrap_angle(d.pose.theta_rad - t.pose.theta_rad),
+                ];
+                for (k, sum) in self.marginal_nees_sum.iter_mut().enumerate() {
+                    *sum += e[k] * e[k] / d.covariance.0[k][k];
+                }
             }
         }
         self.false_robots += used.iter().filter(|u| !**u).count();
@@ -112,18 +174,39 @@ impl RoomStats {
         (self.position_sq_sum / self.found.max(1) as f64).sqrt()
     }
 
+    /// Mean NEES of the matched detections (3 for an honest covariance).
+    pub fn mean_nees(&self) -> f64 {
+        self.nees_sum / self.found.max(1) as f64
+    }
+
+    /// Mean squared error over the reported variance of x, y and θ each
+    /// (1 for an honest one).
+    pub fn mean_marginal_nees(&self) -> [f64; 3] {
+        self.marginal_nees_sum.map(|s| s / self.found.max(1) as f64)
+    }
+
     /// The table's header.
     pub fn header() -> String {
         format!(
-            "{:<22} {:>6} {:>6} {:>6} {:>9} {:>9} {:>6} {:>14}",
-            "condition", "robots", "found", "false", "RMS mm", "max mm", "flips", "≥½ vis ≤2 mm"
+            "{:<22} {:>6} {:>6} {:>6} {:>9} {:>9} {:>6} {:>14} {:>6} {:>17}",
+            "condition",
+            "robots",
+            "found",
+            "false",
+            "RMS mm",
+            "max mm",
+            "flips",
+            "≥½ vis ≤2 mm",
+            "NEES",
+            "x / y / θ"
         )
     }
 
     /// One row of the table.
     pub fn row(&self, name: &str) -> String {
+        let [mx, my, mt] = self.mean_marginal_nees();
         format!(
-            "{:<22} {:>6} {:>6} {:>6} {:>9.4} {:>9.4} {:>6} {:>14}",
+            "{:<22} {:>6} {:>6} {:>6} {:>9.4} {:>9.4} {:>6} {:>14} {:>6.2} {:>17}",
             name,
             self.robots,
             self.found,
@@ -131,7 +214,9 @@ impl RoomStats {
             self.position_rms_mm(),
             self.position_max_mm,
             self.heading_flips,
-            format!("{}/{}", self.half_visible_within, self.half_visible)
+            format!("{}/{}", self.half_visible_within, self.half_visible),
+            self.mean_nees(),
+            format!("{mx:.2}/{my:.2}/{mt:.2}")
         )
     }
 }

@@ -1,0 +1,506 @@
+//! The uncertainty of a measured circle centre, and of the pose made of
+//! two of them (issue 16: an honest covariance on every pose).
+//!
+//! A centre's error is modelled as the sum of independent parts, each
+//! from what the measurement itself shows:
+//!
+//! 1. **Image noise** through the estimator (already on the bed: both
+//!    estimators work in bed millimetres).
+//!    - Soft-mask centroid (`refine`): x̂ = Σ w·A·x / Σ w·A, and only the
+//!      unsaturated band weights carry noise, σ_w = σ_s/(s_in − s_out)
+//!      with σ_s the score's residual noise in the core's illumination
+//!      plane (the frame's own residuals). So
+//!      Σ_noise = σ_w²·Σ A²·(x − x̂)(x − x̂)ᵀ / (Σ w·A)², which over the
+//!      ring of a whole circle is isotropic: σ_w²·(q/2)/(Σ w·A)²·I with
+//!      q = Σ A²·|x − x̂|² over the soft pixels.
+//!    - Visible-boundary fit (`partial`): Σ_noise = σ²·(JᵀJ)⁻¹ with J the
+//!      Jacobian of the residuals |p − c| − R in c and σ² = Σ e²/(n − 2).
+//! 2. **Edge model error**, in raw pixels, independent per circle:
+//!    σ_ind² = σ₀² + (k_e·w_e)² + (k_g·f_g)², with w_e the edge width
+//!    measured from the soft band (blur and defocus widen it), f_g the
+//!    share of the band whose weights came from the circle model instead
+//!    of the colour (glare masked) and σ₀ a floor (pixel sampling, the
+//!    8-bit levels). Carried to the bed with the Jacobian of the camera's
+//!    raw → bed mapping at the centre, J_c = (∂raw/∂bed)⁻¹ (central
+//!    differences of `Camera::bed_to_raw`, [`JACOBIAN_STEP_MM`]):
+//!    Σ = J_c·σ_ind²·I·J_cᵀ.
+//! 3. **Common-mode error**, in raw pixels, shared by the two circles of a
+//!    pad (both are measured alike, a few centimetres apart: the
+//!    illumination model, the smear of a moving robot about its
+//!    mid-exposure pose): σ_com² = σ_c0² + (k_c·w_e)², mapped the same
+//!    way. It moves the midpoint and cancels in the heading.
+//! 4. **Radial edge bias of a partial fit**: an edge contour displaced by
+//!    β along every normal (blur, the 50 % threshold) moves a fixed-radius
+//!    fit by δc = −(JᵀJ)⁻¹·Jᵀ·1·β: nothing for a whole circle (Jᵀ·1 ≈ 0),
+//!    up to β for a half one. With σ_β = [`PARTIAL_EDGE_BIAS_PX`] raw px
+//!    (mapped by the local mm per px), Σ_bias = σ_β²·g·gᵀ, g = (JᵀJ)⁻¹Jᵀ·1.
+//!
+//! **The pose** (x, y, θ) of yellow Y and blue B (equation 22: midpoint,
+//! θ = acos((x_Y − x_B)/ρ) signed by y_Y − y_B, i.e. atan2(d_y, d_x) with
+//! d = Y − B, ρ = |d|) is linearised: with
+//! G = ∂(x, y, θ)/∂(Y, B) =
+//!
+//! ```text
+//! [ ½     0     ½     0   ]
+//! [ 0     ½     0     ½   ]
+//! [ −d_y/ρ²  d_x/ρ²  d_y/ρ²  −d_x/ρ² ]
+//! ```
+//!
+//! and the 4×4 covariance of (Y, B)
+//! [[A_Y + S, S], [S, A_B + S]] (A the independent parts, S the mean of
+//! the two circles' common-mode parts), P = G·Σ·Gᵀ. The x–θ and y–θ cross
+//! terms are ½·(A_Y − A_B)·∇θ: non-zero when the circles differ, as when
+//! one is partly covered.
+
+use padtrack_geometry::Camera;
+use padtrack_types::{BedPoint, PoseCovariance};
+
+use super::{CircleFinder, Levels, round_i32};
+
+/// A 2×2 covariance of a bed point, mm².
+pub type Covariance2 = [[f64; 2]; 2];
+
+/// Step of the central differences of the raw ↔ bed Jacobian, mm.
+pub const JACOBIAN_STEP_MM: f64 = 1.0;
+/// Floor of the independent edge-model error, raw px.
+pub const EDGE_FLOOR_SIGMA_PX: f64 = 0.0045;
+/// Independent edge-model error per raw px of measured edge width.
+pub const EDGE_WIDTH_SIGMA_PER_PX: f64 = 0.03;
+/// Independent error when the whole band is glare-masked, raw px (scaled
+/// by the masked share).
+pub const GLARE_SIGMA_PX: f64 = 1.0;
+/// Floor of the error shared by a pad's two circles, raw px.
+pub const COMMON_FLOOR_SIGMA_PX: f64 = 0.0035;
+/// Shared error per raw px of measured edge width beyond
+/// [`SHARP_EDGE_WIDTH_PX`].
+pub const COMMON_WIDTH_SIGMA_PER_PX: f64 = 0.02;
+/// Edge width of an in-focus, still circle, raw px (the soft band of the
+/// realistic profile's 0.8 px lens blur): the common-mode width term counts
+/// only the widening beyond it.
+pub const SHARP_EDGE_WIDTH_PX: f64 = 1.0;
+/// σ of the radial bias of a partial fit's edge points, raw px.
+pub const PARTIAL_EDGE_BIAS_PX: f64 = 0.05;
+/// Edge points of a partial fit whose errors are correlated (neighbouring
+/// rays cross the same blurred stretch of edge, and the two ray sets
+/// overlap): σ²(JᵀJ)⁻¹ is scaled by it.
+pub const PARTIAL_RESIDUAL_CORRELATION: f64 = 4.0;
+/// Floor of a partial fit's independent error, raw px (the edge points'
+/// errors are correlated along the arc, which σ²(JᵀJ)⁻¹ does not know).
+pub const PARTIAL_FLOOR_SIGMA_PX: f64 = 0.02;
+
+/// A circle centre's covariance on the bed, split as the pose needs it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CentreCovariance {
+    /// The part independent of the other circle of the pad, mm².
+    pub independent: Covariance2,
+    /// The part shared with the other circle of the pad, mm².
+    pub common: Covariance2,
+}
+
+impl CentreCovariance {
+    /// The centre's whole covariance, mm².
+    pub fn total(&self) -> Covariance2 {
+        add(self.independent, self.common)
+    }
+}
+
+/// a + b.
+pub fn add(a: Covariance2, b: Covariance2) -> Covariance2 {
+    std::array::from_fn(|i| std::array::from_fn(|j| a[i][j] + b[i][j]))
+}
+
+/// s·a.
+fn scale(a: Covariance2, s: f64) -> Covariance2 {
+    a.map(|row| row.map(|v| v * s))
+}
+
+/// The square root of the larger eigenvalue: the standard uncertainty
+/// along the worst direction.
+pub fn larger_sigma(c: &Covariance2) -> f64 {
+    let mean = 0.5 * (c[0][0] + c[1][1]);
+    let spread = (0.25 * (c[0][0] - c[1][1]).powi(2) + c[0][1] * c[1][0]).sqrt();
+    (mean + spread).max(0.0).sqrt()
+}
+
+/// J·Jᵀ for the raw → bed Jacobian J at a bed point (mm² per px²): what an
+/// isotropic 1 px² raw covariance becomes on the bed. `None` where the
+/// camera cannot map the neighbourhood.
+pub fn raw_to_bed_metric(camera: &Camera, bed: BedPoint) -> Option<Covariance2> {
+    let h = JACOBIAN_STEP_MM;
+    let at = |dx: f64, dy: f64| camera.bed_to_raw(BedPoint::new(bed.x_mm + dx, bed.y_mm + dy));
+    let (xp, xm, yp, ym) = (
+        at(h, 0.0).ok()?,
+        at(-h, 0.0).ok()?,
+        at(0.0, h).ok()?,
+        at(0.0, -h).ok()?,
+    );
+    // K = ∂raw/∂bed by columns; J = K⁻¹.
+    let k = [
+        [(xp.u - xm.u) / (2.0 * h), (yp.u - ym.u) / (2.0 * h)],
+        [(xp.v - xm.v) / (2.0 * h), (yp.v - ym.v) / (2.0 * h)],
+    ];
+    let det = k[0][0] * k[1][1] - k[0][1] * k[1][0];
+    if !det.is_finite() || det == 0.0 {
+        return None;
+    }
+    let j = [
+        [k[1][1] / det, -k[0][1] / det],
+        [-k[1][0] / det, k[0][0] / det],
+    ];
+    Some(std::array::from_fn(|r| {
+        std::array::from_fn(|c| j[r][0] * j[c][0] + j[r][1] * j[c][1])
+    }))
+}
+
+/// Half-length of each edge profile about the circle's edge, raw px.
+pub const EDGE_PROFILE_HALF_PX: i32 = 4;
+
+impl CircleFinder<'_> {
+    /// The edge's blur σ_e along the four image axes from the centre
+    /// (+u, −u, +v, −v), raw px, as (mean, largest). Each profile's pixels
+    /// within [`EDGE_PROFILE_HALF_PX`] of the edge get the soft weight
+    /// w = clamp((s − s_out)/(s_in − s_out)) of the levels; for an edge
+    /// blurred by a Gaussian of σ_e (w = Φ(−r/σ_e)), ∫ w(1 − w) dr =
+    /// σ_e/√π, so σ_e = √π·Σ w(1 − w) over the unit-spaced pixels. A
+    /// motion smear widens the edges along its direction: the largest.
+    /// `None` when a profile leaves the image.
+    pub(super) fn edge_blur_px(
+        &self,
+        levels: &Levels,
+        uc: f64,
+        vc: f64,
+        r_c: f64,
+    ) -> Option<(f64, f64)> {
+        let contrast = levels.s_in - levels.s_out;
+        if contrast.is_nan() || contrast <= 0.0 {
+            return None;
+        }
+        let (cu, cv) = (round_i32(uc), round_i32(vc));
+        let mut widths = [0.0f64; 4];
+        for (width, (su, sv)) in widths.iter_mut().zip([(1, 0), (-1, 0), (0, 1), (0, -1)]) {
+            let offset = if su != 0 {
+                uc - f64::from(cu)
+            } else {
+                vc - f64::from(cv)
+            };
+            let sign = f64::from(su + sv);
+            let from = round_i32(r_c) - EDGE_PROFILE_HALF_PX;
+            let mut sum = 0.0f32;
+            for k in from..=from + 2 * EDGE_PROFILE_HALF_PX {
+                let (u, v) = (cu + su * k, cv + sv * k);
+                if !self.inside(u, v) {
+                    return None;
+                }
+                // (The pixel's distance from the centre, for the gradient.)
+                let r = (f64::from(k) - sign * offset) as f32;
+                let (b, g, rr) = self.bgr(u, v);
+                let d = levels.dir;
+                let score = d[0] * f32::from(b) + d[1] * f32::from(g) + d[2] * f32::from(rr);
+                let corr =
+                    1.0 - levels.gradient[0] * r * su as f32 - levels.gradient[1] * r * sv as f32;
+                let w = ((score * corr - levels.s_out) / contrast).clamp(0.0, 1.0);
+                sum += w * (1.0 - w);
+            }
+            *width = f64::from(sum) * std::f64::consts::PI.sqrt();
+        }
+        let mean = 0.25 * widths.iter().sum::<f64>();
+        let largest = widths.iter().copied().fold(0.0, f64::max);
+        Some((mean, largest))
+    }
+}
+
+/// The share of a soft band of radius `r_c` px that `pixels` band pixels
+/// make: over its area 2π·r_c·(BAND_INNER_PX + BAND_OUTER_PX), at most 1.
+pub fn band_share(pixels: usize, r_c: f64) -> f64 {
+    let band_px = std::f64::consts::TAU * r_c * (super::BAND_INNER_PX + super::BAND_OUTER_PX);
+    if band_px > 0.0 {
+        (pixels as f64 / band_px).min(1.0)
+    } else {
+        1.0
+    }
+}
+
+/// The covariance of a soft-mask centroid: `noise_sigma_mm` the isotropic
+/// noise term on the bed (see the module's docs), `edge_blur_px` the mean
+/// and largest edge blur (`CircleFinder::edge_blur_px`), `glare_share` the share of the band the circle model
+/// stood in for, `metric` from [`raw_to_bed_metric`].
+pub fn full_fit(
+    noise_sigma_mm: f64,
+    edge_blur_px: (f64, f64),
+    glare_share: f64,
+    metric: Covariance2,
+) -> CentreCovariance {
+    let noise = noise_sigma_mm * noise_sigma_mm;
+    let (mean_blur, largest_blur) = edge_blur_px;
+    let independent_px2 = EDGE_FLOOR_SIGMA_PX.powi(2)
+        + (EDGE_WIDTH_SIGMA_PER_PX * (mean_blur - SHARP_EDGE_WIDTH_PX).max(0.0)).powi(2)
+        + (GLARE_SIGMA_PX * glare_share.clamp(0.0, 1.0)).powi(2);
+    let widening = (largest_blur - SHARP_EDGE_WIDTH_PX).max(0.0);
+    let common_px2 = COMMON_FLOOR_SIGMA_PX.powi(2) + (COMMON_WIDTH_SIGMA_PER_PX * widening).powi(2);
+    CentreCovariance {
+        independent: add([[noise, 0.0], [0.0, noise]], scale(metric, independent_px2)),
+        common: scale(metric, common_px2),
+    }
+}
+
+/// The covariance of a fixed-radius fit of a visible boundary: `normal`
+/// JᵀJ as (a₁₁, a₁₂, a₂₂), `radial` Jᵀ·1 (the residuals' gradient summed
+/// over the inliers), `residual_variance` σ² = Σ e²/(n − 2), mm²,
+/// `mm_per_px` at the centre. `None` when JᵀJ is singular.
+pub fn partial_fit(
+    normal: [f64; 3],
+    radial: [f64; 2],
+    residual_variance: f64,
+    mm_per_px: f64,
+    metric: Covariance2,
+) -> Option<CentreCovariance> {
+    let [a, b, c] = normal;
+    let det = a * c - b * b;
+    if !det.is_finite() || det <= 0.0 {
+        return None;
+    }
+    let inverse = [[c / det, -b / det], [-b / det, a / det]];
+    let g = [
+        inverse[0][0] * radial[0] + inverse[0][1] * radial[1],
+        inverse[1][0] * radial[0] + inverse[1][1] * radial[1],
+    ];
+    // The contour's radial bias is of the size of its residuals (a
+    // deformed contour shows as both), at least the blur's share.
+    let bias = residual_variance.max((PARTIAL_EDGE_BIAS_PX * mm_per_px).powi(2));
+    let bias_cov = [
+        [bias * g[0] * g[0], bias * g[0] * g[1]],
+        [bias * g[1] * g[0], bias * g[1] * g[1]],
+    ];
+    let independent = add(
+        add(
+            scale(inverse, PARTIAL_RESIDUAL_CORRELATION * residual_variance),
+            bias_cov,
+        ),
+        scale(metric, PARTIAL_FLOOR_SIGMA_PX.powi(2)),
+    );
+    Some(CentreCovariance {
+        independent,
+        common: scale(metric, COMMON_FLOOR_SIGMA_PX.powi(2)),
+    })
+}
+
+/// The covariance of the pose (x, y, θ) from the yellow and blue centres
+/// and their covariances (see the module's docs; the maths is the
+/// linearisation of equation 22).
+pub fn pose_covariance(
+    yellow: BedPoint,
+    blue: BedPoint,
+    yellow_cov: &CentreCovariance,
+    blue_cov: &CentreCovariance,
+) -> PoseCovariance {
+    let (dx, dy) = (yellow.x_mm - blue.x_mm, yellow.y_mm - blue.y_mm);
+    let rho2 = (dx * dx + dy * dy).max(f64::MIN_POSITIVE);
+    // G over (x_Y, y_Y, x_B, y_B).
+    let g = [
+        [0.5, 0.0, 0.5, 0.0],
+        [0.0, 0.5, 0.0, 0.5],
+        [-dy / rho2, dx / rho2, dy / rho2, -dx / rho2],
+    ];
+    let shared = scale(add(yellow_cov.common, blue_cov.common), 0.5);
+    let (a_y, a_b) = (
+        add(yellow_cov.independent, shared),
+        add(blue_cov.independent, shared),
+    );
+    let mut sigma = [[0.0f64; 4]; 4];
+    for i in 0..2 {
+        for j in 0..2 {
+            sigma[i][j] = a_y[i][j];
+            sigma[i + 2][j + 2] = a_b[i][j];
+            sigma[i][j + 2] = shared[i][j];
+            sigma[i + 2][j] = shared[i][j];
+        }
+    }
+    let mut p = [[0.0f64; 3]; 3];
+    for (r, gr) in g.iter().enumerate() {
+        for (c, gc) in g.iter().enumerate() {
+            let mut s = 0.0;
+            for k in 0..4 {
+                for l in 0..4 {
+                    s += gr[k] * sigma[k][l] * gc[l];
+                }
+            }
+            p[r][c] = s;
+        }
+    }
+    // Exactly symmetric (the sums above differ in rounding only).
+    for r in 0..3 {
+        for c in 0..r {
+            let m = 0.5 * (p[r][c] + p[c][r]);
+            p[r][c] = m;
+            p[c][r] = m;
+        }
+    }
+    PoseCovariance(p)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use padtrack_geometry::pose_from_centres;
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, StandardNormal};
+
+    fn centre(independent: Covariance2, common: Covariance2) -> CentreCovariance {
+        CentreCovariance {
+            independent,
+            common,
+        }
+    }
+
+    /// The linearised pose covariance against a Monte-Carlo of equation
+    /// 22 itself (`pose_from_centres`), with correlated, unequal circle
+    /// errors: every entry, cross terms included.
+    #[test]
+    fn pose_covariance_matches_a_monte_carlo_of_equation_22() {
+        let yellow = BedPoint::new(412.0, 233.0);
+        let blue = BedPoint::new(412.0 - 75.0 * 0.6, 233.0 - 75.0 * 0.8);
+        let cy = centre([[0.04, 0.01], [0.01, 0.02]], [[0.01, 0.0], [0.0, 0.01]]);
+        let cb = centre([[0.2, -0.05], [-0.05, 0.1]], [[0.01, 0.0], [0.0, 0.01]]);
+        let p = pose_covariance(yellow, blue, &cy, &cb);
+        // Draw (Y, B) from the 4×4 covariance by its Cholesky factor.
+        let shared = [[0.01, 0.0], [0.0, 0.01]];
+        let mut s = nalgebra_free_cov(cy, cb, shared);
+        let l = cholesky4(&mut s);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(16);
+        let truth = pose_from_centres(yellow, blue).unwrap();
+        let n = 200_000;
+        let mut acc = [[0.0f64; 3]; 3];
+        for _ in 0..n {
+            let z: [f64; 4] = std::array::from_fn(|_| StandardNormal.sample(&mut rng));
+            let e: [f64; 4] = std::array::from_fn(|i| (0..4).map(|k| l[i][k] * z[k]).sum());
+            let pose = pose_from_centres(
+                BedPoint::new(yellow.x_mm + e[0], yellow.y_mm + e[1]),
+                BedPoint::new(blue.x_mm + e[2], blue.y_mm + e[3]),
+            )
+            .unwrap();
+            let d = [
+                pose.x_mm - truth.x_mm,
+                pose.y_mm - truth.y_mm,
+                padtrack_geometry::wrap_angle(pose.theta_rad - truth.theta_rad),
+            ];
+            for i in 0..3 {
+                for j in 0..3 {
+                    acc[i][j] += d[i] * d[j] / n as f64;
+                }
+            }
+        }
+        for i in 0..3 {
+            for j in 0..3 {
+                let scale = (p.0[i][i] * p.0[j][j]).sqrt();
+                assert!(
+                    (acc[i][j] - p.0[i][j]).abs() < 0.02 * scale,
+                    "[{i}][{j}]: Monte-Carlo {} vs linearised {}",
+                    acc[i][j],
+                    p.0[i][j]
+                );
+            }
+        }
+        assert!(p.is_valid());
+        // Unequal circles: the position and heading errors are correlated.
+        assert!(p.0[0][2].abs() > 0.05 * (p.0[0][0] * p.0[2][2]).sqrt());
+    }
+
+    fn nalgebra_free_cov(
+        cy: CentreCovariance,
+        cb: CentreCovariance,
+        s: Covariance2,
+    ) -> [[f64; 4]; 4] {
+        let mut m = [[0.0; 4]; 4];
+        for i in 0..2 {
+            for j in 0..2 {
+                m[i][j] = cy.independent[i][j] + s[i][j];
+                m[i + 2][j + 2] = cb.independent[i][j] + s[i][j];
+                m[i][j + 2] = s[i][j];
+                m[i + 2][j] = s[i][j];
+            }
+        }
+        m
+    }
+
+    fn cholesky4(a: &mut [[f64; 4]; 4]) -> [[f64; 4]; 4] {
+        let mut l = [[0.0; 4]; 4];
+        for i in 0..4 {
+            for j in 0..=i {
+                let s: f64 = (0..j).map(|k| l[i][k] * l[j][k]).sum();
+                l[i][j] = if i == j {
+                    (a[i][i] - s).sqrt()
+                } else {
+                    (a[i][j] - s) / l[j][j]
+                };
+            }
+        }
+        l
+    }
+
+    /// The shared part moves the midpoint only: it cancels in the heading.
+    #[test]
+    fn common_mode_error_leaves_the_heading_alone() {
+        let yellow = BedPoint::new(100.0, 0.0);
+        let blue = BedPoint::new(25.0, 0.0);
+        let none = [[0.0; 2]; 2];
+        let common = [[0.5, 0.0], [0.0, 0.5]];
+        let p = pose_covariance(yellow, blue, &centre(none, common), &centre(none, common));
+        assert!((p.0[0][0] - 0.5).abs() < 1e-12 && (p.0[1][1] - 0.5).abs() < 1e-12);
+        assert!(p.0[2][2].abs() < 1e-15 && p.0[0][2].abs() < 1e-15);
+        // Independent errors: a quarter of the sum on the midpoint, the
+        // difference over ρ² on the heading.
+        let ind = [[0.5, 0.0], [0.0, 0.5]];
+        let p = pose_covariance(yellow, blue, &centre(ind, none), &centre(ind, none));
+        assert!((p.0[0][0] - 0.25).abs() < 1e-12);
+        assert!((p.0[2][2] - 1.0 / 75.0f64.powi(2)).abs() < 1e-15);
+    }
+
+    /// A half circle's radial bias moves its centre along the visible
+    /// arc's axis; a whole circle's does not.
+    #[test]
+    fn a_half_circle_pays_for_its_radial_bias() {
+        let radius = 32.5;
+        let normal_and_radial = |from: f64, to: f64| {
+            let (mut n, mut r) = ([0.0; 3], [0.0; 2]);
+            for k in 0..64 {
+                let phi = from + (to - from) * (k as f64 + 0.5) / 64.0;
+                let j = [-phi.cos(), -phi.sin()];
+                n[0] += j[0] * j[0];
+                n[1] += j[0] * j[1];
+                n[2] += j[1] * j[1];
+                r[0] += j[0];
+                r[1] += j[1];
+            }
+            let _ = radius;
+            (n, r)
+        };
+        let metric = [[1e-6, 0.0], [0.0, 1e-6]];
+        let (n, r) = normal_and_radial(0.0, std::f64::consts::TAU);
+        let whole = partial_fit(n, r, 0.0, 3.2, metric).unwrap();
+        let (n, r) = normal_and_radial(-std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2);
+        let half = partial_fit(n, r, 0.0, 3.2, metric).unwrap();
+        let bias = (PARTIAL_EDGE_BIAS_PX * 3.2).powi(2);
+        assert!(whole.independent[0][0] < 1e-3 * bias);
+        // The visible half faces +x: g = (JᵀJ)⁻¹Jᵀ1 = (−4/π·..., 0) ⇒ the
+        // x variance is (4/π)²·σ_β² (mean of cos over the half is 2/π, its
+        // square's mean ½).
+        let expected = bias * (4.0 / std::f64::consts::PI).powi(2);
+        assert!(
+            (half.independent[0][0] - expected).abs() < 0.01 * expected,
+            "{} vs {expected}",
+            half.independent[0][0]
+        );
+        assert!(half.independent[1][1] < 1e-3 * bias);
+    }
+
+    #[test]
+    fn larger_sigma_is_the_major_axis() {
+        // Eigenvalues 4 and 1, rotated by 30°.
+        let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+        let m = [
+            [4.0 * c * c + s * s, 3.0 * c * s],
+            [3.0 * c * s, 4.0 * s * s + c * c],
+        ];
+        assert!((larger_sigma(&m) - 2.0).abs() < 1e-12);
+    }
+}
