@@ -26,7 +26,7 @@ use std::sync::Arc;
 
 use common::room::{
     HEADING_FLIP_RAD, PARTIAL_MIN_VISIBLE, PARTIAL_WITHIN_MM, RoomStats, border_frames,
-    driving_frames, scale, still_frames,
+    driving_frames, nees_of, scale, still_frames,
 };
 use common::{SimFrame, realistic_camera};
 use padtrack_geometry::PadGeometry;
@@ -35,7 +35,11 @@ use padtrack_sim::{
     ColourCast, GlareOptions, LightGradient, OccluderColour, OccluderShape, OcclusionOptions,
     RenderConfig,
 };
+use padtrack_types::PoseCovariance;
 use padtrack_vision::{Detector, DetectorConfig};
+use rand::SeedableRng;
+use rand_distr::{Distribution, StandardNormal};
+use statrs::distribution::{ChiSquared, ContinuousCDF};
 
 /// Clean frames: the accuracy regression's bounds (tests/accuracy.rs).
 const CLEAN_MAX_POSITION_RMS_MM: f64 = 0.05;
@@ -56,6 +60,16 @@ const PARTIAL_MAX_POSITION_ERROR_MM: f64 = 5.0;
 /// defocus on frames rendered independently; must not regress).
 const BLUR_MIN_RECALL: f64 = 1.0;
 const BLUR_MAX_POSITION_RMS_MM: f64 = 0.3;
+
+/// Mean NEES of (x, y, θ) over the realistic profile (issue 16: an honest
+/// covariance has mean 3, the χ² with 3 degrees of freedom).
+const REALISTIC_NEES_RANGE: [f64; 2] = [2.5, 3.5];
+/// Mean NEES on each hard condition.
+const HARD_NEES_RANGE: [f64; 2] = [2.0, 4.0];
+/// Normal samples of the χ² check of the NEES computation.
+const CHI_SQUARE_SAMPLES: usize = 20_000;
+/// Kolmogorov–Smirnov critical distance at the 0.1 % level, times √n.
+const KS_CRITICAL_SQRT_N: f64 = 1.95;
 
 /// Robots per frame of the still scenes.
 const ROBOTS_PER_FRAME: usize = 6;
@@ -234,6 +248,12 @@ fn measure(condition: Condition) -> RoomStats {
 /// What must hold under every condition today and forever: no false
 /// robot, no heading flip.
 fn assert_never_wrong(condition: Condition, stats: &RoomStats) {
+    assert_eq!(
+        stats.singular_covariances,
+        0,
+        "a covariance that is not positive definite: {}",
+        stats.row(condition.name())
+    );
     assert_eq!(stats.false_robots, 0, "{}", stats.row(condition.name()));
     assert_eq!(
         stats.heading_flips,
@@ -250,6 +270,16 @@ fn assert_recall(condition: Condition, stats: &RoomStats, min_recall: f64) {
         stats.recall() >= min_recall,
         "recall {:.3} < {min_recall}: {}",
         stats.recall(),
+        stats.row(condition.name())
+    );
+}
+
+/// Issue 16's covariance target: the mean NEES within `range`.
+fn assert_nees(condition: Condition, stats: &RoomStats, range: [f64; 2]) {
+    let nees = stats.mean_nees();
+    assert!(
+        (range[0]..=range[1]).contains(&nees),
+        "mean NEES {nees:.2} outside {range:?}: {}",
         stats.row(condition.name())
     );
 }
@@ -294,6 +324,7 @@ fn real_room_table() {
         "{}",
         clean.row("clean")
     );
+    assert_nees(Condition::Clean, clean, REALISTIC_NEES_RANGE);
 }
 
 #[test]
@@ -314,6 +345,7 @@ fn cast_target() {
 fn gradient_target() {
     let stats = measure(Condition::Gradient);
     assert_recall(Condition::Gradient, &stats, CAST_MIN_RECALL);
+    assert_nees(Condition::Gradient, &stats, HARD_NEES_RANGE);
 }
 
 #[test]
@@ -332,12 +364,74 @@ fn glare_target() {
         "{}",
         stats.row(Condition::Glare.name())
     );
+    assert_nees(Condition::Glare, &stats, HARD_NEES_RANGE);
 }
 
 #[test]
 fn occlusion_target() {
     let stats = measure(Condition::Occlusion);
     assert_partial_target(Condition::Occlusion, &stats);
+}
+
+#[test]
+#[ignore = "issue 16: partly covered circles' covariance is not honest yet (mean NEES ≈ 18 at scale 4: a few poses far off in a thin direction of their covariance)"]
+fn occlusion_nees_target() {
+    let stats = measure(Condition::Occlusion);
+    assert_nees(Condition::Occlusion, &stats, HARD_NEES_RANGE);
+}
+
+#[test]
+#[ignore = "issue 16: border-cut circles' covariance is too large yet (mean NEES ≈ 1.5 at scale 4)"]
+fn border_cut_nees_target() {
+    let stats = measure(Condition::BorderCut);
+    assert_nees(Condition::BorderCut, &stats, HARD_NEES_RANGE);
+}
+
+/// The NEES computation (nalgebra's Cholesky solve in `nees_of`) against
+/// the χ² distribution of statrs: errors drawn from a known correlated
+/// Gaussian (scaled like a pose's: mm and rad) give a mean of 3 and pass
+/// a Kolmogorov–Smirnov test against χ²(3); the same errors against a
+/// covariance twice too small give a mean of 6.
+#[test]
+fn nees_of_known_gaussian_errors_is_chi_square_with_three_degrees() {
+    // P = L·Lᵀ with cross terms between x, y and θ.
+    let l = [[0.2, 0.0, 0.0], [0.05, 0.15, 0.0], [0.001, -0.0005, 0.002]];
+    let p = PoseCovariance(std::array::from_fn(|i| {
+        std::array::from_fn(|j| (0..3).map(|k| l[i][k] * l[j][k]).sum())
+    }));
+    let half = PoseCovariance(p.0.map(|row| row.map(|v| 0.5 * v)));
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1616);
+    let mut values = Vec::with_capacity(CHI_SQUARE_SAMPLES);
+    let mut too_small_sum = 0.0;
+    for _ in 0..CHI_SQUARE_SAMPLES {
+        let z: [f64; 3] = std::array::from_fn(|_| StandardNormal.sample(&mut rng));
+        let e: [f64; 3] = std::array::from_fn(|i| (0..3).map(|k| l[i][k] * z[k]).sum());
+        values.push(nees_of(e, &p).expect("positive definite"));
+        too_small_sum += nees_of(e, &half).expect("positive definite");
+    }
+    let n = CHI_SQUARE_SAMPLES as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    // σ of the mean of χ²(3): √(6/n) ≈ 0.017.
+    assert!((mean - 3.0).abs() < 0.07, "mean NEES {mean}");
+    assert!(
+        (too_small_sum / n - 6.0).abs() < 0.14,
+        "{}",
+        too_small_sum / n
+    );
+    values.sort_by(f64::total_cmp);
+    let chi2 = ChiSquared::new(3.0).expect("valid");
+    let ks = values
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            let f = chi2.cdf(*v);
+            (f - i as f64 / n).abs().max((f - (i + 1) as f64 / n).abs())
+        })
+        .fold(0.0, f64::max);
+    assert!(ks < KS_CRITICAL_SQRT_N / n.sqrt(), "KS distance {ks}");
+    // A matrix that is not positive definite has no NEES.
+    let singular = PoseCovariance([[1.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]]);
+    assert_eq!(nees_of([0.1, 0.1, 0.1], &singular), None);
 }
 
 #[test]
@@ -355,6 +449,7 @@ fn motion_blur_target() {
         "{}",
         stats.row(Condition::MotionBlur.name())
     );
+    assert_nees(Condition::MotionBlur, &stats, HARD_NEES_RANGE);
 }
 
 #[test]
@@ -366,6 +461,7 @@ fn defocus_target() {
         "{}",
         stats.row(Condition::Defocus.name())
     );
+    assert_nees(Condition::Defocus, &stats, HARD_NEES_RANGE);
 }
 
 /// Motion blur and defocus together (not one of issue 16's figures): every

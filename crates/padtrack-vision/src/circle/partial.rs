@@ -427,10 +427,26 @@ impl CircleFinder<'_> {
         let rms = (sum_sq / n as f64).sqrt();
         angles.sort_by(f64::total_cmp);
         let mut largest_gap = angles[0] + std::f64::consts::TAU - angles[n - 1];
+        let mut arc_start = angles[0];
         for w in angles.windows(2) {
-            largest_gap = largest_gap.max(w[1] - w[0]);
+            if w[1] - w[0] > largest_gap {
+                largest_gap = w[1] - w[0];
+                arc_start = w[1];
+            }
         }
         let arc = std::f64::consts::TAU - largest_gap;
+        // Jᵀ·s for a radial bias growing linearly along the arc (s from −1
+        // at its start to 1 at its end): see `uncertainty::partial_fit`.
+        let mut tilt = [0.0; 2];
+        for &phi in &angles {
+            let along = (phi - arc_start).rem_euclid(std::f64::consts::TAU);
+            let s = if arc > 0.0 {
+                2.0 * along / arc - 1.0
+            } else {
+                0.0
+            };
+            tilt = [tilt[0] - s * phi.cos(), tilt[1] - s * phi.sin()];
+        }
         if arc < MIN_VISIBLE_ARC_DEG.to_radians() || rms > MAX_EDGE_RMS_MM {
             return Err(reject(Reject::Shape));
         }
@@ -502,17 +518,18 @@ impl CircleFinder<'_> {
         let variance = sum_sq / (n as f64 - 2.0).max(1.0);
         let metric =
             uncertainty::raw_to_bed_metric(self.camera, bed).ok_or(reject(Reject::Unmappable))?;
-        let covariance = uncertainty::partial_fit(normal, radial, variance, mm, metric)
-            .ok_or(reject(Reject::Shape))?;
+        let outlier_share = 1.0 - n as f64 / edges.points.len().max(1) as f64;
+        let covariance = uncertainty::partial_fit(
+            normal,
+            [radial, tilt],
+            variance,
+            outlier_share,
+            radius,
+            mm,
+            metric,
+        )
+        .ok_or(reject(Reject::Shape))?;
         let sigma_mm = uncertainty::larger_sigma(&covariance.total());
-        if std::env::var_os("PT_DEBUG").is_some() {
-            eprintln!(
-                "PDBG bed {:.2} {:.2} rms {rms:.3} n {n} arc {:.2} radial {radial:?} normal {normal:?} free_r {free_r:.2} mm {mm:.3}",
-                bed.x_mm,
-                bed.y_mm,
-                arc / std::f64::consts::TAU
-            );
-        }
         let area_mm2 = std::f64::consts::PI * radius * radius;
         Ok(Circle {
             colour,

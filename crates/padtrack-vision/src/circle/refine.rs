@@ -150,14 +150,15 @@ impl CircleFinder<'_> {
         let blur = self
             .edge_blur_px(&levels, raw.u, raw.v, r)
             .unwrap_or((0.0, 0.0));
-        let covariance = uncertainty::full_fit(pass.sigma_mm, blur, pass.glare_share, metric);
+        let covariance = uncertainty::full_fit(
+            pass.sigma_mm,
+            blur,
+            levels.glare.then_some(pass.glare_share),
+            area_ratio,
+            self.limits.radius_mm,
+            metric,
+        );
         let sigma_mm = uncertainty::larger_sigma(&covariance.total());
-        if std::env::var_os("PT_DEBUG").is_some() {
-            eprintln!(
-                "DBG noise {:.4} blur {:.2} {:.2} glare {:.3} area {:.3}",
-                pass.sigma_mm, blur.0, blur.1, pass.glare_share, area_ratio
-            );
-        }
         Ok(Circle {
             colour,
             bed,

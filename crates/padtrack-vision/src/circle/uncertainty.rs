@@ -16,11 +16,13 @@
 //!    - Visible-boundary fit (`partial`): Σ_noise = σ²·(JᵀJ)⁻¹ with J the
 //!      Jacobian of the residuals |p − c| − R in c and σ² = Σ e²/(n − 2).
 //! 2. **Edge model error**, in raw pixels, independent per circle:
-//!    σ_ind² = σ₀² + (k_e·w_e)² + (k_g·f_g)², with w_e the edge width
-//!    measured from the soft band (blur and defocus widen it), f_g the
-//!    share of the band whose weights came from the circle model instead
-//!    of the colour (glare masked) and σ₀ a floor (pixel sampling, the
-//!    8-bit levels). Carried to the bed with the Jacobian of the camera's
+//!    σ_ind² = σ₀² + (k_e·(σ_e − σ_sharp)⁺)² + [glare: σ_g² + (k_g·f_g)²],
+//!    with σ_e the edge blur measured on four radial profiles of the
+//!    circle (blur and defocus widen it; σ_sharp
+//!    [`SHARP_EDGE_WIDTH_PX`] an in-focus edge), f_g the share of the
+//!    band whose weights came from the circle model instead of the colour
+//!    (glare masked), σ_g [`GLARE_SEEN_SIGMA_PX`] for any circle with
+//!    glare and σ₀ a floor (pixel sampling, the 8-bit levels). Carried to the bed with the Jacobian of the camera's
 //!    raw → bed mapping at the centre, J_c = (∂raw/∂bed)⁻¹ (central
 //!    differences of `Camera::bed_to_raw`, [`JACOBIAN_STEP_MM`]):
 //!    Σ = J_c·σ_ind²·I·J_cᵀ.
@@ -28,12 +30,27 @@
 //!    pad (both are measured alike, a few centimetres apart: the
 //!    illumination model, the smear of a moving robot about its
 //!    mid-exposure pose): σ_com² = σ_c0² + (k_c·w_e)², mapped the same
-//!    way. It moves the midpoint and cancels in the heading.
+//!    way, with σ_e here the largest of the four profiles' blur (a motion
+//!    smear widens the edges along its direction only). It moves the
+//!    midpoint and cancels in the heading.
 //! 4. **Radial edge bias of a partial fit**: an edge contour displaced by
 //!    β along every normal (blur, the 50 % threshold) moves a fixed-radius
 //!    fit by δc = −(JᵀJ)⁻¹·Jᵀ·1·β: nothing for a whole circle (Jᵀ·1 ≈ 0),
 //!    up to β for a half one. With σ_β = [`PARTIAL_EDGE_BIAS_PX`] raw px
-//!    (mapped by the local mm per px), Σ_bias = σ_β²·g·gᵀ, g = (JᵀJ)⁻¹Jᵀ·1.
+//!    (mapped by the local mm per px), Σ_bias = σ_β²·g·gᵀ, g = (JᵀJ)⁻¹Jᵀ·1;
+//!    a bias that grows linearly along the arc (s from −1 to 1) moves it
+//!    sideways: + σ_β²·h·hᵀ, h = (JᵀJ)⁻¹Jᵀ·s. σ_β² is the larger of the
+//!    fit's residual variance (a deformed contour shows as both) and
+//!    [`PARTIAL_EDGE_BIAS_PX`]², plus (k_o·o·R)² for a share o of outlier
+//!    edge points (the occluder's own edge, [`PARTIAL_OUTLIER_BIAS_RADII`]).
+//!    The residual term σ²(JᵀJ)⁻¹ is scaled by
+//!    [`PARTIAL_RESIDUAL_CORRELATION`] (neighbouring edge points' errors
+//!    are correlated).
+//! 5. **Covered area of a full fit**: a soft-mask centroid of a circle
+//!    whose area is a share f short of the calibration's (a cover the
+//!    area test let through) is off by about f/(1 − f)·0.8·R
+//!    ([`MISSING_CENTROID_RADII`]) in an unknown direction: half its
+//!    square on each axis.
 //!
 //! **The pose** (x, y, θ) of yellow Y and blue B (equation 22: midpoint,
 //! θ = acos((x_Y − x_B)/ρ) signed by y_Y − y_B, i.e. atan2(d_y, d_x) with
@@ -69,6 +86,18 @@ pub const EDGE_WIDTH_SIGMA_PER_PX: f64 = 0.03;
 /// Independent error when the whole band is glare-masked, raw px (scaled
 /// by the masked share).
 pub const GLARE_SIGMA_PX: f64 = 1.0;
+/// Distance of a covered part's centroid from the circle's centre, radii
+/// (a segment of a tenth of the disc lies about 0.8·R out).
+pub const MISSING_CENTROID_RADII: f64 = 0.8;
+/// Largest missing share counted (the area test rejects more).
+const MAX_MISSING_SHARE: f64 = 0.5;
+/// A partial fit's radial bias per share of its edge points that were
+/// outliers, in circle radii: outliers are the occluder's own edge, and
+/// the inliers beside them (where the two edges meet) bias the fit.
+pub const PARTIAL_OUTLIER_BIAS_RADII: f64 = 0.1;
+/// Independent error of a circle in which glare was seen, raw px: glare
+/// left out of the core tilts the illumination plane less well fitted.
+pub const GLARE_SEEN_SIGMA_PX: f64 = 0.012;
 /// Floor of the error shared by a pad's two circles, raw px.
 pub const COMMON_FLOOR_SIGMA_PX: f64 = 0.0035;
 /// Shared error per raw px of measured edge width beyond
@@ -222,19 +251,30 @@ pub fn band_share(pixels: usize, r_c: f64) -> f64 {
 
 /// The covariance of a soft-mask centroid: `noise_sigma_mm` the isotropic
 /// noise term on the bed (see the module's docs), `edge_blur_px` the mean
-/// and largest edge blur (`CircleFinder::edge_blur_px`), `glare_share` the share of the band the circle model
-/// stood in for, `metric` from [`raw_to_bed_metric`].
+/// and largest edge blur (`CircleFinder::edge_blur_px`), `glare` the share of the band the circle model
+/// stood in for when glare was seen in the circle (`None` without glare), `area_ratio` the measured over the expected area,
+/// `radius_mm` the circle's, `metric` from [`raw_to_bed_metric`].
 pub fn full_fit(
     noise_sigma_mm: f64,
     edge_blur_px: (f64, f64),
-    glare_share: f64,
+    glare: Option<f64>,
+    area_ratio: f64,
+    radius_mm: f64,
     metric: Covariance2,
 ) -> CentreCovariance {
-    let noise = noise_sigma_mm * noise_sigma_mm;
+    // A covered part (area share f short of the circle's, its centroid
+    // about MISSING_CENTROID_RADII·R out) moves the centroid by
+    // f/(1 − f)·MISSING_CENTROID_RADII·R in an unknown direction: half
+    // of its square on each axis.
+    let missing = (1.0 - area_ratio).clamp(0.0, MAX_MISSING_SHARE);
+    let shift = missing / (1.0 - missing) * MISSING_CENTROID_RADII * radius_mm;
+    let noise = noise_sigma_mm * noise_sigma_mm + 0.5 * shift * shift;
     let (mean_blur, largest_blur) = edge_blur_px;
     let independent_px2 = EDGE_FLOOR_SIGMA_PX.powi(2)
         + (EDGE_WIDTH_SIGMA_PER_PX * (mean_blur - SHARP_EDGE_WIDTH_PX).max(0.0)).powi(2)
-        + (GLARE_SIGMA_PX * glare_share.clamp(0.0, 1.0)).powi(2);
+        + glare.map_or(0.0, |share| {
+            GLARE_SEEN_SIGMA_PX.powi(2) + (GLARE_SIGMA_PX * share.clamp(0.0, 1.0)).powi(2)
+        });
     let widening = (largest_blur - SHARP_EDGE_WIDTH_PX).max(0.0);
     let common_px2 = COMMON_FLOOR_SIGMA_PX.powi(2) + (COMMON_WIDTH_SIGMA_PER_PX * widening).powi(2);
     CentreCovariance {
@@ -245,12 +285,19 @@ pub fn full_fit(
 
 /// The covariance of a fixed-radius fit of a visible boundary: `normal`
 /// JᵀJ as (a₁₁, a₁₂, a₂₂), `radial` Jᵀ·1 (the residuals' gradient summed
-/// over the inliers), `residual_variance` σ² = Σ e²/(n − 2), mm²,
+/// over the inliers) and `tilt` Jᵀ·s (s from −1 at the arc's start to 1
+/// at its end: a bias that grows along the arc moves the centre
+/// sideways), `residual_variance` σ² = Σ e²/(n − 2), mm²,
+/// `outlier_share` the share of the edge points that were outliers,
+/// `radius_mm` the circle's,
 /// `mm_per_px` at the centre. `None` when JᵀJ is singular.
+#[allow(clippy::too_many_arguments)]
 pub fn partial_fit(
     normal: [f64; 3],
-    radial: [f64; 2],
+    [radial, tilt]: [[f64; 2]; 2],
     residual_variance: f64,
+    outlier_share: f64,
+    radius_mm: f64,
     mm_per_px: f64,
     metric: Covariance2,
 ) -> Option<CentreCovariance> {
@@ -260,16 +307,26 @@ pub fn partial_fit(
         return None;
     }
     let inverse = [[c / det, -b / det], [-b / det, a / det]];
-    let g = [
-        inverse[0][0] * radial[0] + inverse[0][1] * radial[1],
-        inverse[1][0] * radial[0] + inverse[1][1] * radial[1],
-    ];
+    let solve = |v: [f64; 2]| {
+        [
+            inverse[0][0] * v[0] + inverse[0][1] * v[1],
+            inverse[1][0] * v[0] + inverse[1][1] * v[1],
+        ]
+    };
+    let (g, h) = (solve(radial), solve(tilt));
     // The contour's radial bias is of the size of its residuals (a
     // deformed contour shows as both), at least the blur's share.
-    let bias = residual_variance.max((PARTIAL_EDGE_BIAS_PX * mm_per_px).powi(2));
+    let bias = residual_variance.max((PARTIAL_EDGE_BIAS_PX * mm_per_px).powi(2))
+        + (PARTIAL_OUTLIER_BIAS_RADII * outlier_share.clamp(0.0, 1.0) * radius_mm).powi(2);
     let bias_cov = [
-        [bias * g[0] * g[0], bias * g[0] * g[1]],
-        [bias * g[1] * g[0], bias * g[1] * g[1]],
+        [
+            bias * (g[0] * g[0] + h[0] * h[0]),
+            bias * (g[0] * g[1] + h[0] * h[1]),
+        ],
+        [
+            bias * (g[1] * g[0] + h[1] * h[0]),
+            bias * (g[1] * g[1] + h[1] * h[1]),
+        ],
     ];
     let independent = add(
         add(
@@ -471,14 +528,13 @@ mod tests {
                 r[0] += j[0];
                 r[1] += j[1];
             }
-            let _ = radius;
             (n, r)
         };
         let metric = [[1e-6, 0.0], [0.0, 1e-6]];
         let (n, r) = normal_and_radial(0.0, std::f64::consts::TAU);
-        let whole = partial_fit(n, r, 0.0, 3.2, metric).unwrap();
+        let whole = partial_fit(n, [r, [0.0; 2]], 0.0, 0.0, radius, 3.2, metric).unwrap();
         let (n, r) = normal_and_radial(-std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2);
-        let half = partial_fit(n, r, 0.0, 3.2, metric).unwrap();
+        let half = partial_fit(n, [r, [0.0; 2]], 0.0, 0.0, radius, 3.2, metric).unwrap();
         let bias = (PARTIAL_EDGE_BIAS_PX * 3.2).powi(2);
         assert!(whole.independent[0][0] < 1e-3 * bias);
         // The visible half faces +x: g = (JᵀJ)⁻¹Jᵀ1 = (−4/π·..., 0) ⇒ the

@@ -10,7 +10,7 @@ use padtrack_sim::render::PixelMap;
 use padtrack_sim::stepper::quantise_speed;
 use padtrack_sim::world::{World, WorldConfig};
 use padtrack_sim::{RenderConfig, Renderer, RobotTruth, border_cut_poses, random_poses};
-use padtrack_types::{BedPose, ImageBgr8, Nanos, RobotId, WheelCommand};
+use padtrack_types::{BedPose, ImageBgr8, Nanos, PoseCovariance, RobotId, WheelCommand};
 use padtrack_vision::RobotDetection;
 
 use super::{MATCH_MM, SCENE_CLEARANCE_MM, SCENE_MARGIN_PX, SimFrame};
@@ -81,12 +81,18 @@ pub struct RoomStats {
 /// decomposition, not by padtrack's code; `None` when P is not positive
 /// definite.
 pub fn nees(truth: &BedPose, detection: &RobotDetection) -> Option<f64> {
-    let e = nalgebra::Vector3::new(
+    let error = [
         detection.pose.x_mm - truth.x_mm,
         detection.pose.y_mm - truth.y_mm,
         wrap_angle(detection.pose.theta_rad - truth.theta_rad),
-    );
-    let p = nalgebra::Matrix3::from_fn(|i, j| detection.covariance.0[i][j]);
+    ];
+    nees_of(error, &detection.covariance)
+}
+
+/// eᵀ·P⁻¹·e for an error e and a covariance P (see [`nees`]).
+pub fn nees_of(error: [f64; 3], covariance: &PoseCovariance) -> Option<f64> {
+    let e = nalgebra::Vector3::from(error);
+    let p = nalgebra::Matrix3::from_fn(|i, j| covariance.0[i][j]);
     let cholesky = p.cholesky()?;
     Some(e.dot(&cholesky.solve(&e)))
 }
@@ -114,31 +120,8 @@ impl RoomStats {
                 self.heading_flips += usize::from(dh > HEADING_FLIP_RAD);
                 self.half_visible_within += usize::from(half && error_mm <= PARTIAL_WITHIN_MM);
                 let d = &detections[i];
-                if std::env::var_os("PT_DEBUG").is_some() && d.visible_fraction < 1.0 {
-                    let pad = padtrack_geometry::PadGeometry::default();
-                    let [ty, tb] = padtrack_sim::render::pad_centres_by_colour(t.pose, &pad);
-                    eprintln!(
-                        "TRUTH y {:.2} {:.2} err {:.3} {:.3} b {:.2} {:.2} err {:.3} {:.3}",
-                        ty.x_mm,
-                        ty.y_mm,
-                        d.yellow_mm.x_mm - ty.x_mm,
-                        d.yellow_mm.y_mm - ty.y_mm,
-                        tb.x_mm,
-                        tb.y_mm,
-                        d.blue_mm.x_mm - tb.x_mm,
-                        d.blue_mm.y_mm - tb.y_mm
-                    );
-                }
                 match nees(&t.pose, d) {
-                    Some(n) => {
-                        if std::env::var_os("PT_DEBUG").is_some() && n > 12.0 {
-                            eprintln!(
-                                "BIG nees {n:.1} err {error_mm:.3} vis {:.2} sig {:.3} cov {:?}",
-                                d.visible_fraction, d.position_sigma_mm, d.covariance.0
-                            );
-                        }
-                        self.nees_sum += n
-                    }
+                    Some(n) => self.nees_sum += n,
                     None => self.singular_covariances += 1,
                 }
                 let e = [
