@@ -653,6 +653,8 @@ impl Detector {
             blue.bed,
             &yellow.covariance,
             &blue.covariance,
+            (yellow.visible_fraction < 1.0 || blue.visible_fraction < 1.0)
+                .then_some(self.pad.centre_distance_mm),
         );
         let position_sigma_mm = uncertainty::larger_sigma(&[
             [covariance.0[0][0], covariance.0[0][1]],

@@ -38,9 +38,11 @@
 //!    fit by δc = −(JᵀJ)⁻¹·Jᵀ·1·β: nothing for a whole circle (Jᵀ·1 ≈ 0),
 //!    up to β for a half one. With σ_β = [`PARTIAL_EDGE_BIAS_PX`] raw px
 //!    (mapped by the local mm per px), Σ_bias = σ_β²·g·gᵀ, g = (JᵀJ)⁻¹Jᵀ·1;
-//!    a bias that grows linearly along the arc (s from −1 to 1) moves it
-//!    sideways: + σ_β²·h·hᵀ, h = (JᵀJ)⁻¹Jᵀ·s. σ_β² is the larger of the
-//!    fit's residual variance (a deformed contour shows as both) and
+//!    a bias that grows linearly along the arc (s from −1 to 1, σ
+//!    [`PARTIAL_TILT_SHARE`]·σ_β) moves it sideways: + k_t²σ_β²·h·hᵀ,
+//!    h = (JᵀJ)⁻¹Jᵀ·s. σ_β² is the larger of
+//!    ([`PARTIAL_BIAS_PER_RESIDUAL`]·the fit's RMS residual)² (a deformed
+//!    contour shows as both) and
 //!    [`PARTIAL_EDGE_BIAS_PX`]², plus (k_o·o·R)² for a share o of outlier
 //!    edge points (the occluder's own edge, [`PARTIAL_OUTLIER_BIAS_RADII`]).
 //!    The residual term σ²(JᵀJ)⁻¹ is scaled by
@@ -68,6 +70,16 @@
 //! the two circles' common-mode parts), P = G·Σ·Gᵀ. The x–θ and y–θ cross
 //! terms are ½·(A_Y − A_B)·∇θ: non-zero when the circles differ, as when
 //! one is partly covered.
+//!
+//! **The pad's own check** (for a pad with a circle measured from its
+//! visible boundary only: an occluder that cut one circle may have
+//! covered part of the other one's edge too, unseen by its area test; on
+//! whole pads the blur's pull between the two circles would trip it):
+//! the centres are D (the calibration's centre distance) apart. The residual r = ρ − D has the predicted variance
+//! v = ûᵀ(A_Y + A_B)û (û = d/ρ; the shared part cancels). When r² >
+//! 3²·v ([`PAIR_GATE_SIGMAS`]: 0.3 % of honest pads) an error the
+//! circles did not see is there, and (r² − v)/2 is added to each circle's
+//! independent part on both axes before the propagation.
 
 use padtrack_geometry::Camera;
 use padtrack_types::{BedPoint, PoseCovariance};
@@ -98,6 +110,9 @@ pub const PARTIAL_OUTLIER_BIAS_RADII: f64 = 0.1;
 /// Independent error of a circle in which glare was seen, raw px: glare
 /// left out of the core tilts the illumination plane less well fitted.
 pub const GLARE_SEEN_SIGMA_PX: f64 = 0.012;
+/// A pad whose centre distance is off by more than this many of its
+/// predicted σ has its circles' covariance inflated by the excess.
+pub const PAIR_GATE_SIGMAS: f64 = 3.0;
 /// Floor of the error shared by a pad's two circles, raw px.
 pub const COMMON_FLOOR_SIGMA_PX: f64 = 0.0035;
 /// Shared error per raw px of measured edge width beyond
@@ -109,10 +124,14 @@ pub const COMMON_WIDTH_SIGMA_PER_PX: f64 = 0.02;
 pub const SHARP_EDGE_WIDTH_PX: f64 = 1.0;
 /// σ of the radial bias of a partial fit's edge points, raw px.
 pub const PARTIAL_EDGE_BIAS_PX: f64 = 0.05;
+/// σ_β of a partial fit per RMS residual of its edge points.
+pub const PARTIAL_BIAS_PER_RESIDUAL: f64 = 0.4;
+/// σ of the along-the-arc growing bias per σ_β of the uniform one.
+pub const PARTIAL_TILT_SHARE: f64 = 0.5;
 /// Edge points of a partial fit whose errors are correlated (neighbouring
 /// rays cross the same blurred stretch of edge, and the two ray sets
 /// overlap): σ²(JᵀJ)⁻¹ is scaled by it.
-pub const PARTIAL_RESIDUAL_CORRELATION: f64 = 4.0;
+pub const PARTIAL_RESIDUAL_CORRELATION: f64 = 1.5;
 /// Floor of a partial fit's independent error, raw px (the edge points'
 /// errors are correlated along the arc, which σ²(JᵀJ)⁻¹ does not know).
 pub const PARTIAL_FLOOR_SIGMA_PX: f64 = 0.02;
@@ -314,18 +333,20 @@ pub fn partial_fit(
         ]
     };
     let (g, h) = (solve(radial), solve(tilt));
+    let t = PARTIAL_TILT_SHARE * PARTIAL_TILT_SHARE;
     // The contour's radial bias is of the size of its residuals (a
     // deformed contour shows as both), at least the blur's share.
-    let bias = residual_variance.max((PARTIAL_EDGE_BIAS_PX * mm_per_px).powi(2))
+    let bias = (PARTIAL_BIAS_PER_RESIDUAL.powi(2) * residual_variance)
+        .max((PARTIAL_EDGE_BIAS_PX * mm_per_px).powi(2))
         + (PARTIAL_OUTLIER_BIAS_RADII * outlier_share.clamp(0.0, 1.0) * radius_mm).powi(2);
     let bias_cov = [
         [
-            bias * (g[0] * g[0] + h[0] * h[0]),
-            bias * (g[0] * g[1] + h[0] * h[1]),
+            bias * (g[0] * g[0] + t * h[0] * h[0]),
+            bias * (g[0] * g[1] + t * h[0] * h[1]),
         ],
         [
-            bias * (g[1] * g[0] + h[1] * h[0]),
-            bias * (g[1] * g[1] + h[1] * h[1]),
+            bias * (g[1] * g[0] + t * h[1] * h[0]),
+            bias * (g[1] * g[1] + t * h[1] * h[1]),
         ],
     ];
     let independent = add(
@@ -342,16 +363,41 @@ pub fn partial_fit(
 }
 
 /// The covariance of the pose (x, y, θ) from the yellow and blue centres
-/// and their covariances (see the module's docs; the maths is the
+/// and their covariances, checked against the centre distance
+/// `check_distance_mm` when given (see the module's docs; the maths is the
 /// linearisation of equation 22).
 pub fn pose_covariance(
     yellow: BedPoint,
     blue: BedPoint,
     yellow_cov: &CentreCovariance,
     blue_cov: &CentreCovariance,
+    check_distance_mm: Option<f64>,
 ) -> PoseCovariance {
     let (dx, dy) = (yellow.x_mm - blue.x_mm, yellow.y_mm - blue.y_mm);
     let rho2 = (dx * dx + dy * dy).max(f64::MIN_POSITIVE);
+    // The known centre distance checks the two centres: along the pad's
+    // axis û, r = ρ − D has the variance ûᵀ(A_Y + A_B)û. A residual beyond
+    // PAIR_GATE_SIGMAS of it shows an error the circles did not see (a
+    // cover the area test let through): its excess, r² − var, is shared
+    // by the two circles as isotropic variance.
+    let rho = rho2.sqrt();
+    let axis = [dx / rho, dy / rho];
+    let along = |c: &Covariance2| {
+        axis[0] * (c[0][0] * axis[0] + c[0][1] * axis[1])
+            + axis[1] * (c[1][0] * axis[0] + c[1][1] * axis[1])
+    };
+    let predicted = along(&yellow_cov.independent) + along(&blue_cov.independent);
+    let residual2 = check_distance_mm.map_or(0.0, |d| (rho - d).powi(2));
+    let excess = if residual2 > PAIR_GATE_SIGMAS * PAIR_GATE_SIGMAS * predicted {
+        0.5 * (residual2 - predicted)
+    } else {
+        0.0
+    };
+    let inflate = |c: &CentreCovariance| CentreCovariance {
+        independent: add(c.independent, [[excess, 0.0], [0.0, excess]]),
+        common: c.common,
+    };
+    let (yellow_cov, blue_cov) = (&inflate(yellow_cov), &inflate(blue_cov));
     // G over (x_Y, y_Y, x_B, y_B).
     let g = [
         [0.5, 0.0, 0.5, 0.0],
@@ -418,7 +464,7 @@ mod tests {
         let blue = BedPoint::new(412.0 - 75.0 * 0.6, 233.0 - 75.0 * 0.8);
         let cy = centre([[0.04, 0.01], [0.01, 0.02]], [[0.01, 0.0], [0.0, 0.01]]);
         let cb = centre([[0.2, -0.05], [-0.05, 0.1]], [[0.01, 0.0], [0.0, 0.01]]);
-        let p = pose_covariance(yellow, blue, &cy, &cb);
+        let p = pose_covariance(yellow, blue, &cy, &cb, Some(75.0));
         // Draw (Y, B) from the 4×4 covariance by its Cholesky factor.
         let shared = [[0.01, 0.0], [0.0, 0.01]];
         let mut s = nalgebra_free_cov(cy, cb, shared);
@@ -501,13 +547,25 @@ mod tests {
         let blue = BedPoint::new(25.0, 0.0);
         let none = [[0.0; 2]; 2];
         let common = [[0.5, 0.0], [0.0, 0.5]];
-        let p = pose_covariance(yellow, blue, &centre(none, common), &centre(none, common));
+        let p = pose_covariance(
+            yellow,
+            blue,
+            &centre(none, common),
+            &centre(none, common),
+            Some(75.0),
+        );
         assert!((p.0[0][0] - 0.5).abs() < 1e-12 && (p.0[1][1] - 0.5).abs() < 1e-12);
         assert!(p.0[2][2].abs() < 1e-15 && p.0[0][2].abs() < 1e-15);
         // Independent errors: a quarter of the sum on the midpoint, the
         // difference over ρ² on the heading.
         let ind = [[0.5, 0.0], [0.0, 0.5]];
-        let p = pose_covariance(yellow, blue, &centre(ind, none), &centre(ind, none));
+        let p = pose_covariance(
+            yellow,
+            blue,
+            &centre(ind, none),
+            &centre(ind, none),
+            Some(75.0),
+        );
         assert!((p.0[0][0] - 0.25).abs() < 1e-12);
         assert!((p.0[2][2] - 1.0 / 75.0f64.powi(2)).abs() < 1e-15);
     }
