@@ -409,35 +409,23 @@ pub fn pose_covariance(
         add(yellow_cov.independent, shared),
         add(blue_cov.independent, shared),
     );
-    let mut sigma = [[0.0f64; 4]; 4];
-    for i in 0..2 {
-        for j in 0..2 {
-            sigma[i][j] = a_y[i][j];
-            sigma[i + 2][j + 2] = a_b[i][j];
-            sigma[i][j + 2] = shared[i][j];
-            sigma[i + 2][j] = shared[i][j];
+    let block = |i: usize, j: usize| -> Covariance2 {
+        match (i < 2, j < 2) {
+            (true, true) => a_y,
+            (false, false) => a_b,
+            _ => shared,
         }
-    }
-    let mut p = [[0.0f64; 3]; 3];
-    for (r, gr) in g.iter().enumerate() {
-        for (c, gc) in g.iter().enumerate() {
-            let mut s = 0.0;
-            for k in 0..4 {
-                for l in 0..4 {
-                    s += gr[k] * sigma[k][l] * gc[l];
-                }
-            }
-            p[r][c] = s;
-        }
-    }
-    // Exactly symmetric (the sums above differ in rounding only).
-    for r in 0..3 {
-        for c in 0..r {
-            let m = 0.5 * (p[r][c] + p[c][r]);
-            p[r][c] = m;
-            p[c][r] = m;
-        }
-    }
+    };
+    let sigma: [[f64; 4]; 4] =
+        std::array::from_fn(|i| std::array::from_fn(|j| block(i, j)[i % 2][j % 2]));
+    let entry = |gr: &[f64; 4], gc: &[f64; 4]| -> f64 {
+        gr.iter()
+            .zip(sigma.iter())
+            .map(|(a, row)| a * row.iter().zip(gc.iter()).map(|(s, b)| s * b).sum::<f64>())
+            .sum()
+    };
+    // Each entry once, mirrored: exactly symmetric.
+    let p = std::array::from_fn(|r| std::array::from_fn(|c| entry(&g[r.min(c)], &g[r.max(c)])));
     PoseCovariance(p)
 }
 
@@ -465,79 +453,48 @@ mod tests {
         let cy = centre([[0.04, 0.01], [0.01, 0.02]], [[0.01, 0.0], [0.0, 0.01]]);
         let cb = centre([[0.2, -0.05], [-0.05, 0.1]], [[0.01, 0.0], [0.0, 0.01]]);
         let p = pose_covariance(yellow, blue, &cy, &cb, Some(75.0));
-        // Draw (Y, B) from the 4×4 covariance by its Cholesky factor.
+        // Draw (Y, B) from the 4×4 covariance by nalgebra's Cholesky factor.
         let shared = [[0.01, 0.0], [0.0, 0.01]];
-        let mut s = nalgebra_free_cov(cy, cb, shared);
-        let l = cholesky4(&mut s);
+        let sigma = nalgebra::Matrix4::from_fn(|i, j| {
+            let block = match (i < 2, j < 2) {
+                (true, true) => add(cy.independent, shared),
+                (false, false) => add(cb.independent, shared),
+                _ => shared,
+            };
+            block[i % 2][j % 2]
+        });
+        let l = sigma.cholesky().expect("positive definite").l();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(16);
         let truth = pose_from_centres(yellow, blue).unwrap();
         let n = 200_000;
-        let mut acc = [[0.0f64; 3]; 3];
+        let mut acc = nalgebra::Matrix3::<f64>::zeros();
         for _ in 0..n {
-            let z: [f64; 4] = std::array::from_fn(|_| StandardNormal.sample(&mut rng));
-            let e: [f64; 4] = std::array::from_fn(|i| (0..4).map(|k| l[i][k] * z[k]).sum());
+            let z = nalgebra::Vector4::from_fn(|_, _| StandardNormal.sample(&mut rng));
+            let e = l * z;
             let pose = pose_from_centres(
                 BedPoint::new(yellow.x_mm + e[0], yellow.y_mm + e[1]),
                 BedPoint::new(blue.x_mm + e[2], blue.y_mm + e[3]),
             )
             .unwrap();
-            let d = [
+            let d = nalgebra::Vector3::new(
                 pose.x_mm - truth.x_mm,
                 pose.y_mm - truth.y_mm,
                 padtrack_geometry::wrap_angle(pose.theta_rad - truth.theta_rad),
-            ];
-            for i in 0..3 {
-                for j in 0..3 {
-                    acc[i][j] += d[i] * d[j] / n as f64;
-                }
-            }
+            );
+            acc += d * d.transpose() / f64::from(n);
         }
-        for i in 0..3 {
-            for j in 0..3 {
-                let scale = (p.0[i][i] * p.0[j][j]).sqrt();
-                assert!(
-                    (acc[i][j] - p.0[i][j]).abs() < 0.02 * scale,
-                    "[{i}][{j}]: Monte-Carlo {} vs linearised {}",
-                    acc[i][j],
-                    p.0[i][j]
-                );
-            }
+        for (i, j) in (0..3).flat_map(|i| (0..3).map(move |j| (i, j))) {
+            let scale = (p.0[i][i] * p.0[j][j]).sqrt();
+            assert!(
+                (acc[(i, j)] - p.0[i][j]).abs() < 0.02 * scale,
+                "[{i}][{j}]: Monte-Carlo {} vs linearised {}",
+                acc[(i, j)],
+                p.0[i][j]
+            );
         }
         assert!(p.is_valid());
         // Unequal circles: the position and heading errors are correlated.
         assert!(p.0[0][2].abs() > 0.05 * (p.0[0][0] * p.0[2][2]).sqrt());
-    }
-
-    fn nalgebra_free_cov(
-        cy: CentreCovariance,
-        cb: CentreCovariance,
-        s: Covariance2,
-    ) -> [[f64; 4]; 4] {
-        let mut m = [[0.0; 4]; 4];
-        for i in 0..2 {
-            for j in 0..2 {
-                m[i][j] = cy.independent[i][j] + s[i][j];
-                m[i + 2][j + 2] = cb.independent[i][j] + s[i][j];
-                m[i][j + 2] = s[i][j];
-                m[i + 2][j] = s[i][j];
-            }
-        }
-        m
-    }
-
-    fn cholesky4(a: &mut [[f64; 4]; 4]) -> [[f64; 4]; 4] {
-        let mut l = [[0.0; 4]; 4];
-        for i in 0..4 {
-            for j in 0..=i {
-                let s: f64 = (0..j).map(|k| l[i][k] * l[j][k]).sum();
-                l[i][j] = if i == j {
-                    (a[i][i] - s).sqrt()
-                } else {
-                    (a[i][j] - s) / l[j][j]
-                };
-            }
-        }
-        l
     }
 
     /// The shared part moves the midpoint only: it cancels in the heading.
@@ -568,6 +525,28 @@ mod tests {
         );
         assert!((p.0[0][0] - 0.25).abs() < 1e-12);
         assert!((p.0[2][2] - 1.0 / 75.0f64.powi(2)).abs() < 1e-15);
+    }
+
+    /// A pad whose centre distance is off by more than 3 σ of its
+    /// predicted spread has its circles' variance raised by the excess;
+    /// one within it, or a pad not checked, keeps its covariance.
+    #[test]
+    fn the_centre_distance_check_inflates_only_pads_that_disagree() {
+        let ind = [[0.01, 0.0], [0.0, 0.01]];
+        let none = [[0.0; 2]; 2];
+        let c = centre(ind, none);
+        let blue = BedPoint::new(0.0, 0.0);
+        let far = BedPoint::new(77.0, 0.0);
+        let near = BedPoint::new(75.2, 0.0);
+        let unchecked = pose_covariance(far, blue, &c, &c, None);
+        let within = pose_covariance(near, blue, &c, &c, Some(75.0));
+        assert_eq!(within, pose_covariance(near, blue, &c, &c, None));
+        let off = pose_covariance(far, blue, &c, &c, Some(75.0));
+        // r² = 4 mm², predicted 0.02 mm²: each circle gains (4 − 0.02)/2
+        // on each axis, the midpoint a quarter of twice that.
+        let expected = 0.25 * 2.0 * (0.01 + 0.5 * (4.0 - 0.02));
+        assert!((off.0[0][0] - expected).abs() < 1e-12, "{}", off.0[0][0]);
+        assert!((unchecked.0[0][0] - 0.005).abs() < 1e-12);
     }
 
     /// A half circle's radial bias moves its centre along the visible
