@@ -144,7 +144,9 @@ impl CircleFinder<'_> {
             return Err(Reject::Interior);
         }
         let bed = BedPoint::new(pass.bed[0], pass.bed[1]);
-        let metric = uncertainty::raw_to_bed_metric(self.camera, bed).ok_or(Reject::Unmappable)?;
+        let metric = uncertainty::raw_to_bed_metric_from_map(self.map, raw)
+            .or_else(|| uncertainty::raw_to_bed_metric(self.camera, bed))
+            .ok_or(Reject::Unmappable)?;
         // A profile off the image (never for a circle whose pass window
         // fitted) counts as sharp.
         let blur = self

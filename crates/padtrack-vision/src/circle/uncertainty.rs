@@ -24,7 +24,9 @@
 //!    (glare masked), σ_g [`GLARE_SEEN_SIGMA_PX`] for any circle with
 //!    glare and σ₀ a floor (pixel sampling, the 8-bit levels). Carried to the bed with the Jacobian of the camera's
 //!    raw → bed mapping at the centre, J_c = (∂raw/∂bed)⁻¹ (central
-//!    differences of `Camera::bed_to_raw`, [`JACOBIAN_STEP_MM`]):
+//!    differences of `Camera::bed_to_raw`, [`JACOBIAN_STEP_MM`]; for a
+//!    soft-mask centroid, inside the image, the same from the bed map's
+//!    neighbouring pixels, [`raw_to_bed_metric_from_map`]):
 //!    Σ = J_c·σ_ind²·I·J_cᵀ.
 //! 3. **Common-mode error**, in raw pixels, shared by the two circles of a
 //!    pad (both are measured alike, a few centimetres apart: the
@@ -85,6 +87,8 @@ use padtrack_geometry::Camera;
 use padtrack_types::{BedPoint, PoseCovariance};
 
 use super::{CircleFinder, Levels, round_i32};
+use crate::map::BedMap;
+use padtrack_types::PixelPoint;
 
 /// A 2×2 covariance of a bed point, mm².
 pub type Covariance2 = [[f64; 2]; 2];
@@ -202,6 +206,32 @@ pub fn raw_to_bed_metric(camera: &Camera, bed: BedPoint) -> Option<Covariance2> 
 
 /// Half-length of each edge profile about the circle's edge, raw px.
 pub const EDGE_PROFILE_HALF_PX: i32 = 4;
+
+/// [`raw_to_bed_metric`] from the bed map's pixel grid, for a centre
+/// inside the image with a pixel's margin (the soft-mask centroid's): the
+/// Jacobian's columns are central differences of neighbouring pixels'
+/// footprint centroids, J = [(x(u+1) − x(u−1))/2, (x(v+1) − x(v−1))/2],
+/// four table reads instead of four lens evaluations. `None` at the
+/// border or where the map has no footprint.
+pub fn raw_to_bed_metric_from_map(map: &BedMap, raw: PixelPoint) -> Option<Covariance2> {
+    let (u, v) = (round_i32(raw.u), round_i32(raw.v));
+    if u < 1 || v < 1 || u + 1 >= map.width() as i32 || v + 1 >= map.height() as i32 {
+        return None;
+    }
+    let at = |du: i32, dv: i32| map.pixel_bed((u + du) as usize, (v + dv) as usize);
+    let (xp, xm, yp, ym) = (at(1, 0)?, at(-1, 0)?, at(0, 1)?, at(0, -1)?);
+    let j = [
+        [0.5 * (xp[0] - xm[0]), 0.5 * (yp[0] - ym[0])],
+        [0.5 * (xp[1] - xm[1]), 0.5 * (yp[1] - ym[1])],
+    ];
+    let metric: Covariance2 =
+        std::array::from_fn(|r| std::array::from_fn(|c| j[r][0] * j[c][0] + j[r][1] * j[c][1]));
+    metric
+        .iter()
+        .flatten()
+        .all(|m| m.is_finite())
+        .then_some(metric)
+}
 
 impl CircleFinder<'_> {
     /// The edge's blur σ_e along the four image axes from the centre
@@ -584,6 +614,39 @@ mod tests {
             half.independent[0][0]
         );
         assert!(half.independent[1][1] < 1e-3 * bias);
+    }
+
+    /// The bed map's pixel-grid Jacobian agrees with the lens model's
+    /// central differences (the map's footprints are the lens model's).
+    #[test]
+    fn map_and_camera_jacobians_agree() {
+        use padtrack_geometry::{Distortion, LensModel};
+        let camera = Camera {
+            lens: Some(
+                LensModel::new(
+                    700.0,
+                    700.0,
+                    384.0,
+                    288.0,
+                    Distortion::PlumbBob([-0.3, 0.1, 0.0, 0.0, 0.0]),
+                )
+                .unwrap(),
+            ),
+            ..Camera::default()
+        };
+        let map = BedMap::new(&camera).unwrap();
+        for (u, v) in [(384.0, 288.0), (40.3, 30.7), (700.2, 520.9), (200.5, 400.1)] {
+            let raw = PixelPoint::new(u, v);
+            let bed = camera.raw_to_bed(raw).unwrap();
+            let from_camera = raw_to_bed_metric(&camera, bed).unwrap();
+            let from_map = raw_to_bed_metric_from_map(&map, raw).unwrap();
+            for (a, b) in from_camera.iter().flatten().zip(from_map.iter().flatten()) {
+                assert!(
+                    (a - b).abs() < 0.02 * from_camera[0][0],
+                    "{from_camera:?} vs {from_map:?}"
+                );
+            }
+        }
     }
 
     #[test]
