@@ -284,6 +284,10 @@ pub struct Levels {
     /// sample): the pass then leaves glare pixels out of the plane fit and
     /// gives them the model's weight in the band (see `refine`).
     glare: bool,
+    /// The edge blur (mean, largest) measured with these levels, raw px
+    /// (see `uncertainty`; NaN until measured): reused with them, as the
+    /// circle barely moved.
+    edge_blur_px: [f32; 2],
 }
 
 impl Levels {
@@ -304,6 +308,7 @@ impl Levels {
             hue_contrast: 0.0,
             interior_fraction: 0.0,
             glare: false,
+            edge_blur_px: [f32::NAN; 2],
         }
     }
 

@@ -132,7 +132,7 @@ impl CircleFinder<'_> {
                 return Err(Reject::Shape);
             }
         }
-        let (Some((pass, raw, mm)), Some(levels)) = (last, levels) else {
+        let (Some((pass, raw, mm)), Some(mut levels)) = (last, levels) else {
             return Err(Reject::Shape);
         };
         let expected_area = std::f64::consts::PI * self.limits.radius_mm * self.limits.radius_mm;
@@ -149,9 +149,16 @@ impl CircleFinder<'_> {
             .ok_or(Reject::Unmappable)?;
         // A profile off the image (never for a circle whose pass window
         // fitted) counts as sharp.
-        let blur = self
-            .edge_blur_px(&levels, raw.u, raw.v, r)
-            .unwrap_or((0.0, 0.0));
+        if levels.edge_blur_px[0].is_nan() {
+            let (mean, largest) = self
+                .edge_blur_px(&levels, raw.u, raw.v, r)
+                .unwrap_or((0.0, 0.0));
+            levels.edge_blur_px = [mean as f32, largest as f32];
+        }
+        let blur = (
+            f64::from(levels.edge_blur_px[0]),
+            f64::from(levels.edge_blur_px[1]),
+        );
         let covariance = uncertainty::full_fit(
             pass.sigma_mm,
             blur,
@@ -408,6 +415,7 @@ impl CircleFinder<'_> {
                 0.0
             },
             glare,
+            edge_blur_px: [f32::NAN; 2],
         };
         self.fit_plane(&mut levels, disc, true)?;
         Ok(levels)

@@ -17,7 +17,7 @@
 //!      Jacobian of the residuals |p − c| − R in c and σ² = Σ e²/(n − 2).
 //! 2. **Edge model error**, in raw pixels, independent per circle:
 //!    σ_ind² = σ₀² + (k_e·(σ_e − σ_sharp)⁺)² + [glare: σ_g² + (k_g·f_g)²],
-//!    with σ_e the edge blur measured on four radial profiles of the
+//!    with σ_e the edge blur measured on two radial profiles (+u, +v) of the
 //!    circle (blur and defocus widen it; σ_sharp
 //!    [`SHARP_EDGE_WIDTH_PX`] an in-focus edge), f_g the share of the
 //!    band whose weights came from the circle model instead of the colour
@@ -32,7 +32,7 @@
 //!    pad (both are measured alike, a few centimetres apart: the
 //!    illumination model, the smear of a moving robot about its
 //!    mid-exposure pose): σ_com² = σ_c0² + (k_c·w_e)², mapped the same
-//!    way, with σ_e here the largest of the four profiles' blur (a motion
+//!    way, with σ_e here the largest of the two profiles' blur (a motion
 //!    smear widens the edges along its direction only). It moves the
 //!    midpoint and cancels in the heading.
 //! 4. **Radial edge bias of a partial fit**: an edge contour displaced by
@@ -234,8 +234,10 @@ pub fn raw_to_bed_metric_from_map(map: &BedMap, raw: PixelPoint) -> Option<Covar
 }
 
 impl CircleFinder<'_> {
-    /// The edge's blur σ_e along the four image axes from the centre
-    /// (+u, −u, +v, −v), raw px, as (mean, largest). Each profile's pixels
+    /// The edge's blur σ_e along two image axes from the centre (+u, +v:
+    /// a blur or smear widens both sides of a circle alike), raw px, as
+    /// (mean, largest); measured once per set of levels and reused with
+    /// them. Each profile's pixels
     /// within [`EDGE_PROFILE_HALF_PX`] of the edge get the soft weight
     /// w = clamp((s − s_out)/(s_in − s_out)) of the levels; for an edge
     /// blurred by a Gaussian of σ_e (w = Φ(−r/σ_e)), ∫ w(1 − w) dr =
@@ -254,34 +256,38 @@ impl CircleFinder<'_> {
             return None;
         }
         let (cu, cv) = (round_i32(uc), round_i32(vc));
-        let mut widths = [0.0f64; 4];
-        for (width, (su, sv)) in widths.iter_mut().zip([(1, 0), (-1, 0), (0, 1), (0, -1)]) {
-            let offset = if su != 0 {
-                uc - f64::from(cu)
-            } else {
-                vc - f64::from(cv)
-            };
-            let sign = f64::from(su + sv);
-            let from = round_i32(r_c) - EDGE_PROFILE_HALF_PX;
+        let from = round_i32(r_c) - EDGE_PROFILE_HALF_PX;
+        let to = from + 2 * EDGE_PROFILE_HALF_PX;
+        // Both ends of every profile inside the image: checked once.
+        if from < 0 || !self.inside(cu + to, cv + to) {
+            return None;
+        }
+        let inv = 1.0 / contrast;
+        let d = levels.dir.map(|c| c * inv);
+        let offset = levels.s_out * inv;
+        let row = 3 * self.width as isize;
+        let centre = 3 * (cv as isize * self.width as isize + cu as isize);
+        let mut widths = [0.0f64; 2];
+        // (pixel stride, gradient along the profile, the centre's offset
+        // from its pixel along it).
+        let profiles = [
+            (3, levels.gradient[0], (uc - f64::from(cu)) as f32),
+            (row, levels.gradient[1], (vc - f64::from(cv)) as f32),
+        ];
+        for (width, (stride, gradient, offset_px)) in widths.iter_mut().zip(profiles) {
             let mut sum = 0.0f32;
-            for k in from..=from + 2 * EDGE_PROFILE_HALF_PX {
-                let (u, v) = (cu + su * k, cv + sv * k);
-                if !self.inside(u, v) {
-                    return None;
-                }
-                // (The pixel's distance from the centre, for the gradient.)
-                let r = (f64::from(k) - sign * offset) as f32;
-                let (b, g, rr) = self.bgr(u, v);
-                let d = levels.dir;
-                let score = d[0] * f32::from(b) + d[1] * f32::from(g) + d[2] * f32::from(rr);
-                let corr =
-                    1.0 - levels.gradient[0] * r * su as f32 - levels.gradient[1] * r * sv as f32;
-                let w = ((score * corr - levels.s_out) / contrast).clamp(0.0, 1.0);
+            for k in from..=to {
+                let i = (centre + stride * k as isize) as usize;
+                let (b, g, r) = (self.data[i], self.data[i + 1], self.data[i + 2]);
+                let score = d[0] * f32::from(b) + d[1] * f32::from(g) + d[2] * f32::from(r);
+                // The plane's illumination at the pixel's distance.
+                let corr = 1.0 - gradient * (k as f32 - offset_px);
+                let w = (score * corr - offset).clamp(0.0, 1.0);
                 sum += w * (1.0 - w);
             }
             *width = f64::from(sum) * std::f64::consts::PI.sqrt();
         }
-        let mean = 0.25 * widths.iter().sum::<f64>();
+        let mean = 0.5 * (widths[0] + widths[1]);
         let largest = widths.iter().copied().fold(0.0, f64::max);
         Some((mean, largest))
     }
