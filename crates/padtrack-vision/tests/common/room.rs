@@ -10,7 +10,7 @@ use padtrack_sim::render::PixelMap;
 use padtrack_sim::stepper::quantise_speed;
 use padtrack_sim::world::{World, WorldConfig};
 use padtrack_sim::{RenderConfig, Renderer, RobotTruth, border_cut_poses, random_poses};
-use padtrack_types::{BedPose, ImageBgr8, Nanos, RobotId, WheelCommand};
+use padtrack_types::{BedPose, ImageBgr8, Nanos, PoseCovariance, RobotId, WheelCommand};
 use padtrack_vision::RobotDetection;
 
 use super::{MATCH_MM, SCENE_CLEARANCE_MM, SCENE_MARGIN_PX, SimFrame};
@@ -63,6 +63,38 @@ pub struct RoomStats {
     pub half_visible: usize,
     /// Of those, found within [`PARTIAL_WITHIN_MM`].
     pub half_visible_within: usize,
+    /// Σ of the matched detections' normalised estimation errors squared
+    /// (see [`nees`]).
+    pub nees_sum: f64,
+    /// Σ of each coordinate's squared error over its own variance
+    /// (x, y, θ): which coordinate's uncertainty is off.
+    pub marginal_nees_sum: [f64; 3],
+    /// Matched detections whose covariance could not be inverted (never
+    /// expected: counted so that a test can assert it is 0).
+    pub singular_covariances: usize,
+}
+
+/// The normalised estimation error squared of a pose: with e = (x − x*,
+/// y − y*, wrap(θ − θ*)) against the truth and P the reported covariance,
+/// NEES = eᵀ·P⁻¹·e (χ² with 3 degrees of freedom, mean 3, when the errors
+/// are Gaussian with covariance P). Solved by nalgebra's Cholesky
+/// decomposition, not by padtrack's code; `None` when P is not positive
+/// definite.
+pub fn nees(truth: &BedPose, detection: &RobotDetection) -> Option<f64> {
+    let error = [
+        detection.pose.x_mm - truth.x_mm,
+        detection.pose.y_mm - truth.y_mm,
+        wrap_angle(detection.pose.theta_rad - truth.theta_rad),
+    ];
+    nees_of(error, &detection.covariance)
+}
+
+/// eᵀ·P⁻¹·e for an error e and a covariance P (see [`nees`]).
+pub fn nees_of(error: [f64; 3], covariance: &PoseCovariance) -> Option<f64> {
+    let e = nalgebra::Vector3::from(error);
+    let p = nalgebra::Matrix3::from_fn(|i, j| covariance.0[i][j]);
+    let cholesky = p.cholesky()?;
+    Some(e.dot(&cholesky.solve(&e)))
 }
 
 impl RoomStats {
@@ -87,6 +119,19 @@ impl RoomStats {
                 let dh = wrap_angle(detections[i].pose.theta_rad - t.pose.theta_rad).abs();
                 self.heading_flips += usize::from(dh > HEADING_FLIP_RAD);
                 self.half_visible_within += usize::from(half && error_mm <= PARTIAL_WITHIN_MM);
+                let d = &detections[i];
+                match nees(&t.pose, d) {
+                    Some(n) => self.nees_sum += n,
+                    None => self.singular_covariances += 1,
+                }
+                let e = [
+                    d.pose.x_mm - t.pose.x_mm,
+                    d.pose.y_mm - t.pose.y_mm,
+                    wrap_angle(d.pose.theta_rad - t.pose.theta_rad),
+                ];
+                for (k, sum) in self.marginal_nees_sum.iter_mut().enumerate() {
+                    *sum += e[k] * e[k] / d.covariance.0[k][k];
+                }
             }
         }
         self.false_robots += used.iter().filter(|u| !**u).count();
@@ -112,18 +157,39 @@ impl RoomStats {
         (self.position_sq_sum / self.found.max(1) as f64).sqrt()
     }
 
+    /// Mean NEES of the matched detections (3 for an honest covariance).
+    pub fn mean_nees(&self) -> f64 {
+        self.nees_sum / self.found.max(1) as f64
+    }
+
+    /// Mean squared error over the reported variance of x, y and θ each
+    /// (1 for an honest one).
+    pub fn mean_marginal_nees(&self) -> [f64; 3] {
+        self.marginal_nees_sum.map(|s| s / self.found.max(1) as f64)
+    }
+
     /// The table's header.
     pub fn header() -> String {
         format!(
-            "{:<22} {:>6} {:>6} {:>6} {:>9} {:>9} {:>6} {:>14}",
-            "condition", "robots", "found", "false", "RMS mm", "max mm", "flips", "≥½ vis ≤2 mm"
+            "{:<22} {:>6} {:>6} {:>6} {:>9} {:>9} {:>6} {:>14} {:>6} {:>17}",
+            "condition",
+            "robots",
+            "found",
+            "false",
+            "RMS mm",
+            "max mm",
+            "flips",
+            "≥½ vis ≤2 mm",
+            "NEES",
+            "x / y / θ"
         )
     }
 
     /// One row of the table.
     pub fn row(&self, name: &str) -> String {
+        let [mx, my, mt] = self.mean_marginal_nees();
         format!(
-            "{:<22} {:>6} {:>6} {:>6} {:>9.4} {:>9.4} {:>6} {:>14}",
+            "{:<22} {:>6} {:>6} {:>6} {:>9.4} {:>9.4} {:>6} {:>14} {:>6.2} {:>17}",
             name,
             self.robots,
             self.found,
@@ -131,7 +197,9 @@ impl RoomStats {
             self.position_rms_mm(),
             self.position_max_mm,
             self.heading_flips,
-            format!("{}/{}", self.half_visible_within, self.half_visible)
+            format!("{}/{}", self.half_visible_within, self.half_visible),
+            self.mean_nees(),
+            format!("{mx:.2}/{my:.2}/{mt:.2}")
         )
     }
 }
