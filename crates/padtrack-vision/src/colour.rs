@@ -20,6 +20,13 @@
 //! vector projected on the colour's hue direction,
 //! `s = (R + G − 2B)·cos h + √3 (R − G)·sin h`, with the levels inside and
 //! outside each circle measured locally (see the `circle` module).
+//!
+//! A [`Classifier`] may carry a [`WhiteBalance`]: per-channel gains applied
+//! to every pixel before it is judged (and folded into the linear score's
+//! weights), so that the sectors of the colours file hold under a camera
+//! whose white balance has drifted. The [`adapt`] module estimates it.
+
+pub mod adapt;
 
 use std::f64::consts::PI;
 
@@ -27,6 +34,7 @@ use padtrack_types::PadColour;
 use serde::{Deserialize, Serialize};
 use wide::f32x4;
 
+pub use crate::colour::adapt::WhiteBalance;
 use crate::error::{Error, Result, key_error};
 
 /// √3, the weight of R − G in o₂ (makes the six primaries 60° apart).
@@ -255,6 +263,8 @@ pub(crate) fn toml_message(e: &toml::de::Error, text: &str) -> String {
 pub struct ColourTest {
     /// Unit hue direction in the (o₁, o₂) plane.
     dir: [f32; 2],
+    /// The score's weights of the raw B, G, R (white balance folded in).
+    weights: [f32; 3],
     /// cos² of the hue tolerance.
     cos2_tol: f32,
     /// min_chroma².
@@ -262,31 +272,36 @@ pub struct ColourTest {
 }
 
 impl ColourTest {
-    fn new(class: &ColourClass) -> Self {
+    fn new(class: &ColourClass, gain: [f32; 3]) -> Self {
         let h = class.hue_deg * PI / 180.0;
         let c = (class.hue_tolerance_deg * PI / 180.0).cos();
+        let dir = [h.cos() as f32, h.sin() as f32];
+        let unbalanced = [
+            -2.0 * dir[0],
+            dir[0] - SQRT_3 * dir[1],
+            dir[0] + SQRT_3 * dir[1],
+        ];
         Self {
-            dir: [h.cos() as f32, h.sin() as f32],
+            dir,
+            weights: std::array::from_fn(|k| unbalanced[k] * gain[k]),
             cos2_tol: (c * c) as f32,
             min_chroma2: (class.min_chroma * class.min_chroma) as f32,
         }
     }
 
     /// Linear opponent score of a pixel along this colour's hue (see the
-    /// module docs): positive for the colour, 0 for grey, negative opposite.
+    /// module docs), of the white-balanced pixel: positive for the colour,
+    /// 0 for grey, negative opposite.
     #[inline(always)]
     pub fn score(&self, b: u8, g: u8, r: u8) -> f32 {
-        let (b, g, r) = (f32::from(b), f32::from(g), f32::from(r));
-        (r + g - 2.0 * b) * self.dir[0] + SQRT_3 * (r - g) * self.dir[1]
+        let [kb, kg, kr] = self.weights;
+        kb * f32::from(b) + kg * f32::from(g) + kr * f32::from(r)
     }
 
-    /// The score's weights of B, G and R: `score = Σ weight·channel`.
+    /// The score's weights of the raw B, G and R: `score = Σ weight·channel`
+    /// (the white balance's gains included).
     pub fn coefficients(&self) -> [f32; 3] {
-        [
-            -2.0 * self.dir[0],
-            self.dir[0] - SQRT_3 * self.dir[1],
-            self.dir[0] + SQRT_3 * self.dir[1],
-        ]
+        self.weights
     }
 
     #[inline(always)]
@@ -305,13 +320,26 @@ pub struct Classifier {
     min_sum: f32,
     /// The smallest min_chroma² of the colours, for an early exit.
     min_chroma2_any: f32,
+    /// Gains of B, G, R applied to every pixel before it is judged.
+    gain: [f32; 3],
+    /// The white balance the gains come from.
+    balance: WhiteBalance,
 }
 
 impl Classifier {
     /// Compiles every colour's hue sector of `model` into its test.
     pub fn new(model: &ColourModel) -> Self {
-        let tests = PadColour::ALL.map(|colour| ColourTest::new(model.class(colour)));
+        Self::balanced(model, WhiteBalance::NEUTRAL)
+    }
+
+    /// Compiles `model` for pixels corrected by `balance` first: a pixel
+    /// (B, G, R) is judged as (g_B·B, g_G·G, g_R·R).
+    pub fn balanced(model: &ColourModel, balance: WhiteBalance) -> Self {
+        let gain = balance.gain_bgr().map(|g| g as f32);
+        let tests = PadColour::ALL.map(|colour| ColourTest::new(model.class(colour), gain));
         Self {
+            gain,
+            balance,
             tests,
             min_sum: (3.0 * model.min_brightness).max(1.0) as f32,
             min_chroma2_any: tests
@@ -319,6 +347,11 @@ impl Classifier {
                 .map(|t| t.min_chroma2)
                 .fold(f32::INFINITY, f32::min),
         }
+    }
+
+    /// The white balance applied before every test.
+    pub fn white_balance(&self) -> WhiteBalance {
+        self.balance
     }
 
     /// The test of one colour.
@@ -330,7 +363,8 @@ impl Classifier {
     /// The pad colour of a BGR pixel, if any.
     #[inline(always)]
     pub fn classify(&self, b: u8, g: u8, r: u8) -> Option<PadColour> {
-        let (bf, gf, rf) = (f32::from(b), f32::from(g), f32::from(r));
+        let [kb, kg, kr] = self.gain;
+        let (bf, gf, rf) = (f32::from(b) * kb, f32::from(g) * kg, f32::from(r) * kr);
         let sum = bf + gf + rf;
         if sum < self.min_sum {
             return None;
@@ -353,6 +387,8 @@ impl Classifier {
     /// A cheap pre-test for [`Classifier::classify`], which decides.
     #[inline(always)]
     pub fn candidates4(&self, b: f32x4, g: f32x4, r: f32x4) -> u32 {
+        let [kb, kg, kr] = self.gain.map(f32x4::splat);
+        let (b, g, r) = (b * kb, g * kg, r * kr);
         let sum = b + g + r;
         let o1 = r + g - b - b;
         let o2 = f32x4::splat(SQRT_3) * (r - g);
@@ -365,7 +401,8 @@ impl Classifier {
     /// Whether a BGR pixel is of the given colour.
     #[inline(always)]
     pub fn is(&self, colour: PadColour, b: u8, g: u8, r: u8) -> bool {
-        let (bf, gf, rf) = (f32::from(b), f32::from(g), f32::from(r));
+        let [kb, kg, kr] = self.gain;
+        let (bf, gf, rf) = (f32::from(b) * kb, f32::from(g) * kg, f32::from(r) * kr);
         let sum = bf + gf + rf;
         if sum < self.min_sum {
             return false;

@@ -23,7 +23,7 @@ use padtrack_types::{
 use pathfinding::prelude::{Matrix, kuhn_munkres};
 
 use crate::circle::{Circle, CircleFinder, CircleLimits, Disc, Levels};
-use crate::colour::{Classifier, ColourModel};
+use crate::colour::{Classifier, ColourModel, WhiteBalance};
 use crate::error::{Error, Result};
 use crate::lanes::gather_bgr;
 use crate::map::BedMap;
@@ -322,6 +322,15 @@ impl Detector {
             stride,
             min_radius_px: self.min_radius_px,
         })
+    }
+
+    /// The same detector judging colours after `balance` (a white-balance
+    /// correction, see [`crate::colour::adapt`]): no map rebuild, cheap.
+    pub fn with_white_balance(&self, balance: WhiteBalance) -> Self {
+        Self {
+            classifier: Classifier::balanced(&self.config.colours, balance),
+            ..self.clone()
+        }
     }
 
     /// The camera model.

@@ -3,7 +3,8 @@
 //! identities over a sequence. No OpenCV: it works on
 //! [`padtrack_types::ImageBgr8`] directly.
 //!
-//! - [`colour`]: brightness-invariant colour classes, the colours file;
+//! - [`colour`]: brightness-invariant colour classes, the colours file,
+//!   and ([`colour::adapt`]) the white balance learnt from tracked pads;
 //! - [`map`]: per-camera undistortion map (bed footprint of every pixel);
 //! - `circle` (crate-private): on-demand chord growth and the soft-mask bed
 //!   centroid, measured into a [`Circle`];
@@ -30,6 +31,7 @@ mod testimage;
 
 pub use calibrate::{ColourFit, ColourMargin, fit_colours};
 pub use circle::{Circle, Levels, Reject};
+pub use colour::adapt::{ColourFollower, ColourObservation, ColourState, WhiteBalance};
 pub use colour::{Classifier, ColourClass, ColourModel};
 pub use detector::{
     Detector, DetectorConfig, FrameDetections, MeasureScratch, PadPrediction, RobotDetection,

@@ -22,6 +22,7 @@ use padtrack_geometry::{RobotSpec, wrap_angle};
 use padtrack_types::{BedPoint, Nanos, RobotId, RobotPose};
 use pathfinding::prelude::{Matrix, kuhn_munkres};
 
+use crate::colour::adapt::{ColourFollower, ColourState};
 use crate::detector::{Detector, MeasureScratch, PadPrediction, RobotDetection};
 use crate::error::{Error, Result};
 
@@ -169,6 +170,9 @@ pub struct Tracker {
     scratch: Scratch,
     /// The sub-pixel measurement's buffers.
     measure: MeasureScratch,
+    /// The colour model learnt from the tracked pads, when following
+    /// ([`Tracker::follow_colours`]).
+    colour: Option<Box<ColourFollower>>,
 }
 
 /// Buffers of one assignment, kept between frames.
@@ -230,7 +234,26 @@ impl Tracker {
             roi_detections: Vec::new(),
             scratch: Scratch::default(),
             measure: MeasureScratch::default(),
+            colour: None,
         })
+    }
+
+    /// From now on, learn the white balance from the tracked pads and
+    /// search for pads under other casts when robots are missing
+    /// ([`crate::colour::adapt`]): full frames only, so tracking mode costs
+    /// the same.
+    pub fn follow_colours(&mut self) {
+        self.colour.get_or_insert_with(Box::default);
+    }
+
+    /// The colour model, when following.
+    pub fn colour_state(&self) -> Option<ColourState> {
+        self.colour.as_ref().map(|c| c.state())
+    }
+
+    /// The colour follower, when following.
+    pub fn colour_follower(&self) -> Option<&ColourFollower> {
+        self.colour.as_deref()
     }
 
     /// The tracker's settings.
@@ -251,6 +274,24 @@ impl Tracker {
         image: &padtrack_types::ImageBgr8,
         capture_ns: Nanos,
     ) -> Result<TrackStep> {
+        let mut colour = self.colour.take();
+        let step = self.process_with(colour.as_deref_mut(), detector, image, capture_ns);
+        self.colour = colour;
+        step
+    }
+
+    /// [`Tracker::process`] with the colour follower taken out of `self`.
+    fn process_with(
+        &mut self,
+        mut colour: Option<&mut ColourFollower>,
+        base: &Detector,
+        image: &padtrack_types::ImageBgr8,
+        capture_ns: Nanos,
+    ) -> Result<TrackStep> {
+        let detector = match colour.as_deref_mut() {
+            Some(follower) => follower.detector(base),
+            None => base,
+        };
         self.expire(capture_ns);
         let periodic = self.frames_since_full + 1 >= self.config.full_frame_every;
         let all_fresh = !self.tracks.is_empty() && self.tracks.iter().all(|t| t.fresh);
@@ -278,7 +319,10 @@ impl Tracker {
                 return Ok(step);
             }
         }
-        let frame = detector.detect(image)?;
+        let frame = match colour {
+            Some(follower) => follower.detect(base, image, capture_ns, self.tracks.len())?,
+            None => base.detect(image)?,
+        };
         self.frames_since_full = 0;
         Ok(TrackStep {
             robots: self.update(&frame.robots, capture_ns),

@@ -14,9 +14,9 @@
 //! `real_room_table` asserts what holds today and must hold forever: no
 //! false robot and no heading flip under any condition, and the clean
 //! accuracy. Issue 16's targets per condition are the `*_target` tests; the
-//! ones the detector does not meet yet are `#[ignore]`d with the issue's
-//! words, to be switched on by the vision work (the adaptive colour
-//! model; the glare, occlusion and border-cut targets hold).
+//! cast targets run the frames in order through one `ColourFollower` (the
+//! colour model that follows the light, as the daemon's tracker does) and
+//! print the fixed model's row beside it.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -35,7 +35,7 @@ use padtrack_sim::{
     ColourCast, GlareOptions, LightGradient, OccluderColour, OccluderShape, OcclusionOptions,
     RenderConfig,
 };
-use padtrack_vision::{Detector, DetectorConfig};
+use padtrack_vision::{ColourFollower, Detector, DetectorConfig};
 
 /// Clean frames: the accuracy regression's bounds (tests/accuracy.rs).
 const CLEAN_MAX_POSITION_RMS_MM: f64 = 0.05;
@@ -69,6 +69,17 @@ const CASTS_BGR: [[f64; 3]; 4] = [
 ];
 /// Drift period of the cast drift condition, s (minutes).
 const DRIFT_PERIOD_S: f64 = 240.0;
+/// Frames of the cast drift condition per scale unit (8 frames over the
+/// period: the cast moves by up to 0.16 per channel between frames).
+const DRIFT_FRAMES: usize = 8;
+/// Capture interval given to the colour model between the still scenes,
+/// ns (their renders carry no time).
+const STILL_INTERVAL_NS: u64 = 1_000_000_000;
+/// Clean-frame accuracy through the colour model that follows the light
+/// (must match the fixed model's, tests/accuracy.rs).
+const CAST_MAX_POSITION_RMS_MM: f64 = 0.06;
+/// Largest position error under casts and gradients, mm.
+const CAST_MAX_POSITION_ERROR_MM: f64 = 0.3;
 /// Exposures of the motion-blur condition, ns: 3.1, 5 and 7.8 px of smear
 /// at 0.1 m/s.
 const BLUR_EXPOSURES_NS: [u64; 3] = [100_000_000, 160_000_000, 250_000_000];
@@ -166,7 +177,7 @@ impl Condition {
                         drift_period_s: DRIFT_PERIOD_S,
                     });
                 });
-                let frames = 8 * n;
+                let frames = DRIFT_FRAMES * n;
                 let step_ns = (DRIFT_PERIOD_S * 1e9) as u64 / frames as u64;
                 still_frames(&config, map, frames, 5, seed, 0, step_ns)
             }
@@ -219,16 +230,54 @@ impl Condition {
 
 /// Renders a condition's frames and runs the detector on them.
 fn measure(condition: Condition) -> RoomStats {
+    measure_with(condition, false)
+}
+
+/// Renders a condition's frames and runs the detector on them, in order,
+/// through one colour model that follows the light when `follow` (as the
+/// daemon's tracker does on full frames).
+fn measure_with(condition: Condition, follow: bool) -> RoomStats {
     let (base, camera) = realistic_camera();
     let map = Arc::new(PixelMap::new(&base.camera));
     let detector = Detector::new(camera, PadGeometry::default(), DetectorConfig::default())
         .expect("valid detector");
+    let interval_ns = match condition {
+        Condition::CastDrift => (DRIFT_PERIOD_S * 1e9) as u64 / (DRIFT_FRAMES * scale()) as u64,
+        _ => STILL_INTERVAL_NS,
+    };
+    let mut follower = ColourFollower::new();
     let mut stats = RoomStats::default();
-    for frame in condition.frames(&base, &map) {
-        let detections = detector.detect(&frame.image).expect("detects");
+    for (k, frame) in condition.frames(&base, &map).into_iter().enumerate() {
+        let detections = if follow {
+            follower.detect(&detector, &frame.image, k as u64 * interval_ns, 0)
+        } else {
+            detector.detect(&frame.image)
+        }
+        .expect("detects");
         stats.add(&frame.robots, &detections.robots);
     }
     stats
+}
+
+/// Issue 16's cast target through the colour model that follows the
+/// light: every robot found, none false, within the accuracy bounds.
+fn assert_cast_target(condition: Condition) {
+    let fixed = measure(condition);
+    let stats = measure_with(condition, true);
+    println!("{}", RoomStats::header());
+    println!("{}", fixed.row(&format!("{} (fixed)", condition.name())));
+    println!(
+        "{}",
+        stats.row(&format!("{} (following)", condition.name()))
+    );
+    assert_never_wrong(condition, &fixed);
+    assert_recall(condition, &stats, CAST_MIN_RECALL);
+    assert!(
+        stats.position_rms_mm() <= CAST_MAX_POSITION_RMS_MM
+            && stats.position_max_mm <= CAST_MAX_POSITION_ERROR_MM,
+        "{}",
+        stats.row(condition.name())
+    );
 }
 
 /// What must hold under every condition today and forever: no false
@@ -297,17 +346,13 @@ fn real_room_table() {
 }
 
 #[test]
-#[ignore = "issue 16: under a ±25 % cast and a 2:1 gradient the built-in colour sectors lose robots (a colour model that follows the light)"]
 fn cast_and_gradient_target() {
-    let stats = measure(Condition::CastGradient);
-    assert_recall(Condition::CastGradient, &stats, CAST_MIN_RECALL);
+    assert_cast_target(Condition::CastGradient);
 }
 
 #[test]
-#[ignore = "issue 16: a ±25 % cast moves the pads' hues out of the built-in sectors (a colour model that follows the light)"]
 fn cast_target() {
-    let stats = measure(Condition::Cast);
-    assert_recall(Condition::Cast, &stats, CAST_MIN_RECALL);
+    assert_cast_target(Condition::Cast);
 }
 
 #[test]
@@ -317,10 +362,23 @@ fn gradient_target() {
 }
 
 #[test]
-#[ignore = "issue 16: a cast drifting over minutes loses robots (a colour model that follows the light)"]
 fn cast_drift_target() {
-    let stats = measure(Condition::CastDrift);
-    assert_recall(Condition::CastDrift, &stats, CAST_MIN_RECALL);
+    assert_cast_target(Condition::CastDrift);
+}
+
+/// The colour model that follows the light changes nothing on clean
+/// frames: every robot, the clean accuracy.
+#[test]
+fn following_the_light_keeps_clean_accuracy() {
+    let stats = measure_with(Condition::Clean, true);
+    println!("{}", stats.row("clean (following)"));
+    assert_recall(Condition::Clean, &stats, 1.0);
+    assert!(
+        stats.position_rms_mm() <= CLEAN_MAX_POSITION_RMS_MM
+            && stats.position_max_mm <= CLEAN_MAX_POSITION_ERROR_MM,
+        "{}",
+        stats.row("clean (following)")
+    );
 }
 
 #[test]
