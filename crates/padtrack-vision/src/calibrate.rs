@@ -19,6 +19,7 @@
 
 use padtrack_types::{ImageBgr8, PadColour};
 
+use crate::colour::adapt::{ColourFollower, ColourState};
 use crate::colour::{ColourClass, ColourModel, hue_chroma, hue_distance_deg};
 use crate::detector::{Detector, DetectorConfig};
 use crate::error::{Error, Result};
@@ -171,6 +172,33 @@ fn search(
             "no candidate colour setting is valid".into(),
         )),
     }
+}
+
+/// Capture interval given to the colour model between the frames of
+/// [`adapted_colours`], ns: frames for a fit are stills, taken seconds apart.
+pub const ADAPT_FRAME_INTERVAL_NS: padtrack_types::Nanos = 1_000_000_000;
+
+/// The colours a fit under a drifted white balance starts from
+/// (`calibrate-colours --adapt`): `images` run in order through a
+/// [`ColourFollower`] (start-up search under other casts, online update;
+/// `robots` pads expected in each), then its equivalent colours file
+/// ([`ColourFollower::colours_file`]) from `base`'s colours; with the model
+/// it learnt.
+pub fn adapted_colours(
+    base: &Detector,
+    images: &[ImageBgr8],
+    robots: usize,
+) -> Result<(ColourModel, ColourState)> {
+    let mut follower = ColourFollower::new();
+    let mut capture_ns: padtrack_types::Nanos = 0;
+    for image in images {
+        follower.detect(base, image, capture_ns, robots)?;
+        capture_ns = capture_ns.saturating_add(ADAPT_FRAME_INTERVAL_NS);
+    }
+    Ok((
+        follower.colours_file(&base.config().colours),
+        follower.state(),
+    ))
 }
 
 /// Fits a colours model from frames in which exactly `robots` pads are

@@ -29,7 +29,7 @@ pub mod tracker;
 #[cfg(test)]
 mod testimage;
 
-pub use calibrate::{ColourFit, ColourMargin, fit_colours};
+pub use calibrate::{ColourFit, ColourMargin, adapted_colours, fit_colours};
 pub use circle::{Circle, Levels, Reject};
 pub use colour::adapt::{ColourFollower, ColourObservation, ColourState, WhiteBalance};
 pub use colour::{Classifier, ColourClass, ColourModel};

@@ -838,4 +838,80 @@ mod tests {
         let ln = follower.white_balance().ln_gain_bgr();
         assert!(ln.iter().any(|l| (l.abs() - limit).abs() < 1e-3), "{ln:?}");
     }
+
+    #[test]
+    fn a_colours_file_fitted_from_the_learnt_model_finds_every_pad_under_a_cast() {
+        let det = detector();
+        let gain = [1.25, 1.0, 0.8];
+        let images: Vec<ImageBgr8> = (0..3u64)
+            .map(|seed| {
+                let scene = Scene {
+                    robots: robots(),
+                    brightness: DIMMED,
+                    seed,
+                    ..Scene::default()
+                };
+                cast(&render(det.camera(), det.pad(), &scene), gain)
+            })
+            .collect();
+        let (start, state) = crate::calibrate::adapted_colours(&det, &images, 3).unwrap();
+        assert!(state.learnt, "{state:?}");
+        // The exported sectors sit where the camera shows the pads now.
+        let yellow = state.yellow.unwrap();
+        assert!(hue_distance_deg(start.yellow.hue_deg, yellow.raw_hue_deg) < 1e-9);
+        let fit = crate::calibrate::fit_colours(
+            &det.with_config(DetectorConfig {
+                colours: start,
+                ..DetectorConfig::default()
+            })
+            .unwrap(),
+            &images,
+            3,
+        )
+        .unwrap();
+        let fitted = det
+            .with_config(DetectorConfig {
+                colours: fit.model,
+                ..DetectorConfig::default()
+            })
+            .unwrap();
+        for image in &images {
+            assert_eq!(fitted.detect(image).unwrap().robots.len(), 3);
+        }
+    }
+
+    #[test]
+    fn a_tracker_following_colours_keeps_every_robot_under_a_cast() {
+        use crate::tracker::{Tracker, TrackerConfig};
+        let det = detector();
+        let scene = Scene {
+            robots: robots(),
+            brightness: DIMMED,
+            ..Scene::default()
+        };
+        let image = cast(&render(det.camera(), det.pad(), &scene), [0.8, 1.25, 0.8]);
+        let mut fixed = Tracker::new(TrackerConfig::default(), &[]).unwrap();
+        let mut following = Tracker::new(TrackerConfig::default(), &[]).unwrap();
+        following.follow_colours();
+        assert!(fixed.colour_state().is_none());
+        let (mut fixed_found, mut roi_frames) = (0, 0);
+        for k in 0..30u64 {
+            fixed_found += fixed
+                .process(&det, &image, k * FRAME_NS)
+                .unwrap()
+                .robots
+                .len();
+            let step = following.process(&det, &image, k * FRAME_NS).unwrap();
+            assert_eq!(step.robots.len(), 3, "frame {k}");
+            roi_frames += usize::from(!step.full_frame);
+        }
+        assert!(
+            fixed_found < 90,
+            "the fixed sectors lose robots under this cast"
+        );
+        // Tracking mode runs with the learnt balance too.
+        assert!(roi_frames > 20, "{roi_frames}");
+        let state = following.colour_state().unwrap();
+        assert!(state.learnt && state.searches_adopted >= 1, "{state:?}");
+    }
 }
