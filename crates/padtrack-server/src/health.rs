@@ -184,6 +184,10 @@ pub struct HealthSnapshot {
     /// not sent), so a count in this snapshot comes with its reason.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub last_problem: Option<String>,
+    /// The colour model the tracker learnt from the pads (white-balance
+    /// gains, searches, what it last saw of each colour; docs/vision.md).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub colour_model: Option<padtrack_vision::ColourState>,
 }
 
 impl HealthSnapshot {

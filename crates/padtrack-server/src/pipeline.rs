@@ -768,6 +768,7 @@ fn tracking_loop(
             let mut s = lock(shared);
             s.health.frames_processed += 1;
             s.health.robots_tracked = robots.len();
+            s.health.colour_model = tracking.tracker.colour_state();
             s.health.datagrams_sent += sent;
             s.health.send_errors += send_errors;
             s.queue_latency.record(started - handed.at);

@@ -77,7 +77,10 @@ impl Tracking {
                 ..DetectorConfig::default()
             },
         )?;
-        let tracker = Tracker::new(settings.tracker_config(), robots)?;
+        let mut tracker = Tracker::new(settings.tracker_config(), robots)?;
+        // The colours file is the prior; the white balance is learnt from
+        // the tracked pads (full frames only).
+        tracker.follow_colours();
         Ok(Self { detector, tracker })
     }
 

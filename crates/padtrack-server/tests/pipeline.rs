@@ -276,3 +276,80 @@ fn latency_settings_pin_capture_and_keep_sinks_off_its_cpu() {
         assert_eq!(sink_cpus, allowed, "one CPU: sinks share it");
     }
 }
+
+/// Under a white-balance cast the daemon's tracking (`Tracking::with_robots`,
+/// which follows the light) finds both robots in every frame, and the health
+/// snapshot (also published on Foxglove's `/padtrack/health`) shows the
+/// colour model it learnt: gains that undo the cast.
+#[test]
+fn health_shows_the_colour_model_learnt_under_a_cast() {
+    let cast_bgr = [1.25, 1.0, 0.8];
+    let mut render = RenderConfig::profile(Profile::Realistic);
+    render.room.cast = Some(padtrack_sim::ColourCast {
+        gain_bgr: cast_bgr,
+        drift_to_bgr: None,
+        drift_period_s: 240.0,
+    });
+    let camera = render.camera;
+    let config = SimConfig {
+        render,
+        frame_rate_hz: 50.0,
+        seed: 7,
+        ..SimConfig::default()
+    };
+    let robots: Vec<(RobotId, BedPose)> = ROBOT_POSES
+        .iter()
+        .enumerate()
+        .map(|(i, &(x, y, t))| (RobotId(i as u32 + 1), BedPose::new(x, y, t)))
+        .collect();
+    let source = SimSource::from_config(
+        config,
+        &robots,
+        "realistic",
+        "127.0.0.1:0".parse().unwrap(),
+        SimPacing::FlatOut,
+    )
+    .unwrap();
+    let source = FlakySource {
+        inner: source,
+        produced: 0,
+        frames: 20,
+        fail_after: u32::MAX,
+        failures_left: 0,
+        reopened: Arc::new(AtomicU32::new(0)),
+    };
+    let tracking = Tracking::with_robots(
+        camera,
+        PadGeometry::default(),
+        &[],
+        &padtrack_server::tracking::TrackingSettings::default(),
+    )
+    .unwrap();
+    let config = PipelineConfig {
+        frame_queue: 64,
+        ..PipelineConfig::default()
+    };
+    let report = Pipeline::start(Box::new(source), tracking, Vec::new(), config)
+        .unwrap()
+        .run_to_end();
+    let health = &report.health;
+    assert_eq!(health.frames_processed, 20, "{health:?}");
+    assert_eq!(health.robots_tracked, 2, "{health:?}");
+    let model = health
+        .colour_model
+        .expect("the colour model is in the health");
+    assert!(model.learnt && model.updates > 0, "{model:?}");
+    // g ⊙ cast is uniform when the cast is undone (within 5 % per channel).
+    let undone: Vec<f64> = (0..3).map(|k| model.gain_bgr[k] * cast_bgr[k]).collect();
+    let mean = undone.iter().sum::<f64>() / 3.0;
+    assert!(
+        undone.iter().all(|u| (u / mean - 1.0).abs() < 0.05),
+        "{model:?}"
+    );
+    let json = serde_json::to_value(health).unwrap();
+    assert!(json["colour_model"]["gain_bgr"].is_array(), "{json}");
+    assert!(
+        json["colour_model"]["yellow"]["balanced_hue_deg"].is_number(),
+        "{json}"
+    );
+}

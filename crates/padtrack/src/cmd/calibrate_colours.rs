@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, anyhow};
-use padtrack_vision::{ColourMargin, Detector, DetectorConfig, fit_colours};
+use padtrack_vision::{ColourMargin, Detector, DetectorConfig, adapted_colours, fit_colours};
 use serde_json::json;
 
 use super::common::CalibrationArgs;
@@ -28,6 +28,11 @@ pub struct Args {
     /// Starting colours (the search is centred on their hues).
     #[command(flatten)]
     colours: ColoursArg,
+    /// Learn the white balance from the frames first (in order, with the
+    /// start-up search under other casts) and start the fit from the
+    /// colours file it implies; the report gains `colour_model`.
+    #[arg(long)]
+    adapt: bool,
 }
 
 fn margin_json(m: &ColourMargin, class: &padtrack_vision::ColourClass) -> serde_json::Value {
@@ -67,10 +72,20 @@ pub fn run(args: Args) -> Result<ExitCode> {
             ..DetectorConfig::default()
         },
     )?;
+    let (detector, learnt) = if args.adapt {
+        let (start, state) = adapted_colours(&detector, &images, args.robots)?;
+        let detector = detector.with_config(DetectorConfig {
+            colours: start,
+            ..detector.config().clone()
+        })?;
+        (detector, Some(state))
+    } else {
+        (detector, None)
+    };
     let fit = fit_colours(&detector, &images, args.robots)?;
     std::fs::write(&args.out, fit.model.to_toml())
         .with_context(|| format!("{}: cannot be written", args.out.display()))?;
-    let report = json!({
+    let mut report = json!({
         "out": args.out.display().to_string(),
         "images": images.len(),
         "robots": args.robots,
@@ -79,6 +94,9 @@ pub fn run(args: Args) -> Result<ExitCode> {
         "blue": margin_json(&fit.blue, &fit.model.blue),
         "margin": fit.yellow.chroma_margin.min(fit.blue.chroma_margin),
     });
+    if let Some(state) = learnt {
+        report["colour_model"] = serde_json::to_value(state)?;
+    }
     outln!("{report}");
     Ok(ExitCode::SUCCESS)
 }
