@@ -32,17 +32,20 @@
 //! the model within seconds, and the limits bound what it could do.
 //!
 //! **Start-up search.** When the model finds no robot, or leaves a circle
-//! unpaired, or finds fewer robots than expected, the frame is searched
+//! unpaired (before it has learnt anything), or finds fewer robots than
+//! expected, or its robots' colours give a balance [`REACQUIRE_LN`] off, the frame is searched
 //! again under a grid of balances covering every cast of ±25 % per channel
 //! (ln(g_B/g_G) and ln(g_R/g_G) in steps of [`SEARCH_STEP_LN`] up to
 //! ±[`SEARCH_STEPS_EACH_SIDE`] steps), nearest to the current model first.
 //! The detector's own geometry confirms pads: two circles of the expected
 //! size at the centre distance make a robot, nothing else does. The
-//! balance with the most robots wins (ties: the nearest), and only if its
-//! robots' own colours give an estimate near it
-//! ([`SEARCH_CONSISTENCY_LN`]); the frame is then detected again with that
-//! estimate. A search that finds nothing better waits
-//! [`SEARCH_RETRY_INTERVAL_NS`] before the next. No clock is read: the
+//! balance with the most robots wins (ties: the nearest) if it finds more
+//! than the model did; its robots' own colours then give an estimate, with
+//! which the frame is detected again: the estimate is adopted if it finds
+//! as many robots, else the grid balance if the estimate lies within
+//! [`SEARCH_CONSISTENCY_LN`] of it, else nothing. A search that finds nothing better waits
+//! [`SEARCH_RETRY_INTERVAL_NS`] before the next, doubling up to
+//! [`MAX_SEARCH_RETRY_INTERVAL_NS`]. No clock is read: the
 //! capture time is passed in.
 
 use padtrack_types::{ImageBgr8, Nanos, PadColour, PixelPoint};
@@ -73,9 +76,13 @@ pub const SEARCH_CONSISTENCY_LN: f64 = 0.3;
 /// more robots.
 pub const REACQUIRE_LN: f64 = 0.1;
 /// After a search that found nothing better, the next waits this long, ns
-/// (a bed with no robot, or a lone pad-coloured object, is searched once a
-/// second, not every frame).
+/// (a bed with no robot is searched once a second, not every frame), twice
+/// as long after each further fruitless search, up to
+/// [`MAX_SEARCH_RETRY_INTERVAL_NS`]: each search costs 49 full-frame
+/// detections, a latency spike the daemon should not pay every second.
 pub const SEARCH_RETRY_INTERVAL_NS: Nanos = 1_000_000_000;
+/// Longest wait between fruitless searches, ns.
+pub const MAX_SEARCH_RETRY_INTERVAL_NS: Nanos = 16_000_000_000;
 /// Time constant of the online update, s: drift over minutes is followed
 /// with a lag of seconds; a few frames of anything weigh little.
 pub const FOLLOW_TIME_CONSTANT_S: f64 = 5.0;
@@ -332,6 +339,8 @@ pub struct ColourFollower {
     updates: u64,
     updated_ns: Option<Nanos>,
     fruitless_search_ns: Option<Nanos>,
+    /// Fruitless searches in a row.
+    fruitless_searches: u32,
     observed: [Option<ColourObservation>; 2],
     /// The base detector with the balance, rebuilt when either changes.
     balanced: Option<Detector>,
@@ -406,10 +415,11 @@ impl ColourFollower {
         Ok(frame)
     }
 
-    /// Whether the frame is searched again: no robot, an unpaired circle,
-    /// fewer robots than expected, or pads whose colours say the light
-    /// changed (`moved`); unless a search found nothing better less than
-    /// [`SEARCH_RETRY_INTERVAL_NS`] ago.
+    /// Whether the frame is searched again: no robot, an unpaired circle
+    /// (before anything was learnt), fewer robots than expected, or pads
+    /// whose colours say the light changed (`moved`); unless a search found
+    /// nothing better within the retry interval
+    /// ([`SEARCH_RETRY_INTERVAL_NS`], doubling).
     fn search_wanted(
         &self,
         frame: &FrameDetections,
@@ -417,11 +427,18 @@ impl ColourFollower {
         moved: bool,
         now: Nanos,
     ) -> bool {
-        let unpaired = frame.circles.len() > 2 * frame.robots.len();
+        // Once learnt, a lone circle (a pad-coloured object, a robot half
+        // out of view) is no sign of a wrong model.
+        let unpaired = !self.learnt && frame.circles.len() > 2 * frame.robots.len();
         let short = frame.robots.is_empty() || unpaired || frame.robots.len() < expected_robots;
+        let doublings = self.fruitless_searches.saturating_sub(1).min(u64::BITS - 1);
+        let interval = SEARCH_RETRY_INTERVAL_NS
+            .checked_shl(doublings)
+            .unwrap_or(MAX_SEARCH_RETRY_INTERVAL_NS)
+            .min(MAX_SEARCH_RETRY_INTERVAL_NS);
         let waiting = self
             .fruitless_search_ns
-            .is_some_and(|t| now >= t && now - t < SEARCH_RETRY_INTERVAL_NS);
+            .is_some_and(|t| now >= t && now - t < interval);
         (short || moved) && !waiting
     }
 
@@ -482,6 +499,7 @@ impl ColourFollower {
                 self.learnt = true;
                 self.searches_adopted += 1;
                 self.fruitless_search_ns = None;
+                self.fruitless_searches = 0;
                 // The search set the model from this frame: the online
                 // update starts from here.
                 self.updated_ns = Some(now);
@@ -489,6 +507,7 @@ impl ColourFollower {
             }
             None => {
                 self.fruitless_search_ns = Some(now);
+                self.fruitless_searches = self.fruitless_searches.saturating_add(1);
                 Ok(None)
             }
         }
@@ -781,12 +800,10 @@ mod tests {
             "{:?} moved from {learnt:?}",
             follower.state()
         );
-        // The unpaired disc asks for a search at most once a second.
+        // Once learnt, the unpaired disc asks for no search (the first
+        // frame's, before anything was learnt, found nothing better).
         let searches = follower.state().searches;
-        assert!(
-            searches <= FRAMES * FRAME_NS / SEARCH_RETRY_INTERVAL_NS + 1,
-            "{searches}"
-        );
+        assert!(searches <= 1, "{searches}");
         assert_eq!(follower.state().searches_adopted, 0);
 
         // With the disc alone, nothing is learnt at all.
@@ -799,6 +816,8 @@ mod tests {
         }
         let state = follower.state();
         assert!(!state.learnt && state.updates == 0, "{state:?}");
+        // Fruitless searches back off: at 0, 1, 3 and 7 s of the 10 s.
+        assert_eq!(state.searches, 4, "{state:?}");
         assert_eq!(follower.white_balance(), WhiteBalance::NEUTRAL);
     }
 
