@@ -32,6 +32,8 @@ fn robots(ids: &[padtrack_types::RobotId]) -> Vec<RobotEntry> {
             u_px: 100.0,
             v_px: 100.0,
             quality: 1.0,
+            covariance: None,
+            predicted: false,
         })
         .collect()
 }

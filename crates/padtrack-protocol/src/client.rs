@@ -280,6 +280,8 @@ mod tests {
             u_px: 3.0,
             v_px: 4.0,
             quality: 1.0,
+            covariance: None,
+            predicted: false,
         }
     }
 

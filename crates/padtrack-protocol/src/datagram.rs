@@ -7,6 +7,15 @@
 //!              "u_px": 3.0, "v_px": 4.0, "quality": 0.98}]}
 //! ```
 //!
+//! A robot the tracker coasts through a frame it was not seen in (issue
+//! 16) is sent in `predictions`, not `robots`, flagged `"predicted": true`:
+//! a client that predates the field ignores it, so it never mistakes a
+//! prediction for a measurement, and its robots stop when measurements
+//! stop. Entries may carry `covariance`, the 3 × 3 covariance of
+//! (x_mm, y_mm, theta_rad) (rows, mm² / mm·rad / rad²); [`PoseDatagram::decode`]
+//! refuses one that is not finite, not symmetric or has a negative
+//! variance, naming the entry.
+//!
 //! `session` is a random number the daemon draws when it starts and `seq`
 //! increases by one per datagram within it. A frame whose robots do not fit
 //! in [`MAX_DATAGRAM_BYTES`] is split into several datagrams, each with
@@ -30,6 +39,7 @@
 //! from the last one, so one forged datagram cannot make every genuine one
 //! look old.
 
+use padtrack_types::PoseCovariance;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
@@ -85,6 +95,14 @@ pub struct RobotEntry {
     pub v_px: f64,
     /// Detection quality in [0, 1].
     pub quality: f64,
+    /// Covariance of (x_mm, y_mm, theta_rad), rows of mm², mm·rad, rad²;
+    /// absent when the daemon has none (older daemons).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub covariance: Option<PoseCovariance>,
+    /// A prediction of a robot not seen in the frame (only in
+    /// [`PoseDatagram::predictions`]); absent on measurements.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub predicted: bool,
 }
 
 /// One pose datagram.
@@ -115,8 +133,12 @@ pub struct PoseDatagram {
     /// Part count of a split frame (1 when not split).
     #[serde(default = "one")]
     pub parts: u32,
-    /// The robots of this part.
+    /// The robots of this part: measurements only.
     pub robots: Vec<RobotEntry>,
+    /// Predictions of robots coasted through this frame (each flagged
+    /// `predicted`); absent when there are none, and from older daemons.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub predictions: Vec<RobotEntry>,
     /// The tag of an authenticated datagram, hex (module docs).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mac: Option<String>,
@@ -140,7 +162,9 @@ struct DatagramView<'a> {
     frame: u64,
     part: u32,
     parts: u32,
-    robots: &'a [RobotEntry],
+    robots: &'a [&'a RobotEntry],
+    #[serde(skip_serializing_if = "<[_]>::is_empty")]
+    predictions: &'a [&'a RobotEntry],
 }
 
 impl PoseDatagram {
@@ -166,6 +190,22 @@ impl PoseDatagram {
                 datagram.part, datagram.parts
             )));
         }
+        let mut datagram = datagram;
+        for (i, entry) in datagram.robots.iter().enumerate() {
+            if entry.predicted {
+                return Err(Error::DatagramField {
+                    field: format!("robots[{i}].predicted"),
+                    problem:
+                        "a prediction among the measurements (predictions go in `predictions`)"
+                            .into(),
+                });
+            }
+            check_covariance("robots", i, entry)?;
+        }
+        for (i, entry) in datagram.predictions.iter_mut().enumerate() {
+            check_covariance("predictions", i, entry)?;
+            entry.predicted = true;
+        }
         Ok(datagram)
     }
 
@@ -189,6 +229,47 @@ impl PoseDatagram {
         }
         key.verify(POSE_TAG_LABEL, &[signed], &tag)
     }
+}
+
+/// Refuses an entry's covariance that no covariance can be, naming the
+/// entry and the element.
+fn check_covariance(list: &str, index: usize, entry: &RobotEntry) -> Result<()> {
+    let Some(PoseCovariance(m)) = entry.covariance else {
+        return Ok(());
+    };
+    let field = |row: usize, col: usize| format!("{list}[{index}].covariance[{row}][{col}]");
+    for row in 0..3 {
+        for col in 0..3 {
+            if !m[row][col].is_finite() {
+                return Err(Error::DatagramField {
+                    field: field(row, col),
+                    problem: format!("{} is not finite", m[row][col]),
+                });
+            }
+        }
+    }
+    for i in 0..3 {
+        if m[i][i] < 0.0 {
+            return Err(Error::DatagramField {
+                field: field(i, i),
+                problem: format!("variance {} is negative", m[i][i]),
+            });
+        }
+    }
+    for row in 0..3 {
+        for col in row + 1..3 {
+            if m[row][col] != m[col][row] {
+                return Err(Error::DatagramField {
+                    field: field(row, col),
+                    problem: format!(
+                        "{} differs from [{col}][{row}] = {}: not symmetric",
+                        m[row][col], m[col][row]
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Appends the tag member to a datagram's JSON (module docs).
@@ -232,7 +313,8 @@ impl DatagramEncoder {
         self.next_seq
     }
 
-    /// One frame's robots as one or more datagrams (module docs).
+    /// One frame's robots as one or more datagrams (module docs): entries
+    /// flagged `predicted` go in `predictions`, the others in `robots`.
     pub fn encode(
         &mut self,
         frame: u64,
@@ -287,18 +369,23 @@ fn encode_datagrams(
         MAX_DATAGRAM_BYTES
     };
     let frame_seq = *next_seq;
+    // Measurements first, then predictions: each part's entries split
+    // into its `robots` and its `predictions` at one point.
+    let mut ordered: Vec<&RobotEntry> = robots.iter().collect();
+    ordered.sort_by_key(|e| e.predicted);
     // Try one datagram first; split evenly when it does not fit.
-    for parts in 1..=robots.len().max(1) {
-        let per_part = robots.len().div_ceil(parts).max(1);
-        let chunks: Vec<&[RobotEntry]> = if robots.is_empty() {
+    for parts in 1..=ordered.len().max(1) {
+        let per_part = ordered.len().div_ceil(parts).max(1);
+        let chunks: Vec<&[&RobotEntry]> = if ordered.is_empty() {
             vec![&[]]
         } else {
-            robots.chunks(per_part).collect()
+            ordered.chunks(per_part).collect()
         };
         let count = chunks.len() as u32;
         let mut out = Vec::with_capacity(chunks.len());
         let mut fits = true;
         for (i, chunk) in chunks.iter().enumerate() {
+            let (measured, predicted) = chunk.split_at(chunk.partition_point(|e| !e.predicted));
             let datagram = DatagramView {
                 v: PROTOCOL_VERSION,
                 session,
@@ -309,7 +396,8 @@ fn encode_datagrams(
                 frame,
                 part: i as u32,
                 parts: count,
-                robots: chunk,
+                robots: measured,
+                predictions: predicted,
             };
             let bytes = serde_json::to_vec(&datagram)
                 .map_err(|e| Error::Datagram(format!("cannot encode: {e}")))?;
@@ -484,7 +572,194 @@ mod tests {
             u_px: 382.123456789,
             v_px: 287.987654321,
             quality: 0.987654321,
+            covariance: None,
+            predicted: false,
         }
+    }
+
+    fn covariance() -> PoseCovariance {
+        PoseCovariance([
+            [0.0123456789012345, -0.00123456789, 1.2345e-5],
+            [-0.00123456789, 0.0234567890123456, -2.3456e-5],
+            [1.2345e-5, -2.3456e-5, 3.456789e-6],
+        ])
+    }
+
+    /// A datagram as daemons before issue 16 wrote it (docs/protocol.md).
+    const OLD_DATAGRAM: &str = r#"{"v": 1, "session": 8008294383335362, "seq": 1042, "capture_ns": 20840000000,
+ "publish_ns": 1765532400123456789, "frame_seq": 1042, "frame": 1045, "part": 0, "parts": 1,
+ "robots": [{"id": 1, "name": "alpha", "x_mm": 1203.41, "y_mm": 884.02, "theta_rad": 1.5712,
+    "u_px": 372.68, "v_px": 296.74, "quality": 0.97}]}"#;
+
+    /// The robot entry and datagram of a decoder written before issue 16:
+    /// the fields it knew, nothing else.
+    #[derive(Debug, Deserialize)]
+    struct OldRobotEntry {
+        id: u32,
+        x_mm: f64,
+    }
+    #[derive(Debug, Deserialize)]
+    struct OldDatagram {
+        v: u32,
+        seq: u64,
+        robots: Vec<OldRobotEntry>,
+    }
+
+    #[test]
+    fn old_datagrams_decode_without_covariance_or_predictions() {
+        let d = PoseDatagram::decode(OLD_DATAGRAM.as_bytes()).unwrap();
+        assert_eq!(d.robots.len(), 1);
+        assert_eq!(
+            (d.robots[0].covariance, d.robots[0].predicted),
+            (None, false)
+        );
+        assert!(d.predictions.is_empty());
+    }
+
+    #[test]
+    fn covariance_and_predictions_round_trip_and_old_decoders_see_measurements_only() {
+        let measured = RobotEntry {
+            covariance: Some(covariance()),
+            ..robot(1)
+        };
+        let predicted = RobotEntry {
+            predicted: true,
+            ..measured.clone()
+        };
+        let predicted = RobotEntry { id: 2, ..predicted };
+        // Given in either order, the prediction goes to `predictions`.
+        let mut seq = 0;
+        let out = encode_frame(&mut seq, 0, 5, 6, &[predicted.clone(), measured.clone()]).unwrap();
+        assert_eq!(out.len(), 1);
+        let d = PoseDatagram::decode(&out[0]).unwrap();
+        assert_eq!(d.robots, vec![measured]);
+        assert_eq!(d.predictions, vec![predicted]);
+        let text = String::from_utf8_lossy(&out[0]);
+        assert!(text.contains(r#""predictions":[{"id":2"#), "{text}");
+        assert!(text.contains(r#""predicted":true"#), "{text}");
+        let old: OldDatagram = serde_json::from_slice(&out[0]).unwrap();
+        assert_eq!((old.v, old.seq), (1, 0));
+        assert_eq!(
+            old.robots.len(),
+            1,
+            "an old decoder sees the measurement only"
+        );
+        assert_eq!((old.robots[0].id, old.robots[0].x_mm), (1, robot(1).x_mm));
+        // A datagram without predictions writes no `predictions` member.
+        let plain = encode_frame(&mut seq, 0, 5, 6, &[robot(3)]).unwrap();
+        assert!(!String::from_utf8_lossy(&plain[0]).contains("predict"));
+        assert!(!String::from_utf8_lossy(&plain[0]).contains("covariance"));
+    }
+
+    #[test]
+    fn frames_with_covariances_and_predictions_split_under_the_limit() {
+        let robots: Vec<_> = (0..40)
+            .map(|i| RobotEntry {
+                covariance: Some(covariance()),
+                predicted: i % 3 == 0,
+                ..robot(i)
+            })
+            .collect();
+        let mut encoder = DatagramEncoder::new(1, Some(key()));
+        let out = encoder.encode(0, 5, 6, &robots).unwrap();
+        let (mut measured, mut predicted) = (Vec::new(), Vec::new());
+        for bytes in &out {
+            assert!(bytes.len() <= MAX_DATAGRAM_BYTES);
+            assert!(PoseDatagram::verify(bytes, &key()));
+            let d = PoseDatagram::decode(bytes).unwrap();
+            measured.extend(d.robots);
+            predicted.extend(d.predictions);
+        }
+        assert_eq!(
+            measured,
+            robots
+                .iter()
+                .filter(|r| !r.predicted)
+                .cloned()
+                .collect::<Vec<_>>()
+        );
+        assert_eq!(
+            predicted,
+            robots
+                .iter()
+                .filter(|r| r.predicted)
+                .cloned()
+                .collect::<Vec<_>>()
+        );
+    }
+
+    #[test]
+    fn impossible_covariances_and_misplaced_predictions_are_refused_by_field() {
+        let good = serde_json::to_value(RobotEntry {
+            covariance: Some(covariance()),
+            ..robot(1)
+        })
+        .unwrap();
+        let datagram = |list: &str, entry: serde_json::Value| {
+            serde_json::to_vec(&serde_json::json!({
+                "v": 1, "seq": 0, "capture_ns": 0, "publish_ns": 0, list: [robot_json(), entry]
+            }))
+            .unwrap()
+        };
+        fn robot_json() -> serde_json::Value {
+            serde_json::to_value(robot(0)).unwrap()
+        }
+        let with = |row: usize, col: usize, value: serde_json::Value| {
+            let mut e = good.clone();
+            e["covariance"][row][col] = value;
+            e
+        };
+        let cases = [
+            (
+                "robots",
+                with(0, 1, serde_json::json!(0.5)),
+                "robots[1].covariance[0][1]",
+                "symmetric",
+            ),
+            (
+                "predictions",
+                with(2, 2, serde_json::json!(-1e-6)),
+                "predictions[1].covariance[2][2]",
+                "negative",
+            ),
+        ];
+        for (list, entry, field, problem) in cases {
+            let error = PoseDatagram::decode(&datagram(list, entry)).unwrap_err();
+            let message = error.to_string();
+            assert!(matches!(error, Error::DatagramField { .. }), "{message}");
+            assert!(
+                message.contains(field) && message.contains(problem),
+                "{message}"
+            );
+        }
+        // JSON has no NaN or infinity (the parser refuses them), but an
+        // entry built otherwise is checked as well.
+        let mut m = covariance();
+        m.0[1][2] = f64::NAN;
+        let entry = RobotEntry {
+            covariance: Some(m),
+            ..robot(4)
+        };
+        let message = check_covariance("robots", 3, &entry)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            message.contains("robots[3].covariance[1][2]") && message.contains("not finite"),
+            "{message}"
+        );
+        let mut misplaced = good.clone();
+        misplaced["predicted"] = serde_json::json!(true);
+        let message = PoseDatagram::decode(&datagram("robots", misplaced))
+            .unwrap_err()
+            .to_string();
+        assert!(message.contains("robots[1].predicted"), "{message}");
+        // A covariance of the wrong shape is not a pose datagram at all.
+        let mut short = good.clone();
+        short["covariance"] = serde_json::json!([[1.0, 0.0], [0.0, 1.0]]);
+        assert!(PoseDatagram::decode(&datagram("robots", short)).is_err());
+        // Entries in `predictions` are flagged even if the sender left it out.
+        let d = PoseDatagram::decode(&datagram("predictions", good)).unwrap();
+        assert!(d.predictions.iter().all(|e| e.predicted));
     }
 
     #[test]

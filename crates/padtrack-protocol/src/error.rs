@@ -9,6 +9,16 @@ pub enum Error {
     #[error("pose datagram: {0}")]
     Datagram(String),
 
+    /// A pose datagram with a field no pose can have (an impossible
+    /// covariance, a prediction among the measurements).
+    #[error("pose datagram: {field}: {problem}")]
+    DatagramField {
+        /// Which field: `robots[2].covariance[0][1]`.
+        field: String,
+        /// What is wrong with it.
+        problem: String,
+    },
+
     /// A robot command frame that cannot be decoded or encoded.
     #[error("robot command frame: {0}")]
     CommandFrame(String),

@@ -670,6 +670,8 @@ fn entries(robots: &[RobotPose]) -> Vec<RobotEntry> {
             u_px: r.pixel.u,
             v_px: r.pixel.v,
             quality: r.quality,
+            covariance: r.covariance,
+            predicted: r.predicted,
         })
         .collect()
 }

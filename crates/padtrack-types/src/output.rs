@@ -5,7 +5,7 @@
 
 use serde::Serialize;
 
-use crate::{BedPose, Nanos, PixelPoint, RobotPose};
+use crate::{BedPose, Nanos, PixelPoint, PoseCovariance, RobotPose};
 
 /// A pose on the bed and the raw pixel it was measured at: the five
 /// fields every pose output starts with.
@@ -36,8 +36,9 @@ impl PixelPoseJson {
     }
 }
 
-/// One robot of a pose line: its tracker id (`null` when it has none)
-/// and its pose.
+/// One robot of a pose line: its tracker id (`null` when it has none),
+/// its pose and, when known, the pose's covariance and whether it is a
+/// prediction.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct TrackedPoseJson {
     /// The tracker's robot id; `null` for single-frame detection.
@@ -45,6 +46,14 @@ pub struct TrackedPoseJson {
     /// The pose, its fields inlined into the robot's object.
     #[serde(flatten)]
     pub pose: PixelPoseJson,
+    /// Covariance of (x_mm, y_mm, theta_rad), `[[xx, xy, xθ], [yx, yy, yθ],
+    /// [θx, θy, θθ]]` (mm², mm·rad, rad²); absent when unknown.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub covariance: Option<PoseCovariance>,
+    /// `true` on a coasted robot's prediction (never a measurement);
+    /// absent on measurements.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub predicted: bool,
 }
 
 impl From<&RobotPose> for TrackedPoseJson {
@@ -52,12 +61,15 @@ impl From<&RobotPose> for TrackedPoseJson {
         Self {
             id: r.id.map(|id| id.0),
             pose: PixelPoseJson::new(r.pose, r.pixel),
+            covariance: r.covariance,
+            predicted: r.predicted,
         }
     }
 }
 
 /// One frame of `--jsonl`: `{"log_time_ns": …, "robots": [{"id", "x_mm",
-/// "y_mm", "theta_rad", "u_px", "v_px"}, …]}`.
+/// "y_mm", "theta_rad", "u_px", "v_px", "covariance"?, "predicted"?}, …]}`
+/// (`covariance` when known, `"predicted": true` on predictions only).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PoseLine {
     /// Log time of the frame, nanoseconds.
@@ -108,5 +120,32 @@ mod tests {
                 ]
             })
         );
+    }
+
+    #[test]
+    fn pose_lines_add_the_covariance_and_flag_predictions_only() {
+        let measured = RobotPose {
+            id: Some(RobotId(1)),
+            name: None,
+            pose: BedPose::new(1.0, 2.0, 0.5),
+            pixel: PixelPoint::new(3.0, 4.0),
+            quality: 1.0,
+            capture_ns: 0,
+            covariance: Some(PoseCovariance::diagonal(0.5, 0.25)),
+            predicted: false,
+        };
+        let predicted = RobotPose {
+            predicted: true,
+            ..measured.clone()
+        };
+        let line = serde_json::to_value(PoseLine::new(5, &[measured, predicted])).unwrap();
+        let covariance =
+            serde_json::json!([[0.25, 0.0, 0.0], [0.0, 0.25, 0.0], [0.0, 0.0, 0.0625]]);
+        let base = serde_json::json!({"id": 1, "x_mm": 1.0, "y_mm": 2.0, "theta_rad": 0.5,
+            "u_px": 3.0, "v_px": 4.0, "covariance": covariance});
+        let mut flagged = base.clone();
+        flagged["predicted"] = serde_json::json!(true);
+        assert_eq!(line["robots"][0], base);
+        assert_eq!(line["robots"][1], flagged);
     }
 }

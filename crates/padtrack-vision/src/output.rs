@@ -1,12 +1,15 @@
 //! The JSON of `padtrack detect`: one line per image, in argument order,
 //!
 //! ```text
-//! {"image": "<path as given>", "robots": [{"x_mm", "y_mm", "theta_rad", "u_px", "v_px", …}, …]}
+//! {"image": "<path as given>", "robots": [{"x_mm", "y_mm", "theta_rad", "u_px", "v_px", …, "covariance"}, …]}
 //! {"image": "<path as given>", "error": "…"}
 //! ```
 //!
-//! The field names are a contract outside tests rely on.
+//! The field names are a contract outside tests rely on. `detect` prints
+//! measurements only: a robot the tracker coasts through a frame of a
+//! sequence is not a detection of that image.
 
+use padtrack_types::PoseCovariance;
 use padtrack_types::output::PixelPoseJson;
 use serde::Serialize;
 
@@ -38,6 +41,9 @@ pub struct DetectionJson {
     /// Configured robot name (sequences only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub name: Option<String>,
+    /// Covariance of (x_mm, y_mm, theta_rad) from the measurement,
+    /// `[[xx, xy, xθ], [yx, yy, yθ], [θx, θy, θθ]]` (mm², mm·rad, rad²).
+    pub covariance: PoseCovariance,
 }
 
 impl From<&RobotDetection> for DetectionJson {
@@ -51,6 +57,7 @@ impl From<&RobotDetection> for DetectionJson {
             blue_px: [r.pad.blue.centre.u, r.pad.blue.centre.v],
             id: None,
             name: None,
+            covariance: r.covariance,
         }
     }
 }

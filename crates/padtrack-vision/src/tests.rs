@@ -371,6 +371,130 @@ fn tracker_drops_ids_after_keep_time() {
     assert_ne!(a, c, "gone longer than the keep time: a new id");
 }
 
+/// Renders one robot driving along +x at 200 mm/s, hidden in the frames
+/// whose time is in `hidden_s`, and tracks it at 25 Hz for `frames` frames.
+fn track_with_occlusion(
+    hidden_s: std::ops::Range<f64>,
+    frames: u64,
+) -> Vec<(f64, crate::tracker::TrackStep)> {
+    let det = paper_detector();
+    let pad = PadGeometry::default();
+    let mut tracker = Tracker::new(TrackerConfig::default(), &[]).unwrap();
+    let frame_ns = 40_000_000u64;
+    (0..frames)
+        .map(|k| {
+            let t = k as f64 * 0.04;
+            let robots = if hidden_s.contains(&t) {
+                Vec::new()
+            } else {
+                vec![BedPose::new(600.0 + 200.0 * t, 700.0, 0.0)]
+            };
+            let scene = Scene {
+                robots,
+                seed: k,
+                ..Scene::default()
+            };
+            let image = render(det.camera(), &pad, &scene);
+            (t, tracker.process(&det, &image, k * frame_ns).unwrap())
+        })
+        .collect()
+}
+
+/// Issue 16: a robot hidden for 0.3 s keeps its id, and in between it is
+/// published as a prediction (never as a measurement) whose covariance
+/// grows frame by frame and still covers where the robot really is.
+#[test]
+fn a_robot_occluded_for_0_3_s_is_coasted_with_a_growing_covariance() {
+    let steps = track_with_occlusion(0.39..0.69, 26);
+    let id = steps[0].1.robots[0].id;
+    let mut last_variance = 0.0;
+    let mut coasted_frames = 0;
+    for (t, step) in &steps {
+        let hidden = (0.39..0.69).contains(t);
+        if hidden {
+            assert!(step.robots.is_empty(), "no measurement at {t} s");
+            assert_eq!(step.coasted.len(), 1, "coasted at {t} s");
+            let c = &step.coasted[0];
+            assert_eq!(c.id, id);
+            let pose = c.to_robot_pose(0);
+            assert!(pose.predicted && pose.covariance.is_some_and(|m| m.is_valid()));
+            let variance = c.covariance.0[0][0];
+            assert!(variance > last_variance, "variance grows at {t} s");
+            last_variance = variance;
+            // The robot really drives on at constant velocity: the
+            // prediction is within three of its σ (and a few mm).
+            let truth_x = 600.0 + 200.0 * t;
+            let error = (c.pose.x_mm - truth_x).hypot(c.pose.y_mm - 700.0);
+            assert!(error < 5.0, "prediction {error} mm off at {t} s");
+            assert!(
+                error < 3.0 * variance.sqrt() + 0.5,
+                "σ covers the error at {t} s"
+            );
+            coasted_frames += 1;
+        } else {
+            assert_eq!(step.robots.len(), 1, "seen at {t} s");
+            assert_eq!(step.robots[0].id, id, "keeps its id at {t} s");
+            assert!(step.coasted.is_empty(), "a seen robot is not coasted");
+            assert!(!step.robots[0].to_robot_pose(0).predicted);
+        }
+    }
+    assert_eq!(coasted_frames, 8, "hidden from 0.40 s to 0.68 s");
+    let measured = steps[0].1.robots[0].detection.covariance.0[0][0];
+    assert!(
+        last_variance > 100.0 * measured,
+        "the covariance grew well beyond a measurement's"
+    );
+}
+
+/// Issue 16: past the coast time (0.5 s) a hidden robot is no longer
+/// published, yet keeps its id within `keep_lost_ns` as before.
+#[test]
+fn a_robot_gone_for_0_6_s_stops_being_published_after_the_coast_time() {
+    let steps = track_with_occlusion(0.19..0.81, 24);
+    let id = steps[0].1.robots[0].id;
+    let last_seen = 0.16;
+    for (t, step) in &steps {
+        if (0.19..0.81).contains(t) {
+            let unseen_s = t - last_seen;
+            let published = !step.coasted.is_empty();
+            assert_eq!(
+                published,
+                unseen_s <= 0.5 + 1e-9,
+                "unseen for {unseen_s} s: published {published}"
+            );
+            assert!(step.robots.is_empty());
+        } else {
+            assert_eq!(step.robots[0].id, id, "keeps its id at {t} s");
+        }
+    }
+}
+
+#[test]
+fn coasting_can_be_switched_off() {
+    let det = paper_detector();
+    let pad = PadGeometry::default();
+    let config = TrackerConfig {
+        coast_ns: 0,
+        ..TrackerConfig::default()
+    };
+    let mut tracker = Tracker::new(config, &[]).unwrap();
+    let scene = Scene {
+        robots: vec![BedPose::new(800.0, 800.0, 0.0)],
+        ..Scene::default()
+    };
+    let image = render(det.camera(), &pad, &scene);
+    let empty = render(det.camera(), &pad, &Scene::default());
+    assert_eq!(tracker.process(&det, &image, 0).unwrap().robots.len(), 1);
+    let step = tracker.process(&det, &empty, 40_000_000).unwrap();
+    assert!(step.robots.is_empty() && step.coasted.is_empty());
+    let bad = TrackerConfig {
+        max_acceleration_mm_per_s2: f64::NAN,
+        ..TrackerConfig::default()
+    };
+    let message = Tracker::new(bad, &[]).unwrap_err().to_string();
+    assert!(message.contains("max_acceleration_mm_per_s2"), "{message}");
+}
+
 #[test]
 fn named_robots_take_their_names_by_start_position() {
     use padtrack_geometry::RobotSpec;

@@ -11,6 +11,24 @@
 //! start position (or, for names without a start, the next unclaimed name)
 //! gets that name and id.
 //!
+//! Coasting (issue 16): a track that finds no detection for at most
+//! [`TrackerConfig::coast_ns`] (default [`DEFAULT_COAST_NS`], 0.5 s, and
+//! never longer than `keep_lost_ns`) is published in
+//! [`TrackStep::coasted`] as a prediction: the constant-velocity
+//! prediction above, flagged `predicted` in its [`RobotPose`], never a
+//! measurement. Its covariance is the last measurement's plus the process
+//! noise of a robot whose acceleration is bounded: over `dt` unseen, the
+//! position may leave the constant-velocity line by at most
+//! `b(dt) = min(½·a_max·dt², v_max·dt)` per axis (`a_max` =
+//! [`TrackerConfig::max_acceleration_mm_per_s2`], `v_max` =
+//! [`TrackerConfig::max_speed_mm_per_s`], the most a velocity can change),
+//! taken as uniform in ±b, so each axis gains the variance `b²/3`; the
+//! heading gains `b_θ²/3` with `b_θ(dt) = min(½·α_max·dt², ω_max·dt)`,
+//! capped at `π²/3` (a heading uniform on the circle). The uncertainty of
+//! the velocity estimate itself (about 2 mm/s at 0.05 mm noise and 25 Hz)
+//! is far below these bounds and left out. After the coast limit the track
+//! is silent until it is seen again or expires (`keep_lost_ns`).
+//!
 //! Speed: while every track was seen in the previous frame, only regions of
 //! interest around the predictions are searched; the full frame is searched
 //! when a track is missing, when an ROI fails, and every
@@ -19,7 +37,7 @@
 //! Time is passed in (`capture_ns`), never read.
 
 use padtrack_geometry::{RobotSpec, wrap_angle};
-use padtrack_types::{BedPoint, Nanos, RobotId, RobotPose};
+use padtrack_types::{BedPoint, BedPose, Nanos, PixelPoint, PoseCovariance, RobotId, RobotPose};
 use pathfinding::prelude::{Matrix, kuhn_munkres};
 
 use crate::detector::{Detector, MeasureScratch, PadPrediction, RobotDetection};
@@ -36,6 +54,22 @@ pub const DEFAULT_GATE_MM: f64 = 60.0;
 pub const DEFAULT_MAX_SPEED_MM_PER_S: f64 = 600.0;
 /// Default smoothing gain of the velocity estimate.
 pub const DEFAULT_VELOCITY_GAIN: f64 = 0.5;
+/// Default longest time a robot that is not seen is published as a
+/// prediction (coasted), ns (0.5 s).
+pub const DEFAULT_COAST_NS: Nanos = 500_000_000;
+/// Default bound on a robot's acceleration, mm/s²: a stepper wheel may jump
+/// by its pull-in speed (about 120 mm/s) within one 40 ms command period.
+pub const DEFAULT_MAX_ACCELERATION_MM_PER_S2: f64 = 3000.0;
+/// Default bound on a robot's angular acceleration, rad/s²: the linear
+/// bound over the 45 mm wheel offset.
+pub const DEFAULT_MAX_ANGULAR_ACCELERATION_RAD_PER_S2: f64 = 3000.0 / 45.0;
+/// Default bound on a change of a robot's turn rate, rad/s: the wheels
+/// going from full speed one way to full speed the other (2 × 300 mm/s over
+/// the 45 mm wheel offset).
+pub const DEFAULT_MAX_TURN_RATE_CHANGE_RAD_PER_S: f64 = 600.0 / 45.0;
+/// Variance of a heading uniform on the circle, rad²: a coasted heading's
+/// variance grows no further.
+pub const HEADING_UNKNOWN_VARIANCE_RAD2: f64 = std::f64::consts::PI * std::f64::consts::PI / 3.0;
 /// Distance within which a new track takes a named robot's start, mm.
 pub const DEFAULT_START_GATE_MM: f64 = 150.0;
 /// Most tracks kept at once (lost ones included): one frame's worth of
@@ -70,6 +104,18 @@ pub struct TrackerConfig {
     pub velocity_gain: f64,
     /// A new track this close to a named robot's start takes its name, mm.
     pub start_gate_mm: f64,
+    /// A track unseen for at most this long is published as a prediction
+    /// ([`TrackStep::coasted`]), ns; 0 publishes none. Capped by
+    /// `keep_lost_ns`.
+    pub coast_ns: Nanos,
+    /// Bound on a robot's acceleration, mm/s²: grows a coasted position's
+    /// covariance (module docs).
+    pub max_acceleration_mm_per_s2: f64,
+    /// Bound on a robot's angular acceleration, rad/s²: grows a coasted
+    /// heading's variance.
+    pub max_angular_acceleration_rad_per_s2: f64,
+    /// Bound on a change of a robot's turn rate, rad/s.
+    pub max_turn_rate_change_rad_per_s: f64,
 }
 
 impl Default for TrackerConfig {
@@ -81,6 +127,10 @@ impl Default for TrackerConfig {
             max_speed_mm_per_s: DEFAULT_MAX_SPEED_MM_PER_S,
             velocity_gain: DEFAULT_VELOCITY_GAIN,
             start_gate_mm: DEFAULT_START_GATE_MM,
+            coast_ns: DEFAULT_COAST_NS,
+            max_acceleration_mm_per_s2: DEFAULT_MAX_ACCELERATION_MM_PER_S2,
+            max_angular_acceleration_rad_per_s2: DEFAULT_MAX_ANGULAR_ACCELERATION_RAD_PER_S2,
+            max_turn_rate_change_rad_per_s: DEFAULT_MAX_TURN_RATE_CHANGE_RAD_PER_S,
         }
     }
 }
@@ -114,13 +164,67 @@ impl TrackedRobot {
     }
 }
 
+/// A robot not seen in the current frame but coasted: where the tracker
+/// predicts it, never a measurement (module docs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CoastedRobot {
+    /// Its identity, kept while it is unseen.
+    pub id: RobotId,
+    /// Configured name, if the calibration names it.
+    pub name: Option<String>,
+    /// The constant-velocity prediction on the bed.
+    pub pose: BedPose,
+    /// The prediction's pad midpoint in raw pixels ([`Tracker::process`]
+    /// maps it through the camera; where it cannot, and from
+    /// [`Tracker::coasting`], the pixel it was last seen at).
+    pub pixel: PixelPoint,
+    /// The last measurement's covariance grown by the process noise.
+    pub covariance: PoseCovariance,
+    /// The last measurement's quality.
+    pub quality: f64,
+    /// Capture time of the frame it was last seen in, ns.
+    pub last_seen_ns: Nanos,
+    /// The velocity the prediction uses, mm/s.
+    pub velocity_mm_per_s: [f64; 2],
+}
+
+impl CoastedRobot {
+    /// As the shared pose type, flagged `predicted`.
+    pub fn to_robot_pose(&self, capture_ns: Nanos) -> RobotPose {
+        RobotPose {
+            id: Some(self.id),
+            name: self.name.clone(),
+            pose: self.pose,
+            pixel: self.pixel,
+            quality: self.quality,
+            capture_ns,
+            covariance: Some(self.covariance),
+            predicted: true,
+        }
+    }
+}
+
 /// The result of one tracked frame.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct TrackStep {
     /// Robots seen in this frame, by id.
     pub robots: Vec<TrackedRobot>,
+    /// Robots unseen for at most the coast time: predictions, by id.
+    pub coasted: Vec<CoastedRobot>,
     /// Whether the full frame was searched (else only regions of interest).
     pub full_frame: bool,
+}
+
+impl TrackStep {
+    /// Every robot of the frame as shared poses: the measured ones, then
+    /// the predictions (flagged `predicted`).
+    pub fn poses(&self, capture_ns: Nanos) -> Vec<RobotPose> {
+        self.robots
+            .iter()
+            .map(|r| r.to_robot_pose(capture_ns))
+            .chain(self.coasted.iter().map(|c| c.to_robot_pose(capture_ns)))
+            .collect()
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -150,6 +254,22 @@ impl Track {
             ),
             wrap_angle(p.theta_rad + self.omega * dt),
         )
+    }
+
+    /// The last measurement's covariance grown by the process noise of
+    /// `dt` seconds unseen (module docs).
+    fn coasted_covariance(&self, dt: f64, config: &TrackerConfig) -> PoseCovariance {
+        let bound = |acceleration: f64, rate: f64| (0.5 * acceleration * dt * dt).min(rate * dt);
+        let position = bound(config.max_acceleration_mm_per_s2, config.max_speed_mm_per_s);
+        let heading = bound(
+            config.max_angular_acceleration_rad_per_s2,
+            config.max_turn_rate_change_rad_per_s,
+        );
+        let mut m = self.last.covariance.0;
+        m[0][0] += position * position / 3.0;
+        m[1][1] += position * position / 3.0;
+        m[2][2] = (m[2][2] + heading * heading / 3.0).min(HEADING_UNKNOWN_VARIANCE_RAD2);
+        PoseCovariance(m)
     }
 }
 
@@ -206,6 +326,18 @@ impl Tracker {
         positive("gate_mm", config.gate_mm)?;
         positive("max_speed_mm_per_s", config.max_speed_mm_per_s)?;
         positive("start_gate_mm", config.start_gate_mm)?;
+        positive(
+            "max_acceleration_mm_per_s2",
+            config.max_acceleration_mm_per_s2,
+        )?;
+        positive(
+            "max_angular_acceleration_rad_per_s2",
+            config.max_angular_acceleration_rad_per_s2,
+        )?;
+        positive(
+            "max_turn_rate_change_rad_per_s",
+            config.max_turn_rate_change_rad_per_s,
+        )?;
         if !(config.velocity_gain > 0.0 && config.velocity_gain <= 1.0) {
             return Err(Error::Config {
                 key: "velocity_gain".into(),
@@ -266,8 +398,11 @@ impl Tracker {
             );
             let step = (matches!(found, Ok(true)) && Self::distinct(&detections)).then(|| {
                 self.frames_since_full += 1;
+                let robots = self.update(&detections, capture_ns);
                 TrackStep {
-                    robots: self.update(&detections, capture_ns),
+                    robots,
+                    // Empty unless a track was left without its detection.
+                    coasted: self.coasting(capture_ns),
                     full_frame: false,
                 }
             });
@@ -280,10 +415,47 @@ impl Tracker {
         }
         let frame = detector.detect(image)?;
         self.frames_since_full = 0;
+        let robots = self.update(&frame.robots, capture_ns);
+        let mut coasted = self.coasting(capture_ns);
+        let camera = detector.camera();
+        for c in &mut coasted {
+            if let Ok(pixel) = camera.bed_to_raw(c.pose.position()) {
+                c.pixel = pixel;
+            }
+        }
         Ok(TrackStep {
-            robots: self.update(&frame.robots, capture_ns),
+            robots,
+            coasted,
             full_frame: true,
         })
+    }
+
+    /// The predictions of the tracks not seen at `now` but seen within the
+    /// coast time (`coast_ns`, at most `keep_lost_ns`), by id: call after
+    /// [`Tracker::update`] for the same frame. Their pixel is the one they
+    /// were last seen at.
+    pub fn coasting(&self, now: Nanos) -> Vec<CoastedRobot> {
+        let limit = self.config.coast_ns.min(self.config.keep_lost_ns);
+        let mut coasted: Vec<CoastedRobot> = self
+            .tracks
+            .iter()
+            .filter(|t| !t.fresh && now > t.last_seen_ns && now - t.last_seen_ns <= limit)
+            .map(|t| {
+                let (position, theta_rad) = t.predict(now);
+                CoastedRobot {
+                    id: t.id,
+                    name: t.name.clone(),
+                    pose: BedPose::new(position.x_mm, position.y_mm, theta_rad),
+                    pixel: t.last.pixel(),
+                    covariance: t.coasted_covariance(t.dt_s(now), &self.config),
+                    quality: t.last.quality,
+                    last_seen_ns: t.last_seen_ns,
+                    velocity_mm_per_s: t.velocity,
+                }
+            })
+            .collect();
+        coasted.sort_by_key(|c| c.id);
+        coasted
     }
 
     /// No two ROI detections are the same robot.

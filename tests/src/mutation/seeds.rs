@@ -720,6 +720,8 @@ fn robot_entry(id: u32, named: bool) -> RobotEntry {
         u_px: 31.0,
         v_px: 290.5,
         quality: 0.97,
+        covariance: None,
+        predicted: false,
     }
 }
 
