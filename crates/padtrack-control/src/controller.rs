@@ -13,6 +13,12 @@
 //! [`ControllerConfig::command_interval_ns`] (the camera period), and every
 //! period all robots get one, so a robot's watchdog only fires when the
 //! controller itself goes silent.
+//!
+//! Predictions (poses flagged `predicted`: robots the tracker coasts while
+//! it cannot see them, issue 16) are ignored unless
+//! [`ControllerConfig::use_predictions`] is set, so by default a robot
+//! nobody sees is stopped after the pose timeout as before; with it, a
+//! prediction counts as a pose like a measurement.
 
 use std::collections::BTreeMap;
 
@@ -125,6 +131,10 @@ pub struct ControllerConfig {
     /// meaningless as r → 0, keeps the robot creeping and spinning on the
     /// goal.
     pub arrival_hysteresis_mm: f64,
+    /// Whether predictions (poses flagged `predicted`) count as poses;
+    /// off by default: only measurements keep a robot running.
+    #[serde(default)]
+    pub use_predictions: bool,
 }
 
 impl Default for ControllerConfig {
@@ -137,6 +147,7 @@ impl Default for ControllerConfig {
             robot_watchdog_ns: DEFAULT_ROBOT_WATCHDOG_NS,
             pixel_scale: PixelScale::default(),
             arrival_hysteresis_mm: DEFAULT_ARRIVAL_HYSTERESIS_MM,
+            use_predictions: false,
         }
     }
 }
@@ -320,10 +331,14 @@ impl Controller {
     }
 
     /// Takes the newest poses. Poses without an id, of robots not in the
-    /// formation, with non-finite values, or older than the one held are
+    /// formation, with non-finite values, older than the one held, or
+    /// predictions (unless [`ControllerConfig::use_predictions`]) are
     /// ignored. A new pose clears a "tracking lost" mark.
     pub fn observe(&mut self, poses: &[RobotPose]) {
         for pose in poses {
+            if pose.predicted && !self.config.use_predictions {
+                continue;
+            }
             let Some(id) = pose.id else { continue };
             let Some(state) = self.robots.get_mut(&id) else {
                 continue;
@@ -702,6 +717,50 @@ mod tests {
         c.tracking_lost(RobotId(1));
         let out = c.update(300 * MS).unwrap();
         assert_eq!(status(&out, 1).stopped, Some(StopReason::TrackingLost));
+    }
+
+    /// Issue 16: a robot the tracker only predicts (coasts) is not fresh
+    /// tracking: by default it stops after the pose timeout as if nobody
+    /// published it; a controller that opts in keeps driving it.
+    #[test]
+    fn a_coasted_robot_is_not_fresh_tracking_unless_predictions_are_used() {
+        let predicted = |t: Nanos| RobotPose {
+            predicted: true,
+            ..pose(1, 900.0, 300.0, 0.0, t)
+        };
+        let status = |out: &StepOutput| *out.robots.iter().find(|r| r.robot == RobotId(1)).unwrap();
+        for use_predictions in [false, true] {
+            let mut c = Controller::new(
+                Formation::preset("square").unwrap(),
+                ControllerConfig {
+                    use_predictions,
+                    ..ControllerConfig::default()
+                },
+                0,
+            )
+            .unwrap();
+            let out = c.step(0, &[pose(1, 900.0, 300.0, 0.0, 0)]).unwrap();
+            assert_eq!(status(&out).stopped, None);
+            // Unseen from then on: predictions every camera period.
+            let mut last = out;
+            for k in 1..=6u64 {
+                let t = k * 40 * MS;
+                last = c.step(t, &[predicted(t)]).unwrap();
+            }
+            if use_predictions {
+                assert_eq!(status(&last).stopped, None, "predictions used");
+                assert_ne!(status(&last).command.left, StepperCommand::Stop);
+            } else {
+                assert_eq!(status(&last).stopped, Some(StopReason::PoseTimeout));
+                assert_eq!(status(&last).command.left, StepperCommand::Stop);
+            }
+        }
+        // A prediction never revives a robot whose tracking was lost.
+        let mut c = square();
+        c.step(0, &[pose(1, 900.0, 300.0, 0.0, 0)]).unwrap();
+        c.tracking_lost(RobotId(1));
+        let out = c.step(40 * MS, &[predicted(40 * MS)]).unwrap();
+        assert_eq!(status(&out).stopped, Some(StopReason::TrackingLost));
     }
 
     #[test]

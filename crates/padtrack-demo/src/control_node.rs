@@ -61,7 +61,8 @@ pub struct ControlStep {
     pub time_ns: Nanos,
     /// `frame_seq` of the frame's first datagram.
     pub frame_seq: u64,
-    /// Every robot the frame's datagrams carried.
+    /// Every robot the frame's datagrams carried as measured (predictions
+    /// are not listed).
     pub received: Vec<ReceivedPose>,
     /// What the controller did for each robot.
     pub robots: Vec<RobotStatus>,
@@ -384,6 +385,7 @@ impl Node {
         match self.pending.take() {
             Some((frame_seq, seen, mut gathered)) if frame_seq == datagram.frame_seq => {
                 gathered.robots.extend(datagram.robots);
+                gathered.predictions.extend(datagram.predictions);
                 let seen = seen + 1;
                 if seen >= gathered.parts {
                     return Some(gathered);
@@ -397,9 +399,12 @@ impl Node {
     }
 
     fn answer(&mut self, frame: &PoseDatagram) {
+        // Measurements and predictions alike: the controller ignores the
+        // predictions unless its configuration uses them.
         let poses: Vec<RobotPose> = frame
             .robots
             .iter()
+            .chain(&frame.predictions)
             .filter(|r| r.id != 0)
             .map(|r| RobotPose {
                 id: Some(RobotId(r.id)),
@@ -408,8 +413,8 @@ impl Node {
                 pixel: PixelPoint::new(r.u_px, r.v_px),
                 quality: r.quality,
                 capture_ns: frame.capture_ns,
-                covariance: None,
-                predicted: false,
+                covariance: r.covariance,
+                predicted: r.predicted,
             })
             .collect();
         let Some(out) = self.controller.step(frame.capture_ns, &poses) else {
@@ -425,6 +430,7 @@ impl Node {
             frame_seq: frame.frame_seq,
             received: poses
                 .iter()
+                .filter(|p| !p.predicted)
                 .filter_map(|p| p.id.map(|id| ReceivedPose { id, pose: p.pose }))
                 .collect(),
             robots: out.robots,

@@ -11,6 +11,14 @@
 //! stamp (capture time), else its log time, in seconds from the first
 //! pose; samples of one time stamp are kept once.
 //!
+//! Covariances and predictions come from the companion channel
+//! `/padtrack/poses/covariance` ([`crate::writer::covariance`]) when the
+//! recording has one: each pose gets the covariance of its robot's entry
+//! of the same stamp, and the robot's predictions (frames it was coasted
+//! through) are listed apart, never among the poses. An entry whose
+//! covariance is not finite, not symmetric or has a negative variance is
+//! skipped and listed in the problems.
+//!
 //! The file is read through the salvaging [`Scanner`]: damage costs the
 //! records it lies in, never the file; it is listed in
 //! [`RecordedPoses::problems`], as are messages that could not be used.
@@ -21,11 +29,14 @@ use std::ops::ControlFlow;
 use foxglove::Decode as _;
 use foxglove::messages::{Pose, PoseInFrame, PosesInFrame};
 use padtrack_geometry::Camera;
-use padtrack_types::{BedPoint, RobotId};
+use padtrack_types::{BedPoint, PoseCovariance, RobotId};
 
 use crate::container::{RawMessage, RecordVisitor, Scanner, StartError};
 use crate::video::McapFile;
-use crate::writer::{BED_FRAME, POSES_TOPIC, read_calibration, robot_pose_topic};
+use crate::writer::{
+    BED_FRAME, CovarianceEntry, POSE_COVARIANCE_TOPIC, POSES_TOPIC, PoseCovariances,
+    read_calibration, robot_pose_topic,
+};
 
 /// Millimetres per metre.
 const MM_PER_M: f64 = 1000.0;
@@ -106,8 +117,29 @@ pub struct RecordedPoses {
     pub v_px: Vec<f64>,
     /// Heading of each pose, rad.
     pub theta_rad: Vec<f64>,
+    /// Covariance of each pose's (x_mm, y_mm, theta_rad), from the
+    /// companion channel; `None` where the recording has none.
+    pub covariance: Vec<Option<PoseCovariance>>,
+    /// The tracker's predictions of the robot in frames it was not seen
+    /// in (not among the poses above), in time order.
+    pub predictions: Vec<RecordedPrediction>,
     /// Damage to the file and messages skipped (one line each).
     pub problems: Vec<String>,
+}
+
+/// A prediction of a robot the tracker coasted through a frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RecordedPrediction {
+    /// Time from the first pose, s (negative if before it).
+    pub t_s: f64,
+    /// Predicted bed x, mm.
+    pub x_mm: f64,
+    /// Predicted bed y, mm.
+    pub y_mm: f64,
+    /// Predicted heading, rad.
+    pub theta_rad: f64,
+    /// The prediction's covariance of (x_mm, y_mm, theta_rad), if given.
+    pub covariance: Option<PoseCovariance>,
 }
 
 /// Reads one robot's poses (`robot`, or the only one) from a padtrack
@@ -156,6 +188,35 @@ fn read(file: &McapFile, robot: Option<RobotId>) -> Result<RecordedPoses, PoseEr
             }
         },
     };
+    // The robot whose companion entries belong to the topic: its id, or
+    // on the shared topic the frame's only measured entry.
+    let robot_id = topic
+        .strip_prefix(ROBOT_TOPIC_PREFIX)
+        .and_then(|rest| rest.strip_suffix(ROBOT_TOPIC_SUFFIX))
+        .and_then(|id| id.parse::<u32>().ok());
+    let mut measured_covariance: HashMap<u64, PoseCovariance> = HashMap::new();
+    let mut predicted: Vec<(u64, CovarianceEntry)> = Vec::new();
+    for (t_ns, entries) in std::mem::take(&mut collect.covariances) {
+        let mine = |e: &&CovarianceEntry| robot_id.is_none_or(|id| e.id == Some(id));
+        let measured: Vec<&CovarianceEntry> = entries
+            .iter()
+            .filter(|e| !e.predicted)
+            .filter(mine)
+            .collect();
+        if let [only] = measured.as_slice()
+            && let Some(c) = only.covariance
+        {
+            measured_covariance.insert(t_ns, c);
+        }
+        if robot_id.is_some() {
+            predicted.extend(
+                entries
+                    .into_iter()
+                    .filter(|e| e.predicted && e.id == robot_id)
+                    .map(|e| (t_ns, e)),
+            );
+        }
+    }
     let messages = topics.remove(&topic).unwrap_or_default();
     let mut rows: Vec<(u64, Pose)> = Vec::with_capacity(messages.len());
     for (t_ns, poses) in messages {
@@ -184,8 +245,21 @@ fn read(file: &McapFile, robot: Option<RobotId>) -> Result<RecordedPoses, PoseEr
         u_px: Vec::with_capacity(rows.len()),
         v_px: Vec::with_capacity(rows.len()),
         theta_rad: Vec::with_capacity(rows.len()),
+        covariance: Vec::with_capacity(rows.len()),
+        predictions: Vec::with_capacity(predicted.len()),
         problems,
     };
+    predicted.sort_by_key(|p| p.0);
+    poses.predictions = predicted
+        .into_iter()
+        .map(|(t, e)| RecordedPrediction {
+            t_s: (t as f64 - t0 as f64) * SECONDS_PER_NS,
+            x_mm: e.x_mm,
+            y_mm: e.y_mm,
+            theta_rad: e.theta_rad,
+            covariance: e.covariance,
+        })
+        .collect();
     // Poses that cannot be pixels (damaged numbers): skipped and counted.
     let mut unusable: Option<(u64, u64, String)> = None;
     for (t, pose) in rows {
@@ -195,6 +269,7 @@ fn read(file: &McapFile, robot: Option<RobotId>) -> Result<RecordedPoses, PoseEr
                 poses.u_px.push(u);
                 poses.v_px.push(v);
                 poses.theta_rad.push(theta);
+                poses.covariance.push(measured_covariance.get(&t).copied());
             }
             Err(reason) => {
                 let entry = unusable.get_or_insert((0, t, reason));
@@ -217,6 +292,10 @@ struct PoseCollector {
     /// Channel id → (topic, is a per-robot topic), pose topics only.
     channels: HashMap<u16, (String, bool)>,
     topics: BTreeMap<String, Vec<(u64, Vec<Pose>)>>,
+    /// The companion channel's id, once seen.
+    covariance_channel: Option<u16>,
+    /// The companion channel's entries by stamp, ns (valid ones only).
+    covariances: BTreeMap<u64, Vec<CovarianceEntry>>,
     /// Reason → (messages, first log time).
     skipped: BTreeMap<String, (u64, u64)>,
 }
@@ -231,6 +310,9 @@ impl PoseCollector {
 impl RecordVisitor for PoseCollector {
     fn channel(&mut self, channel: &mcap::records::Channel) {
         let topic = channel.topic.as_str();
+        if topic == POSE_COVARIANCE_TOPIC && channel.message_encoding == "json" {
+            self.covariance_channel.get_or_insert(channel.id);
+        }
         let is_robot = topic.starts_with(ROBOT_TOPIC_PREFIX) && topic.ends_with(ROBOT_TOPIC_SUFFIX);
         if (topic == POSES_TOPIC || is_robot) && !self.channels.contains_key(&channel.id) {
             self.channels
@@ -239,6 +321,10 @@ impl RecordVisitor for PoseCollector {
     }
 
     fn message(&mut self, message: &RawMessage<'_>) -> ControlFlow<()> {
+        if self.covariance_channel == Some(message.channel_id) {
+            self.covariance_message(message);
+            return ControlFlow::Continue(());
+        }
         let Some((topic, is_robot)) = self.channels.get(&message.channel_id).cloned() else {
             return ControlFlow::Continue(());
         };
@@ -263,6 +349,39 @@ impl RecordVisitor for PoseCollector {
             Err(reason) => self.skip(reason, message.log_time),
         }
         ControlFlow::Continue(())
+    }
+}
+
+impl PoseCollector {
+    /// One message of the companion channel: its valid entries kept, the
+    /// others counted.
+    fn covariance_message(&mut self, message: &RawMessage<'_>) {
+        let parsed: PoseCovariances = match serde_json::from_slice(message.data) {
+            Ok(m) => m,
+            Err(e) => {
+                return self.skip(
+                    format!("{POSE_COVARIANCE_TOPIC}: not a padtrack.PoseCovariances ({e})"),
+                    message.log_time,
+                );
+            }
+        };
+        let (valid, invalid): (Vec<_>, Vec<_>) = parsed
+            .robots
+            .into_iter()
+            .partition(|e| e.covariance.is_none_or(|c| c.is_valid()));
+        if !invalid.is_empty() {
+            self.skip(
+                format!(
+                    "{POSE_COVARIANCE_TOPIC}: a covariance that is not finite, not symmetric or \
+                     has a negative variance"
+                ),
+                message.log_time,
+            );
+        }
+        self.covariances
+            .entry(parsed.timestamp_ns)
+            .or_default()
+            .extend(valid);
     }
 }
 

@@ -696,10 +696,11 @@ mod tests {
         })
         .unwrap();
         let datagram = |list: &str, entry: serde_json::Value| {
-            serde_json::to_vec(&serde_json::json!({
-                "v": 1, "seq": 0, "capture_ns": 0, "publish_ns": 0, list: [robot_json(), entry]
-            }))
-            .unwrap()
+            let mut d = serde_json::json!({
+                "v": 1, "seq": 0, "capture_ns": 0, "publish_ns": 0, "robots": []
+            });
+            d[list] = serde_json::json!([robot_json(), entry]);
+            serde_json::to_vec(&d).unwrap()
         };
         fn robot_json() -> serde_json::Value {
             serde_json::to_value(robot(0)).unwrap()

@@ -45,6 +45,7 @@
 //!
 //! [tracking]
 //! keep_lost_s = 2.0
+//! coast_s = 0.5              # an unseen robot is published as a prediction this long (0: never)
 //! frame_queue = 2
 //! realtime_priority = 40     # SCHED_FIFO for capture + tracking (needs CAP_SYS_NICE)
 //! latency_cpu = 0            # capture + tracking on this CPU, sinks on the others
@@ -98,6 +99,9 @@ pub const MAX_SIM_ROBOTS: usize = 64;
 pub const MIN_KEEP_LOST_S: f64 = 0.001;
 /// Longest time a lost robot keeps its id, s.
 pub const MAX_KEEP_LOST_S: f64 = 3600.0;
+/// Longest time an unseen robot is published as a prediction, s: coasting
+/// further than this on a constant-velocity guess helps nobody.
+pub const MAX_COAST_S: f64 = 10.0;
 /// Most frames held between capture and tracking.
 pub const MAX_FRAME_QUEUE: usize = 32;
 /// Highest CPU index accepted for `latency_cpu` (Linux's CPU_SETSIZE − 1).
@@ -242,6 +246,8 @@ pub struct SimSection {
 pub struct TrackingSection {
     /// How long a lost robot keeps its id, s (`--keep-lost-s`).
     pub keep_lost_s: Option<f64>,
+    /// How long an unseen robot is published as a prediction, s (0: never).
+    pub coast_s: Option<f64>,
     /// Frames held between capture and tracking.
     pub frame_queue: Option<usize>,
     /// SCHED_FIFO priority of capture and tracking (`--realtime-priority`).
@@ -473,6 +479,13 @@ impl TrackConfig {
         )?;
         range(
             source_name,
+            "tracking.coast_s",
+            config.tracking.coast_s,
+            (0.0, MAX_COAST_S),
+            "s",
+        )?;
+        range(
+            source_name,
             "health.every_s",
             config.health.every_s,
             (MIN_HEALTH_EVERY_S, MAX_HEALTH_EVERY_S),
@@ -624,6 +637,7 @@ impl Layer for TrackingSection {
     fn over(self, lower: Self) -> Self {
         Self {
             keep_lost_s: self.keep_lost_s.or(lower.keep_lost_s),
+            coast_s: self.coast_s.or(lower.coast_s),
             frame_queue: self.frame_queue.or(lower.frame_queue),
             realtime_priority: self.realtime_priority.or(lower.realtime_priority),
             latency_cpu: self.latency_cpu.or(lower.latency_cpu),
@@ -808,6 +822,9 @@ impl TrackSettings {
         if let Some(s) = c.tracking.keep_lost_s {
             tracking.keep_lost_ns = seconds_to_ns(s);
         }
+        if let Some(s) = c.tracking.coast_s {
+            tracking.coast_ns = seconds_to_ns(s);
+        }
         let record = c.record.file.map(|path| RecordTo {
             path,
             images: c.record.compress.map_or(ImageOutput::Raw, |format| {
@@ -958,6 +975,8 @@ mod tests {
             ("[record]\nrotate_mb = inf\n", "record.rotate_mb"),
             ("[record]\nrotate_s = 1e300\n", "record.rotate_s"),
             ("[tracking]\nkeep_lost_s = 1e300\n", "tracking.keep_lost_s"),
+            ("[tracking]\ncoast_s = -0.5\n", "tracking.coast_s"),
+            ("[tracking]\ncoast_s = 1e9\n", "tracking.coast_s"),
             (
                 "[tracking]\nframe_queue = 1000000000\n",
                 "tracking.frame_queue",
@@ -1085,7 +1104,7 @@ mod tests {
              [ws]\naddr = \"127.0.0.1:9000\"\nimage_rate_hz = 2.0\n\
              [record]\nfile = \"out.mcap\"\ncompress = \"png\"\nrotate_mb = 1.5\n\
              [sim]\nrobots = 2\ncommand_addr = \"127.0.0.1:0\"\n\
-             [tracking]\nkeep_lost_s = 0.5\nframe_queue = 4\n[health]\nevery_s = 0.25\n",
+             [tracking]\nkeep_lost_s = 0.5\ncoast_s = 0.25\nframe_queue = 4\n[health]\nevery_s = 0.25\n",
             "file.toml",
         )
         .unwrap();
@@ -1126,6 +1145,7 @@ mod tests {
         assert_eq!(record.rotation.max_bytes, 1_500_000);
         assert_eq!(record.rotation.max_seconds, 60.0);
         assert_eq!(s.tracking.keep_lost_ns, 500_000_000);
+        assert_eq!(s.tracking.coast_ns, 250_000_000);
         assert_eq!(s.pipeline.frame_queue, 4);
         assert_eq!(s.pipeline.health_every, Duration::from_millis(250));
 

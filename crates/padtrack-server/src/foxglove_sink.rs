@@ -4,8 +4,9 @@
 //! Channels: `/camera/image/compressed` (JPEG, rate-limited),
 //! `/padtrack/annotations` (pad circles over the image), `/padtrack/poses`,
 //! `/padtrack/robot/<id>/pose`, `/tf` (bed → robot frames), `/padtrack/scene`
-//! (the bed outline, re-sent every second for clients that join late) and
-//! `/padtrack/health` (JSON).
+//! (the bed outline, re-sent every second for clients that join late),
+//! `/padtrack/poses/covariance` (JSON: covariances and predictions, as in
+//! recordings, docs/recordings.md) and `/padtrack/health` (JSON).
 //!
 //! What is dropped when a client is slow: the server queues messages per
 //! client (backlog [`WS_MESSAGE_BACKLOG`]) and drops that client's oldest
@@ -29,7 +30,8 @@ use foxglove::{Channel, Context, RawChannel, Schema};
 use padtrack_geometry::Camera;
 use padtrack_mcap::codec::{CompressedFormat, ImageCodec, OpenCvCodec};
 use padtrack_mcap::writer::{
-    ANNOTATIONS_TOPIC, BED_FRAME, CAMERA_FRAME, COMPRESSED_IMAGE_TOPIC, POSES_TOPIC,
+    ANNOTATIONS_TOPIC, BED_FRAME, CAMERA_FRAME, COMPRESSED_IMAGE_TOPIC, POSE_COVARIANCE_SCHEMA,
+    POSE_COVARIANCE_SCHEMA_NAME, POSE_COVARIANCE_TOPIC, POSES_TOPIC, PoseCovariances,
     TRANSFORMS_TOPIC, TrackingMessages, annotations, robot_pose_topic, timestamp,
 };
 use padtrack_types::{BedPoint, RobotId};
@@ -105,6 +107,7 @@ pub struct LiveChannels {
     transforms: Channel<FrameTransforms>,
     scene: Channel<SceneUpdate>,
     health: Arc<RawChannel>,
+    covariances: Arc<RawChannel>,
     robots: BTreeMap<RobotId, Channel<PoseInFrame>>,
 }
 
@@ -130,7 +133,18 @@ impl LiveChannels {
             .schema(health_schema)
             .build_raw()
             .map_err(|e| Error::Live(format!("creating {HEALTH_TOPIC}: {e}")))?;
+        let covariances = context
+            .channel_builder(POSE_COVARIANCE_TOPIC)
+            .message_encoding("json")
+            .schema(Schema::new(
+                POSE_COVARIANCE_SCHEMA_NAME,
+                "jsonschema",
+                POSE_COVARIANCE_SCHEMA.as_bytes().to_vec(),
+            ))
+            .build_raw()
+            .map_err(|e| Error::Live(format!("creating {POSE_COVARIANCE_TOPIC}: {e}")))?;
         Ok(Self {
+            covariances,
             image: context.channel_builder(COMPRESSED_IMAGE_TOPIC).build(),
             annotations: context.channel_builder(ANNOTATIONS_TOPIC).build(),
             poses: context.channel_builder(POSES_TOPIC).build(),
@@ -278,6 +292,16 @@ impl FrameSink for FoxgloveSink {
         self.channels
             .transforms
             .log_with_time(&messages.transforms, log_ns);
+        if let Some(message) = PoseCovariances::of_frame(stamp_ns, &item.robots)
+            && let Ok(json) = serde_json::to_vec(&message)
+        {
+            self.channels.covariances.log_with_meta(
+                &json,
+                foxglove::PartialMetadata {
+                    log_time: Some(log_ns),
+                },
+            );
+        }
         if let Some(health) = &item.health {
             if let Ok(json) = serde_json::to_vec(health) {
                 self.channels.health.log_with_meta(

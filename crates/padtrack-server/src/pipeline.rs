@@ -732,11 +732,9 @@ fn tracking_loop(
             }
         };
         let tracked_at = Instant::now();
-        let robots: Vec<RobotPose> = step
-            .robots
-            .iter()
-            .map(|r| r.to_robot_pose(capture_ns))
-            .collect();
+        // Measurements, then the predictions of robots coasted through
+        // the frame (flagged; datagrams send them apart).
+        let robots: Vec<RobotPose> = step.poses(capture_ns);
         let publish_ns = unix_now_ns();
         let mut sent = 0u64;
         let mut send_errors = 0u64;
@@ -769,7 +767,7 @@ fn tracking_loop(
         let health = {
             let mut s = lock(shared);
             s.health.frames_processed += 1;
-            s.health.robots_tracked = robots.len();
+            s.health.robots_tracked = step.robots.len();
             s.health.datagrams_sent += sent;
             s.health.send_errors += send_errors;
             s.queue_latency.record(started - handed.at);

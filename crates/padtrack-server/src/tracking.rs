@@ -19,6 +19,9 @@ pub struct TrackingSettings {
     pub keep_lost_ns: Nanos,
     /// Search the whole frame at least every this many frames (at least 1).
     pub full_frame_every: u32,
+    /// How long an unseen robot is published as a prediction, ns (0: never;
+    /// at most `keep_lost_ns`).
+    pub coast_ns: Nanos,
 }
 
 impl Default for TrackingSettings {
@@ -27,6 +30,7 @@ impl Default for TrackingSettings {
             colours: ColourModel::default(),
             keep_lost_ns: TrackerConfig::default().keep_lost_ns,
             full_frame_every: DEFAULT_FULL_FRAME_EVERY,
+            coast_ns: TrackerConfig::default().coast_ns,
         }
     }
 }
@@ -36,6 +40,7 @@ impl TrackingSettings {
         TrackerConfig {
             keep_lost_ns: self.keep_lost_ns,
             full_frame_every: self.full_frame_every.max(1),
+            coast_ns: self.coast_ns,
             ..TrackerConfig::default()
         }
     }
@@ -82,18 +87,15 @@ impl Tracking {
     }
 
     /// The robots (by id) and their pads in one frame captured at
-    /// `capture_ns`.
+    /// `capture_ns`: the measured robots, then the predictions of those
+    /// coasted through the frame (flagged `predicted`, without a pad).
     pub fn process(
         &mut self,
         image: &ImageBgr8,
         capture_ns: Nanos,
     ) -> padtrack_vision::Result<(Vec<RobotPose>, Vec<PadDetection>)> {
         let step = self.tracker.process(&self.detector, image, capture_ns)?;
-        let poses = step
-            .robots
-            .iter()
-            .map(|r| r.to_robot_pose(capture_ns))
-            .collect();
+        let poses = step.poses(capture_ns);
         let pads = step.robots.iter().map(|r| r.detection.pad).collect();
         Ok((poses, pads))
     }

@@ -55,10 +55,12 @@ fn overlay_point(p: padtrack_types::PixelPoint) -> Point2 {
     }
 }
 
-/// One frame's robots as Foxglove messages: all robots as PosesInFrame,
-/// each identified robot as PoseInFrame and as a bed → robot transform
-/// (metres and quaternions, frame `bed`). Shared by recordings and the
-/// live view so both show the same thing.
+/// One frame's robots as Foxglove messages: all measured robots as
+/// PosesInFrame, each identified one as PoseInFrame and as a bed → robot
+/// transform (metres and quaternions, frame `bed`). Predictions (robots
+/// the tracker coasts) are left out: these topics carry measurements only,
+/// and predictions go on the companion channel ([`super::covariance`]).
+/// Shared by recordings and the live view so both show the same thing.
 #[derive(Debug, Clone, Default)]
 pub struct TrackingMessages {
     /// Every robot of the frame, on [`super::POSES_TOPIC`].
@@ -72,15 +74,16 @@ pub struct TrackingMessages {
 impl TrackingMessages {
     /// The messages of `robots`, stamped `stamp`.
     pub fn new(stamp: Timestamp, robots: &[RobotPose]) -> Self {
+        let measured = || robots.iter().filter(|r| !r.predicted);
         let mut out = Self {
             poses: PosesInFrame {
                 timestamp: Some(stamp),
                 frame_id: BED_FRAME.into(),
-                poses: robots.iter().map(|r| foxglove_pose(&r.pose)).collect(),
+                poses: measured().map(|r| foxglove_pose(&r.pose)).collect(),
             },
             ..Self::default()
         };
-        for robot in robots {
+        for robot in measured() {
             let Some(id) = robot.id else { continue };
             let pose = foxglove_pose(&robot.pose);
             out.transforms.transforms.push(FrameTransform {
@@ -104,7 +107,7 @@ impl TrackingMessages {
 }
 
 /// The pad overlay of one frame: both circles of each pad, a line from the
-/// blue to the yellow centre (the heading), and each robot's id.
+/// blue to the yellow centre (the heading), and each measured robot's id.
 pub fn annotations(
     stamp: Timestamp,
     robots: &[RobotPose],
@@ -138,7 +141,7 @@ pub fn annotations(
             ..Default::default()
         });
     }
-    for robot in robots {
+    for robot in robots.iter().filter(|r| !r.predicted) {
         let label = match (&robot.name, robot.id) {
             (Some(name), _) => name.clone(),
             (None, Some(id)) => id.to_string(),

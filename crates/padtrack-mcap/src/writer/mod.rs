@@ -22,7 +22,8 @@
 //! padtrack's OpenCV convention is drawn at (u + 0.5, v + 0.5).
 //!
 //! Layout: [`topics`] (topic, frame and record names), [`annotations`]
-//! (poses, transforms and pad overlays as Foxglove messages),
+//! (poses, transforms and pad overlays as Foxglove messages), [`covariance`]
+//! (the companion channel of covariances and predictions),
 //! [`calibration`] (the CameraCalibration message and the calibration
 //! attachment), [`unfinished`] (an earlier run's unfinished file set
 //! aside); this module holds the writer itself.
@@ -43,6 +44,7 @@ use crate::video::ChannelRecord;
 
 pub mod annotations;
 pub mod calibration;
+pub mod covariance;
 pub mod topics;
 pub mod unfinished;
 
@@ -51,6 +53,10 @@ pub use calibration::{
     BedDocument, CalibrationDocument, MAX_CALIBRATION_BYTES, PadDocument, RobotDocument,
     calibration_document, calibration_from_document, calibration_from_json, calibration_message,
     read_calibration,
+};
+pub use covariance::{
+    CovarianceEntry, POSE_COVARIANCE_SCHEMA, POSE_COVARIANCE_SCHEMA_NAME, POSE_COVARIANCE_TOPIC,
+    PoseCovariances,
 };
 pub use topics::*;
 pub use unfinished::{SetAside, is_unfinished_recording, set_aside_unfinished};
@@ -461,10 +467,11 @@ impl<W: Write> RecordingWriter<W> {
         self.after_message(data.len(), log_time_ns)
     }
 
-    /// One frame's tracking: all robots as PosesInFrame, each identified
-    /// robot as PoseInFrame and as a bed → robot transform, and the pads as
-    /// an image overlay stamped like the image (`stamp_ns`), so Foxglove's
-    /// image panel pairs them.
+    /// One frame's tracking: all measured robots as PosesInFrame, each
+    /// identified one as PoseInFrame and as a bed → robot transform, the
+    /// pads as an image overlay stamped like the image (`stamp_ns`), so
+    /// Foxglove's image panel pairs them, and the covariances and
+    /// predictions on the companion channel ([`covariance`]).
     pub fn write_tracking(
         &mut self,
         log_time_ns: u64,
@@ -492,7 +499,21 @@ impl<W: Write> RecordingWriter<W> {
             &annotations,
             log_time_ns,
             "ImageAnnotations",
-        )
+        )?;
+        if let Some(message) = PoseCovariances::of_frame(stamp_ns, robots) {
+            let json = serde_json::to_vec(&message).map_err(|e| Error::Encode {
+                message: "pose covariances",
+                reason: e.to_string(),
+            })?;
+            self.write_json(
+                POSE_COVARIANCE_TOPIC,
+                POSE_COVARIANCE_SCHEMA_NAME,
+                POSE_COVARIANCE_SCHEMA.as_bytes(),
+                &json,
+                log_time_ns,
+            )?;
+        }
+        Ok(())
     }
 
     /// Any foxglove message (a SceneUpdate, ...) on `topic`; the channel and

@@ -128,6 +128,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         colours,
         keep_lost_ns: seconds_to_ns(args.keep_lost_s),
         full_frame_every: args.full_frame_every,
+        ..TrackingSettings::default()
     };
     let Tracking {
         detector,

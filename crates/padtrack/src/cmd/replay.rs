@@ -51,6 +51,10 @@ pub struct TrackingArgs {
     /// Search the whole frame at least every N frames.
     #[arg(long, value_name = "N", default_value_t = padtrack_vision::tracker::DEFAULT_FULL_FRAME_EVERY)]
     pub full_frame_every: u32,
+    /// How long an unseen robot is published as a prediction (flagged
+    /// `predicted`), s; 0 publishes none.
+    #[arg(long, value_name = "S", default_value_t = padtrack_vision::tracker::DEFAULT_COAST_NS as f64 * 1e-9)]
+    pub coast_s: f64,
 }
 
 impl TrackingArgs {
@@ -66,6 +70,7 @@ impl TrackingArgs {
             ),
             ("keep_lost_s".into(), self.keep_lost_s.to_string()),
             ("full_frame_every".into(), self.full_frame_every.to_string()),
+            ("coast_s".into(), self.coast_s.to_string()),
         ])
     }
 
@@ -84,10 +89,18 @@ impl TrackingArgs {
             padtrack_server::config::MAX_KEEP_LOST_S,
             "s",
         )?;
+        super::common::check_flag(
+            "--coast-s",
+            self.coast_s,
+            0.0,
+            padtrack_server::config::MAX_COAST_S,
+            "s",
+        )?;
         Ok(TrackingSettings {
             colours: self.colours.load()?,
             keep_lost_ns: seconds_to_ns(self.keep_lost_s),
             full_frame_every: self.full_frame_every,
+            coast_ns: seconds_to_ns(self.coast_s),
         })
     }
 }

@@ -159,6 +159,7 @@ fn flags_as_config(args: &Args) -> Result<TrackConfig> {
         },
         tracking: TrackingSection {
             keep_lost_s: None,
+            coast_s: None,
             frame_queue: None,
             realtime_priority: args.realtime_priority,
             latency_cpu: args.latency_cpu,
