@@ -359,10 +359,11 @@ impl PoseCollector {
         let parsed: PoseCovariances = match serde_json::from_slice(message.data) {
             Ok(m) => m,
             Err(e) => {
-                return self.skip(
+                self.skip(
                     format!("{POSE_COVARIANCE_TOPIC}: not a padtrack.PoseCovariances ({e})"),
                     message.log_time,
                 );
+                return;
             }
         };
         let (valid, invalid): (Vec<_>, Vec<_>) = parsed

@@ -358,3 +358,91 @@ fn the_calibration_message_is_on_the_frames_timeline() {
     assert_eq!(calibration.len(), 1);
     assert_eq!(calibration[0].0, 7);
 }
+
+/// Issue 16: covariances and predictions go on the companion channel
+/// (/padtrack/poses/covariance) and come back through `read_robot_poses`;
+/// a prediction is on no pose topic, so it is never read as a measurement,
+/// and an impossible covariance in the file is skipped and reported.
+#[test]
+fn covariances_and_predictions_round_trip_through_the_companion_channel() {
+    use padtrack_mcap::poses::read_robot_poses;
+    use padtrack_types::PoseCovariance;
+    let covariance = |s: f64| {
+        PoseCovariance([
+            [s, 0.1 * s, 0.0],
+            [0.1 * s, 2.0 * s, 0.0],
+            [0.0, 0.0, 1e-4 * s],
+        ])
+    };
+    let mut w = RecordingWriter::new(Cursor::new(Vec::new()), RecordingOptions::default()).unwrap();
+    let camera = Camera {
+        width: W,
+        height: H,
+        ..Camera::default()
+    };
+    w.write_calibration(&camera, &Calibration::default(), 0)
+        .unwrap();
+    let frames = 10u32;
+    for i in 0..frames {
+        let t = 1_000_000_000 + u64::from(i) * 40_000_000;
+        let (mut a, pa) = robot(3, 10.0 + f64::from(i), 0.5, t);
+        a.covariance = Some(covariance(0.01 * f64::from(i + 1)));
+        // Robot 3 is hidden in frames 4..7: predicted, with no pad.
+        let hidden = (4..7).contains(&i);
+        a.predicted = hidden;
+        let pads = if hidden { vec![] } else { vec![pa] };
+        w.write_tracking(t, t, &[a], &pads).unwrap();
+    }
+    // A foreign writer's damaged entry: an asymmetric covariance.
+    let bad = serde_json::json!({"timestamp_ns": 5, "robots": [{"id": 3, "x_mm": 0.0, "y_mm": 0.0,
+        "theta_rad": 0.0, "covariance": [[1.0, 2.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        "predicted": true}]});
+    w.write_json(
+        writer::POSE_COVARIANCE_TOPIC,
+        writer::POSE_COVARIANCE_SCHEMA_NAME,
+        writer::POSE_COVARIANCE_SCHEMA.as_bytes(),
+        &serde_json::to_vec(&bad).unwrap(),
+        5,
+    )
+    .unwrap();
+    let bytes = w.finish().unwrap().into_inner();
+    assert_eq!(
+        messages(&bytes, "/padtrack/robot/3/pose").len(),
+        7,
+        "measurements only"
+    );
+    let companion = messages(&bytes, writer::POSE_COVARIANCE_TOPIC);
+    assert_eq!(companion.len(), frames as usize + 1);
+    assert_eq!(companion[0].2, "padtrack.PoseCovariances");
+
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("cov.mcap");
+    std::fs::write(&path, &bytes).unwrap();
+    let poses = read_robot_poses(&McapFile::open(&path).unwrap(), Some(RobotId(3))).unwrap();
+    assert_eq!(poses.t_s.len(), 7);
+    let expected: Vec<_> = (0..frames)
+        .filter(|i| !(4..7).contains(i))
+        .map(|i| Some(covariance(0.01 * f64::from(i + 1))))
+        .collect();
+    assert_eq!(poses.covariance, expected);
+    let predicted: Vec<_> = poses
+        .predictions
+        .iter()
+        .map(|p| (p.x_mm, p.covariance))
+        .collect();
+    assert_eq!(
+        predicted,
+        (4..7)
+            .map(|i| (
+                10.0 + f64::from(i),
+                Some(covariance(0.01 * f64::from(i + 1)))
+            ))
+            .collect::<Vec<_>>()
+    );
+    assert!((poses.predictions[0].t_s - 0.16).abs() < 1e-9);
+    assert!(
+        poses.problems.iter().any(|p| p.contains("not symmetric")),
+        "{:?}",
+        poses.problems
+    );
+}

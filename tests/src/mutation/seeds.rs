@@ -734,7 +734,18 @@ pub fn pose_datagram_seeds() -> Vec<Seed> {
     let mut with_session = DatagramEncoder::new(MUTATION_DATAGRAM_SESSION, None);
     let mut tagged = DatagramEncoder::new(MUTATION_DATAGRAM_SESSION + 1, Some(mutation_key()));
     for (robots, named) in [(0u32, false), (1, false), (3, true), (24, true)] {
-        let entries: Vec<RobotEntry> = (0..robots).map(|id| robot_entry(id, named)).collect();
+        let mut entries: Vec<RobotEntry> = (0..robots).map(|id| robot_entry(id, named)).collect();
+        // Issue 16: the named frames carry covariances, one a prediction.
+        if named {
+            for (i, e) in entries.iter_mut().enumerate() {
+                e.covariance = Some(padtrack_types::PoseCovariance([
+                    [0.0025, 1e-4, -2e-6],
+                    [1e-4, 0.0036, 3e-6],
+                    [-2e-6, 3e-6, 1.5e-5],
+                ]));
+                e.predicted = i == 0;
+            }
+        }
         let kinds = [
             (
                 "legacy",
