@@ -238,36 +238,34 @@ fn check_covariance(list: &str, index: usize, entry: &RobotEntry) -> Result<()> 
         return Ok(());
     };
     let field = |row: usize, col: usize| format!("{list}[{index}].covariance[{row}][{col}]");
-    for row in 0..3 {
-        for col in 0..3 {
-            if !m[row][col].is_finite() {
-                return Err(Error::DatagramField {
-                    field: field(row, col),
-                    problem: format!("{} is not finite", m[row][col]),
-                });
-            }
-        }
+    let cells = || {
+        m.iter().enumerate().flat_map(|(row, values)| {
+            values
+                .iter()
+                .enumerate()
+                .map(move |(col, &v)| (row, col, v))
+        })
+    };
+    if let Some((row, col, v)) = cells().find(|(_, _, v)| !v.is_finite()) {
+        return Err(Error::DatagramField {
+            field: field(row, col),
+            problem: format!("{v} is not finite"),
+        });
     }
-    for i in 0..3 {
-        if m[i][i] < 0.0 {
-            return Err(Error::DatagramField {
-                field: field(i, i),
-                problem: format!("variance {} is negative", m[i][i]),
-            });
-        }
+    if let Some((i, _, v)) = cells().find(|&(row, col, v)| row == col && v < 0.0) {
+        return Err(Error::DatagramField {
+            field: field(i, i),
+            problem: format!("variance {v} is negative"),
+        });
     }
-    for row in 0..3 {
-        for col in row + 1..3 {
-            if m[row][col] != m[col][row] {
-                return Err(Error::DatagramField {
-                    field: field(row, col),
-                    problem: format!(
-                        "{} differs from [{col}][{row}] = {}: not symmetric",
-                        m[row][col], m[col][row]
-                    ),
-                });
-            }
-        }
+    if let Some((row, col, v)) = cells().find(|&(row, col, v)| col > row && v != m[col][row]) {
+        return Err(Error::DatagramField {
+            field: field(row, col),
+            problem: format!(
+                "{v} differs from [{col}][{row}] = {}: not symmetric",
+                m[col][row]
+            ),
+        });
     }
     Ok(())
 }
