@@ -469,6 +469,44 @@ fn a_robot_gone_for_0_6_s_stops_being_published_after_the_coast_time() {
     }
 }
 
+/// A robot seen in one frame only has no velocity estimate: it is not
+/// coasted (else every robot of a sequence of unrelated frames would leave
+/// predictions behind); seen twice, it is.
+#[test]
+fn only_robots_seen_twice_are_coasted() {
+    let det = paper_detector();
+    let pad = PadGeometry::default();
+    let image = render(
+        det.camera(),
+        &pad,
+        &Scene {
+            robots: vec![BedPose::new(800.0, 800.0, 0.0)],
+            ..Scene::default()
+        },
+    );
+    let empty = render(det.camera(), &pad, &Scene::default());
+    let frame_ns = 40_000_000;
+    let mut once = Tracker::new(TrackerConfig::default(), &[]).unwrap();
+    once.process(&det, &image, 0).unwrap();
+    assert!(
+        once.process(&det, &empty, frame_ns)
+            .unwrap()
+            .coasted
+            .is_empty()
+    );
+    let mut twice = Tracker::new(TrackerConfig::default(), &[]).unwrap();
+    twice.process(&det, &image, 0).unwrap();
+    twice.process(&det, &image, frame_ns).unwrap();
+    assert_eq!(
+        twice
+            .process(&det, &empty, 2 * frame_ns)
+            .unwrap()
+            .coasted
+            .len(),
+        1
+    );
+}
+
 #[test]
 fn coasting_can_be_switched_off() {
     let det = paper_detector();

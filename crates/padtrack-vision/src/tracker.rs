@@ -11,7 +11,10 @@
 //! start position (or, for names without a start, the next unclaimed name)
 //! gets that name and id.
 //!
-//! Coasting (issue 16): a track that finds no detection for at most
+//! Coasting (issue 16): a track seen in at least two frames (so that it
+//! has a velocity estimate; a track seen once would be coasted on a guess,
+//! as every robot of a sequence of unrelated frames would be) that finds
+//! no detection for at most
 //! [`TrackerConfig::coast_ns`] (default [`DEFAULT_COAST_NS`], 0.5 s, and
 //! never longer than `keep_lost_ns`) is published in
 //! [`TrackStep::coasted`] as a prediction: the constant-velocity
@@ -237,6 +240,9 @@ struct Track {
     omega: f64,
     /// Seen in the most recent frame.
     fresh: bool,
+    /// Its velocity was estimated from two sightings: only then is it
+    /// coasted.
+    velocity_known: bool,
 }
 
 impl Track {
@@ -439,7 +445,12 @@ impl Tracker {
         let mut coasted: Vec<CoastedRobot> = self
             .tracks
             .iter()
-            .filter(|t| !t.fresh && now > t.last_seen_ns && now - t.last_seen_ns <= limit)
+            .filter(|t| {
+                t.velocity_known
+                    && !t.fresh
+                    && now > t.last_seen_ns
+                    && now - t.last_seen_ns <= limit
+            })
             .map(|t| {
                 let (position, theta_rad) = t.predict(now);
                 CoastedRobot {
@@ -586,6 +597,7 @@ impl Tracker {
                     velocity: [0.0; 2],
                     omega: 0.0,
                     fresh: true,
+                    velocity_known: false,
                 });
                 seen.push(self.tracks.len() - 1);
             }
@@ -664,6 +676,7 @@ impl Tracker {
                 *velocity += gain * (measured - *velocity);
             }
             t.omega += gain * (w - t.omega);
+            t.velocity_known = true;
         }
         t.last = *detection;
         t.last_seen_ns = now;

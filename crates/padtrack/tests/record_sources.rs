@@ -70,20 +70,7 @@ fn an_image_sequence_is_recorded_and_replays_to_the_same_poses() {
     );
     for line in live.lines() {
         let v: serde_json::Value = serde_json::from_str(line).unwrap();
-        // Each frame places the robots afresh: the robots of the frames
-        // before are coasted too, as predictions flagged so (issue 16).
-        let robots = v["robots"].as_array().unwrap();
-        let measured = robots
-            .iter()
-            .filter(|r| r.get("predicted").is_none())
-            .count();
-        assert_eq!(measured, 2, "{line}");
-        assert!(
-            robots
-                .iter()
-                .all(|r| r.get("predicted").is_none_or(|p| p == true)),
-            "{line}"
-        );
+        assert_eq!(v["robots"].as_array().unwrap().len(), 2, "{line}");
     }
 }
 

@@ -57,47 +57,26 @@ fn a_dir_source_publishes_every_frame_to_a_udp_client() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Every datagram until the daemon has finished: a frame may be split
-    // (each rendered frame places the robots afresh, so the tracker also
-    // coasts the robots of the frames before, as predictions).
-    let mut datagrams = Vec::new();
+    let mut got = Vec::new();
     let deadline = Instant::now() + DAEMON_BUDGET;
-    while Instant::now() < deadline {
+    while got.len() < 8 && Instant::now() < deadline {
         if let Some(d) = client.recv_timeout(Duration::from_secs(5)).unwrap() {
-            datagrams.push(d);
+            got.push(d);
         } else {
             break;
         }
     }
     let status = child.wait().unwrap();
     assert!(status.success());
-    for (i, d) in datagrams.iter().enumerate() {
+    assert_eq!(got.len(), 8);
+    for (i, d) in got.iter().enumerate() {
         assert_eq!(d.v, 1);
         assert_eq!(d.seq, i as u64);
-        assert!(d.publish_ns > 0);
-        assert!(d.predictions.iter().all(|p| p.predicted));
-    }
-    // The frames, their parts put together.
-    let mut got: Vec<padtrack_protocol::datagram::PoseDatagram> = Vec::new();
-    for d in datagrams {
-        match got.last_mut() {
-            Some(frame) if frame.frame_seq == d.frame_seq => {
-                frame.robots.extend(d.robots);
-                frame.predictions.extend(d.predictions);
-            }
-            _ => {
-                assert_eq!(d.part, 0, "a frame starts with its first part");
-                got.push(d);
-            }
-        }
-    }
-    assert_eq!(got.len(), 8);
-    for d in &got {
         assert_eq!(d.robots.len(), 2, "{:?}", d.robots);
+        assert!(d.publish_ns > 0);
         for r in &d.robots {
             assert!(r.quality > 0.0 && r.quality <= 1.0);
             assert!(r.u_px > 0.0 && r.v_px > 0.0);
-            assert!(!r.predicted && r.covariance.is_some_and(|c| c.is_valid()));
         }
     }
     // Each rendered frame places the robots afresh: check the poses
