@@ -461,7 +461,13 @@ impl Tracker {
             }
         }
         let frame = match colour {
-            Some(follower) => follower.detect(base, image, capture_ns, self.tracks.len())?,
+            // Robots seen in the previous frame are expected in this one; a
+            // track kept after its robot left is no sign of a wrong model
+            // (and would search every frame while it is kept).
+            Some(follower) => {
+                let expected = self.tracks.iter().filter(|t| t.fresh).count();
+                follower.detect(base, image, capture_ns, expected)?
+            }
             None => base.detect(image)?,
         };
         self.frames_since_full = 0;

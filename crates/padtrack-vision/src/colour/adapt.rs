@@ -390,7 +390,8 @@ impl ColourFollower {
     /// A full-frame detection with the current model, searched again under
     /// other balances when needed (module docs), then learnt from.
     /// `expected_robots` is how many robots the caller believes are in view
-    /// (the tracker's live tracks; 0 if unknown).
+    /// (the tracker passes the robots it saw in the previous frame; 0 if
+    /// unknown).
     pub fn detect(
         &mut self,
         base: &Detector,
@@ -897,6 +898,56 @@ mod tests {
         for image in &images {
             assert_eq!(fitted.detect(image).unwrap().robots.len(), 3);
         }
+    }
+
+    /// Regression: the tracker counted the tracks it keeps after their
+    /// robots left as robots expected in view, so a robot leaving the bed
+    /// set off searches while its track was kept (49 detections in one
+    /// frame each: stalls that made the daemon drop frames).
+    #[test]
+    fn a_robot_leaving_the_view_sets_off_no_search_retries() {
+        use crate::tracker::{Tracker, TrackerConfig};
+        let det = detector();
+        let all = Scene {
+            robots: robots(),
+            ..Scene::default()
+        };
+        let fewer = Scene {
+            robots: robots()[..2].to_vec(),
+            ..Scene::default()
+        };
+        let (all, fewer) = (
+            render(det.camera(), det.pad(), &all),
+            render(det.camera(), det.pad(), &fewer),
+        );
+        let mut tracker = Tracker::new(TrackerConfig::default(), &[]).unwrap();
+        tracker.follow_colours();
+        for k in 0..5u64 {
+            assert_eq!(
+                tracker
+                    .process(&det, &all, k * FRAME_NS)
+                    .unwrap()
+                    .robots
+                    .len(),
+                3
+            );
+        }
+        let before = tracker.colour_state().unwrap().searches;
+        // 2.3 s without the third robot, its track kept for 2 s: the frame
+        // it left may search once (a robot lost since the last frame could
+        // be the light); the kept track must not set off the retries (1 s
+        // later, then 2 s more) as if the robot were still in view.
+        for k in 5..120u64 {
+            assert_eq!(
+                tracker
+                    .process(&det, &fewer, k * FRAME_NS)
+                    .unwrap()
+                    .robots
+                    .len(),
+                2
+            );
+        }
+        assert!(tracker.colour_state().unwrap().searches <= before + 1);
     }
 
     #[test]
