@@ -304,6 +304,12 @@ pub struct Levels {
     /// (see `uncertainty`; NaN until measured): reused with them, as the
     /// circle barely moved.
     edge_blur_px: [f32; 2],
+    /// The raw → bed metric JᵀJ at the centre, mm² per px² (see
+    /// `uncertainty`; NaN until measured): reused with the levels, since
+    /// within [`REUSE_LEVELS_MAX_SHIFT_PX`] the map's Jacobian does not
+    /// change measurably, which spares the tracking path four map reads a
+    /// circle.
+    bed_metric: [[f64; 2]; 2],
 }
 
 impl Levels {
@@ -325,6 +331,7 @@ impl Levels {
             interior_fraction: 0.0,
             glare: false,
             edge_blur_px: [f32::NAN; 2],
+            bed_metric: [[f64::NAN; 2]; 2],
         }
     }
 

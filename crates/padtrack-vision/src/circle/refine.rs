@@ -147,9 +147,12 @@ impl CircleFinder<'_> {
             return Err(Reject::Interior);
         }
         let bed = BedPoint::new(pass.bed[0], pass.bed[1]);
-        let metric = uncertainty::raw_to_bed_metric_from_map(self.map, raw)
-            .or_else(|| uncertainty::raw_to_bed_metric(self.camera, bed))
-            .ok_or(Reject::Unmappable)?;
+        if levels.bed_metric[0][0].is_nan() {
+            levels.bed_metric = uncertainty::raw_to_bed_metric_from_map(self.map, raw)
+                .or_else(|| uncertainty::raw_to_bed_metric(self.camera, bed))
+                .ok_or(Reject::Unmappable)?;
+        }
+        let metric = levels.bed_metric;
         // A profile off the image (never for a circle whose pass window
         // fitted) counts as sharp.
         if levels.edge_blur_px[0].is_nan() {
@@ -420,6 +423,7 @@ impl CircleFinder<'_> {
             },
             glare,
             edge_blur_px: [f32::NAN; 2],
+            bed_metric: [[f64::NAN; 2]; 2],
         };
         self.fit_plane(&mut levels, disc, true)?;
         Ok(levels)

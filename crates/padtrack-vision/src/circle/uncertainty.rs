@@ -434,35 +434,31 @@ pub fn pose_covariance(
         common: c.common,
     };
     let (yellow_cov, blue_cov) = (&inflate(yellow_cov), &inflate(blue_cov));
-    // G over (x_Y, y_Y, x_B, y_B).
-    let g = [
-        [0.5, 0.0, 0.5, 0.0],
-        [0.0, 0.5, 0.0, 0.5],
-        [-dy / rho2, dx / rho2, dy / rho2, -dx / rho2],
-    ];
+    // Equation 22 linearised over (Y, B) with Σ = [[A_Y, S], [S, A_B]]
+    // (S the shared block): the midpoint's gradient is ½[I, I] and the
+    // heading's [h, −h] with h = (−Δy, Δx)/ρ², so, in closed form (the same
+    // as G Σ Gᵀ, a third of its cost on the tracking path):
+    //   P_pp = ¼ (A_Y + A_B + 2S),  P_pθ = ½ (A_Y − A_B) h,
+    //   P_θθ = hᵀ (A_Y + A_B − 2S) h.
     let shared = scale(add(yellow_cov.common, blue_cov.common), 0.5);
     let (a_y, a_b) = (
         add(yellow_cov.independent, shared),
         add(blue_cov.independent, shared),
     );
-    let block = |i: usize, j: usize| -> Covariance2 {
-        match (i < 2, j < 2) {
-            (true, true) => a_y,
-            (false, false) => a_b,
-            _ => shared,
-        }
-    };
-    let sigma: [[f64; 4]; 4] =
-        std::array::from_fn(|i| std::array::from_fn(|j| block(i, j)[i % 2][j % 2]));
-    let entry = |gr: &[f64; 4], gc: &[f64; 4]| -> f64 {
-        gr.iter()
-            .zip(sigma.iter())
-            .map(|(a, row)| a * row.iter().zip(gc.iter()).map(|(s, b)| s * b).sum::<f64>())
-            .sum()
-    };
-    // Each entry once, mirrored: exactly symmetric.
-    let p = std::array::from_fn(|r| std::array::from_fn(|c| entry(&g[r.min(c)], &g[r.max(c)])));
-    PoseCovariance(p)
+    let h = [-dy / rho2, dx / rho2];
+    let sum = |i: usize, j: usize| a_y[i][j] + a_b[i][j];
+    let diff = |i: usize, j: usize| a_y[i][j] - a_b[i][j];
+    let pp = |i: usize, j: usize| 0.25 * (sum(i, j) + 2.0 * shared[i][j]);
+    let p_theta = |i: usize| 0.5 * (diff(i, 0) * h[0] + diff(i, 1) * h[1]);
+    let q = |i: usize, j: usize| sum(i, j) - 2.0 * shared[i][j];
+    // q is symmetric, so its off-diagonal term counts twice.
+    let tt = h[0] * h[0] * q(0, 0) + 2.0 * h[0] * h[1] * q(0, 1) + h[1] * h[1] * q(1, 1);
+    let (xy, x_theta, y_theta) = (pp(0, 1), p_theta(0), p_theta(1));
+    PoseCovariance([
+        [pp(0, 0), xy, x_theta],
+        [xy, pp(1, 1), y_theta],
+        [x_theta, y_theta, tt],
+    ])
 }
 
 #[cfg(test)]
