@@ -33,7 +33,7 @@
 //!
 //! **Start-up search.** When the model finds no robot, or leaves a circle
 //! unpaired (before it has learnt anything), or finds fewer robots than
-//! expected, or its robots' colours give a balance [`REACQUIRE_LN`] off, the frame is searched
+//! expected (the tracker: those it saw in the previous frame), or its robots' colours give a balance [`REACQUIRE_LN`] off, the frame is searched
 //! again under a grid of balances covering every cast of ±25 % per channel
 //! (ln(g_B/g_G) and ln(g_R/g_G) in steps of [`SEARCH_STEP_LN`] up to
 //! ±[`SEARCH_STEPS_EACH_SIDE`] steps), nearest to the current model first.
