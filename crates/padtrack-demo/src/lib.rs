@@ -138,6 +138,10 @@ pub struct DemoConfig {
     pub attack: Option<AttackConfig>,
     /// Browser origins allowed on the live view besides localhost pages.
     pub ws_allowed_origins: Vec<String>,
+    /// The controller drives robots the tracker only predicts (coasted
+    /// through a short occlusion) instead of stopping them after its pose
+    /// timeout ([`ControllerConfig::use_predictions`]).
+    pub use_predictions: bool,
 }
 
 impl DemoConfig {
@@ -159,6 +163,7 @@ impl DemoConfig {
             publish_key: None,
             attack: None,
             ws_allowed_origins: Vec::new(),
+            use_predictions: false,
         }
     }
 
@@ -272,6 +277,7 @@ pub fn run_with_progress(config: &DemoConfig, progress: &dyn Progress) -> Result
         // Every frame gets a command batch: the capture times are one period
         // apart, so any interval below it will do.
         command_interval_ns: period_ns / 2,
+        use_predictions: config.use_predictions,
         ..ControllerConfig::default()
     };
 

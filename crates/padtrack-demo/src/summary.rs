@@ -182,6 +182,9 @@ pub struct Summary {
     pub frame_rate_hz: f64,
     /// Whether the camera was paced on the wall clock (else lockstep).
     pub realtime: bool,
+    /// Whether the controller drove robots the tracker only predicted
+    /// (`--use-predictions`).
+    pub use_predictions: bool,
     /// The gains, with their values.
     pub gain_set: GainsSummary,
     /// V_min/K1, mm.
@@ -497,6 +500,7 @@ impl Summary {
             duration_s: outcome.duration_s,
             frame_rate_hz: outcome.config.frame_rate_hz,
             realtime: outcome.config.realtime,
+            use_predictions: outcome.controller_config.use_predictions,
             gain_set: GainsSummary {
                 name: outcome.config.gains.clone(),
                 k1: gains.k1,

@@ -140,3 +140,91 @@ fn a_restarted_daemon_starts_a_new_link_session() {
     assert_eq!((log.daemon_sessions, log.link_sessions), (2, 2));
     assert_eq!(robots.counters.sessions, 2 * ids.len() as u64);
 }
+
+/// A robot the tracker only predicts (its pad hidden) is stopped once its
+/// last measurement is older than the pose timeout, unless the node's
+/// controller uses predictions (`padtrack demo --use-predictions`): then
+/// the predictions keep it driven.
+#[test]
+fn predictions_drive_a_robot_only_when_the_controller_uses_them() {
+    use padtrack_control::controller::StopReason;
+    let formation = Formation::preset("triangle").unwrap();
+    let ids = formation.robots();
+    // Measured for 3 frames, then only predicted for 12 (480 ms: past the
+    // 200 ms pose timeout, inside the tracker's 0.5 s coast).
+    const MEASURED_FRAMES: u64 = 3;
+    const FRAMES: u64 = 15;
+    let run = |use_predictions: bool| {
+        let key = LinkKey::generate().unwrap();
+        let robots_socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+        robots_socket
+            .set_read_timeout(Some(Duration::from_secs(5)))
+            .unwrap();
+        let node = ControlNode::start(
+            ControlNodeConfig {
+                formation: formation.clone(),
+                controller: ControllerConfig {
+                    command_interval_ns: PERIOD_NS / 2,
+                    use_predictions,
+                    ..ControllerConfig::default()
+                },
+                start_ns: 0,
+                kill_at_ns: None,
+                link: LinkSecurity::Authenticated(key),
+                publish_key: None,
+            },
+            robots_socket.local_addr().unwrap(),
+            None,
+            None,
+        )
+        .unwrap();
+        let mut daemon = DatagramEncoder::new(7, None);
+        let measured = robots(&ids);
+        let mut predicted = measured.clone();
+        for entry in &mut predicted {
+            entry.predicted = true;
+        }
+        for frame in 0..FRAMES {
+            let entries = if frame < MEASURED_FRAMES {
+                &measured
+            } else {
+                &predicted
+            };
+            step(
+                &mut daemon,
+                frame,
+                entries,
+                &node,
+                &robots_socket,
+                ids.len(),
+            );
+        }
+        node.finish().unwrap()
+    };
+    let ignoring = run(false);
+    let last = ignoring.steps.last().unwrap();
+    assert_eq!(last.robots.len(), ids.len());
+    for robot in &last.robots {
+        assert_eq!(robot.stopped, Some(StopReason::PoseTimeout), "{robot:?}");
+        assert_eq!(
+            (robot.wheels.left_mm_s, robot.wheels.right_mm_s),
+            (0.0, 0.0)
+        );
+    }
+    // Predictions are never listed as received measurements.
+    assert!(
+        ignoring.steps[MEASURED_FRAMES as usize..]
+            .iter()
+            .all(|s| s.received.is_empty())
+    );
+
+    let using = run(true);
+    let last = using.steps.last().unwrap();
+    for robot in &last.robots {
+        assert_eq!(robot.stopped, None, "{robot:?}");
+        assert!(
+            robot.wheels.left_mm_s != 0.0 || robot.wheels.right_mm_s != 0.0,
+            "{robot:?}"
+        );
+    }
+}

@@ -1,6 +1,7 @@
 //! `padtrack demo [--formation triangle|square] [--gains default|paper]
 //! [--duration S] [--seed N] [--out DIR] [--realtime] [--ws ADDR]
-//! [--link-key FILE | --insecure-link] [--publish-key FILE] [--attack]`: the
+//! [--link-key FILE | --insecure-link] [--publish-key FILE] [--attack]
+//! [--use-predictions]`: the
 //! formation loop closed end to end (padtrack-demo): simulated bed and
 //! camera, tracking daemon, formation controller and robot link over
 //! loopback UDP, a Foxglove live view, and under --out the MCAP recording,
@@ -85,6 +86,11 @@ pub struct Args {
     /// seq-jumped command frames and pose datagrams (counted in summary.json).
     #[arg(long)]
     attack: bool,
+    /// Let the controller drive robots the tracker only predicts (coasted
+    /// through an occlusion of up to 0.5 s); default: only measurements
+    /// keep a robot running, so a hidden robot stops after 200 ms.
+    #[arg(long)]
+    use_predictions: bool,
 }
 
 /// What `demo` runs with: the flags, checked, as the library's
@@ -175,6 +181,7 @@ fn resolve(args: &Args) -> Result<DemoSettings> {
         record: (!args.no_record).then(|| mcap.clone()),
         kill_controller_at_s: args.kill_controller_at,
         record_image_rate_hz: args.image_rate,
+        use_predictions: args.use_predictions,
         ..DemoConfig::new(&args.formation, &args.gains, args.seed)
     };
     Ok(DemoSettings { config, out, mcap })
