@@ -63,6 +63,11 @@ pub const PARTIAL_PAIR_TOLERANCE_MM: f64 = 6.0;
 /// and that fit is kept if it is well conditioned (clean circles measure
 /// within a few per cent of 1).
 pub const MIN_WHOLE_AREA_RATIO: f64 = 0.9;
+/// A whole-fitted circle whose centroid and visible-boundary fit disagree
+/// by more than this many σ of their predicted difference (the pad's other
+/// circle being partly covered) was reached by the occluder too: the
+/// boundary's fit, robust to the occluder's edge, is kept.
+pub const CROSS_CHECK_SIGMAS: f64 = 3.0;
 /// Integer scale of assignment weights (weights are i64 for Kuhn–Munkres).
 const WEIGHT_SCALE: f64 = 1000.0;
 
@@ -494,7 +499,7 @@ impl Detector {
                 }
             }
         }
-        out.robots = self.pair(&out.circles);
+        out.robots = self.pair_in(&out.circles, Some(&finder));
         Ok(out)
     }
 
@@ -564,7 +569,7 @@ impl Detector {
         if error > self.pair_tolerance(&yellow, &blue) {
             return None;
         }
-        self.robot(&yellow, &blue)
+        self.robot(&yellow, &blue, Some(finder))
     }
 
     fn find_near(
@@ -645,8 +650,22 @@ impl Detector {
         }
     }
 
-    /// One robot from its two circles.
-    fn robot(&self, yellow: &Circle, blue: &Circle) -> Option<RobotDetection> {
+    /// One robot from its two circles; with the frame's `finder`, a whole
+    /// circle beside a partly covered one is checked against its own
+    /// visible boundary first ([`Self::cross_checked`]).
+    fn robot(
+        &self,
+        yellow: &Circle,
+        blue: &Circle,
+        finder: Option<&CircleFinder<'_>>,
+    ) -> Option<RobotDetection> {
+        let checked = |whole: &Circle, partner: &Circle| match finder {
+            Some(finder) if whole.visible_fraction >= 1.0 && partner.visible_fraction < 1.0 => {
+                Self::cross_checked(finder, whole)
+            }
+            _ => *whole,
+        };
+        let (yellow, blue) = (&checked(yellow, blue), &checked(blue, yellow));
         let pose = pose_from_centres(yellow.bed, blue.bed).ok()?;
         let distance = yellow.bed.distance(&blue.bed);
         let pair_error = (distance - self.pad.centre_distance_mm).abs();
@@ -694,9 +713,67 @@ impl Detector {
         })
     }
 
+    /// `whole` (a soft-mask centroid) checked against the fit of its
+    /// visible boundary: an occluder that cut the pad's other circle may
+    /// reach this one too, too little for its area test (a strip's end, a
+    /// finger beside its ring, which tilts the levels), and move its
+    /// centroid by a few tenths of a pixel. When the centres differ by d
+    /// with d² > [`CROSS_CHECK_SIGMAS`]²·d̂ᵀ(C_whole + C_boundary)d̂, the
+    /// boundary's fit (its occluder-robust RANSAC, its larger covariance)
+    /// is kept; otherwise, or when the boundary cannot be fitted, `whole`.
+    fn cross_checked(finder: &CircleFinder<'_>, whole: &Circle) -> Circle {
+        let (u, v) = (whole.raw.u.round() as i32, whole.raw.v.round() as i32);
+        if !finder.is(whole.colour, u, v) {
+            return *whole;
+        }
+        let Ok(boundary) = finder.partial(whole.colour, u, v) else {
+            return *whole;
+        };
+        let d = [
+            whole.bed.x_mm - boundary.bed.x_mm,
+            whole.bed.y_mm - boundary.bed.y_mm,
+        ];
+        let d2 = d[0] * d[0] + d[1] * d[1];
+        if d2 <= 0.0 {
+            return *whole;
+        }
+        let c = uncertainty::add(whole.covariance.total(), boundary.covariance.total());
+        let along = (d[0] * (c[0][0] * d[0] + c[0][1] * d[1])
+            + d[1] * (c[1][0] * d[0] + c[1][1] * d[1]))
+            / d2;
+        if d2 > CROSS_CHECK_SIGMAS * CROSS_CHECK_SIGMAS * along {
+            return boundary;
+        }
+        // Within the gate, a difference beyond the predicted one,
+        // E|d|² = tr(C_whole + C_boundary), is an error the centroid did
+        // not see: shared out on both axes of its independent part.
+        let excess = 0.5 * (d2 - (c[0][0] + c[1][1]));
+        if excess <= 0.0 {
+            return *whole;
+        }
+        let mut checked = *whole;
+        checked.covariance.independent = uncertainty::add(
+            checked.covariance.independent,
+            [[excess, 0.0], [0.0, excess]],
+        );
+        checked.sigma_mm = uncertainty::larger_sigma(&checked.covariance.total());
+        checked.sigma_px *= checked.sigma_mm / whole.sigma_mm.max(f64::MIN_POSITIVE);
+        checked
+    }
+
     /// Pairs yellow and blue circles as one assignment that maximises the
     /// number of pads first and then minimises Σ |distance − centre distance|.
     pub fn pair(&self, circles: &[Circle]) -> Vec<RobotDetection> {
+        self.pair_in(circles, None)
+    }
+
+    /// [`Self::pair`], with the frame's `finder` for the cross-check of
+    /// whole circles beside covered ones.
+    fn pair_in(
+        &self,
+        circles: &[Circle],
+        finder: Option<&CircleFinder<'_>>,
+    ) -> Vec<RobotDetection> {
         let yellow: Vec<&Circle> = circles
             .iter()
             .filter(|c| c.colour == PadColour::Yellow)
@@ -744,7 +821,7 @@ impl Detector {
                 } else {
                     (rows[i], cols[j])
                 };
-                self.robot(y, b)
+                self.robot(y, b, finder)
             })
             .collect();
         robots.sort_by(|a, b| {

@@ -515,3 +515,99 @@ fn robot_mostly_outside_the_image_is_never_a_wrong_or_false_robot() {
         cut.summary(name)
     );
 }
+
+/// χ²(3) at 99.9 %: a pose's NEES beyond it is an error its covariance
+/// does not admit.
+const NEES_999: f64 = 16.27;
+/// Scenes of the strip regression test.
+const STRIP_SCENES: u64 = 24;
+/// Distance of the strip's edge from the clipped circle's centre, radii: a
+/// segment of 0.7 % of the circle, far too little for its area test, but
+/// the strip also darkens the outer part of its soft band there.
+const STRIP_CLIP_RADII: f64 = 0.95;
+/// Largest mean NEES of the strip scenes (issue 16's range on the hard
+/// conditions: 2–4).
+const STRIP_MAX_MEAN_NEES: f64 = 4.0;
+
+/// Regression (issue 16, a pose NEES of 315 under occlusion): a dark strip
+/// whose edge runs through one circle's centre and clips the other one's
+/// rim. The half-covered circle is fitted from its visible boundary; the
+/// clipped one passes its area test and was measured whole, its centroid
+/// tenths of a mm off with a covariance of a few hundredths (mean NEES 35,
+/// worst 240 over these scenes). It is now checked against its own visible
+/// boundary: every robot is found within 2 mm and within what its
+/// covariance admits.
+#[test]
+fn a_strip_that_clips_the_other_circle_is_seen_in_the_covariance() {
+    let (config, camera, detector) = detector();
+    let pad = PadGeometry::default();
+    let world = WorldConfig::default();
+    let mut renderer = Renderer::new(config.clone(), 164).unwrap();
+    let (mut found, mut worst_nees, mut worst_mm, mut nees_sum) = (0, 0.0f64, 0.0f64, 0.0);
+    for k in 0..STRIP_SCENES {
+        let poses = random_poses(1, 1640 + k, &world, &config, SCENE_CLEARANCE_MM, 40.0).unwrap();
+        let mut frame = render(&mut renderer, &config, &poses, k);
+        let t = &frame.robots[0];
+        // The half-covered circle alternates between blue and yellow.
+        let (half, clipped) = if k % 2 == 0 {
+            (t.blue_px, t.yellow_px)
+        } else {
+            (t.yellow_px, t.blue_px)
+        };
+        let r = 0.5 * pad.circle_diameter_mm / camera.mm_per_raw_px(half).unwrap();
+        let (du, dv) = (clipped.u - half.u, clipped.v - half.v);
+        let spacing = du.hypot(dv);
+        // The edge line through `half` at angle α to the pad's axis, with
+        // `clipped` at STRIP_CLIP_RADII·r from it; the strip lies on the
+        // far side of the line from `clipped`'s centre, turned either way.
+        let side = if k % 4 < 2 { 1.0 } else { -1.0 };
+        let alpha = side * (STRIP_CLIP_RADII * r / spacing).asin();
+        let axis = dv.atan2(du);
+        let phi = axis + alpha;
+        let (c, s) = (phi.cos(), phi.sin());
+        // Unit normal of the line pointing away from `clipped`.
+        let mut m = [-s, c];
+        if m[0] * du + m[1] * dv > 0.0 {
+            m = [s, -c];
+        }
+        let depth = 1.5 * r;
+        let along = 0.5 * spacing;
+        let strip = Shape::Box {
+            centre: PixelPoint::new(
+                half.u + along * c + depth * m[0],
+                half.v + along * s + depth * m[1],
+            ),
+            half: [along + 2.0 * r, depth],
+            angle: phi,
+        };
+        strip.paint(&mut frame.image, OCCLUDER_BGR[1]);
+        let robots = detector.detect(&frame.image).unwrap().robots;
+        let Some(d) = robots
+            .iter()
+            .find(|d| d.pose.position().distance(&t.pose.position()) < MATCH_MM)
+        else {
+            continue;
+        };
+        found += 1;
+        let e = [
+            d.pose.x_mm - t.pose.x_mm,
+            d.pose.y_mm - t.pose.y_mm,
+            padtrack_geometry::wrap_angle(d.pose.theta_rad - t.pose.theta_rad),
+        ];
+        let nees = common::room::nees_of(e, &d.covariance).expect("positive definite");
+        worst_nees = worst_nees.max(nees);
+        nees_sum += nees;
+        worst_mm = worst_mm.max(e[0].hypot(e[1]));
+    }
+    let mean_nees = nees_sum / f64::from(found.max(1));
+    println!(
+        "strip: found {found}/{STRIP_SCENES}, worst error {worst_mm:.3} mm, mean NEES {mean_nees:.2}, worst {worst_nees:.2}"
+    );
+    assert!(
+        found as f64 >= PARTIAL_MIN_RECALL * STRIP_SCENES as f64,
+        "found {found} of {STRIP_SCENES}"
+    );
+    assert!(worst_mm <= PARTIAL_GOOD_MM, "worst error {worst_mm} mm");
+    assert!(worst_nees <= NEES_999, "worst NEES {worst_nees}");
+    assert!(mean_nees <= STRIP_MAX_MEAN_NEES, "mean NEES {mean_nees}");
+}

@@ -432,14 +432,12 @@ fn occlusion_target() {
 }
 
 #[test]
-#[ignore = "issue 16: not honest yet under occlusion: mean NEES 15.9 at scale 1, 5.1 at scale 4, from a few whole-fitted circles beside a covered one that are 1–2.4 mm off with a covariance of a few hundredths of a mm"]
 fn occlusion_nees_target() {
     let stats = measure(Condition::Occlusion);
     assert_nees(Condition::Occlusion, &stats, HARD_NEES_RANGE);
 }
 
 #[test]
-#[ignore = "issue 16: border-cut partial fits' covariance is too large yet: mean NEES 1.41 at scale 1 (2.01 at scale 4)"]
 fn border_cut_nees_target() {
     let stats = measure(Condition::BorderCut);
     assert_nees(Condition::BorderCut, &stats, HARD_NEES_RANGE);

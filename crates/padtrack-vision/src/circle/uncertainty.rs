@@ -81,7 +81,10 @@
 //! v = ûᵀ(A_Y + A_B)û (û = d/ρ; the shared part cancels). When r² >
 //! 3²·v ([`PAIR_GATE_SIGMAS`]: 0.3 % of honest pads) an error the
 //! circles did not see is there, and (r² − v)/2 is added to each circle's
-//! independent part on both axes before the propagation.
+//! independent part on both axes before the propagation. (Errors across
+//! the axis escape this check: the detector also checks a whole circle
+//! beside a partial one against its own visible boundary,
+//! `Detector::cross_checked`.)
 
 use padtrack_geometry::Camera;
 use padtrack_types::{BedPoint, PoseCovariance};
@@ -110,7 +113,7 @@ const MAX_MISSING_SHARE: f64 = 0.5;
 /// A partial fit's radial bias per share of its edge points that were
 /// outliers, in circle radii: outliers are the occluder's own edge, and
 /// the inliers beside them (where the two edges meet) bias the fit.
-pub const PARTIAL_OUTLIER_BIAS_RADII: f64 = 0.1;
+pub const PARTIAL_OUTLIER_BIAS_RADII: f64 = 0.025;
 /// Independent error of a circle in which glare was seen, raw px: glare
 /// left out of the core tilts the illumination plane less well fitted.
 pub const GLARE_SEEN_SIGMA_PX: f64 = 0.012;
@@ -127,11 +130,11 @@ pub const COMMON_WIDTH_SIGMA_PER_PX: f64 = 0.02;
 /// only the widening beyond it.
 pub const SHARP_EDGE_WIDTH_PX: f64 = 1.0;
 /// σ of the radial bias of a partial fit's edge points, raw px.
-pub const PARTIAL_EDGE_BIAS_PX: f64 = 0.05;
+pub const PARTIAL_EDGE_BIAS_PX: f64 = 0.025;
 /// σ_β of a partial fit per RMS residual of its edge points.
 pub const PARTIAL_BIAS_PER_RESIDUAL: f64 = 0.4;
 /// σ of the along-the-arc growing bias per σ_β of the uniform one.
-pub const PARTIAL_TILT_SHARE: f64 = 0.5;
+pub const PARTIAL_TILT_SHARE: f64 = 0.3;
 /// Edge points of a partial fit whose errors are correlated (neighbouring
 /// rays cross the same blurred stretch of edge, and the two ray sets
 /// overlap): σ²(JᵀJ)⁻¹ is scaled by it.
