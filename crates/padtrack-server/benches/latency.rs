@@ -201,11 +201,10 @@ fn main() {
         });
     });
 
-    let tracking = Tracking {
-        detector: Detector::new(camera, PadGeometry::default(), DetectorConfig::default())
-            .expect("detector"),
-        tracker: Tracker::new(TrackerConfig::default(), &[]).expect("tracker"),
-    };
+    let tracking = Tracking::from_parts(
+        Detector::new(camera, PadGeometry::default(), DetectorConfig::default()).expect("detector"),
+        Tracker::new(TrackerConfig::default(), &[]).expect("tracker"),
+    );
     let sinks: Vec<Box<dyn FrameSink>> = vec![Box::new(foxglove), Box::new(record)];
     // Give the WebSocket client time to connect and subscribe.
     std::thread::sleep(Duration::from_millis(300));

@@ -46,6 +46,7 @@
 //! [tracking]
 //! keep_lost_s = 2.0
 //! coast_s = 0.5              # an unseen robot is published as a prediction this long (0: never)
+//! edges = "auto"             # circles measured in colour, luma (JPEG, video) or auto
 //! frame_queue = 2
 //! realtime_priority = 40     # SCHED_FIFO for capture + tracking (needs CAP_SYS_NICE)
 //! latency_cpu = 0            # capture + tracking on this CPU, sinks on the others
@@ -248,6 +249,8 @@ pub struct TrackingSection {
     pub keep_lost_s: Option<f64>,
     /// How long an unseen robot is published as a prediction, s (0: never).
     pub coast_s: Option<f64>,
+    /// The channel circles are measured in (`--edges`).
+    pub edges: Option<padtrack_vision::EdgeMode>,
     /// Frames held between capture and tracking.
     pub frame_queue: Option<usize>,
     /// SCHED_FIFO priority of capture and tracking (`--realtime-priority`).
@@ -638,6 +641,7 @@ impl Layer for TrackingSection {
         Self {
             keep_lost_s: self.keep_lost_s.or(lower.keep_lost_s),
             coast_s: self.coast_s.or(lower.coast_s),
+            edges: self.edges.or(lower.edges),
             frame_queue: self.frame_queue.or(lower.frame_queue),
             realtime_priority: self.realtime_priority.or(lower.realtime_priority),
             latency_cpu: self.latency_cpu.or(lower.latency_cpu),
@@ -824,6 +828,9 @@ impl TrackSettings {
         }
         if let Some(s) = c.tracking.coast_s {
             tracking.coast_ns = seconds_to_ns(s);
+        }
+        if let Some(edges) = c.tracking.edges {
+            tracking.edges = edges;
         }
         let record = c.record.file.map(|path| RecordTo {
             path,

@@ -5,7 +5,12 @@
 use padtrack_geometry::{Calibration, Camera, PadGeometry, RobotSpec};
 use padtrack_types::{ImageBgr8, Nanos, PadDetection, RobotPose};
 use padtrack_vision::tracker::DEFAULT_FULL_FRAME_EVERY;
-use padtrack_vision::{ColourModel, Detector, DetectorConfig, Tracker, TrackerConfig};
+use padtrack_vision::{ColourModel, Detector, DetectorConfig, EdgeMode, Tracker, TrackerConfig};
+
+/// In `auto` edge mode the frame's chroma evidence is read on the first
+/// frame and then every this many frames (10 s at 25 frames/s; a source
+/// does not change its coding within a run, but a reconnected camera may).
+pub const EDGE_CHECK_EVERY_FRAMES: u64 = 250;
 
 /// What the tracker is told besides the calibration: the colours of the
 /// pads, how long a lost robot keeps its id and how often the whole frame
@@ -22,6 +27,9 @@ pub struct TrackingSettings {
     /// How long an unseen robot is published as a prediction, ns (0: never;
     /// at most `keep_lost_ns`).
     pub coast_ns: Nanos,
+    /// How the channel circles are measured in is chosen (`auto`: luma
+    /// for frames whose chroma was subsampled, see docs/vision.md).
+    pub edges: EdgeMode,
 }
 
 impl Default for TrackingSettings {
@@ -31,6 +39,7 @@ impl Default for TrackingSettings {
             keep_lost_ns: TrackerConfig::default().keep_lost_ns,
             full_frame_every: DEFAULT_FULL_FRAME_EVERY,
             coast_ns: TrackerConfig::default().coast_ns,
+            edges: EdgeMode::default(),
         }
     }
 }
@@ -53,6 +62,10 @@ pub struct Tracking {
     pub detector: Detector,
     /// Keeps robot identities from frame to frame.
     pub tracker: Tracker,
+    /// How the detector's edge channel is chosen.
+    edges: EdgeMode,
+    /// Frames processed (for the edge mode's checks).
+    frames: u64,
 }
 
 impl Tracking {
@@ -86,7 +99,37 @@ impl Tracking {
         // The colours file is the prior; the white balance is learnt from
         // the tracked pads (full frames only).
         tracker.follow_colours();
-        Ok(Self { detector, tracker })
+        Ok(Self {
+            detector,
+            tracker,
+            edges: settings.edges,
+            frames: 0,
+        })
+    }
+
+    /// A detector and a tracker as they are (edge mode `auto`).
+    pub fn from_parts(detector: Detector, tracker: Tracker) -> Self {
+        Self {
+            detector,
+            tracker,
+            edges: EdgeMode::Auto,
+            frames: 0,
+        }
+    }
+
+    /// Sets the detector's edge channel for `image` by the edge mode
+    /// ([`EdgeMode::channel_for`]); run by [`Self::process`] on the first
+    /// frame and every [`EDGE_CHECK_EVERY_FRAMES`] after.
+    pub fn choose_edges(&mut self, image: &ImageBgr8) -> padtrack_vision::Result<()> {
+        let current = self.detector.config().edges;
+        let wanted = self.edges.channel_for(image, current);
+        if wanted != current {
+            self.detector = self.detector.with_config(DetectorConfig {
+                edges: wanted,
+                ..self.detector.config().clone()
+            })?;
+        }
+        Ok(())
     }
 
     /// The robots (by id) and their pads in one frame captured at
@@ -97,6 +140,10 @@ impl Tracking {
         image: &ImageBgr8,
         capture_ns: Nanos,
     ) -> padtrack_vision::Result<(Vec<RobotPose>, Vec<PadDetection>)> {
+        if self.frames.is_multiple_of(EDGE_CHECK_EVERY_FRAMES) {
+            self.choose_edges(image)?;
+        }
+        self.frames += 1;
         let step = self.tracker.process(&self.detector, image, capture_ns)?;
         let poses = step.poses(capture_ns);
         let pads = step.robots.iter().map(|r| r.detection.pad).collect();

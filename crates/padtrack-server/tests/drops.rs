@@ -54,10 +54,10 @@ fn sim() -> (SimSource, Camera) {
 }
 
 fn tracking(camera: Camera) -> Tracking {
-    Tracking {
-        detector: Detector::new(camera, PadGeometry::default(), DetectorConfig::default()).unwrap(),
-        tracker: Tracker::new(TrackerConfig::default(), &[]).unwrap(),
-    }
+    Tracking::from_parts(
+        Detector::new(camera, PadGeometry::default(), DetectorConfig::default()).unwrap(),
+        Tracker::new(TrackerConfig::default(), &[]).unwrap(),
+    )
 }
 
 /// The first `frames` frames of a source (`u64::MAX`: endless).

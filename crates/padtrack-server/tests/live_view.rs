@@ -39,10 +39,10 @@ fn a_websocket_client_subscribes_and_receives_poses() {
     .unwrap();
     let sink = FoxgloveSink::start("127.0.0.1:0".parse().unwrap(), camera, 5.0).unwrap();
     let port = sink.port().unwrap();
-    let tracking = Tracking {
-        detector: Detector::new(camera, PadGeometry::default(), DetectorConfig::default()).unwrap(),
-        tracker: Tracker::new(TrackerConfig::default(), &[]).unwrap(),
-    };
+    let tracking = Tracking::from_parts(
+        Detector::new(camera, PadGeometry::default(), DetectorConfig::default()).unwrap(),
+        Tracker::new(TrackerConfig::default(), &[]).unwrap(),
+    );
     let sinks: Vec<Box<dyn FrameSink>> = vec![Box::new(sink)];
     let pipeline =
         Pipeline::start(Box::new(source), tracking, sinks, PipelineConfig::default()).unwrap();

@@ -46,10 +46,10 @@ fn sim_source(frames_per_s: f64) -> (SimSource, padtrack_geometry::Camera) {
 }
 
 fn tracking(camera: padtrack_geometry::Camera) -> Tracking {
-    Tracking {
-        detector: Detector::new(camera, PadGeometry::default(), DetectorConfig::default()).unwrap(),
-        tracker: Tracker::new(TrackerConfig::default(), &[]).unwrap(),
-    }
+    Tracking::from_parts(
+        Detector::new(camera, PadGeometry::default(), DetectorConfig::default()).unwrap(),
+        Tracker::new(TrackerConfig::default(), &[]).unwrap(),
+    )
 }
 
 /// Runs a finite source through tracking and one sink to its end.

@@ -35,10 +35,10 @@ fn forged_and_stale_frames_are_counted_in_health() {
     .unwrap()
     .with_link_security(LinkSecurity::Authenticated(key.clone()));
     let to = source.command_addr().unwrap();
-    let tracking = Tracking {
-        detector: Detector::new(camera, PadGeometry::default(), DetectorConfig::default()).unwrap(),
-        tracker: Tracker::new(TrackerConfig::default(), &[]).unwrap(),
-    };
+    let tracking = Tracking::from_parts(
+        Detector::new(camera, PadGeometry::default(), DetectorConfig::default()).unwrap(),
+        Tracker::new(TrackerConfig::default(), &[]).unwrap(),
+    );
     let pipeline = Pipeline::start(
         Box::new(source),
         tracking,

@@ -22,7 +22,7 @@ use padtrack_types::{
 };
 use pathfinding::prelude::{Matrix, kuhn_munkres};
 
-use crate::circle::{Circle, CircleFinder, CircleLimits, Disc, Levels, uncertainty};
+use crate::circle::{Circle, CircleFinder, CircleLimits, Disc, EdgeChannel, Levels, uncertainty};
 use crate::colour::{Classifier, ColourModel, WhiteBalance};
 use crate::error::{Error, Result};
 use crate::lanes::gather_bgr;
@@ -89,6 +89,9 @@ pub struct DetectorConfig {
     pub max_seeds: usize,
     /// Grid stride override, px; `None`: from the smallest expected radius.
     pub stride_px: Option<u32>,
+    /// The channel circles are measured in: [`EdgeChannel::Luma`] for
+    /// frames whose chroma was subsampled (JPEG, video).
+    pub edges: EdgeChannel,
 }
 
 impl Default for DetectorConfig {
@@ -101,6 +104,7 @@ impl Default for DetectorConfig {
             max_roundness: DEFAULT_MAX_ROUNDNESS,
             max_seeds: DEFAULT_MAX_SEEDS,
             stride_px: None,
+            edges: EdgeChannel::default(),
         }
     }
 }
@@ -279,6 +283,7 @@ impl Detector {
                 area_tolerance: config.area_tolerance,
                 radius_tolerance: config.radius_tolerance,
                 max_roundness: config.max_roundness,
+                edges: config.edges,
             },
             camera,
             pad,
@@ -320,6 +325,7 @@ impl Detector {
                 area_tolerance: config.area_tolerance,
                 radius_tolerance: config.radius_tolerance,
                 max_roundness: config.max_roundness.max(1.0),
+                edges: config.edges,
                 ..self.limits
             },
             camera: self.camera,

@@ -3,6 +3,8 @@
 //! identities over a sequence. No OpenCV: it works on
 //! [`padtrack_types::ImageBgr8`] directly.
 //!
+//! - [`chroma`]: whether a frame's chroma was subsampled (JPEG, video),
+//!   which picks the channel circles are measured in;
 //! - [`colour`]: brightness-invariant colour classes, the colours file,
 //!   and ([`colour::adapt`]) the white balance learnt from tracked pads;
 //! - [`map`]: per-camera undistortion map (bed footprint of every pixel);
@@ -17,6 +19,7 @@
 #![warn(missing_docs)]
 
 pub mod calibrate;
+pub mod chroma;
 mod circle;
 pub mod colour;
 pub mod detector;
@@ -30,7 +33,8 @@ pub mod tracker;
 mod testimage;
 
 pub use calibrate::{ColourFit, ColourMargin, adapted_colours, fit_colours};
-pub use circle::{Circle, Levels, Reject, uncertainty};
+pub use chroma::{ChromaEvidence, EdgeMode, chroma_evidence};
+pub use circle::{Circle, EdgeChannel, LUMA_WEIGHTS_BGR, Levels, Reject, uncertainty};
 pub use colour::adapt::{ColourFollower, ColourObservation, ColourState, WhiteBalance};
 pub use colour::{Classifier, ColourClass, ColourModel};
 pub use detector::{

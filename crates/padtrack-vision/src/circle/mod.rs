@@ -55,6 +55,7 @@
 
 mod chord;
 mod disc;
+mod edge_fit;
 mod median;
 mod partial;
 mod refine;
@@ -357,7 +358,36 @@ pub struct CircleLimits {
     pub radius_tolerance: f64,
     /// Largest accepted longest/shortest chord ratio.
     pub max_roundness: f64,
+    /// The channel the soft mask is measured in.
+    pub edges: EdgeChannel,
 }
+
+/// The channel whose edges locate a circle: the soft mask's score is the
+/// projection of every pixel's BGR on a unit direction Δ̂ (see the module
+/// docs), and the choice of Δ̂ decides which of the frame's components the
+/// centre is measured from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EdgeChannel {
+    /// Δ̂ along the circle's inside-minus-outside colour: the most
+    /// contrast, for frames whose three channels all have full resolution
+    /// (raw, PNG, uncompressed video).
+    #[default]
+    Colour,
+    /// Δ̂ along the luma Y = 0.299 R + 0.587 G + 0.114 B (BT.601, JPEG's
+    /// and MPEG's own), signed as the circle's luma contrast: in a frame
+    /// whose chroma was subsampled (4:2:0 JPEG or video) the decoded
+    /// R, G, B mix half-resolution, block-quantised Cb and Cr into every
+    /// channel, but their projection on the luma weights is the decoded Y
+    /// exactly (the YCbCr → RGB matrix's Cb and Cr columns are orthogonal
+    /// to them), which keeps full resolution and the finer luma
+    /// quantisation.
+    Luma,
+}
+
+/// BT.601 luma weights in B, G, R order (the weights JPEG's and MPEG's
+/// YCbCr use).
+pub const LUMA_WEIGHTS_BGR: [f32; 3] = [0.114, 0.587, 0.299];
 
 /// Finds and measures circles in one image.
 #[derive(Debug, Clone, Copy)]

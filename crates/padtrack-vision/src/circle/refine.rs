@@ -6,13 +6,15 @@ use std::sync::LazyLock;
 
 use padtrack_types::{BedPoint, PadColour};
 
+use super::edge_fit::EdgeFit;
 use super::median::{channel_medians, median_f32, median16_f32};
 use super::uncertainty;
 use super::{
-    CONVERGED_PX, Circle, CircleFinder, Disc, GLARE_MIN_CHANNEL_LEVEL, GLARE_RIM_MIN_CHANNEL_LEVEL,
-    INTERIOR_SAMPLES, Levels, MAD_TO_SIGMA, MAX_PASSES, MIN_CONTRAST_GREY, MIN_CONTRAST_SCORE,
-    MIN_CONTRAST_TO_NOISE, MIN_CORE_PIXELS, MIN_INTERIOR_FRACTION, OPPOSITE_HUE_FRACTION,
-    RING_OFFSET_PX, RING_SAMPLES, Reject, SCORE_QUANTISATION_SIGMA, is_glare, round_i32,
+    CONVERGED_PX, Circle, CircleFinder, Disc, EdgeChannel, GLARE_MIN_CHANNEL_LEVEL,
+    GLARE_RIM_MIN_CHANNEL_LEVEL, INTERIOR_SAMPLES, LUMA_WEIGHTS_BGR, Levels, MAD_TO_SIGMA,
+    MAX_PASSES, MIN_CONTRAST_GREY, MIN_CONTRAST_SCORE, MIN_CONTRAST_TO_NOISE, MIN_CORE_PIXELS,
+    MIN_INTERIOR_FRACTION, OPPOSITE_HUE_FRACTION, RING_OFFSET_PX, RING_SAMPLES, Reject,
+    SCORE_QUANTISATION_SIGMA, is_glare, round_i32,
 };
 use crate::lanes::{Band, BandSums, CoreSums};
 
@@ -29,6 +31,65 @@ const GLARE_RESIDUAL_RATIO: f32 = 2.0;
 /// Floor of the interior noise in that test, grey levels (nine samples
 /// may all but agree).
 const GLARE_TEST_NOISE_FLOOR: f32 = 2.0;
+
+/// The measuring direction Δ̂ of a set of levels (see [`EdgeChannel`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Direction {
+    /// Along the inside-minus-outside colour Δ.
+    Colour,
+    /// Along the luma weights, signed as Δ's luma.
+    Luma,
+    /// Along Δ's chroma: s = β·Cb + γ·Cr with (β, γ) ∝ (ΔCb, ΔCr), no
+    /// luma at all (Cb = 0.564 (B − Y), Cr = 0.713 (R − Y)).
+    Chroma,
+}
+
+impl From<EdgeChannel> for Direction {
+    fn from(channel: EdgeChannel) -> Self {
+        match channel {
+            EdgeChannel::Colour => Direction::Colour,
+            EdgeChannel::Luma => Direction::Luma,
+        }
+    }
+}
+
+impl Direction {
+    /// The unit BGR weights for a colour difference `delta` of length
+    /// `delta_norm` (> 0).
+    fn unit(self, delta: [f32; 3], delta_norm: f32) -> [f32; 3] {
+        let normalised = |w: [f32; 3]| {
+            let n = w.iter().map(|x| x * x).sum::<f32>().sqrt();
+            if n > 0.0 { w.map(|x| x / n) } else { w }
+        };
+        let luma = |p: [f32; 3]| (0..3).map(|c| LUMA_WEIGHTS_BGR[c] * p[c]).sum::<f32>();
+        match self {
+            Direction::Colour => delta.map(|d| d / delta_norm),
+            Direction::Luma => {
+                let sign = if luma(delta) < 0.0 { -1.0 } else { 1.0 };
+                normalised(LUMA_WEIGHTS_BGR.map(|w| sign * w))
+            }
+            Direction::Chroma => {
+                let y = luma(delta);
+                let (cb, cr) = (CB_SCALE * (delta[0] - y), CR_SCALE * (delta[2] - y));
+                // s = cb·Cb + cr·Cr as BGR weights: Cb = CB_SCALE·(B − Y),
+                // Cr = CR_SCALE·(R − Y), Y = Lᵀ·BGR.
+                let w: [f32; 3] = std::array::from_fn(|c| {
+                    let (eb, er) = (f32::from(u8::from(c == 0)), f32::from(u8::from(c == 2)));
+                    cb * CB_SCALE * (eb - LUMA_WEIGHTS_BGR[c])
+                        + cr * CR_SCALE * (er - LUMA_WEIGHTS_BGR[c])
+                });
+                normalised(w)
+            }
+        }
+    }
+}
+
+/// Decoded pixels per chroma sample in 4:2:0 (2 × 2).
+pub const CHROMA_PIXELS_PER_SAMPLE: f64 = 4.0;
+/// BT.601's Cb = this × (B − Y).
+const CB_SCALE: f32 = 0.564;
+/// BT.601's Cr = this × (R − Y).
+const CR_SCALE: f32 = 0.713;
 
 /// The core's illumination plane.
 #[derive(Debug, Clone, Copy)]
@@ -102,7 +163,7 @@ impl CircleFinder<'_> {
                     self.fit_plane(l, disc, false)?;
                     l
                 }
-                _ => levels.insert(self.levels(colour, disc, glare)?),
+                _ => levels.insert(self.levels(colour, disc, glare, self.limits.edges.into())?),
             };
             let pass = self.pass(colour, disc, pass_levels)?;
             let raw = self
@@ -146,10 +207,10 @@ impl CircleFinder<'_> {
         if levels.interior_fraction < MIN_INTERIOR_FRACTION {
             return Err(Reject::Interior);
         }
-        let bed = BedPoint::new(pass.bed[0], pass.bed[1]);
+        let bed_centroid = BedPoint::new(pass.bed[0], pass.bed[1]);
         if levels.bed_metric[0][0].is_nan() {
             levels.bed_metric = uncertainty::raw_to_bed_metric_from_map(self.map, raw)
-                .or_else(|| uncertainty::raw_to_bed_metric(self.camera, bed))
+                .or_else(|| uncertainty::raw_to_bed_metric(self.camera, bed_centroid))
                 .ok_or(Reject::Unmappable)?;
         }
         let metric = levels.bed_metric;
@@ -165,14 +226,40 @@ impl CircleFinder<'_> {
             f64::from(levels.edge_blur_px[0]),
             f64::from(levels.edge_blur_px[1]),
         );
-        let covariance = uncertainty::full_fit(
-            pass.sigma_mm,
+        // In luma, the edge fit's centre and its own noise term replace
+        // the centroid's (see `edge_fit`); the rest of the model stays.
+        let fit = match self.limits.edges {
+            EdgeChannel::Colour => None,
+            EdgeChannel::Luma => self
+                .edge_fit(colour, disc, &levels, pass.bed, r * mm, blur.0, mm)
+                .map(|luma| {
+                    match self.chroma_fit(colour, disc, &levels, pass.bed, r * mm, mm, raw) {
+                        Some(chroma) => luma.fused(&chroma),
+                        _ => luma,
+                    }
+                }),
+        };
+        let (bed, raw, noise_sigma_mm) = match fit {
+            Some(fit) => {
+                let bed = BedPoint::new(fit.centre[0], fit.centre[1]);
+                match self.camera.bed_to_raw(bed) {
+                    Ok(raw) if raw.u.is_finite() && raw.v.is_finite() => (bed, raw, 0.0),
+                    _ => (bed_centroid, raw, pass.sigma_mm),
+                }
+            }
+            None => (bed_centroid, raw, pass.sigma_mm),
+        };
+        let mut covariance = uncertainty::full_fit(
+            noise_sigma_mm,
             blur,
             levels.glare.then_some(pass.glare_share),
             area_ratio,
             self.limits.radius_mm,
             metric,
         );
+        if let Some(fit) = fit.filter(|_| noise_sigma_mm == 0.0) {
+            covariance.independent = uncertainty::add(covariance.independent, fit.covariance);
+        }
         let sigma_mm = uncertainty::larger_sigma(&covariance.total());
         Ok(Circle {
             colour,
@@ -308,9 +395,44 @@ impl CircleFinder<'_> {
         Ok(())
     }
 
+    /// The edge fit along the circle's chroma ([`Direction::Chroma`]), its
+    /// covariance scaled by [`CHROMA_PIXELS_PER_SAMPLE`]: the decoded
+    /// chroma of neighbouring pixels comes from one subsampled value, so
+    /// their residuals are not independent. `None` when the chroma has
+    /// too little contrast or the fit fails.
+    #[allow(clippy::too_many_arguments)]
+    fn chroma_fit(
+        &self,
+        colour: PadColour,
+        disc: &Disc,
+        luma: &Levels,
+        start: [f64; 2],
+        radius_mm: f64,
+        mm_per_px: f64,
+        raw: padtrack_types::PixelPoint,
+    ) -> Option<EdgeFit> {
+        let levels = self
+            .levels(colour, disc, luma.glare, Direction::Chroma)
+            .ok()?;
+        let (blur, _) = self.edge_blur_px(&levels, raw.u, raw.v, disc.r_c)?;
+        let fit = self.edge_fit(colour, disc, &levels, start, radius_mm, blur, mm_per_px)?;
+        Some(EdgeFit {
+            covariance: fit
+                .covariance
+                .map(|row| row.map(|v| v * CHROMA_PIXELS_PER_SAMPLE)),
+            ..fit
+        })
+    }
+
     /// Measures the local levels around (uc, vc) (inside the image: see
     /// [`Self::check_reach`]).
-    fn levels(&self, colour: PadColour, disc: &Disc, glare: bool) -> Result<Levels, Reject> {
+    fn levels(
+        &self,
+        colour: PadColour,
+        disc: &Disc,
+        glare: bool,
+        channel: Direction,
+    ) -> Result<Levels, Reject> {
         let (uc, vc, r_c, r_in) = (disc.uc, disc.vc, disc.r_c, disc.r_in);
         // Local colours inside and outside (per-channel medians: robust to
         // the neighbouring circle or clutter touching the ring).
@@ -395,7 +517,7 @@ impl CircleFinder<'_> {
         {
             return Err(Reject::Contrast);
         }
-        let dir: [f32; 3] = std::array::from_fn(|c| delta[c] / delta_norm);
+        let dir = channel.unit(delta, delta_norm);
         let project = |p: &[u8; 3]| {
             dir[0] * f32::from(p[0]) + dir[1] * f32::from(p[1]) + dir[2] * f32::from(p[2])
         };

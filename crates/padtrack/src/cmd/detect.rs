@@ -21,6 +21,7 @@ use opencv::prelude::*;
 use padtrack_server::tracking::{Tracking, TrackingSettings};
 use padtrack_types::{ImageBgr8, Nanos, seconds_to_ns};
 use padtrack_vision::ColourModel;
+use padtrack_vision::EdgeMode;
 use padtrack_vision::output::{DetectLine, DetectionJson};
 
 use super::common::{CalibrationArgs, MAX_IMAGE_FILE_BYTES, check_flag};
@@ -47,6 +48,10 @@ pub struct Args {
     /// predictions while every robot is tracked).
     #[arg(long, value_name = "N", default_value_t = padtrack_vision::tracker::DEFAULT_FULL_FRAME_EVERY)]
     full_frame_every: u32,
+    /// The channel circles are measured in: `auto` (from each image's
+    /// chroma: luma for JPEG and video frames), `colour` or `luma`.
+    #[arg(long, value_name = "MODE", default_value_t = EdgeMode::Auto)]
+    edges: EdgeMode,
 }
 
 /// Nanoseconds per millisecond.
@@ -128,26 +133,31 @@ pub fn run(args: Args) -> Result<ExitCode> {
         colours,
         keep_lost_ns: seconds_to_ns(args.keep_lost_s),
         full_frame_every: args.full_frame_every,
+        edges: args.edges,
         ..TrackingSettings::default()
     };
-    let Tracking {
-        detector,
-        mut tracker,
-    } = Tracking::new(&calibration, camera, &tracking)?;
+    let mut tracking = Tracking::new(&calibration, camera, &tracking)?;
     let frame_ns = (args.frame_interval_ms * NS_PER_MS).round() as Nanos;
     let mut failures = 0usize;
     let mut frame_index = 0u64;
     for path in &args.images {
         let result = load_image(path).and_then(|image| {
+            // Each image may come from another camera or file format:
+            // its own chroma evidence picks the edge channel.
+            tracking.choose_edges(&image).map_err(|e| e.to_string())?;
             if args.sequence {
                 let capture_ns = frame_index.saturating_mul(frame_ns);
-                let step = tracker
-                    .process(&detector, &image, capture_ns)
+                let step = tracking
+                    .tracker
+                    .process(&tracking.detector, &image, capture_ns)
                     .map_err(|e| e.to_string())?;
                 frame_index += 1;
                 Ok(step.robots.iter().map(DetectionJson::from).collect())
             } else {
-                let found = detector.detect(&image).map_err(|e| e.to_string())?;
+                let found = tracking
+                    .detector
+                    .detect(&image)
+                    .map_err(|e| e.to_string())?;
                 Ok(found.robots.iter().map(DetectionJson::from).collect())
             }
         });

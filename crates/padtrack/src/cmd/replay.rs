@@ -55,6 +55,10 @@ pub struct TrackingArgs {
     /// `predicted`), s; 0 publishes none.
     #[arg(long, value_name = "S", default_value_t = padtrack_vision::tracker::DEFAULT_COAST_NS as f64 * 1e-9)]
     pub coast_s: f64,
+    /// The channel circles are measured in: `auto` (from the frames'
+    /// chroma: luma for JPEG and video frames), `colour` or `luma`.
+    #[arg(long, value_name = "MODE", default_value_t = padtrack_vision::EdgeMode::Auto)]
+    pub edges: padtrack_vision::EdgeMode,
 }
 
 impl TrackingArgs {
@@ -71,6 +75,7 @@ impl TrackingArgs {
             ("keep_lost_s".into(), self.keep_lost_s.to_string()),
             ("full_frame_every".into(), self.full_frame_every.to_string()),
             ("coast_s".into(), self.coast_s.to_string()),
+            ("edges".into(), self.edges.to_string()),
         ])
     }
 
@@ -101,6 +106,7 @@ impl TrackingArgs {
             keep_lost_ns: seconds_to_ns(self.keep_lost_s),
             full_frame_every: self.full_frame_every,
             coast_ns: seconds_to_ns(self.coast_s),
+            edges: self.edges,
         })
     }
 }

@@ -91,6 +91,10 @@ pub struct Args {
     /// Keep capture and tracking on this CPU and the sinks off it.
     #[arg(long, value_name = "CPU")]
     latency_cpu: Option<usize>,
+    /// The channel circles are measured in: `auto` (from the frames'
+    /// chroma: luma for MJPEG, H.264 and JPEG frames), `colour` or `luma`.
+    #[arg(long, value_name = "MODE")]
+    edges: Option<padtrack_vision::EdgeMode>,
     /// sim: the key file (padtrack keygen) under which the simulated robots
     /// take wheel commands; with neither it nor --insecure-link they obey none.
     #[arg(long, value_name = "FILE")]
@@ -160,6 +164,7 @@ fn flags_as_config(args: &Args) -> Result<TrackConfig> {
         tracking: TrackingSection {
             keep_lost_s: None,
             coast_s: None,
+            edges: args.edges,
             frame_queue: None,
             realtime_priority: args.realtime_priority,
             latency_cpu: args.latency_cpu,
