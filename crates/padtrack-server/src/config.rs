@@ -946,6 +946,17 @@ mod tests {
     }
 
     #[test]
+    fn an_unknown_edge_mode_is_refused_with_its_key() {
+        let msg = TrackConfig::from_toml("[tracking]\nedges = \"chroma\"\n", "c.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("tracking.edges") && msg.contains("chroma"),
+            "{msg}"
+        );
+    }
+
+    #[test]
     fn empty_configs_are_an_error_that_says_what_to_do() {
         for text in ["", "# only comments\n\n"] {
             let msg = TrackConfig::from_toml(text, "empty.toml")
@@ -1111,7 +1122,7 @@ mod tests {
              [ws]\naddr = \"127.0.0.1:9000\"\nimage_rate_hz = 2.0\n\
              [record]\nfile = \"out.mcap\"\ncompress = \"png\"\nrotate_mb = 1.5\n\
              [sim]\nrobots = 2\ncommand_addr = \"127.0.0.1:0\"\n\
-             [tracking]\nkeep_lost_s = 0.5\ncoast_s = 0.25\nframe_queue = 4\n[health]\nevery_s = 0.25\n",
+             [tracking]\nkeep_lost_s = 0.5\ncoast_s = 0.25\nedges = \"luma\"\nframe_queue = 4\n[health]\nevery_s = 0.25\n",
             "file.toml",
         )
         .unwrap();
@@ -1153,6 +1164,7 @@ mod tests {
         assert_eq!(record.rotation.max_seconds, 60.0);
         assert_eq!(s.tracking.keep_lost_ns, 500_000_000);
         assert_eq!(s.tracking.coast_ns, 250_000_000);
+        assert_eq!(s.tracking.edges, padtrack_vision::EdgeMode::Luma);
         assert_eq!(s.pipeline.frame_queue, 4);
         assert_eq!(s.pipeline.health_every, Duration::from_millis(250));
 

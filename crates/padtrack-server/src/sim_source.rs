@@ -96,6 +96,9 @@ pub struct SimSource {
     buffer: Vec<u8>,
     status: Arc<Mutex<SimStatus>>,
     name: String,
+    /// A compressed camera: every rendered frame through JPEG
+    /// (`sim:PROFILE+jpegQ`).
+    jpeg: Option<padtrack_codec::JpegCamera>,
 }
 
 impl std::fmt::Debug for SimSource {
@@ -154,7 +157,16 @@ impl SimSource {
             buffer: vec![0; COMMAND_BUFFER_BYTES],
             status: Arc::new(Mutex::new(status)),
             name: name.to_owned(),
+            jpeg: None,
         }
+    }
+
+    /// Every frame through `camera` (JPEG at its quality, 4:2:0), as an
+    /// MJPEG camera delivers it; the truth stays the rendered frame's.
+    pub fn with_jpeg(mut self, camera: padtrack_codec::JpegCamera) -> Self {
+        self.name = format!("{}+jpeg{}", self.name, camera.quality());
+        self.jpeg = Some(camera);
+        self
     }
 
     /// Builds the simulation from a config and robot poses.
@@ -348,6 +360,11 @@ impl FrameSource for SimSource {
                 context: "sim".into(),
                 source,
             })?;
+        if let Some(camera) = &mut self.jpeg {
+            camera
+                .round_trip(&mut image)
+                .map_err(|e| SourceError::Invalid(format!("sim:{}: {e}", self.name)))?;
+        }
         let meta = truth.meta;
         let events: Vec<WorldEvent> = self.sim.world_mut().drain_events().collect();
         if let Ok(mut s) = self.status.lock() {

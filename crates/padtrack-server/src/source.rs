@@ -196,6 +196,27 @@ fn open_sim(profile: &str, options: &SourceOptions) -> Result<OpenedSource> {
             source,
         })
     };
+    // `sim:PROFILE+jpegQ`: the profile's camera delivering JPEG frames.
+    let (profile, jpeg) = match profile.split_once('+') {
+        None => (profile, None),
+        Some((name, coding)) => {
+            let camera = match coding.parse::<padtrack_codec::Compression>() {
+                Ok(padtrack_codec::Compression::Jpeg { quality }) => {
+                    padtrack_codec::JpegCamera::new(quality)
+                }
+                Ok(other) => {
+                    return Err(SourceError::Invalid(format!(
+                        "sim:{profile}: {} is a video codec; a sim: camera compresses frame by frame (jpeg1–jpeg100)",
+                        other.label()
+                    ))
+                    .into());
+                }
+                Err(e) => Err(e),
+            }
+            .map_err(|e| SourceError::Invalid(format!("sim:{profile}: {e}")))?;
+            (name, Some(camera))
+        }
+    };
     let profile: Profile = profile.parse().map_err(sim_error)?;
     let render = RenderConfig::profile(profile);
     let camera = render.camera;
@@ -226,8 +247,12 @@ fn open_sim(profile: &str, options: &SourceOptions) -> Result<OpenedSource> {
     };
     let (source, command_addr) = match &sim.motion {
         SimRobots::Commanded { addr, security } => {
-            let source = SimSource::from_config(config, &robots, profile.name(), *addr, pacing)?
-                .with_link_security(security.clone());
+            let mut source =
+                SimSource::from_config(config, &robots, profile.name(), *addr, pacing)?
+                    .with_link_security(security.clone());
+            if let Some(camera) = jpeg {
+                source = source.with_jpeg(camera);
+            }
             let bound = source.command_addr()?;
             (source, Some(bound))
         }
@@ -237,10 +262,11 @@ fn open_sim(profile: &str, options: &SourceOptions) -> Result<OpenedSource> {
                 simulation.add_robot(id, pose).map_err(sim_error)?;
             }
             let script = Script::new(*motion);
-            (
-                SimSource::scripted(simulation, profile.name(), script, pacing),
-                None,
-            )
+            let mut source = SimSource::scripted(simulation, profile.name(), script, pacing);
+            if let Some(camera) = jpeg {
+                source = source.with_jpeg(camera);
+            }
+            (source, None)
         }
     };
     Ok(OpenedSource {
@@ -686,6 +712,42 @@ impl Pacer {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn scripted() -> SourceOptions {
+        SourceOptions {
+            sim: SimOptions {
+                motion: SimRobots::Scripted(padtrack_sim::Motion::Static),
+                ..SimOptions::default()
+            },
+            ..SourceOptions::default()
+        }
+    }
+
+    #[test]
+    fn a_sim_camera_can_deliver_jpeg_frames() {
+        let frame = |uri: &str| {
+            let mut opened = open(&uri.parse().unwrap(), &scripted()).unwrap();
+            opened.source.next_frame().unwrap().expect("a frame").image
+        };
+        let raw = frame("sim:realistic");
+        let jpeg = frame("sim:realistic+jpeg90");
+        let evidence = |image: &ImageBgr8| padtrack_vision::chroma_evidence(image).subsampled();
+        assert_eq!(evidence(&raw), Some(false));
+        assert_eq!(evidence(&jpeg), Some(true));
+        assert_ne!(raw.data(), jpeg.data());
+        for (uri, needle) in [
+            ("sim:realistic+mp4v", "video codec"),
+            ("sim:realistic+jpeg0", "JPEG quality 0"),
+            ("sim:realistic+png", "unknown compression"),
+            ("sim:nosuch+jpeg90", "nosuch"),
+        ] {
+            let Err(e) = open(&uri.parse().unwrap(), &scripted()) else {
+                panic!("{uri} opened");
+            };
+            let msg = e.to_string();
+            assert!(msg.contains(needle), "{uri}: {msg}");
+        }
+    }
 
     #[test]
     fn uris_parse() {

@@ -150,3 +150,46 @@ impl Tracking {
         Ok((poses, pads))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use padtrack_vision::EdgeChannel;
+
+    /// A frame of `a` and `b` pixels alternating along each row.
+    fn stripes(a: [u8; 3], b: [u8; 3]) -> ImageBgr8 {
+        let (w, h) = (64u32, 16u32);
+        let data = (0..w * h)
+            .flat_map(|i| if i % 2 == 0 { a } else { b })
+            .collect();
+        ImageBgr8::from_bytes(w, h, data).expect("size")
+    }
+
+    fn tracking(edges: EdgeMode) -> Tracking {
+        let settings = TrackingSettings {
+            edges,
+            ..TrackingSettings::default()
+        };
+        Tracking::with_robots(Camera::default(), PadGeometry::default(), &[], &settings)
+            .expect("valid")
+    }
+
+    #[test]
+    fn auto_follows_the_frames_chroma_and_fixed_modes_do_not() {
+        // Grey stripes: luma detail under flat chroma, as a 4:2:0 decoder
+        // leaves it; blue and yellow stripes: full-resolution chroma.
+        let subsampled = stripes([60, 60, 60], [140, 140, 140]);
+        let full = stripes([200, 90, 30], [40, 200, 230]);
+        let mut auto = tracking(EdgeMode::Auto);
+        auto.choose_edges(&subsampled).expect("valid");
+        assert_eq!(auto.detector.config().edges, EdgeChannel::Luma);
+        auto.choose_edges(&full).expect("valid");
+        assert_eq!(auto.detector.config().edges, EdgeChannel::Colour);
+        let mut colour = tracking(EdgeMode::Colour);
+        colour.choose_edges(&subsampled).expect("valid");
+        assert_eq!(colour.detector.config().edges, EdgeChannel::Colour);
+        let mut luma = tracking(EdgeMode::Luma);
+        luma.choose_edges(&full).expect("valid");
+        assert_eq!(luma.detector.config().edges, EdgeChannel::Luma);
+    }
+}

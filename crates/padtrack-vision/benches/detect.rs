@@ -85,6 +85,14 @@ fn main() {
                 black_box(step)
             })
         });
+        // The chroma evidence `track` reads every 250 frames (vision.md 3d).
+        group.bench_function("chroma_evidence", |b| {
+            b.iter(|| {
+                black_box(padtrack_vision::chroma_evidence(black_box(
+                    &frames[0].image,
+                )))
+            })
+        });
         let mut j = 0;
         group.bench_function("opencv_hsv_inrange_ccl", |b| {
             b.iter(|| {

@@ -22,12 +22,13 @@ use padtrack_types::ImageBgr8;
 
 use crate::circle::EdgeChannel;
 
-/// Every this many rows is sampled (72 rows of a 576-row frame).
-pub const EVIDENCE_ROW_STRIDE: usize = 8;
+/// Every this many rows is sampled (18 rows of a 576-row frame: 13 800
+/// pixels, ≈ 60 µs on this machine, `chroma_evidence` in benches/detect.rs).
+pub const EVIDENCE_ROW_STRIDE: usize = 32;
 /// Below this ρ a frame's chroma was subsampled: between the highest ρ
-/// of decoded 4:2:0 frames seen (0.60, MPEG-4 video of the realistic
-/// profile) and the lowest of full-resolution ones (1.19, the noise-free
-/// ideal profile), near their geometric middle.
+/// of decoded 4:2:0 frames seen (0.62, JPEG and video of padtrack-sim's
+/// profiles) and the lowest of full-resolution ones (1.20, the
+/// noise-free ideal profile), near their geometric middle.
 pub const SUBSAMPLED_MAX_RATIO: f64 = 0.85;
 /// A frame whose luma second differences sum to less than this per
 /// sampled pixel (grey levels) is too flat to tell (a blank or black

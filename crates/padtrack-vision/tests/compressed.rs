@@ -247,6 +247,8 @@ fn jpeg_quality_75_meets_its_targets() {
     assert!(after.all_found_none_false(), "{}", after.row("JPEG 75"));
     assert!(after.rms() <= JPEG75_MAX_RMS_MM, "{}", after.row("JPEG 75"));
     assert!(after.rms() < before.rms() && after.heading_rms() < before.heading_rms());
+    let nees = after.stats.mean_nees();
+    assert!((NEES_RANGE.0..=NEES_RANGE.1).contains(&nees), "NEES {nees}");
 }
 
 #[test]
@@ -276,4 +278,6 @@ fn jpeg_quality_95_as_record_and_the_live_view_write_it() {
     assert!(after.all_found_none_false(), "{}", after.row("JPEG 95"));
     assert!(after.rms() <= JPEG90_MAX_RMS_MM, "{}", after.row("JPEG 95"));
     assert!(after.rms() < before.rms(), "{}", after.row("JPEG 95"));
+    let nees = after.stats.mean_nees();
+    assert!((NEES_RANGE.0..=NEES_RANGE.1).contains(&nees), "NEES {nees}");
 }

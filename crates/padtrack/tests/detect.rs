@@ -283,3 +283,67 @@ fn bad_colours_file_is_a_clear_error() {
         "{err}"
     );
 }
+
+/// JPEG quality 90 of the same frames: `detect` (edges `auto`) sees the
+/// subsampled chroma and measures in luma (vision.md 3d); the colour
+/// measurement it would otherwise make is worse, and a fixed
+/// `--edges colour` gives it.
+#[test]
+fn jpeg_images_are_measured_in_luma_unless_told_otherwise() {
+    let f = frames(3, 3, 43);
+    let jpegs: Vec<PathBuf> = f
+        .images
+        .iter()
+        .map(|png| {
+            let image = imgcodecs::imread(png.to_str().unwrap(), imgcodecs::IMREAD_COLOR).unwrap();
+            let jpg = png.with_extension("jpg");
+            let params = Vector::from_slice(&[imgcodecs::IMWRITE_JPEG_QUALITY, 90]);
+            assert!(imgcodecs::imwrite(jpg.to_str().unwrap(), &image, &params).unwrap());
+            jpg
+        })
+        .collect();
+    let run = |edges: &str| {
+        let mut args: Vec<String> = vec![
+            "detect".into(),
+            "--camera-info".into(),
+            f.camera_info.display().to_string(),
+            "--edges".into(),
+            edges.into(),
+        ];
+        args.extend(jpegs.iter().map(|p| p.display().to_string()));
+        let out = run_padtrack(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        lines(&out.stdout)
+    };
+    let error_sq = |lines: &[Value]| -> f64 {
+        let mut sum = 0.0;
+        for (line, truth) in lines.iter().zip(&f.truth) {
+            check_robots(line, truth);
+            for t in truth {
+                sum += line["robots"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|r| {
+                        (r["x_mm"].as_f64().unwrap() - t.pose.x_mm)
+                            .hypot(r["y_mm"].as_f64().unwrap() - t.pose.y_mm)
+                    })
+                    .fold(f64::INFINITY, f64::min)
+                    .powi(2);
+            }
+        }
+        sum
+    };
+    let (auto, luma, colour) = (run("auto"), run("luma"), run("colour"));
+    assert_eq!(auto, luma, "auto picks luma for JPEG frames");
+    assert!(error_sq(&luma) < error_sq(&colour));
+
+    let out = run_padtrack(["detect", "--edges", "chroma", "x.png"]);
+    assert!(!out.status.success());
+    let msg = String::from_utf8_lossy(&out.stderr);
+    assert!(msg.contains("--edges") && msg.contains("chroma"), "{msg}");
+}

@@ -20,7 +20,9 @@
 //! [`HUBER_SIGMAS`] × the noise, so that a neighbour's light leaking into
 //! the band (the yellow circle 3 px from the blue one) and block ringing
 //! count as outliers rather than edge. The covariance is σ̂²·(JᵀWJ)⁻¹
-//! with σ̂ the residuals' own scale, which grows with the codec's error.
+//! with σ̂² the residuals' own variance, which grows with the codec's
+//! error, times 1 + 2ρ for the correlation ρ of horizontally neighbouring
+//! residuals (a codec's errors are shared by neighbouring pixels).
 
 use super::{CircleFinder, Disc, GLARE_RIM_MIN_CHANNEL_LEVEL, Levels, OPPOSITE_HUE_FRACTION};
 use padtrack_types::PadColour;
@@ -37,6 +39,9 @@ pub const HUBER_SIGMAS: f64 = 2.0;
 /// Smallest edge blur used by the model, raw px: a sharper edge is still
 /// spread over its pixel (the box of one pixel has σ = 1/√12 ≈ 0.29).
 const MIN_BLUR_PX: f64 = 0.3;
+/// Largest variance inflation from correlated residuals: 1 + 2ρ with
+/// the neighbours' correlation ρ ≤ 1 (see `edge_fit`).
+const MAX_CORRELATION_INFLATION: f64 = 3.0;
 /// Fewest pixels for a fit.
 const MIN_PIXELS: usize = 24;
 
@@ -145,6 +150,7 @@ impl CircleFinder<'_> {
             let mut a = [0f64; 6];
             let mut b = [0f64; 3];
             let (mut wee, mut wsum, mut n) = (0f64, 0f64, 0usize);
+            let (mut prev_k, mut prev_e, mut lag) = (usize::MAX, 0f64, 0f64);
             disc.band.for_each_pixel(|k, du, dv| {
                 let (pb, pg, pr) = (self.data[3 * k], self.data[3 * k + 1], self.data[3 * k + 2]);
                 if glare && pb.min(pg).min(pr) >= GLARE_RIM_MIN_CHANNEL_LEVEL {
@@ -182,6 +188,11 @@ impl CircleFinder<'_> {
                     *bi += w * ji * e;
                 }
                 wee += w * e * e;
+                let we = w.sqrt() * e;
+                if k == prev_k.wrapping_add(1) {
+                    lag += we * prev_e;
+                }
+                (prev_k, prev_e) = (k, we);
                 wsum += w;
                 n += 1;
             });
@@ -197,7 +208,17 @@ impl CircleFinder<'_> {
             if !shift.is_finite() || shift > MAX_SHIFT_MM || r <= 0.0 {
                 return None;
             }
-            let residual = (wee / (wsum - 3.0).max(1.0)).max(f64::from(levels.noise).powi(2));
+            // Var(Σ √w·e) counts the covariance of horizontal neighbours,
+            // 2·Σ (√w·e)ₖ(√w·e)ₖ₊₁, beside Σ w·e²: a codec's errors are
+            // shared by neighbouring pixels (a chroma sample by 2 × 2 of
+            // them, a quantised block by 8 × 8), white noise's are not.
+            let inflation = if wee > 0.0 {
+                (1.0 + 2.0 * lag / wee).clamp(1.0, MAX_CORRELATION_INFLATION)
+            } else {
+                1.0
+            };
+            let residual =
+                (wee / (wsum - 3.0).max(1.0)).max(f64::from(levels.noise).powi(2)) * inflation;
             last = Some(EdgeFit {
                 centre: c,
                 covariance: [

@@ -84,8 +84,6 @@ impl Direction {
     }
 }
 
-/// Decoded pixels per chroma sample in 4:2:0 (2 × 2).
-pub const CHROMA_PIXELS_PER_SAMPLE: f64 = 4.0;
 /// BT.601's Cb = this × (B − Y).
 const CB_SCALE: f32 = 0.564;
 /// BT.601's Cr = this × (R − Y).
@@ -395,11 +393,10 @@ impl CircleFinder<'_> {
         Ok(())
     }
 
-    /// The edge fit along the circle's chroma ([`Direction::Chroma`]), its
-    /// covariance scaled by [`CHROMA_PIXELS_PER_SAMPLE`]: the decoded
-    /// chroma of neighbouring pixels comes from one subsampled value, so
-    /// their residuals are not independent. `None` when the chroma has
-    /// too little contrast or the fit fails.
+    /// The edge fit along the circle's chroma ([`Direction::Chroma`]), with
+    /// its own levels and blur (the decoded chroma of 2 × 2 pixels comes
+    /// from one subsampled value: the fit's correlation term sees it).
+    /// `None` when the chroma has too little contrast or the fit fails.
     #[allow(clippy::too_many_arguments)]
     fn chroma_fit(
         &self,
@@ -416,12 +413,7 @@ impl CircleFinder<'_> {
             .ok()?;
         let (blur, _) = self.edge_blur_px(&levels, raw.u, raw.v, disc.r_c)?;
         let fit = self.edge_fit(colour, disc, &levels, start, radius_mm, blur, mm_per_px)?;
-        Some(EdgeFit {
-            covariance: fit
-                .covariance
-                .map(|row| row.map(|v| v * CHROMA_PIXELS_PER_SAMPLE)),
-            ..fit
-        })
+        Some(fit)
     }
 
     /// Measures the local levels around (uc, vc) (inside the image: see
