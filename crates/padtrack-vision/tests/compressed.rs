@@ -227,28 +227,32 @@ fn uncompressed_frames_keep_the_colour_measurement() {
     println!("{}", Figures::of(&frames, &detector).row("uncompressed"));
 }
 
-#[test]
-fn jpeg_quality_90_meets_its_targets() {
+/// JPEG at `quality` against the position target `max_rms_mm`: every
+/// robot found, none false, better than the colour measurement, NEES in
+/// range.
+fn jpeg_target(quality: u8, max_rms_mm: f64) {
     let (config, detector) = setup();
-    let frames = jpeg(&sim_frames(&config, STILL_FRAMES, 4, 0, 2101), 90);
-    let (before, after) = before_and_after("JPEG 90", &frames, &detector);
-    assert!(after.all_found_none_false(), "{}", after.row("JPEG 90"));
-    assert!(after.rms() <= JPEG90_MAX_RMS_MM, "{}", after.row("JPEG 90"));
+    let frames = jpeg(&sim_frames(&config, STILL_FRAMES, 4, 0, 2101), quality);
+    let name = format!("JPEG {quality}");
+    let (before, after) = before_and_after(&name, &frames, &detector);
+    assert!(after.all_found_none_false(), "{}", after.row(&name));
+    assert!(after.rms() <= max_rms_mm, "{}", after.row(&name));
     assert!(after.rms() < before.rms() && after.heading_rms() < before.heading_rms());
     let nees = after.stats.mean_nees();
-    assert!((NEES_RANGE.0..=NEES_RANGE.1).contains(&nees), "NEES {nees}");
+    assert!(
+        (NEES_RANGE.0..=NEES_RANGE.1).contains(&nees),
+        "{name}: NEES {nees}"
+    );
+}
+
+#[test]
+fn jpeg_quality_90_meets_its_targets() {
+    jpeg_target(90, JPEG90_MAX_RMS_MM);
 }
 
 #[test]
 fn jpeg_quality_75_meets_its_targets() {
-    let (config, detector) = setup();
-    let frames = jpeg(&sim_frames(&config, STILL_FRAMES, 4, 0, 2101), 75);
-    let (before, after) = before_and_after("JPEG 75", &frames, &detector);
-    assert!(after.all_found_none_false(), "{}", after.row("JPEG 75"));
-    assert!(after.rms() <= JPEG75_MAX_RMS_MM, "{}", after.row("JPEG 75"));
-    assert!(after.rms() < before.rms() && after.heading_rms() < before.heading_rms());
-    let nees = after.stats.mean_nees();
-    assert!((NEES_RANGE.0..=NEES_RANGE.1).contains(&nees), "NEES {nees}");
+    jpeg_target(75, JPEG75_MAX_RMS_MM);
 }
 
 #[test]
@@ -272,12 +276,5 @@ fn video_frames_lose_no_robot_and_report_no_false_one() {
 /// recording measures as well as quality 90 promises.
 #[test]
 fn jpeg_quality_95_as_record_and_the_live_view_write_it() {
-    let (config, detector) = setup();
-    let frames = jpeg(&sim_frames(&config, STILL_FRAMES, 4, 0, 2101), 95);
-    let (before, after) = before_and_after("JPEG 95", &frames, &detector);
-    assert!(after.all_found_none_false(), "{}", after.row("JPEG 95"));
-    assert!(after.rms() <= JPEG90_MAX_RMS_MM, "{}", after.row("JPEG 95"));
-    assert!(after.rms() < before.rms(), "{}", after.row("JPEG 95"));
-    let nees = after.stats.mean_nees();
-    assert!((NEES_RANGE.0..=NEES_RANGE.1).contains(&nees), "NEES {nees}");
+    jpeg_target(95, JPEG90_MAX_RMS_MM);
 }
