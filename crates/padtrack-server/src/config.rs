@@ -16,6 +16,7 @@
 //! fps = 50.0
 //! exposure = 40
 //! white_balance_k = 4500
+//! fourcc = "MJPG"            # the device's pixel format (V4L2 FOURCC)
 //!
 //! [calibration]
 //! file = "calibration/default.toml"
@@ -581,6 +582,7 @@ impl Layer for CameraSettings {
             fps: self.fps.or(lower.fps),
             exposure: self.exposure.or(lower.exposure),
             white_balance_k: self.white_balance_k.or(lower.white_balance_k),
+            fourcc: self.fourcc.or(lower.fourcc),
         }
     }
 }
@@ -943,6 +945,25 @@ mod tests {
             vec!["127.0.0.1:9870".parse::<SocketAddr>().unwrap()]
         );
         assert_eq!(config.ws.addr, Some(DEFAULT_WS_SOCKET));
+    }
+
+    #[test]
+    fn a_pixel_format_is_four_characters() {
+        let c = TrackConfig::from_toml("[source.camera]\nfourcc = \"MJPG\"\n", "c.toml").unwrap();
+        assert_eq!(
+            c.source.camera.fourcc,
+            Some(crate::source::Fourcc(['M', 'J', 'P', 'G']))
+        );
+        for bad in ["MJPEG", "MJ", "MJ\\tG"] {
+            let text = format!("[source.camera]\nfourcc = \"{bad}\"\n");
+            let msg = TrackConfig::from_toml(&text, "c.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                msg.contains("source.camera.fourcc") && msg.contains("FOURCC"),
+                "{msg}"
+            );
+        }
     }
 
     #[test]

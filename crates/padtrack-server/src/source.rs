@@ -362,6 +362,39 @@ pub struct CameraSettings {
     pub exposure: Option<f64>,
     /// White balance temperature in kelvin; disables auto.
     pub white_balance_k: Option<f64>,
+    /// The pixel format asked of the device, as a V4L2 FOURCC (`MJPG`,
+    /// `H264`, `YUYV`): most USB cameras reach their full frame rate only
+    /// in MJPEG. OpenCV decodes a compressed format once, straight to
+    /// BGR; `--edges auto` then measures its frames in luma.
+    pub fourcc: Option<Fourcc>,
+}
+
+/// A four-character code of a pixel format (V4L2, FFmpeg): four printable
+/// ASCII characters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Fourcc(pub [char; 4]);
+
+impl std::str::FromStr for Fourcc {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let chars: Vec<char> = s.chars().collect();
+        match chars[..] {
+            [a, b, c, d] if chars.iter().all(|c| c.is_ascii_graphic() || *c == ' ') => {
+                Ok(Fourcc([a, b, c, d]))
+            }
+            _ => Err(format!(
+                "`{s}` is not a FOURCC (four ASCII characters, e.g. MJPG, H264, YUYV)"
+            )),
+        }
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Fourcc {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let text = String::deserialize(deserializer)?;
+        text.parse().map_err(serde::de::Error::custom)
+    }
 }
 
 /// Something that produces camera frames.
@@ -478,6 +511,16 @@ fn open_capture(uri: &SourceUri, settings: &CameraSettings) -> Result<videoio::V
         return Err(SourceError::Invalid(format!("{uri:?}: OpenCV could not open it")).into());
     }
     let mut capture = capture;
+    if let Some(Fourcc([a, b, c, d])) = settings.fourcc {
+        // The format before the size: V4L2 picks sizes per format.
+        let code = videoio::VideoWriter::fourcc(a, b, c, d).map_err(cv)?;
+        if !capture
+            .set(videoio::CAP_PROP_FOURCC, f64::from(code))
+            .unwrap_or(false)
+        {
+            tracing::warn!("{uri:?}: the device refused the pixel format {a}{b}{c}{d}");
+        }
+    }
     let props = [
         (videoio::CAP_PROP_FRAME_WIDTH, settings.width.map(f64::from)),
         (
