@@ -20,7 +20,7 @@
 
 use padtrack_types::ImageBgr8;
 
-use crate::circle::EdgeChannel;
+use crate::circle::{EdgeChannel, ycbcr};
 
 /// Every this many rows is sampled (18 rows of a 576-row frame: 13 800
 /// pixels, ≈ 60 µs on this machine, `chroma_evidence` in benches/detect.rs).
@@ -129,15 +129,7 @@ pub fn chroma_evidence(image: &ImageBgr8) -> ChromaEvidence {
     if width >= 3 {
         for v in (0..height).step_by(EVIDENCE_ROW_STRIDE) {
             let row = &data[3 * width * v..3 * width * (v + 1)];
-            let ycc = |u: usize| {
-                let (b, g, r) = (
-                    f32::from(row[3 * u]),
-                    f32::from(row[3 * u + 1]),
-                    f32::from(row[3 * u + 2]),
-                );
-                let y = 0.114 * b + 0.587 * g + 0.299 * r;
-                [y, 0.564 * (b - y), 0.713 * (r - y)]
-            };
+            let ycc = |u: usize| ycbcr(std::array::from_fn(|c| f32::from(row[3 * u + c])));
             let (mut a, mut b) = (ycc(0), ycc(1));
             let (mut row_chroma, mut row_luma) = (0f32, 0f32);
             for u in 2..width {

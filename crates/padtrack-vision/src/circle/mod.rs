@@ -388,6 +388,17 @@ pub enum EdgeChannel {
 /// BT.601 luma weights in B, G, R order (the weights JPEG's and MPEG's
 /// YCbCr use).
 pub const LUMA_WEIGHTS_BGR: [f32; 3] = [0.114, 0.587, 0.299];
+/// BT.601's Cb = this × (B − Y).
+pub(crate) const CB_SCALE: f32 = 0.564;
+/// BT.601's Cr = this × (R − Y).
+pub(crate) const CR_SCALE: f32 = 0.713;
+
+/// BT.601's (Y, Cb, Cr) of a BGR triple (the chroma unoffset: 0 for grey).
+#[inline(always)]
+pub(crate) fn ycbcr(bgr: [f32; 3]) -> [f32; 3] {
+    let y = (0..3).map(|c| LUMA_WEIGHTS_BGR[c] * bgr[c]).sum::<f32>();
+    [y, CB_SCALE * (bgr[0] - y), CR_SCALE * (bgr[2] - y)]
+}
 
 /// Finds and measures circles in one image.
 #[derive(Debug, Clone, Copy)]

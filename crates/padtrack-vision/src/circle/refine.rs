@@ -10,11 +10,11 @@ use super::edge_fit::EdgeFit;
 use super::median::{channel_medians, median_f32, median16_f32};
 use super::uncertainty;
 use super::{
-    CONVERGED_PX, Circle, CircleFinder, Disc, EdgeChannel, GLARE_MIN_CHANNEL_LEVEL,
-    GLARE_RIM_MIN_CHANNEL_LEVEL, INTERIOR_SAMPLES, LUMA_WEIGHTS_BGR, Levels, MAD_TO_SIGMA,
-    MAX_PASSES, MIN_CONTRAST_GREY, MIN_CONTRAST_SCORE, MIN_CONTRAST_TO_NOISE, MIN_CORE_PIXELS,
-    MIN_INTERIOR_FRACTION, OPPOSITE_HUE_FRACTION, RING_OFFSET_PX, RING_SAMPLES, Reject,
-    SCORE_QUANTISATION_SIGMA, is_glare, round_i32,
+    CB_SCALE, CONVERGED_PX, CR_SCALE, Circle, CircleFinder, Disc, EdgeChannel,
+    GLARE_MIN_CHANNEL_LEVEL, GLARE_RIM_MIN_CHANNEL_LEVEL, INTERIOR_SAMPLES, LUMA_WEIGHTS_BGR,
+    Levels, MAD_TO_SIGMA, MAX_PASSES, MIN_CONTRAST_GREY, MIN_CONTRAST_SCORE, MIN_CONTRAST_TO_NOISE,
+    MIN_CORE_PIXELS, MIN_INTERIOR_FRACTION, OPPOSITE_HUE_FRACTION, RING_OFFSET_PX, RING_SAMPLES,
+    Reject, SCORE_QUANTISATION_SIGMA, is_glare, round_i32, ycbcr,
 };
 use crate::lanes::{Band, BandSums, CoreSums};
 
@@ -61,33 +61,23 @@ impl Direction {
             let n = w.iter().map(|x| x * x).sum::<f32>().sqrt();
             if n > 0.0 { w.map(|x| x / n) } else { w }
         };
-        let luma = |p: [f32; 3]| (0..3).map(|c| LUMA_WEIGHTS_BGR[c] * p[c]).sum::<f32>();
+        let [dy, dcb, dcr] = ycbcr(delta);
         match self {
             Direction::Colour => delta.map(|d| d / delta_norm),
             Direction::Luma => {
-                let sign = if luma(delta) < 0.0 { -1.0 } else { 1.0 };
+                let sign = if dy < 0.0 { -1.0 } else { 1.0 };
                 normalised(LUMA_WEIGHTS_BGR.map(|w| sign * w))
             }
-            Direction::Chroma => {
-                let y = luma(delta);
-                let (cb, cr) = (CB_SCALE * (delta[0] - y), CR_SCALE * (delta[2] - y));
-                // s = cb·Cb + cr·Cr as BGR weights: Cb = CB_SCALE·(B − Y),
-                // Cr = CR_SCALE·(R − Y), Y = Lᵀ·BGR.
-                let w: [f32; 3] = std::array::from_fn(|c| {
-                    let (eb, er) = (f32::from(u8::from(c == 0)), f32::from(u8::from(c == 2)));
-                    cb * CB_SCALE * (eb - LUMA_WEIGHTS_BGR[c])
-                        + cr * CR_SCALE * (er - LUMA_WEIGHTS_BGR[c])
-                });
-                normalised(w)
-            }
+            // s = ΔCb·Cb + ΔCr·Cr as BGR weights: Cb = CB_SCALE·(B − Y),
+            // Cr = CR_SCALE·(R − Y), Y = Lᵀ·BGR.
+            Direction::Chroma => normalised(std::array::from_fn(|c| {
+                let (eb, er) = (f32::from(u8::from(c == 0)), f32::from(u8::from(c == 2)));
+                dcb * CB_SCALE * (eb - LUMA_WEIGHTS_BGR[c])
+                    + dcr * CR_SCALE * (er - LUMA_WEIGHTS_BGR[c])
+            })),
         }
     }
 }
-
-/// BT.601's Cb = this × (B − Y).
-const CB_SCALE: f32 = 0.564;
-/// BT.601's Cr = this × (R − Y).
-const CR_SCALE: f32 = 0.713;
 
 /// The core's illumination plane.
 #[derive(Debug, Clone, Copy)]
@@ -231,31 +221,27 @@ impl CircleFinder<'_> {
             EdgeChannel::Luma => self
                 .edge_fit(colour, disc, &levels, pass.bed, r * mm, blur.0, mm)
                 .map(|luma| {
-                    match self.chroma_fit(colour, disc, &levels, pass.bed, r * mm, mm, raw) {
-                        Some(chroma) => luma.fused(&chroma),
-                        _ => luma,
-                    }
+                    self.chroma_fit(colour, disc, &levels, pass.bed, r * mm, mm, raw)
+                        .map_or(luma, |chroma| luma.fused(&chroma))
                 }),
         };
-        let (bed, raw, noise_sigma_mm) = match fit {
-            Some(fit) => {
-                let bed = BedPoint::new(fit.centre[0], fit.centre[1]);
-                match self.camera.bed_to_raw(bed) {
-                    Ok(raw) if raw.u.is_finite() && raw.v.is_finite() => (bed, raw, 0.0),
-                    _ => (bed_centroid, raw, pass.sigma_mm),
-                }
-            }
-            None => (bed_centroid, raw, pass.sigma_mm),
-        };
+        // A fitted centre that the camera maps back to a pixel, with its
+        // raw point; else the centroid's.
+        let fitted = fit.and_then(|fit| {
+            let bed = BedPoint::new(fit.centre[0], fit.centre[1]);
+            let raw = self.camera.bed_to_raw(bed).ok()?;
+            (raw.u.is_finite() && raw.v.is_finite()).then_some((fit, bed, raw))
+        });
+        let (bed, raw) = fitted.map_or((bed_centroid, raw), |(_, bed, raw)| (bed, raw));
         let mut covariance = uncertainty::full_fit(
-            noise_sigma_mm,
+            if fitted.is_some() { 0.0 } else { pass.sigma_mm },
             blur,
             levels.glare.then_some(pass.glare_share),
             area_ratio,
             self.limits.radius_mm,
             metric,
         );
-        if let Some(fit) = fit.filter(|_| noise_sigma_mm == 0.0) {
+        if let Some((fit, _, _)) = fitted {
             covariance.independent = uncertainty::add(covariance.independent, fit.covariance);
         }
         let sigma_mm = uncertainty::larger_sigma(&covariance.total());
@@ -412,8 +398,7 @@ impl CircleFinder<'_> {
             .levels(colour, disc, luma.glare, Direction::Chroma)
             .ok()?;
         let (blur, _) = self.edge_blur_px(&levels, raw.u, raw.v, disc.r_c)?;
-        let fit = self.edge_fit(colour, disc, &levels, start, radius_mm, blur, mm_per_px)?;
-        Some(fit)
+        self.edge_fit(colour, disc, &levels, start, radius_mm, blur, mm_per_px)
     }
 
     /// Measures the local levels around (uc, vc) (inside the image: see
